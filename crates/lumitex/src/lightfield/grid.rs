@@ -1,0 +1,501 @@
+//! Image grids: a folder of camera images taken from a grid of positions on the ST plane
+//! (thesis Fig 2.4: "a camera placed at each point on the ST plane"), imported as one
+//! slab and exported as one PNG per ST camera plus a contact sheet (thesis Fig 3.4).
+//!
+//! Layouts read:
+//! - **Stanford Light Field Archive**: `out_YY_XX_<y>_<x>.png`, grid row YY, column XX,
+//!   camera position (y, x) in the name.
+//! - **HCI 4D benchmark**: `input_Cam000.png`… (index = row·num_cams_x + column, row 0 at
+//!   the top) with `parameters.cfg` (focal length, sensor size, baseline, focus distance).
+//! - **Pattern**: any naming with `{s}`, `{t}` (optionally zero-padded, `{s:03}`) or
+//!   `{i}` (= t·S + s) and a grid size.
+//! - **lumitex**: what [`export_grid`] writes (`lumitex-grid.txt` sidecar), lossless.
+//!
+//! World frame of imported slabs: the focal (UV) plane at z = 0, the camera (ST) plane at
+//! z = focus distance, cameras looking down −z; image x → +u (world +x), image rows
+//! top to bottom → +v (world −y); camera columns → +s, camera rows → +t likewise.
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::slab::{Counts, LightField, Plane, Slab, SlabGeometry};
+use crate::error::{Error, Limits, Result};
+use crate::output::{create_dir, save_png_rgba8, write_atomic};
+
+/// Name of the sidecar that [`export_grid`] writes.
+pub const SIDECAR: &str = "lumitex-grid.txt";
+
+/// Which naming a folder of images follows.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GridFormat {
+    Stanford,
+    Hci,
+    /// `pattern` relative to the folder, grid of `ns` × `nt` cameras.
+    Pattern { pattern: String, ns: u32, nt: u32 },
+    Lumitex,
+}
+
+/// Geometry the user supplies where the format carries none.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GridGeometry {
+    /// Distance from the camera (ST) plane to the focal (UV) plane.
+    pub focus: Option<f32>,
+    /// Width × height of the ST plane (the cameras' extent plus half a spacing each side).
+    pub st_size: Option<(f32, f32)>,
+    /// Width × height of the focal (UV) plane region the images cover.
+    pub uv_size: Option<(f32, f32)>,
+}
+
+fn check_positive(field: &str, v: f32) -> Result<f32> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::param(field, format!("{v} must be a positive finite number")))
+    }
+}
+
+/// Centred, axis-aligned slab geometry in the import frame (see module docs).
+fn frame_geometry(st: (f32, f32), uv: (f32, f32), focus: f32, st_centre: Vec3) -> Result<SlabGeometry> {
+    check_positive("st-size", st.0)?;
+    check_positive("st-size", st.1)?;
+    check_positive("uv-size", uv.0)?;
+    check_positive("uv-size", uv.1)?;
+    check_positive("focus", focus)?;
+    let c = Vec3::new(st_centre.x, st_centre.y, 0.0);
+    Ok(SlabGeometry {
+        uv: Plane::new(c + Vec3::new(-uv.0 / 2.0, uv.1 / 2.0, 0.0), Vec3::X * uv.0, -Vec3::Y * uv.1),
+        st: Plane::new(c + Vec3::new(-st.0 / 2.0, st.1 / 2.0, focus), Vec3::X * st.0, -Vec3::Y * st.1),
+    })
+}
+
+/// Detects a folder's layout.
+pub fn detect_format(dir: &Path) -> Result<GridFormat> {
+    if dir.join(SIDECAR).is_file() {
+        return Ok(GridFormat::Lumitex);
+    }
+    if dir.join("parameters.cfg").is_file() {
+        return Ok(GridFormat::Hci);
+    }
+    let names = list_dir(dir)?;
+    if names.iter().any(|n| parse_stanford_name(n).is_some()) {
+        return Ok(GridFormat::Stanford);
+    }
+    Err(Error::format(
+        dir,
+        "format",
+        "no lumitex-grid.txt, parameters.cfg (HCI) or out_YY_XX_y_x.png (Stanford) images: give --format pattern --pattern NAME --grid SxT",
+    ))
+}
+
+fn list_dir(dir: &Path) -> Result<Vec<String>> {
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, "listing folder", e))?;
+    let mut names = Vec::new();
+    for e in rd {
+        let e = e.map_err(|e| Error::io(dir, "listing folder", e))?;
+        if let Some(n) = e.file_name().to_str() {
+            names.push(n.to_string());
+        }
+    }
+    names.sort();
+    Ok(names)
+}
+
+/// `out_YY_XX_<y>_<x>[_].png` → (row, column, y, x).
+fn parse_stanford_name(name: &str) -> Option<(u32, u32, f32, f32)> {
+    let stem = name.strip_suffix(".png").or_else(|| name.strip_suffix(".PNG"))?;
+    let parts: Vec<&str> = stem.split('_').collect();
+    if parts.len() < 5 || parts[0] != "out" || parts.len() > 6 || (parts.len() == 6 && !parts[5].is_empty()) {
+        return None;
+    }
+    Some((parts[1].parse().ok()?, parts[2].parse().ok()?, parts[3].parse().ok()?, parts[4].parse().ok()?))
+}
+
+/// Loads images `paths[t][s]` (row-major over ST) into one slab's samples.
+fn load_images(paths: &[PathBuf], ns: u32, nt: u32, limits: &Limits, dir: &Path) -> Result<(Counts, Vec<[u8; 4]>)> {
+    let first = paths.first().ok_or_else(|| Error::format(dir, "images", "no images"))?;
+    let (w, h) = image::image_dimensions(first).map_err(|e| img_err(first, e))?;
+    let counts = Counts::new(w, h, ns, nt);
+    limits.check_counts(dir, "grid", counts.as_array().map(u64::from))?;
+    let mut samples = vec![[0u8; 4]; counts.len()];
+    samples
+        .par_chunks_mut(counts.uv_len())
+        .zip(paths.par_iter())
+        .try_for_each(|(dst, p)| {
+            let img = image::open(p).map_err(|e| img_err(p, e))?.to_rgba8();
+            if img.dimensions() != (w, h) {
+                return Err(Error::format(
+                    p,
+                    "size",
+                    format!("image is {}x{}, but {} is {w}x{h}: all images of a grid must have one size", img.width(), img.height(), first.display()),
+                ));
+            }
+            for (d, s) in dst.iter_mut().zip(img.as_raw().chunks_exact(4)) {
+                *d = [s[0], s[1], s[2], s[3]];
+            }
+            Ok(())
+        })?;
+    Ok((counts, samples))
+}
+
+fn img_err(p: &Path, e: image::ImageError) -> Error {
+    match e {
+        image::ImageError::IoError(io) => Error::io(p, "reading image", io),
+        other => Error::format(p, "image", other.to_string()),
+    }
+}
+
+fn require_files(paths: &[PathBuf]) -> Result<()> {
+    for p in paths {
+        if !p.is_file() {
+            return Err(Error::format(p, "images", "missing grid image"));
+        }
+    }
+    Ok(())
+}
+
+/// Imports a folder of camera images as a one-slab light field.
+pub fn import_grid(dir: &Path, format: Option<GridFormat>, geom: GridGeometry) -> Result<LightField> {
+    import_grid_with(dir, format, geom, &Limits::default())
+}
+
+pub fn import_grid_with(dir: &Path, format: Option<GridFormat>, geom: GridGeometry, limits: &Limits) -> Result<LightField> {
+    let format = match format {
+        Some(f) => f,
+        None => detect_format(dir)?,
+    };
+    let mut lf = match &format {
+        GridFormat::Lumitex => return import_lumitex(dir, limits),
+        GridFormat::Stanford => import_stanford(dir, geom, limits)?,
+        GridFormat::Hci => import_hci(dir, limits)?,
+        GridFormat::Pattern { pattern, ns, nt } => {
+            if *ns == 0 || *nt == 0 {
+                return Err(Error::param("grid", "camera grid must be at least 1x1"));
+            }
+            let mut paths = Vec::new();
+            for t in 0..*nt {
+                for s in 0..*ns {
+                    paths.push(dir.join(expand_pattern(pattern, s, t, t * ns + s)?));
+                }
+            }
+            require_files(&paths)?;
+            let (counts, samples) = load_images(&paths, *ns, *nt, limits, dir)?;
+            let st = geom.st_size.unwrap_or((*ns as f32, *nt as f32));
+            let g = frame_geometry(st, geom.uv_size.unwrap_or(st), geom.focus.unwrap_or(st.0.max(st.1)), Vec3::ZERO)?;
+            LightField::new(vec![Slab::from_samples(g, counts, samples)?])
+        }
+    };
+    lf.metadata.push(("source".into(), format!("{} ({:?})", dir.display(), format)));
+    Ok(lf)
+}
+
+/// Expands `{s}`, `{t}`, `{i}` and zero-padded `{s:03}` forms.
+pub fn expand_pattern(pattern: &str, s: u32, t: u32, i: u32) -> Result<String> {
+    let mut out = String::new();
+    let mut rest = pattern;
+    let mut any = false;
+    while let Some(open) = rest.find('{') {
+        out.push_str(&rest[..open]);
+        let close = rest[open..].find('}').ok_or_else(|| Error::param("pattern", format!("unclosed '{{' in '{pattern}'")))? + open;
+        let spec = &rest[open + 1..close];
+        let (key, width) = match spec.split_once(':') {
+            Some((k, w)) => (k, w.parse::<usize>().map_err(|_| Error::param("pattern", format!("bad width '{w}' in '{pattern}'")))?),
+            None => (spec, 0),
+        };
+        let v = match key {
+            "s" => s,
+            "t" => t,
+            "i" => i,
+            _ => return Err(Error::param("pattern", format!("unknown placeholder '{{{spec}}}' (use {{s}}, {{t}} or {{i}})"))),
+        };
+        out.push_str(&format!("{v:0width$}"));
+        any = true;
+        rest = &rest[close + 1..];
+    }
+    out.push_str(rest);
+    if !any {
+        return Err(Error::param("pattern", format!("'{pattern}' has no {{s}}, {{t}} or {{i}} placeholder")));
+    }
+    Ok(out)
+}
+
+fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<LightField> {
+    let mut cams = Vec::new();
+    for n in list_dir(dir)? {
+        if let Some(c) = parse_stanford_name(&n) {
+            cams.push((c, dir.join(n)));
+        }
+    }
+    let nt = cams.iter().map(|c| c.0 .0).max().unwrap_or(0) + 1;
+    let ns = cams.iter().map(|c| c.0 .1).max().unwrap_or(0) + 1;
+    let mut grid: Vec<Option<(f32, f32, PathBuf)>> = vec![None; (ns * nt) as usize];
+    for ((row, col, y, x), p) in cams {
+        let slot = &mut grid[(row * ns + col) as usize];
+        if slot.is_some() {
+            return Err(Error::format(&p, "name", format!("second image for grid row {row}, column {col}")));
+        }
+        *slot = Some((x, y, p));
+    }
+    let mut paths = Vec::new();
+    for (i, g) in grid.iter().enumerate() {
+        match g {
+            Some((_, _, p)) => paths.push(p.clone()),
+            None => {
+                let (row, col) = (i as u32 / ns, i as u32 % ns);
+                return Err(Error::format(dir, "images", format!("missing grid image out_{row:02}_{col:02}_*.png ({ns}x{nt} grid)")));
+            }
+        }
+    }
+    let (counts, samples) = load_images(&paths, ns, nt, limits, dir)?;
+    // Camera extent from the positions in the names, extended half a spacing each side.
+    let pos = |i: usize| {
+        let g = grid[i].as_ref().map(|g| (g.0, g.1)).unwrap_or((0.0, 0.0));
+        Vec3::new(g.0, g.1, 0.0)
+    };
+    let last = (ns * nt - 1) as usize;
+    let span_x = (pos(ns as usize - 1).x - pos(0).x).abs();
+    let span_y = (pos(last).y - pos(0).y).abs();
+    let st = geom.st_size.unwrap_or((
+        if ns > 1 { span_x * ns as f32 / (ns - 1) as f32 } else { 1.0 },
+        if nt > 1 { span_y * nt as f32 / (nt - 1) as f32 } else { 1.0 },
+    ));
+    let st = (if st.0 > 0.0 { st.0 } else { 1.0 }, if st.1 > 0.0 { st.1 } else { 1.0 });
+    let centre = (pos(0) + pos(last)) * 0.5;
+    let g = frame_geometry(st, geom.uv_size.unwrap_or(st), geom.focus.unwrap_or(st.0.max(st.1)), centre)?;
+    Ok(LightField::new(vec![Slab::from_samples(g, counts, samples)?]))
+}
+
+fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
+    let cfg_path = dir.join("parameters.cfg");
+    let text = std::fs::read_to_string(&cfg_path).map_err(|e| Error::io(&cfg_path, "reading", e))?;
+    let get = |key: &str| -> Result<f32> {
+        for line in text.lines() {
+            if let Some((k, v)) = line.split_once('=') {
+                if k.trim() == key {
+                    return v.trim().parse::<f32>().map_err(|_| Error::format(&cfg_path, key, format!("'{}' is not a number", v.trim())));
+                }
+            }
+        }
+        Err(Error::format(&cfg_path, key, "missing"))
+    };
+    let ncx = get("num_cams_x")?;
+    let ncy = get("num_cams_y")?;
+    if !(ncx >= 1.0 && ncy >= 1.0 && ncx <= 1024.0 && ncy <= 1024.0) {
+        return Err(Error::format(&cfg_path, "num_cams_x", "camera counts must be 1..=1024"));
+    }
+    let (ns, nt) = (ncx as u32, ncy as u32);
+    let baseline = check_positive("baseline_mm", get("baseline_mm")?)? / 1000.0;
+    let focus = check_positive("focus_distance_m", get("focus_distance_m")?)?;
+    let focal = check_positive("focal_length_mm", get("focal_length_mm")?)?;
+    let sensor = check_positive("sensor_size_mm", get("sensor_size_mm")?)?;
+    let rx = check_positive("image_resolution_x_px", get("image_resolution_x_px")?)?;
+    let ry = check_positive("image_resolution_y_px", get("image_resolution_y_px")?)?;
+    let paths: Vec<PathBuf> = (0..ns * nt).map(|i| dir.join(format!("input_Cam{i:03}.png"))).collect();
+    require_files(&paths)?;
+    let (counts, samples) = load_images(&paths, ns, nt, limits, dir)?;
+    if counts.nu as f32 != rx || counts.nv as f32 != ry {
+        return Err(Error::format(&paths[0], "size", format!("image is {}x{}, parameters.cfg says {rx}x{ry}", counts.nu, counts.nv)));
+    }
+    // Shifted-sensor cameras converge on the focus plane: sensor width / focal length
+    // times the focus distance is its width there.
+    let uv_w = sensor / focal * focus;
+    let g = frame_geometry((baseline * ns as f32, baseline * nt as f32), (uv_w, uv_w * ry / rx), focus, Vec3::ZERO)?;
+    Ok(LightField::new(vec![Slab::from_samples(g, counts, samples)?]))
+}
+
+fn fmt_plane(p: &Plane) -> String {
+    let v = [p.origin, p.edge_a, p.edge_b].map(|v| format!("{:?} {:?} {:?}", v.x, v.y, v.z));
+    format!("{} {} {} {}", v[0], v[1], v[2], p.at_infinity as u8)
+}
+
+fn parse_plane(file: &Path, field: &str, words: &[&str]) -> Result<Plane> {
+    if words.len() != 10 {
+        return Err(Error::format(file, field, format!("expected 10 numbers, found {}", words.len())));
+    }
+    let n: Vec<f32> = words.iter().map(|w| w.parse::<f32>()).collect::<std::result::Result<_, _>>().map_err(|_| Error::format(file, field, "not a number"))?;
+    let p = Plane {
+        origin: Vec3::new(n[0], n[1], n[2]),
+        edge_a: Vec3::new(n[3], n[4], n[5]),
+        edge_b: Vec3::new(n[6], n[7], n[8]),
+        at_infinity: n[9] != 0.0,
+    };
+    p.validate(file, field)?;
+    Ok(p)
+}
+
+fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
+    let side = dir.join(SIDECAR);
+    let text = std::fs::read_to_string(&side).map_err(|e| Error::io(&side, "reading", e))?;
+    let mut lf = LightField::default();
+    let mut cur: Option<(String, Option<Counts>, Option<Plane>, Option<Plane>)> = None;
+    let finish = |cur: Option<(String, Option<Counts>, Option<Plane>, Option<Plane>)>, lf: &mut LightField| -> Result<()> {
+        if let Some((sub, c, uv, st)) = cur {
+            let c = c.ok_or_else(|| Error::format(&side, "counts", "missing"))?;
+            let geometry = SlabGeometry {
+                uv: uv.ok_or_else(|| Error::format(&side, "uv", "missing"))?,
+                st: st.ok_or_else(|| Error::format(&side, "st", "missing"))?,
+            };
+            let sd = dir.join(&sub);
+            let paths: Vec<PathBuf> = (0..c.nt).flat_map(|t| (0..c.ns).map(move |s| (s, t))).map(|(s, t)| sd.join(st_image_name(s, t))).collect();
+            require_files(&paths)?;
+            let (counts, samples) = load_images(&paths, c.ns, c.nt, limits, dir)?;
+            if counts != c {
+                return Err(Error::format(&side, "counts", format!("says {c}, images give {counts}")));
+            }
+            lf.slabs.push(Slab::from_samples(geometry, counts, samples)?);
+        }
+        Ok(())
+    };
+    for (ln, line) in text.lines().enumerate() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        let field = |name: &str| format!("line {}: {name}", ln + 1);
+        match w.first().copied() {
+            None => {}
+            Some("lumitex-grid") => {
+                if w.get(1) != Some(&"1") {
+                    return Err(Error::format(&side, field("lumitex-grid"), "unsupported version"));
+                }
+            }
+            Some("slab") => {
+                finish(cur.take(), &mut lf)?;
+                if lf.slabs.len() >= limits.max_slabs as usize {
+                    return Err(Error::limit(&side, "slab", lf.slabs.len() as u128 + 1, limits.max_slabs as u128));
+                }
+                let sub = w.get(1).ok_or_else(|| Error::format(&side, field("slab"), "missing folder"))?;
+                if sub.contains("..") || sub.starts_with('/') {
+                    return Err(Error::format(&side, field("slab"), "folder must be inside the grid folder"));
+                }
+                cur = Some((sub.to_string(), None, None, None));
+            }
+            Some(k @ ("counts" | "uv" | "st")) => {
+                let c = cur.as_mut().ok_or_else(|| Error::format(&side, field(k), "before any `slab` line"))?;
+                match k {
+                    "counts" => {
+                        let n: Vec<u32> = w[1..].iter().filter_map(|x| x.parse().ok()).collect();
+                        if n.len() != 4 || w.len() != 5 {
+                            return Err(Error::format(&side, field("counts"), "expected 4 integers nu nv ns nt"));
+                        }
+                        c.1 = Some(Counts::new(n[0], n[1], n[2], n[3]));
+                    }
+                    "uv" => c.2 = Some(parse_plane(&side, &field("uv"), &w[1..])?),
+                    _ => c.3 = Some(parse_plane(&side, &field("st"), &w[1..])?),
+                }
+            }
+            Some("meta") => {
+                let rest = line.trim_start().strip_prefix("meta").unwrap_or("").trim_start();
+                if let Some((k, v)) = rest.split_once('=') {
+                    lf.metadata.push((k.trim().to_string(), v.trim().to_string()));
+                }
+            }
+            Some(other) => return Err(Error::format(&side, field(other), "unknown keyword")),
+        }
+    }
+    finish(cur.take(), &mut lf)?;
+    if lf.slabs.is_empty() {
+        return Err(Error::format(&side, "slab", "no slab"));
+    }
+    Ok(lf)
+}
+
+/// File name of ST camera (s, t) in an exported grid.
+pub fn st_image_name(s: u32, t: u32) -> String {
+    format!("st_{t:04}_{s:04}.png")
+}
+
+/// Exports every slab as one PNG per ST camera (`slab<k>/st_TTTT_SSSS.png`), a contact
+/// sheet per slab (`slab<k>/sheet.png`) and the `lumitex-grid.txt` sidecar with the
+/// exact geometry, so that importing the folder gives back the same light field.
+pub fn export_grid(field: &LightField, dir: &Path) -> Result<Vec<PathBuf>> {
+    create_dir(dir)?;
+    let mut side = String::from("lumitex-grid 1\n");
+    for (k, v) in &field.metadata {
+        if !k.contains('=') && !k.contains('\n') && !v.contains('\n') {
+            side += &format!("meta {k} = {v}\n");
+        }
+    }
+    let mut written = Vec::new();
+    for (k, slab) in field.slabs.iter().enumerate() {
+        let sub = format!("slab{k}");
+        let sd = dir.join(&sub);
+        create_dir(&sd)?;
+        let c = slab.counts();
+        side += &format!(
+            "slab {sub}\ncounts {} {} {} {}\nuv {}\nst {}\n",
+            c.nu, c.nv, c.ns, c.nt,
+            fmt_plane(&slab.geometry.uv),
+            fmt_plane(&slab.geometry.st)
+        );
+        let files: Vec<(u32, u32)> = (0..c.nt).flat_map(|t| (0..c.ns).map(move |s| (s, t))).collect();
+        files.par_iter().try_for_each(|&(s, t)| {
+            save_png_rgba8(&sd.join(st_image_name(s, t)), c.nu, c.nv, slab.st_image(s, t).as_flattened())
+        })?;
+        written.extend(files.iter().map(|&(s, t)| sd.join(st_image_name(s, t))));
+        let (w, h, px) = contact_sheet(slab, 4096);
+        let sp = sd.join("sheet.png");
+        save_png_rgba8(&sp, w, h, &px)?;
+        written.push(sp);
+    }
+    let sp = dir.join(SIDECAR);
+    write_atomic(&sp, |w| w.write_all(side.as_bytes()).map_err(|e| Error::io(&sp, "writing", e)))?;
+    written.push(sp);
+    Ok(written)
+}
+
+/// A mosaic of all ST images of a slab (thesis Fig 3.4: "each ST image is a 2D slice of
+/// the 4D light field"): s across, t down, separated by a 1-pixel dark gutter, each image
+/// subsampled by the smallest integer step that keeps the sheet within `max_side`.
+/// Returns (width, height, RGBA8).
+pub fn contact_sheet(slab: &Slab, max_side: u32) -> (u32, u32, Vec<u8>) {
+    let c = slab.counts();
+    let max_side = max_side.max(c.ns.max(c.nt) * 2);
+    let mut step = 1u32;
+    let size = |step: u32| {
+        let w = c.nu.div_ceil(step);
+        let h = c.nv.div_ceil(step);
+        (w, h, c.ns * (w + 1) + 1, c.nt * (h + 1) + 1)
+    };
+    while size(step).2 > max_side || size(step).3 > max_side {
+        step += 1;
+    }
+    let (iw, ih, sw, sh) = size(step);
+    let mut px = vec![0u8; sw as usize * sh as usize * 4];
+    for p in px.chunks_exact_mut(4) {
+        p.copy_from_slice(&[24, 24, 24, 255]);
+    }
+    for t in 0..c.nt {
+        for s in 0..c.ns {
+            let img = slab.st_image(s, t);
+            let (ox, oy) = (1 + s * (iw + 1), 1 + t * (ih + 1));
+            for y in 0..ih {
+                for x in 0..iw {
+                    let src = img[(y * step * c.nu + x * step) as usize];
+                    let i = (((oy + y) * sw + ox + x) * 4) as usize;
+                    px[i..i + 4].copy_from_slice(&src);
+                }
+            }
+        }
+    }
+    (sw, sh, px)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_expand() {
+        assert_eq!(expand_pattern("cam_{t}_{s:03}.png", 5, 2, 0).unwrap(), "cam_2_005.png");
+        assert_eq!(expand_pattern("{i:04}.png", 0, 0, 17).unwrap(), "0017.png");
+        assert!(expand_pattern("x.png", 0, 0, 0).unwrap_err().to_string().contains("placeholder"));
+        assert!(expand_pattern("{q}.png", 0, 0, 0).unwrap_err().to_string().contains("{q}"));
+    }
+
+    #[test]
+    fn stanford_names_parse() {
+        assert_eq!(parse_stanford_name("out_01_02_-859.5_1023.25.png"), Some((1, 2, -859.5, 1023.25)));
+        assert_eq!(parse_stanford_name("out_01_02_-859.5_1023.25_.png"), Some((1, 2, -859.5, 1023.25)));
+        assert_eq!(parse_stanford_name("out_01_02.png"), None);
+        assert_eq!(parse_stanford_name("in_01_02_1_2.png"), None);
+    }
+}

@@ -1,0 +1,400 @@
+//! The light slab (thesis 2.2.1, Fig 2.3; Levoy & Hanrahan 1996): two parallelograms,
+//! the UV focal plane at the captured surface and the ST camera plane furthest from it,
+//! with a grid of RGBA8 samples over both. A light field is a list of slabs.
+
+use glam::Vec3;
+
+use crate::error::{Error, Limits, Result};
+use std::path::Path;
+
+/// A ray: origin and direction (not necessarily unit length).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub origin: Vec3,
+    pub dir: Vec3,
+}
+
+impl Ray {
+    pub fn new(origin: Vec3, dir: Vec3) -> Self {
+        Ray { origin, dir }
+    }
+    /// The point at parameter `t`.
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.origin + self.dir * t
+    }
+}
+
+/// A parallelogram `origin + a·edge_a + b·edge_b`, (a, b) ∈ [0, 1]², or — when
+/// `at_infinity` — the same expression read as a set of *directions* (homogeneous w = 0
+/// in `.lif` geometry): a ray meets such a plane at the point at infinity of its direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    pub origin: Vec3,
+    /// Direction of increasing first coordinate (u on the UV plane, s on the ST plane).
+    pub edge_a: Vec3,
+    /// Direction of increasing second coordinate (v or t).
+    pub edge_b: Vec3,
+    pub at_infinity: bool,
+}
+
+/// What a ray meets on a plane: the plane coordinates and the ray parameter
+/// (`f32::INFINITY` for a plane at infinity).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneHit {
+    pub a: f32,
+    pub b: f32,
+    pub t: f32,
+}
+
+impl Plane {
+    /// A finite parallelogram.
+    pub fn new(origin: Vec3, edge_a: Vec3, edge_b: Vec3) -> Self {
+        Plane {
+            origin,
+            edge_a,
+            edge_b,
+            at_infinity: false,
+        }
+    }
+
+    /// The point (or direction) at plane coordinates (a, b).
+    pub fn point(&self, a: f32, b: f32) -> Vec3 {
+        self.origin + self.edge_a * a + self.edge_b * b
+    }
+
+    /// Unnormalised normal `edge_a × edge_b`.
+    pub fn normal(&self) -> Vec3 {
+        self.edge_a.cross(self.edge_b)
+    }
+
+    /// Centre of the parallelogram.
+    pub fn centre(&self) -> Vec3 {
+        self.point(0.5, 0.5)
+    }
+
+    /// Checks that the plane is usable: finite numbers and non-parallel edges.
+    pub fn validate(&self, file: &Path, field: &str) -> Result<()> {
+        let all = [self.origin, self.edge_a, self.edge_b];
+        if all.iter().any(|v| !v.is_finite()) {
+            return Err(Error::format(file, field, "geometry is not finite (NaN or inf)"));
+        }
+        let n = self.normal();
+        let scale = self.edge_a.length() * self.edge_b.length();
+        if !(scale > 0.0) || n.length() <= 1e-9 * scale {
+            return Err(Error::format(
+                file,
+                field,
+                "edges are zero or parallel: the parallelogram has no area",
+            ));
+        }
+        if self.at_infinity && self.origin.dot(n).abs() <= 1e-9 * scale * self.origin.length() {
+            return Err(Error::format(
+                file,
+                field,
+                "plane at infinity: its directions span a plane through the origin",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A plane prepared for fast ray intersection: normal and dual edge vectors, so that a
+/// point x on the plane has coordinates a = da·(x − o), b = db·(x − o).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PlaneFrame {
+    origin: Vec3,
+    normal: Vec3,
+    unit_normal: Vec3,
+    da: Vec3,
+    db: Vec3,
+    at_infinity: bool,
+}
+
+impl PlaneFrame {
+    pub(crate) fn new(p: &Plane) -> Self {
+        let n = p.normal();
+        let bn = p.edge_b.cross(n);
+        let na = n.cross(p.edge_a);
+        PlaneFrame {
+            origin: p.origin,
+            normal: n,
+            unit_normal: n.normalize_or_zero(),
+            da: bn / p.edge_a.dot(bn),
+            db: na / p.edge_b.dot(na),
+            at_infinity: p.at_infinity,
+        }
+    }
+
+    /// Intersects a ray. A finite plane: solve n·(o_r + λd − o) = 0. A plane at infinity:
+    /// find μ with μd = o + a·edge_a + b·edge_b (projective, either sign of μ).
+    #[inline]
+    pub(crate) fn hit(&self, ray: &Ray) -> Option<PlaneHit> {
+        let nd = self.normal.dot(ray.dir);
+        if nd == 0.0 {
+            return None;
+        }
+        let (x, t) = if self.at_infinity {
+            let mu = self.normal.dot(self.origin) / nd;
+            (ray.dir * mu, f32::INFINITY)
+        } else {
+            let lambda = self.normal.dot(self.origin - ray.origin) / nd;
+            (ray.origin + ray.dir * lambda, lambda)
+        };
+        let rel = x - self.origin;
+        let h = PlaneHit {
+            a: self.da.dot(rel),
+            b: self.db.dot(rel),
+            t,
+        };
+        (h.a.is_finite() && h.b.is_finite()).then_some(h)
+    }
+
+    /// |cos| of the angle between the ray and the plane normal.
+    #[inline]
+    pub(crate) fn cos_incidence(&self, dir: Vec3) -> f32 {
+        (self.unit_normal.dot(dir) / dir.length()).abs()
+    }
+}
+
+/// The two planes of a slab, in the thesis's naming: `uv` is the focal plane at the
+/// surface, `st` the camera plane (lightpack and the Lumigraph swap the names).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlabGeometry {
+    pub uv: Plane,
+    pub st: Plane,
+}
+
+/// Sample counts of a slab: nu × nv samples on the UV plane (pixels of each camera image),
+/// ns × nt on the ST plane (cameras).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Counts {
+    pub nu: u32,
+    pub nv: u32,
+    pub ns: u32,
+    pub nt: u32,
+}
+
+impl Counts {
+    pub fn new(nu: u32, nv: u32, ns: u32, nt: u32) -> Self {
+        Counts { nu, nv, ns, nt }
+    }
+    /// Samples in one ST camera's UV image.
+    pub fn uv_len(&self) -> usize {
+        self.nu as usize * self.nv as usize
+    }
+    /// Number of ST cameras.
+    pub fn st_len(&self) -> usize {
+        self.ns as usize * self.nt as usize
+    }
+    /// Total samples.
+    pub fn len(&self) -> usize {
+        self.uv_len() * self.st_len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Linear sample index in the `[t][s][v][u]` layout.
+    #[inline]
+    pub fn index(&self, u: u32, v: u32, s: u32, t: u32) -> usize {
+        ((t as usize * self.ns as usize + s as usize) * self.nv as usize + v as usize)
+            * self.nu as usize
+            + u as usize
+    }
+    pub fn as_array(&self) -> [u32; 4] {
+        [self.nu, self.nv, self.ns, self.nt]
+    }
+}
+
+impl std::fmt::Display for Counts {
+    /// `UxVxSxT`, the notation of the thesis's Table 2.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}x{}x{}", self.nu, self.nv, self.ns, self.nt)
+    }
+}
+
+/// Sample position of sample `i` of `n` along one axis: (i + 0.5) / n.
+#[inline]
+pub fn sample_position(i: u32, n: u32) -> f32 {
+    (i as f32 + 0.5) / n as f32
+}
+
+/// Validates geometry and counts of an in-memory slab; returns its byte size.
+fn check_slab(geometry: &SlabGeometry, counts: Counts) -> Result<usize> {
+    let memory = Path::new("<memory>");
+    geometry.uv.validate(memory, "geometry_uv")?;
+    geometry.st.validate(memory, "geometry_st")?;
+    Limits::default().check_counts(memory, "slab", counts.as_array().map(u64::from))
+}
+
+/// One light slab: geometry, counts and RGBA8 samples (sRGB colour, straight alpha),
+/// laid out `[t][s][v][u]` so that each (s, t) addresses one contiguous UV image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Slab {
+    pub geometry: SlabGeometry,
+    counts: Counts,
+    samples: Vec<[u8; 4]>,
+}
+
+impl Slab {
+    /// A slab of the given geometry and counts, every sample transparent black.
+    pub fn new(geometry: SlabGeometry, counts: Counts) -> Result<Self> {
+        let bytes = check_slab(&geometry, counts)?;
+        Ok(Slab {
+            geometry,
+            counts,
+            samples: vec![[0; 4]; bytes / 4],
+        })
+    }
+
+    /// A slab over existing samples; `samples.len()` must equal `counts.len()`.
+    pub fn from_samples(
+        geometry: SlabGeometry,
+        counts: Counts,
+        samples: Vec<[u8; 4]>,
+    ) -> Result<Self> {
+        check_slab(&geometry, counts)?;
+        if samples.len() != counts.len() {
+            return Err(Error::param(
+                "samples",
+                format!(
+                    "{} samples given, counts {} need {}",
+                    samples.len(),
+                    counts,
+                    counts.len()
+                ),
+            ));
+        }
+        Ok(Slab {
+            geometry,
+            counts,
+            samples,
+        })
+    }
+
+    pub fn counts(&self) -> Counts {
+        self.counts
+    }
+    pub fn samples(&self) -> &[[u8; 4]] {
+        &self.samples
+    }
+    pub fn samples_mut(&mut self) -> &mut [[u8; 4]] {
+        &mut self.samples
+    }
+    pub fn into_samples(self) -> Vec<[u8; 4]> {
+        self.samples
+    }
+
+    /// The sample at integer indices.
+    #[inline]
+    pub fn get(&self, u: u32, v: u32, s: u32, t: u32) -> [u8; 4] {
+        self.samples[self.counts.index(u, v, s, t)]
+    }
+
+    /// The UV image of ST camera (s, t): nu·nv samples, rows of u.
+    pub fn st_image(&self, s: u32, t: u32) -> &[[u8; 4]] {
+        let start = self.counts.index(0, 0, s, t);
+        &self.samples[start..start + self.counts.uv_len()]
+    }
+
+    /// Mutable UV image of ST camera (s, t).
+    pub fn st_image_mut(&mut self, s: u32, t: u32) -> &mut [[u8; 4]] {
+        let start = self.counts.index(0, 0, s, t);
+        let n = self.counts.uv_len();
+        &mut self.samples[start..start + n]
+    }
+
+    /// Raw bytes of the samples (RGBA8, `[t][s][v][u]`).
+    pub fn bytes(&self) -> &[u8] {
+        // SAFETY-free reinterpretation: [u8; 4] has alignment 1 and no padding.
+        self.samples.as_flattened()
+    }
+}
+
+/// A light field: one or more slabs (1 for a light texture, 6 around an object as in
+/// Levoy's cube), plus free-form metadata carried by the containers.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct LightField {
+    pub slabs: Vec<Slab>,
+    /// Free-form key/value metadata (creator, capture parameters, ...).
+    pub metadata: Vec<(String, String)>,
+}
+
+impl LightField {
+    pub fn new(slabs: Vec<Slab>) -> Self {
+        LightField {
+            slabs,
+            metadata: Vec::new(),
+        }
+    }
+
+    /// Total decoded sample bytes over all slabs.
+    pub fn raw_bytes(&self) -> u64 {
+        self.slabs.iter().map(|s| s.bytes().len() as u64).sum()
+    }
+
+    /// Value of a metadata key, if present.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finite_plane_hit_gives_coordinates_and_distance() {
+        let p = Plane::new(Vec3::ZERO, Vec3::X * 2.0, Vec3::Y * 4.0);
+        let f = PlaneFrame::new(&p);
+        let h = f
+            .hit(&Ray::new(Vec3::new(1.0, 1.0, 5.0), Vec3::new(0.0, 0.0, -2.0)))
+            .unwrap();
+        assert!((h.a - 0.5).abs() < 1e-6 && (h.b - 0.25).abs() < 1e-6);
+        assert!((h.t - 2.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn plane_at_infinity_is_hit_by_direction_only() {
+        let p = Plane {
+            origin: Vec3::new(-1.0, -1.0, -1.0),
+            edge_a: Vec3::X * 2.0,
+            edge_b: Vec3::Y * 2.0,
+            at_infinity: true,
+        };
+        let f = PlaneFrame::new(&p);
+        for origin in [Vec3::ZERO, Vec3::new(5.0, -3.0, 2.0)] {
+            let h = f.hit(&Ray::new(origin, Vec3::new(0.5, 0.0, -1.0))).unwrap();
+            assert!((h.a - 0.75).abs() < 1e-6 && (h.b - 0.5).abs() < 1e-6, "{h:?}");
+            assert_eq!(h.t, f32::INFINITY);
+        }
+    }
+
+    #[test]
+    fn parallel_ray_misses() {
+        let f = PlaneFrame::new(&Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y));
+        assert!(f.hit(&Ray::new(Vec3::Z, Vec3::X)).is_none());
+    }
+
+    #[test]
+    fn layout_is_t_s_v_u() {
+        let c = Counts::new(3, 2, 4, 5);
+        assert_eq!(c.index(1, 0, 0, 0), 1);
+        assert_eq!(c.index(0, 1, 0, 0), 3);
+        assert_eq!(c.index(0, 0, 1, 0), 6);
+        assert_eq!(c.index(0, 0, 0, 1), 24);
+        assert_eq!(c.index(2, 1, 3, 4), c.len() - 1);
+    }
+
+    #[test]
+    fn degenerate_geometry_is_rejected() {
+        let g = SlabGeometry {
+            uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::X),
+            st: Plane::new(Vec3::Z, Vec3::X, Vec3::Y),
+        };
+        let e = Slab::from_samples(g, Counts::new(1, 1, 1, 1), vec![[0; 4]]).unwrap_err();
+        assert!(e.to_string().contains("geometry_uv"), "{e}");
+    }
+}

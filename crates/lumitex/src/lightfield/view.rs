@@ -1,0 +1,269 @@
+//! New views of a light field (thesis 2.2.1, Fig 2.6): each ray through the virtual
+//! camera's centre of projection and a pixel is intersected with UV at (u, v) and ST at
+//! (s, t), and Image(x, y) = L(u, v, s, t).
+
+use glam::{Vec3, Vec4};
+use rayon::prelude::*;
+
+use super::sample::Filter;
+use super::slab::{LightField, PlaneFrame, Ray};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+
+/// Largest image side accepted by cameras (pixels).
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+
+/// A pinhole camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view in degrees.
+    pub fov_deg: f32,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// A camera with its frame precomputed.
+#[derive(Clone, Copy, Debug)]
+pub struct CameraRays {
+    eye: Vec3,
+    forward: Vec3,
+    right: Vec3,
+    up: Vec3,
+    width: u32,
+    height: u32,
+}
+
+impl Camera {
+    /// Checks the parameters and precomputes the camera frame.
+    pub fn rays(&self) -> Result<CameraRays> {
+        for (name, v) in [("eye", self.eye), ("look-at", self.look_at), ("up", self.up)] {
+            if !v.is_finite() {
+                return Err(Error::param(name, format!("{v} is not finite")));
+            }
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+            return Err(Error::param(
+                "fov",
+                format!("{} degrees is outside (0, 180)", self.fov_deg),
+            ));
+        }
+        for (name, n) in [("width", self.width), ("height", self.height)] {
+            if n == 0 || n > MAX_IMAGE_SIDE {
+                return Err(Error::param(
+                    format!("size.{name}"),
+                    format!("{n} is outside 1..={MAX_IMAGE_SIDE}"),
+                ));
+            }
+        }
+        let forward = (self.look_at - self.eye).normalize_or_zero();
+        if forward == Vec3::ZERO {
+            return Err(Error::param("look-at", "equals the eye: no view direction"));
+        }
+        let right = forward.cross(self.up).normalize_or_zero();
+        if right == Vec3::ZERO {
+            return Err(Error::param("up", "is parallel to the view direction"));
+        }
+        let up = right.cross(forward);
+        let half = (self.fov_deg.to_radians() * 0.5).tan();
+        let aspect = self.width as f32 / self.height as f32;
+        Ok(CameraRays {
+            eye: self.eye,
+            forward,
+            right: right * half * aspect,
+            up: up * half,
+            width: self.width,
+            height: self.height,
+        })
+    }
+}
+
+impl CameraRays {
+    /// The ray through the centre of pixel (x, y); y = 0 is the top row.
+    #[inline]
+    pub fn ray(&self, x: u32, y: u32) -> Ray {
+        let px = 2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0;
+        let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
+        Ray::new(self.eye, self.forward + self.right * px + self.up * py)
+    }
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+}
+
+/// The four light field coordinates of a ray in one slab.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Uvst {
+    pub slab: usize,
+    pub u: f32,
+    pub v: f32,
+    pub s: f32,
+    pub t: f32,
+}
+
+/// A light field prepared for ray queries: the plane frames of every slab.
+pub struct Viewer<'a> {
+    field: &'a LightField,
+    frames: Vec<(PlaneFrame, PlaneFrame)>,
+}
+
+impl<'a> Viewer<'a> {
+    pub fn new(field: &'a LightField) -> Self {
+        let frames = field
+            .slabs
+            .iter()
+            .map(|s| (PlaneFrame::new(&s.geometry.uv), PlaneFrame::new(&s.geometry.st)))
+            .collect();
+        Viewer { field, frames }
+    }
+
+    /// (u, v, s, t) of the slab that serves the ray: both plane hits inside [0, 1]², the
+    /// ray travelling from the ST (camera) side to the UV (focal) side when both planes are
+    /// finite, and among several such slabs the one whose UV plane the ray meets most
+    /// nearly perpendicularly. `None`: the ray is background.
+    #[inline]
+    pub fn locate(&self, ray: &Ray) -> Option<Uvst> {
+        let inside = |x: f32| (0.0..=1.0).contains(&x);
+        let mut best: Option<(f32, Uvst)> = None;
+        for (i, (uv, st)) in self.frames.iter().enumerate() {
+            let (Some(h_uv), Some(h_st)) = (uv.hit(ray), st.hit(ray)) else {
+                continue;
+            };
+            if !(inside(h_uv.a) && inside(h_uv.b) && inside(h_st.a) && inside(h_st.b)) {
+                continue;
+            }
+            if h_uv.t.is_finite() && h_st.t.is_finite() && h_st.t >= h_uv.t {
+                continue;
+            }
+            let cos = uv.cos_incidence(ray.dir);
+            if best.is_none_or(|(c, _)| cos > c) {
+                best = Some((
+                    cos,
+                    Uvst {
+                        slab: i,
+                        u: h_uv.a,
+                        v: h_uv.b,
+                        s: h_st.a,
+                        t: h_st.b,
+                    },
+                ));
+            }
+        }
+        best.map(|(_, x)| x)
+    }
+
+    /// Radiance along a ray (linear premultiplied RGBA), or `None` for background.
+    #[inline]
+    pub fn trace(&self, ray: &Ray, filter: Filter) -> Option<Vec4> {
+        self.locate(ray).map(|x| {
+            self.field.slabs[x.slab].sample(x.u, x.v, x.s, x.t, filter)
+        })
+    }
+
+    /// Renders a new view; background pixels get `background` (linear premultiplied).
+    /// Rows are rendered in parallel; every pixel depends only on its own ray, so the
+    /// result is bit-identical for any thread count.
+    pub fn render(&self, camera: &Camera, filter: Filter, background: Vec4) -> Result<Frame> {
+        let rays = camera.rays()?;
+        self.render_with(&rays, |ray| self.trace(ray, filter).unwrap_or(background))
+    }
+
+    /// Renders with a per-ray shading function (the hook animation uses).
+    pub fn render_with<F>(&self, rays: &CameraRays, shade: F) -> Result<Frame>
+    where
+        F: Fn(&Ray) -> Vec4 + Sync,
+    {
+        let mut frame = Frame::new(rays.width, rays.height)?;
+        let w = rays.width as usize;
+        frame
+            .pixels_mut()
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, px) in row.iter_mut().enumerate() {
+                    *px = shade(&rays.ray(x as u32, y as u32));
+                }
+            });
+        Ok(frame)
+    }
+}
+
+/// Convenience: a new view of `field` (transparent background).
+pub fn render_view(field: &LightField, camera: &Camera, filter: Filter) -> Result<Frame> {
+    Viewer::new(field).render(camera, filter, Vec4::ZERO)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lightfield::slab::{Counts, Plane, Slab, SlabGeometry};
+
+    fn unit_slab() -> LightField {
+        let g = SlabGeometry {
+            uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+            st: Plane::new(Vec3::new(-1.0, -1.0, 1.0), Vec3::X * 3.0, Vec3::Y * 3.0),
+        };
+        LightField::new(vec![Slab::new(g, Counts::new(2, 2, 2, 2)).unwrap()])
+    }
+
+    #[test]
+    fn locate_ray_from_st_side() {
+        let lf = unit_slab();
+        let v = Viewer::new(&lf);
+        let x = v
+            .locate(&Ray::new(Vec3::new(0.5, 0.5, 2.0), Vec3::new(0.0, 0.0, -1.0)))
+            .unwrap();
+        assert!((x.u - 0.5).abs() < 1e-6 && (x.s - 0.5).abs() < 1e-6);
+        // Same line, opposite direction: light travelling the other way is not in the slab.
+        assert!(v
+            .locate(&Ray::new(Vec3::new(0.5, 0.5, -2.0), Vec3::new(0.0, 0.0, 1.0)))
+            .is_none());
+        // Misses the UV parallelogram.
+        assert!(v
+            .locate(&Ray::new(Vec3::new(1.5, 0.5, 2.0), Vec3::new(0.0, 0.0, -1.0)))
+            .is_none());
+    }
+
+    #[test]
+    fn camera_rejects_bad_parameters() {
+        let ok = Camera {
+            eye: Vec3::Z,
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_deg: 40.0,
+            width: 4,
+            height: 4,
+        };
+        assert!(ok.rays().is_ok());
+        for (bad, field) in [
+            (Camera { fov_deg: f32::NAN, ..ok }, "fov"),
+            (Camera { fov_deg: 180.0, ..ok }, "fov"),
+            (Camera { look_at: Vec3::Z, ..ok }, "look-at"),
+            (Camera { up: Vec3::Z, ..ok }, "up"),
+            (Camera { width: 0, ..ok }, "size.width"),
+            (Camera { eye: Vec3::splat(f32::INFINITY), ..ok }, "eye"),
+        ] {
+            let e = bad.rays().unwrap_err().to_string();
+            assert!(e.starts_with(field), "{e}");
+        }
+    }
+
+    #[test]
+    fn centre_pixel_looks_at_target() {
+        let cam = Camera {
+            eye: Vec3::new(1.0, 2.0, 3.0),
+            look_at: Vec3::ZERO,
+            up: Vec3::Y,
+            fov_deg: 30.0,
+            width: 3,
+            height: 3,
+        };
+        let r = cam.rays().unwrap().ray(1, 1);
+        assert!(r.dir.normalize().dot(-cam.eye.normalize()) > 0.99999);
+    }
+}

@@ -1,0 +1,94 @@
+//! Writing files atomically: every output goes to a temporary file in the destination's
+//! folder and is renamed over the final name only once complete, so an interrupted
+//! render never leaves a half-written file under the final name.
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+
+/// Writes `path` through `write`, atomically (temp file + rename).
+pub fn write_atomic<F>(path: &Path, write: F) -> Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> Result<()>,
+{
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".lumitex-")
+        .suffix(".part")
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(path, "creating a temporary file beside it", e))?;
+    {
+        let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
+        write(&mut buf)?;
+        buf.flush().map_err(|e| Error::io(path, "writing", e))?;
+    }
+    tmp.as_file()
+        .sync_all()
+        .map_err(|e| Error::io(path, "syncing", e))?;
+    tmp.persist(path)
+        .map_err(|e| Error::io(path, "renaming the finished file into place", e.error))?;
+    Ok(())
+}
+
+/// Encodes RGBA8 pixels as PNG bytes.
+pub fn encode_png(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(rgba, width, height, image::ExtendedColorType::Rgba8)
+        .map_err(|e| Error::param("png", e.to_string()))?;
+    Ok(out)
+}
+
+use image::ImageEncoder;
+
+/// Writes RGBA8 pixels as a PNG, atomically.
+pub fn save_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    let bytes = encode_png(width, height, rgba)?;
+    write_atomic(path, |w| {
+        w.write_all(&bytes).map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
+/// Writes a frame as an 8-bit sRGB PNG with straight alpha, atomically.
+pub fn save_png(path: &Path, frame: &Frame) -> Result<()> {
+    save_png_rgba8(path, frame.width(), frame.height(), &frame.to_rgba8())
+}
+
+/// Creates a folder (and parents), naming it in the error.
+pub fn create_dir(path: &Path) -> Result<()> {
+    std::fs::create_dir_all(path).map_err(|e| Error::io(path, "creating folder", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_write_leaves_no_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.png");
+        let r = write_atomic(&p, |w| {
+            w.write_all(b"half").unwrap();
+            Err(Error::param("test", "interrupted"))
+        });
+        assert!(r.is_err());
+        assert!(!p.exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "temp file left behind");
+    }
+
+    #[test]
+    fn png_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.png");
+        let px: Vec<u8> = (0..2 * 3 * 4).map(|i| (i * 10) as u8).collect();
+        save_png_rgba8(&p, 2, 3, &px).unwrap();
+        let img = image::open(&p).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (2, 3));
+        assert_eq!(img.into_raw(), px);
+    }
+}
