@@ -1,1 +1,284 @@
-fn main(){}
+//! `lumitex`: a thin command line over the `lumitex` library. Each subcommand parses its
+//! flags and calls one function of `lumitex::app` (or `lumitex::demo`).
+//!
+//! Exit status: 0 success, 1 failure while rendering or writing, 2 bad input (flags,
+//! files, scenes).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use lumitex::glam::Vec3;
+use lumitex::lightfield::grid::{GridFormat, GridGeometry};
+use lumitex::lightfield::{Camera, Filter};
+
+#[derive(Parser)]
+#[command(
+    name = "lumitex",
+    version,
+    about = "Dynamic light textures: author, store, view, animate and tile 4D light fields (Brooks 1999)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct CameraArgs {
+    /// Eye position X,Y,Z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    eye: Vec3,
+    /// Point looked at X,Y,Z.
+    #[arg(long = "look-at", value_parser = parse_vec3, allow_hyphen_values = true)]
+    look_at: Vec3,
+    /// Up vector X,Y,Z.
+    #[arg(long, value_parser = parse_vec3, default_value = "0,1,0", allow_hyphen_values = true)]
+    up: Vec3,
+    /// Vertical field of view in degrees.
+    #[arg(long, default_value_t = 40.0)]
+    fov: f32,
+    /// Image size WxH.
+    #[arg(long, value_parser = parse_size, default_value = "512x512")]
+    size: (u32, u32),
+}
+
+impl CameraArgs {
+    fn camera(&self) -> Camera {
+        Camera {
+            eye: self.eye,
+            look_at: self.look_at,
+            up: self.up,
+            fov_deg: self.fov,
+            width: self.size.0,
+            height: self.size.1,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Slabs, sample counts, bytes raw and on disk, codec, checksum status.
+    Info { file: PathBuf },
+    /// Render a new view of a light field (lightpack's lifview).
+    View {
+        file: PathBuf,
+        #[command(flatten)]
+        camera: CameraArgs,
+        /// Reconstruction filter: nearest, uv, st or quadrilinear.
+        #[arg(long, default_value = "quadrilinear")]
+        filter: Filter,
+        /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
+        #[arg(long, value_parser = parse_vec3)]
+        background: Option<Vec3>,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Import a folder of camera images (Stanford archive, HCI benchmark, a naming pattern) as one slab.
+    Import {
+        dir: PathBuf,
+        /// stanford, hci, pattern or lumitex (detected when absent).
+        #[arg(long)]
+        format: Option<String>,
+        /// File naming for --format pattern, e.g. 'cam_{t:02}_{s:02}.png' ({s}, {t}, {i}).
+        #[arg(long)]
+        pattern: Option<String>,
+        /// Camera grid SxT for --format pattern.
+        #[arg(long, value_parser = parse_size)]
+        grid: Option<(u32, u32)>,
+        /// Distance from the camera plane to the focal plane.
+        #[arg(long)]
+        focus: Option<f32>,
+        /// Camera (ST) plane size WxH.
+        #[arg(long = "st-size", value_parser = parse_fsize)]
+        st_size: Option<(f32, f32)>,
+        /// Focal (UV) plane size WxH.
+        #[arg(long = "uv-size", value_parser = parse_fsize)]
+        uv_size: Option<(f32, f32)>,
+        /// Output .lfz or .lif.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Write one PNG per ST camera, a contact sheet and the geometry sidecar into DIR.
+    Export { file: PathBuf, dir: PathBuf },
+    /// Contact sheet of a slab's ST images (thesis Fig 3.4).
+    Sheet {
+        file: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        slab: usize,
+        /// Largest side of the sheet in pixels (ST images are subsampled to fit).
+        #[arg(long = "max-size", default_value_t = 2048)]
+        max_size: u32,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Convert between .lfz, .lif and image-grid folders (by extension; no extension = folder).
+    Convert { input: PathBuf, output: PathBuf },
+    /// Render the built-in demo with no input files.
+    Demo {
+        #[arg(short, long, default_value = "out/demo")]
+        output: PathBuf,
+    },
+}
+
+fn parse_vec3(s: &str) -> Result<Vec3, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not X,Y,Z"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vec3::new(x, y, z)),
+        _ => Err(format!("'{s}' is not three finite numbers X,Y,Z")),
+    }
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("'{s}' is not WxH"))?;
+    let w = a
+        .trim()
+        .parse::<u32>()
+        .map_err(|_| format!("'{a}' is not a positive integer"))?;
+    let h = b
+        .trim()
+        .parse::<u32>()
+        .map_err(|_| format!("'{b}' is not a positive integer"))?;
+    if w == 0 || h == 0 {
+        return Err(format!("'{s}': sizes must be at least 1"));
+    }
+    Ok((w, h))
+}
+
+fn parse_fsize(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s
+        .split_once('x')
+        .ok_or_else(|| format!("'{s}' is not WxH"))?;
+    let w = a
+        .trim()
+        .parse::<f32>()
+        .map_err(|_| format!("'{a}' is not a number"))?;
+    let h = b
+        .trim()
+        .parse::<f32>()
+        .map_err(|_| format!("'{b}' is not a number"))?;
+    if !(w > 0.0 && h > 0.0 && w.is_finite() && h.is_finite()) {
+        return Err(format!("'{s}': sizes must be positive"));
+    }
+    Ok((w, h))
+}
+
+fn run(cli: Cli) -> lumitex::Result<()> {
+    use lumitex::app;
+    match cli.command {
+        Command::Info { file } => print!("{}", app::info(&file)?),
+        Command::View {
+            file,
+            camera,
+            filter,
+            background,
+            output,
+        } => {
+            app::view(&app::ViewRequest {
+                input: file,
+                camera: camera.camera(),
+                filter,
+                background,
+                output: output.clone(),
+            })?;
+            println!("wrote {}", output.display());
+        }
+        Command::Import {
+            dir,
+            format,
+            pattern,
+            grid,
+            focus,
+            st_size,
+            uv_size,
+            output,
+        } => {
+            let format = match format.as_deref() {
+                None => None,
+                Some("stanford") => Some(GridFormat::Stanford),
+                Some("hci") => Some(GridFormat::Hci),
+                Some("lumitex") => Some(GridFormat::Lumitex),
+                Some("pattern") => {
+                    let pattern = pattern.ok_or_else(|| lumitex::Error::Param {
+                        field: "pattern".into(),
+                        message: "--format pattern needs --pattern NAME".into(),
+                    })?;
+                    let (ns, nt) = grid.ok_or_else(|| lumitex::Error::Param {
+                        field: "grid".into(),
+                        message: "--format pattern needs --grid SxT".into(),
+                    })?;
+                    Some(GridFormat::Pattern { pattern, ns, nt })
+                }
+                Some(other) => {
+                    return Err(lumitex::Error::Param {
+                        field: "format".into(),
+                        message: format!("'{other}' is not stanford, hci, pattern or lumitex"),
+                    })
+                }
+            };
+            let lf = app::import(
+                &dir,
+                format,
+                GridGeometry {
+                    focus,
+                    st_size,
+                    uv_size,
+                },
+                &output,
+            )?;
+            let c = lf.slabs[0].counts();
+            println!(
+                "imported {} ST images of {}x{} (UxVxSxT {c}) -> {}",
+                c.st_len(),
+                c.nu,
+                c.nv,
+                output.display()
+            );
+        }
+        Command::Export { file, dir } => {
+            let files = app::export(&file, &dir)?;
+            println!("wrote {} files into {}", files.len(), dir.display());
+        }
+        Command::Sheet {
+            file,
+            slab,
+            max_size,
+            output,
+        } => {
+            let (w, h) = app::sheet(&file, slab, max_size, &output)?;
+            println!("wrote {} ({w}x{h})", output.display());
+        }
+        Command::Convert { input, output } => {
+            app::convert(&input, &output)?;
+            println!("wrote {}", output.display());
+        }
+        Command::Demo { output } => {
+            let files = lumitex::demo::run(&output)?;
+            println!(
+                "lumitex demo: wrote {} files into {}:",
+                files.len(),
+                output.display()
+            );
+            for f in files {
+                println!("  {}", f.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("lumitex: error: {e}");
+            ExitCode::from(if e.is_input() { 2 } else { 1 })
+        }
+    }
+}

@@ -39,7 +39,11 @@ pub fn demo_radiance(ray: &Ray) -> Vec4 {
             let n = (p - c) / r;
             let lon = n.y.atan2(n.x);
             let stripe = ((lon * 4.0 / std::f32::consts::PI).floor() as i32).rem_euclid(2) == 0;
-            let base = if stripe { Vec3::new(0.8, 0.25, 0.1) } else { Vec3::new(0.95, 0.8, 0.3) };
+            let base = if stripe {
+                Vec3::new(0.8, 0.25, 0.1)
+            } else {
+                Vec3::new(0.95, 0.8, 0.3)
+            };
             let lit = 0.15 + 0.85 * n.dot(light).max(0.0);
             return (base * lit).extend(1.0);
         }
@@ -49,7 +53,11 @@ pub fn demo_radiance(ray: &Ray) -> Vec4 {
         let lambda = -ray.origin.z / d.z;
         let p = ray.origin + d * lambda;
         let check = ((p.x * 4.0).floor() as i32 + (p.y * 4.0).floor() as i32).rem_euclid(2) == 0;
-        let base = if check { Vec3::splat(0.7) } else { Vec3::new(0.1, 0.2, 0.35) };
+        let base = if check {
+            Vec3::splat(0.7)
+        } else {
+            Vec3::new(0.1, 0.2, 0.35)
+        };
         let to_c = c - p;
         let t = to_c.dot(light);
         let shadow = t > 0.0 && (to_c - light * t).length() < r;
@@ -62,7 +70,10 @@ pub fn demo_radiance(ray: &Ray) -> Vec4 {
 pub fn demo_field(counts: Counts) -> Result<LightField> {
     let slab = capture_slab(demo_geometry(), counts, demo_radiance)?;
     let mut lf = LightField::new(vec![slab]);
-    lf.metadata.push(("scene".into(), "lumitex demo: sphere over checkered floor".into()));
+    lf.metadata.push((
+        "scene".into(),
+        "lumitex demo: sphere over checkered floor".into(),
+    ));
     Ok(lf)
 }
 

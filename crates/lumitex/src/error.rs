@@ -63,7 +63,11 @@ impl Error {
         }
     }
 
-    pub(crate) fn format(file: &Path, field: impl Into<String>, message: impl Into<String>) -> Self {
+    pub(crate) fn format(
+        file: &Path,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         Error::Format {
             file: file.to_path_buf(),
             field: field.into(),

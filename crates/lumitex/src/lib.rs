@@ -9,6 +9,7 @@
 //! ([`lightfield::container`], [`lightfield::lif`], [`lightfield::grid`]) → views
 //! ([`lightfield::view`]) → [`frame::Frame`] → [`output`].
 
+pub mod app;
 pub mod author;
 pub mod color;
 pub mod demo;
@@ -18,3 +19,4 @@ pub mod lightfield;
 pub mod output;
 
 pub use error::{Error, Limits, Result};
+pub use glam;

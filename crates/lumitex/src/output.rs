@@ -50,7 +50,8 @@ use image::ImageEncoder;
 pub fn save_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
     let bytes = encode_png(width, height, rgba)?;
     write_atomic(path, |w| {
-        w.write_all(&bytes).map_err(|e| Error::io(path, "writing", e))
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
     })
 }
 
@@ -78,7 +79,11 @@ mod tests {
         });
         assert!(r.is_err());
         assert!(!p.exists());
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "temp file left behind");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            0,
+            "temp file left behind"
+        );
     }
 
     #[test]

@@ -39,7 +39,10 @@ where
         .par_chunks_mut(uv_len)
         .enumerate()
         .for_each(|(k, img)| {
-            let (s, t) = ((k % counts.ns as usize) as u32, (k / counts.ns as usize) as u32);
+            let (s, t) = (
+                (k % counts.ns as usize) as u32,
+                (k / counts.ns as usize) as u32,
+            );
             for v in 0..counts.nv {
                 for u in 0..counts.nu {
                     let ray = sample_ray(&geometry, counts, u, v, s, t);

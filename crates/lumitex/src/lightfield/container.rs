@@ -180,7 +180,11 @@ impl<'a> Cursor<'a> {
             .map_err(|_| Error::format(self.file, field, "is not valid UTF-8"))
     }
     fn vec3(&mut self, field: &str) -> Result<Vec3> {
-        Ok(Vec3::new(self.f32(field)?, self.f32(field)?, self.f32(field)?))
+        Ok(Vec3::new(
+            self.f32(field)?,
+            self.f32(field)?,
+            self.f32(field)?,
+        ))
     }
     fn plane(&mut self, field: &str) -> Result<Plane> {
         let origin = self.vec3(&format!("{field}.origin"))?;
@@ -188,7 +192,11 @@ impl<'a> Cursor<'a> {
         let edge_b = self.vec3(&format!("{field}.edge_b"))?;
         let inf = self.u8(&format!("{field}.at_infinity"))?;
         if inf > 1 {
-            return Err(Error::format(self.file, format!("{field}.at_infinity"), format!("{inf} is not 0 or 1")));
+            return Err(Error::format(
+                self.file,
+                format!("{field}.at_infinity"),
+                format!("{inf} is not 0 or 1"),
+            ));
         }
         let p = Plane {
             origin,
@@ -218,12 +226,25 @@ fn put_plane(out: &mut Vec<u8>, p: &Plane) {
 }
 
 /// Parses the fixed prefix and the header from the start of a file.
-fn parse_header(file: &Path, data: &[u8], file_len: u64, limits: &Limits) -> Result<(Header, usize)> {
+fn parse_header(
+    file: &Path,
+    data: &[u8],
+    file_len: u64,
+    limits: &Limits,
+) -> Result<(Header, usize)> {
     if data.len() < 16 {
-        return Err(Error::format(file, "magic", format!("file is {} bytes, too short for an .lfz header", data.len())));
+        return Err(Error::format(
+            file,
+            "magic",
+            format!("file is {} bytes, too short for an .lfz header", data.len()),
+        ));
     }
     if data[..8] != MAGIC {
-        return Err(Error::format(file, "magic", "not an .lfz file (bad signature)"));
+        return Err(Error::format(
+            file,
+            "magic",
+            "not an .lfz file (bad signature)",
+        ));
     }
     let major = u16::from_le_bytes([data[8], data[9]]);
     let minor = u16::from_le_bytes([data[10], data[11]]);
@@ -231,28 +252,46 @@ fn parse_header(file: &Path, data: &[u8], file_len: u64, limits: &Limits) -> Res
         return Err(Error::format(
             file,
             "version",
-            format!("version {major}.{minor} is not supported (this lumitex reads {VERSION_MAJOR}.x)"),
+            format!(
+                "version {major}.{minor} is not supported (this lumitex reads {VERSION_MAJOR}.x)"
+            ),
         ));
     }
     let header_len = u32::from_le_bytes([data[12], data[13], data[14], data[15]]);
     if header_len > MAX_HEADER_LEN {
-        return Err(Error::limit(file, "header_len", header_len as u128, MAX_HEADER_LEN as u128));
+        return Err(Error::limit(
+            file,
+            "header_len",
+            header_len as u128,
+            MAX_HEADER_LEN as u128,
+        ));
     }
     let end = 16 + header_len as usize + 4;
     if data.len() < end {
         return Err(Error::format(
             file,
             "header",
-            format!("truncated: header needs {end} bytes, file has {}", data.len()),
+            format!(
+                "truncated: header needs {end} bytes, file has {}",
+                data.len()
+            ),
         ));
     }
     let hbytes = &data[16..16 + header_len as usize];
     let crc_bytes = &data[16 + header_len as usize..end];
     let crc = u32::from_le_bytes([crc_bytes[0], crc_bytes[1], crc_bytes[2], crc_bytes[3]]);
     if crc32fast::hash(hbytes) != crc {
-        return Err(Error::format(file, "header_crc", "header checksum mismatch: the file is corrupt"));
+        return Err(Error::format(
+            file,
+            "header_crc",
+            "header checksum mismatch: the file is corrupt",
+        ));
     }
-    let mut c = Cursor { data: hbytes, pos: 0, file };
+    let mut c = Cursor {
+        data: hbytes,
+        pos: 0,
+        file,
+    };
     let creator = c.str("creator")?;
     let n_meta = c.u32("n_meta")?;
     let mut metadata = Vec::new();
@@ -263,27 +302,57 @@ fn parse_header(file: &Path, data: &[u8], file_len: u64, limits: &Limits) -> Res
     }
     let n_slabs = c.u32("n_slabs")?;
     if n_slabs > limits.max_slabs {
-        return Err(Error::limit(file, "n_slabs", n_slabs as u128, limits.max_slabs as u128));
+        return Err(Error::limit(
+            file,
+            "n_slabs",
+            n_slabs as u128,
+            limits.max_slabs as u128,
+        ));
     }
     let mut slabs = Vec::new();
     for k in 0..n_slabs {
         let f = |name: &str| format!("slab[{k}].{name}");
         let uv = c.plane(&f("uv"))?;
         let st = c.plane(&f("st"))?;
-        let counts = Counts::new(c.u32(&f("nu"))?, c.u32(&f("nv"))?, c.u32(&f("ns"))?, c.u32(&f("nt"))?);
-        limits.check_counts(file, &format!("slab[{k}]"), counts.as_array().map(u64::from))?;
+        let counts = Counts::new(
+            c.u32(&f("nu"))?,
+            c.u32(&f("nv"))?,
+            c.u32(&f("ns"))?,
+            c.u32(&f("nt"))?,
+        );
+        limits.check_counts(
+            file,
+            &format!("slab[{k}]"),
+            counts.as_array().map(u64::from),
+        )?;
         let fmt = c.u8(&f("sample_format"))?;
         if fmt != FORMAT_RGBA8 {
-            return Err(Error::format(file, f("sample_format"), format!("sample format {fmt} is not supported (known: 1 RGBA8)")));
+            return Err(Error::format(
+                file,
+                f("sample_format"),
+                format!("sample format {fmt} is not supported (known: 1 RGBA8)"),
+            ));
         }
         let codec = Codec::from_id(c.u8(&f("codec"))?, file, &f("codec"))?;
         let params = c.bytes(&f("codec_params"))?;
         if !params.is_empty() {
-            return Err(Error::format(file, f("codec_params"), format!("{} bytes of parameters for codec {} which takes none", params.len(), codec.name())));
+            return Err(Error::format(
+                file,
+                f("codec_params"),
+                format!(
+                    "{} bytes of parameters for codec {} which takes none",
+                    params.len(),
+                    codec.name()
+                ),
+            ));
         }
         let n_chunks = c.u32(&f("n_chunks"))?;
         if n_chunks as usize != counts.st_len() {
-            return Err(Error::format(file, f("n_chunks"), format!("{n_chunks} chunks, but ns·nt = {}", counts.st_len())));
+            return Err(Error::format(
+                file,
+                f("n_chunks"),
+                format!("{n_chunks} chunks, but ns·nt = {}", counts.st_len()),
+            ));
         }
         let raw_len = counts.uv_len() as u64 * 4;
         let mut chunks = Vec::with_capacity(n_chunks as usize);
@@ -300,26 +369,67 @@ fn parse_header(file: &Path, data: &[u8], file_len: u64, limits: &Limits) -> Res
                 return Err(Error::format(
                     file,
                     cf("offset"),
-                    format!("chunk at {}+{} lies outside the file ({} bytes)", e.offset, e.stored_len, file_len),
+                    format!(
+                        "chunk at {}+{} lies outside the file ({} bytes)",
+                        e.offset, e.stored_len, file_len
+                    ),
                 ));
             }
             if codec == Codec::Raw && e.stored_len != raw_len {
-                return Err(Error::format(file, cf("stored_len"), format!("{} bytes, a raw ST image of {}x{} is {raw_len}", e.stored_len, counts.nu, counts.nv)));
+                return Err(Error::format(
+                    file,
+                    cf("stored_len"),
+                    format!(
+                        "{} bytes, a raw ST image of {}x{} is {raw_len}",
+                        e.stored_len, counts.nu, counts.nv
+                    ),
+                ));
             }
             chunks.push(e);
         }
-        slabs.push(SlabHeader { geometry: SlabGeometry { uv, st }, counts, codec, chunks });
+        slabs.push(SlabHeader {
+            geometry: SlabGeometry { uv, st },
+            counts,
+            codec,
+            chunks,
+        });
     }
     if c.pos != hbytes.len() {
-        return Err(Error::format(file, "header", format!("{} unexpected bytes after the last slab", hbytes.len() - c.pos)));
+        return Err(Error::format(
+            file,
+            "header",
+            format!(
+                "{} unexpected bytes after the last slab",
+                hbytes.len() - c.pos
+            ),
+        ));
     }
-    Ok((Header { version: (major, minor), creator, metadata, slabs }, end))
+    Ok((
+        Header {
+            version: (major, minor),
+            creator,
+            metadata,
+            slabs,
+        },
+        end,
+    ))
 }
 
 /// Decodes one stored chunk into `dst` (the raw RGBA8 bytes of one ST image).
-fn decode_chunk(file: &Path, field: &str, codec: Codec, e: &ChunkEntry, stored: &[u8], dst: &mut [u8]) -> Result<()> {
+fn decode_chunk(
+    file: &Path,
+    field: &str,
+    codec: Codec,
+    e: &ChunkEntry,
+    stored: &[u8],
+    dst: &mut [u8],
+) -> Result<()> {
     if crc32fast::hash(stored) != e.crc_stored {
-        return Err(Error::format(file, field, "stored checksum mismatch: the chunk is corrupt"));
+        return Err(Error::format(
+            file,
+            field,
+            "stored checksum mismatch: the chunk is corrupt",
+        ));
     }
     match codec {
         Codec::Raw => dst.copy_from_slice(stored),
@@ -327,12 +437,20 @@ fn decode_chunk(file: &Path, field: &str, codec: Codec, e: &ChunkEntry, stored: 
             let n = zstd::bulk::decompress_to_buffer(stored, dst)
                 .map_err(|err| Error::format(file, field, format!("zstd: {err}")))?;
             if n != dst.len() {
-                return Err(Error::format(file, field, format!("inflates to {n} bytes, expected {}", dst.len())));
+                return Err(Error::format(
+                    file,
+                    field,
+                    format!("inflates to {n} bytes, expected {}", dst.len()),
+                ));
             }
         }
     }
     if crc32fast::hash(dst) != e.crc_raw {
-        return Err(Error::format(file, field, "raw checksum mismatch after decoding"));
+        return Err(Error::format(
+            file,
+            field,
+            "raw checksum mismatch after decoding",
+        ));
     }
     Ok(())
 }
@@ -354,38 +472,74 @@ impl LfzFile {
 
     pub fn open_with(path: &Path, limits: &Limits) -> Result<Self> {
         let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, "opening", e))?;
-        let file_len = file.metadata().map_err(|e| Error::io(path, "reading metadata", e))?.len();
+        let file_len = file
+            .metadata()
+            .map_err(|e| Error::io(path, "reading metadata", e))?
+            .len();
         let mut prefix = vec![0u8; 16.min(file_len as usize)];
-        file.read_exact(&mut prefix).map_err(|e| Error::io(path, "reading", e))?;
+        file.read_exact(&mut prefix)
+            .map_err(|e| Error::io(path, "reading", e))?;
         let mut data = prefix.clone();
         if prefix.len() == 16 && prefix[..8] == MAGIC {
             let hl = u32::from_le_bytes([prefix[12], prefix[13], prefix[14], prefix[15]]) as u64;
-            let want = (16 + hl + 4).min(file_len).min(16 + MAX_HEADER_LEN as u64 + 4);
+            let want = (16 + hl + 4)
+                .min(file_len)
+                .min(16 + MAX_HEADER_LEN as u64 + 4);
             data.resize(want as usize, 0);
-            file.read_exact(&mut data[16..]).map_err(|e| Error::io(path, "reading", e))?;
+            file.read_exact(&mut data[16..])
+                .map_err(|e| Error::io(path, "reading", e))?;
         }
         let (header, _) = parse_header(path, &data, file_len, limits)?;
-        Ok(LfzFile { path: path.to_path_buf(), file, header, file_len })
+        Ok(LfzFile {
+            path: path.to_path_buf(),
+            file,
+            header,
+            file_len,
+        })
     }
 
     fn read_stored(&mut self, e: &ChunkEntry) -> Result<Vec<u8>> {
         let mut buf = vec![0u8; e.stored_len as usize];
-        self.file.seek(SeekFrom::Start(e.offset)).map_err(|err| Error::io(&self.path, "seeking", err))?;
-        self.file.read_exact(&mut buf).map_err(|err| Error::io(&self.path, "reading", err))?;
+        self.file
+            .seek(SeekFrom::Start(e.offset))
+            .map_err(|err| Error::io(&self.path, "seeking", err))?;
+        self.file
+            .read_exact(&mut buf)
+            .map_err(|err| Error::io(&self.path, "reading", err))?;
         Ok(buf)
     }
 
     /// Reads and decodes only the UV image of ST camera (s, t) of slab `k`.
     pub fn read_st_image(&mut self, k: usize, s: u32, t: u32) -> Result<Vec<[u8; 4]>> {
-        let sh = self.header.slabs.get(k).ok_or_else(|| Error::param("slab", format!("slab {k} of {}", self.header.slabs.len())))?.clone();
+        let sh = self
+            .header
+            .slabs
+            .get(k)
+            .ok_or_else(|| {
+                Error::param("slab", format!("slab {k} of {}", self.header.slabs.len()))
+            })?
+            .clone();
         if s >= sh.counts.ns || t >= sh.counts.nt {
-            return Err(Error::param("st", format!("({s}, {t}) outside {}x{} cameras", sh.counts.ns, sh.counts.nt)));
+            return Err(Error::param(
+                "st",
+                format!(
+                    "({s}, {t}) outside {}x{} cameras",
+                    sh.counts.ns, sh.counts.nt
+                ),
+            ));
         }
         let i = (t * sh.counts.ns + s) as usize;
         let e = sh.chunks[i];
         let stored = self.read_stored(&e)?;
         let mut out = vec![[0u8; 4]; sh.counts.uv_len()];
-        decode_chunk(&self.path, &format!("slab[{k}].chunk[{i}]"), sh.codec, &e, &stored, out.as_flattened_mut())?;
+        decode_chunk(
+            &self.path,
+            &format!("slab[{k}].chunk[{i}]"),
+            sh.codec,
+            &e,
+            &stored,
+            out.as_flattened_mut(),
+        )?;
         Ok(out)
     }
 
@@ -408,10 +562,18 @@ impl LfzFile {
     /// Reads and decodes the whole light field (chunks in parallel).
     pub fn load(mut self) -> Result<LightField> {
         let mut data = Vec::new();
-        self.file.seek(SeekFrom::Start(0)).map_err(|e| Error::io(&self.path, "seeking", e))?;
-        self.file.read_to_end(&mut data).map_err(|e| Error::io(&self.path, "reading", e))?;
+        self.file
+            .seek(SeekFrom::Start(0))
+            .map_err(|e| Error::io(&self.path, "seeking", e))?;
+        self.file
+            .read_to_end(&mut data)
+            .map_err(|e| Error::io(&self.path, "reading", e))?;
         if data.len() as u64 != self.file_len {
-            return Err(Error::format(&self.path, "file", "changed size while being read"));
+            return Err(Error::format(
+                &self.path,
+                "file",
+                "changed size while being read",
+            ));
         }
         decode_all(&self.path, &self.header, &data)
     }
@@ -429,14 +591,22 @@ fn decode_all(path: &Path, header: &Header, data: &[u8]) -> Result<LightField> {
             .enumerate()
             .try_for_each(|(i, (dst, e))| {
                 let stored = &data[e.offset as usize..(e.offset + e.stored_len) as usize];
-                decode_chunk(path, &format!("slab[{k}].chunk[{i}]"), sh.codec, e, stored, dst)
+                decode_chunk(
+                    path,
+                    &format!("slab[{k}].chunk[{i}]"),
+                    sh.codec,
+                    e,
+                    stored,
+                    dst,
+                )
             })?;
         slabs.push(Slab::from_samples(sh.geometry, sh.counts, samples)?);
     }
     let mut lf = LightField::new(slabs);
     lf.metadata = header.metadata.clone();
     if !header.creator.is_empty() && lf.meta("creator").is_none() {
-        lf.metadata.insert(0, ("creator".into(), header.creator.clone()));
+        lf.metadata
+            .insert(0, ("creator".into(), header.creator.clone()));
     }
     Ok(lf)
 }
@@ -455,7 +625,10 @@ pub fn decode_lfz(name: &Path, data: &[u8]) -> Result<LightField> {
 /// Encodes a light field as `.lfz` bytes.
 pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
     if !(1..=22).contains(&opts.level) {
-        return Err(Error::param("level", format!("zstd level {} is outside 1..=22", opts.level)));
+        return Err(Error::param(
+            "level",
+            format!("zstd level {} is outside 1..=22", opts.level),
+        ));
     }
     // Compress every chunk (in parallel), then lay out header and payload.
     let mut stored: Vec<Vec<(Vec<u8>, u32)>> = Vec::new();
@@ -476,11 +649,18 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
             .collect::<Result<Vec<_>>>()?;
         stored.push(chunks);
     }
-    let creator = field.meta("creator").map(str::to_string).unwrap_or_else(|| opts.creator.clone());
+    let creator = field
+        .meta("creator")
+        .map(str::to_string)
+        .unwrap_or_else(|| opts.creator.clone());
     let build_header = |base: u64| -> Vec<u8> {
         let mut h = Vec::new();
         put_str(&mut h, creator.as_bytes());
-        let meta: Vec<_> = field.metadata.iter().filter(|(k, _)| k != "creator").collect();
+        let meta: Vec<_> = field
+            .metadata
+            .iter()
+            .filter(|(k, _)| k != "creator")
+            .collect();
         put_u32(&mut h, meta.len() as u32);
         for (k, v) in meta {
             put_str(&mut h, k.as_bytes());
@@ -528,7 +708,10 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
 /// Writes a light field as `.lfz`, atomically.
 pub fn save_lfz(path: &Path, field: &LightField, opts: &WriteOptions) -> Result<()> {
     let bytes = encode_lfz(field, opts)?;
-    write_atomic(path, |w| w.write_all(&bytes).map_err(|e| Error::io(path, "writing", e)))
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
 }
 
 #[cfg(test)]
@@ -538,10 +721,17 @@ mod tests {
     fn field() -> LightField {
         let g = SlabGeometry {
             uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
-            st: Plane { origin: Vec3::new(-1.0, -1.0, 2.0), edge_a: Vec3::X * 3.0, edge_b: Vec3::Y * 3.0, at_infinity: true },
+            st: Plane {
+                origin: Vec3::new(-1.0, -1.0, 2.0),
+                edge_a: Vec3::X * 3.0,
+                edge_b: Vec3::Y * 3.0,
+                at_infinity: true,
+            },
         };
         let c = Counts::new(5, 4, 3, 2);
-        let samples = (0..c.len()).map(|i| [(i * 7) as u8, (i * 13) as u8, (i / 3) as u8, 255 - i as u8]).collect();
+        let samples = (0..c.len())
+            .map(|i| [(i * 7) as u8, (i * 13) as u8, (i / 3) as u8, 255 - i as u8])
+            .collect();
         let mut lf = LightField::new(vec![Slab::from_samples(g, c, samples).unwrap()]);
         lf.metadata.push(("scene".into(), "test ✓".into()));
         lf
@@ -551,7 +741,14 @@ mod tests {
     fn round_trip_is_lossless_for_both_codecs() {
         for codec in [Codec::Raw, Codec::Zstd] {
             let lf = field();
-            let bytes = encode_lfz(&lf, &WriteOptions { codec, ..Default::default() }).unwrap();
+            let bytes = encode_lfz(
+                &lf,
+                &WriteOptions {
+                    codec,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             let back = decode_lfz(Path::new("mem.lfz"), &bytes).unwrap();
             assert_eq!(back.slabs, lf.slabs);
             assert_eq!(back.meta("scene"), Some("test ✓"));

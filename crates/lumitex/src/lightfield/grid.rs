@@ -33,7 +33,11 @@ pub enum GridFormat {
     Stanford,
     Hci,
     /// `pattern` relative to the folder, grid of `ns` × `nt` cameras.
-    Pattern { pattern: String, ns: u32, nt: u32 },
+    Pattern {
+        pattern: String,
+        ns: u32,
+        nt: u32,
+    },
     Lumitex,
 }
 
@@ -52,12 +56,20 @@ fn check_positive(field: &str, v: f32) -> Result<f32> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(Error::param(field, format!("{v} must be a positive finite number")))
+        Err(Error::param(
+            field,
+            format!("{v} must be a positive finite number"),
+        ))
     }
 }
 
 /// Centred, axis-aligned slab geometry in the import frame (see module docs).
-fn frame_geometry(st: (f32, f32), uv: (f32, f32), focus: f32, st_centre: Vec3) -> Result<SlabGeometry> {
+fn frame_geometry(
+    st: (f32, f32),
+    uv: (f32, f32),
+    focus: f32,
+    st_centre: Vec3,
+) -> Result<SlabGeometry> {
     check_positive("st-size", st.0)?;
     check_positive("st-size", st.1)?;
     check_positive("uv-size", uv.0)?;
@@ -65,8 +77,16 @@ fn frame_geometry(st: (f32, f32), uv: (f32, f32), focus: f32, st_centre: Vec3) -
     check_positive("focus", focus)?;
     let c = Vec3::new(st_centre.x, st_centre.y, 0.0);
     Ok(SlabGeometry {
-        uv: Plane::new(c + Vec3::new(-uv.0 / 2.0, uv.1 / 2.0, 0.0), Vec3::X * uv.0, -Vec3::Y * uv.1),
-        st: Plane::new(c + Vec3::new(-st.0 / 2.0, st.1 / 2.0, focus), Vec3::X * st.0, -Vec3::Y * st.1),
+        uv: Plane::new(
+            c + Vec3::new(-uv.0 / 2.0, uv.1 / 2.0, 0.0),
+            Vec3::X * uv.0,
+            -Vec3::Y * uv.1,
+        ),
+        st: Plane::new(
+            c + Vec3::new(-st.0 / 2.0, st.1 / 2.0, focus),
+            Vec3::X * st.0,
+            -Vec3::Y * st.1,
+        ),
     })
 }
 
@@ -104,17 +124,36 @@ fn list_dir(dir: &Path) -> Result<Vec<String>> {
 
 /// `out_YY_XX_<y>_<x>[_].png` → (row, column, y, x).
 fn parse_stanford_name(name: &str) -> Option<(u32, u32, f32, f32)> {
-    let stem = name.strip_suffix(".png").or_else(|| name.strip_suffix(".PNG"))?;
+    let stem = name
+        .strip_suffix(".png")
+        .or_else(|| name.strip_suffix(".PNG"))?;
     let parts: Vec<&str> = stem.split('_').collect();
-    if parts.len() < 5 || parts[0] != "out" || parts.len() > 6 || (parts.len() == 6 && !parts[5].is_empty()) {
+    if parts.len() < 5
+        || parts[0] != "out"
+        || parts.len() > 6
+        || (parts.len() == 6 && !parts[5].is_empty())
+    {
         return None;
     }
-    Some((parts[1].parse().ok()?, parts[2].parse().ok()?, parts[3].parse().ok()?, parts[4].parse().ok()?))
+    Some((
+        parts[1].parse().ok()?,
+        parts[2].parse().ok()?,
+        parts[3].parse().ok()?,
+        parts[4].parse().ok()?,
+    ))
 }
 
 /// Loads images `paths[t][s]` (row-major over ST) into one slab's samples.
-fn load_images(paths: &[PathBuf], ns: u32, nt: u32, limits: &Limits, dir: &Path) -> Result<(Counts, Vec<[u8; 4]>)> {
-    let first = paths.first().ok_or_else(|| Error::format(dir, "images", "no images"))?;
+fn load_images(
+    paths: &[PathBuf],
+    ns: u32,
+    nt: u32,
+    limits: &Limits,
+    dir: &Path,
+) -> Result<(Counts, Vec<[u8; 4]>)> {
+    let first = paths
+        .first()
+        .ok_or_else(|| Error::format(dir, "images", "no images"))?;
     let (w, h) = image::image_dimensions(first).map_err(|e| img_err(first, e))?;
     let counts = Counts::new(w, h, ns, nt);
     limits.check_counts(dir, "grid", counts.as_array().map(u64::from))?;
@@ -156,11 +195,20 @@ fn require_files(paths: &[PathBuf]) -> Result<()> {
 }
 
 /// Imports a folder of camera images as a one-slab light field.
-pub fn import_grid(dir: &Path, format: Option<GridFormat>, geom: GridGeometry) -> Result<LightField> {
+pub fn import_grid(
+    dir: &Path,
+    format: Option<GridFormat>,
+    geom: GridGeometry,
+) -> Result<LightField> {
     import_grid_with(dir, format, geom, &Limits::default())
 }
 
-pub fn import_grid_with(dir: &Path, format: Option<GridFormat>, geom: GridGeometry, limits: &Limits) -> Result<LightField> {
+pub fn import_grid_with(
+    dir: &Path,
+    format: Option<GridFormat>,
+    geom: GridGeometry,
+    limits: &Limits,
+) -> Result<LightField> {
     let format = match format {
         Some(f) => f,
         None => detect_format(dir)?,
@@ -182,11 +230,17 @@ pub fn import_grid_with(dir: &Path, format: Option<GridFormat>, geom: GridGeomet
             require_files(&paths)?;
             let (counts, samples) = load_images(&paths, *ns, *nt, limits, dir)?;
             let st = geom.st_size.unwrap_or((*ns as f32, *nt as f32));
-            let g = frame_geometry(st, geom.uv_size.unwrap_or(st), geom.focus.unwrap_or(st.0.max(st.1)), Vec3::ZERO)?;
+            let g = frame_geometry(
+                st,
+                geom.uv_size.unwrap_or(st),
+                geom.focus.unwrap_or(st.0.max(st.1)),
+                Vec3::ZERO,
+            )?;
             LightField::new(vec![Slab::from_samples(g, counts, samples)?])
         }
     };
-    lf.metadata.push(("source".into(), format!("{} ({:?})", dir.display(), format)));
+    lf.metadata
+        .push(("source".into(), format!("{} ({:?})", dir.display(), format)));
     Ok(lf)
 }
 
@@ -197,17 +251,30 @@ pub fn expand_pattern(pattern: &str, s: u32, t: u32, i: u32) -> Result<String> {
     let mut any = false;
     while let Some(open) = rest.find('{') {
         out.push_str(&rest[..open]);
-        let close = rest[open..].find('}').ok_or_else(|| Error::param("pattern", format!("unclosed '{{' in '{pattern}'")))? + open;
+        let close = rest[open..]
+            .find('}')
+            .ok_or_else(|| Error::param("pattern", format!("unclosed '{{' in '{pattern}'")))?
+            + open;
         let spec = &rest[open + 1..close];
         let (key, width) = match spec.split_once(':') {
-            Some((k, w)) => (k, w.parse::<usize>().map_err(|_| Error::param("pattern", format!("bad width '{w}' in '{pattern}'")))?),
+            Some((k, w)) => (
+                k,
+                w.parse::<usize>().map_err(|_| {
+                    Error::param("pattern", format!("bad width '{w}' in '{pattern}'"))
+                })?,
+            ),
             None => (spec, 0),
         };
         let v = match key {
             "s" => s,
             "t" => t,
             "i" => i,
-            _ => return Err(Error::param("pattern", format!("unknown placeholder '{{{spec}}}' (use {{s}}, {{t}} or {{i}})"))),
+            _ => {
+                return Err(Error::param(
+                    "pattern",
+                    format!("unknown placeholder '{{{spec}}}' (use {{s}}, {{t}} or {{i}})"),
+                ))
+            }
         };
         out.push_str(&format!("{v:0width$}"));
         any = true;
@@ -215,7 +282,10 @@ pub fn expand_pattern(pattern: &str, s: u32, t: u32, i: u32) -> Result<String> {
     }
     out.push_str(rest);
     if !any {
-        return Err(Error::param("pattern", format!("'{pattern}' has no {{s}}, {{t}} or {{i}} placeholder")));
+        return Err(Error::param(
+            "pattern",
+            format!("'{pattern}' has no {{s}}, {{t}} or {{i}} placeholder"),
+        ));
     }
     Ok(out)
 }
@@ -233,7 +303,11 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
     for ((row, col, y, x), p) in cams {
         let slot = &mut grid[(row * ns + col) as usize];
         if slot.is_some() {
-            return Err(Error::format(&p, "name", format!("second image for grid row {row}, column {col}")));
+            return Err(Error::format(
+                &p,
+                "name",
+                format!("second image for grid row {row}, column {col}"),
+            ));
         }
         *slot = Some((x, y, p));
     }
@@ -243,7 +317,11 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
             Some((_, _, p)) => paths.push(p.clone()),
             None => {
                 let (row, col) = (i as u32 / ns, i as u32 % ns);
-                return Err(Error::format(dir, "images", format!("missing grid image out_{row:02}_{col:02}_*.png ({ns}x{nt} grid)")));
+                return Err(Error::format(
+                    dir,
+                    "images",
+                    format!("missing grid image out_{row:02}_{col:02}_*.png ({ns}x{nt} grid)"),
+                ));
             }
         }
     }
@@ -257,23 +335,44 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
     let span_x = (pos(ns as usize - 1).x - pos(0).x).abs();
     let span_y = (pos(last).y - pos(0).y).abs();
     let st = geom.st_size.unwrap_or((
-        if ns > 1 { span_x * ns as f32 / (ns - 1) as f32 } else { 1.0 },
-        if nt > 1 { span_y * nt as f32 / (nt - 1) as f32 } else { 1.0 },
+        if ns > 1 {
+            span_x * ns as f32 / (ns - 1) as f32
+        } else {
+            1.0
+        },
+        if nt > 1 {
+            span_y * nt as f32 / (nt - 1) as f32
+        } else {
+            1.0
+        },
     ));
-    let st = (if st.0 > 0.0 { st.0 } else { 1.0 }, if st.1 > 0.0 { st.1 } else { 1.0 });
+    let st = (
+        if st.0 > 0.0 { st.0 } else { 1.0 },
+        if st.1 > 0.0 { st.1 } else { 1.0 },
+    );
     let centre = (pos(0) + pos(last)) * 0.5;
-    let g = frame_geometry(st, geom.uv_size.unwrap_or(st), geom.focus.unwrap_or(st.0.max(st.1)), centre)?;
-    Ok(LightField::new(vec![Slab::from_samples(g, counts, samples)?]))
+    let g = frame_geometry(
+        st,
+        geom.uv_size.unwrap_or(st),
+        geom.focus.unwrap_or(st.0.max(st.1)),
+        centre,
+    )?;
+    Ok(LightField::new(vec![Slab::from_samples(
+        g, counts, samples,
+    )?]))
 }
 
 fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
     let cfg_path = dir.join("parameters.cfg");
-    let text = std::fs::read_to_string(&cfg_path).map_err(|e| Error::io(&cfg_path, "reading", e))?;
+    let text =
+        std::fs::read_to_string(&cfg_path).map_err(|e| Error::io(&cfg_path, "reading", e))?;
     let get = |key: &str| -> Result<f32> {
         for line in text.lines() {
             if let Some((k, v)) = line.split_once('=') {
                 if k.trim() == key {
-                    return v.trim().parse::<f32>().map_err(|_| Error::format(&cfg_path, key, format!("'{}' is not a number", v.trim())));
+                    return v.trim().parse::<f32>().map_err(|_| {
+                        Error::format(&cfg_path, key, format!("'{}' is not a number", v.trim()))
+                    });
                 }
             }
         }
@@ -282,7 +381,11 @@ fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
     let ncx = get("num_cams_x")?;
     let ncy = get("num_cams_y")?;
     if !(ncx >= 1.0 && ncy >= 1.0 && ncx <= 1024.0 && ncy <= 1024.0) {
-        return Err(Error::format(&cfg_path, "num_cams_x", "camera counts must be 1..=1024"));
+        return Err(Error::format(
+            &cfg_path,
+            "num_cams_x",
+            "camera counts must be 1..=1024",
+        ));
     }
     let (ns, nt) = (ncx as u32, ncy as u32);
     let baseline = check_positive("baseline_mm", get("baseline_mm")?)? / 1000.0;
@@ -291,17 +394,33 @@ fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
     let sensor = check_positive("sensor_size_mm", get("sensor_size_mm")?)?;
     let rx = check_positive("image_resolution_x_px", get("image_resolution_x_px")?)?;
     let ry = check_positive("image_resolution_y_px", get("image_resolution_y_px")?)?;
-    let paths: Vec<PathBuf> = (0..ns * nt).map(|i| dir.join(format!("input_Cam{i:03}.png"))).collect();
+    let paths: Vec<PathBuf> = (0..ns * nt)
+        .map(|i| dir.join(format!("input_Cam{i:03}.png")))
+        .collect();
     require_files(&paths)?;
     let (counts, samples) = load_images(&paths, ns, nt, limits, dir)?;
     if counts.nu as f32 != rx || counts.nv as f32 != ry {
-        return Err(Error::format(&paths[0], "size", format!("image is {}x{}, parameters.cfg says {rx}x{ry}", counts.nu, counts.nv)));
+        return Err(Error::format(
+            &paths[0],
+            "size",
+            format!(
+                "image is {}x{}, parameters.cfg says {rx}x{ry}",
+                counts.nu, counts.nv
+            ),
+        ));
     }
     // Shifted-sensor cameras converge on the focus plane: sensor width / focal length
     // times the focus distance is its width there.
     let uv_w = sensor / focal * focus;
-    let g = frame_geometry((baseline * ns as f32, baseline * nt as f32), (uv_w, uv_w * ry / rx), focus, Vec3::ZERO)?;
-    Ok(LightField::new(vec![Slab::from_samples(g, counts, samples)?]))
+    let g = frame_geometry(
+        (baseline * ns as f32, baseline * nt as f32),
+        (uv_w, uv_w * ry / rx),
+        focus,
+        Vec3::ZERO,
+    )?;
+    Ok(LightField::new(vec![Slab::from_samples(
+        g, counts, samples,
+    )?]))
 }
 
 fn fmt_plane(p: &Plane) -> String {
@@ -311,9 +430,17 @@ fn fmt_plane(p: &Plane) -> String {
 
 fn parse_plane(file: &Path, field: &str, words: &[&str]) -> Result<Plane> {
     if words.len() != 10 {
-        return Err(Error::format(file, field, format!("expected 10 numbers, found {}", words.len())));
+        return Err(Error::format(
+            file,
+            field,
+            format!("expected 10 numbers, found {}", words.len()),
+        ));
     }
-    let n: Vec<f32> = words.iter().map(|w| w.parse::<f32>()).collect::<std::result::Result<_, _>>().map_err(|_| Error::format(file, field, "not a number"))?;
+    let n: Vec<f32> = words
+        .iter()
+        .map(|w| w.parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| Error::format(file, field, "not a number"))?;
     let p = Plane {
         origin: Vec3::new(n[0], n[1], n[2]),
         edge_a: Vec3::new(n[3], n[4], n[5]),
@@ -324,12 +451,15 @@ fn parse_plane(file: &Path, field: &str, words: &[&str]) -> Result<Plane> {
     Ok(p)
 }
 
+/// A slab of the sidecar being parsed: folder, counts, UV plane, ST plane.
+type PendingSlab = (String, Option<Counts>, Option<Plane>, Option<Plane>);
+
 fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
     let side = dir.join(SIDECAR);
     let text = std::fs::read_to_string(&side).map_err(|e| Error::io(&side, "reading", e))?;
     let mut lf = LightField::default();
-    let mut cur: Option<(String, Option<Counts>, Option<Plane>, Option<Plane>)> = None;
-    let finish = |cur: Option<(String, Option<Counts>, Option<Plane>, Option<Plane>)>, lf: &mut LightField| -> Result<()> {
+    let mut cur: Option<PendingSlab> = None;
+    let finish = |cur: Option<PendingSlab>, lf: &mut LightField| -> Result<()> {
         if let Some((sub, c, uv, st)) = cur {
             let c = c.ok_or_else(|| Error::format(&side, "counts", "missing"))?;
             let geometry = SlabGeometry {
@@ -337,13 +467,21 @@ fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
                 st: st.ok_or_else(|| Error::format(&side, "st", "missing"))?,
             };
             let sd = dir.join(&sub);
-            let paths: Vec<PathBuf> = (0..c.nt).flat_map(|t| (0..c.ns).map(move |s| (s, t))).map(|(s, t)| sd.join(st_image_name(s, t))).collect();
+            let paths: Vec<PathBuf> = (0..c.nt)
+                .flat_map(|t| (0..c.ns).map(move |s| (s, t)))
+                .map(|(s, t)| sd.join(st_image_name(s, t)))
+                .collect();
             require_files(&paths)?;
             let (counts, samples) = load_images(&paths, c.ns, c.nt, limits, dir)?;
             if counts != c {
-                return Err(Error::format(&side, "counts", format!("says {c}, images give {counts}")));
+                return Err(Error::format(
+                    &side,
+                    "counts",
+                    format!("says {c}, images give {counts}"),
+                ));
             }
-            lf.slabs.push(Slab::from_samples(geometry, counts, samples)?);
+            lf.slabs
+                .push(Slab::from_samples(geometry, counts, samples)?);
         }
         Ok(())
     };
@@ -352,29 +490,49 @@ fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
         let field = |name: &str| format!("line {}: {name}", ln + 1);
         match w.first().copied() {
             None => {}
-            Some("lumitex-grid") => {
-                if w.get(1) != Some(&"1") {
-                    return Err(Error::format(&side, field("lumitex-grid"), "unsupported version"));
-                }
+            Some("lumitex-grid") if w.get(1) != Some(&"1") => {
+                return Err(Error::format(
+                    &side,
+                    field("lumitex-grid"),
+                    "unsupported version",
+                ));
             }
+            Some("lumitex-grid") => {}
             Some("slab") => {
                 finish(cur.take(), &mut lf)?;
                 if lf.slabs.len() >= limits.max_slabs as usize {
-                    return Err(Error::limit(&side, "slab", lf.slabs.len() as u128 + 1, limits.max_slabs as u128));
+                    return Err(Error::limit(
+                        &side,
+                        "slab",
+                        lf.slabs.len() as u128 + 1,
+                        limits.max_slabs as u128,
+                    ));
                 }
-                let sub = w.get(1).ok_or_else(|| Error::format(&side, field("slab"), "missing folder"))?;
+                let sub = w
+                    .get(1)
+                    .ok_or_else(|| Error::format(&side, field("slab"), "missing folder"))?;
                 if sub.contains("..") || sub.starts_with('/') {
-                    return Err(Error::format(&side, field("slab"), "folder must be inside the grid folder"));
+                    return Err(Error::format(
+                        &side,
+                        field("slab"),
+                        "folder must be inside the grid folder",
+                    ));
                 }
                 cur = Some((sub.to_string(), None, None, None));
             }
             Some(k @ ("counts" | "uv" | "st")) => {
-                let c = cur.as_mut().ok_or_else(|| Error::format(&side, field(k), "before any `slab` line"))?;
+                let c = cur
+                    .as_mut()
+                    .ok_or_else(|| Error::format(&side, field(k), "before any `slab` line"))?;
                 match k {
                     "counts" => {
                         let n: Vec<u32> = w[1..].iter().filter_map(|x| x.parse().ok()).collect();
                         if n.len() != 4 || w.len() != 5 {
-                            return Err(Error::format(&side, field("counts"), "expected 4 integers nu nv ns nt"));
+                            return Err(Error::format(
+                                &side,
+                                field("counts"),
+                                "expected 4 integers nu nv ns nt",
+                            ));
                         }
                         c.1 = Some(Counts::new(n[0], n[1], n[2], n[3]));
                     }
@@ -383,9 +541,14 @@ fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
                 }
             }
             Some("meta") => {
-                let rest = line.trim_start().strip_prefix("meta").unwrap_or("").trim_start();
+                let rest = line
+                    .trim_start()
+                    .strip_prefix("meta")
+                    .unwrap_or("")
+                    .trim_start();
                 if let Some((k, v)) = rest.split_once('=') {
-                    lf.metadata.push((k.trim().to_string(), v.trim().to_string()));
+                    lf.metadata
+                        .push((k.trim().to_string(), v.trim().to_string()));
                 }
             }
             Some(other) => return Err(Error::format(&side, field(other), "unknown keyword")),
@@ -422,13 +585,23 @@ pub fn export_grid(field: &LightField, dir: &Path) -> Result<Vec<PathBuf>> {
         let c = slab.counts();
         side += &format!(
             "slab {sub}\ncounts {} {} {} {}\nuv {}\nst {}\n",
-            c.nu, c.nv, c.ns, c.nt,
+            c.nu,
+            c.nv,
+            c.ns,
+            c.nt,
             fmt_plane(&slab.geometry.uv),
             fmt_plane(&slab.geometry.st)
         );
-        let files: Vec<(u32, u32)> = (0..c.nt).flat_map(|t| (0..c.ns).map(move |s| (s, t))).collect();
+        let files: Vec<(u32, u32)> = (0..c.nt)
+            .flat_map(|t| (0..c.ns).map(move |s| (s, t)))
+            .collect();
         files.par_iter().try_for_each(|&(s, t)| {
-            save_png_rgba8(&sd.join(st_image_name(s, t)), c.nu, c.nv, slab.st_image(s, t).as_flattened())
+            save_png_rgba8(
+                &sd.join(st_image_name(s, t)),
+                c.nu,
+                c.nv,
+                slab.st_image(s, t).as_flattened(),
+            )
         })?;
         written.extend(files.iter().map(|&(s, t)| sd.join(st_image_name(s, t))));
         let (w, h, px) = contact_sheet(slab, 4096);
@@ -437,7 +610,10 @@ pub fn export_grid(field: &LightField, dir: &Path) -> Result<Vec<PathBuf>> {
         written.push(sp);
     }
     let sp = dir.join(SIDECAR);
-    write_atomic(&sp, |w| w.write_all(side.as_bytes()).map_err(|e| Error::io(&sp, "writing", e)))?;
+    write_atomic(&sp, |w| {
+        w.write_all(side.as_bytes())
+            .map_err(|e| Error::io(&sp, "writing", e))
+    })?;
     written.push(sp);
     Ok(written)
 }
@@ -485,16 +661,31 @@ mod tests {
 
     #[test]
     fn patterns_expand() {
-        assert_eq!(expand_pattern("cam_{t}_{s:03}.png", 5, 2, 0).unwrap(), "cam_2_005.png");
+        assert_eq!(
+            expand_pattern("cam_{t}_{s:03}.png", 5, 2, 0).unwrap(),
+            "cam_2_005.png"
+        );
         assert_eq!(expand_pattern("{i:04}.png", 0, 0, 17).unwrap(), "0017.png");
-        assert!(expand_pattern("x.png", 0, 0, 0).unwrap_err().to_string().contains("placeholder"));
-        assert!(expand_pattern("{q}.png", 0, 0, 0).unwrap_err().to_string().contains("{q}"));
+        assert!(expand_pattern("x.png", 0, 0, 0)
+            .unwrap_err()
+            .to_string()
+            .contains("placeholder"));
+        assert!(expand_pattern("{q}.png", 0, 0, 0)
+            .unwrap_err()
+            .to_string()
+            .contains("{q}"));
     }
 
     #[test]
     fn stanford_names_parse() {
-        assert_eq!(parse_stanford_name("out_01_02_-859.5_1023.25.png"), Some((1, 2, -859.5, 1023.25)));
-        assert_eq!(parse_stanford_name("out_01_02_-859.5_1023.25_.png"), Some((1, 2, -859.5, 1023.25)));
+        assert_eq!(
+            parse_stanford_name("out_01_02_-859.5_1023.25.png"),
+            Some((1, 2, -859.5, 1023.25))
+        );
+        assert_eq!(
+            parse_stanford_name("out_01_02_-859.5_1023.25_.png"),
+            Some((1, 2, -859.5, 1023.25))
+        );
         assert_eq!(parse_stanford_name("out_01_02.png"), None);
         assert_eq!(parse_stanford_name("in_01_02_1_2.png"), None);
     }

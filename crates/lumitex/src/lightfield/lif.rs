@@ -69,13 +69,22 @@ impl<'a> Tokens<'a> {
         Tokens { toks, pos: 0, file }
     }
     fn line(&self) -> usize {
-        self.toks.get(self.pos.min(self.toks.len().saturating_sub(1))).map_or(0, |t| t.1)
+        self.toks
+            .get(self.pos.min(self.toks.len().saturating_sub(1)))
+            .map_or(0, |t| t.1)
     }
     fn err(&self, field: &str, msg: impl Into<String>) -> Error {
-        Error::format(self.file, format!("header line {}: {field}", self.line()), msg)
+        Error::format(
+            self.file,
+            format!("header line {}: {field}", self.line()),
+            msg,
+        )
     }
     fn next(&mut self, field: &str) -> Result<&'a str> {
-        let t = self.toks.get(self.pos).ok_or_else(|| self.err(field, "header ends before `endheader`"))?;
+        let t = self
+            .toks
+            .get(self.pos)
+            .ok_or_else(|| self.err(field, "header ends before `endheader`"))?;
         self.pos += 1;
         Ok(t.0)
     }
@@ -87,7 +96,10 @@ impl<'a> Tokens<'a> {
         })
     }
     fn channel(&mut self, kind: &str) -> Result<Channel> {
-        let mut ch = Channel { kind: kind.to_string(), ..Default::default() };
+        let mut ch = Channel {
+            kind: kind.to_string(),
+            ..Default::default()
+        };
         loop {
             match self.next("bgnchannel")? {
                 "endchannel" => return Ok(ch),
@@ -113,11 +125,17 @@ impl<'a> Tokens<'a> {
 
 /// Turns 4 lif vertices `x y z w s t` into a parallelogram.
 fn plane_from_vertices(file: &Path, field: &str, g: &[f64; 24]) -> Result<Plane> {
-    let verts: Vec<([f64; 4], [f64; 2])> =
-        g.chunks(6).map(|v| ([v[0], v[1], v[2], v[3]], [v[4], v[5]])).collect();
+    let verts: Vec<([f64; 4], [f64; 2])> = g
+        .chunks(6)
+        .map(|v| ([v[0], v[1], v[2], v[3]], [v[4], v[5]]))
+        .collect();
     let at_inf = verts[0].0[3] == 0.0;
     if verts.iter().any(|v| (v.0[3] == 0.0) != at_inf) {
-        return Err(Error::format(file, field, "vertices mix w = 0 (at infinity) and w ≠ 0"));
+        return Err(Error::format(
+            file,
+            field,
+            "vertices mix w = 0 (at infinity) and w ≠ 0",
+        ));
     }
     let pos = |v: &[f64; 4]| -> Vec3 {
         let w = if at_inf { 1.0 } else { v[3] };
@@ -128,13 +146,33 @@ fn plane_from_vertices(file: &Path, field: &str, g: &[f64; 24]) -> Result<Plane>
             .iter()
             .find(|v| (v.1[0] - s).abs() < 1e-6 && (v.1[1] - t).abs() < 1e-6)
             .map(|v| pos(&v.0))
-            .ok_or_else(|| Error::format(file, field, format!("no vertex maps to plane coordinates ({s}, {t})")))
+            .ok_or_else(|| {
+                Error::format(
+                    file,
+                    field,
+                    format!("no vertex maps to plane coordinates ({s}, {t})"),
+                )
+            })
     };
-    let (o, a, b, ab) = (find(0.0, 0.0)?, find(1.0, 0.0)?, find(0.0, 1.0)?, find(1.0, 1.0)?);
-    let plane = Plane { origin: o, edge_a: a - o, edge_b: b - o, at_infinity: at_inf };
+    let (o, a, b, ab) = (
+        find(0.0, 0.0)?,
+        find(1.0, 0.0)?,
+        find(0.0, 1.0)?,
+        find(1.0, 1.0)?,
+    );
+    let plane = Plane {
+        origin: o,
+        edge_a: a - o,
+        edge_b: b - o,
+        at_infinity: at_inf,
+    };
     let scale = (a - o).length().max((b - o).length()).max(1e-30);
     if (plane.point(1.0, 1.0) - ab).length() > 1e-4 * scale {
-        return Err(Error::format(file, field, "the 4 vertices are not a parallelogram (lumitex supports parallelogram planes only)"));
+        return Err(Error::format(
+            file,
+            field,
+            "the 4 vertices are not a parallelogram (lumitex supports parallelogram planes only)",
+        ));
     }
     plane.validate(file, field)?;
     Ok(plane)
@@ -159,12 +197,23 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
         .iter()
         .take(MAX_HEADER + 1)
         .position(|&b| b == 0)
-        .ok_or_else(|| Error::format(file, "header", format!("no NUL byte ending the ASCII header within {MAX_HEADER} bytes")))?;
-    let text = std::str::from_utf8(&data[..nul]).map_err(|_| Error::format(file, "header", "is not ASCII text"))?;
+        .ok_or_else(|| {
+            Error::format(
+                file,
+                "header",
+                format!("no NUL byte ending the ASCII header within {MAX_HEADER} bytes"),
+            )
+        })?;
+    let text = std::str::from_utf8(&data[..nul])
+        .map_err(|_| Error::format(file, "header", "is not ASCII text"))?;
     let body = &data[nul + 1..];
     let mut tk = Tokens::new(text, file);
     if tk.next("magic")? != "LIF1.0" {
-        return Err(Error::format(file, "magic", "not a .lif file (first token is not LIF1.0)"));
+        return Err(Error::format(
+            file,
+            "magic",
+            "not a .lif file (first token is not LIF1.0)",
+        ));
     }
     let mut slabs: Vec<SlabSeg> = Vec::new();
     let mut vqs: HashMap<String, VqSeg> = HashMap::new();
@@ -180,7 +229,12 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
             "slabs" => {
                 let n: u64 = tk.num("slabs")?;
                 if n > limits.max_slabs as u64 {
-                    return Err(Error::limit(file, "slabs", n as u128, limits.max_slabs as u128));
+                    return Err(Error::limit(
+                        file,
+                        "slabs",
+                        n as u128,
+                        limits.max_slabs as u128,
+                    ));
                 }
             }
             "bgnsegment" => {
@@ -188,29 +242,52 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                 let id = tk.next("bgnsegment id")?.to_string();
                 match kind {
                     "slab" => {
-                        let mut s = SlabSeg { id, ..Default::default() };
+                        let mut s = SlabSeg {
+                            id,
+                            ..Default::default()
+                        };
                         loop {
                             match tk.next("slab segment")? {
                                 "endsegment" => break,
                                 "compression" => match tk.next("compression")? {
                                     "none" => s.vq = None,
                                     "vq" => s.vq = Some(tk.next("compression vq id")?.to_string()),
-                                    o => return Err(tk.err("compression", format!("'{o}' is not none or vq"))),
+                                    o => {
+                                        return Err(tk.err(
+                                            "compression",
+                                            format!("'{o}' is not none or vq"),
+                                        ))
+                                    }
                                 },
                                 "format" => s.format = Some(tk.next("format")?.to_string()),
                                 "bgnchannel" => {
                                     let k = tk.next("bgnchannel")?;
                                     s.channel = Some(tk.channel(k)?)
                                 }
-                                "samples_uv" => s.samples_uv = Some([tk.num("samples_uv")?, tk.num("samples_uv")?]),
-                                "samples_st" => s.samples_st = Some([tk.num("samples_st")?, tk.num("samples_st")?]),
+                                "samples_uv" => {
+                                    s.samples_uv =
+                                        Some([tk.num("samples_uv")?, tk.num("samples_uv")?])
+                                }
+                                "samples_st" => {
+                                    s.samples_st =
+                                        Some([tk.num("samples_st")?, tk.num("samples_st")?])
+                                }
                                 "geometry_uv" => s.geometry_uv = Some(tk.geometry("geometry_uv")?),
                                 "geometry_st" => s.geometry_st = Some(tk.geometry("geometry_st")?),
-                                o => return Err(tk.err("slab segment", format!("unknown keyword '{o}'"))),
+                                o => {
+                                    return Err(
+                                        tk.err("slab segment", format!("unknown keyword '{o}'"))
+                                    )
+                                }
                             }
                         }
                         if slabs.len() >= limits.max_slabs as usize {
-                            return Err(Error::limit(file, "slab segments", slabs.len() as u128 + 1, limits.max_slabs as u128));
+                            return Err(Error::limit(
+                                file,
+                                "slab segments",
+                                slabs.len() as u128 + 1,
+                                limits.max_slabs as u128,
+                            ));
                         }
                         slabs.push(s);
                     }
@@ -226,14 +303,28 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                                 }
                                 "tiles" => v.tiles = Some(tk.num("tiles")?),
                                 "tilesize" => {
-                                    v.tilesize = Some([tk.num("tilesize")?, tk.num("tilesize")?, tk.num("tilesize")?, tk.num("tilesize")?])
+                                    v.tilesize = Some([
+                                        tk.num("tilesize")?,
+                                        tk.num("tilesize")?,
+                                        tk.num("tilesize")?,
+                                        tk.num("tilesize")?,
+                                    ])
                                 }
-                                o => return Err(tk.err("vq segment", format!("unknown keyword '{o}'"))),
+                                o => {
+                                    return Err(
+                                        tk.err("vq segment", format!("unknown keyword '{o}'"))
+                                    )
+                                }
                             }
                         }
                         vqs.insert(id, v);
                     }
-                    o => return Err(tk.err("bgnsegment", format!("unknown segment kind '{o}' (expected slab or vq)"))),
+                    o => {
+                        return Err(tk.err(
+                            "bgnsegment",
+                            format!("unknown segment kind '{o}' (expected slab or vq)"),
+                        ))
+                    }
                 }
             }
             o => return Err(tk.err("header", format!("unknown keyword '{o}'"))),
@@ -241,11 +332,19 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
     }
     if let Some(ds) = datasize {
         if ds > body.len() as u64 {
-            return Err(Error::format(file, "datasize", format!("header says {ds} bytes of data, file has {}", body.len())));
+            return Err(Error::format(
+                file,
+                "datasize",
+                format!("header says {ds} bytes of data, file has {}", body.len()),
+            ));
         }
     }
     if slabs.is_empty() {
-        return Err(Error::format(file, "bgnsegment slab", "the file has no slab segment"));
+        return Err(Error::format(
+            file,
+            "bgnsegment slab",
+            "the file has no slab segment",
+        ));
     }
     let mut out = Vec::new();
     for seg in &slabs {
@@ -254,34 +353,78 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
     Ok(LightField::new(out))
 }
 
-fn region<'a>(file: &Path, field: &str, body: &'a [u8], ch: &Channel, want: u64) -> Result<&'a [u8]> {
-    let off = ch.offset.ok_or_else(|| Error::format(file, format!("{field}.offset"), "missing"))?;
+fn region<'a>(
+    file: &Path,
+    field: &str,
+    body: &'a [u8],
+    ch: &Channel,
+    want: u64,
+) -> Result<&'a [u8]> {
+    let off = ch
+        .offset
+        .ok_or_else(|| Error::format(file, format!("{field}.offset"), "missing"))?;
     let size = ch.size.unwrap_or(want);
     if size != want {
-        return Err(Error::format(file, format!("{field}.size"), format!("{size} bytes, but the counts need {want}")));
+        return Err(Error::format(
+            file,
+            format!("{field}.size"),
+            format!("{size} bytes, but the counts need {want}"),
+        ));
     }
-    let end = off.checked_add(size).filter(|&e| e <= body.len() as u64).ok_or_else(|| {
-        Error::format(file, format!("{field}.offset"), format!("{off}+{size} lies past the end of the data ({} bytes)", body.len()))
-    })?;
+    let end = off
+        .checked_add(size)
+        .filter(|&e| e <= body.len() as u64)
+        .ok_or_else(|| {
+            Error::format(
+                file,
+                format!("{field}.offset"),
+                format!(
+                    "{off}+{size} lies past the end of the data ({} bytes)",
+                    body.len()
+                ),
+            )
+        })?;
     Ok(&body[off as usize..end as usize])
 }
 
-fn decode_slab(file: &Path, seg: &SlabSeg, vqs: &HashMap<String, VqSeg>, body: &[u8], limits: &Limits) -> Result<Slab> {
+fn decode_slab(
+    file: &Path,
+    seg: &SlabSeg,
+    vqs: &HashMap<String, VqSeg>,
+    body: &[u8],
+    limits: &Limits,
+) -> Result<Slab> {
     let f = |name: &str| format!("slab {}.{name}", seg.id);
-    let cams = seg.samples_uv.ok_or_else(|| Error::format(file, f("samples_uv"), "missing"))?;
-    let pix = seg.samples_st.ok_or_else(|| Error::format(file, f("samples_st"), "missing"))?;
+    let cams = seg
+        .samples_uv
+        .ok_or_else(|| Error::format(file, f("samples_uv"), "missing"))?;
+    let pix = seg
+        .samples_st
+        .ok_or_else(|| Error::format(file, f("samples_st"), "missing"))?;
     // lif uv = cameras = lumitex ST; lif st = pixels = lumitex UV.
     let raw = [pix[0], pix[1], cams[0], cams[1]];
     limits.check_counts(file, &format!("slab {}", seg.id), raw)?;
     let counts = Counts::new(raw[0] as u32, raw[1] as u32, raw[2] as u32, raw[3] as u32);
-    let g_cam = seg.geometry_uv.ok_or_else(|| Error::format(file, f("geometry_uv"), "missing"))?;
-    let g_pix = seg.geometry_st.ok_or_else(|| Error::format(file, f("geometry_st"), "missing"))?;
+    let g_cam = seg
+        .geometry_uv
+        .ok_or_else(|| Error::format(file, f("geometry_uv"), "missing"))?;
+    let g_pix = seg
+        .geometry_st
+        .ok_or_else(|| Error::format(file, f("geometry_st"), "missing"))?;
     let geometry = SlabGeometry {
         uv: plane_from_vertices(file, &f("geometry_st"), &g_pix)?,
         st: plane_from_vertices(file, &f("geometry_uv"), &g_cam)?,
     };
-    let ch = seg.channel.as_ref().ok_or_else(|| Error::format(file, f("bgnchannel"), "missing"))?;
-    let (ns, nt, nu, nv) = (counts.ns as usize, counts.nt as usize, counts.nu as usize, counts.nv as usize);
+    let ch = seg
+        .channel
+        .as_ref()
+        .ok_or_else(|| Error::format(file, f("bgnchannel"), "missing"))?;
+    let (ns, nt, nu, nv) = (
+        counts.ns as usize,
+        counts.nt as usize,
+        counts.nu as usize,
+        counts.nv as usize,
+    );
     let mut samples = vec![[0u8; 4]; counts.len()];
     match &seg.vq {
         None => {
@@ -306,26 +449,72 @@ fn decode_slab(file: &Path, seg: &SlabSeg, vqs: &HashMap<String, VqSeg>, body: &
             }
         }
         Some(id) => {
-            let vq = vqs.get(id).ok_or_else(|| Error::format(file, f("compression"), format!("names vq codebook {id}, which the file does not define")))?;
+            let vq = vqs.get(id).ok_or_else(|| {
+                Error::format(
+                    file,
+                    f("compression"),
+                    format!("names vq codebook {id}, which the file does not define"),
+                )
+            })?;
             let vf = |name: &str| format!("vq {id}.{name}");
-            let [tu, tv, ts, tt] = vq.tilesize.ok_or_else(|| Error::format(file, vf("tilesize"), "missing"))?;
+            let [tu, tv, ts, tt] = vq
+                .tilesize
+                .ok_or_else(|| Error::format(file, vf("tilesize"), "missing"))?;
             // lif tile (tu, tv) over cameras = lumitex (ts, tt); (ts, tt) over pixels = lumitex (tu, tv).
             let (cs, ct, pu, pv) = (tu as usize, tv as usize, ts as usize, tt as usize);
-            for (name, tsz, n) in [("tilesize[0]", cs, ns), ("tilesize[1]", ct, nt), ("tilesize[2]", pu, nu), ("tilesize[3]", pv, nv)] {
+            for (name, tsz, n) in [
+                ("tilesize[0]", cs, ns),
+                ("tilesize[1]", ct, nt),
+                ("tilesize[2]", pu, nu),
+                ("tilesize[3]", pv, nv),
+            ] {
                 if tsz == 0 || tsz > 64 || n % tsz != 0 {
-                    return Err(Error::format(file, vf(name), format!("tile size {tsz} must be in 1..=64 and divide the sample count {n}")));
+                    return Err(Error::format(
+                        file,
+                        vf(name),
+                        format!(
+                            "tile size {tsz} must be in 1..=64 and divide the sample count {n}"
+                        ),
+                    ));
                 }
             }
-            let tiles = vq.tiles.ok_or_else(|| Error::format(file, vf("tiles"), "missing"))?;
+            let tiles = vq
+                .tiles
+                .ok_or_else(|| Error::format(file, vf("tiles"), "missing"))?;
             if tiles == 0 || tiles > 65_536 {
-                return Err(Error::format(file, vf("tiles"), format!("{tiles} codebook entries, must be 1..=65536")));
+                return Err(Error::format(
+                    file,
+                    vf("tiles"),
+                    format!("{tiles} codebook entries, must be 1..=65536"),
+                ));
             }
-            let vch = vq.channel.as_ref().ok_or_else(|| Error::format(file, vf("bgnchannel"), "missing"))?;
-            let bpp = channel_bytes(&vch.kind).filter(|&b| b != 2).ok_or_else(|| Error::format(file, vf("type"), format!("'{}' is not int8x3 or int8x4", vch.kind)))?;
+            let vch = vq
+                .channel
+                .as_ref()
+                .ok_or_else(|| Error::format(file, vf("bgnchannel"), "missing"))?;
+            let bpp = channel_bytes(&vch.kind)
+                .filter(|&b| b != 2)
+                .ok_or_else(|| {
+                    Error::format(
+                        file,
+                        vf("type"),
+                        format!("'{}' is not int8x3 or int8x4", vch.kind),
+                    )
+                })?;
             let tile_len = cs * ct * pu * pv;
-            let book = region(file, &vf("channel"), body, vch, tiles * (tile_len * bpp) as u64)?;
+            let book = region(
+                file,
+                &vf("channel"),
+                body,
+                vch,
+                tiles * (tile_len * bpp) as u64,
+            )?;
             if ch.kind != "int16" {
-                return Err(Error::format(file, f("type"), format!("VQ index channel is '{}', expected int16", ch.kind)));
+                return Err(Error::format(
+                    file,
+                    f("type"),
+                    format!("VQ index channel is '{}', expected int16", ch.kind),
+                ));
             }
             let n_tiles = counts.len() / tile_len;
             let idx = region(file, &f("channel"), body, ch, n_tiles as u64 * 2)?;
@@ -349,8 +538,12 @@ fn decode_slab(file: &Path, seg: &SlabSeg, vqs: &HashMap<String, VqSeg>, body: &
                                             let p = &tile[e * bpp..][..bpp];
                                             let (s, t) = (cam_s * cs + du, cam_t * ct + dv);
                                             let (u, v) = (ps * pu + ds, pt * pv + dt);
-                                            samples[((t * ns + s) * nv + v) * nu + u] =
-                                                [p[0], p[1], p[2], if bpp == 4 { p[3] } else { 255 }];
+                                            samples[((t * ns + s) * nv + v) * nu + u] = [
+                                                p[0],
+                                                p[1],
+                                                p[2],
+                                                if bpp == 4 { p[3] } else { 255 },
+                                            ];
                                         }
                                     }
                                 }
@@ -379,7 +572,10 @@ fn vertices(p: &Plane) -> String {
 pub fn encode_lif(field: &LightField) -> Vec<u8> {
     let total: usize = field.slabs.iter().map(|s| s.counts().len() * 4).sum();
     let mut h = String::from("LIF1.0\n# written by lumitex: lif uv = camera plane (lumitex ST), lif st = image plane (lumitex UV)\n");
-    h += &format!("datasize {total}\nbgnlightfield 1\nslabs {}\n", field.slabs.len());
+    h += &format!(
+        "datasize {total}\nbgnlightfield 1\nslabs {}\n",
+        field.slabs.len()
+    );
     let mut off = 0usize;
     for (k, slab) in field.slabs.iter().enumerate() {
         let c = slab.counts();
@@ -415,7 +611,10 @@ pub fn load_lif(path: &Path) -> Result<LightField> {
 /// Writes a `.lif` file, atomically.
 pub fn save_lif(path: &Path, field: &LightField) -> Result<()> {
     let bytes = encode_lif(field);
-    write_atomic(path, |w| w.write_all(&bytes).map_err(|e| Error::io(path, "writing", e)))
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
 }
 
 #[cfg(test)]
@@ -428,7 +627,9 @@ mod tests {
             st: Plane::new(Vec3::new(-1.0, -1.0, 2.0), Vec3::X * 2.0, Vec3::Y * 2.0),
         };
         let c = Counts::new(4, 2, 2, 4);
-        let samples = (0..c.len()).map(|i| [i as u8, (i * 3) as u8, (i * 5) as u8, 200]).collect();
+        let samples = (0..c.len())
+            .map(|i| [i as u8, (i * 3) as u8, (i * 5) as u8, 200])
+            .collect();
         LightField::new(vec![Slab::from_samples(g, c, samples).unwrap()])
     }
 
@@ -453,8 +654,17 @@ mod tests {
         assert!(text.contains("samples_uv 2 4"), "{text}");
         assert!(text.contains("samples_st 4 2"));
         // lif geometry_uv is the camera plane at z = 2.
-        let cam = text.split("geometry_uv").nth(1).unwrap().lines().nth(1).unwrap();
-        assert!(cam.split_whitespace().nth(2).unwrap().starts_with("2e0"), "{cam}");
+        let cam = text
+            .split("geometry_uv")
+            .nth(1)
+            .unwrap()
+            .lines()
+            .nth(1)
+            .unwrap();
+        assert!(
+            cam.split_whitespace().nth(2).unwrap().starts_with("2e0"),
+            "{cam}"
+        );
     }
 
     #[test]
@@ -467,7 +677,12 @@ mod tests {
         assert!(decode_lif(Path::new("c.lif"), &b2).is_ok());
         let bad = String::from_utf8_lossy(&bytes).replace("format rgba", "format rgba frobnicate");
         bytes = bad.into_bytes();
-        let e = decode_lif(Path::new("bad.lif"), &bytes).unwrap_err().to_string();
-        assert!(e.contains("bad.lif") && e.contains("frobnicate") && e.contains("line"), "{e}");
+        let e = decode_lif(Path::new("bad.lif"), &bytes)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("bad.lif") && e.contains("frobnicate") && e.contains("line"),
+            "{e}"
+        );
     }
 }

@@ -2,6 +2,7 @@
 
 pub mod container;
 pub mod grid;
+pub mod info;
 pub mod lif;
 pub mod sample;
 pub mod slab;
@@ -26,10 +27,18 @@ pub enum FileKind {
 impl FileKind {
     /// `.lfz` or `.lif` by extension (case-insensitive).
     pub fn of(path: &Path) -> Result<FileKind> {
-        match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()) {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+        {
             Some(e) if e == "lfz" => Ok(FileKind::Lfz),
             Some(e) if e == "lif" => Ok(FileKind::Lif),
-            _ => Err(Error::format(path, "extension", "expected a .lfz or .lif file")),
+            _ => Err(Error::format(
+                path,
+                "extension",
+                "expected a .lfz or .lif file",
+            )),
         }
     }
 }

@@ -158,7 +158,12 @@ mod tests {
     fn every_filter_is_exact_at_sample_positions() {
         let slab = ramp_slab();
         let c = slab.counts();
-        for f in [Filter::Nearest, Filter::Uv, Filter::St, Filter::Quadrilinear] {
+        for f in [
+            Filter::Nearest,
+            Filter::Uv,
+            Filter::St,
+            Filter::Quadrilinear,
+        ] {
             for t in 0..c.nt {
                 for s in 0..c.ns {
                     for v in 0..c.nv {
@@ -184,7 +189,13 @@ mod tests {
         let slab = ramp_slab();
         let c = slab.counts();
         let mid = |i: u32, n: u32| (sample_position(i, n) + sample_position(i + 1, n)) / 2.0;
-        let got = slab.sample(mid(1, c.nu), mid(0, c.nv), mid(0, c.ns), mid(2, c.nt), Filter::Quadrilinear);
+        let got = slab.sample(
+            mid(1, c.nu),
+            mid(0, c.nv),
+            mid(0, c.ns),
+            mid(2, c.nt),
+            Filter::Quadrilinear,
+        );
         let mut want = Vec4::ZERO;
         for t in 2..4 {
             for s in 0..2 {
@@ -205,7 +216,10 @@ mod tests {
         let inside = slab.sample(0.0, 0.0, 0.0, 0.0, Filter::Quadrilinear);
         assert_eq!(inside, rgba8_to_linear_premul(slab.get(0, 0, 0, 0)));
         let out = slab.sample(-3.0, 9.0, 2.0, -1.0, Filter::Quadrilinear);
-        assert_eq!(out, rgba8_to_linear_premul(slab.get(0, c.nv - 1, c.ns - 1, 0)));
+        assert_eq!(
+            out,
+            rgba8_to_linear_premul(slab.get(0, c.nv - 1, c.ns - 1, 0))
+        );
         let nan = slab.sample(f32::NAN, f32::NAN, f32::NAN, f32::NAN, Filter::Nearest);
         assert!(nan.is_finite());
     }
@@ -213,6 +227,10 @@ mod tests {
     #[test]
     fn filter_names_parse() {
         assert_eq!("uv".parse::<Filter>().unwrap(), Filter::Uv);
-        assert!("bicubic".parse::<Filter>().unwrap_err().to_string().contains("bicubic"));
+        assert!("bicubic"
+            .parse::<Filter>()
+            .unwrap_err()
+            .to_string()
+            .contains("bicubic"));
     }
 }

@@ -76,11 +76,15 @@ impl Plane {
     pub fn validate(&self, file: &Path, field: &str) -> Result<()> {
         let all = [self.origin, self.edge_a, self.edge_b];
         if all.iter().any(|v| !v.is_finite()) {
-            return Err(Error::format(file, field, "geometry is not finite (NaN or inf)"));
+            return Err(Error::format(
+                file,
+                field,
+                "geometry is not finite (NaN or inf)",
+            ));
         }
         let n = self.normal();
         let scale = self.edge_a.length() * self.edge_b.length();
-        if !(scale > 0.0) || n.length() <= 1e-9 * scale {
+        if scale.is_nan() || scale <= 0.0 || n.length() <= 1e-9 * scale {
             return Err(Error::format(
                 file,
                 field,
@@ -350,7 +354,10 @@ mod tests {
         let p = Plane::new(Vec3::ZERO, Vec3::X * 2.0, Vec3::Y * 4.0);
         let f = PlaneFrame::new(&p);
         let h = f
-            .hit(&Ray::new(Vec3::new(1.0, 1.0, 5.0), Vec3::new(0.0, 0.0, -2.0)))
+            .hit(&Ray::new(
+                Vec3::new(1.0, 1.0, 5.0),
+                Vec3::new(0.0, 0.0, -2.0),
+            ))
             .unwrap();
         assert!((h.a - 0.5).abs() < 1e-6 && (h.b - 0.25).abs() < 1e-6);
         assert!((h.t - 2.5).abs() < 1e-6);
@@ -367,7 +374,10 @@ mod tests {
         let f = PlaneFrame::new(&p);
         for origin in [Vec3::ZERO, Vec3::new(5.0, -3.0, 2.0)] {
             let h = f.hit(&Ray::new(origin, Vec3::new(0.5, 0.0, -1.0))).unwrap();
-            assert!((h.a - 0.75).abs() < 1e-6 && (h.b - 0.5).abs() < 1e-6, "{h:?}");
+            assert!(
+                (h.a - 0.75).abs() < 1e-6 && (h.b - 0.5).abs() < 1e-6,
+                "{h:?}"
+            );
             assert_eq!(h.t, f32::INFINITY);
         }
     }

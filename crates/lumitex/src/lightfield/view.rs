@@ -39,7 +39,11 @@ pub struct CameraRays {
 impl Camera {
     /// Checks the parameters and precomputes the camera frame.
     pub fn rays(&self) -> Result<CameraRays> {
-        for (name, v) in [("eye", self.eye), ("look-at", self.look_at), ("up", self.up)] {
+        for (name, v) in [
+            ("eye", self.eye),
+            ("look-at", self.look_at),
+            ("up", self.up),
+        ] {
             if !v.is_finite() {
                 return Err(Error::param(name, format!("{v} is not finite")));
             }
@@ -117,15 +121,21 @@ impl<'a> Viewer<'a> {
         let frames = field
             .slabs
             .iter()
-            .map(|s| (PlaneFrame::new(&s.geometry.uv), PlaneFrame::new(&s.geometry.st)))
+            .map(|s| {
+                (
+                    PlaneFrame::new(&s.geometry.uv),
+                    PlaneFrame::new(&s.geometry.st),
+                )
+            })
             .collect();
         Viewer { field, frames }
     }
 
     /// (u, v, s, t) of the slab that serves the ray: both plane hits inside [0, 1]², the
     /// ray travelling from the ST (camera) side to the UV (focal) side when both planes are
-    /// finite, and among several such slabs the one whose UV plane the ray meets most
-    /// nearly perpendicularly. `None`: the ray is background.
+    /// finite, and among several such slabs the one whose planes the ray meets most
+    /// nearly perpendicularly (the smaller of its |cos| with the two plane normals: the
+    /// more oblique plane limits the sampling). `None`: the ray is background.
     #[inline]
     pub fn locate(&self, ray: &Ray) -> Option<Uvst> {
         let inside = |x: f32| (0.0..=1.0).contains(&x);
@@ -140,7 +150,7 @@ impl<'a> Viewer<'a> {
             if h_uv.t.is_finite() && h_st.t.is_finite() && h_st.t >= h_uv.t {
                 continue;
             }
-            let cos = uv.cos_incidence(ray.dir);
+            let cos = uv.cos_incidence(ray.dir).min(st.cos_incidence(ray.dir));
             if best.is_none_or(|(c, _)| cos > c) {
                 best = Some((
                     cos,
@@ -160,9 +170,8 @@ impl<'a> Viewer<'a> {
     /// Radiance along a ray (linear premultiplied RGBA), or `None` for background.
     #[inline]
     pub fn trace(&self, ray: &Ray, filter: Filter) -> Option<Vec4> {
-        self.locate(ray).map(|x| {
-            self.field.slabs[x.slab].sample(x.u, x.v, x.s, x.t, filter)
-        })
+        self.locate(ray)
+            .map(|x| self.field.slabs[x.slab].sample(x.u, x.v, x.s, x.t, filter))
     }
 
     /// Renders a new view; background pixels get `background` (linear premultiplied).
@@ -216,16 +225,25 @@ mod tests {
         let lf = unit_slab();
         let v = Viewer::new(&lf);
         let x = v
-            .locate(&Ray::new(Vec3::new(0.5, 0.5, 2.0), Vec3::new(0.0, 0.0, -1.0)))
+            .locate(&Ray::new(
+                Vec3::new(0.5, 0.5, 2.0),
+                Vec3::new(0.0, 0.0, -1.0),
+            ))
             .unwrap();
         assert!((x.u - 0.5).abs() < 1e-6 && (x.s - 0.5).abs() < 1e-6);
         // Same line, opposite direction: light travelling the other way is not in the slab.
         assert!(v
-            .locate(&Ray::new(Vec3::new(0.5, 0.5, -2.0), Vec3::new(0.0, 0.0, 1.0)))
+            .locate(&Ray::new(
+                Vec3::new(0.5, 0.5, -2.0),
+                Vec3::new(0.0, 0.0, 1.0)
+            ))
             .is_none());
         // Misses the UV parallelogram.
         assert!(v
-            .locate(&Ray::new(Vec3::new(1.5, 0.5, 2.0), Vec3::new(0.0, 0.0, -1.0)))
+            .locate(&Ray::new(
+                Vec3::new(1.5, 0.5, 2.0),
+                Vec3::new(0.0, 0.0, -1.0)
+            ))
             .is_none());
     }
 
@@ -241,12 +259,36 @@ mod tests {
         };
         assert!(ok.rays().is_ok());
         for (bad, field) in [
-            (Camera { fov_deg: f32::NAN, ..ok }, "fov"),
-            (Camera { fov_deg: 180.0, ..ok }, "fov"),
-            (Camera { look_at: Vec3::Z, ..ok }, "look-at"),
+            (
+                Camera {
+                    fov_deg: f32::NAN,
+                    ..ok
+                },
+                "fov",
+            ),
+            (
+                Camera {
+                    fov_deg: 180.0,
+                    ..ok
+                },
+                "fov",
+            ),
+            (
+                Camera {
+                    look_at: Vec3::Z,
+                    ..ok
+                },
+                "look-at",
+            ),
             (Camera { up: Vec3::Z, ..ok }, "up"),
             (Camera { width: 0, ..ok }, "size.width"),
-            (Camera { eye: Vec3::splat(f32::INFINITY), ..ok }, "eye"),
+            (
+                Camera {
+                    eye: Vec3::splat(f32::INFINITY),
+                    ..ok
+                },
+                "eye",
+            ),
         ] {
             let e = bad.rays().unwrap_err().to_string();
             assert!(e.starts_with(field), "{e}");

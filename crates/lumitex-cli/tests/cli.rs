@@ -1,0 +1,225 @@
+//! The real `lumitex` binary, run in a temporary folder.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use lumitex::demo::{demo_field, demo_geometry};
+use lumitex::lightfield::{self, Counts};
+
+fn lumitex(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lumitex"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run lumitex")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> String {
+    let o = lumitex(dir, args);
+    assert!(
+        o.status.success(),
+        "lumitex {args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+fn fails(dir: &Path, args: &[&str], code: i32, want: &[&str]) {
+    let o = lumitex(dir, args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(code), "lumitex {args:?}: {err}");
+    for w in want {
+        assert!(
+            err.contains(w),
+            "lumitex {args:?}: stderr lacks '{w}': {err}"
+        );
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+fn small(dir: &Path) {
+    let lf = demo_field(Counts::new(32, 32, 6, 6)).unwrap();
+    lightfield::save(&dir.join("small.lfz"), &lf).unwrap();
+}
+
+#[test]
+fn demo_writes_views_and_a_light_field() {
+    let d = tempfile::tempdir().unwrap();
+    let out = ok(d.path(), &["demo"]);
+    assert!(out.contains("out/demo/view_0.png"), "{out}");
+    let img = image::open(d.path().join("out/demo/view_2.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(img.dimensions(), (320, 320));
+    // The centre of the middle view looks at the sphere: warm colours, opaque.
+    let c = img.get_pixel(160, 150);
+    assert!(c[0] > c[2] && c[3] == 255, "{c:?}");
+    let info = ok(d.path(), &["info", "out/demo/demo.lfz"]);
+    assert!(
+        info.contains("128x128x16x16") && info.contains("checksums: ok"),
+        "{info}"
+    );
+}
+
+#[test]
+fn view_renders_requested_size_and_filters_differ() {
+    let d = tempfile::tempdir().unwrap();
+    small(d.path());
+    let cam = [
+        "--eye",
+        "0.3,-0.5,2.5",
+        "--look-at",
+        "0,0,0.2",
+        "--size",
+        "64x48",
+    ];
+    let mut a = vec!["view", "small.lfz", "-o", "q.png"];
+    a.extend(cam);
+    ok(d.path(), &a);
+    let mut b = vec!["view", "small.lfz", "--filter", "nearest", "-o", "n.png"];
+    b.extend(cam);
+    ok(d.path(), &b);
+    let q = image::open(d.path().join("q.png")).unwrap().to_rgba8();
+    let n = image::open(d.path().join("n.png")).unwrap().to_rgba8();
+    assert_eq!(q.dimensions(), (64, 48));
+    assert_ne!(q.as_raw(), n.as_raw());
+    assert!(q.pixels().filter(|p| p[3] == 255).count() > 64 * 48 / 2);
+}
+
+#[test]
+fn bad_flags_and_files_exit_2_naming_the_problem_and_write_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    small(d.path());
+    fails(
+        d.path(),
+        &[
+            "view",
+            "small.lfz",
+            "--eye",
+            "0,0,2",
+            "--look-at",
+            "0,0,0",
+            "--fov",
+            "200",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["fov", "200"],
+    );
+    fails(
+        d.path(),
+        &[
+            "view",
+            "small.lfz",
+            "--eye",
+            "0,0",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["--eye", "X,Y,Z"],
+    );
+    fails(
+        d.path(),
+        &[
+            "view",
+            "nothere.lfz",
+            "--eye",
+            "0,0,2",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["nothere.lfz"],
+    );
+    let mut bytes = std::fs::read(d.path().join("small.lfz")).unwrap();
+    let n = bytes.len();
+    bytes[n - 100] ^= 1;
+    std::fs::write(d.path().join("bad.lfz"), &bytes).unwrap();
+    fails(
+        d.path(),
+        &[
+            "view",
+            "bad.lfz",
+            "--eye",
+            "0,0,2",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["bad.lfz", "checksum"],
+    );
+    fails(d.path(), &["convert", "bad.lfz", "y.lif"], 2, &["bad.lfz"]);
+    let info = ok(d.path(), &["info", "bad.lfz"]);
+    assert!(info.contains("BAD chunk"), "{info}");
+    assert!(!d.path().join("x.png").exists() && !d.path().join("y.lif").exists());
+    let leftovers: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".part"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn convert_export_import_sheet_round_trip() {
+    let d = tempfile::tempdir().unwrap();
+    small(d.path());
+    ok(d.path(), &["convert", "small.lfz", "small.lif"]);
+    ok(d.path(), &["export", "small.lif", "grid"]);
+    assert!(d.path().join("grid/slab0/st_0005_0005.png").is_file());
+    assert!(d.path().join("grid/slab0/sheet.png").is_file());
+    let out = ok(d.path(), &["import", "grid", "-o", "back.lfz"]);
+    assert!(out.contains("36 ST images of 32x32"), "{out}");
+    let a = lightfield::load(&d.path().join("small.lfz")).unwrap();
+    let b = lightfield::load(&d.path().join("back.lfz")).unwrap();
+    assert_eq!(a.slabs[0].samples(), b.slabs[0].samples());
+    assert_eq!(b.slabs[0].geometry, demo_geometry());
+    ok(
+        d.path(),
+        &["sheet", "back.lfz", "--max-size", "100", "-o", "sheet.png"],
+    );
+    let s = image::open(d.path().join("sheet.png")).unwrap();
+    assert!(s.width() <= 100 && s.width() >= 6 * 5, "{}", s.width());
+    // Pattern import of the exported images, geometry from flags.
+    let out = ok(
+        d.path(),
+        &[
+            "import",
+            "grid/slab0",
+            "--format",
+            "pattern",
+            "--pattern",
+            "st_{t:04}_{s:04}.png",
+            "--grid",
+            "6x6",
+            "--focus",
+            "3",
+            "-o",
+            "p.lfz",
+        ],
+    );
+    assert!(out.contains("32x32x6x6"), "{out}");
+    fails(
+        d.path(),
+        &[
+            "import",
+            "grid/slab0",
+            "--format",
+            "pattern",
+            "--grid",
+            "6x6",
+            "-o",
+            "p.lfz",
+        ],
+        2,
+        &["--pattern"],
+    );
+}

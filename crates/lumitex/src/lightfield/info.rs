@@ -1,0 +1,148 @@
+//! What `lumitex info` reports about a light field file.
+
+use std::fmt;
+use std::path::Path;
+
+use super::container::LfzFile;
+use super::slab::{Counts, SlabGeometry};
+use super::FileKind;
+use crate::error::{Error, Result};
+
+/// One slab's summary.
+#[derive(Clone, Debug)]
+pub struct SlabInfo {
+    pub counts: Counts,
+    pub geometry: SlabGeometry,
+    pub codec: String,
+    pub raw_bytes: u64,
+    pub stored_bytes: u64,
+}
+
+/// A file's summary, with the result of checking every chunk's checksum.
+#[derive(Clone, Debug)]
+pub struct FileInfo {
+    pub format: String,
+    pub creator: String,
+    pub metadata: Vec<(String, String)>,
+    pub file_bytes: u64,
+    pub slabs: Vec<SlabInfo>,
+    /// Chunks whose checksums fail (empty: all good). `None`: the format has none.
+    pub bad_chunks: Option<Vec<String>>,
+}
+
+/// Inspects an `.lfz` (header + checksums, no decoding), a `.lif` or an image-grid folder.
+pub fn file_info(path: &Path) -> Result<FileInfo> {
+    if path.is_dir() {
+        let lf = super::load(path)?;
+        let file_bytes = lf.raw_bytes();
+        return Ok(summarise("image grid", lf, file_bytes));
+    }
+    let file_bytes = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, "reading metadata", e))?
+        .len();
+    match FileKind::of(path)? {
+        FileKind::Lfz => {
+            let mut f = LfzFile::open(path)?;
+            let bad = f.verify()?;
+            let h = &f.header;
+            Ok(FileInfo {
+                format: format!("lfz {}.{}", h.version.0, h.version.1),
+                creator: h.creator.clone(),
+                metadata: h.metadata.clone(),
+                file_bytes,
+                slabs: h
+                    .slabs
+                    .iter()
+                    .map(|s| SlabInfo {
+                        counts: s.counts,
+                        geometry: s.geometry,
+                        codec: s.codec.name().to_string(),
+                        raw_bytes: s.raw_bytes(),
+                        stored_bytes: s.stored_bytes(),
+                    })
+                    .collect(),
+                bad_chunks: Some(bad),
+            })
+        }
+        FileKind::Lif => Ok(summarise(
+            "lif (Stanford lightpack)",
+            super::load_lif(path)?,
+            file_bytes,
+        )),
+    }
+}
+
+fn summarise(format: &str, lf: super::LightField, file_bytes: u64) -> FileInfo {
+    let n = lf.slabs.len().max(1) as u64;
+    FileInfo {
+        format: format.to_string(),
+        creator: lf.meta("creator").unwrap_or("").to_string(),
+        metadata: lf.metadata.clone(),
+        file_bytes,
+        slabs: lf
+            .slabs
+            .iter()
+            .map(|s| SlabInfo {
+                counts: s.counts(),
+                geometry: s.geometry,
+                codec: "none".into(),
+                raw_bytes: s.bytes().len() as u64,
+                stored_bytes: file_bytes / n,
+            })
+            .collect(),
+        bad_chunks: None,
+    }
+}
+
+impl fmt::Display for FileInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let raw: u64 = self.slabs.iter().map(|s| s.raw_bytes).sum();
+        writeln!(f, "format:    {}", self.format)?;
+        if !self.creator.is_empty() {
+            writeln!(f, "creator:   {}", self.creator)?;
+        }
+        for (k, v) in &self.metadata {
+            if k != "creator" {
+                writeln!(f, "meta:      {k} = {v}")?;
+            }
+        }
+        writeln!(
+            f,
+            "bytes:     {raw} raw, {} on disk ({:.2}:1)",
+            self.file_bytes,
+            raw as f64 / self.file_bytes.max(1) as f64
+        )?;
+        writeln!(f, "slabs:     {}", self.slabs.len())?;
+        for (k, s) in self.slabs.iter().enumerate() {
+            let g = &s.geometry;
+            let plane = |p: &super::Plane| {
+                if p.at_infinity {
+                    format!(
+                        "at infinity, directions {} + a·{} + b·{}",
+                        p.origin, p.edge_a, p.edge_b
+                    )
+                } else {
+                    format!("{} + a·{} + b·{}", p.origin, p.edge_a, p.edge_b)
+                }
+            };
+            writeln!(
+                f,
+                "  slab {k}: UxVxSxT {} ({} ST images of {}x{}), codec {}, {} raw, {} stored",
+                s.counts,
+                s.counts.st_len(),
+                s.counts.nu,
+                s.counts.nv,
+                s.codec,
+                s.raw_bytes,
+                s.stored_bytes
+            )?;
+            writeln!(f, "    uv (focal):  {}", plane(&g.uv))?;
+            writeln!(f, "    st (camera): {}", plane(&g.st))?;
+        }
+        match &self.bad_chunks {
+            Some(b) if b.is_empty() => writeln!(f, "checksums: ok (every chunk verified)"),
+            Some(b) => writeln!(f, "checksums: {} BAD chunk(s): {}", b.len(), b.join(", ")),
+            None => writeln!(f, "checksums: none in this format (samples decoded fine)"),
+        }
+    }
+}

@@ -1,0 +1,318 @@
+//! Round trips between `.lfz`, `.lif` and image grids; VQ `.lif` decoding from a
+//! hand-made codebook; imports of the Stanford, HCI and pattern layouts.
+
+use std::path::Path;
+
+use lumitex::glam::{Vec3, Vec4};
+use lumitex::lightfield::container::{decode_lfz, encode_lfz};
+use lumitex::lightfield::grid::{export_grid, import_grid, GridFormat, GridGeometry};
+use lumitex::lightfield::lif::{decode_lif, encode_lif};
+use lumitex::lightfield::{
+    self, Camera, Codec, Counts, Filter, LightField, Plane, Slab, SlabGeometry, Viewer,
+    WriteOptions,
+};
+
+fn field(n_slabs: usize) -> LightField {
+    let mut slabs = Vec::new();
+    for k in 0..n_slabs {
+        let g = SlabGeometry {
+            uv: Plane::new(Vec3::new(-0.5, -0.5, k as f32), Vec3::X, Vec3::Y),
+            st: Plane::new(
+                Vec3::new(-1.0, -1.0, 2.0 + k as f32),
+                Vec3::X * 2.0,
+                Vec3::Y * 2.0,
+            ),
+        };
+        let c = Counts::new(6, 5, 3, 4);
+        let samples = (0..c.len())
+            .map(|i| {
+                [
+                    (i * 11 + k) as u8,
+                    (i * 7) as u8,
+                    (i / 2) as u8,
+                    (i * 3 % 256) as u8,
+                ]
+            })
+            .collect();
+        slabs.push(Slab::from_samples(g, c, samples).unwrap());
+    }
+    let mut lf = LightField::new(slabs);
+    lf.metadata.push(("note".into(), "round trip".into()));
+    lf
+}
+
+fn view(lf: &LightField) -> Vec<u8> {
+    let cam = Camera {
+        eye: Vec3::new(0.2, 0.1, 4.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: 30.0,
+        width: 48,
+        height: 40,
+    };
+    Viewer::new(lf)
+        .render(&cam, Filter::Quadrilinear, Vec4::ZERO)
+        .unwrap()
+        .to_rgba8()
+}
+
+#[test]
+fn lfz_to_lif_to_grid_and_back_is_lossless() {
+    let dir = tempfile::tempdir().unwrap();
+    let lf = field(2);
+    let a = dir.path().join("a.lfz");
+    let b = dir.path().join("b.lif");
+    let g = dir.path().join("grid");
+    let c = dir.path().join("c.lfz");
+    lightfield::save(&a, &lf).unwrap();
+    lightfield::save(&b, &lightfield::load(&a).unwrap()).unwrap();
+    export_grid(&lightfield::load(&b).unwrap(), &g).unwrap();
+    lightfield::save(&c, &import_grid(&g, None, GridGeometry::default()).unwrap()).unwrap();
+    let back = lightfield::load(&c).unwrap();
+    assert_eq!(back.slabs.len(), 2);
+    for (x, y) in back.slabs.iter().zip(&lf.slabs) {
+        assert_eq!(x.samples(), y.samples());
+        assert_eq!(x.counts(), y.counts());
+        let close = |p: Plane, q: Plane| {
+            (p.origin - q.origin).length()
+                + (p.edge_a - q.edge_a).length()
+                + (p.edge_b - q.edge_b).length()
+                < 1e-5
+        };
+        assert!(close(x.geometry.uv, y.geometry.uv) && close(x.geometry.st, y.geometry.st));
+    }
+    assert_eq!(view(&back), view(&lf));
+}
+
+#[test]
+fn lif_round_trip_renders_the_same_views() {
+    // Views exercise the uv/st naming swap: if the planes were swapped on the way, the
+    // geometry and the images would not match.
+    let lf = field(1);
+    let back = decode_lif(Path::new("x.lif"), &encode_lif(&lf)).unwrap();
+    let v = view(&lf);
+    assert!(
+        v.chunks(4).filter(|p| p[3] > 0).count() > 100,
+        "view is empty"
+    );
+    assert_eq!(view(&back), v);
+}
+
+#[test]
+fn lfz_raw_and_zstd_agree_and_zstd_compresses() {
+    let mut lf = field(1);
+    // A compressible slab: constant colour.
+    for p in lf.slabs[0].samples_mut() {
+        *p = [9, 9, 9, 255];
+    }
+    let raw = encode_lfz(
+        &lf,
+        &WriteOptions {
+            codec: Codec::Raw,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let z = encode_lfz(&lf, &WriteOptions::default()).unwrap();
+    assert!(
+        z.len() < raw.len() / 2,
+        "zstd {} vs raw {}",
+        z.len(),
+        raw.len()
+    );
+    assert_eq!(
+        decode_lfz(Path::new("r"), &raw).unwrap().slabs,
+        decode_lfz(Path::new("z"), &z).unwrap().slabs
+    );
+}
+
+/// Builds a VQ `.lif` by hand: lif 2×2 cameras × 4×2 pixels, 2×2×2×2 tiles, 2 codebook
+/// entries. Codebook tile 0 is a ramp, tile 1 a different ramp; indices choose tile 1 for
+/// the left st tile and 0 for the right.
+fn vq_lif(index_override: Option<u16>) -> Vec<u8> {
+    let tile = |k: u8| -> Vec<u8> {
+        (0..16u8)
+            .flat_map(|e| [k * 100 + e, e * 10, k, 255])
+            .collect()
+    };
+    let mut book = tile(0);
+    book.extend(tile(1));
+    // One camera tile (block 0) holding two st tiles: st tile (ps=0) then (ps=1).
+    let idx: Vec<u8> = [index_override.unwrap_or(1), 0]
+        .iter()
+        .flat_map(|i| i.to_le_bytes())
+        .collect();
+    let header = format!(
+        "LIF1.0\n# hand-made VQ test file\ndatasize {}\nbgnlightfield 1\n\
+bgnsegment vq 7\n format rgba\n bgnchannel rgba\n  type int8x4\n  offset {}\n  size {}\n endchannel\n tiles 2\n tilesize 2 2 2 2\nendsegment\n\
+bgnsegment slab 0\n compression vq 7\n format index\n bgnchannel index\n  type int16\n  offset 0\n  size {}\n endchannel\n\
+ samples_uv 2 2\n samples_st 4 2\n\
+ geometry_uv -1 -1 2 1 0 0  1 -1 2 1 1 0  1 1 2 1 1 1  -1 1 2 1 0 1\n\
+ geometry_st -1 -1 0 1 0 0  1 -1 0 1 1 0  1 1 0 1 1 1  -1 1 0 1 0 1\n\
+endsegment\nendlightfield\nendheader\n",
+        idx.len() + book.len(),
+        idx.len(),
+        book.len(),
+        idx.len()
+    );
+    let mut out = header.into_bytes();
+    out.push(0);
+    out.extend(idx);
+    out.extend(book);
+    out
+}
+
+#[test]
+fn vq_lif_decodes_to_the_chosen_codebook_entries() {
+    let lf = decode_lif(Path::new("vq.lif"), &vq_lif(None)).unwrap();
+    let slab = &lf.slabs[0];
+    // lumitex counts: UV = lif st pixels (4x2), ST = lif uv cameras (2x2).
+    assert_eq!(slab.counts(), Counts::new(4, 2, 2, 2));
+    for (s, t, v, u) in [(0, 0, 0, 0), (1, 0, 1, 1), (0, 1, 0, 2), (1, 1, 1, 3)] {
+        // Tile element order ((du·tv + dv)·tt + dt)·ts + ds with du = s, dv = t (cameras),
+        // ds = u mod 2, dt = v (pixels); the st tile u/2 = 0 uses entry 1, u/2 = 1 entry 0.
+        let e = ((s * 2 + t) * 2 + v) * 2 + (u % 2);
+        let k = if u < 2 { 1u8 } else { 0 };
+        assert_eq!(
+            slab.get(u, v, s, t),
+            [k * 100 + e as u8, e as u8 * 10, k, 255],
+            "at u{u} v{v} s{s} t{t}"
+        );
+    }
+}
+
+#[test]
+fn vq_index_past_the_codebook_is_an_error() {
+    let e = decode_lif(Path::new("vq.lif"), &vq_lif(Some(5)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("vq.lif") && e.contains("index 5") && e.contains("2 codebook entries"),
+        "{e}"
+    );
+}
+
+fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 4]) {
+    let mut img = image::RgbaImage::new(w, h);
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        *p = image::Rgba(f(x, y));
+    }
+    img.save(path).unwrap();
+}
+
+#[test]
+fn stanford_archive_names_give_grid_and_camera_extent() {
+    let dir = tempfile::tempdir().unwrap();
+    for row in 0..2u32 {
+        for col in 0..3u32 {
+            let name = format!(
+                "out_{row:02}_{col:02}_{:.6}_{:.6}.png",
+                10.0 * row as f32 - 5.0,
+                20.0 * col as f32
+            );
+            write_png(&dir.path().join(name), 4, 3, |x, y| {
+                [
+                    (x * 50) as u8,
+                    (y * 80) as u8,
+                    (row * 3 + col) as u8 * 20,
+                    255,
+                ]
+            });
+        }
+    }
+    let lf = import_grid(
+        dir.path(),
+        None,
+        GridGeometry {
+            focus: Some(100.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let s = &lf.slabs[0];
+    assert_eq!(s.counts(), Counts::new(4, 3, 3, 2));
+    assert_eq!(s.get(2, 1, 2, 1), [100, 80, 100, 255]);
+    // Cameras 20 apart in x, 10 in y: the ST plane spans 3·20 × 2·10, at z = focus.
+    assert!(
+        (s.geometry.st.edge_a.length() - 60.0).abs() < 1e-3,
+        "{:?}",
+        s.geometry.st
+    );
+    assert!((s.geometry.st.edge_b.length() - 20.0).abs() < 1e-3);
+    assert!((s.geometry.st.origin.z - 100.0).abs() < 1e-3);
+    // Missing image.
+    std::fs::remove_file(dir.path().join("out_01_01_5.000000_20.000000.png")).unwrap();
+    let e = import_grid(dir.path(), None, GridGeometry::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing grid image out_01_01"), "{e}");
+}
+
+#[test]
+fn hci_parameters_give_the_focal_plane() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("parameters.cfg"),
+        "[intrinsics]\nimage_resolution_x_px = 8\nimage_resolution_y_px = 4\nfocal_length_mm = 100\nsensor_size_mm = 35\n\n[extrinsics]\nnum_cams_x = 3\nnum_cams_y = 3\nbaseline_mm = 90.0\nfocus_distance_m = 2.0\n",
+    )
+    .unwrap();
+    for i in 0..9u32 {
+        write_png(
+            &dir.path().join(format!("input_Cam{i:03}.png")),
+            8,
+            4,
+            |x, _| [i as u8, x as u8, 0, 255],
+        );
+    }
+    let lf = import_grid(dir.path(), None, GridGeometry::default()).unwrap();
+    let s = &lf.slabs[0];
+    assert_eq!(s.counts(), Counts::new(8, 4, 3, 3));
+    assert_eq!(s.get(5, 0, 1, 2)[..2], [7, 5]); // camera 7 = row 2, column 1
+    assert!((s.geometry.uv.edge_a.length() - 0.7).abs() < 1e-5); // 35/100·2 m
+    assert!((s.geometry.uv.edge_b.length() - 0.35).abs() < 1e-5);
+    assert!((s.geometry.st.edge_a.length() - 0.27).abs() < 1e-5); // 3 × 90 mm
+    assert!((s.geometry.st.origin.z - 2.0).abs() < 1e-6);
+    // A camera of the wrong size is named in the error.
+    write_png(&dir.path().join("input_Cam004.png"), 7, 4, |_, _| [0; 4]);
+    let e = import_grid(dir.path(), None, GridGeometry::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("input_Cam004.png") && e.contains("7x4"), "{e}");
+}
+
+#[test]
+fn pattern_import_with_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    for t in 0..2u32 {
+        for s in 0..4u32 {
+            write_png(
+                &dir.path().join(format!("c{t}-{s:02}.png")),
+                2,
+                2,
+                |x, y| [s as u8, t as u8, (x + 2 * y) as u8, 200],
+            );
+        }
+    }
+    let fmt = GridFormat::Pattern {
+        pattern: "c{t}-{s:02}.png".into(),
+        ns: 4,
+        nt: 2,
+    };
+    let geom = GridGeometry {
+        focus: Some(3.0),
+        st_size: Some((4.0, 2.0)),
+        uv_size: Some((1.0, 1.0)),
+    };
+    let lf = import_grid(dir.path(), Some(fmt.clone()), geom).unwrap();
+    assert_eq!(lf.slabs[0].get(1, 1, 3, 1), [3, 1, 3, 200]);
+    assert!((lf.slabs[0].geometry.st.edge_a.length() - 4.0).abs() < 1e-6);
+    let bad = GridFormat::Pattern {
+        pattern: "c{t}-{s:02}.png".into(),
+        ns: 5,
+        nt: 2,
+    };
+    let e = import_grid(dir.path(), Some(bad), geom)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("c0-04.png") && e.contains("missing"), "{e}");
+}
