@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use lumitex::glam::Vec3;
 use lumitex::lightfield::grid::{GridFormat, GridGeometry};
-use lumitex::lightfield::{Camera, Filter};
+use lumitex::lightfield::{Camera, Counts, Filter};
 
 #[derive(Parser)]
 #[command(
@@ -113,6 +113,18 @@ enum Command {
     },
     /// Convert between .lfz, .lif and image-grid folders (by extension; no extension = folder).
     Convert { input: PathBuf, output: PathBuf },
+    /// Time whole frames: new views of the demo light field with every filter, as ratios to nearest.
+    Bench {
+        /// Light field resolution UxVxSxT.
+        #[arg(long, value_parser = parse_res, default_value = "256x256x32x32")]
+        res: Counts,
+        /// Frame size WxH.
+        #[arg(long, value_parser = parse_size, default_value = "500x500")]
+        size: (u32, u32),
+        /// Frames per filter.
+        #[arg(long, default_value_t = 24)]
+        frames: usize,
+    },
     /// Render the built-in demo with no input files.
     Demo {
         #[arg(short, long, default_value = "out/demo")]
@@ -148,6 +160,18 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("'{s}': sizes must be at least 1"));
     }
     Ok((w, h))
+}
+
+fn parse_res(s: &str) -> Result<Counts, String> {
+    let n: Vec<u32> = s
+        .split('x')
+        .map(|x| x.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not UxVxSxT"))?;
+    match n[..] {
+        [u, v, s_, t] if n.iter().all(|&x| x > 0) => Ok(Counts::new(u, v, s_, t)),
+        _ => Err(format!("'{s}' is not four positive integers UxVxSxT")),
+    }
 }
 
 fn parse_fsize(s: &str) -> Result<(f32, f32), String> {
@@ -257,6 +281,10 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             app::convert(&input, &output)?;
             println!("wrote {}", output.display());
         }
+        Command::Bench { res, size, frames } => print!(
+            "{}",
+            lumitex::bench::view_bench(res, size.0, size.1, frames)?
+        ),
         Command::Demo { output } => {
             let files = lumitex::demo::run(&output)?;
             println!(

@@ -22,7 +22,8 @@ pub fn linear_to_srgb(l: f32) -> f32 {
     }
 }
 
-fn decode_lut() -> &'static [f32; 256] {
+/// sRGB code → linear value, for all 256 codes.
+pub(crate) fn decode_lut() -> &'static [f32; 256] {
     static LUT: OnceLock<[f32; 256]> = OnceLock::new();
     LUT.get_or_init(|| {
         let mut t = [0.0f32; 256];

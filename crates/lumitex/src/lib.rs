@@ -11,6 +11,7 @@
 
 pub mod app;
 pub mod author;
+pub mod bench;
 pub mod color;
 pub mod demo;
 pub mod error;

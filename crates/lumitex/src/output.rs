@@ -17,9 +17,15 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".lumitex-")
-        .suffix(".part")
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".lumitex-").suffix(".part");
+    // Temporary files are private (0600) by default; outputs are ordinary files.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    let mut tmp = builder
         .tempfile_in(dir)
         .map_err(|e| Error::io(path, "creating a temporary file beside it", e))?;
     {
@@ -83,6 +89,19 @@ mod tests {
             std::fs::read_dir(dir.path()).unwrap().count(),
             0,
             "temp file left behind"
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn outputs_are_world_readable() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.bin");
+        write_atomic(&p, |w| w.write_all(b"x").map_err(|e| Error::io(&p, "w", e))).unwrap();
+        assert_eq!(
+            std::fs::metadata(&p).unwrap().permissions().mode() & 0o777,
+            0o644
         );
     }
 

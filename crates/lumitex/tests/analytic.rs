@@ -4,7 +4,7 @@
 //! sample count doubles, faster with quadrilinear than with nearest reconstruction.
 
 use lumitex::author::capture::{capture_slab, sample_ray};
-use lumitex::color::rgba8_to_linear_premul;
+use lumitex::color::{linear_premul_to_rgba8, rgba8_to_linear_premul};
 use lumitex::glam::{Vec3, Vec4};
 use lumitex::lightfield::{Camera, Counts, Filter, LightField, Plane, Ray, SlabGeometry, Viewer};
 
@@ -82,9 +82,18 @@ fn sample_rays_reproduce_samples_exactly() {
             for v in 0..c.nv {
                 for u in 0..c.nu {
                     let ray = sample_ray(&slab.geometry, c, u, v, s, t);
-                    let want = rgba8_to_linear_premul(slab.get(u, v, s, t));
-                    assert_eq!(viewer.trace(&ray, Filter::Nearest), Some(want));
+                    let stored = slab.get(u, v, s, t);
+                    let want = rgba8_to_linear_premul(stored);
+                    // The viewer reads the 16-bit linear copy: within 1/65535 in linear,
+                    // and exactly the stored sample once encoded as the 8-bit output.
+                    let n = viewer.trace(&ray, Filter::Nearest).unwrap();
+                    assert!(
+                        (n - want).abs().max_element() <= 0.5 / 65535.0 + 1e-7,
+                        "{n} vs {want}"
+                    );
+                    assert_eq!(linear_premul_to_rgba8(n), stored);
                     let q = viewer.trace(&ray, Filter::Quadrilinear).unwrap();
+                    assert_eq!(linear_premul_to_rgba8(q), stored);
                     assert!(
                         (q - want).abs().max_element() < 1e-4,
                         "quadrilinear at sample ({u},{v},{s},{t}): {q} vs {want}"

@@ -4,8 +4,8 @@
 
 use glam::Vec4;
 
-use super::slab::Slab;
-use crate::color::rgba8_to_linear_premul;
+use super::slab::{Counts, Slab};
+use crate::color::decode_lut;
 
 /// Reconstruction kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -53,69 +53,124 @@ fn linear(x: f32, n: u32) -> (u32, u32, f32) {
     (i0, i1, p - i0 as f32)
 }
 
-impl Slab {
-    #[inline]
+/// Where reconstruction reads its taps from: the RGBA8 samples through the sRGB table,
+/// or the 16-bit linear copy of [`Slab::prepare`]. `SCALE` turns the weighted sum of
+/// raw taps into linear premultiplied RGBA.
+trait Taps {
+    const SCALE: f32;
+    fn tap(&self, idx: usize) -> Vec4;
+}
+
+struct Srgb8<'a>(&'a [[u8; 4]], &'a [f32; 256]);
+
+impl Taps for Srgb8<'_> {
+    const SCALE: f32 = 1.0;
+    #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
-        rgba8_to_linear_premul(self.samples()[idx])
+        let p = self.0[idx];
+        let a = p[3] as f32 * (1.0 / 255.0);
+        Vec4::new(
+            self.1[p[0] as usize] * a,
+            self.1[p[1] as usize] * a,
+            self.1[p[2] as usize] * a,
+            a,
+        )
     }
+}
 
-    /// Bilinear over UV within the UV image starting at `base`.
-    #[inline]
-    fn bilinear_uv(&self, base: usize, u: (u32, u32, f32), v: (u32, u32, f32)) -> Vec4 {
-        let nu = self.counts().nu as usize;
-        let r0 = base + v.0 as usize * nu;
-        let r1 = base + v.1 as usize * nu;
-        let a = self.tap(r0 + u.0 as usize);
-        let b = self.tap(r0 + u.1 as usize);
-        let c = self.tap(r1 + u.0 as usize);
-        let d = self.tap(r1 + u.1 as usize);
-        let top = a + (b - a) * u.2;
-        let bot = c + (d - c) * u.2;
-        top + (bot - top) * v.2
+struct Linear16<'a>(&'a [[u16; 4]]);
+
+impl Taps for Linear16<'_> {
+    const SCALE: f32 = 1.0 / 65535.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        let p = self.0[idx];
+        Vec4::new(p[0] as f32, p[1] as f32, p[2] as f32, p[3] as f32)
     }
+}
 
-    /// L(u, v, s, t) as linear premultiplied RGBA, with the given kernel.
+/// Bilinear over UV within the UV image starting at `base`.
+#[inline(always)]
+fn bilinear_uv<T: Taps>(
+    x: &T,
+    nu: usize,
+    base: usize,
+    u: (u32, u32, f32),
+    v: (u32, u32, f32),
+) -> Vec4 {
+    let r0 = base + v.0 as usize * nu;
+    let r1 = base + v.1 as usize * nu;
+    let a = x.tap(r0 + u.0 as usize);
+    let b = x.tap(r0 + u.1 as usize);
+    let c = x.tap(r1 + u.0 as usize);
+    let d = x.tap(r1 + u.1 as usize);
+    let top = a + (b - a) * u.2;
+    let bot = c + (d - c) * u.2;
+    top + (bot - top) * v.2
+}
+
+#[inline(always)]
+fn reconstruct<T: Taps>(x: &T, c: Counts, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+    let uv_len = c.uv_len();
+    let nu = c.nu as usize;
+    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+    let raw = match filter {
+        Filter::Nearest => {
+            let idx = st_base(nearest(s, c.ns), nearest(t, c.nt))
+                + nearest(v, c.nv) as usize * nu
+                + nearest(u, c.nu) as usize;
+            x.tap(idx)
+        }
+        Filter::Uv => {
+            let base = st_base(nearest(s, c.ns), nearest(t, c.nt));
+            bilinear_uv(x, nu, base, linear(u, c.nu), linear(v, c.nv))
+        }
+        Filter::St => {
+            let (s0, s1, fs) = linear(s, c.ns);
+            let (t0, t1, ft) = linear(t, c.nt);
+            let off = nearest(v, c.nv) as usize * nu + nearest(u, c.nu) as usize;
+            let a = x.tap(st_base(s0, t0) + off);
+            let b = x.tap(st_base(s1, t0) + off);
+            let cc = x.tap(st_base(s0, t1) + off);
+            let d = x.tap(st_base(s1, t1) + off);
+            let top = a + (b - a) * fs;
+            let bot = cc + (d - cc) * fs;
+            top + (bot - top) * ft
+        }
+        Filter::Quadrilinear => {
+            let lu = linear(u, c.nu);
+            let lv = linear(v, c.nv);
+            let (s0, s1, fs) = linear(s, c.ns);
+            let (t0, t1, ft) = linear(t, c.nt);
+            let a = bilinear_uv(x, nu, st_base(s0, t0), lu, lv);
+            let b = bilinear_uv(x, nu, st_base(s1, t0), lu, lv);
+            let cc = bilinear_uv(x, nu, st_base(s0, t1), lu, lv);
+            let d = bilinear_uv(x, nu, st_base(s1, t1), lu, lv);
+            let top = a + (b - a) * fs;
+            let bot = cc + (d - cc) * fs;
+            top + (bot - top) * ft
+        }
+    };
+    raw * T::SCALE
+}
+
+impl Slab {
+    /// L(u, v, s, t) as linear premultiplied RGBA, with the given kernel. Reads the
+    /// 16-bit linear copy when [`Slab::prepare`] has built it (within 1/65535 of the
+    /// exact value), the RGBA8 samples through the sRGB table otherwise (exact).
     #[inline]
     pub fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
-        let c = self.counts();
-        let uv_len = c.uv_len();
-        let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
-        match filter {
-            Filter::Nearest => {
-                let idx = st_base(nearest(s, c.ns), nearest(t, c.nt))
-                    + nearest(v, c.nv) as usize * c.nu as usize
-                    + nearest(u, c.nu) as usize;
-                self.tap(idx)
-            }
-            Filter::Uv => {
-                let base = st_base(nearest(s, c.ns), nearest(t, c.nt));
-                self.bilinear_uv(base, linear(u, c.nu), linear(v, c.nv))
-            }
-            Filter::St => {
-                let (s0, s1, fs) = linear(s, c.ns);
-                let (t0, t1, ft) = linear(t, c.nt);
-                let off = nearest(v, c.nv) as usize * c.nu as usize + nearest(u, c.nu) as usize;
-                let a = self.tap(st_base(s0, t0) + off);
-                let b = self.tap(st_base(s1, t0) + off);
-                let cc = self.tap(st_base(s0, t1) + off);
-                let d = self.tap(st_base(s1, t1) + off);
-                let top = a + (b - a) * fs;
-                let bot = cc + (d - cc) * fs;
-                top + (bot - top) * ft
-            }
-            Filter::Quadrilinear => {
-                let lu = linear(u, c.nu);
-                let lv = linear(v, c.nv);
-                let (s0, s1, fs) = linear(s, c.ns);
-                let (t0, t1, ft) = linear(t, c.nt);
-                let a = self.bilinear_uv(st_base(s0, t0), lu, lv);
-                let b = self.bilinear_uv(st_base(s1, t0), lu, lv);
-                let cc = self.bilinear_uv(st_base(s0, t1), lu, lv);
-                let d = self.bilinear_uv(st_base(s1, t1), lu, lv);
-                let top = a + (b - a) * fs;
-                let bot = cc + (d - cc) * fs;
-                top + (bot - top) * ft
-            }
+        match self.linear.get() {
+            Some(lin) => reconstruct(&Linear16(lin), self.counts(), u, v, s, t, filter),
+            None => reconstruct(
+                &Srgb8(self.samples(), decode_lut()),
+                self.counts(),
+                u,
+                v,
+                s,
+                t,
+                filter,
+            ),
         }
     }
 }
@@ -222,6 +277,32 @@ mod tests {
         );
         let nan = slab.sample(f32::NAN, f32::NAN, f32::NAN, f32::NAN, Filter::Nearest);
         assert!(nan.is_finite());
+    }
+
+    #[test]
+    fn prepared_linear_copy_agrees_with_the_srgb_path() {
+        let exact = ramp_slab();
+        let fast = ramp_slab();
+        fast.prepare();
+        assert!(fast.linear.get().is_some() && exact.linear.get().is_none());
+        for i in 0..200 {
+            let x = |k: u32| ((i * 37 + k * 11) % 101) as f32 / 100.0;
+            for f in [
+                Filter::Nearest,
+                Filter::Uv,
+                Filter::St,
+                Filter::Quadrilinear,
+            ] {
+                let (a, b) = (
+                    exact.sample(x(1), x(2), x(3), x(4), f),
+                    fast.sample(x(1), x(2), x(3), x(4), f),
+                );
+                assert!(
+                    (a - b).abs().max_element() < 1.0 / 65535.0,
+                    "{f:?}: {a} vs {b}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -153,10 +153,10 @@ impl PlaneFrame {
         (h.a.is_finite() && h.b.is_finite()).then_some(h)
     }
 
-    /// |cos| of the angle between the ray and the plane normal.
+    /// |cos| of the angle between the ray and the plane normal, times |dir|.
     #[inline]
     pub(crate) fn cos_incidence(&self, dir: Vec3) -> f32 {
-        (self.unit_normal.dot(dir) / dir.length()).abs()
+        self.unit_normal.dot(dir).abs()
     }
 }
 
@@ -232,11 +232,31 @@ fn check_slab(geometry: &SlabGeometry, counts: Counts) -> Result<usize> {
 
 /// One light slab: geometry, counts and RGBA8 samples (sRGB colour, straight alpha),
 /// laid out `[t][s][v][u]` so that each (s, t) addresses one contiguous UV image.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Slab {
     pub geometry: SlabGeometry,
     counts: Counts,
     samples: Vec<[u8; 4]>,
+    /// Samples decoded to linear premultiplied RGBA, 16 bits per channel (×65535), built
+    /// on demand by [`Slab::prepare`] for fast reconstruction; not part of equality.
+    pub(crate) linear: std::sync::OnceLock<Vec<[u16; 4]>>,
+}
+
+impl PartialEq for Slab {
+    fn eq(&self, other: &Self) -> bool {
+        self.geometry == other.geometry
+            && self.counts == other.counts
+            && self.samples == other.samples
+    }
+}
+
+/// Largest slab (RGBA8 bytes) for which [`Slab::prepare`] builds the 16-bit linear copy
+/// (which takes twice the slab's bytes). `LUMITEX_LINEAR_CACHE_BYTES` overrides.
+pub fn linear_cache_limit() -> u64 {
+    std::env::var("LUMITEX_LINEAR_CACHE_BYTES")
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(2 << 30)
 }
 
 impl Slab {
@@ -247,6 +267,7 @@ impl Slab {
             geometry,
             counts,
             samples: vec![[0; 4]; bytes / 4],
+            linear: Default::default(),
         })
     }
 
@@ -272,6 +293,7 @@ impl Slab {
             geometry,
             counts,
             samples,
+            linear: Default::default(),
         })
     }
 
@@ -281,8 +303,29 @@ impl Slab {
     pub fn samples(&self) -> &[[u8; 4]] {
         &self.samples
     }
+    /// Mutable samples (drops the decoded copy built by [`Slab::prepare`]).
     pub fn samples_mut(&mut self) -> &mut [[u8; 4]] {
+        self.linear.take();
         &mut self.samples
+    }
+
+    /// Builds the 16-bit linear premultiplied copy of the samples that makes
+    /// reconstruction ~2× faster (no sRGB decode per tap), if the slab is within
+    /// [`linear_cache_limit`]. Idempotent and thread-safe; viewers call it.
+    pub fn prepare(&self) {
+        if self.bytes().len() as u64 > linear_cache_limit() {
+            return;
+        }
+        self.linear.get_or_init(|| {
+            use rayon::prelude::*;
+            self.samples
+                .par_iter()
+                .map(|&p| {
+                    let c = crate::color::rgba8_to_linear_premul(p);
+                    [c.x, c.y, c.z, c.w].map(|x| (x * 65535.0 + 0.5) as u16)
+                })
+                .collect()
+        });
     }
     pub fn into_samples(self) -> Vec<[u8; 4]> {
         self.samples
@@ -302,6 +345,7 @@ impl Slab {
 
     /// Mutable UV image of ST camera (s, t).
     pub fn st_image_mut(&mut self, s: u32, t: u32) -> &mut [[u8; 4]] {
+        self.linear.take();
         let start = self.counts.index(0, 0, s, t);
         let n = self.counts.uv_len();
         &mut self.samples[start..start + n]

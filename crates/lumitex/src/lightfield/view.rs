@@ -117,7 +117,11 @@ pub struct Viewer<'a> {
 }
 
 impl<'a> Viewer<'a> {
+    /// Prepares the planes of every slab and the slabs' linear sample copies.
     pub fn new(field: &'a LightField) -> Self {
+        for slab in &field.slabs {
+            slab.prepare();
+        }
         let frames = field
             .slabs
             .iter()
@@ -141,27 +145,29 @@ impl<'a> Viewer<'a> {
         let inside = |x: f32| (0.0..=1.0).contains(&x);
         let mut best: Option<(f32, Uvst)> = None;
         for (i, (uv, st)) in self.frames.iter().enumerate() {
-            let (Some(h_uv), Some(h_st)) = (uv.hit(ray), st.hit(ray)) else {
+            let Some(h_uv) = uv.hit(ray).filter(|h| inside(h.a) && inside(h.b)) else {
                 continue;
             };
-            if !(inside(h_uv.a) && inside(h_uv.b) && inside(h_st.a) && inside(h_st.b)) {
+            let Some(h_st) = st.hit(ray).filter(|h| inside(h.a) && inside(h.b)) else {
                 continue;
-            }
+            };
             if h_uv.t.is_finite() && h_st.t.is_finite() && h_st.t >= h_uv.t {
                 continue;
             }
+            let x = Uvst {
+                slab: i,
+                u: h_uv.a,
+                v: h_uv.b,
+                s: h_st.a,
+                t: h_st.b,
+            };
+            if self.frames.len() == 1 {
+                return Some(x);
+            }
+            // The same ray for every slab: compare |n̂·d| without normalising d.
             let cos = uv.cos_incidence(ray.dir).min(st.cos_incidence(ray.dir));
             if best.is_none_or(|(c, _)| cos > c) {
-                best = Some((
-                    cos,
-                    Uvst {
-                        slab: i,
-                        u: h_uv.a,
-                        v: h_uv.b,
-                        s: h_st.a,
-                        t: h_st.b,
-                    },
-                ));
+                best = Some((cos, x));
             }
         }
         best.map(|(_, x)| x)

@@ -1,0 +1,125 @@
+//! Whole-frame benchmarks behind `lumitex bench`: new views of the demo light field,
+//! every filter timed in the same run and reported as a ratio to the nearest-sample
+//! baseline (shared machines are noisy; ratios from one run are what to compare).
+
+use std::fmt;
+use std::time::Instant;
+
+use glam::{Vec3, Vec4};
+
+use crate::demo::demo_field;
+use crate::error::{Error, Result};
+use crate::lightfield::{Camera, Counts, Filter, Viewer};
+
+/// One filter's timings.
+#[derive(Clone, Debug)]
+pub struct FilterTiming {
+    pub filter: Filter,
+    pub median_ms: f64,
+    pub min_ms: f64,
+}
+
+/// The report of [`view_bench`].
+#[derive(Clone, Debug)]
+pub struct ViewBench {
+    pub counts: Counts,
+    pub width: u32,
+    pub height: u32,
+    pub frames: usize,
+    pub threads: usize,
+    pub capture_ms: f64,
+    pub timings: Vec<FilterTiming>,
+}
+
+/// Captures the demo scene at `counts`, then renders `frames` views (an orbit) of
+/// `width`×`height` with each filter, interleaving filters frame by frame so that noise
+/// from other processes falls on all of them alike.
+pub fn view_bench(counts: Counts, width: u32, height: u32, frames: usize) -> Result<ViewBench> {
+    if frames == 0 {
+        return Err(Error::param("frames", "must be at least 1"));
+    }
+    let t0 = Instant::now();
+    let lf = demo_field(counts)?;
+    let viewer = Viewer::new(&lf);
+    let capture_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let filters = [
+        Filter::Nearest,
+        Filter::Uv,
+        Filter::St,
+        Filter::Quadrilinear,
+    ];
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); filters.len()];
+    for i in 0..frames {
+        let a = i as f32 / frames as f32 * std::f32::consts::TAU;
+        let cam = Camera {
+            eye: Vec3::new(0.5 * a.cos(), -0.6 + 0.3 * a.sin(), 2.6),
+            look_at: Vec3::new(0.0, 0.0, 0.2),
+            up: Vec3::Y,
+            fov_deg: 40.0,
+            width,
+            height,
+        };
+        for (k, &f) in filters.iter().enumerate() {
+            let t = Instant::now();
+            let frame = viewer.render(&cam, f, Vec4::ZERO)?;
+            times[k].push(t.elapsed().as_secs_f64() * 1e3);
+            std::hint::black_box(frame);
+        }
+    }
+    let timings = filters
+        .iter()
+        .zip(times)
+        .map(|(&filter, mut t)| {
+            t.sort_by(f64::total_cmp);
+            FilterTiming {
+                filter,
+                median_ms: t[t.len() / 2],
+                min_ms: t[0],
+            }
+        })
+        .collect();
+    Ok(ViewBench {
+        counts,
+        width,
+        height,
+        frames,
+        threads: rayon::current_num_threads(),
+        capture_ms,
+        timings,
+    })
+}
+
+impl fmt::Display for ViewBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "new views of the demo light field, UxVxSxT {}, {}x{}, {} frames, {} threads",
+            self.counts, self.width, self.height, self.frames, self.threads
+        )?;
+        writeln!(
+            f,
+            "capture (analytic scene, {} rays): {:.0} ms",
+            self.counts.len(),
+            self.capture_ms
+        )?;
+        let base = self.timings[0].median_ms;
+        writeln!(
+            f,
+            "{:<14} {:>10} {:>10} {:>14} {:>10}",
+            "filter", "median ms", "min ms", "Mlookups/s", "÷ nearest"
+        )?;
+        for t in &self.timings {
+            let px = self.width as f64 * self.height as f64;
+            writeln!(
+                f,
+                "{:<14} {:>10.2} {:>10.2} {:>14.1} {:>10.2}",
+                format!("{:?}", t.filter).to_lowercase(),
+                t.median_ms,
+                t.min_ms,
+                px / t.median_ms / 1e3,
+                t.median_ms / base
+            )?;
+        }
+        Ok(())
+    }
+}
