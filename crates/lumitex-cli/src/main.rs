@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use lumitex::frames::FrameRange;
 use lumitex::glam::Vec3;
 use lumitex::lightfield::grid::{GridFormat, GridGeometry};
 use lumitex::lightfield::{Camera, Counts, Filter};
@@ -52,6 +53,51 @@ impl CameraArgs {
             width: self.size.0,
             height: self.size.1,
         }
+    }
+}
+
+#[derive(clap::Args, Clone)]
+struct WarpArgs {
+    /// Displacement field: turbulence, wind, spline, slider or repulse.
+    #[arg(long)]
+    warp: Option<String>,
+    /// Amplitude of the --warp field.
+    #[arg(long, allow_hyphen_values = true)]
+    amplitude: Option<f32>,
+    /// Speed of the --warp field (noise cells or helix turns per second).
+    #[arg(long, allow_hyphen_values = true)]
+    speed: Option<f32>,
+    /// Further parameters of the --warp field, key=value (repeatable), e.g. frequency=6.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// TOML file of [[warp]] and [[vortex]] tables with keyframes (see docs/warps.md).
+    #[arg(long)]
+    warps: Option<PathBuf>,
+}
+
+impl WarpArgs {
+    fn load(&self) -> lumitex::Result<lumitex::animate::config::Warps> {
+        use lumitex::animate::config;
+        let mut w = match &self.warps {
+            Some(p) => config::load_warps(p)?,
+            None => config::parse_warps(std::path::Path::new("<none>"), "")?,
+        };
+        if let Some(kind) = &self.warp {
+            let f = config::warp_from_flags(kind, self.amplitude, self.speed, &self.set)?;
+            w.field.0.extend(f.field.0);
+        } else if self.amplitude.is_some() || self.speed.is_some() || !self.set.is_empty() {
+            return Err(lumitex::Error::Param {
+                field: "warp".into(),
+                message: "--amplitude, --speed and --set need --warp KIND".into(),
+            });
+        }
+        if w.is_empty() {
+            return Err(lumitex::Error::Param {
+                field: "warp".into(),
+                message: "give --warp KIND or --warps FILE".into(),
+            });
+        }
+        Ok(w)
     }
 }
 
@@ -113,6 +159,58 @@ enum Command {
     },
     /// Convert between .lfz, .lif and image-grid folders (by extension; no extension = folder).
     Convert { input: PathBuf, output: PathBuf },
+    /// Animate a light field by displacing its ST grid (thesis 3.2): a PNG per frame, GIF, APNG.
+    Animate {
+        file: PathBuf,
+        #[command(flatten)]
+        warp: WarpArgs,
+        /// Frames, half-open as in Rust: 0..48 is 48 frames; A..=B is inclusive.
+        #[arg(long, default_value = "0..48")]
+        frames: FrameRange,
+        #[arg(long, default_value_t = 24.0)]
+        fps: f32,
+        #[command(flatten)]
+        camera: CameraArgs,
+        #[arg(long, default_value = "quadrilinear")]
+        filter: Filter,
+        /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
+        #[arg(long, value_parser = parse_vec3)]
+        background: Option<Vec3>,
+        /// Evaluate the field at every pixel (default: on a per-frame grid, bilinearly).
+        #[arg(long)]
+        exact: bool,
+        /// Folder for frame_NNNN.png.
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        gif: Option<PathBuf>,
+        #[arg(long)]
+        apng: Option<PathBuf>,
+    },
+    /// Picture of a displacement field: a time slice (Fig 3.6) or the displaced ST grid (Fig 3.9-3.11).
+    WarpPlot {
+        #[command(flatten)]
+        warp: WarpArgs,
+        /// Time in seconds.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        time: f32,
+        #[arg(long, value_parser = parse_size, default_value = "512x512")]
+        size: (u32, u32),
+        /// Component of a slice: s or t.
+        #[arg(long, default_value = "s")]
+        component: String,
+        /// Slice grey mapping: thesis (Fig 3.6) or signed (mid grey at zero).
+        #[arg(long, default_value = "thesis")]
+        style: String,
+        /// Draw the displaced ST grid instead of a slice.
+        #[arg(long)]
+        grid: bool,
+        /// Grid lines per axis with --grid.
+        #[arg(long, default_value_t = 17)]
+        lines: u32,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Time whole frames: new views of the demo light field with every filter, as ratios to nearest.
     Bench {
         /// Light field resolution UxVxSxT.
@@ -279,6 +377,88 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         }
         Command::Convert { input, output } => {
             app::convert(&input, &output)?;
+            println!("wrote {}", output.display());
+        }
+        Command::Animate {
+            file,
+            warp,
+            frames,
+            fps,
+            camera,
+            filter,
+            background,
+            exact,
+            output,
+            gif,
+            apng,
+        } => {
+            let req = app::AnimateRequest {
+                input: file,
+                warps: warp.load()?,
+                camera: camera.camera(),
+                filter,
+                background,
+                frames,
+                fps,
+                output_dir: output.clone(),
+                gif,
+                apng,
+                exact,
+            };
+            let files = app::animate(&req)?;
+            println!(
+                "wrote {} files ({} frames into {})",
+                files.len(),
+                frames.len(),
+                output.display()
+            );
+            for f in files.iter().filter(|f| {
+                f.extension().is_some_and(|e| e == "gif") || f.parent() != Some(output.as_path())
+            }) {
+                println!("  {}", f.display());
+            }
+        }
+        Command::WarpPlot {
+            warp,
+            time,
+            size,
+            component,
+            style,
+            grid,
+            lines,
+            output,
+        } => {
+            use lumitex::animate::plot::{Component, SliceStyle};
+            let component = match component.as_str() {
+                "s" => Component::S,
+                "t" => Component::T,
+                o => {
+                    return Err(lumitex::Error::Param {
+                        field: "component".into(),
+                        message: format!("'{o}' is not s or t"),
+                    })
+                }
+            };
+            let style = match style.as_str() {
+                "thesis" => SliceStyle::Thesis,
+                "signed" => SliceStyle::Signed,
+                o => {
+                    return Err(lumitex::Error::Param {
+                        field: "style".into(),
+                        message: format!("'{o}' is not thesis or signed"),
+                    })
+                }
+            };
+            app::warp_plot(&app::PlotRequest {
+                warps: warp.load()?,
+                time,
+                width: size.0,
+                height: size.1,
+                component,
+                style,
+                grid: grid.then_some(lines),
+                output: output.clone(),
+            })?;
             println!("wrote {}", output.display());
         }
         Command::Bench { res, size, frames } => print!(

@@ -223,3 +223,155 @@ fn convert_export_import_sheet_round_trip() {
         &["--pattern"],
     );
 }
+
+#[test]
+fn animate_writes_frames_gif_and_apng() {
+    let d = tempfile::tempdir().unwrap();
+    small(d.path());
+    let out = ok(
+        d.path(),
+        &[
+            "animate",
+            "small.lfz",
+            "--warp",
+            "wind",
+            "--amplitude",
+            "0.3",
+            "--set",
+            "frequency=3",
+            "--frames",
+            "2..=6",
+            "--fps",
+            "12",
+            "--eye",
+            "0,-0.6,2.6",
+            "--look-at",
+            "0,0,0.2",
+            "--size",
+            "40x30",
+            "-o",
+            "frames",
+            "--gif",
+            "a.gif",
+            "--apng",
+            "a.png",
+        ],
+    );
+    assert!(out.contains("5 frames"), "{out}");
+    for f in 2..=6 {
+        assert!(d.path().join(format!("frames/frame_{f:04}.png")).is_file());
+    }
+    assert!(!d.path().join("frames/frame_0007.png").exists());
+    // GIF: 5 frames of 40x30.
+    use image::AnimationDecoder;
+    let gif = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+        std::fs::File::open(d.path().join("a.gif")).unwrap(),
+    ))
+    .unwrap();
+    let frames = gif.into_frames().collect_frames().unwrap();
+    assert_eq!(frames.len(), 5);
+    assert_eq!(frames[0].buffer().dimensions(), (40, 30));
+    // APNG: animation control chunk says 5 frames.
+    let dec = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(d.path().join("a.png")).unwrap(),
+    ));
+    let reader = dec.read_info().unwrap();
+    assert_eq!(reader.info().animation_control.unwrap().num_frames, 5);
+    // The wind moves the picture: first and last frames differ.
+    let a = std::fs::read(d.path().join("frames/frame_0002.png")).unwrap();
+    let b = std::fs::read(d.path().join("frames/frame_0006.png")).unwrap();
+    assert_ne!(a, b);
+}
+
+#[test]
+fn warp_plot_and_warp_errors() {
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "warp-plot",
+            "--warp",
+            "turbulence",
+            "--time",
+            "0.5",
+            "--size",
+            "64x64",
+            "-o",
+            "slice.png",
+        ],
+    );
+    ok(
+        d.path(),
+        &[
+            "warp-plot",
+            "--warp",
+            "repulse",
+            "--grid",
+            "--size",
+            "64x64",
+            "-o",
+            "grid.png",
+        ],
+    );
+    let s = image::open(d.path().join("slice.png")).unwrap().to_luma8();
+    let (lo, hi) = s
+        .pixels()
+        .fold((255u8, 0u8), |(l, h), p| (l.min(p[0]), h.max(p[0])));
+    assert!(hi - lo > 100, "slice has no contrast: {lo}..{hi}");
+    let g = image::open(d.path().join("grid.png")).unwrap().to_luma8();
+    assert!(
+        g.pixels().filter(|p| p[0] < 64).count() > 200,
+        "no grid lines drawn"
+    );
+    fails(
+        d.path(),
+        &[
+            "warp-plot",
+            "--warp",
+            "wind",
+            "--set",
+            "gust=2",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["gust"],
+    );
+    fails(
+        d.path(),
+        &["warp-plot", "--warp", "hurricane", "-o", "x.png"],
+        2,
+        &["hurricane"],
+    );
+    std::fs::write(
+        d.path().join("w.toml"),
+        "[[warp]]\nkind = \"spline\"\npoints = [0.0, \"big\"]\n",
+    )
+    .unwrap();
+    fails(
+        d.path(),
+        &["warp-plot", "--warps", "w.toml", "-o", "x.png"],
+        2,
+        &["w.toml", "line 3"],
+    );
+    fails(
+        d.path(),
+        &[
+            "animate",
+            "x.lfz",
+            "--warp",
+            "wind",
+            "--frames",
+            "5..5",
+            "--eye",
+            "0,0,1",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "f",
+        ],
+        2,
+        &["frames", "empty"],
+    );
+    assert!(!d.path().join("x.png").exists());
+}

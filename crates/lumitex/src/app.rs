@@ -88,3 +88,123 @@ pub fn convert(input: &Path, output: &Path) -> Result<()> {
     }
     lightfield::save(output, &lf)
 }
+
+/// What `lumitex animate` renders.
+#[derive(Debug)]
+pub struct AnimateRequest {
+    pub input: PathBuf,
+    pub warps: crate::animate::config::Warps,
+    pub camera: Camera,
+    pub filter: Filter,
+    pub background: Option<Vec3>,
+    pub frames: crate::frames::FrameRange,
+    pub fps: f32,
+    pub output_dir: PathBuf,
+    pub gif: Option<PathBuf>,
+    pub apng: Option<PathBuf>,
+    /// Evaluate the field per pixel rather than through the per-frame grid.
+    pub exact: bool,
+}
+
+fn check_background(c: Option<Vec3>) -> Result<Option<Vec3>> {
+    match c {
+        Some(c) if !c.is_finite() || c.min_element() < 0.0 || c.max_element() > 1.0 => {
+            Err(Error::param("background", format!("{c} must be in [0, 1]")))
+        }
+        Some(c) => Ok(Some(c.map(crate::color::srgb_to_linear))),
+        None => Ok(None),
+    }
+}
+
+/// `lumitex animate FILE ...`: a numbered PNG per frame (`frame_NNNN.png`, time =
+/// frame / fps seconds), and optionally an animated GIF and APNG of the sequence.
+pub fn animate(req: &AnimateRequest) -> Result<Vec<PathBuf>> {
+    req.camera.rays()?;
+    if !(req.fps.is_finite() && req.fps > 0.0 && req.fps <= 1000.0) {
+        return Err(Error::param(
+            "fps",
+            format!("{} is outside (0, 1000]", req.fps),
+        ));
+    }
+    let background = check_background(req.background)?;
+    let lf = lightfield::load(&req.input)?;
+    crate::output::create_dir(&req.output_dir)?;
+    let viewer = lightfield::Viewer::new(&lf);
+    let motion = crate::animate::Motion {
+        field: (!req.warps.field.0.is_empty())
+            .then_some(&req.warps.field as &dyn crate::animate::DisplacementField),
+        vortex: (!req.warps.vortex.vortices.is_empty())
+            .then_some(&req.warps.vortex as &dyn crate::animate::ViewRotation),
+        exact: req.exact,
+    };
+    let mut written = Vec::new();
+    let mut seq = Vec::new();
+    for f in req.frames.iter() {
+        let frame = crate::animate::render_dynamic(
+            &viewer,
+            &req.camera,
+            req.filter,
+            Vec4::ZERO,
+            &motion,
+            f as f32 / req.fps,
+        )?;
+        let frame = match background {
+            Some(c) => frame.over(c),
+            None => frame,
+        };
+        let p = req.output_dir.join(format!("frame_{f:04}.png"));
+        save_png(&p, &frame)?;
+        written.push(p);
+        if req.gif.is_some() || req.apng.is_some() {
+            seq.push(frame.to_rgba8());
+        }
+    }
+    let (w, h) = (req.camera.width, req.camera.height);
+    if let Some(g) = &req.gif {
+        crate::output::save_gif(g, w, h, &seq, req.fps)?;
+        written.push(g.clone());
+    }
+    if let Some(a) = &req.apng {
+        crate::output::save_apng(a, w, h, &seq, req.fps)?;
+        written.push(a.clone());
+    }
+    Ok(written)
+}
+
+/// What `lumitex warp-plot` draws.
+#[derive(Debug)]
+pub struct PlotRequest {
+    pub warps: crate::animate::config::Warps,
+    pub time: f32,
+    pub width: u32,
+    pub height: u32,
+    pub component: crate::animate::plot::Component,
+    pub style: crate::animate::plot::SliceStyle,
+    /// Draw the displaced ST grid with this many lines per axis instead of a slice.
+    pub grid: Option<u32>,
+    pub output: PathBuf,
+}
+
+/// `lumitex warp-plot ...`: a time slice of the displacement (Fig 3.6) or the displaced
+/// ST grid (Fig 3.9–3.11).
+pub fn warp_plot(req: &PlotRequest) -> Result<()> {
+    use crate::animate::plot;
+    if !req.time.is_finite() {
+        return Err(Error::param("time", "must be a finite number of seconds"));
+    }
+    if req.warps.field.0.is_empty() {
+        return Err(Error::param("warp", "no displacement field to plot"));
+    }
+    let px = match req.grid {
+        Some(lines) => plot::grid_lines(&req.warps.field, req.time, lines, req.width, req.height)?,
+        None => plot::slice(
+            &req.warps.field,
+            req.component,
+            req.style,
+            req.time,
+            req.width,
+            req.height,
+        )?,
+    };
+    save_png_rgba8(&req.output, req.width, req.height, &px)
+}

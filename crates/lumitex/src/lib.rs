@@ -9,6 +9,7 @@
 //! ([`lightfield::container`], [`lightfield::lif`], [`lightfield::grid`]) → views
 //! ([`lightfield::view`]) → [`frame::Frame`] → [`output`].
 
+pub mod animate;
 pub mod app;
 pub mod author;
 pub mod bench;
@@ -16,8 +17,10 @@ pub mod color;
 pub mod demo;
 pub mod error;
 pub mod frame;
+pub mod frames;
 pub mod lightfield;
 pub mod output;
+pub mod rng;
 
 pub use error::{Error, Limits, Result};
 pub use glam;

@@ -71,6 +71,56 @@ pub fn create_dir(path: &Path) -> Result<()> {
     std::fs::create_dir_all(path).map_err(|e| Error::io(path, "creating folder", e))
 }
 
+/// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically.
+pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps.max(0.01)).round() as u32, 1);
+    let mut bytes = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(|e| Error::param("gif", e.to_string()))?;
+        for f in frames {
+            let img = image::RgbaImage::from_raw(width, height, f.clone())
+                .ok_or_else(|| Error::param("gif", "frame size mismatch"))?;
+            enc.encode_frame(image::Frame::from_parts(img, 0, 0, delay))
+                .map_err(|e| Error::param("gif", e.to_string()))?;
+        }
+    }
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
+/// Writes an animated PNG (APNG) of RGBA8 frames, atomically.
+pub fn save_apng(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
+    let err = |e: png::EncodingError| Error::param("apng", e.to_string());
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, width, height);
+        enc.set_color(png::ColorType::Rgba);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_animated(frames.len().max(1) as u32, 0)
+            .map_err(err)?;
+        let (num, den) = if fps.fract() == 0.0 && fps >= 1.0 {
+            (1u16, fps as u16)
+        } else {
+            ((1000.0 / fps.max(0.01)).round() as u16, 1000u16)
+        };
+        enc.set_frame_delay(num, den).map_err(err)?;
+        let mut w = enc.write_header().map_err(err)?;
+        for f in frames {
+            w.write_image_data(f).map_err(err)?;
+        }
+        w.finish().map_err(err)?;
+    }
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -173,6 +173,24 @@ impl<'a> Viewer<'a> {
         best.map(|(_, x)| x)
     }
 
+    /// The light field being viewed.
+    pub fn field(&self) -> &LightField {
+        self.field
+    }
+
+    /// Where a ray meets the ST plane of slab `k`, as (s, t) (any sign of the ray
+    /// parameter: used to re-aim a view vector from a point of the UV plane).
+    #[inline]
+    pub fn st_of(&self, k: usize, ray: &Ray) -> Option<(f32, f32)> {
+        self.frames[k].1.hit(ray).map(|h| (h.a, h.b))
+    }
+
+    /// L at located coordinates.
+    #[inline]
+    pub fn sample(&self, x: &Uvst, filter: Filter) -> Vec4 {
+        self.field.slabs[x.slab].sample(x.u, x.v, x.s, x.t, filter)
+    }
+
     /// Radiance along a ray (linear premultiplied RGBA), or `None` for background.
     #[inline]
     pub fn trace(&self, ray: &Ray, filter: Filter) -> Option<Vec4> {

@@ -1,0 +1,405 @@
+//! Dynamic light fields (thesis 3.2): displacement fields and animated views.
+
+use lumitex::animate::config::{parse_warps, warp_from_flags};
+use lumitex::animate::{
+    render_dynamic, Axis, Bezier, DisplacementField, Keyed, Motion, Periodic, Repulse,
+    RepulsePoint, TurbulentWarp, Vortex, VortexField,
+};
+use lumitex::demo::demo_field;
+use lumitex::glam::{Vec2, Vec3, Vec4};
+use lumitex::lightfield::{Camera, Counts, Filter, LightField, Viewer};
+use std::path::Path;
+
+fn all_kinds(amplitude: f32) -> Vec<(String, Box<dyn DisplacementField>)> {
+    let mut v: Vec<(String, Box<dyn DisplacementField>)> =
+        ["turbulence", "wind", "spline", "slider", "repulse"]
+            .iter()
+            .map(|k| {
+                (
+                    k.to_string(),
+                    warp_from_flags(k, Some(amplitude), None, &[])
+                        .unwrap()
+                        .field
+                        .0
+                        .remove(0),
+                )
+            })
+            .collect();
+    let keyed = parse_warps(
+        Path::new("k.toml"),
+        &format!(
+            r#"
+[[warp]]
+kind = "spline"
+amplitude = {amplitude}
+interpolation = "smooth"
+keys = [ {{ time = 0.0, points = [0.0, 0.3, -0.2, 0.0] }}, {{ time = 1.0, points = [0.1, -0.4, 0.5, 0.0] }} ]
+[[warp]]
+kind = "repulse"
+amplitude = {amplitude}
+[[warp.point]]
+position = [0.3, 0.6]
+strength = 0.01
+axis = "t"
+keys = [ {{ time = 0.0, position = [0.3, 0.6] }}, {{ time = 2.0, position = [0.7, 0.4], strength = -0.02 }} ]
+"#
+        ),
+    )
+    .unwrap();
+    v.push(("keyed spline + repulse".into(), Box::new(keyed.field)));
+    v
+}
+
+fn field() -> LightField {
+    demo_field(Counts::new(48, 48, 8, 8)).unwrap()
+}
+
+fn camera() -> Camera {
+    Camera {
+        eye: Vec3::new(0.3, -0.6, 2.6),
+        look_at: Vec3::new(0.0, 0.0, 0.2),
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 96,
+        height: 80,
+    }
+}
+
+#[test]
+fn zero_amplitude_gives_frames_bit_identical_to_the_static_view() {
+    let lf = field();
+    let viewer = Viewer::new(&lf);
+    let stat = viewer
+        .render(&camera(), Filter::Quadrilinear, Vec4::ZERO)
+        .unwrap();
+    for (name, f) in all_kinds(0.0) {
+        for exact in [false, true] {
+            let m = Motion {
+                field: Some(f.as_ref()),
+                vortex: None,
+                exact,
+            };
+            let dynm = render_dynamic(
+                &viewer,
+                &camera(),
+                Filter::Quadrilinear,
+                Vec4::ZERO,
+                &m,
+                1.3,
+            )
+            .unwrap();
+            assert!(
+                stat.pixels() == dynm.pixels(),
+                "{name} (exact {exact}) at zero amplitude changed the view"
+            );
+        }
+    }
+    let still = VortexField {
+        vortices: vec![Vortex {
+            centre: Keyed::constant(Vec2::ZERO),
+            strength: Keyed::constant(0.0),
+            radius: 0.3,
+        }],
+    };
+    let m = Motion {
+        field: None,
+        vortex: Some(&still),
+        exact: false,
+    };
+    assert!(
+        render_dynamic(
+            &viewer,
+            &camera(),
+            Filter::Quadrilinear,
+            Vec4::ZERO,
+            &m,
+            0.0
+        )
+        .unwrap()
+        .pixels()
+            == stat.pixels()
+    );
+}
+
+#[test]
+fn nonzero_fields_move_the_view() {
+    let lf = field();
+    let viewer = Viewer::new(&lf);
+    let stat = viewer
+        .render(&camera(), Filter::Quadrilinear, Vec4::ZERO)
+        .unwrap();
+    for (name, f) in all_kinds(1.0) {
+        let m = Motion {
+            field: Some(f.as_ref()),
+            vortex: None,
+            exact: false,
+        };
+        let d = render_dynamic(
+            &viewer,
+            &camera(),
+            Filter::Quadrilinear,
+            Vec4::ZERO,
+            &m,
+            0.7,
+        )
+        .unwrap();
+        let changed = stat
+            .pixels()
+            .iter()
+            .zip(d.pixels())
+            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-3)
+            .count();
+        assert!(changed > 50, "{name}: only {changed} pixels changed");
+    }
+}
+
+#[test]
+fn every_field_stays_within_its_bound() {
+    for (name, f) in all_kinds(0.8) {
+        let b = f.bound();
+        assert!(b > 0.0 && b.is_finite(), "{name}: bound {b}");
+        let mut max: f32 = 0.0;
+        for i in 0..4000 {
+            let (x, y, t) = (
+                (i % 63) as f32 / 62.0,
+                (i % 59) as f32 / 58.0,
+                i as f32 * 0.0031,
+            );
+            let d = f.displace(x, y, t);
+            assert!(d.is_finite(), "{name}: {d} at {x},{y},{t}");
+            max = max.max(d.abs().max_element());
+        }
+        assert!(max <= b * (1.0 + 1e-5), "{name}: {max} > bound {b}");
+        assert!(
+            max > 0.05 * b,
+            "{name}: field nearly zero ({max} of bound {b})"
+        );
+    }
+}
+
+#[test]
+fn warps_are_continuous_in_time_and_deterministic() {
+    let a = all_kinds(0.5);
+    let b = all_kinds(0.5);
+    for ((name, f), (_, g)) in a.iter().zip(&b) {
+        for i in 0..500 {
+            let (x, y, t) = (
+                (i % 23) as f32 / 22.0,
+                (i % 19) as f32 / 18.0,
+                i as f32 * 0.013,
+            );
+            let d0 = f.displace(x, y, t);
+            assert_eq!(d0, g.displace(x, y, t), "{name} not deterministic");
+            let step = (f.displace(x, y, t + 1e-3) - d0).abs().max_element();
+            assert!(
+                step < 0.01 * f.bound().max(1e-3) + 1e-5,
+                "{name}: jump {step} over 1 ms at {x},{y},{t}"
+            );
+        }
+    }
+    let other = warp_from_flags("turbulence", Some(0.5), None, &["seed=2".into()]).unwrap();
+    assert_ne!(
+        other.field.displace(0.3, 0.3, 0.0),
+        a[0].1.displace(0.3, 0.3, 0.0),
+        "seed has no effect"
+    );
+}
+
+#[test]
+fn bezier_hits_end_points_and_stays_in_the_convex_hull() {
+    for levels in [
+        vec![0.2, -0.7],
+        vec![0.0, 1.0, -1.0, 0.5],
+        vec![0.3, 0.9, -0.4, 0.2, -0.8, 0.1],
+    ] {
+        let b = Bezier::constant(&levels).unwrap();
+        assert!((b.at(0.0, 0.0) - levels[0]).abs() < 1e-6);
+        assert!((b.at(1.0, 0.0) - levels[levels.len() - 1]).abs() < 1e-6);
+        let (lo, hi) = levels
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+        for i in 0..=200 {
+            let v = b.at(i as f32 / 200.0, 0.0);
+            assert!(v >= lo - 1e-6 && v <= hi + 1e-6, "{v} outside [{lo}, {hi}]");
+        }
+    }
+    // Keyframed control points: the curve at a key time is that key's curve.
+    let b = Bezier::new(vec![
+        Keyed::constant(0.0),
+        Keyed::new(vec![(0.0, 0.0), (2.0, 1.0)], Default::default()).unwrap(),
+        Keyed::constant(0.0),
+    ])
+    .unwrap();
+    assert_eq!(b.at(0.5, 0.0), 0.0);
+    assert!((b.at(0.5, 2.0) - 0.5).abs() < 1e-6);
+    assert!((b.at(0.5, 1.0) - 0.25).abs() < 1e-6);
+}
+
+fn one_point(axis: Axis, k: f32) -> Repulse {
+    Repulse {
+        amplitude: 1.0,
+        points: vec![RepulsePoint {
+            position: Keyed::constant(Vec2::new(0.5, 0.5)),
+            strength: Keyed::constant(k),
+            axis,
+        }],
+        core: 0.02,
+    }
+}
+
+#[test]
+fn repulse_pushes_away_falls_with_distance_and_is_finite_at_the_core() {
+    let f = one_point(Axis::S, 0.01);
+    // Away from the point along s, on both sides; exactly the thesis formula outside the core.
+    for (x, y) in [(0.7, 0.5), (0.3, 0.6), (0.9, 0.1), (0.1, 0.9)] {
+        let d = f.displace(x, y, 0.0);
+        let along = x - 0.5f32;
+        assert!(
+            d.x.signum() == along.signum() && d.y == 0.0,
+            "{d} at {x},{y}"
+        );
+        let dist = ((x - 0.5f32).powi(2) + (y - 0.5f32).powi(2)).sqrt();
+        assert!((d.x.abs() - 0.01 / dist).abs() < 1e-6);
+    }
+    // Falls with distance.
+    let near = f.displace(0.55, 0.5, 0.0).x;
+    let far = f.displace(0.8, 0.5, 0.0).x;
+    assert!(near > far && far > 0.0);
+    // Finite (and bounded by k/core) at the point and on its axis, continuous across it.
+    for (x, y) in [(0.5, 0.5), (0.5, 0.9), (0.5 + 1e-7, 0.5)] {
+        let d = f.displace(x, y, 0.0);
+        assert!(
+            d.is_finite() && d.x.abs() <= 0.01 / 0.02 + 1e-6,
+            "{d} at {x},{y}"
+        );
+    }
+    assert_eq!(f.displace(0.5, 0.8, 0.0).x, 0.0);
+    assert!((f.displace(0.5 + 1e-4, 0.8, 0.0).x - f.displace(0.5 - 1e-4, 0.8, 0.0).x).abs() < 1e-3);
+    // Negative strength pulls; the t axis pushes t.
+    assert!(one_point(Axis::S, -0.01).displace(0.7, 0.5, 0.0).x < 0.0);
+    let t = one_point(Axis::T, 0.01).displace(0.5, 0.2, 0.0);
+    assert!(t.y < 0.0 && t.x == 0.0);
+}
+
+#[test]
+fn a_periodic_field_matches_across_x_0_and_x_1() {
+    let f = Periodic {
+        inner: TurbulentWarp::new(0.4, 5.0, 1.0, 9),
+        period_x: Some(1.0),
+        period_y: Some(1.0),
+    };
+    let plain = TurbulentWarp::new(0.4, 5.0, 1.0, 9);
+    let mut seam_differs = false;
+    for i in 0..100 {
+        let y = i as f32 / 99.0;
+        let t = i as f32 * 0.1;
+        assert!((f.displace(0.0, y, t) - f.displace(1.0, y, t)).length() < 1e-5);
+        assert!((f.displace(y, 0.0, t) - f.displace(y, 1.0, t)).length() < 1e-5);
+        assert!((f.displace(1.0 - 1e-4, y, t) - f.displace(1e-4, y, t)).length() < 1e-3);
+        assert!((f.displace(2.3, y, t) - f.displace(0.3, y, t)).length() < 1e-5);
+        seam_differs |= (plain.displace(0.0, y, t) - plain.displace(1.0, y, t)).length() > 1e-2;
+    }
+    assert!(
+        seam_differs,
+        "the inner field was already periodic: the test proves nothing"
+    );
+}
+
+#[test]
+fn grid_evaluation_matches_exact_evaluation_closely() {
+    let lf = field();
+    let viewer = Viewer::new(&lf);
+    let w = warp_from_flags("wind", Some(0.3), None, &[]).unwrap();
+    let render = |exact| {
+        render_dynamic(
+            &viewer,
+            &camera(),
+            Filter::Quadrilinear,
+            Vec4::ZERO,
+            &Motion {
+                field: Some(&w.field),
+                vortex: None,
+                exact,
+            },
+            0.8,
+        )
+        .unwrap()
+    };
+    let (g, e) = (render(false), render(true));
+    let diff: f32 = g
+        .pixels()
+        .iter()
+        .zip(e.pixels())
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .sum::<f32>()
+        / g.pixels().len() as f32;
+    assert!(diff < 2e-3, "mean |grid - exact| = {diff}");
+}
+
+#[test]
+fn animated_views_are_bit_identical_on_one_and_two_threads() {
+    let lf = field();
+    let w = parse_warps(Path::new("w.toml"), "[[warp]]\nkind = \"wind\"\namplitude = 0.2\n[[vortex]]\ncentre = [0.5, 0.5]\nstrength = 1.0\nradius = 0.3\n").unwrap();
+    let render = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let viewer = Viewer::new(&lf);
+                let m = Motion {
+                    field: Some(&w.field),
+                    vortex: Some(&w.vortex),
+                    exact: false,
+                };
+                render_dynamic(
+                    &viewer,
+                    &camera(),
+                    Filter::Quadrilinear,
+                    Vec4::ZERO,
+                    &m,
+                    2.0,
+                )
+                .unwrap()
+                .to_rgba8()
+            })
+    };
+    assert_eq!(render(1), render(2));
+}
+
+#[test]
+fn vortex_rotates_view_vectors_about_the_normal() {
+    let lf = field();
+    let viewer = Viewer::new(&lf);
+    let stat = viewer
+        .render(&camera(), Filter::Quadrilinear, Vec4::ZERO)
+        .unwrap();
+    let v = VortexField {
+        vortices: vec![Vortex {
+            centre: Keyed::constant(Vec2::new(0.5, 0.5)),
+            strength: Keyed::constant(1.2),
+            radius: 0.2,
+        }],
+    };
+    let m = Motion {
+        field: None,
+        vortex: Some(&v),
+        exact: false,
+    };
+    let d = render_dynamic(
+        &viewer,
+        &camera(),
+        Filter::Quadrilinear,
+        Vec4::ZERO,
+        &m,
+        0.0,
+    )
+    .unwrap();
+    // Changes near the vortex centre (the image centre looks at UV (0.5, 0.5)), not far away.
+    let diff = |x: u32, y: u32| (stat.get(x, y) - d.get(x, y)).abs().max_element();
+    let centre: f32 = (30..60)
+        .flat_map(|x| (30..50).map(move |y| (x, y)))
+        .map(|(x, y)| diff(x, y))
+        .sum();
+    assert!(centre > 0.5, "vortex did not change the centre: {centre}");
+}
