@@ -22,6 +22,8 @@ pub struct FilterTiming {
 /// The report of [`view_bench`].
 #[derive(Clone, Debug)]
 pub struct ViewBench {
+    /// Animated quadrilinear views: (label, median ms).
+    pub animated: Vec<(String, f64)>,
     pub counts: Counts,
     pub width: u32,
     pub height: u32,
@@ -49,6 +51,21 @@ pub fn view_bench(counts: Counts, width: u32, height: u32, frames: usize) -> Res
         Filter::Quadrilinear,
     ];
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); filters.len()];
+    let warps: Vec<(String, crate::animate::config::Warps)> = [
+        ("wind", 0.2f32),
+        ("wind", 0.0),
+        ("turbulence", 0.2),
+        ("repulse", 1.0),
+    ]
+    .iter()
+    .map(|&(k, a)| {
+        Ok((
+            format!("{k} amplitude {a}"),
+            crate::animate::config::warp_from_flags(k, Some(a), None, &[])?,
+        ))
+    })
+    .collect::<Result<_>>()?;
+    let mut anim_times: Vec<Vec<f64>> = vec![Vec::new(); warps.len()];
     for i in 0..frames {
         let a = i as f32 / frames as f32 * std::f32::consts::TAU;
         let cam = Camera {
@@ -65,7 +82,34 @@ pub fn view_bench(counts: Counts, width: u32, height: u32, frames: usize) -> Res
             times[k].push(t.elapsed().as_secs_f64() * 1e3);
             std::hint::black_box(frame);
         }
+        for (k, (_, w)) in warps.iter().enumerate() {
+            let m = crate::animate::Motion {
+                field: Some(&w.field),
+                vortex: None,
+                exact: false,
+            };
+            let t = Instant::now();
+            let frame = crate::animate::render_dynamic(
+                &viewer,
+                &cam,
+                Filter::Quadrilinear,
+                Vec4::ZERO,
+                &m,
+                i as f32 / 24.0,
+            )?;
+            anim_times[k].push(t.elapsed().as_secs_f64() * 1e3);
+            std::hint::black_box(frame);
+        }
     }
+    let median = |mut t: Vec<f64>| {
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let animated = warps
+        .iter()
+        .map(|(l, _)| l.clone())
+        .zip(anim_times.into_iter().map(median))
+        .collect();
     let timings = filters
         .iter()
         .zip(times)
@@ -79,6 +123,7 @@ pub fn view_bench(counts: Counts, width: u32, height: u32, frames: usize) -> Res
         })
         .collect();
     Ok(ViewBench {
+        animated,
         counts,
         width,
         height,
@@ -119,6 +164,23 @@ impl fmt::Display for ViewBench {
                 px / t.median_ms / 1e3,
                 t.median_ms / base
             )?;
+        }
+        let quad = self
+            .timings
+            .iter()
+            .find(|t| t.filter == Filter::Quadrilinear)
+            .map_or(base, |t| t.median_ms);
+        writeln!(
+            f,
+            "animated quadrilinear views (ST displacement through the per-frame grid):"
+        )?;
+        writeln!(
+            f,
+            "{:<26} {:>10} {:>16}",
+            "warp", "median ms", "÷ static quad"
+        )?;
+        for (label, ms) in &self.animated {
+            writeln!(f, "{label:<26} {ms:>10.2} {:>16.2}", ms / quad)?;
         }
         Ok(())
     }

@@ -403,3 +403,22 @@ fn vortex_rotates_view_vectors_about_the_normal() {
         .sum();
     assert!(centre > 0.5, "vortex did not change the centre: {centre}");
 }
+
+#[test]
+fn example_warp_files_parse_and_move() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/warps");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let w = lumitex::animate::config::load_warps(&p).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!w.is_empty(), "{}", p.display());
+            let moves = (0..40)
+                .any(|i| w.field.displace(i as f32 / 39.0, 0.4, 2.0).length() > 1e-4)
+                || !w.vortex.vortices.is_empty();
+            assert!(moves, "{} does not move anything", p.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 6, "only {n} example warp files");
+}

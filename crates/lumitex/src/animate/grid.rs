@@ -1,8 +1,8 @@
 //! A displacement field sampled once per frame on a regular grid and read back
 //! bilinearly: the field's cost is paid per grid sample, not per pixel, which keeps an
-//! animated view within a few percent of the static one. The spacing is an eighth of the
-//! field's feature size (so smooth fields are reproduced to well under a sample), with
-//! 16..=1024 samples per axis.
+//! animated view close to the static one. The spacing is a quarter of the field's
+//! feature size (smooth fields are reproduced to well under a sample: tested against
+//! per-pixel evaluation), with 16..=512 samples per axis.
 
 use glam::Vec2;
 use rayon::prelude::*;
@@ -13,7 +13,8 @@ use super::fields::DisplacementField;
 #[derive(Clone, Debug)]
 pub struct FieldGrid {
     origin: Vec2,
-    size: Vec2,
+    /// Samples per unit along x and y.
+    density: Vec2,
     nx: usize,
     ny: usize,
     values: Vec<Vec2>,
@@ -23,8 +24,8 @@ impl FieldGrid {
     /// Samples `field` over [min, max] at `time`.
     pub fn sample(field: &dyn DisplacementField, min: Vec2, max: Vec2, time: f32) -> FieldGrid {
         let size = (max - min).max(Vec2::splat(1e-6));
-        let spacing = (field.feature_size() / 8.0).max(1e-4);
-        let n = |len: f32| ((len / spacing).ceil() as usize).clamp(16, 1024);
+        let spacing = (field.feature_size() / 4.0).max(1e-4);
+        let n = |len: f32| ((len / spacing).ceil() as usize).clamp(16, 512);
         let (nx, ny) = (n(size.x), n(size.y));
         let mut values = vec![Vec2::ZERO; nx * ny];
         values.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
@@ -36,7 +37,7 @@ impl FieldGrid {
         });
         FieldGrid {
             origin: min,
-            size,
+            density: Vec2::new(nx as f32, ny as f32) / size,
             nx,
             ny,
             values,
@@ -51,15 +52,13 @@ impl FieldGrid {
     /// Bilinear displacement at (x, y) (clamped to the grid's border samples).
     #[inline]
     pub fn at(&self, x: f32, y: f32) -> Vec2 {
-        let axis = |v: f32, o: f32, len: f32, n: usize| {
-            let p = ((v - o) / len * n as f32 - 0.5)
-                .max(0.0)
-                .min((n - 1) as f32);
+        let axis = |v: f32, o: f32, density: f32, n: usize| {
+            let p = ((v - o) * density - 0.5).max(0.0).min((n - 1) as f32);
             let i = p as usize;
             (i, (i + 1).min(n - 1), p - i as f32)
         };
-        let (x0, x1, fx) = axis(x, self.origin.x, self.size.x, self.nx);
-        let (y0, y1, fy) = axis(y, self.origin.y, self.size.y, self.ny);
+        let (x0, x1, fx) = axis(x, self.origin.x, self.density.x, self.nx);
+        let (y0, y1, fy) = axis(y, self.origin.y, self.density.y, self.ny);
         let v = |i: usize, j: usize| self.values[j * self.nx + i];
         let top = v(x0, y0) + (v(x1, y0) - v(x0, y0)) * fx;
         let bot = v(x0, y1) + (v(x1, y1) - v(x0, y1)) * fx;
