@@ -1,0 +1,245 @@
+//! The ray tracer lumitex authors its light fields with (thesis 3.1.1 used BMRT): mixed
+//! primitives under one BVH (`obvhs` CWBVH), front-to-back compositing through surfaces
+//! with procedural opacity, RenderMan-like shaders, Kajiya-Kay hair, lights with shadow
+//! rays attenuated by opacity.
+
+pub mod shade;
+pub mod shape;
+
+use glam::{Vec3, Vec3A, Vec4};
+use obvhs::cwbvh::CwBvh;
+
+pub use shade::{Colour, ColourSpline, Light, Material, Opacity, Shader};
+pub use shape::{Cone, Hit, Mesh, Shape};
+
+use crate::lightfield::Ray;
+
+/// A primitive: its shape, material and object (per-object procedural texture offset).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Primitive {
+    pub shape: Shape,
+    pub material: u32,
+    pub object: u32,
+}
+
+/// What a scene is made of, before the BVH is built.
+#[derive(Clone, Debug, Default)]
+pub struct SceneBuilder {
+    pub prims: Vec<Primitive>,
+    pub meshes: Vec<Mesh>,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    pub ambient: Vec3,
+}
+
+impl SceneBuilder {
+    pub fn material(&mut self, m: Material) -> u32 {
+        self.materials.push(m);
+        self.materials.len() as u32 - 1
+    }
+    pub fn add(&mut self, shape: Shape, material: u32, object: u32) {
+        self.prims.push(Primitive { shape, material, object });
+    }
+    /// Adds every triangle of a mesh.
+    pub fn add_mesh(&mut self, mesh: Mesh, material: u32) {
+        let id = self.meshes.len() as u32;
+        for i in 0..mesh.triangles.len() as u32 {
+            self.add(Shape::Triangle { mesh: id, index: i }, material, id);
+        }
+        self.meshes.push(mesh);
+    }
+    /// Builds the BVH.
+    pub fn build(self) -> Scene {
+        struct B<'a>(&'a Primitive, &'a [Mesh]);
+        impl obvhs::Boundable for B<'_> {
+            fn aabb(&self) -> obvhs::aabb::Aabb {
+                // Pad flat boxes (a quad in a coordinate plane) so slab tests cannot miss.
+                let (lo, hi) = self.0.shape.bounds(self.1);
+                let pad = Vec3::splat(1e-5 * (hi - lo).max_element().max(1e-3));
+                obvhs::aabb::Aabb::new(Vec3A::from(lo - pad), Vec3A::from(hi + pad))
+            }
+        }
+        let boxes: Vec<B> = self.prims.iter().map(|p| B(p, &self.meshes)).collect();
+        let bvh = if boxes.is_empty() {
+            None
+        } else {
+            Some(obvhs::cwbvh::builder::build_cwbvh(&boxes, obvhs::BvhBuildParams::fast_build(), &mut Default::default()))
+        };
+        drop(boxes);
+        // Reorder primitives into BVH order, so leaves index them directly.
+        let prims = match &bvh {
+            Some(b) => b.primitive_indices.iter().map(|&i| self.prims[i as usize]).collect(),
+            None => Vec::new(),
+        };
+        Scene { prims, meshes: self.meshes, materials: self.materials, lights: self.lights, ambient: self.ambient, bvh, shadows: true, max_layers: 64 }
+    }
+}
+
+/// A scene ready for ray queries.
+pub struct Scene {
+    prims: Vec<Primitive>,
+    meshes: Vec<Mesh>,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    pub ambient: Vec3,
+    bvh: Option<CwBvh>,
+    /// Trace shadow rays (attenuated by opacity) towards every light.
+    pub shadows: bool,
+    /// Most surfaces composited along one ray.
+    pub max_layers: u32,
+}
+
+/// Transmittance below which compositing stops.
+const OPAQUE: f32 = 1e-3;
+
+impl Scene {
+    pub fn primitives(&self) -> &[Primitive] {
+        &self.prims
+    }
+    pub fn meshes(&self) -> &[Mesh] {
+        &self.meshes
+    }
+
+    /// Nearest hit with t in (tmin, tmax), through the BVH.
+    pub fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        // `+ 0.0` turns −0.0 components into +0.0: obvhs picks the traversal octant from
+        // the sign bits and misses every box for a direction like (−0, −0, −1).
+        let r = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir + Vec3::ZERO), tmin, tmax);
+        let mut hit = obvhs::ray::RayHit::none();
+        let (o, d) = (ray.origin, ray.dir);
+        if bvh.ray_traverse(r, &mut hit, |r, id| self.prims[id].shape.intersect_t(&self.meshes, o, d, r.tmin, r.tmax)) {
+            let id = hit.primitive_id as usize;
+            Some(self.prims[id].shape.hit(&self.meshes, o, d, hit.t, id as u32))
+        } else {
+            None
+        }
+    }
+
+    /// Nearest hit by testing every primitive (the reference for the BVH).
+    pub fn closest_brute_force(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let (mut best, mut id) = (tmax, usize::MAX);
+        for (i, p) in self.prims.iter().enumerate() {
+            let t = p.shape.intersect_t(&self.meshes, ray.origin, ray.dir, tmin, best);
+            if t < best {
+                best = t;
+                id = i;
+            }
+        }
+        (id != usize::MAX).then(|| self.prims[id].shape.hit(&self.meshes, ray.origin, ray.dir, best, id as u32))
+    }
+
+    fn prim(&self, h: &Hit) -> &Primitive {
+        &self.prims[h.prim as usize]
+    }
+
+    fn opacity(&self, h: &Hit) -> f32 {
+        let p = self.prim(h);
+        self.materials[p.material as usize].opacity_at(h.p, h.uv, p.object)
+    }
+
+    /// A small offset along the ray that clears the surface just hit.
+    fn epsilon(t: f32, dir: Vec3) -> f32 {
+        1e-4 * (1.0 + t) / dir.length().max(1e-12) * dir.length().max(1.0)
+    }
+
+    /// Fraction of light that passes from `p` along `dir` for distance `dist`, through
+    /// surfaces of partial opacity (front to back, until transmittance is negligible).
+    pub fn transmittance(&self, p: Vec3, dir: Vec3, dist: f32) -> f32 {
+        let ray = Ray::new(p, dir);
+        let mut tmin = 1e-4;
+        let mut tr = 1.0;
+        for _ in 0..self.max_layers {
+            let Some(h) = self.closest(&ray, tmin, dist) else { break };
+            tr *= 1.0 - self.opacity(&h);
+            if tr < OPAQUE {
+                return 0.0;
+            }
+            tmin = h.t + Self::epsilon(h.t, dir);
+        }
+        tr
+    }
+
+    /// Radiance along a ray as linear premultiplied RGBA: surfaces are shaded and
+    /// composited front to back, C += T·α·colour, T *= 1 − α, until T is negligible or
+    /// `max_layers` surfaces; alpha = 1 − T.
+    pub fn radiance(&self, ray: &Ray) -> Vec4 {
+        let mut tmin = 0.0;
+        let mut tr = 1.0f32;
+        let mut colour = Vec3::ZERO;
+        let v = -ray.dir.normalize_or_zero();
+        let mut lit: Vec<(Vec3, Vec3)> = Vec::with_capacity(self.lights.len());
+        for _ in 0..self.max_layers {
+            let Some(h) = self.closest(ray, tmin, f32::INFINITY) else { break };
+            tmin = h.t + Self::epsilon(h.t, ray.dir);
+            let prim = self.prim(&h);
+            let m = &self.materials[prim.material as usize];
+            let a = m.opacity_at(h.p, h.uv, prim.object);
+            if a <= 0.0 {
+                continue;
+            }
+            let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
+            let tangent = h.dpdv.normalize_or(n);
+            lit.clear();
+            if !matches!(m.shader, Shader::Constant) {
+                for l in &self.lights {
+                    let (dir, dist, c) = l.towards(h.p);
+                    let shadow = if self.shadows { self.transmittance(h.p + n * 1e-4, dir, dist) } else { 1.0 };
+                    if shadow > 0.0 {
+                        lit.push((dir, c * shadow));
+                    }
+                }
+            }
+            let cs = m.colour_at(h.p, h.uv, prim.object);
+            let c = shade::reflect(&m.shader, cs, m.specular, self.ambient, n, tangent, v, &lit);
+            colour += c * (tr * a);
+            tr *= 1.0 - a;
+            if tr < OPAQUE {
+                tr = 0.0;
+                break;
+            }
+        }
+        colour.extend(1.0 - tr)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layers_of_half_transparency_give_the_analytic_transmittance() {
+        for n in [1usize, 2, 5, 9] {
+            let mut b = SceneBuilder::default();
+            let mut m = Material::constant(Colour::Solid(Vec3::ONE));
+            m.opacity = Opacity::Constant(0.5);
+            let id = b.material(m);
+            for i in 0..n {
+                b.add(Shape::Quad { origin: Vec3::new(-1.0, -1.0, i as f32 * 0.1), edge_a: Vec3::X * 2.0, edge_b: Vec3::Y * 2.0 }, id, 0);
+            }
+            let s = b.build();
+            let c = s.radiance(&Ray::new(Vec3::new(0.0, 0.0, 5.0), -Vec3::Z));
+            let want = 1.0 - 0.5f32.powi(n as i32);
+            assert!((c.w - want).abs() < 1e-6, "{n} layers: alpha {} vs {want}", c.w);
+            assert!((c.x - want).abs() < 1e-6, "white layers composite to alpha: {}", c.x);
+            assert!((s.transmittance(Vec3::new(0.0, 0.0, -1.0), Vec3::Z, 10.0) - 0.5f32.powi(n as i32)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn shadows_darken_and_can_be_switched_off() {
+        let mut b = SceneBuilder::default();
+        let mut matte = Material::plastic(Vec3::ONE);
+        matte.shader = Shader::Plastic { ka: 0.2, kd: 0.8, ks: 0.0, roughness: 0.1 };
+        let floor = b.material(matte);
+        b.add(Shape::Quad { origin: Vec3::new(-5.0, -5.0, 0.0), edge_a: Vec3::X * 10.0, edge_b: Vec3::Y * 10.0 }, floor, 0);
+        b.add(Shape::Disc { centre: Vec3::new(0.0, 0.0, 1.0), normal: Vec3::Z, radius: 0.5 }, floor, 1);
+        b.lights.push(Light::Distant { to_light: Vec3::Z, colour: Vec3::ONE });
+        let mut s = b.build();
+        let under = Ray::new(Vec3::new(3.0, 0.0, 0.5), Vec3::new(-2.9, 0.0, -0.5));
+        let open = Ray::new(Vec3::new(2.0, 0.0, 3.0), Vec3::new(0.0, 0.0, -1.0));
+        assert!(s.radiance(&under).x < 0.2 * s.radiance(&open).x);
+        s.shadows = false;
+        assert!((s.radiance(&under).x - s.radiance(&open).x).abs() < 0.05);
+    }
+}

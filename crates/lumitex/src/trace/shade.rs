@@ -1,0 +1,220 @@
+//! Shading (thesis 3.1.1 rendered its patches with RenderMan shaders in BMRT):
+//! RenderMan-like "constant" and "plastic", Kajiya-Kay hair shading for cones and
+//! strands, procedural colour (flame-like turbulence indexing a colour spline) and
+//! procedural opacity; distant and point lights.
+
+use glam::{Vec2, Vec3};
+
+use crate::author::noise::LatticeNoise;
+
+/// A light source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    /// Light arriving from direction `to_light` (unit, pointing towards the light).
+    Distant { to_light: Vec3, colour: Vec3 },
+    /// A point light with intensity falling off as 1/d² (RenderMan's pointlight).
+    Point { position: Vec3, colour: Vec3 },
+}
+
+impl Light {
+    /// Direction towards the light from `p`, the distance (∞ for distant) and the
+    /// arriving intensity.
+    pub fn towards(&self, p: Vec3) -> (Vec3, f32, Vec3) {
+        match *self {
+            Light::Distant { to_light, colour } => (to_light, f32::INFINITY, colour),
+            Light::Point { position, colour } => {
+                let d = position - p;
+                let l = d.length().max(1e-6);
+                (d / l, l, colour / (l * l))
+            }
+        }
+    }
+}
+
+/// How a surface reflects light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shader {
+    /// RenderMan "constant": the colour, unlit.
+    Constant,
+    /// RenderMan "plastic": Cs·(Ka·ambient + Kd·diffuse) + Ks·specular(roughness).
+    Plastic { ka: f32, kd: f32, ks: f32, roughness: f32 },
+    /// Kajiya-Kay (1989) hair: diffuse ∝ sin(T, L), specular ∝ sin(T, H)^exponent, with
+    /// the tangent T along dP/dv (the hair's axis).
+    Hair { ka: f32, kd: f32, ks: f32, exponent: f32 },
+}
+
+/// The colour spline of a flame texture: colours at equal spacing over [0, 1],
+/// interpolated with Catmull-Rom (thesis 3.1.1: "a dark-brown (at the base) to
+/// light-brown (at the tip) color array, which is itself interpolated with a spline").
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColourSpline(pub Vec<Vec3>);
+
+impl ColourSpline {
+    pub fn at(&self, x: f32) -> Vec3 {
+        let k = &self.0;
+        if k.len() == 1 {
+            return k[0];
+        }
+        let f = x.clamp(0.0, 1.0) * (k.len() - 1) as f32;
+        let i = (f as usize).min(k.len() - 2);
+        let t = f - i as f32;
+        let g = |j: isize| k[(j.clamp(0, k.len() as isize - 1)) as usize];
+        let (p0, p1, p2, p3) = (g(i as isize - 1), g(i as isize), g(i as isize + 1), g(i as isize + 2));
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let c = (p1 * 2.0 + (p2 - p0) * t + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * t2 + (p1 * 3.0 - p0 - p2 * 3.0 + p3) * t3) * 0.5;
+        c.clamp(Vec3::ZERO, Vec3::ONE)
+    }
+}
+
+/// Surface colour (linear RGB).
+#[derive(Clone, Debug)]
+pub enum Colour {
+    Solid(Vec3),
+    /// Checkerboard over the surface (u, v): `n` squares per unit.
+    Checker { a: Vec3, b: Vec3, n: f32 },
+    /// Flame-like turbulence (Ebert et al. pp. 279–280, thesis 3.1.1): the spline is
+    /// indexed by v (base → tip) displaced by turbulence of the hit point; each object
+    /// (hair) samples the noise at its own offset, so every cone has its own texture.
+    Flame { spline: ColourSpline, noise: LatticeNoise, frequency: f32, strength: f32 },
+    /// A smooth analytic texture over (u, v), for tests: 0.5 + 0.4·sin/cos patterns.
+    Analytic,
+}
+
+/// Opacity of a surface.
+#[derive(Clone, Debug)]
+pub enum Opacity {
+    Constant(f32),
+    /// Procedural hair opacity: `base` at the root fading to `tip` at v = 1 as v^power,
+    /// modulated by turbulence (the cones are "subject to a similar, procedural opacity
+    /// function" as their colour, 3.1.1).
+    Hair { base: f32, tip: f32, power: f32, noise: LatticeNoise, strength: f32 },
+}
+
+/// A material: shader, colour and opacity.
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub shader: Shader,
+    pub colour: Colour,
+    pub opacity: Opacity,
+    pub specular: Vec3,
+}
+
+impl Material {
+    pub fn plastic(colour: Vec3) -> Self {
+        Material { shader: Shader::Plastic { ka: 0.2, kd: 0.8, ks: 0.3, roughness: 0.1 }, colour: Colour::Solid(colour), opacity: Opacity::Constant(1.0), specular: Vec3::ONE }
+    }
+    pub fn constant(colour: Colour) -> Self {
+        Material { shader: Shader::Constant, colour, opacity: Opacity::Constant(1.0), specular: Vec3::ONE }
+    }
+
+    /// Colour at a hit; `object` offsets per-object procedural textures.
+    pub fn colour_at(&self, p: Vec3, uv: Vec2, object: u32) -> Vec3 {
+        match &self.colour {
+            Colour::Solid(c) => *c,
+            Colour::Checker { a, b, n } => {
+                if ((uv.x * n).floor() as i64 + (uv.y * n).floor() as i64).rem_euclid(2) == 0 {
+                    *a
+                } else {
+                    *b
+                }
+            }
+            Colour::Flame { spline, noise, frequency, strength } => {
+                let off = object_offset(object);
+                let turb = noise.turbulence(p * *frequency + off, 4);
+                spline.at(uv.y + strength * (turb - 0.15))
+            }
+            Colour::Analytic => analytic_texture(uv),
+        }
+    }
+
+    /// Opacity at a hit.
+    pub fn opacity_at(&self, p: Vec3, uv: Vec2, object: u32) -> f32 {
+        match &self.opacity {
+            Opacity::Constant(a) => *a,
+            Opacity::Hair { base, tip, power, noise, strength } => {
+                let along = base + (tip - base) * uv.y.clamp(0.0, 1.0).powf(*power);
+                let n = noise.noise(p * 40.0 + object_offset(object) + Vec3::splat(3.7));
+                (along * (1.0 + strength * n)).clamp(0.0, 1.0)
+            }
+        }
+    }
+}
+
+/// A far-apart noise offset per object (hair), from its index.
+fn object_offset(object: u32) -> Vec3 {
+    let h = crate::rng::splitmix64(object as u64);
+    Vec3::new((h & 0xFFFF) as f32, ((h >> 16) & 0xFFFF) as f32, ((h >> 32) & 0xFFFF) as f32) * (1.0 / 256.0)
+}
+
+/// The smooth test texture of [`Colour::Analytic`] (linear RGB).
+pub fn analytic_texture(uv: Vec2) -> Vec3 {
+    let tau = std::f32::consts::TAU;
+    Vec3::new(0.5 + 0.4 * (tau * 2.0 * uv.x).sin() * (tau * 1.5 * uv.y).cos(), 0.5 + 0.4 * (tau * (uv.x + uv.y)).cos(), 0.3 + 0.2 * uv.y)
+}
+
+/// Reflected light of `shader` at a point: `n` the shading normal facing the viewer, `t`
+/// the hair tangent, `v` towards the viewer, `lights` (direction, arriving intensity
+/// after shadowing) — all unit vectors.
+pub fn reflect(shader: &Shader, cs: Vec3, specular: Vec3, ambient: Vec3, n: Vec3, tangent: Vec3, v: Vec3, lights: &[(Vec3, Vec3)]) -> Vec3 {
+    match *shader {
+        Shader::Constant => cs,
+        Shader::Plastic { ka, kd, ks, roughness } => {
+            let mut diffuse = Vec3::ZERO;
+            let mut spec = Vec3::ZERO;
+            for &(l, c) in lights {
+                let nl = n.dot(l);
+                if nl > 0.0 {
+                    diffuse += c * nl;
+                    let h = (l + v).normalize_or_zero();
+                    spec += c * n.dot(h).max(0.0).powf(1.0 / roughness.max(1e-3));
+                }
+            }
+            cs * (ambient * ka + diffuse * kd) + specular * spec * ks
+        }
+        Shader::Hair { ka, kd, ks, exponent } => {
+            let mut diffuse = Vec3::ZERO;
+            let mut spec = Vec3::ZERO;
+            for &(l, c) in lights {
+                let tl = tangent.dot(l);
+                diffuse += c * (1.0 - tl * tl).max(0.0).sqrt();
+                let h = (l + v).normalize_or_zero();
+                let th = tangent.dot(h);
+                spec += c * (1.0 - th * th).max(0.0).sqrt().powf(exponent);
+            }
+            cs * (ambient * ka + diffuse * kd) + specular * spec * ks
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn colour_spline_passes_through_its_colours() {
+        let s = ColourSpline(vec![Vec3::new(0.1, 0.05, 0.0), Vec3::new(0.5, 0.3, 0.1), Vec3::new(0.9, 0.7, 0.4)]);
+        assert!((s.at(0.0) - s.0[0]).length() < 1e-6);
+        assert!((s.at(0.5) - s.0[1]).length() < 1e-6);
+        assert!((s.at(1.0) - s.0[2]).length() < 1e-6);
+        assert!(s.at(0.25).x > s.at(0.1).x);
+    }
+
+    #[test]
+    fn kajiya_kay_diffuse_is_sine_of_tangent_and_light() {
+        let sh = Shader::Hair { ka: 0.0, kd: 1.0, ks: 0.0, exponent: 10.0 };
+        let c = |l: Vec3| reflect(&sh, Vec3::ONE, Vec3::ONE, Vec3::ZERO, Vec3::X, Vec3::Z, Vec3::X, &[(l, Vec3::ONE)]).x;
+        assert!((c(Vec3::X) - 1.0).abs() < 1e-6);
+        assert!(c(Vec3::Z).abs() < 1e-6);
+        let d = Vec3::new(1.0, 0.0, 1.0).normalize();
+        assert!((c(d) - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-5);
+    }
+
+    #[test]
+    fn plastic_diffuse_follows_cosine() {
+        let sh = Shader::Plastic { ka: 0.0, kd: 1.0, ks: 0.0, roughness: 0.1 };
+        let l = Vec3::new(0.0, 0.6, 0.8);
+        let c = reflect(&sh, Vec3::ONE, Vec3::ONE, Vec3::ZERO, Vec3::Z, Vec3::X, Vec3::Z, &[(l, Vec3::ONE)]);
+        assert!((c.x - 0.8).abs() < 1e-6);
+    }
+}
