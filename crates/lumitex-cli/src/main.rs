@@ -211,6 +211,60 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Ray trace a procedural patch into a light texture slab (fur, wicker, grass) or the fur's edge light field.
+    Author {
+        /// fur, wicker, grass or fur-edge.
+        patch: String,
+        /// Resolution UxVxSxT.
+        #[arg(long, value_parser = parse_res, default_value = "128x128x16x16")]
+        res: Counts,
+        /// Height of the ST plane above the patch (edge fields: its distance from the edge).
+        #[arg(long, default_value_t = 1.0)]
+        height: f32,
+        /// Stratified samples per axis per light field sample (N×N rays).
+        #[arg(long, default_value_t = 2)]
+        spp: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Patch parameters key=value (repeatable), e.g. density=50, length=0.2, tip=0.9,0.8,0.6.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Skip shadow rays (faster; fur loses its self-shadowing).
+        #[arg(long = "no-shadows")]
+        no_shadows: bool,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Capture a light field of a mesh (OBJ) in up to 6 slabs around it (Levoy's cube).
+    Capture {
+        mesh: PathBuf,
+        #[arg(long, default_value_t = 6)]
+        slabs: usize,
+        #[arg(long, value_parser = parse_res, default_value = "64x64x16x16")]
+        res: Counts,
+        #[arg(long, default_value_t = 1)]
+        spp: u32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long = "no-shadows")]
+        no_shadows: bool,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Pictures of the procedural noise: lattice (Fig 3.1), turbulence (Fig 3.2), flame.
+    Noise {
+        #[arg(long, default_value = "lattice")]
+        kind: String,
+        #[arg(long, value_parser = parse_size, default_value = "256x256")]
+        size: (u32, u32),
+        /// Lattice cells across the picture.
+        #[arg(long, default_value_t = 8.0)]
+        scale: f32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Time whole frames: new views of the demo light field with every filter, as ratios to nearest.
     Bench {
         /// Light field resolution UxVxSxT.
@@ -461,6 +515,97 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             })?;
             println!("wrote {}", output.display());
         }
+        Command::Author {
+            patch,
+            res,
+            height,
+            spp,
+            seed,
+            set,
+            no_shadows,
+            output,
+        } => {
+            use lumitex::author::request::{author, AuthorRequest, PatchKind};
+            lumitex::lightfield::FileKind::of(&output)?;
+            let mut kind = PatchKind::named(&patch)?;
+            for kv in &set {
+                let (k, v) = kv.split_once('=').ok_or_else(|| lumitex::Error::Param {
+                    field: "set".into(),
+                    message: format!("'{kv}' is not key=value"),
+                })?;
+                kind.set(k.trim(), v.trim())?;
+            }
+            let mut req = AuthorRequest::new(kind);
+            req.counts = res;
+            req.height = height;
+            req.spp = spp;
+            req.seed = seed;
+            req.lighting.shadows = !no_shadows;
+            let pb = progress(res.st_len() as u64, &format!("authoring {patch} {res}"));
+            let t = std::time::Instant::now();
+            let lf = author(&req, Some(&|d| pb.set_position(d as u64)))?;
+            pb.finish_and_clear();
+            lumitex::lightfield::save(&output, &lf)?;
+            println!(
+                "authored {patch} UxVxSxT {res} ({}x{} rays per sample) in {:.1} s -> {}",
+                spp,
+                spp,
+                t.elapsed().as_secs_f64(),
+                output.display()
+            );
+        }
+        Command::Capture {
+            mesh,
+            slabs,
+            res,
+            spp,
+            seed,
+            no_shadows,
+            output,
+        } => {
+            use lumitex::author::request::{capture_mesh, load_mesh};
+            lumitex::lightfield::FileKind::of(&output)?;
+            let m = load_mesh(&mesh)?;
+            let tris = m.triangles.len();
+            let lighting = lumitex::author::patch::Lighting {
+                shadows: !no_shadows,
+                ..Default::default()
+            };
+            let pb = progress(
+                (res.st_len() * slabs) as u64,
+                &format!("capturing {} ({tris} triangles)", mesh.display()),
+            );
+            let counter = std::sync::atomic::AtomicU64::new(0);
+            let lf = capture_mesh(
+                m,
+                slabs,
+                res,
+                spp,
+                seed,
+                &lighting,
+                Some(&|_| {
+                    pb.set_position(counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1)
+                }),
+            )?;
+            pb.finish_and_clear();
+            lumitex::lightfield::save(&output, &lf)?;
+            println!(
+                "captured {slabs} slabs of UxVxSxT {res} around {} ({tris} triangles) -> {}",
+                mesh.display(),
+                output.display()
+            );
+        }
+        Command::Noise {
+            kind,
+            size,
+            scale,
+            seed,
+            output,
+        } => {
+            let px = lumitex::author::request::noise_picture(&kind, size.0, size.1, scale, seed)?;
+            lumitex::output::save_png_rgba8(&output, size.0, size.1, &px)?;
+            println!("wrote {}", output.display());
+        }
         Command::Bench { res, size, frames } => print!(
             "{}",
             lumitex::bench::view_bench(res, size.0, size.1, frames)?
@@ -478,6 +623,24 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         }
     }
     Ok(())
+}
+
+/// A progress bar on a terminal (hidden otherwise, and under CI).
+fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
+    let pb = if std::env::var_os("CI").is_some() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(len)
+    };
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} ST images, ETA {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
 }
 
 fn main() -> ExitCode {

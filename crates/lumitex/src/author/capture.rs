@@ -52,3 +52,99 @@ where
         });
     Ok(slab)
 }
+
+/// Renders a slab with `n`×`n` stratified samples per light field sample: the UV
+/// position is jittered within the sample's footprint (cell (a, b) of the n×n strata,
+/// uniformly inside it), the ST position is the camera's. The jitter is drawn from a
+/// generator keyed by `seed` and the sample's index, so the bytes do not depend on the
+/// thread count. `progress` is called with the number of ST images finished.
+pub fn capture_slab_aa<F>(
+    geometry: SlabGeometry,
+    counts: Counts,
+    n: u32,
+    seed: u64,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    radiance: F,
+) -> Result<Slab>
+where
+    F: Fn(&Ray) -> Vec4 + Sync,
+{
+    if !(1..=16).contains(&n) {
+        return Err(crate::Error::param(
+            "spp",
+            format!("{n}x{n} samples per sample: n must be 1..=16"),
+        ));
+    }
+    let mut slab = Slab::new(geometry, counts)?;
+    let uv_len = counts.uv_len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    slab.samples_mut()
+        .par_chunks_mut(uv_len)
+        .enumerate()
+        .for_each(|(k, img)| {
+            let (s, t) = (
+                (k % counts.ns as usize) as u32,
+                (k / counts.ns as usize) as u32,
+            );
+            let p_st = geometry
+                .st
+                .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
+            for v in 0..counts.nv {
+                for u in 0..counts.nu {
+                    let index = counts.index(u, v, s, t) as u64;
+                    let mut rng = crate::rng::Rng::keyed(seed, 0x4141, index);
+                    let mut acc = Vec4::ZERO;
+                    for b in 0..n {
+                        for a in 0..n {
+                            let fu = (u as f32 + (a as f32 + rng.next_f32()) / n as f32)
+                                / counts.nu as f32;
+                            let fv = (v as f32 + (b as f32 + rng.next_f32()) / n as f32)
+                                / counts.nv as f32;
+                            let p_uv = geometry.uv.point(fu, fv);
+                            acc += radiance(&Ray::new(p_st, p_uv - p_st));
+                        }
+                    }
+                    img[(v * counts.nu + u) as usize] =
+                        linear_premul_to_rgba8(acc / (n * n) as f32);
+                }
+            }
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if let Some(p) = progress {
+                p(d);
+            }
+        });
+    Ok(slab)
+}
+
+/// The light texture slab of a patch (thesis 4.1): UV = the patch, [0, 1]² at z = 0;
+/// ST parallel at z = `height`, spanning [−spread, 1 + spread]² so oblique views fall
+/// inside it (the steepest captured slope is (1 + spread) / height).
+pub fn texture_geometry(height: f32, spread: f32) -> SlabGeometry {
+    use crate::lightfield::Plane;
+    use glam::Vec3;
+    SlabGeometry {
+        uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+        st: Plane::new(
+            Vec3::new(-spread, -spread, height),
+            Vec3::X * (1.0 + 2.0 * spread),
+            Vec3::Y * (1.0 + 2.0 * spread),
+        ),
+    }
+}
+
+/// The edge light field's slab (thesis 4.4, Fig 4.10): the UV plane stands on the patch
+/// along its edge y = 0 — u along the edge, v from the fur's base (0) to its top (1) at
+/// z = `top` — and the ST plane is parallel at distance `distance` on the viewer's side
+/// (y < 0), wider by `spread` of its size on each side.
+pub fn edge_geometry(top: f32, distance: f32, spread: f32) -> SlabGeometry {
+    use crate::lightfield::Plane;
+    use glam::Vec3;
+    SlabGeometry {
+        uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Z * top),
+        st: Plane::new(
+            Vec3::new(-spread, -distance, -spread * top),
+            Vec3::X * (1.0 + 2.0 * spread),
+            Vec3::Z * (top * (1.0 + 2.0 * spread)),
+        ),
+    }
+}

@@ -38,7 +38,11 @@ impl SceneBuilder {
         self.materials.len() as u32 - 1
     }
     pub fn add(&mut self, shape: Shape, material: u32, object: u32) {
-        self.prims.push(Primitive { shape, material, object });
+        self.prims.push(Primitive {
+            shape,
+            material,
+            object,
+        });
     }
     /// Adds every triangle of a mesh.
     pub fn add_mesh(&mut self, mesh: Mesh, material: u32) {
@@ -63,15 +67,32 @@ impl SceneBuilder {
         let bvh = if boxes.is_empty() {
             None
         } else {
-            Some(obvhs::cwbvh::builder::build_cwbvh(&boxes, obvhs::BvhBuildParams::fast_build(), &mut Default::default()))
+            Some(obvhs::cwbvh::builder::build_cwbvh(
+                &boxes,
+                obvhs::BvhBuildParams::fast_build(),
+                &mut Default::default(),
+            ))
         };
         drop(boxes);
         // Reorder primitives into BVH order, so leaves index them directly.
         let prims = match &bvh {
-            Some(b) => b.primitive_indices.iter().map(|&i| self.prims[i as usize]).collect(),
+            Some(b) => b
+                .primitive_indices
+                .iter()
+                .map(|&i| self.prims[i as usize])
+                .collect(),
             None => Vec::new(),
         };
-        Scene { prims, meshes: self.meshes, materials: self.materials, lights: self.lights, ambient: self.ambient, bvh, shadows: true, max_layers: 64 }
+        Scene {
+            prims,
+            meshes: self.meshes,
+            materials: self.materials,
+            lights: self.lights,
+            ambient: self.ambient,
+            bvh,
+            shadows: true,
+            max_layers: 64,
+        }
     }
 }
 
@@ -105,12 +126,25 @@ impl Scene {
         let bvh = self.bvh.as_ref()?;
         // `+ 0.0` turns −0.0 components into +0.0: obvhs picks the traversal octant from
         // the sign bits and misses every box for a direction like (−0, −0, −1).
-        let r = obvhs::ray::Ray::new(Vec3A::from(ray.origin), Vec3A::from(ray.dir + Vec3::ZERO), tmin, tmax);
+        let r = obvhs::ray::Ray::new(
+            Vec3A::from(ray.origin),
+            Vec3A::from(ray.dir + Vec3::ZERO),
+            tmin,
+            tmax,
+        );
         let mut hit = obvhs::ray::RayHit::none();
         let (o, d) = (ray.origin, ray.dir);
-        if bvh.ray_traverse(r, &mut hit, |r, id| self.prims[id].shape.intersect_t(&self.meshes, o, d, r.tmin, r.tmax)) {
+        if bvh.ray_traverse(r, &mut hit, |r, id| {
+            self.prims[id]
+                .shape
+                .intersect_t(&self.meshes, o, d, r.tmin, r.tmax)
+        }) {
             let id = hit.primitive_id as usize;
-            Some(self.prims[id].shape.hit(&self.meshes, o, d, hit.t, id as u32))
+            Some(
+                self.prims[id]
+                    .shape
+                    .hit(&self.meshes, o, d, hit.t, id as u32),
+            )
         } else {
             None
         }
@@ -120,13 +154,19 @@ impl Scene {
     pub fn closest_brute_force(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
         let (mut best, mut id) = (tmax, usize::MAX);
         for (i, p) in self.prims.iter().enumerate() {
-            let t = p.shape.intersect_t(&self.meshes, ray.origin, ray.dir, tmin, best);
+            let t = p
+                .shape
+                .intersect_t(&self.meshes, ray.origin, ray.dir, tmin, best);
             if t < best {
                 best = t;
                 id = i;
             }
         }
-        (id != usize::MAX).then(|| self.prims[id].shape.hit(&self.meshes, ray.origin, ray.dir, best, id as u32))
+        (id != usize::MAX).then(|| {
+            self.prims[id]
+                .shape
+                .hit(&self.meshes, ray.origin, ray.dir, best, id as u32)
+        })
     }
 
     fn prim(&self, h: &Hit) -> &Primitive {
@@ -146,11 +186,27 @@ impl Scene {
     /// Fraction of light that passes from `p` along `dir` for distance `dist`, through
     /// surfaces of partial opacity (front to back, until transmittance is negligible).
     pub fn transmittance(&self, p: Vec3, dir: Vec3, dist: f32) -> f32 {
+        self.transmittance_skipping(p, dir, dist, None)
+    }
+
+    /// [`Scene::transmittance`], ignoring surfaces of object `skip`: a strand built of
+    /// cone segments (a hair, a wicker strand, a grass blade) does not shadow itself —
+    /// its own facing is in N·L — and skipping it avoids shadow acne where segments join.
+    pub fn transmittance_skipping(&self, p: Vec3, dir: Vec3, dist: f32, skip: Option<u32>) -> f32 {
         let ray = Ray::new(p, dir);
         let mut tmin = 1e-4;
         let mut tr = 1.0;
         for _ in 0..self.max_layers {
-            let Some(h) = self.closest(&ray, tmin, dist) else { break };
+            let Some(h) = self.closest(&ray, tmin, dist) else {
+                break;
+            };
+            if skip.is_some()
+                && skip == Some(self.prim(&h).object)
+                && matches!(self.prim(&h).shape, Shape::Cone(_))
+            {
+                tmin = h.t + Self::epsilon(h.t, dir);
+                continue;
+            }
             tr *= 1.0 - self.opacity(&h);
             if tr < OPAQUE {
                 return 0.0;
@@ -170,7 +226,9 @@ impl Scene {
         let v = -ray.dir.normalize_or_zero();
         let mut lit: Vec<(Vec3, Vec3)> = Vec::with_capacity(self.lights.len());
         for _ in 0..self.max_layers {
-            let Some(h) = self.closest(ray, tmin, f32::INFINITY) else { break };
+            let Some(h) = self.closest(ray, tmin, f32::INFINITY) else {
+                break;
+            };
             tmin = h.t + Self::epsilon(h.t, ray.dir);
             let prim = self.prim(&h);
             let m = &self.materials[prim.material as usize];
@@ -184,14 +242,26 @@ impl Scene {
             if !matches!(m.shader, Shader::Constant) {
                 for l in &self.lights {
                     let (dir, dist, c) = l.towards(h.p);
-                    let shadow = if self.shadows { self.transmittance(h.p + n * 1e-4, dir, dist) } else { 1.0 };
+                    let own = matches!(prim.shape, Shape::Cone(_)).then_some(prim.object);
+                    let shadow = if self.shadows {
+                        self.transmittance_skipping(h.p + n * 1e-4, dir, dist, own)
+                    } else {
+                        1.0
+                    };
                     if shadow > 0.0 {
                         lit.push((dir, c * shadow));
                     }
                 }
             }
             let cs = m.colour_at(h.p, h.uv, prim.object);
-            let c = shade::reflect(&m.shader, cs, m.specular, self.ambient, n, tangent, v, &lit);
+            let c = shade::reflect(
+                &m.shader,
+                cs,
+                m.specular,
+                self.ambient,
+                &shade::ShadingFrame { n, tangent, v },
+                &lit,
+            );
             colour += c * (tr * a);
             tr *= 1.0 - a;
             if tr < OPAQUE {
@@ -215,14 +285,34 @@ mod tests {
             m.opacity = Opacity::Constant(0.5);
             let id = b.material(m);
             for i in 0..n {
-                b.add(Shape::Quad { origin: Vec3::new(-1.0, -1.0, i as f32 * 0.1), edge_a: Vec3::X * 2.0, edge_b: Vec3::Y * 2.0 }, id, 0);
+                b.add(
+                    Shape::Quad {
+                        origin: Vec3::new(-1.0, -1.0, i as f32 * 0.1),
+                        edge_a: Vec3::X * 2.0,
+                        edge_b: Vec3::Y * 2.0,
+                    },
+                    id,
+                    0,
+                );
             }
             let s = b.build();
             let c = s.radiance(&Ray::new(Vec3::new(0.0, 0.0, 5.0), -Vec3::Z));
             let want = 1.0 - 0.5f32.powi(n as i32);
-            assert!((c.w - want).abs() < 1e-6, "{n} layers: alpha {} vs {want}", c.w);
-            assert!((c.x - want).abs() < 1e-6, "white layers composite to alpha: {}", c.x);
-            assert!((s.transmittance(Vec3::new(0.0, 0.0, -1.0), Vec3::Z, 10.0) - 0.5f32.powi(n as i32)).abs() < 1e-6);
+            assert!(
+                (c.w - want).abs() < 1e-6,
+                "{n} layers: alpha {} vs {want}",
+                c.w
+            );
+            assert!(
+                (c.x - want).abs() < 1e-6,
+                "white layers composite to alpha: {}",
+                c.x
+            );
+            assert!(
+                (s.transmittance(Vec3::new(0.0, 0.0, -1.0), Vec3::Z, 10.0) - 0.5f32.powi(n as i32))
+                    .abs()
+                    < 1e-6
+            );
         }
     }
 
@@ -230,11 +320,35 @@ mod tests {
     fn shadows_darken_and_can_be_switched_off() {
         let mut b = SceneBuilder::default();
         let mut matte = Material::plastic(Vec3::ONE);
-        matte.shader = Shader::Plastic { ka: 0.2, kd: 0.8, ks: 0.0, roughness: 0.1 };
+        matte.shader = Shader::Plastic {
+            ka: 0.2,
+            kd: 0.8,
+            ks: 0.0,
+            roughness: 0.1,
+        };
         let floor = b.material(matte);
-        b.add(Shape::Quad { origin: Vec3::new(-5.0, -5.0, 0.0), edge_a: Vec3::X * 10.0, edge_b: Vec3::Y * 10.0 }, floor, 0);
-        b.add(Shape::Disc { centre: Vec3::new(0.0, 0.0, 1.0), normal: Vec3::Z, radius: 0.5 }, floor, 1);
-        b.lights.push(Light::Distant { to_light: Vec3::Z, colour: Vec3::ONE });
+        b.add(
+            Shape::Quad {
+                origin: Vec3::new(-5.0, -5.0, 0.0),
+                edge_a: Vec3::X * 10.0,
+                edge_b: Vec3::Y * 10.0,
+            },
+            floor,
+            0,
+        );
+        b.add(
+            Shape::Disc {
+                centre: Vec3::new(0.0, 0.0, 1.0),
+                normal: Vec3::Z,
+                radius: 0.5,
+            },
+            floor,
+            1,
+        );
+        b.lights.push(Light::Distant {
+            to_light: Vec3::Z,
+            colour: Vec3::ONE,
+        });
         let mut s = b.build();
         let under = Ray::new(Vec3::new(3.0, 0.0, 0.5), Vec3::new(-2.9, 0.0, -0.5));
         let open = Ray::new(Vec3::new(2.0, 0.0, 3.0), Vec3::new(0.0, 0.0, -1.0));

@@ -37,10 +37,20 @@ pub enum Shader {
     /// RenderMan "constant": the colour, unlit.
     Constant,
     /// RenderMan "plastic": Cs·(Ka·ambient + Kd·diffuse) + Ks·specular(roughness).
-    Plastic { ka: f32, kd: f32, ks: f32, roughness: f32 },
+    Plastic {
+        ka: f32,
+        kd: f32,
+        ks: f32,
+        roughness: f32,
+    },
     /// Kajiya-Kay (1989) hair: diffuse ∝ sin(T, L), specular ∝ sin(T, H)^exponent, with
     /// the tangent T along dP/dv (the hair's axis).
-    Hair { ka: f32, kd: f32, ks: f32, exponent: f32 },
+    Hair {
+        ka: f32,
+        kd: f32,
+        ks: f32,
+        exponent: f32,
+    },
 }
 
 /// The colour spline of a flame texture: colours at equal spacing over [0, 1],
@@ -59,10 +69,19 @@ impl ColourSpline {
         let i = (f as usize).min(k.len() - 2);
         let t = f - i as f32;
         let g = |j: isize| k[(j.clamp(0, k.len() as isize - 1)) as usize];
-        let (p0, p1, p2, p3) = (g(i as isize - 1), g(i as isize), g(i as isize + 1), g(i as isize + 2));
+        let (p0, p1, p2, p3) = (
+            g(i as isize - 1),
+            g(i as isize),
+            g(i as isize + 1),
+            g(i as isize + 2),
+        );
         let t2 = t * t;
         let t3 = t2 * t;
-        let c = (p1 * 2.0 + (p2 - p0) * t + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * t2 + (p1 * 3.0 - p0 - p2 * 3.0 + p3) * t3) * 0.5;
+        let c = (p1 * 2.0
+            + (p2 - p0) * t
+            + (p0 * 2.0 - p1 * 5.0 + p2 * 4.0 - p3) * t2
+            + (p1 * 3.0 - p0 - p2 * 3.0 + p3) * t3)
+            * 0.5;
         c.clamp(Vec3::ZERO, Vec3::ONE)
     }
 }
@@ -72,11 +91,26 @@ impl ColourSpline {
 pub enum Colour {
     Solid(Vec3),
     /// Checkerboard over the surface (u, v): `n` squares per unit.
-    Checker { a: Vec3, b: Vec3, n: f32 },
+    Checker {
+        a: Vec3,
+        b: Vec3,
+        n: f32,
+    },
     /// Flame-like turbulence (Ebert et al. pp. 279–280, thesis 3.1.1): the spline is
     /// indexed by v (base → tip) displaced by turbulence of the hit point; each object
     /// (hair) samples the noise at its own offset, so every cone has its own texture.
-    Flame { spline: ColourSpline, noise: LatticeNoise, frequency: f32, strength: f32 },
+    Flame {
+        spline: ColourSpline,
+        noise: Box<LatticeNoise>,
+        frequency: f32,
+        strength: f32,
+    },
+    /// Solid turbulence indexing a colour spline: spline(2·turb(frequency·p)).
+    Turbulence {
+        spline: ColourSpline,
+        noise: Box<LatticeNoise>,
+        frequency: f32,
+    },
     /// A smooth analytic texture over (u, v), for tests: 0.5 + 0.4·sin/cos patterns.
     Analytic,
 }
@@ -88,7 +122,13 @@ pub enum Opacity {
     /// Procedural hair opacity: `base` at the root fading to `tip` at v = 1 as v^power,
     /// modulated by turbulence (the cones are "subject to a similar, procedural opacity
     /// function" as their colour, 3.1.1).
-    Hair { base: f32, tip: f32, power: f32, noise: LatticeNoise, strength: f32 },
+    Hair {
+        base: f32,
+        tip: f32,
+        power: f32,
+        noise: Box<LatticeNoise>,
+        strength: f32,
+    },
 }
 
 /// A material: shader, colour and opacity.
@@ -102,10 +142,39 @@ pub struct Material {
 
 impl Material {
     pub fn plastic(colour: Vec3) -> Self {
-        Material { shader: Shader::Plastic { ka: 0.2, kd: 0.8, ks: 0.3, roughness: 0.1 }, colour: Colour::Solid(colour), opacity: Opacity::Constant(1.0), specular: Vec3::ONE }
+        Material {
+            shader: Shader::Plastic {
+                ka: 0.2,
+                kd: 0.8,
+                ks: 0.3,
+                roughness: 0.1,
+            },
+            colour: Colour::Solid(colour),
+            opacity: Opacity::Constant(1.0),
+            specular: Vec3::ONE,
+        }
+    }
+    /// Plastic without highlights.
+    pub fn matte(colour: Vec3) -> Self {
+        Material {
+            shader: Shader::Plastic {
+                ka: 0.5,
+                kd: 0.8,
+                ks: 0.0,
+                roughness: 0.3,
+            },
+            colour: Colour::Solid(colour),
+            opacity: Opacity::Constant(1.0),
+            specular: Vec3::ONE,
+        }
     }
     pub fn constant(colour: Colour) -> Self {
-        Material { shader: Shader::Constant, colour, opacity: Opacity::Constant(1.0), specular: Vec3::ONE }
+        Material {
+            shader: Shader::Constant,
+            colour,
+            opacity: Opacity::Constant(1.0),
+            specular: Vec3::ONE,
+        }
     }
 
     /// Colour at a hit; `object` offsets per-object procedural textures.
@@ -119,11 +188,21 @@ impl Material {
                     *b
                 }
             }
-            Colour::Flame { spline, noise, frequency, strength } => {
+            Colour::Flame {
+                spline,
+                noise,
+                frequency,
+                strength,
+            } => {
                 let off = object_offset(object);
                 let turb = noise.turbulence(p * *frequency + off, 4);
                 spline.at(uv.y + strength * (turb - 0.15))
             }
+            Colour::Turbulence {
+                spline,
+                noise,
+                frequency,
+            } => spline.at(2.0 * noise.turbulence(p * *frequency + object_offset(object), 4)),
             Colour::Analytic => analytic_texture(uv),
         }
     }
@@ -132,7 +211,13 @@ impl Material {
     pub fn opacity_at(&self, p: Vec3, uv: Vec2, object: u32) -> f32 {
         match &self.opacity {
             Opacity::Constant(a) => *a,
-            Opacity::Hair { base, tip, power, noise, strength } => {
+            Opacity::Hair {
+                base,
+                tip,
+                power,
+                noise,
+                strength,
+            } => {
                 let along = base + (tip - base) * uv.y.clamp(0.0, 1.0).powf(*power);
                 let n = noise.noise(p * 40.0 + object_offset(object) + Vec3::splat(3.7));
                 (along * (1.0 + strength * n)).clamp(0.0, 1.0)
@@ -144,22 +229,52 @@ impl Material {
 /// A far-apart noise offset per object (hair), from its index.
 fn object_offset(object: u32) -> Vec3 {
     let h = crate::rng::splitmix64(object as u64);
-    Vec3::new((h & 0xFFFF) as f32, ((h >> 16) & 0xFFFF) as f32, ((h >> 32) & 0xFFFF) as f32) * (1.0 / 256.0)
+    Vec3::new(
+        (h & 0xFFFF) as f32,
+        ((h >> 16) & 0xFFFF) as f32,
+        ((h >> 32) & 0xFFFF) as f32,
+    ) * (1.0 / 256.0)
 }
 
 /// The smooth test texture of [`Colour::Analytic`] (linear RGB).
 pub fn analytic_texture(uv: Vec2) -> Vec3 {
     let tau = std::f32::consts::TAU;
-    Vec3::new(0.5 + 0.4 * (tau * 2.0 * uv.x).sin() * (tau * 1.5 * uv.y).cos(), 0.5 + 0.4 * (tau * (uv.x + uv.y)).cos(), 0.3 + 0.2 * uv.y)
+    Vec3::new(
+        0.5 + 0.4 * (tau * 2.0 * uv.x).sin() * (tau * 1.5 * uv.y).cos(),
+        0.5 + 0.4 * (tau * (uv.x + uv.y)).cos(),
+        0.3 + 0.2 * uv.y,
+    )
+}
+
+/// The local frame of a shading point (unit vectors): the shading normal facing the
+/// viewer, the hair tangent (along dP/dv) and the direction towards the viewer.
+#[derive(Clone, Copy, Debug)]
+pub struct ShadingFrame {
+    pub n: Vec3,
+    pub tangent: Vec3,
+    pub v: Vec3,
 }
 
 /// Reflected light of `shader` at a point: `n` the shading normal facing the viewer, `t`
 /// the hair tangent, `v` towards the viewer, `lights` (direction, arriving intensity
 /// after shadowing) — all unit vectors.
-pub fn reflect(shader: &Shader, cs: Vec3, specular: Vec3, ambient: Vec3, n: Vec3, tangent: Vec3, v: Vec3, lights: &[(Vec3, Vec3)]) -> Vec3 {
+pub fn reflect(
+    shader: &Shader,
+    cs: Vec3,
+    specular: Vec3,
+    ambient: Vec3,
+    f: &ShadingFrame,
+    lights: &[(Vec3, Vec3)],
+) -> Vec3 {
+    let (n, tangent, v) = (f.n, f.tangent, f.v);
     match *shader {
         Shader::Constant => cs,
-        Shader::Plastic { ka, kd, ks, roughness } => {
+        Shader::Plastic {
+            ka,
+            kd,
+            ks,
+            roughness,
+        } => {
             let mut diffuse = Vec3::ZERO;
             let mut spec = Vec3::ZERO;
             for &(l, c) in lights {
@@ -172,7 +287,12 @@ pub fn reflect(shader: &Shader, cs: Vec3, specular: Vec3, ambient: Vec3, n: Vec3
             }
             cs * (ambient * ka + diffuse * kd) + specular * spec * ks
         }
-        Shader::Hair { ka, kd, ks, exponent } => {
+        Shader::Hair {
+            ka,
+            kd,
+            ks,
+            exponent,
+        } => {
             let mut diffuse = Vec3::ZERO;
             let mut spec = Vec3::ZERO;
             for &(l, c) in lights {
@@ -193,7 +313,11 @@ mod tests {
 
     #[test]
     fn colour_spline_passes_through_its_colours() {
-        let s = ColourSpline(vec![Vec3::new(0.1, 0.05, 0.0), Vec3::new(0.5, 0.3, 0.1), Vec3::new(0.9, 0.7, 0.4)]);
+        let s = ColourSpline(vec![
+            Vec3::new(0.1, 0.05, 0.0),
+            Vec3::new(0.5, 0.3, 0.1),
+            Vec3::new(0.9, 0.7, 0.4),
+        ]);
         assert!((s.at(0.0) - s.0[0]).length() < 1e-6);
         assert!((s.at(0.5) - s.0[1]).length() < 1e-6);
         assert!((s.at(1.0) - s.0[2]).length() < 1e-6);
@@ -202,8 +326,27 @@ mod tests {
 
     #[test]
     fn kajiya_kay_diffuse_is_sine_of_tangent_and_light() {
-        let sh = Shader::Hair { ka: 0.0, kd: 1.0, ks: 0.0, exponent: 10.0 };
-        let c = |l: Vec3| reflect(&sh, Vec3::ONE, Vec3::ONE, Vec3::ZERO, Vec3::X, Vec3::Z, Vec3::X, &[(l, Vec3::ONE)]).x;
+        let sh = Shader::Hair {
+            ka: 0.0,
+            kd: 1.0,
+            ks: 0.0,
+            exponent: 10.0,
+        };
+        let c = |l: Vec3| {
+            reflect(
+                &sh,
+                Vec3::ONE,
+                Vec3::ONE,
+                Vec3::ZERO,
+                &ShadingFrame {
+                    n: Vec3::X,
+                    tangent: Vec3::Z,
+                    v: Vec3::X,
+                },
+                &[(l, Vec3::ONE)],
+            )
+            .x
+        };
         assert!((c(Vec3::X) - 1.0).abs() < 1e-6);
         assert!(c(Vec3::Z).abs() < 1e-6);
         let d = Vec3::new(1.0, 0.0, 1.0).normalize();
@@ -212,9 +355,25 @@ mod tests {
 
     #[test]
     fn plastic_diffuse_follows_cosine() {
-        let sh = Shader::Plastic { ka: 0.0, kd: 1.0, ks: 0.0, roughness: 0.1 };
+        let sh = Shader::Plastic {
+            ka: 0.0,
+            kd: 1.0,
+            ks: 0.0,
+            roughness: 0.1,
+        };
         let l = Vec3::new(0.0, 0.6, 0.8);
-        let c = reflect(&sh, Vec3::ONE, Vec3::ONE, Vec3::ZERO, Vec3::Z, Vec3::X, Vec3::Z, &[(l, Vec3::ONE)]);
+        let c = reflect(
+            &sh,
+            Vec3::ONE,
+            Vec3::ONE,
+            Vec3::ZERO,
+            &ShadingFrame {
+                n: Vec3::Z,
+                tangent: Vec3::X,
+                v: Vec3::Z,
+            },
+            &[(l, Vec3::ONE)],
+        );
         assert!((c.x - 0.8).abs() < 1e-6);
     }
 }

@@ -34,7 +34,16 @@ impl Cone {
         let height = d.length();
         let axis = if height > 0.0 { d / height } else { Vec3::Z };
         let (x, y) = axis.any_orthonormal_pair();
-        Cone { base, axis, height, r0, r1, capped, x, y }
+        Cone {
+            base,
+            axis,
+            height,
+            r0,
+            r1,
+            capped,
+            x,
+            y,
+        }
     }
     /// A cylinder (equal radii).
     pub fn cylinder(a: Vec3, b: Vec3, r: f32, capped: bool) -> Self {
@@ -49,12 +58,23 @@ impl Cone {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Shape {
     /// Triangle `index` of mesh `mesh`.
-    Triangle { mesh: u32, index: u32 },
+    Triangle {
+        mesh: u32,
+        index: u32,
+    },
     Cone(Cone),
     /// A disc of `radius` around `centre` facing `normal` (unit).
-    Disc { centre: Vec3, normal: Vec3, radius: f32 },
+    Disc {
+        centre: Vec3,
+        normal: Vec3,
+        radius: f32,
+    },
     /// A parallelogram `origin + a·edge_a + b·edge_b`, (a, b) ∈ [0, 1]².
-    Quad { origin: Vec3, edge_a: Vec3, edge_b: Vec3 },
+    Quad {
+        origin: Vec3,
+        edge_a: Vec3,
+        edge_b: Vec3,
+    },
 }
 
 /// A surface hit.
@@ -75,7 +95,11 @@ pub struct Hit {
 
 /// Axis-aligned bounds of a disc (centre, unit normal, radius).
 fn disc_bounds(c: Vec3, n: Vec3, r: f32) -> (Vec3, Vec3) {
-    let e = Vec3::new((1.0 - n.x * n.x).max(0.0).sqrt(), (1.0 - n.y * n.y).max(0.0).sqrt(), (1.0 - n.z * n.z).max(0.0).sqrt()) * r;
+    let e = Vec3::new(
+        (1.0 - n.x * n.x).max(0.0).sqrt(),
+        (1.0 - n.y * n.y).max(0.0).sqrt(),
+        (1.0 - n.z * n.z).max(0.0).sqrt(),
+    ) * r;
     (c - e, c + e)
 }
 
@@ -93,10 +117,26 @@ impl Shape {
                 let (b0, b1) = disc_bounds(c.top(), c.axis, c.r1);
                 (a0.min(b0), a1.max(b1))
             }
-            Shape::Disc { centre, normal, radius } => disc_bounds(centre, normal, radius),
-            Shape::Quad { origin, edge_a, edge_b } => {
-                let ps = [origin, origin + edge_a, origin + edge_b, origin + edge_a + edge_b];
-                ps.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+            Shape::Disc {
+                centre,
+                normal,
+                radius,
+            } => disc_bounds(centre, normal, radius),
+            Shape::Quad {
+                origin,
+                edge_a,
+                edge_b,
+            } => {
+                let ps = [
+                    origin,
+                    origin + edge_a,
+                    origin + edge_b,
+                    origin + edge_a + edge_b,
+                ];
+                ps.iter().fold(
+                    (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+                    |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+                )
             }
         }
     }
@@ -114,19 +154,28 @@ impl Shape {
                 }
             }
             Shape::Cone(c) => cone_t(&c, o, d, tmin, tmax),
-            Shape::Disc { centre, normal, radius } => {
+            Shape::Disc {
+                centre,
+                normal,
+                radius,
+            } => {
                 let nd = normal.dot(d);
                 if nd == 0.0 {
                     return f32::INFINITY;
                 }
                 let t = normal.dot(centre - o) / nd;
-                if t > tmin && t < tmax && (o + d * t - centre).length_squared() <= radius * radius {
+                if t > tmin && t < tmax && (o + d * t - centre).length_squared() <= radius * radius
+                {
                     t
                 } else {
                     f32::INFINITY
                 }
             }
-            Shape::Quad { origin, edge_a, edge_b } => match quad(o, d, origin, edge_a, edge_b) {
+            Shape::Quad {
+                origin,
+                edge_a,
+                edge_b,
+            } => match quad(o, d, origin, edge_a, edge_b) {
                 Some((t, _)) if t > tmin && t < tmax => t,
                 _ => f32::INFINITY,
             },
@@ -166,19 +215,54 @@ impl Shape {
                 } else {
                     (Vec2::new(b1, b2), b - a, c - a)
                 };
-                Hit { t, p, ng, n, dpdu, dpdv, uv, prim }
+                Hit {
+                    t,
+                    p,
+                    ng,
+                    n,
+                    dpdu,
+                    dpdv,
+                    uv,
+                    prim,
+                }
             }
             Shape::Cone(c) => cone_hit(&c, p, t, prim),
-            Shape::Disc { centre, normal, radius } => {
+            Shape::Disc {
+                centre,
+                normal,
+                radius,
+            } => {
                 let (x, y) = normal.any_orthonormal_pair();
                 let r = p - centre;
                 let uv = Vec2::new(r.dot(x), r.dot(y)) / (2.0 * radius) + 0.5;
-                Hit { t, p, ng: normal, n: normal, dpdu: x * 2.0 * radius, dpdv: y * 2.0 * radius, uv, prim }
+                Hit {
+                    t,
+                    p,
+                    ng: normal,
+                    n: normal,
+                    dpdu: x * 2.0 * radius,
+                    dpdv: y * 2.0 * radius,
+                    uv,
+                    prim,
+                }
             }
-            Shape::Quad { origin, edge_a, edge_b } => {
+            Shape::Quad {
+                origin,
+                edge_a,
+                edge_b,
+            } => {
                 let uv = quad(o, d, origin, edge_a, edge_b).map_or(Vec2::ZERO, |h| h.1);
                 let ng = edge_a.cross(edge_b).normalize_or_zero();
-                Hit { t, p, ng, n: ng, dpdu: edge_a, dpdv: edge_b, uv, prim }
+                Hit {
+                    t,
+                    p,
+                    ng,
+                    n: ng,
+                    dpdu: edge_a,
+                    dpdv: edge_b,
+                    uv,
+                    prim,
+                }
             }
         }
     }
@@ -243,7 +327,11 @@ fn cone_t(c: &Cone, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
         let disc = b * b - 4.0 * a * cc;
         if disc >= 0.0 {
             let s = disc.sqrt();
-            let q = if b < 0.0 { -0.5 * (b - s) } else { -0.5 * (b + s) };
+            let q = if b < 0.0 {
+                -0.5 * (b - s)
+            } else {
+                -0.5 * (b + s)
+            };
             for t in [q / a, cc / q] {
                 if t > tmin && t < best && t < tmax {
                     let z = oz + t * dz;
@@ -296,7 +384,16 @@ fn cone_hit(c: &Cone, p: Vec3, t: f32, prim: u32) -> Hit {
     } else {
         (c.x * x + c.y * y - c.axis * (k * r)).normalize_or(c.x)
     };
-    Hit { t, p, ng, n: ng, dpdu, dpdv, uv: Vec2::new(u, v), prim }
+    Hit {
+        t,
+        p,
+        ng,
+        n: ng,
+        dpdu,
+        dpdv,
+        uv: Vec2::new(u, v),
+        prim,
+    }
 }
 
 #[cfg(test)]
@@ -312,9 +409,16 @@ mod tests {
         assert!((h.ng - -Vec3::X).length() < 1e-5 && (h.uv.y - 0.5).abs() < 1e-5);
         assert!(h.dpdv.normalize().dot(Vec3::Z) > 0.9999);
         // Above the top: miss; capped: the cap is hit from above.
-        assert_eq!(c.intersect_t(&[], Vec3::new(0.0, 0.0, 5.0), -Vec3::Z, 0.0, f32::INFINITY), f32::INFINITY);
+        assert_eq!(
+            c.intersect_t(&[], Vec3::new(0.0, 0.0, 5.0), -Vec3::Z, 0.0, f32::INFINITY),
+            f32::INFINITY
+        );
         let capped = Shape::Cone(Cone::cylinder(Vec3::ZERO, Vec3::Z * 2.0, 0.5, true));
-        assert!((capped.intersect_t(&[], Vec3::new(0.1, 0.0, 5.0), -Vec3::Z, 0.0, f32::INFINITY) - 3.0).abs() < 1e-5);
+        assert!(
+            (capped.intersect_t(&[], Vec3::new(0.1, 0.0, 5.0), -Vec3::Z, 0.0, f32::INFINITY) - 3.0)
+                .abs()
+                < 1e-5
+        );
     }
 
     #[test]
@@ -331,7 +435,11 @@ mod tests {
     #[test]
     fn mesh_triangle_dpdu_from_uvs() {
         let m = Mesh {
-            positions: vec![Vec3::ZERO, Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.0, 4.0, 0.0)],
+            positions: vec![
+                Vec3::ZERO,
+                Vec3::new(2.0, 0.0, 0.0),
+                Vec3::new(0.0, 4.0, 0.0),
+            ],
             uvs: vec![Vec2::ZERO, Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)],
             normals: vec![],
             triangles: vec![[0, 1, 2]],
@@ -340,7 +448,10 @@ mod tests {
         let ms = [m];
         let t = s.intersect_t(&ms, Vec3::new(0.5, 0.5, 1.0), -Vec3::Z, 0.0, 9.0);
         let h = s.hit(&ms, Vec3::new(0.5, 0.5, 1.0), -Vec3::Z, t, 0);
-        assert!((h.dpdu - Vec3::new(2.0, 0.0, 0.0)).length() < 1e-5 && (h.dpdv - Vec3::new(0.0, 4.0, 0.0)).length() < 1e-5);
+        assert!(
+            (h.dpdu - Vec3::new(2.0, 0.0, 0.0)).length() < 1e-5
+                && (h.dpdv - Vec3::new(0.0, 4.0, 0.0)).length() < 1e-5
+        );
         assert!((h.uv - Vec2::new(0.25, 0.125)).length() < 1e-6);
     }
 }

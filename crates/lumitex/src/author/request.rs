@@ -1,0 +1,417 @@
+//! What `lumitex author` and `lumitex capture` do: build a patch or load a mesh, ray trace
+//! every ST camera's image, and return the light field with its parameters recorded in
+//! the metadata.
+
+use std::path::Path;
+
+use glam::{Vec2, Vec3};
+
+use super::capture::{capture_slab_aa, edge_geometry, texture_geometry};
+use super::noise::{octaves_for_width, LatticeNoise};
+use super::patch::{self, FurParams, GrassParams, Lighting, WickerParams};
+use crate::error::{Error, Limits, Result};
+use crate::lightfield::{Counts, LightField, Plane, SlabGeometry};
+use crate::trace::{ColourSpline, Material, Mesh, SceneBuilder};
+
+/// Which patch to author.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PatchKind {
+    Fur(FurParams),
+    Wicker(WickerParams),
+    Grass(GrassParams),
+    /// The edge light field of the fur (4.4): hairs rooted within `depth` of the edge,
+    /// lit from the viewer's side (`back_lit` = false) or from behind.
+    FurEdge {
+        fur: FurParams,
+        depth: f32,
+        back_lit: bool,
+    },
+}
+
+impl PatchKind {
+    /// A patch by name with its default parameters.
+    pub fn named(name: &str) -> Result<PatchKind> {
+        Ok(match name {
+            "fur" => PatchKind::Fur(FurParams::default()),
+            "wicker" => PatchKind::Wicker(WickerParams::default()),
+            "grass" => PatchKind::Grass(GrassParams::default()),
+            "fur-edge" => PatchKind::FurEdge {
+                fur: FurParams::default(),
+                depth: 0.2,
+                back_lit: false,
+            },
+            _ => {
+                return Err(Error::param(
+                    "patch",
+                    format!("unknown patch '{name}' (fur, wicker, grass, fur-edge)"),
+                ))
+            }
+        })
+    }
+
+    /// Sets a `key=value` parameter.
+    pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
+        match self {
+            PatchKind::Fur(p) => p.set(key, value),
+            PatchKind::Wicker(p) => p.set(key, value),
+            PatchKind::Grass(p) => p.set(key, value),
+            PatchKind::FurEdge {
+                fur,
+                depth,
+                back_lit,
+            } => match key {
+                "depth" => {
+                    let d: f32 = value
+                        .parse()
+                        .map_err(|_| Error::param(key, format!("'{value}' is not a number")))?;
+                    if !(d > 0.0 && d <= 1.0) {
+                        return Err(Error::param(key, format!("{d} is outside (0, 1]")));
+                    }
+                    *depth = d;
+                    Ok(())
+                }
+                "lit" => {
+                    *back_lit = match value {
+                        "front" => false,
+                        "back" => true,
+                        _ => {
+                            return Err(Error::param(
+                                key,
+                                format!("'{value}' is not front or back"),
+                            ))
+                        }
+                    };
+                    Ok(())
+                }
+                _ => fur
+                    .set(key, value)
+                    .map_err(|e| Error::param(key, format!("{e}; fur-edge also takes depth, lit"))),
+            },
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            PatchKind::Fur(_) => "fur",
+            PatchKind::Wicker(_) => "wicker",
+            PatchKind::Grass(_) => "grass",
+            PatchKind::FurEdge { .. } => "fur-edge",
+        }
+    }
+}
+
+/// A patch capture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AuthorRequest {
+    pub patch: PatchKind,
+    pub counts: Counts,
+    /// Height of the ST plane above the patch (light textures) or distance of the ST plane
+    /// from the edge (edge fields).
+    pub height: f32,
+    /// Stratified samples per axis per light field sample (n×n rays).
+    pub spp: u32,
+    pub seed: u64,
+    pub lighting: Lighting,
+}
+
+impl AuthorRequest {
+    pub fn new(patch: PatchKind) -> Self {
+        AuthorRequest {
+            patch,
+            counts: Counts::new(128, 128, 16, 16),
+            height: 1.0,
+            spp: 2,
+            seed: 1,
+            lighting: Lighting::default(),
+        }
+    }
+}
+
+/// Spread of the ST plane beyond the patch on each side (light textures): with height 1
+/// the steepest captured view is atan(1.5) ≈ 56° from the normal.
+pub const ST_SPREAD: f32 = 0.5;
+
+/// Ray traces a patch into a one-slab light field.
+pub fn author(
+    req: &AuthorRequest,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<LightField> {
+    if !(req.height.is_finite() && req.height > 0.0 && req.height <= 100.0) {
+        return Err(Error::param(
+            "height",
+            format!("{} is outside (0, 100]", req.height),
+        ));
+    }
+    Limits::default().check_counts(
+        Path::new("<author>"),
+        "res",
+        req.counts.as_array().map(u64::from),
+    )?;
+    let slope = (1.0 + ST_SPREAD) / req.height;
+    let (geometry, builder) = match &req.patch {
+        PatchKind::Fur(p) => (
+            texture_geometry(req.height, ST_SPREAD),
+            patch::fur_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
+        ),
+        PatchKind::Wicker(p) => (
+            texture_geometry(req.height, ST_SPREAD),
+            patch::wicker_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
+        ),
+        PatchKind::Grass(p) => (
+            texture_geometry(req.height, ST_SPREAD),
+            patch::grass_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
+        ),
+        PatchKind::FurEdge {
+            fur,
+            depth,
+            back_lit,
+        } => {
+            let mut light = req.lighting;
+            // Front-lit: the light is on the viewer's side (−y); back-lit: behind the fur.
+            let l = light.to_light;
+            light.to_light = Vec3::new(
+                l.x,
+                if *back_lit {
+                    l.y.abs() + 0.5
+                } else {
+                    -(l.y.abs() + 0.5)
+                },
+                l.z,
+            )
+            .normalize();
+            let top = fur.top() * 1.05;
+            (
+                edge_geometry(top, req.height, 0.25),
+                patch::fur_edge_scene(fur, &light, *depth, 0.5),
+            )
+        }
+    };
+    let mut scene = builder.build();
+    scene.shadows = req.lighting.shadows;
+    let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {
+        scene.radiance(ray)
+    })?;
+    let mut lf = LightField::new(vec![slab]);
+    lf.metadata.push(("patch".into(), req.patch.name().into()));
+    lf.metadata
+        .push(("parameters".into(), format!("{:?}", req.patch)));
+    lf.metadata.push((
+        "capture".into(),
+        format!(
+            "res {} spp {}x{} seed {} height {} shadows {}",
+            req.counts, req.spp, req.spp, req.seed, req.height, req.lighting.shadows
+        ),
+    ));
+    Ok(lf)
+}
+
+/// Reads a triangle mesh (OBJ, via `tobj`): positions, UVs and normals when present.
+pub fn load_mesh(path: &Path) -> Result<Mesh> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext != "obj" {
+        return Err(Error::format(path, "extension", "expected an .obj mesh"));
+    }
+    if !path.is_file() {
+        return Err(Error::format(path, "mesh", "no such file"));
+    }
+    let (models, _) = tobj::load_obj(
+        path,
+        &tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ignore_points: true,
+            ignore_lines: true,
+        },
+    )
+    .map_err(|e| Error::format(path, "obj", e.to_string()))?;
+    let mut mesh = Mesh::default();
+    for m in models {
+        let mm = &m.mesh;
+        let base = mesh.positions.len() as u32;
+        let n = mm.positions.len() / 3;
+        mesh.positions.extend(
+            mm.positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        if mm.texcoords.len() == n * 2 {
+            mesh.uvs
+                .extend(mm.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], t[1])));
+        }
+        if mm.normals.len() == n * 3 {
+            mesh.normals.extend(
+                mm.normals
+                    .chunks_exact(3)
+                    .map(|p| Vec3::new(p[0], p[1], p[2])),
+            );
+        }
+        for tri in mm.indices.chunks_exact(3) {
+            if tri.iter().any(|&i| i as usize >= n) {
+                return Err(Error::format(
+                    path,
+                    format!("object '{}' face", m.name),
+                    "vertex index out of range",
+                ));
+            }
+            mesh.triangles
+                .push([base + tri[0], base + tri[1], base + tri[2]]);
+        }
+    }
+    if mesh.uvs.len() != mesh.positions.len() {
+        mesh.uvs.clear();
+    }
+    if mesh.normals.len() != mesh.positions.len() {
+        mesh.normals.clear();
+    }
+    if mesh.triangles.is_empty() {
+        return Err(Error::format(path, "faces", "the mesh has no triangles"));
+    }
+    if mesh.positions.iter().any(|p| !p.is_finite()) {
+        return Err(Error::format(path, "v", "a vertex position is not finite"));
+    }
+    if mesh.triangles.len() > 50_000_000 {
+        return Err(Error::limit(
+            path,
+            "faces",
+            mesh.triangles.len() as u128,
+            50_000_000,
+        ));
+    }
+    Ok(mesh)
+}
+
+/// The `k`-th of Levoy's 6 slabs around a bounding cube (centre `c`, half-size `r`): the
+/// UV plane is the cube face on side ±axis, the ST plane parallel at `distance` further
+/// out, 3× wider, both oriented so their normals point outwards.
+pub fn cube_slab(c: Vec3, r: f32, k: usize, distance: f32) -> SlabGeometry {
+    let axis = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z][k % 6];
+    let (a, b) = axis.any_orthonormal_pair();
+    let (a, b) = if a.cross(b).dot(axis) > 0.0 {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    let face = c + axis * r;
+    let st = face + axis * distance;
+    SlabGeometry {
+        uv: Plane::new(face - (a + b) * r, a * 2.0 * r, b * 2.0 * r),
+        st: Plane::new(st - (a + b) * 3.0 * r, a * 6.0 * r, b * 6.0 * r),
+    }
+}
+
+/// An object light field (Levoy's cube, thesis Fig 3.8): `slabs` (1..=6) slabs around a
+/// mesh, shaded plastic under a key light.
+pub fn capture_mesh(
+    mesh: Mesh,
+    slabs: usize,
+    counts: Counts,
+    spp: u32,
+    seed: u64,
+    lighting: &Lighting,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<LightField> {
+    if !(1..=6).contains(&slabs) {
+        return Err(Error::param("slabs", format!("{slabs} is outside 1..=6")));
+    }
+    let (lo, hi) = mesh.positions.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(l, h), p| (l.min(*p), h.max(*p)),
+    );
+    let c = (lo + hi) * 0.5;
+    let r = ((hi - lo).max_element() * 0.5 * 1.05).max(1e-6);
+    let mut b = SceneBuilder::default();
+    b.lights.push(crate::trace::Light::Distant {
+        to_light: lighting.to_light,
+        colour: Vec3::splat(lighting.intensity),
+    });
+    b.ambient = Vec3::splat(lighting.ambient);
+    let m = b.material(Material::plastic(Vec3::new(0.55, 0.6, 0.45)));
+    b.add_mesh(mesh, m);
+    let mut scene = b.build();
+    scene.shadows = lighting.shadows;
+    let mut lf = LightField::default();
+    for k in 0..slabs {
+        let g = cube_slab(c, r, k, 2.0 * r);
+        lf.slabs.push(capture_slab_aa(
+            g,
+            counts,
+            spp,
+            seed + k as u64,
+            progress,
+            |ray| scene.radiance(ray),
+        )?);
+    }
+    lf.metadata.push((
+        "object".into(),
+        format!("{slabs} slabs around a mesh, cube centre {c} half-size {r}"),
+    ));
+    Ok(lf)
+}
+
+/// The thesis's noise pictures: Catmull-Rom lattice noise (Fig 3.1), turbulence
+/// (Fig 3.2) and the flame colour texture of the hairs. RGBA8.
+pub fn noise_picture(
+    kind: &str,
+    width: u32,
+    height: u32,
+    scale: f32,
+    seed: u64,
+) -> Result<Vec<u8>> {
+    if width == 0 || height == 0 || width > 8192 || height > 8192 {
+        return Err(Error::param(
+            "size",
+            format!("{width}x{height} is outside 1..=8192 per side"),
+        ));
+    }
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(Error::param("scale", format!("{scale} must be positive")));
+    }
+    let noise = LatticeNoise::new(seed);
+    let spline = ColourSpline(vec![
+        Vec3::new(0.03, 0.012, 0.004),
+        Vec3::new(0.2, 0.09, 0.025),
+        Vec3::new(0.68, 0.45, 0.2),
+    ]);
+    let octaves = octaves_for_width(scale / width as f32);
+    let f: Box<dyn Fn(f32, f32) -> Vec3 + Sync> = match kind {
+        "lattice" => Box::new(|x, y| Vec3::splat(noise.noise(Vec3::new(x, y, 0.37)) + 0.5)),
+        "turbulence" => Box::new(|x, y| {
+            Vec3::splat((noise.turbulence(Vec3::new(x, y, 0.37), octaves) * 2.0).min(1.0))
+        }),
+        "flame" => Box::new(|x, y| {
+            spline
+                .at(1.0 - y / scale
+                    + 0.8 * (noise.turbulence(Vec3::new(x, y, 0.37), octaves) - 0.15))
+        }),
+        _ => {
+            return Err(Error::param(
+                "kind",
+                format!("unknown noise '{kind}' (lattice, turbulence, flame)"),
+            ))
+        }
+    };
+    use rayon::prelude::*;
+    let mut px = vec![0u8; (width * height * 4) as usize];
+    px.par_chunks_mut(width as usize * 4)
+        .enumerate()
+        .for_each(|(row, line)| {
+            for (col, p) in line.chunks_exact_mut(4).enumerate() {
+                let (x, y) = (
+                    (col as f32 + 0.5) / width as f32 * scale,
+                    (row as f32 + 0.5) / height as f32 * scale,
+                );
+                let c = f(x, y);
+                let lin = if kind == "flame" {
+                    c
+                } else {
+                    c.map(crate::color::srgb_to_linear)
+                };
+                p.copy_from_slice(&crate::color::linear_premul_to_rgba8(lin.extend(1.0)));
+            }
+        });
+    Ok(px)
+}
