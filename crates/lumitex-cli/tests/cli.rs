@@ -375,3 +375,112 @@ fn warp_plot_and_warp_errors() {
     );
     assert!(!d.path().join("x.png").exists());
 }
+
+#[test]
+fn author_capture_and_noise_commands() {
+    let d = tempfile::tempdir().unwrap();
+    let out = ok(
+        d.path(),
+        &[
+            "author",
+            "fur",
+            "--res",
+            "16x16x2x2",
+            "--spp",
+            "1",
+            "--set",
+            "density=12",
+            "-o",
+            "fur.lfz",
+        ],
+    );
+    assert!(out.contains("authored fur UxVxSxT 16x16x2x2"), "{out}");
+    let info = ok(d.path(), &["info", "fur.lfz"]);
+    assert!(
+        info.contains("patch = fur") && info.contains("checksums: ok"),
+        "{info}"
+    );
+    // A view from above shows the patch: opaque, brownish (red > blue).
+    ok(
+        d.path(),
+        &[
+            "view",
+            "fur.lfz",
+            "--eye",
+            "0.5,0.5,1.5",
+            "--look-at",
+            "0.5,0.5,0",
+            "--size",
+            "32x32",
+            "-o",
+            "top.png",
+        ],
+    );
+    let img = image::open(d.path().join("top.png")).unwrap().to_rgba8();
+    let c = img.get_pixel(16, 16);
+    assert!(c[3] == 255 && c[0] > c[2], "{c:?}");
+    fails(
+        d.path(),
+        &["author", "fur", "--set", "densty=3", "-o", "x.lfz"],
+        2,
+        &["densty", "density"],
+    );
+    fails(
+        d.path(),
+        &["author", "fur", "--set", "length=9", "-o", "x.lfz"],
+        2,
+        &["length", "outside"],
+    );
+    fails(d.path(), &["author", "fluff", "-o", "x.lfz"], 2, &["fluff"]);
+    fails(
+        d.path(),
+        &["author", "fur", "-o", "x.png"],
+        2,
+        &["x.png", ".lfz or .lif"],
+    );
+    // An OBJ cube captured in 6 slabs.
+    let mut obj = String::new();
+    for z in [0.0, 1.0] {
+        for y in [0.0, 1.0] {
+            for x in [0.0, 1.0] {
+                obj += &format!("v {x} {y} {z}\n");
+            }
+        }
+    }
+    obj += "f 1 2 4 3\nf 5 7 8 6\nf 1 5 6 2\nf 3 4 8 7\nf 1 3 7 5\nf 2 6 8 4\n";
+    std::fs::write(d.path().join("cube.obj"), obj).unwrap();
+    let out = ok(
+        d.path(),
+        &["capture", "cube.obj", "--res", "8x8x2x2", "-o", "cube.lfz"],
+    );
+    assert!(out.contains("12 triangles"), "{out}");
+    let info = ok(d.path(), &["info", "cube.lfz"]);
+    assert!(info.contains("slabs:     6"), "{info}");
+    std::fs::write(d.path().join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    fails(
+        d.path(),
+        &["capture", "bad.obj", "-o", "b.lfz"],
+        2,
+        &["bad.obj"],
+    );
+    for k in ["lattice", "turbulence", "flame"] {
+        ok(
+            d.path(),
+            &[
+                "noise",
+                "--kind",
+                k,
+                "--size",
+                "32x32",
+                "-o",
+                &format!("{k}.png"),
+            ],
+        );
+    }
+    fails(
+        d.path(),
+        &["noise", "--kind", "perlin", "-o", "p.png"],
+        2,
+        &["perlin"],
+    );
+}

@@ -15,12 +15,16 @@ use crate::lightfield::slab::{sample_position, Counts, Ray, Slab, SlabGeometry};
 pub fn sample_ray(g: &SlabGeometry, c: Counts, u: u32, v: u32, s: u32, t: u32) -> Ray {
     let (fu, fv) = (sample_position(u, c.nu), sample_position(v, c.nv));
     let (fs, ft) = (sample_position(s, c.ns), sample_position(t, c.nt));
-    let p_uv = g.uv.point(fu, fv);
-    let p_st = g.st.point(fs, ft);
+    ray_between(g, g.st.point(fs, ft), g.uv.point(fu, fv))
+}
+
+/// The ray from ST point (or direction) `p_st` through UV point (or direction) `p_uv`:
+/// an ST plane at infinity is an orthographic camera looking along −p_st (its rays start
+/// 100 units out, beyond any patch geometry).
+fn ray_between(g: &SlabGeometry, p_st: glam::Vec3, p_uv: glam::Vec3) -> Ray {
     match (g.st.at_infinity, g.uv.at_infinity) {
         (false, false) => Ray::new(p_st, p_uv - p_st),
-        // Orthographic camera: the ST "point" is the direction the light travels towards.
-        (true, false) => Ray::new(p_uv + p_st, -p_st),
+        (true, false) => Ray::new(p_uv + p_st.normalize_or_zero() * 100.0, -p_st),
         (false, true) => Ray::new(p_st, p_uv),
         (true, true) => Ray::new(glam::Vec3::ZERO, p_uv),
     }
@@ -100,8 +104,8 @@ where
                                 / counts.nu as f32;
                             let fv = (v as f32 + (b as f32 + rng.next_f32()) / n as f32)
                                 / counts.nv as f32;
-                            let p_uv = geometry.uv.point(fu, fv);
-                            acc += radiance(&Ray::new(p_st, p_uv - p_st));
+                            acc +=
+                                radiance(&ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
                         }
                     }
                     img[(v * counts.nu + u) as usize] =

@@ -9,6 +9,7 @@ use glam::{Vec2, Vec3};
 use crate::author::noise::LatticeNoise;
 use crate::error::{Error, Result};
 use crate::rng::Rng;
+use crate::trace::shade::bake_strands;
 use crate::trace::{
     Colour, ColourSpline, Cone, Light, Material, Opacity, SceneBuilder, Shader, Shape,
 };
@@ -293,10 +294,13 @@ fn hair_material(p: &FurParams) -> Material {
     }
 }
 
-/// Adds the hairs (wrapped when periodic) to a scene; `keep` filters hair bases.
+/// Adds the hairs (wrapped when periodic) to a scene; `keep` filters hair bases. The
+/// hairs' flame colour and opacity are baked along each hair ([`bake_strands`]).
 fn add_hairs(b: &mut SceneBuilder, p: &FurParams, margin: f32, keep: impl Fn(Vec3) -> bool) {
-    let m = b.material(hair_material(p));
-    for (k, h) in fur_hairs(p).iter().enumerate() {
+    let hairs = fur_hairs(p);
+    let axes: Vec<(Vec3, Vec3)> = hairs.iter().map(|h| (h.base, h.top)).collect();
+    let m = b.material(bake_strands(&hair_material(p), &axes));
+    for (k, h) in hairs.iter().enumerate() {
         let lo = h.base.min(h.top).truncate() - Vec2::splat(h.radius);
         let hi = h.base.max(h.top).truncate() + Vec2::splat(h.radius);
         let offsets = if p.periodic {

@@ -69,7 +69,7 @@ impl SceneBuilder {
         } else {
             Some(obvhs::cwbvh::builder::build_cwbvh(
                 &boxes,
-                obvhs::BvhBuildParams::fast_build(),
+                obvhs::BvhBuildParams::medium_build(),
                 &mut Default::default(),
             ))
         };
@@ -109,6 +109,9 @@ pub struct Scene {
     /// Most surfaces composited along one ray.
     pub max_layers: u32,
 }
+
+/// Lights that shade a point (more are ignored).
+pub const MAX_LIGHTS: usize = 8;
 
 /// Transmittance below which compositing stops.
 const OPAQUE: f32 = 1e-3;
@@ -169,20 +172,6 @@ impl Scene {
         })
     }
 
-    fn prim(&self, h: &Hit) -> &Primitive {
-        &self.prims[h.prim as usize]
-    }
-
-    fn opacity(&self, h: &Hit) -> f32 {
-        let p = self.prim(h);
-        self.materials[p.material as usize].opacity_at(h.p, h.uv, p.object)
-    }
-
-    /// A small offset along the ray that clears the surface just hit.
-    fn epsilon(t: f32, dir: Vec3) -> f32 {
-        1e-4 * (1.0 + t) / dir.length().max(1e-12) * dir.length().max(1.0)
-    }
-
     /// Fraction of light that passes from `p` along `dir` for distance `dist`, through
     /// surfaces of partial opacity (front to back, until transmittance is negligible).
     pub fn transmittance(&self, p: Vec3, dir: Vec3, dist: f32) -> f32 {
@@ -193,44 +182,78 @@ impl Scene {
     /// cone segments (a hair, a wicker strand, a grass blade) does not shadow itself —
     /// its own facing is in N·L — and skipping it avoids shadow acne where segments join.
     pub fn transmittance_skipping(&self, p: Vec3, dir: Vec3, dist: f32, skip: Option<u32>) -> f32 {
-        let ray = Ray::new(p, dir);
-        let mut tmin = 1e-4;
-        let mut tr = 1.0;
-        for _ in 0..self.max_layers {
-            let Some(h) = self.closest(&ray, tmin, dist) else {
-                break;
-            };
-            if skip.is_some()
-                && skip == Some(self.prim(&h).object)
-                && matches!(self.prim(&h).shape, Shape::Cone(_))
-            {
-                tmin = h.t + Self::epsilon(h.t, dir);
-                continue;
-            }
-            tr *= 1.0 - self.opacity(&h);
+        // Transmittance is a product, so the order of the hits does not matter: one
+        // traversal visits every primitive on the segment once. The closure reports "no
+        // hit" (∞) so nothing is culled, until the light is blocked: then it reports a hit
+        // at tmin, which shrinks the ray to nothing and ends the traversal early.
+        let Some(bvh) = self.bvh.as_ref() else {
+            return 1.0;
+        };
+        let r = obvhs::ray::Ray::new(Vec3A::from(p), Vec3A::from(dir + Vec3::ZERO), 1e-4, dist);
+        let mut tr = 1.0f32;
+        let mut hit = obvhs::ray::RayHit::none();
+        bvh.ray_traverse(r, &mut hit, |r, id| {
             if tr < OPAQUE {
-                return 0.0;
+                return r.tmin;
             }
-            tmin = h.t + Self::epsilon(h.t, dir);
+            let prim = &self.prims[id];
+            if skip.is_some() && skip == Some(prim.object) && matches!(prim.shape, Shape::Cone(_)) {
+                return f32::INFINITY;
+            }
+            let t = prim.shape.intersect_t(&self.meshes, p, dir, r.tmin, r.tmax);
+            if t.is_finite() {
+                let h = prim.shape.hit(&self.meshes, p, dir, t, id as u32);
+                tr *=
+                    1.0 - self.materials[prim.material as usize].opacity_at(h.p, h.uv, prim.object);
+                if tr < OPAQUE {
+                    return r.tmin;
+                }
+            }
+            f32::INFINITY
+        });
+        if tr < OPAQUE {
+            0.0
+        } else {
+            tr
         }
-        tr
+    }
+
+    /// Every primitive the ray meets in (tmin, tmax), nearest first, as (t, primitive):
+    /// each primitive once (its nearest crossing), so a hair's opacity counts once.
+    pub fn hits_along(&self, ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<(f32, u32)>) {
+        out.clear();
+        let Some(bvh) = self.bvh.as_ref() else { return };
+        let r = obvhs::ray::Ray::new(
+            Vec3A::from(ray.origin),
+            Vec3A::from(ray.dir + Vec3::ZERO),
+            tmin,
+            tmax,
+        );
+        bvh.ray_traverse_anyhit(r, |r, id| {
+            let t =
+                self.prims[id]
+                    .shape
+                    .intersect_t(&self.meshes, ray.origin, ray.dir, r.tmin, r.tmax);
+            if t.is_finite() {
+                out.push((t, id as u32));
+            }
+        });
+        out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     }
 
     /// Radiance along a ray as linear premultiplied RGBA: surfaces are shaded and
     /// composited front to back, C += T·α·colour, T *= 1 − α, until T is negligible or
-    /// `max_layers` surfaces; alpha = 1 − T.
+    /// `max_layers` surfaces (each primitive counted once); alpha = 1 − T.
     pub fn radiance(&self, ray: &Ray) -> Vec4 {
-        let mut tmin = 0.0;
         let mut tr = 1.0f32;
         let mut colour = Vec3::ZERO;
         let v = -ray.dir.normalize_or_zero();
-        let mut lit: Vec<(Vec3, Vec3)> = Vec::with_capacity(self.lights.len());
-        for _ in 0..self.max_layers {
-            let Some(h) = self.closest(ray, tmin, f32::INFINITY) else {
-                break;
-            };
-            tmin = h.t + Self::epsilon(h.t, ray.dir);
-            let prim = self.prim(&h);
+        let mut lit = [(Vec3::ZERO, Vec3::ZERO); MAX_LIGHTS];
+        let mut hits = Vec::with_capacity(32);
+        self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
+        for &(t, id) in hits.iter().take(self.max_layers as usize) {
+            let prim = &self.prims[id as usize];
+            let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
             let m = &self.materials[prim.material as usize];
             let a = m.opacity_at(h.p, h.uv, prim.object);
             if a <= 0.0 {
@@ -238,9 +261,9 @@ impl Scene {
             }
             let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
             let tangent = h.dpdv.normalize_or(n);
-            lit.clear();
+            let mut n_lit = 0;
             if !matches!(m.shader, Shader::Constant) {
-                for l in &self.lights {
+                for l in self.lights.iter().take(MAX_LIGHTS) {
                     let (dir, dist, c) = l.towards(h.p);
                     let own = matches!(prim.shape, Shape::Cone(_)).then_some(prim.object);
                     let shadow = if self.shadows {
@@ -249,7 +272,8 @@ impl Scene {
                         1.0
                     };
                     if shadow > 0.0 {
-                        lit.push((dir, c * shadow));
+                        lit[n_lit] = (dir, c * shadow);
+                        n_lit += 1;
                     }
                 }
             }
@@ -260,7 +284,7 @@ impl Scene {
                 m.specular,
                 self.ambient,
                 &shade::ShadingFrame { n, tangent, v },
-                &lit,
+                &lit[..n_lit],
             );
             colour += c * (tr * a);
             tr *= 1.0 - a;

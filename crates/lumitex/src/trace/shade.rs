@@ -113,6 +113,22 @@ pub enum Colour {
     },
     /// A smooth analytic texture over (u, v), for tests: 0.5 + 0.4·sin/cos patterns.
     Analytic,
+    /// Per-object colour ramps over v (see [`bake_strands`]).
+    Baked(std::sync::Arc<Vec<[Vec3; RAMP]>>),
+}
+
+/// Entries of a baked ramp along a strand (v from 0 to 1).
+pub const RAMP: usize = 32;
+
+#[inline]
+fn ramp<T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>>(
+    r: &[T; RAMP],
+    v: f32,
+) -> T {
+    let x = v.clamp(0.0, 1.0) * (RAMP - 1) as f32;
+    let i = (x as usize).min(RAMP - 2);
+    let f = x - i as f32;
+    r[i] * (1.0 - f) + r[i + 1] * f
 }
 
 /// Opacity of a surface.
@@ -129,6 +145,37 @@ pub enum Opacity {
         noise: Box<LatticeNoise>,
         strength: f32,
     },
+    /// Per-object opacity ramps over v (see [`bake_strands`]).
+    Baked(std::sync::Arc<Vec<[f32; RAMP]>>),
+}
+
+/// Bakes a material's procedural colour and opacity along strands into per-object ramps:
+/// `axes[k]` = (base, top) of object k's axis, sampled at RAMP points of v. Strands are
+/// thin beside the noise's feature size (a hair's radius is ~1/10 of a lattice cell), so
+/// the texture across a strand is constant to within a few percent and the ramp equals the
+/// 3D procedural texture along the strand — at a fraction of the cost (one table look-up
+/// per hit instead of four octaves of 64-tap noise).
+pub fn bake_strands(m: &Material, axes: &[(Vec3, Vec3)]) -> Material {
+    let mut colours = Vec::with_capacity(axes.len());
+    let mut alphas = Vec::with_capacity(axes.len());
+    for (k, &(a, b)) in axes.iter().enumerate() {
+        let mut c = [Vec3::ZERO; RAMP];
+        let mut o = [0.0; RAMP];
+        for i in 0..RAMP {
+            let v = i as f32 / (RAMP - 1) as f32;
+            let p = a + (b - a) * v;
+            c[i] = m.colour_at(p, Vec2::new(0.0, v), k as u32);
+            o[i] = m.opacity_at(p, Vec2::new(0.0, v), k as u32);
+        }
+        colours.push(c);
+        alphas.push(o);
+    }
+    Material {
+        shader: m.shader,
+        colour: Colour::Baked(std::sync::Arc::new(colours)),
+        opacity: Opacity::Baked(std::sync::Arc::new(alphas)),
+        specular: m.specular,
+    }
 }
 
 /// A material: shader, colour and opacity.
@@ -204,6 +251,7 @@ impl Material {
                 frequency,
             } => spline.at(2.0 * noise.turbulence(p * *frequency + object_offset(object), 4)),
             Colour::Analytic => analytic_texture(uv),
+            Colour::Baked(r) => r.get(object as usize).map_or(Vec3::ONE, |r| ramp(r, uv.y)),
         }
     }
 
@@ -222,6 +270,7 @@ impl Material {
                 let n = noise.noise(p * 40.0 + object_offset(object) + Vec3::splat(3.7));
                 (along * (1.0 + strength * n)).clamp(0.0, 1.0)
             }
+            Opacity::Baked(r) => r.get(object as usize).map_or(1.0, |r| ramp(r, uv.y)),
         }
     }
 }

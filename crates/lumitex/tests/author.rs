@@ -1,0 +1,283 @@
+//! The ray tracer and procedural authoring (thesis 3.1).
+
+use lumitex::author::capture::{capture_slab_aa, texture_geometry};
+use lumitex::author::patch::{fur_scene, FurParams, Lighting};
+use lumitex::author::request::{author, AuthorRequest, PatchKind};
+use lumitex::color::linear_premul_to_rgba8;
+use lumitex::glam::{Vec2, Vec3};
+use lumitex::lightfield::{sample_position, Counts, LightField, Plane, Ray, SlabGeometry};
+use lumitex::rng::Rng;
+use lumitex::trace::shade::analytic_texture;
+use lumitex::trace::{Colour, Material, Mesh, SceneBuilder, Shape};
+
+#[test]
+fn bvh_hits_equal_brute_force_on_random_rays() {
+    // A fur patch (cones, a skin quad) plus a random triangle mesh and some discs.
+    let mut b = fur_scene(
+        &FurParams {
+            density: 20.0,
+            ..Default::default()
+        },
+        &Lighting::default(),
+        0.3,
+    );
+    let mut rng = Rng::keyed(7, 1, 0);
+    let mut mesh = Mesh::default();
+    for i in 0..300u32 {
+        let c = Vec3::new(
+            rng.next_f32() * 1.6 - 0.3,
+            rng.next_f32() * 1.6 - 0.3,
+            rng.next_f32() * 0.5,
+        );
+        for _ in 0..3 {
+            mesh.positions.push(
+                c + Vec3::new(
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                    rng.next_f32() - 0.5,
+                ) * 0.15,
+            );
+        }
+        mesh.triangles.push([3 * i, 3 * i + 1, 3 * i + 2]);
+    }
+    let m = b.material(Material::plastic(Vec3::ONE));
+    b.add_mesh(mesh, m);
+    b.add(
+        Shape::Disc {
+            centre: Vec3::new(0.5, 0.5, 0.3),
+            normal: Vec3::new(0.3, 0.1, 1.0).normalize(),
+            radius: 0.1,
+        },
+        m,
+        9,
+    );
+    let s = b.build();
+    let (mut hits, mut n) = (0, 0);
+    for i in 0..4000 {
+        let mut r = Rng::keyed(11, 2, i);
+        let o = Vec3::new(
+            r.next_f32() * 2.0 - 0.5,
+            r.next_f32() * 2.0 - 0.5,
+            0.1 + r.next_f32() * 1.5,
+        );
+        let target = Vec3::new(
+            r.next_f32() * 1.4 - 0.2,
+            r.next_f32() * 1.4 - 0.2,
+            r.next_f32() * 0.2,
+        );
+        let ray = Ray::new(o, target - o);
+        let a = s.closest(&ray, 0.0, f32::INFINITY);
+        let b = s.closest_brute_force(&ray, 0.0, f32::INFINITY);
+        match (a, b) {
+            (Some(a), Some(b)) => {
+                assert!(
+                    (a.t - b.t).abs() <= 1e-5 * a.t.max(1.0),
+                    "ray {i}: bvh t {} vs brute {}",
+                    a.t,
+                    b.t
+                );
+                hits += 1;
+            }
+            (None, None) => {}
+            (a, b) => panic!("ray {i}: bvh {a:?} vs brute force {b:?}"),
+        }
+        n += 1;
+    }
+    assert!(hits > n / 2, "too few hits to mean anything: {hits} of {n}");
+    assert!(s.primitives().len() > 1000);
+}
+
+#[test]
+fn capturing_a_flat_textured_plane_gives_the_texture_from_every_camera() {
+    let mut b = SceneBuilder::default();
+    let m = b.material(Material::constant(Colour::Analytic));
+    b.add(
+        Shape::Quad {
+            origin: Vec3::new(-2.0, -2.0, 0.0),
+            edge_a: Vec3::X * 5.0,
+            edge_b: Vec3::Y * 5.0,
+        },
+        m,
+        0,
+    );
+    let s = b.build();
+    let g = texture_geometry(1.0, 0.5);
+    let c = Counts::new(24, 24, 4, 4);
+    let slab = capture_slab_aa(g, c, 1, 3, None, |r| s.radiance(r)).unwrap();
+    for t in 0..c.nt {
+        for st in 0..c.ns {
+            for v in 0..c.nv {
+                for u in 0..c.nu {
+                    // The quad's (a, b) coordinates: (x + 2) / 5; UV sample (u, v) sits at x = (u + 0.5) / nu
+                    // only with jitter 0; with 1x1 stratified jitter the texture is sampled inside the footprint,
+                    // so compare with tolerance of the texture's change across one sample.
+                    let (x, y) = (sample_position(u, c.nu), sample_position(v, c.nv));
+                    let want = linear_premul_to_rgba8(
+                        analytic_texture(Vec2::new((x + 2.0) / 5.0, (y + 2.0) / 5.0)).extend(1.0),
+                    );
+                    let got = slab.get(u, v, st, t);
+                    for k in 0..3 {
+                        assert!(
+                            (got[k] as i32 - want[k] as i32).abs() <= 4,
+                            "({u},{v},{st},{t}) channel {k}: {got:?} vs {want:?}"
+                        );
+                    }
+                    assert_eq!(got[3], 255);
+                }
+            }
+        }
+    }
+}
+
+fn vertical_view(p: FurParams, n: u32) -> Vec<[u8; 4]> {
+    // An orthographic camera straight down (ST plane at infinity): a periodic patch must
+    // then join itself seamlessly when tiled.
+    let g = SlabGeometry {
+        uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+        st: Plane {
+            origin: Vec3::new(-0.5, -0.5, 10.0),
+            edge_a: Vec3::X,
+            edge_b: Vec3::Y,
+            at_infinity: true,
+        },
+    };
+    let s = fur_scene(&p, &Lighting::default(), 0.3).build();
+    capture_slab_aa(g, Counts::new(n, n, 1, 1), 2, 1, None, |r| s.radiance(r))
+        .unwrap()
+        .samples()
+        .to_vec()
+}
+
+/// Mean absolute colour step across the tile seam (last column → first column, last row →
+/// first row) divided by the mean step between neighbouring columns/rows inside.
+fn seam_ratio(img: &[[u8; 4]], n: usize) -> f64 {
+    let d = |a: [u8; 4], b: [u8; 4]| {
+        (0..3)
+            .map(|k| (a[k] as f64 - b[k] as f64).abs())
+            .sum::<f64>()
+    };
+    let (mut seam, mut inside, mut ni) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        seam += d(img[i * n + n - 1], img[i * n]) + d(img[(n - 1) * n + i], img[i]);
+        for j in 0..n - 1 {
+            inside +=
+                d(img[i * n + j], img[i * n + j + 1]) + d(img[j * n + i], img[(j + 1) * n + i]);
+            ni += 2.0;
+        }
+    }
+    (seam / (2.0 * n as f64)) / (inside / ni)
+}
+
+#[test]
+fn the_fur_patch_is_periodic_and_tiles_without_seams() {
+    let n = 96;
+    let periodic = seam_ratio(
+        &vertical_view(
+            FurParams {
+                density: 24.0,
+                ..Default::default()
+            },
+            n,
+        ),
+        n as usize,
+    );
+    let cut = seam_ratio(
+        &vertical_view(
+            FurParams {
+                density: 24.0,
+                periodic: false,
+                ..Default::default()
+            },
+            n,
+        ),
+        n as usize,
+    );
+    eprintln!("seam / inside: periodic {periodic:.3}, not periodic {cut:.3}");
+    assert!(periodic < 1.25, "periodic patch shows a seam: {periodic}");
+    assert!(
+        cut > periodic * 1.2,
+        "the non-periodic patch should show its cut edges ({cut} vs {periodic})"
+    );
+}
+
+fn small_request() -> AuthorRequest {
+    let mut k = PatchKind::named("fur").unwrap();
+    k.set("density", "16").unwrap();
+    let mut r = AuthorRequest::new(k);
+    r.counts = Counts::new(16, 16, 3, 3);
+    r
+}
+
+#[test]
+fn authoring_is_deterministic_on_one_and_two_threads() {
+    let req = small_request();
+    let run = |threads: usize| -> LightField {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| author(&req, None).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.slabs[0].samples(), b.slabs[0].samples());
+    let mut other = req.clone();
+    other.seed = 9;
+    assert_ne!(
+        author(&other, None).unwrap().slabs[0].samples(),
+        a.slabs[0].samples(),
+        "the seed changes nothing"
+    );
+}
+
+#[test]
+fn every_patch_kind_authors_something_plausible() {
+    for name in ["fur", "wicker", "grass", "fur-edge"] {
+        let mut r = AuthorRequest::new(PatchKind::named(name).unwrap());
+        r.counts = Counts::new(24, 24, 2, 2);
+        r.spp = 1;
+        let lf = author(&r, None).unwrap();
+        let px = lf.slabs[0].samples();
+        let opaque = px.iter().filter(|p| p[3] == 255).count() as f32 / px.len() as f32;
+        let mean: f32 = px
+            .iter()
+            .map(|p| p[0] as f32 + p[1] as f32 + p[2] as f32)
+            .sum::<f32>()
+            / px.len() as f32;
+        if name == "fur-edge" {
+            // Coverage: partly transparent (fur tips against the background).
+            assert!(
+                opaque < 0.9 && opaque > 0.05,
+                "{name}: opaque fraction {opaque}"
+            );
+        } else {
+            assert!(
+                opaque > 0.99,
+                "{name}: the patch should cover the UV plane ({opaque})"
+            );
+        }
+        assert!(mean > 30.0, "{name}: too dark ({mean})");
+        assert_eq!(lf.meta("patch"), Some(name));
+    }
+}
+
+#[test]
+fn shadows_darken_the_fur() {
+    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    r.counts = Counts::new(24, 24, 3, 3);
+    let lit = author(&r, None).unwrap();
+    r.lighting.shadows = false;
+    let unshadowed = author(&r, None).unwrap();
+    let sum = |lf: &LightField| {
+        lf.slabs[0]
+            .samples()
+            .iter()
+            .map(|p| p[0] as u64 + p[1] as u64 + p[2] as u64)
+            .sum::<u64>()
+    };
+    assert!(
+        sum(&lit) < sum(&unshadowed) * 95 / 100,
+        "self-shadowing should darken the fur: {} vs {}",
+        sum(&lit),
+        sum(&unshadowed)
+    );
+}
