@@ -34,8 +34,14 @@ fn sphere() -> &'static Scene {
         let mut m = Mesh::default();
         for j in 0..=nv {
             for i in 0..=nu {
-                let (th, ph) = (std::f32::consts::PI * j as f32 / nv as f32, std::f32::consts::TAU * i as f32 / nu as f32);
-                m.positions.push(Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * 0.4 + Vec3::new(0.5, 0.5, 0.4));
+                let (th, ph) = (
+                    std::f32::consts::PI * j as f32 / nv as f32,
+                    std::f32::consts::TAU * i as f32 / nu as f32,
+                );
+                m.positions.push(
+                    Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * 0.4
+                        + Vec3::new(0.5, 0.5, 0.4),
+                );
             }
         }
         for j in 0..nv {
@@ -71,7 +77,11 @@ fn rays() -> &'static [Ray] {
 fn closest_obvhs(b: Bencher, scene: &str) {
     let s = if scene == "fur" { fur() } else { sphere() };
     let rs = rays();
-    b.counter(ItemsCount::new(rs.len())).bench(|| rs.iter().filter(|r| s.closest(r, 0.0, f32::INFINITY).is_some()).count());
+    b.counter(ItemsCount::new(rs.len())).bench(|| {
+        rs.iter()
+            .filter(|r| s.closest(r, 0.0, f32::INFINITY).is_some())
+            .count()
+    });
 }
 
 struct Leaf {
@@ -83,7 +93,10 @@ struct Leaf {
 
 impl Bounded<f32, 3> for Leaf {
     fn aabb(&self) -> Aabb<f32, 3> {
-        Aabb::with_bounds(Point3::new(self.lo.x, self.lo.y, self.lo.z), Point3::new(self.hi.x, self.hi.y, self.hi.z))
+        Aabb::with_bounds(
+            Point3::new(self.lo.x, self.lo.y, self.lo.z),
+            Point3::new(self.hi.x, self.hi.y, self.hi.z),
+        )
     }
 }
 
@@ -105,7 +118,12 @@ fn closest_bvh_crate(b: Bencher, scene: &str) {
         .enumerate()
         .map(|(index, p)| {
             let (lo, hi) = p.shape.bounds(s.meshes());
-            Leaf { lo, hi, index, node: 0 }
+            Leaf {
+                lo,
+                hi,
+                index,
+                node: 0,
+            }
         })
         .collect();
     let tree = bvh::bvh::Bvh::build(&mut leaves);
@@ -113,10 +131,19 @@ fn closest_bvh_crate(b: Bencher, scene: &str) {
     b.counter(ItemsCount::new(rs.len())).bench(|| {
         rs.iter()
             .filter(|r| {
-                let q = bvh::ray::Ray::new(Point3::new(r.origin.x, r.origin.y, r.origin.z), Vector3::new(r.dir.x, r.dir.y, r.dir.z));
+                let q = bvh::ray::Ray::new(
+                    Point3::new(r.origin.x, r.origin.y, r.origin.z),
+                    Vector3::new(r.dir.x, r.dir.y, r.dir.z),
+                );
                 let mut best = f32::INFINITY;
                 for l in tree.traverse_iterator(&q, &leaves) {
-                    best = best.min(s.primitives()[l.index].shape.intersect_t(s.meshes(), r.origin, r.dir, 0.0, best));
+                    best = best.min(s.primitives()[l.index].shape.intersect_t(
+                        s.meshes(),
+                        r.origin,
+                        r.dir,
+                        0.0,
+                        best,
+                    ));
                 }
                 best.is_finite()
             })
@@ -130,5 +157,6 @@ fn author_fur_64x64x8x8(b: Bencher, shadows: bool) {
     req.counts = Counts::new(64, 64, 8, 8);
     req.spp = 1;
     req.lighting.shadows = shadows;
-    b.counter(ItemsCount::new(req.counts.len())).bench(|| author(&req, None).expect("author"));
+    b.counter(ItemsCount::new(req.counts.len()))
+        .bench(|| author(&req, None).expect("author"));
 }

@@ -316,3 +316,30 @@ fn pattern_import_with_flags() {
         .to_string();
     assert!(e.contains("c0-04.png") && e.contains("missing"), "{e}");
 }
+
+#[test]
+fn absurd_camera_grids_are_refused_before_allocation() {
+    let dir = tempfile::tempdir().unwrap();
+    write_png(
+        &dir.path().join("out_99999_99999_0.0_0.0.png"),
+        2,
+        2,
+        |_, _| [0; 4],
+    );
+    let e = import_grid(dir.path(), None, GridGeometry::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("exceeds the limit") && e.contains("cameras"),
+        "{e}"
+    );
+    let fmt = GridFormat::Pattern {
+        pattern: "c{s}_{t}.png".into(),
+        ns: 100_000,
+        nt: 100_000,
+    };
+    let e = import_grid(dir.path(), Some(fmt), GridGeometry::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("exceeds the limit"), "{e}");
+}

@@ -208,14 +208,24 @@ pub fn author(
 /// Reads a triangle mesh — OBJ (via `tobj`) or glTF 2.0 (`.gltf` with external buffers, or
 /// `.glb`, via `gltf`) — with positions, UVs and normals when present.
 pub fn load_mesh(path: &Path) -> Result<Mesh> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if !path.is_file() {
         return Err(Error::format(path, "mesh", "no such file"));
     }
     let mesh = match ext.as_str() {
         "obj" => load_obj(path)?,
         "gltf" | "glb" => load_gltf(path)?,
-        _ => return Err(Error::format(path, "extension", "expected an .obj, .gltf or .glb mesh")),
+        _ => {
+            return Err(Error::format(
+                path,
+                "extension",
+                "expected an .obj, .gltf or .glb mesh",
+            ))
+        }
     };
     check_mesh(path, mesh)
 }
@@ -231,27 +241,52 @@ fn check_mesh(path: &Path, mut mesh: Mesh) -> Result<Mesh> {
         return Err(Error::format(path, "faces", "the mesh has no triangles"));
     }
     if mesh.positions.iter().any(|p| !p.is_finite()) {
-        return Err(Error::format(path, "positions", "a vertex position is not finite"));
+        return Err(Error::format(
+            path,
+            "positions",
+            "a vertex position is not finite",
+        ));
     }
-    if mesh.triangles.iter().flatten().any(|&i| i as usize >= mesh.positions.len()) {
+    if mesh
+        .triangles
+        .iter()
+        .flatten()
+        .any(|&i| i as usize >= mesh.positions.len())
+    {
         return Err(Error::format(path, "faces", "vertex index out of range"));
     }
     if mesh.triangles.len() > 50_000_000 {
-        return Err(Error::limit(path, "faces", mesh.triangles.len() as u128, 50_000_000));
+        return Err(Error::limit(
+            path,
+            "faces",
+            mesh.triangles.len() as u128,
+            50_000_000,
+        ));
     }
     Ok(mesh)
 }
 
 fn load_gltf(path: &Path) -> Result<Mesh> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, "reading", e))?;
-    let g = gltf::Gltf::from_slice(&bytes).map_err(|e| Error::format(path, "gltf", e.to_string()))?;
+    let g =
+        gltf::Gltf::from_slice(&bytes).map_err(|e| Error::format(path, "gltf", e.to_string()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for b in g.buffers() {
         let data = match b.source() {
-            gltf::buffer::Source::Bin => g.blob.clone().ok_or_else(|| Error::format(path, format!("buffers[{}]", b.index()), "refers to a binary chunk the file does not have"))?,
+            gltf::buffer::Source::Bin => g.blob.clone().ok_or_else(|| {
+                Error::format(
+                    path,
+                    format!("buffers[{}]", b.index()),
+                    "refers to a binary chunk the file does not have",
+                )
+            })?,
             gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
-                return Err(Error::format(path, format!("buffers[{}].uri", b.index()), "embedded data: URIs are not supported; use .glb or an external .bin"))
+                return Err(Error::format(
+                    path,
+                    format!("buffers[{}].uri", b.index()),
+                    "embedded data: URIs are not supported; use .glb or an external .bin",
+                ))
             }
             gltf::buffer::Source::Uri(uri) => {
                 let p = dir.join(uri);
@@ -259,15 +294,20 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
             }
         };
         if data.len() < b.length() {
-            return Err(Error::format(path, format!("buffers[{}]", b.index()), format!("{} bytes, the file declares {}", data.len(), b.length())));
+            return Err(Error::format(
+                path,
+                format!("buffers[{}]", b.index()),
+                format!("{} bytes, the file declares {}", data.len(), b.length()),
+            ));
         }
         buffers.push(data);
     }
     let mut mesh = Mesh::default();
-    let mut visit: Vec<(gltf::Node, glam::Mat4)> = match g.default_scene().or_else(|| g.scenes().next()) {
-        Some(s) => s.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect(),
-        None => Vec::new(),
-    };
+    let mut visit: Vec<(gltf::Node, glam::Mat4)> =
+        match g.default_scene().or_else(|| g.scenes().next()) {
+            Some(s) => s.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect(),
+            None => Vec::new(),
+        };
     while let Some((node, parent)) = visit.pop() {
         let m = parent * glam::Mat4::from_cols_array_2d(&node.transform().matrix());
         visit.extend(node.children().map(|c| (c, m)));
@@ -278,24 +318,38 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
                 continue;
             }
             let r = prim.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
-            let Some(pos) = r.read_positions() else { continue };
+            let Some(pos) = r.read_positions() else {
+                continue;
+            };
             let base = mesh.positions.len() as u32;
-            mesh.positions.extend(pos.map(|p| m.transform_point3(Vec3::from(p))));
+            mesh.positions
+                .extend(pos.map(|p| m.transform_point3(Vec3::from(p))));
             let n = mesh.positions.len() - base as usize;
             if let Some(t) = r.read_tex_coords(0) {
-                mesh.uvs.extend(t.into_f32().map(|t| Vec2::new(t[0], 1.0 - t[1])).take(n));
+                mesh.uvs
+                    .extend(t.into_f32().map(|t| Vec2::new(t[0], 1.0 - t[1])).take(n));
             }
             if let Some(no) = r.read_normals() {
-                mesh.normals.extend(no.map(|v| (normal_m * Vec3::from(v)).normalize_or_zero()).take(n));
+                mesh.normals.extend(
+                    no.map(|v| (normal_m * Vec3::from(v)).normalize_or_zero())
+                        .take(n),
+                );
             }
             let idx: Vec<u32> = match r.read_indices() {
                 Some(i) => i.into_u32().collect(),
                 None => (0..n as u32).collect(),
             };
             if idx.iter().any(|&i| i as usize >= n) {
-                return Err(Error::format(path, format!("meshes[{}].indices", gm.index()), "vertex index out of range"));
+                return Err(Error::format(
+                    path,
+                    format!("meshes[{}].indices", gm.index()),
+                    "vertex index out of range",
+                ));
             }
-            mesh.triangles.extend(idx.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]]));
+            mesh.triangles.extend(
+                idx.chunks_exact(3)
+                    .map(|t| [base + t[0], base + t[1], base + t[2]]),
+            );
         }
     }
     Ok(mesh)
@@ -489,7 +543,11 @@ mod tests {
         let pos: [f32; 12] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 0.0];
         let uv: [f32; 8] = [0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
         let idx: [u16; 6] = [0, 1, 2, 0, 2, 3];
-        let mut b: Vec<u8> = pos.iter().chain(uv.iter()).flat_map(|f| f.to_le_bytes()).collect();
+        let mut b: Vec<u8> = pos
+            .iter()
+            .chain(uv.iter())
+            .flat_map(|f| f.to_le_bytes())
+            .collect();
         b.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
         b
     }
@@ -514,9 +572,16 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let buf = quad_buffer();
         std::fs::write(dir.path().join("q.bin"), &buf).unwrap();
-        std::fs::write(dir.path().join("q.gltf"), quad_json(Some("q.bin"), buf.len())).unwrap();
+        std::fs::write(
+            dir.path().join("q.gltf"),
+            quad_json(Some("q.bin"), buf.len()),
+        )
+        .unwrap();
         let m = load_mesh(&dir.path().join("q.gltf")).unwrap();
-        assert_eq!((m.positions.len(), m.triangles.len(), m.uvs.len()), (4, 2, 4));
+        assert_eq!(
+            (m.positions.len(), m.triangles.len(), m.uvs.len()),
+            (4, 2, 4)
+        );
         assert!((m.positions[2] - Vec3::new(1.0, 1.0, 5.0)).length() < 1e-6);
         // glTF's v runs down the texture: lumitex flips it so v increases up the image.
         assert_eq!(m.uvs[0], Vec2::new(0.0, 0.0));
@@ -545,8 +610,14 @@ mod tests {
         assert_eq!(g.positions, m.positions);
         // Broken: missing buffer file, truncated glb.
         std::fs::remove_file(dir.path().join("q.bin")).unwrap();
-        assert!(load_mesh(&dir.path().join("q.gltf")).unwrap_err().to_string().contains("q.bin"));
+        assert!(load_mesh(&dir.path().join("q.gltf"))
+            .unwrap_err()
+            .to_string()
+            .contains("q.bin"));
         std::fs::write(dir.path().join("t.glb"), &glb[..glb.len() / 2]).unwrap();
-        assert!(load_mesh(&dir.path().join("t.glb")).unwrap_err().to_string().contains("t.glb"));
+        assert!(load_mesh(&dir.path().join("t.glb"))
+            .unwrap_err()
+            .to_string()
+            .contains("t.glb"));
     }
 }

@@ -24,6 +24,25 @@ use super::slab::{Counts, LightField, Plane, Slab, SlabGeometry};
 use crate::error::{Error, Limits, Result};
 use crate::output::{create_dir, save_png_rgba8, write_atomic};
 
+/// Most cameras (ST images) in one imported grid.
+pub const MAX_CAMERAS: u64 = 1 << 20;
+
+/// Checks a camera grid's size before anything is allocated for it.
+fn check_cameras(file: &Path, field: &str, ns: u64, nt: u64) -> Result<()> {
+    if ns == 0 || nt == 0 {
+        return Err(Error::format(file, field, "camera grid is empty"));
+    }
+    if ns * nt > MAX_CAMERAS {
+        return Err(Error::limit(
+            file,
+            format!("{field} ({ns}x{nt} cameras)"),
+            (ns * nt) as u128,
+            MAX_CAMERAS as u128,
+        ));
+    }
+    Ok(())
+}
+
 /// Name of the sidecar that [`export_grid`] writes.
 pub const SIDECAR: &str = "lumitex-grid.txt";
 
@@ -218,9 +237,7 @@ pub fn import_grid_with(
         GridFormat::Stanford => import_stanford(dir, geom, limits)?,
         GridFormat::Hci => import_hci(dir, limits)?,
         GridFormat::Pattern { pattern, ns, nt } => {
-            if *ns == 0 || *nt == 0 {
-                return Err(Error::param("grid", "camera grid must be at least 1x1"));
-            }
+            check_cameras(dir, "grid", *ns as u64, *nt as u64)?;
             let mut paths = Vec::new();
             for t in 0..*nt {
                 for s in 0..*ns {
@@ -297,8 +314,10 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
             cams.push((c, dir.join(n)));
         }
     }
-    let nt = cams.iter().map(|c| c.0 .0).max().unwrap_or(0) + 1;
-    let ns = cams.iter().map(|c| c.0 .1).max().unwrap_or(0) + 1;
+    let nt = cams.iter().map(|c| c.0 .0 as u64).max().unwrap_or(0) + 1;
+    let ns = cams.iter().map(|c| c.0 .1 as u64).max().unwrap_or(0) + 1;
+    check_cameras(dir, "out_YY_XX grid indices", ns, nt)?;
+    let (ns, nt) = (ns as u32, nt as u32);
     let mut grid: Vec<Option<(f32, f32, PathBuf)>> = vec![None; (ns * nt) as usize];
     for ((row, col, y, x), p) in cams {
         let slot = &mut grid[(row * ns + col) as usize];
@@ -462,6 +481,7 @@ fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
     let finish = |cur: Option<PendingSlab>, lf: &mut LightField| -> Result<()> {
         if let Some((sub, c, uv, st)) = cur {
             let c = c.ok_or_else(|| Error::format(&side, "counts", "missing"))?;
+            check_cameras(&side, "counts", c.ns as u64, c.nt as u64)?;
             let geometry = SlabGeometry {
                 uv: uv.ok_or_else(|| Error::format(&side, "uv", "missing"))?,
                 st: st.ok_or_else(|| Error::format(&side, "st", "missing"))?,
