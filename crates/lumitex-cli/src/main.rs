@@ -232,6 +232,9 @@ enum Command {
         /// Skip shadow rays (faster; fur loses its self-shadowing).
         #[arg(long = "no-shadows")]
         no_shadows: bool,
+        /// Crop margin: capture only [C, 1-C]² of the patch (thesis 4.2), e.g. with --set periodic=false.
+        #[arg(long, default_value_t = 0.0)]
+        crop: f32,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -523,6 +526,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             seed,
             set,
             no_shadows,
+            crop,
             output,
         } => {
             use lumitex::author::request::{author, AuthorRequest, PatchKind};
@@ -541,6 +545,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             req.spp = spp;
             req.seed = seed;
             req.lighting.shadows = !no_shadows;
+            req.crop = crop;
             let pb = progress(res.st_len() as u64, &format!("authoring {patch} {res}"));
             let t = std::time::Instant::now();
             let lf = author(&req, Some(&|d| pb.set_position(d as u64)))?;

@@ -281,3 +281,16 @@ fn shadows_darken_the_fur() {
         sum(&unshadowed)
     );
 }
+
+#[test]
+fn crop_captures_only_the_inner_patch() {
+    let mut r = small_request();
+    r.crop = 0.1;
+    let lf = author(&r, None).unwrap();
+    let uv = lf.slabs[0].geometry.uv;
+    assert!(
+        (uv.origin - Vec3::new(0.1, 0.1, 0.0)).length() < 1e-6 && (uv.edge_a.x - 0.8).abs() < 1e-6
+    );
+    r.crop = 0.5;
+    assert!(author(&r, None).unwrap_err().to_string().contains("crop"));
+}

@@ -112,6 +112,9 @@ pub struct AuthorRequest {
     pub spp: u32,
     pub seed: u64,
     pub lighting: Lighting,
+    /// Crop margin: capture only [crop, 1 − crop]² of the patch (thesis 4.2; for patches
+    /// made with `periodic=false`). 0 for periodic patches.
+    pub crop: f32,
 }
 
 impl AuthorRequest {
@@ -123,6 +126,7 @@ impl AuthorRequest {
             spp: 2,
             seed: 1,
             lighting: Lighting::default(),
+            crop: 0.0,
         }
     }
 }
@@ -185,6 +189,28 @@ pub fn author(
                 patch::fur_edge_scene(fur, &light, *depth, 0.5),
             )
         }
+    };
+    if !(0.0..0.5).contains(&req.crop) {
+        return Err(Error::param(
+            "crop",
+            format!("{} is outside [0, 0.5)", req.crop),
+        ));
+    }
+    // Crop (thesis 4.2): capture only the inner [crop, 1 − crop]² of the patch, avoiding
+    // its real edges; the UV plane shrinks, the ST plane stays.
+    let geometry = if req.crop > 0.0 && !matches!(req.patch, PatchKind::FurEdge { .. }) {
+        let c = req.crop;
+        let uv = geometry.uv;
+        SlabGeometry {
+            uv: Plane::new(
+                uv.point(c, c),
+                uv.edge_a * (1.0 - 2.0 * c),
+                uv.edge_b * (1.0 - 2.0 * c),
+            ),
+            st: geometry.st,
+        }
+    } else {
+        geometry
     };
     let mut scene = builder.build();
     scene.shadows = req.lighting.shadows;
