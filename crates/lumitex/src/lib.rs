@@ -21,6 +21,7 @@ pub mod frames;
 pub mod lightfield;
 pub mod output;
 pub mod rng;
+pub mod surface;
 pub mod trace;
 
 pub use error::{Error, Limits, Result};

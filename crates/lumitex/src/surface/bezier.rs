@@ -1,0 +1,92 @@
+//! Bicubic Bezier patches: P(s, t) = Σᵢ Σⱼ Bᵢ³(s) Bⱼ³(t) Pᵢⱼ with exact dP/ds and dP/dt
+//! (the surface derivatives u′ and v′ of thesis 4.1).
+
+use glam::Vec3;
+
+/// A bicubic Bezier patch; `cp[i][j]`, i along s (the first parameter), j along t.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BicubicPatch {
+    pub cp: [[Vec3; 4]; 4],
+}
+
+/// Cubic Bernstein basis and its derivative at x.
+#[inline]
+fn bernstein(x: f32) -> ([f32; 4], [f32; 4]) {
+    let y = 1.0 - x;
+    (
+        [y * y * y, 3.0 * x * y * y, 3.0 * x * x * y, x * x * x],
+        [
+            -3.0 * y * y,
+            3.0 * y * y - 6.0 * x * y,
+            6.0 * x * y - 3.0 * x * x,
+            3.0 * x * x,
+        ],
+    )
+}
+
+impl BicubicPatch {
+    /// Position and the two partial derivatives at (s, t) ∈ [0, 1]².
+    pub fn eval(&self, s: f32, t: f32) -> (Vec3, Vec3, Vec3) {
+        let (bs, dbs) = bernstein(s);
+        let (bt, dbt) = bernstein(t);
+        let (mut p, mut ds, mut dt) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
+        for i in 0..4 {
+            for j in 0..4 {
+                let c = self.cp[i][j];
+                p += c * (bs[i] * bt[j]);
+                ds += c * (dbs[i] * bt[j]);
+                dt += c * (bs[i] * dbt[j]);
+            }
+        }
+        (p, ds, dt)
+    }
+
+    /// Unit normal ds × dt at (s, t), nudged inwards along a degenerate edge (the
+    /// teapot's lid top and bottom centre collapse a whole edge to one point).
+    pub fn normal(&self, s: f32, t: f32) -> Vec3 {
+        let (_, ds, dt) = self.eval(s, t);
+        let n = ds.cross(dt);
+        if n.length_squared() > 1e-12 {
+            return n.normalize();
+        }
+        let e = 1e-3;
+        let (_, ds, dt) = self.eval(
+            (s - 0.5) * (1.0 - 2.0 * e) + 0.5,
+            (t - 0.5) * (1.0 - 2.0 * e) + 0.5,
+        );
+        ds.cross(dt).normalize_or_zero()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn patch() -> BicubicPatch {
+        let mut cp = [[Vec3::ZERO; 4]; 4];
+        for (i, row) in cp.iter_mut().enumerate() {
+            for (j, c) in row.iter_mut().enumerate() {
+                *c = Vec3::new(i as f32, j as f32, ((i * 3 + j * 5) % 4) as f32 * 0.3);
+            }
+        }
+        BicubicPatch { cp }
+    }
+
+    #[test]
+    fn corners_are_control_points_and_derivatives_match_differences() {
+        let p = patch();
+        assert_eq!(p.eval(0.0, 0.0).0, p.cp[0][0]);
+        assert_eq!(p.eval(1.0, 1.0).0, p.cp[3][3]);
+        assert!((p.eval(1.0, 0.0).0 - p.cp[3][0]).length() < 1e-6);
+        let h = 1e-3;
+        for (s, t) in [(0.3, 0.6), (0.9, 0.1), (0.5, 0.5)] {
+            let (_, ds, dt) = p.eval(s, t);
+            let fs = (p.eval(s + h, t).0 - p.eval(s - h, t).0) / (2.0 * h);
+            let ft = (p.eval(s, t + h).0 - p.eval(s, t - h).0) / (2.0 * h);
+            assert!(
+                (ds - fs).length() < 2e-3 && (dt - ft).length() < 2e-3,
+                "{ds} {fs} {dt} {ft}"
+            );
+        }
+    }
+}
