@@ -22,6 +22,7 @@ pub mod lightfield;
 pub mod output;
 pub mod rng;
 pub mod surface;
+pub mod texture;
 pub mod trace;
 
 pub use error::{Error, Limits, Result};

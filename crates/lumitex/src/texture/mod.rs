@@ -1,0 +1,7 @@
+//! Light textures (thesis chapter 4): a light field tiled across a parameterised surface.
+//! So far the tiling map of 4.1; surfaces, edge filtering, silhouettes and the renderer
+//! follow (issue 5).
+
+pub mod tile;
+
+pub use tile::{LightTexture, TexelRay};

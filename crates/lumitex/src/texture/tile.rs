@@ -1,0 +1,194 @@
+//! Tiling light fields (thesis 4.1, Fig 4.1):
+//! 1. equate the scaled UV space of the surface with the UV space of the light field:
+//!    (L_u, L_v) = fract(O_u·tiles_u, O_v·tiles_v);
+//! 2. transform the viewing direction into light field space, w′ = w·M with
+//!    M⁻¹ = [u′; v′; N] (u′ = dP/du, v′ = dP/dv, not normalised: UV stretch is part of the
+//!    method), i.e. w = w′_x·u′ + w′_y·v′ + w′_z·N;
+//! 3. intersect the ST plane (at height h above the patch) with w′ from (L_u, L_v):
+//!    (L_s, L_t) = (L_u, L_v) − w′_xy·h / w′_z, then into the ST plane's [0, 1].
+
+use glam::{Mat3, Vec2, Vec3, Vec4};
+
+use crate::error::{Error, Result};
+use crate::lightfield::{Filter, Slab};
+
+/// A light field slab prepared for tiling: it must be a light texture slab, i.e. in the
+/// patch's tangent space with the UV plane axis-aligned in z = 0 and the ST plane parallel
+/// at z = h > 0 (as `author` writes them).
+#[derive(Clone, Copy, Debug)]
+pub struct LightTexture {
+    /// UV plane rectangle in tangent space: origin and size (x, y).
+    uv_origin: Vec2,
+    uv_size: Vec2,
+    st_origin: Vec2,
+    st_size: Vec2,
+    height: f32,
+    pub tiles: Vec2,
+}
+
+/// Where a viewing ray reads the light texture.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TexelRay {
+    pub u: f32,
+    pub v: f32,
+    pub s: f32,
+    pub t: f32,
+    /// The view direction in light field (tangent) space.
+    pub w: Vec3,
+}
+
+impl LightTexture {
+    /// Checks that `slab` has light-texture geometry and prepares it.
+    pub fn new(slab: &Slab, tiles: Vec2) -> Result<Self> {
+        let g = slab.geometry;
+        let axis_aligned = |p: &crate::lightfield::Plane| {
+            !p.at_infinity
+                && p.edge_a.y == 0.0
+                && p.edge_a.z == 0.0
+                && p.edge_b.x == 0.0
+                && p.edge_b.z == 0.0
+                && p.edge_a.x > 0.0
+                && p.edge_b.y > 0.0
+        };
+        if !axis_aligned(&g.uv)
+            || !axis_aligned(&g.st)
+            || g.uv.origin.z != 0.0
+            || g.st.origin.z <= 0.0
+        {
+            return Err(Error::param("light texture", "the slab is not a light texture slab (UV plane axis-aligned at z = 0, ST plane parallel above it)"));
+        }
+        if !(tiles.is_finite() && tiles.min_element() > 0.0) {
+            return Err(Error::param("tiles", format!("{tiles} must be positive")));
+        }
+        Ok(LightTexture {
+            uv_origin: g.uv.origin.truncate(),
+            uv_size: Vec2::new(g.uv.edge_a.x, g.uv.edge_b.y),
+            st_origin: g.st.origin.truncate(),
+            st_size: Vec2::new(g.st.edge_a.x, g.st.edge_b.y),
+            height: g.st.origin.z,
+            tiles,
+        })
+    }
+
+    /// The light field coordinates seen along view direction `w` (eye → surface, world)
+    /// at a surface point with derivatives `dpdu`, `dpdv`, unit normal `n` and surface
+    /// coordinates `o` = (O_u, O_v). Grazing views (w′_z → 0) are clamped to the most
+    /// oblique captured view: (s, t) stop at the ST plane's border. Degenerate frames
+    /// (u′, v′, N not independent) give `None`.
+    #[inline]
+    pub fn map(&self, w: Vec3, dpdu: Vec3, dpdv: Vec3, n: Vec3, o: Vec2) -> Option<TexelRay> {
+        // Step 1: tile the surface coordinates into the patch [0, 1)², then into the
+        // slab's UV rectangle (a cropped patch uses its inner rectangle).
+        let l = (o * self.tiles).fract_gl();
+        let p = self.uv_origin + l * self.uv_size;
+        // Step 2: w = w′_x·u′ + w′_y·v′ + w′_z·N.
+        let m = Mat3::from_cols(dpdu, dpdv, n);
+        if m.determinant().abs() < 1e-20 {
+            return None;
+        }
+        let wl = m.inverse() * w;
+        // Step 3: back along w′ from (p, 0) to z = h; w′_z < 0 for a view into the surface.
+        let wz = wl.z.min(-1e-6);
+        let st = p - wl.truncate() * (self.height / wz);
+        let s = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
+        Some(TexelRay {
+            u: l.x,
+            v: l.y,
+            s: s.x,
+            t: s.y,
+            w: wl,
+        })
+    }
+
+    /// Looks the texel up: linear premultiplied RGBA (quadrilinear by default).
+    pub fn sample(&self, slab: &Slab, r: &TexelRay, ds: Vec2, filter: Filter) -> Vec4 {
+        slab.sample(r.u, r.v, r.s + ds.x, r.t + ds.y, filter)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::author::capture::texture_geometry;
+    use crate::lightfield::Counts;
+
+    fn tex() -> LightTexture {
+        let slab = Slab::new(texture_geometry(1.0, 0.5), Counts::new(2, 2, 2, 2)).unwrap();
+        LightTexture::new(&slab, Vec2::ONE).unwrap()
+    }
+
+    #[test]
+    fn orthonormal_plane_gives_the_geometric_st_intersection() {
+        // A plane z = 0 with u′ = x, v′ = y, N = z: the ST hit is where the viewing line
+        // through the surface point crosses z = 1, mapped into ST's [−0.5, 1.5]².
+        let t = tex();
+        for (o, w) in [
+            (Vec2::new(0.3, 0.6), Vec3::new(0.2, -0.1, -1.0)),
+            (Vec2::new(0.9, 0.1), Vec3::new(-0.5, 0.4, -0.8)),
+        ] {
+            let r = t.map(w, Vec3::X, Vec3::Y, Vec3::Z, o).unwrap();
+            let hit = o.extend(0.0) - w * (1.0 / w.z); // point at z = 1 on the line
+            let want = (hit.truncate() + Vec2::splat(0.5)) / 2.0;
+            assert!(
+                (Vec2::new(r.s, r.t) - want).length() < 1e-6,
+                "{r:?} vs {want}"
+            );
+            assert!((r.u - o.x).abs() < 1e-6 && (r.v - o.y).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn uv_stretch_enters_the_view_vector() {
+        // Doubling dP/du halves w′_x: the same world view is "less oblique" along u.
+        let t = tex();
+        let w = Vec3::new(0.4, 0.0, -1.0);
+        let a = t
+            .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.5))
+            .unwrap();
+        let b = t
+            .map(w, Vec3::X * 2.0, Vec3::Y, Vec3::Z, Vec2::splat(0.5))
+            .unwrap();
+        assert!((b.w.x - a.w.x / 2.0).abs() < 1e-6);
+        assert!((b.s - 0.5).abs() < (a.s - 0.5).abs());
+    }
+
+    #[test]
+    fn tiles_wrap_and_grazing_views_clamp_without_nan() {
+        let t = LightTexture {
+            tiles: Vec2::new(3.0, 3.0),
+            ..tex()
+        };
+        let r = t
+            .map(
+                Vec3::new(0.0, 0.0, -1.0),
+                Vec3::X,
+                Vec3::Y,
+                Vec3::Z,
+                Vec2::new(0.5, 0.9),
+            )
+            .unwrap();
+        assert!(
+            (r.u - 0.5).abs() < 1e-5 && (r.v - 0.7).abs() < 1e-5,
+            "{r:?}"
+        );
+        for w in [
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.3, 1e-9),
+            Vec3::new(0.0, 1.0, 0.2),
+        ] {
+            let r = t
+                .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.4))
+                .unwrap();
+            assert!(
+                r.s.is_finite()
+                    && r.t.is_finite()
+                    && (0.0..=1.0).contains(&r.s)
+                    && (0.0..=1.0).contains(&r.t),
+                "{w}: {r:?}"
+            );
+        }
+        assert!(t
+            .map(Vec3::Z, Vec3::X, Vec3::X, Vec3::Z, Vec2::ZERO)
+            .is_none());
+    }
+}
