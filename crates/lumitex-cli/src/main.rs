@@ -268,6 +268,36 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Tile a light texture over a surface (thesis 4.1): plane, sphere or teapot; optional warp at --time.
+    Texture {
+        file: PathBuf,
+        #[arg(long, default_value = "teapot")]
+        surface: String,
+        /// Tiles along O_u, O_v.
+        #[arg(long, value_parser = parse_tiles, default_value = "8,6")]
+        tiles: (f32, f32),
+        #[arg(long, value_parser = parse_vec3, default_value = "0.24,0.14,0.07")]
+        base: Vec3,
+        #[arg(long, value_parser = parse_vec3)]
+        background: Option<Vec3>,
+        #[arg(long, default_value = "quadrilinear")]
+        filter: Filter,
+        /// Time in seconds for --warp/--warps.
+        #[arg(long, default_value_t = 0.0)]
+        time: f32,
+        #[arg(long)]
+        warp: Option<String>,
+        #[arg(long, allow_hyphen_values = true)]
+        amplitude: Option<f32>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[arg(long)]
+        warps: Option<PathBuf>,
+        #[command(flatten)]
+        camera: CameraArgs,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Time whole frames: new views of the demo light field with every filter, as ratios to nearest.
     Bench {
         /// Light field resolution UxVxSxT.
@@ -280,10 +310,15 @@ enum Command {
         #[arg(long, default_value_t = 24)]
         frames: usize,
     },
-    /// Render the built-in demo with no input files.
+    /// Render a built-in demo with no input files: `teapot` (default: the furry teapot in wind)
+    /// or `lightfield` (new views of a captured analytic scene).
     Demo {
+        name: Option<String>,
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
+        /// Frames of the teapot demo (half-open).
+        #[arg(long, default_value = "0..48")]
+        frames: FrameRange,
     },
 }
 
@@ -315,6 +350,18 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
         return Err(format!("'{s}': sizes must be at least 1"));
     }
     Ok((w, h))
+}
+
+fn parse_tiles(s: &str) -> Result<(f32, f32), String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not U,V"))?;
+    match v[..] {
+        [u, w] if u > 0.0 && w > 0.0 && u.is_finite() && w.is_finite() => Ok((u, w)),
+        _ => Err(format!("'{s}' is not two positive numbers U,V")),
+    }
 }
 
 fn parse_res(s: &str) -> Result<Counts, String> {
@@ -611,19 +658,84 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             lumitex::output::save_png_rgba8(&output, size.0, size.1, &px)?;
             println!("wrote {}", output.display());
         }
+        Command::Texture {
+            file,
+            surface,
+            tiles,
+            base,
+            background,
+            filter,
+            time,
+            warp,
+            amplitude,
+            set,
+            warps,
+            camera,
+            output,
+        } => {
+            let w = WarpArgs {
+                warp,
+                amplitude,
+                speed: None,
+                set,
+                warps,
+            };
+            let warps = if w.warp.is_some() || w.warps.is_some() {
+                Some(w.load()?)
+            } else {
+                None
+            };
+            app::texture(&app::TextureRequest {
+                input: file,
+                surface,
+                tiles: lumitex::glam::Vec2::new(tiles.0, tiles.1),
+                warps,
+                time,
+                camera: camera.camera(),
+                filter,
+                base,
+                background,
+                output: output.clone(),
+            })?;
+            println!("wrote {}", output.display());
+        }
         Command::Bench { res, size, frames } => print!(
             "{}",
             lumitex::bench::view_bench(res, size.0, size.1, frames)?
         ),
-        Command::Demo { output } => {
-            let files = lumitex::demo::run(&output)?;
+        Command::Demo {
+            name,
+            output,
+            frames,
+        } => {
+            let t = std::time::Instant::now();
+            let files = match name.as_deref().unwrap_or("teapot") {
+                "teapot" => lumitex::demo::run_teapot(&output, frames)?,
+                "lightfield" => lumitex::demo::run(&output)?,
+                other => {
+                    return Err(lumitex::Error::Param {
+                        field: "demo".into(),
+                        message: format!("unknown demo '{other}' (teapot, lightfield)"),
+                    })
+                }
+            };
+            let is_frame = |f: &&PathBuf| {
+                f.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with("frame_"))
+            };
+            let n_frames = files.iter().filter(is_frame).count();
             println!(
-                "lumitex demo: wrote {} files into {}:",
+                "lumitex demo: wrote {} files into {} in {:.1} s:",
                 files.len(),
-                output.display()
+                output.display(),
+                t.elapsed().as_secs_f64()
             );
-            for f in files {
+            for f in files.iter().filter(|f| !is_frame(f)) {
                 println!("  {}", f.display());
+            }
+            if n_frames > 0 {
+                println!("  {n_frames} frames: {}/frame_NNNN.png", output.display());
             }
         }
     }

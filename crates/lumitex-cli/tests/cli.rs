@@ -43,9 +43,9 @@ fn small(dir: &Path) {
 }
 
 #[test]
-fn demo_writes_views_and_a_light_field() {
+fn lightfield_demo_writes_views_and_a_light_field() {
     let d = tempfile::tempdir().unwrap();
-    let out = ok(d.path(), &["demo"]);
+    let out = ok(d.path(), &["demo", "lightfield"]);
     assert!(out.contains("out/demo/view_0.png"), "{out}");
     let img = image::open(d.path().join("out/demo/view_2.png"))
         .unwrap()
@@ -483,4 +483,30 @@ fn author_capture_and_noise_commands() {
         2,
         &["perlin"],
     );
+}
+
+#[test]
+fn default_demo_is_the_furry_teapot_in_wind() {
+    let d = tempfile::tempdir().unwrap();
+    let out = ok(d.path(), &["demo", "--frames", "0..3"]);
+    assert!(
+        out.contains("out/demo/demo.gif") && out.contains("3 frames"),
+        "{out}"
+    );
+    let a = image::open(d.path().join("out/demo/frame_0000.png"))
+        .unwrap()
+        .to_rgba8();
+    let b = image::open(d.path().join("out/demo/frame_0002.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(a.dimensions(), (320, 240));
+    // The pot's belly at the image centre is fur: brown (red > blue) and opaque.
+    let c = a.get_pixel(160, 130);
+    assert!(c[0] > c[2] + 10, "{c:?}");
+    // The wind moves the fur between frames; the background stays.
+    assert_ne!(a.as_raw(), b.as_raw());
+    assert_eq!(a.get_pixel(5, 5), b.get_pixel(5, 5));
+    let info = ok(d.path(), &["info", "out/demo/fur.lfz"]);
+    assert!(info.contains("patch = fur"), "{info}");
+    fails(d.path(), &["demo", "duck"], 2, &["duck"]);
 }

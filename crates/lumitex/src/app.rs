@@ -208,3 +208,52 @@ pub fn warp_plot(req: &PlotRequest) -> Result<()> {
     };
     save_png_rgba8(&req.output, req.width, req.height, &px)
 }
+
+/// What `lumitex texture` renders.
+#[derive(Debug)]
+pub struct TextureRequest {
+    pub input: PathBuf,
+    pub surface: String,
+    pub tiles: glam::Vec2,
+    pub warps: Option<crate::animate::config::Warps>,
+    pub time: f32,
+    pub camera: Camera,
+    pub filter: Filter,
+    /// Colour under the light texture (sRGB 0..1).
+    pub base: Vec3,
+    pub background: Option<Vec3>,
+    pub output: PathBuf,
+}
+
+/// `lumitex texture FIELD --surface ...`: a light texture tiled over a surface (thesis
+/// 4.1), optionally displaced by a warp at `time` (no silhouette grafting yet).
+pub fn texture(req: &TextureRequest) -> Result<()> {
+    req.camera.rays()?;
+    if !req.time.is_finite() {
+        return Err(Error::param("time", "must be finite"));
+    }
+    let base = check_background(Some(req.base))?.unwrap_or(Vec3::ONE);
+    let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
+    let surface = crate::texture::Surface::named(&req.surface)?;
+    let lf = lightfield::load(&req.input)?;
+    let slab = &lf.slabs[0];
+    slab.prepare();
+    let texture = crate::texture::LightTexture::new(slab, req.tiles)
+        .map_err(|e| Error::format(&req.input, "slab 0", e.to_string()))?;
+    let r = crate::texture::TextureRender {
+        slab,
+        texture,
+        surface: &surface,
+        filter: req.filter,
+        base,
+        light: Vec3::new(0.4, 0.8, 0.5),
+        ambient: 0.35,
+        background,
+        field: req
+            .warps
+            .as_ref()
+            .map(|w| &w.field as &dyn crate::animate::DisplacementField),
+        time: req.time,
+    };
+    save_png(&req.output, &r.render(&req.camera)?)
+}

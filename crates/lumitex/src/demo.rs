@@ -108,3 +108,63 @@ pub fn run(out: &Path) -> Result<Vec<PathBuf>> {
     }
     Ok(written)
 }
+
+/// The furry teapot in procedural wind (thesis Fig 5.5, without grafted silhouettes yet):
+/// authors a fur light texture (96×96×8×8), tiles it 6×4 over the Newell teapot and renders
+/// `frames` of wind displacing the ST grid over the whole surface, as PNGs and a GIF.
+pub fn run_teapot(out: &Path, frames: crate::frames::FrameRange) -> Result<Vec<PathBuf>> {
+    use crate::author::request::{author, AuthorRequest, PatchKind};
+    use crate::texture::{LightTexture, Surface, TextureRender};
+    create_dir(out)?;
+    let mut req = AuthorRequest::new(PatchKind::named("fur")?);
+    req.counts = Counts::new(96, 96, 8, 8);
+    req.spp = 1;
+    let lf = author(&req, None)?;
+    let lfz = out.join("fur.lfz");
+    lightfield::save(&lfz, &lf)?;
+    let mut written = vec![lfz];
+    let slab = &lf.slabs[0];
+    slab.prepare();
+    let tiles = glam::Vec2::new(6.0, 4.0);
+    let texture = LightTexture::new(slab, tiles)?;
+    let surface = Surface::teapot();
+    let wind = crate::animate::config::warp_from_flags(
+        "wind",
+        Some(0.12),
+        Some(0.5),
+        &["frequency=0.8".into()],
+    )?;
+    let camera = Camera {
+        eye: Vec3::new(5.0, 4.5, 8.5),
+        look_at: Vec3::new(0.2, 1.3, 0.0),
+        up: Vec3::Y,
+        fov_deg: 36.0,
+        width: 320,
+        height: 240,
+    };
+    let mut seq = Vec::new();
+    let fps = 24.0;
+    for f in frames.iter() {
+        let r = TextureRender {
+            slab,
+            texture,
+            surface: &surface,
+            filter: Filter::Quadrilinear,
+            base: Vec3::new(0.24, 0.14, 0.07).map(crate::color::srgb_to_linear),
+            light: Vec3::new(0.4, 0.8, 0.5),
+            ambient: 0.35,
+            background: Vec4::new(0.02, 0.02, 0.03, 1.0),
+            field: Some(&wind.field),
+            time: f as f32 / fps,
+        };
+        let frame = r.render(&camera)?;
+        let p = out.join(format!("frame_{f:04}.png"));
+        save_png(&p, &frame)?;
+        written.push(p);
+        seq.push(frame.to_rgba8());
+    }
+    let gif = out.join("demo.gif");
+    crate::output::save_gif(&gif, camera.width, camera.height, &seq, fps)?;
+    written.push(gif);
+    Ok(written)
+}

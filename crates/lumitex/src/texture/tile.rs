@@ -71,8 +71,9 @@ impl LightTexture {
     }
 
     /// The light field coordinates seen along view direction `w` (eye → surface, world)
-    /// at a surface point with derivatives `dpdu`, `dpdv`, unit normal `n` and surface
-    /// coordinates `o` = (O_u, O_v). Grazing views (w′_z → 0) are clamped to the most
+    /// at a surface point with derivatives `dpdu` = dP/dO_u, `dpdv` = dP/dO_v, unit normal
+    /// `n` and surface coordinates `o` = (O_u, O_v). One tile spans 1/tiles of O, so the
+    /// tangent frame of the light field is (dP/dO_u / tiles_u, dP/dO_v / tiles_v, N). Grazing views (w′_z → 0) are clamped to the most
     /// oblique captured view: (s, t) stop at the ST plane's border. Degenerate frames
     /// (u′, v′, N not independent) give `None`.
     #[inline]
@@ -82,7 +83,7 @@ impl LightTexture {
         let l = (o * self.tiles).fract_gl();
         let p = self.uv_origin + l * self.uv_size;
         // Step 2: w = w′_x·u′ + w′_y·v′ + w′_z·N.
-        let m = Mat3::from_cols(dpdu, dpdv, n);
+        let m = Mat3::from_cols(dpdu / self.tiles.x, dpdv / self.tiles.y, n);
         if m.determinant().abs() < 1e-20 {
             return None;
         }
