@@ -30,31 +30,14 @@ fn ray_between(g: &SlabGeometry, p_st: glam::Vec3, p_uv: glam::Vec3) -> Ray {
     }
 }
 
-/// Renders a slab by calling `radiance` (linear premultiplied RGBA) for every sample ray;
-/// ST images in parallel, each sample depending only on its own ray, so the bytes are
-/// the same for any thread count.
+/// Renders a slab by calling `radiance` (linear premultiplied RGBA) for every sample ray,
+/// one ray per sample through its exact position; ST images in parallel, each sample
+/// depending only on its own ray, so the bytes are the same for any thread count.
 pub fn capture_slab<F>(geometry: SlabGeometry, counts: Counts, radiance: F) -> Result<Slab>
 where
     F: Fn(&Ray) -> Vec4 + Sync,
 {
-    let mut slab = Slab::new(geometry, counts)?;
-    let uv_len = counts.uv_len();
-    slab.samples_mut()
-        .par_chunks_mut(uv_len)
-        .enumerate()
-        .for_each(|(k, img)| {
-            let (s, t) = (
-                (k % counts.ns as usize) as u32,
-                (k / counts.ns as usize) as u32,
-            );
-            for v in 0..counts.nv {
-                for u in 0..counts.nu {
-                    let ray = sample_ray(&geometry, counts, u, v, s, t);
-                    img[(v * counts.nu + u) as usize] = linear_premul_to_rgba8(radiance(&ray));
-                }
-            }
-        });
-    Ok(slab)
+    capture(geometry, counts, 1, None, None, radiance)
 }
 
 /// Renders a slab with `n`×`n` stratified samples per light field sample: the UV
@@ -67,6 +50,22 @@ pub fn capture_slab_aa<F>(
     counts: Counts,
     n: u32,
     seed: u64,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    radiance: F,
+) -> Result<Slab>
+where
+    F: Fn(&Ray) -> Vec4 + Sync,
+{
+    capture(geometry, counts, n, Some(seed), progress, radiance)
+}
+
+/// The capture loop: n×n strata per sample, jittered when `seed` is given, else through
+/// the strata's centres (n = 1: the sample position itself).
+fn capture<F>(
+    geometry: SlabGeometry,
+    counts: Counts,
+    n: u32,
+    seed: Option<u64>,
     progress: Option<&(dyn Fn(usize) + Sync)>,
     radiance: F,
 ) -> Result<Slab>
@@ -96,14 +95,15 @@ where
             for v in 0..counts.nv {
                 for u in 0..counts.nu {
                     let index = counts.index(u, v, s, t) as u64;
-                    let mut rng = crate::rng::Rng::keyed(seed, 0x4141, index);
+                    let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
+                    let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
                     let mut acc = Vec4::ZERO;
                     for b in 0..n {
                         for a in 0..n {
-                            let fu = (u as f32 + (a as f32 + rng.next_f32()) / n as f32)
-                                / counts.nu as f32;
-                            let fv = (v as f32 + (b as f32 + rng.next_f32()) / n as f32)
-                                / counts.nv as f32;
+                            let fu =
+                                (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
+                            let fv =
+                                (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
                             acc +=
                                 radiance(&ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
                         }
