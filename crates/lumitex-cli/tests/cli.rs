@@ -510,3 +510,135 @@ fn default_demo_is_the_furry_teapot_in_wind() {
     assert!(info.contains("patch = fur"), "{info}");
     fails(d.path(), &["demo", "duck"], 2, &["duck"]);
 }
+
+#[test]
+fn texture_tiles_a_light_field_over_surfaces() {
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "author",
+            "fur",
+            "--res",
+            "16x16x3x3",
+            "--spp",
+            "1",
+            "--set",
+            "density=12",
+            "-o",
+            "fur.lfz",
+        ],
+    );
+    for surface in ["sphere", "teapot", "plane"] {
+        let eye = if surface == "teapot" {
+            "5,5,9"
+        } else {
+            "0.3,2.5,2.5"
+        };
+        let look = if surface == "teapot" {
+            "0.2,1.2,0"
+        } else {
+            "0,0,0"
+        };
+        ok(
+            d.path(),
+            &[
+                "texture",
+                "fur.lfz",
+                "--surface",
+                surface,
+                "--tiles",
+                "4,3",
+                "--eye",
+                eye,
+                "--look-at",
+                look,
+                "--size",
+                "64x48",
+                "--background",
+                "0,0,1",
+                "-o",
+                "t.png",
+            ],
+        );
+        let img = image::open(d.path().join("t.png")).unwrap().to_rgba8();
+        let c = img.get_pixel(32, 24);
+        assert!(c[0] > c[2], "{surface}: centre {c:?} is not fur");
+        assert_eq!(
+            img.get_pixel(0, 0).0,
+            [0, 0, 255, 255],
+            "{surface}: corner is not the background"
+        );
+    }
+    ok(
+        d.path(),
+        &[
+            "texture",
+            "fur.lfz",
+            "--surface",
+            "sphere",
+            "--warp",
+            "wind",
+            "--amplitude",
+            "0.3",
+            "--time",
+            "1",
+            "--eye",
+            "0,0,3",
+            "--look-at",
+            "0,0,0",
+            "--size",
+            "32x32",
+            "-o",
+            "w.png",
+        ],
+    );
+    fails(
+        d.path(),
+        &[
+            "texture",
+            "fur.lfz",
+            "--surface",
+            "duck",
+            "--eye",
+            "0,0,3",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["duck"],
+    );
+    // An object slab (camera plane tilted) is not a light texture.
+    use lumitex::glam::Vec3;
+    let g = lumitex::lightfield::SlabGeometry {
+        uv: lumitex::lightfield::Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+        st: lumitex::lightfield::Plane::new(
+            Vec3::new(0.0, 0.0, 2.0),
+            Vec3::new(1.0, 0.0, 0.5),
+            Vec3::Y,
+        ),
+    };
+    let lf = lumitex::lightfield::LightField::new(vec![lumitex::lightfield::Slab::new(
+        g,
+        Counts::new(2, 2, 2, 2),
+    )
+    .unwrap()]);
+    lightfield::save(&d.path().join("obj.lfz"), &lf).unwrap();
+    fails(
+        d.path(),
+        &[
+            "texture",
+            "obj.lfz",
+            "--eye",
+            "0,0,3",
+            "--look-at",
+            "0,0,0",
+            "-o",
+            "x.png",
+        ],
+        2,
+        &["obj.lfz", "not a light texture slab"],
+    );
+}
