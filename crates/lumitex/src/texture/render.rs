@@ -65,19 +65,15 @@ impl Surface {
         let mut b = SceneBuilder::default();
         let m = b.material(Material::matte(Vec3::ONE));
         b.add_mesh(t.mesh, m);
-        let mut s = Surface::Teapot {
+        // Orient (dP/dO_u, dP/dO_v, N) so N points out of the body.
+        let probe = Self::teapot_point(&patches, 5, 0.5, 0.5, false);
+        let flip = probe.n.dot(Vec3::new(probe.p.x, 0.0, probe.p.z)) < 0.0;
+        Surface::Teapot {
             patches,
             patch_of: t.patch_of,
             scene: Box::new(b.build()),
-            flip: false,
-        };
-        // Orient (dP/dO_u, dP/dO_v, N) so N points out of the body.
-        let probe = s.teapot_point(5, 0.5, 0.5, false);
-        let flip = probe.n.dot(Vec3::new(probe.p.x, 0.0, probe.p.z)) < 0.0;
-        if let Surface::Teapot { flip: f, .. } = &mut s {
-            *f = flip;
+            flip,
         }
-        s
     }
 
     /// (columns around, rows down, band offset, bands) of teapot patch `k`.
@@ -93,10 +89,13 @@ impl Surface {
         }
     }
 
-    fn teapot_point(&self, k: usize, s: f32, t: f32, flip: bool) -> SurfacePoint {
-        let Surface::Teapot { patches, .. } = self else {
-            unreachable_point()
-        };
+    fn teapot_point(
+        patches: &[BicubicPatch],
+        k: usize,
+        s: f32,
+        t: f32,
+        flip: bool,
+    ) -> SurfacePoint {
         let (p, ds, dt) = patches[k].eval(s, t);
         let (cols, rows, band, bands) = Self::teapot_layout(k);
         let (col, row) = match k {
@@ -186,7 +185,7 @@ impl Surface {
                 scene,
                 patch_of,
                 flip,
-                ..
+                patches,
             } => {
                 let h = scene.closest(ray, 1e-5, f32::INFINITY)?;
                 let Shape::Triangle { index, .. } = scene.primitives()[h.prim as usize].shape
@@ -194,18 +193,18 @@ impl Surface {
                     return None;
                 };
                 let k = patch_of[index as usize] as usize;
-                let mut sp =
-                    self.teapot_point(k, h.uv.x.clamp(0.0, 1.0), h.uv.y.clamp(0.0, 1.0), *flip);
+                let mut sp = Self::teapot_point(
+                    patches,
+                    k,
+                    h.uv.x.clamp(0.0, 1.0),
+                    h.uv.y.clamp(0.0, 1.0),
+                    *flip,
+                );
                 sp.p = h.p;
                 Some(sp)
             }
         }
     }
-}
-
-#[inline(never)]
-fn unreachable_point() -> ! {
-    unreachable!("teapot_point is only called on Surface::Teapot")
 }
 
 /// How a light-textured surface is rendered.
