@@ -285,14 +285,8 @@ enum Command {
         /// Time in seconds for --warp/--warps.
         #[arg(long, default_value_t = 0.0)]
         time: f32,
-        #[arg(long)]
-        warp: Option<String>,
-        #[arg(long, allow_hyphen_values = true)]
-        amplitude: Option<f32>,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        #[arg(long)]
-        warps: Option<PathBuf>,
+        #[command(flatten)]
+        warp: WarpArgs,
         #[command(flatten)]
         camera: CameraArgs,
         #[arg(short, long)]
@@ -322,76 +316,52 @@ enum Command {
     },
 }
 
-fn parse_vec3(s: &str) -> Result<Vec3, String> {
-    let v: Vec<f32> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f32>())
+/// `n` numbers separated by `sep` (e.g. "1,2,3" or "64x48"), each passing `ok`.
+fn parse_nums<T: std::str::FromStr + Copy>(
+    s: &str,
+    sep: char,
+    n: usize,
+    what: &str,
+    ok: impl Fn(T) -> bool,
+) -> Result<Vec<T>, String> {
+    let v: Vec<T> = s
+        .split(sep)
+        .map(|x| x.trim().parse::<T>())
         .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}' is not X,Y,Z"))?;
-    match v[..] {
-        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vec3::new(x, y, z)),
-        _ => Err(format!("'{s}' is not three finite numbers X,Y,Z")),
+        .map_err(|_| format!("'{s}' is not {what}"))?;
+    if v.len() != n || !v.iter().all(|&x| ok(x)) {
+        return Err(format!("'{s}' is not {what}"));
     }
+    Ok(v)
+}
+
+fn parse_vec3(s: &str) -> Result<Vec3, String> {
+    let v = parse_nums(s, ',', 3, "three finite numbers X,Y,Z", f32::is_finite)?;
+    Ok(Vec3::new(v[0], v[1], v[2]))
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (a, b) = s
-        .split_once('x')
-        .ok_or_else(|| format!("'{s}' is not WxH"))?;
-    let w = a
-        .trim()
-        .parse::<u32>()
-        .map_err(|_| format!("'{a}' is not a positive integer"))?;
-    let h = b
-        .trim()
-        .parse::<u32>()
-        .map_err(|_| format!("'{b}' is not a positive integer"))?;
-    if w == 0 || h == 0 {
-        return Err(format!("'{s}': sizes must be at least 1"));
-    }
-    Ok((w, h))
+    let v = parse_nums(s, 'x', 2, "WxH with positive integers", |x: u32| x > 0)?;
+    Ok((v[0], v[1]))
 }
 
 fn parse_tiles(s: &str) -> Result<(f32, f32), String> {
-    let v: Vec<f32> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f32>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}' is not U,V"))?;
-    match v[..] {
-        [u, w] if u > 0.0 && w > 0.0 && u.is_finite() && w.is_finite() => Ok((u, w)),
-        _ => Err(format!("'{s}' is not two positive numbers U,V")),
-    }
+    let v = parse_nums(s, ',', 2, "two positive numbers U,V", |x: f32| {
+        x.is_finite() && x > 0.0
+    })?;
+    Ok((v[0], v[1]))
 }
 
 fn parse_res(s: &str) -> Result<Counts, String> {
-    let n: Vec<u32> = s
-        .split('x')
-        .map(|x| x.trim().parse::<u32>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("'{s}' is not UxVxSxT"))?;
-    match n[..] {
-        [u, v, s_, t] if n.iter().all(|&x| x > 0) => Ok(Counts::new(u, v, s_, t)),
-        _ => Err(format!("'{s}' is not four positive integers UxVxSxT")),
-    }
+    let v = parse_nums(s, 'x', 4, "four positive integers UxVxSxT", |x: u32| x > 0)?;
+    Ok(Counts::new(v[0], v[1], v[2], v[3]))
 }
 
 fn parse_fsize(s: &str) -> Result<(f32, f32), String> {
-    let (a, b) = s
-        .split_once('x')
-        .ok_or_else(|| format!("'{s}' is not WxH"))?;
-    let w = a
-        .trim()
-        .parse::<f32>()
-        .map_err(|_| format!("'{a}' is not a number"))?;
-    let h = b
-        .trim()
-        .parse::<f32>()
-        .map_err(|_| format!("'{b}' is not a number"))?;
-    if !(w > 0.0 && h > 0.0 && w.is_finite() && h.is_finite()) {
-        return Err(format!("'{s}': sizes must be positive"));
-    }
-    Ok((w, h))
+    let v = parse_nums(s, 'x', 2, "WxH with positive numbers", |x: f32| {
+        x.is_finite() && x > 0.0
+    })?;
+    Ok((v[0], v[1]))
 }
 
 fn run(cli: Cli) -> lumitex::Result<()> {
@@ -667,21 +637,11 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             filter,
             time,
             warp,
-            amplitude,
-            set,
-            warps,
             camera,
             output,
         } => {
-            let w = WarpArgs {
-                warp,
-                amplitude,
-                speed: None,
-                set,
-                warps,
-            };
-            let warps = if w.warp.is_some() || w.warps.is_some() {
-                Some(w.load()?)
+            let warps = if warp.warp.is_some() || warp.warps.is_some() {
+                Some(warp.load()?)
             } else {
                 None
             };

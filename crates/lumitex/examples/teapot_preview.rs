@@ -2,7 +2,8 @@
 //! with the ray tracer: `cargo run --release -p lumitex --example teapot_preview -- OUT.png`.
 
 use lumitex::glam::{Vec3, Vec4};
-use lumitex::lightfield::{Camera, Viewer};
+use lumitex::lightfield::view::render_rays;
+use lumitex::lightfield::Camera;
 use lumitex::surface::{teapot_patches, tessellate};
 use lumitex::trace::{Light, Material, SceneBuilder};
 
@@ -29,8 +30,7 @@ fn main() -> lumitex::Result<()> {
         height: 240,
     };
     let rays = cam.rays()?;
-    let empty = lumitex::lightfield::LightField::default();
-    let frame = Viewer::new(&empty).render_with(&rays, |r| {
+    let frame = render_rays(&rays, |r| {
         let c = scene.radiance(r);
         if c.w > 0.0 {
             c

@@ -30,13 +30,8 @@ pub fn view(req: &ViewRequest) -> Result<()> {
     req.camera.rays()?;
     let lf = lightfield::load(&req.input)?;
     let frame = lightfield::Viewer::new(&lf).render(&req.camera, req.filter, Vec4::ZERO)?;
-    let frame = match req.background {
-        Some(c) => {
-            if !c.is_finite() || c.min_element() < 0.0 || c.max_element() > 1.0 {
-                return Err(Error::param("background", format!("{c} must be in [0, 1]")));
-            }
-            frame.over(c.map(crate::color::srgb_to_linear))
-        }
+    let frame = match check_background(req.background)? {
+        Some(c) => frame.over(c),
         None => frame,
     };
     save_png(&req.output, &frame)

@@ -38,7 +38,7 @@ pub fn render_dynamic(
         _ => None,
     };
     let field = viewer.field();
-    viewer.render_with(&rays, |ray| {
+    crate::lightfield::view::render_rays(&rays, |ray| {
         let Some(mut x) = viewer.locate(ray) else {
             return background;
         };

@@ -203,27 +203,29 @@ impl<'a> Viewer<'a> {
     /// result is bit-identical for any thread count.
     pub fn render(&self, camera: &Camera, filter: Filter, background: Vec4) -> Result<Frame> {
         let rays = camera.rays()?;
-        self.render_with(&rays, |ray| self.trace(ray, filter).unwrap_or(background))
+        render_rays(&rays, |ray| self.trace(ray, filter).unwrap_or(background))
     }
+}
 
-    /// Renders with a per-ray shading function (the hook animation uses).
-    pub fn render_with<F>(&self, rays: &CameraRays, shade: F) -> Result<Frame>
-    where
-        F: Fn(&Ray) -> Vec4 + Sync,
-    {
-        let mut frame = Frame::new(rays.width, rays.height)?;
-        let w = rays.width as usize;
-        frame
-            .pixels_mut()
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(y, row)| {
-                for (x, px) in row.iter_mut().enumerate() {
-                    *px = shade(&rays.ray(x as u32, y as u32));
-                }
-            });
-        Ok(frame)
-    }
+/// Renders a frame with a per-ray shading function: rows in parallel, every pixel from its
+/// own ray only, so the result is bit-identical for any thread count. Light field views,
+/// dynamic views and light-textured surfaces all render through this.
+pub fn render_rays<F>(rays: &CameraRays, shade: F) -> Result<Frame>
+where
+    F: Fn(&Ray) -> Vec4 + Sync,
+{
+    let mut frame = Frame::new(rays.width, rays.height)?;
+    let w = rays.width as usize;
+    frame
+        .pixels_mut()
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                *px = shade(&rays.ray(x as u32, y as u32));
+            }
+        });
+    Ok(frame)
 }
 
 /// Convenience: a new view of `field` (transparent background).

@@ -11,7 +11,7 @@ use crate::animate::grid::FieldGrid;
 use crate::animate::DisplacementField;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
-use crate::lightfield::{Camera, Filter, LightField, Ray, Slab, Viewer};
+use crate::lightfield::{Camera, Filter, Ray, Slab};
 use crate::surface::{teapot_patches, tessellate, BicubicPatch};
 use crate::trace::{Material, Scene, SceneBuilder, Shape};
 
@@ -230,9 +230,8 @@ impl TextureRender<'_> {
         let grid = self
             .field
             .map(|f| FieldGrid::sample(f, Vec2::ZERO, self.texture.tiles, self.time));
-        let empty = LightField::default();
         let light = self.light.normalize_or_zero();
-        Viewer::new(&empty).render_with(&rays, |ray| {
+        crate::lightfield::view::render_rays(&rays, |ray| {
             let Some(sp) = self.surface.hit(ray) else {
                 return self.background;
             };
