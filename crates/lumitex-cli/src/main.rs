@@ -287,6 +287,38 @@ enum Command {
         time: f32,
         #[command(flatten)]
         warp: WarpArgs,
+        /// Direction towards the light X,Y,Z.
+        #[arg(long, value_parser = parse_vec3, default_value = "0.4,0.8,0.5")]
+        light: Vec3,
+        /// Silhouette grafting (thesis 4.4): outer shell depth d in world units (needs --edge).
+        #[arg(long)]
+        shell: Option<f32>,
+        /// Edge light field (`lumitex author fur-edge`), front-lit.
+        #[arg(long)]
+        edge: Option<PathBuf>,
+        /// Back-lit edge light field, used where the light is behind the silhouette.
+        #[arg(long)]
+        edge_back: Option<PathBuf>,
+        /// M_u from the surface coordinates: u:C, v:C, avg:C,K (thesis 4.4) or sum:C,K
+        /// ((C·O_u + K·O_v) mod 1); default sum with C, K = the tiles.
+        #[arg(long)]
+        mu: Option<String>,
+        /// M_v: height (exact height above the surface) or chord[:R] (1 − |P − Q|/R).
+        #[arg(long, default_value = "height")]
+        mv: String,
+        /// Varying silhouette size (Fig 4.12): noise:AMOUNT,FREQUENCY[,SEED] scales the shell
+        /// depth and the texture's depth by 1 + AMOUNT·noise(P·FREQUENCY).
+        #[arg(long)]
+        scale: Option<String>,
+        /// Seam filter width, a fraction of a tile (thesis 4.2; 0 = off).
+        #[arg(long, default_value_t = 0.0)]
+        seam_width: f32,
+        /// Plain shading of the same surface (no light texture, no silhouettes).
+        #[arg(long)]
+        untextured: bool,
+        /// Print the frame's statistics (Table 5) as one JSON line on standard output.
+        #[arg(long)]
+        stats: bool,
         #[command(flatten)]
         camera: CameraArgs,
         #[arg(short, long)]
@@ -637,6 +669,16 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             filter,
             time,
             warp,
+            light,
+            shell,
+            edge,
+            edge_back,
+            mu,
+            mv,
+            scale,
+            seam_width,
+            untextured,
+            stats,
             camera,
             output,
         } => {
@@ -645,7 +687,27 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             } else {
                 None
             };
-            app::texture(&app::TextureRequest {
+            let silhouette = match (shell, edge) {
+                (Some(shell), Some(edge)) => Some(app::SilhouetteRequest {
+                    shell,
+                    scale: parse_scale(scale.as_deref())?,
+                    edge,
+                    edge_back,
+                    mu: match &mu {
+                        Some(m) => lumitex::texture::MuMode::parse(m)?,
+                        None => lumitex::texture::MuMode::Sum(tiles.0, tiles.1),
+                    },
+                    mv: parse_mv(&mv)?,
+                }),
+                (None, None) if edge_back.is_none() && scale.is_none() && mu.is_none() => None,
+                _ => {
+                    return Err(lumitex::Error::Param {
+                        field: "shell".into(),
+                        message: "silhouette grafting needs both --shell D and --edge EDGE.lfz (--edge-back and --scale need them too)".into(),
+                    })
+                }
+            };
+            let st = app::texture(&app::TextureRequest {
                 input: file,
                 surface,
                 tiles: lumitex::glam::Vec2::new(tiles.0, tiles.1),
@@ -655,9 +717,17 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 filter,
                 base,
                 background,
+                light,
+                silhouette,
+                seam_width,
+                untextured,
                 output: output.clone(),
             })?;
-            println!("wrote {}", output.display());
+            if stats {
+                println!("{}", st.to_json(None));
+            } else {
+                println!("wrote {}", output.display());
+            }
         }
         Command::Bench { res, size, frames } => print!(
             "{}",
@@ -700,6 +770,54 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `--mv height|chord[:R]`.
+fn parse_mv(s: &str) -> Result<lumitex::texture::MvMode, lumitex::Error> {
+    use lumitex::texture::MvMode;
+    let bad = || lumitex::Error::Param {
+        field: "mv".into(),
+        message: format!("'{s}' is not height, chord or chord:R (R > 0)"),
+    };
+    match s.split_once(':') {
+        None if s == "height" => Ok(MvMode::Height),
+        None if s == "chord" => Ok(MvMode::Chord(None)),
+        Some(("chord", r)) => match r.parse::<f32>() {
+            Ok(r) if r.is_finite() && r > 0.0 => Ok(MvMode::Chord(Some(r))),
+            _ => Err(bad()),
+        },
+        _ => Err(bad()),
+    }
+}
+
+/// `--scale noise:AMOUNT,FREQUENCY[,SEED]`.
+fn parse_scale(s: Option<&str>) -> Result<lumitex::surface::ScaleMap, lumitex::Error> {
+    use lumitex::surface::ScaleMap;
+    let Some(s) = s else {
+        return Ok(ScaleMap::Constant);
+    };
+    let bad = || lumitex::Error::Param {
+        field: "scale".into(),
+        message: format!("'{s}' is not noise:AMOUNT,FREQUENCY[,SEED]"),
+    };
+    let rest = s.strip_prefix("noise:").ok_or_else(bad)?;
+    let v: Vec<&str> = rest.split(',').collect();
+    if !(2..=3).contains(&v.len()) {
+        return Err(bad());
+    }
+    let amount: f32 = v[0].trim().parse().map_err(|_| bad())?;
+    let frequency: f32 = v[1].trim().parse().map_err(|_| bad())?;
+    let seed: u64 = match v.get(2) {
+        Some(x) => x.trim().parse().map_err(|_| bad())?,
+        None => 1,
+    };
+    let m = ScaleMap::Noise {
+        amount,
+        frequency,
+        seed,
+    };
+    m.check()?;
+    Ok(m)
 }
 
 /// A progress bar on a terminal (hidden otherwise, and under CI).

@@ -204,6 +204,19 @@ pub fn warp_plot(req: &PlotRequest) -> Result<()> {
     save_png_rgba8(&req.output, req.width, req.height, &px)
 }
 
+/// Silhouette options of `lumitex texture` (thesis 4.4).
+#[derive(Debug, Clone)]
+pub struct SilhouetteRequest {
+    /// Shell depth d (world units).
+    pub shell: f32,
+    pub scale: crate::surface::ScaleMap,
+    /// Front-lit (and optionally back-lit) edge light fields.
+    pub edge: PathBuf,
+    pub edge_back: Option<PathBuf>,
+    pub mu: crate::texture::MuMode,
+    pub mv: crate::texture::MvMode,
+}
+
 /// What `lumitex texture` renders.
 #[derive(Debug)]
 pub struct TextureRequest {
@@ -217,38 +230,89 @@ pub struct TextureRequest {
     /// Colour under the light texture (sRGB 0..1).
     pub base: Vec3,
     pub background: Option<Vec3>,
+    /// Direction towards the light.
+    pub light: Vec3,
+    pub silhouette: Option<SilhouetteRequest>,
+    pub seam_width: f32,
+    pub untextured: bool,
     pub output: PathBuf,
 }
 
 /// `lumitex texture FIELD --surface ...`: a light texture tiled over a surface (thesis
-/// 4.1), optionally displaced by a warp at `time` (no silhouette grafting yet).
-pub fn texture(req: &TextureRequest) -> Result<()> {
+/// 4.1), displaced by a warp at `time`, with grafted silhouettes (4.4); returns the
+/// frame's statistics (Table 5).
+pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
+    use crate::texture::{Graft, LightTexture, Surface, TextureRender};
     req.camera.rays()?;
     if !req.time.is_finite() {
         return Err(Error::param("time", "must be finite"));
     }
+    if !(req.seam_width.is_finite() && (0.0..=0.5).contains(&req.seam_width)) {
+        return Err(Error::param(
+            "seam-width",
+            format!("{} is outside [0, 0.5]", req.seam_width),
+        ));
+    }
+    if !(req.light.is_finite() && req.light.length() > 0.0) {
+        return Err(Error::param("light", "must be a non-zero direction"));
+    }
     let base = check_background(Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
-    let surface = crate::texture::Surface::named(&req.surface)?;
+    let surface = Surface::named(&req.surface)?;
     let lf = lightfield::load(&req.input)?;
     let slab = &lf.slabs[0];
     slab.prepare();
-    let texture = crate::texture::LightTexture::new(slab, req.tiles)
+    let texture = LightTexture::new(slab, req.tiles)
         .map_err(|e| Error::format(&req.input, "slab 0", e.to_string()))?;
-    let r = crate::texture::TextureRender {
+    let mut edges = Vec::new();
+    let shell = match &req.silhouette {
+        Some(s) => {
+            for path in std::iter::once(&s.edge).chain(s.edge_back.as_ref()) {
+                let e = lightfield::load(path)?;
+                crate::texture::EdgeTexture::new(&e.slabs[0])
+                    .map_err(|err| Error::format(path, "slab 0", err.to_string()))?;
+                e.slabs[0].prepare();
+                edges.push(e);
+            }
+            Some(surface.shell(s.shell, s.scale)?)
+        }
+        None => None,
+    };
+    let graft = match (&req.silhouette, &shell) {
+        (Some(s), Some(shell)) => Some(Graft {
+            shell,
+            front: &edges[0].slabs[0],
+            back: edges.get(1).map(|e| &e.slabs[0]),
+            mu: s.mu,
+            mv: s.mv,
+        }),
+        _ => None,
+    };
+    let r = TextureRender {
         slab,
         texture,
         surface: &surface,
         filter: req.filter,
         base,
-        light: Vec3::new(0.4, 0.8, 0.5),
+        light: req.light,
         ambient: 0.35,
         background,
         field: req
             .warps
             .as_ref()
             .map(|w| &w.field as &dyn crate::animate::DisplacementField),
+        vortex: req
+            .warps
+            .as_ref()
+            .filter(|w| !w.vortex.vortices.is_empty())
+            .map(|w| &w.vortex as &dyn crate::animate::vortex::ViewRotation),
         time: req.time,
+        graft,
+        seam_width: req.seam_width,
+        untextured: req.untextured,
+        measure_seams: true,
     };
-    save_png(&req.output, &r.render(&req.camera)?)
+    let (frame, stats) = r.render_with_stats(&req.camera)?;
+    save_png(&req.output, &frame)?;
+    Ok(stats)
 }

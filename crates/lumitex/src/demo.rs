@@ -155,7 +155,12 @@ pub fn run_teapot(out: &Path, frames: crate::frames::FrameRange) -> Result<Vec<P
             ambient: 0.35,
             background: Vec4::new(0.02, 0.02, 0.03, 1.0),
             field: Some(&wind.field),
+            vortex: None,
             time: f as f32 / fps,
+            graft: None,
+            seam_width: 0.0,
+            untextured: false,
+            measure_seams: false,
         };
         let frame = r.render(&camera)?;
         let p = out.join(format!("frame_{f:04}.png"));

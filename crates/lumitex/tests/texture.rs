@@ -54,7 +54,7 @@ fn a_flat_textured_plane_tiled_once_reproduces_2d_texture_mapping() {
             if !(0.05..0.95).contains(&o.x) || !(0.05..0.95).contains(&o.y) {
                 continue;
             }
-            let tr = tex.map(r.dir, dpdu, dpdv, n, o).unwrap();
+            let tr = tex.map(r.dir, dpdu, dpdv, n, o, 1.0).unwrap();
             let got = tex.sample(&slab, &tr, Vec2::ZERO, Filter::Quadrilinear);
             err += (got.truncate() - analytic_texture(o)).abs().max_element();
             count += 1;
@@ -99,6 +99,7 @@ fn a_constant_field_gives_its_colour_everywhere() {
                 Vec3::new(0.2, 1.0, 0.0),
                 Vec3::Z,
                 Vec2::new(a.fract(), (a * 0.7).fract()),
+                1.0,
             )
             .unwrap();
         let c = tex.sample(&slab, &tr, Vec2::ZERO, Filter::Quadrilinear);
@@ -110,4 +111,286 @@ fn a_constant_field_gives_its_colour_everywhere() {
             "{c}"
         );
     }
+}
+
+// ---- Light textures on surfaces, with grafted silhouettes (thesis 4.2, 4.4) ----
+
+use lumitex::author::capture::edge_geometry;
+use lumitex::author::request::{author, AuthorRequest, PatchKind};
+use lumitex::lightfield::Slab;
+use lumitex::surface::{ScaleMap, Surface};
+use lumitex::texture::{FrameStats, Graft, MuMode, MvMode, TextureRender};
+
+/// A slab of one opaque colour (sRGB bytes) with the given geometry.
+fn constant_slab(g: lumitex::lightfield::SlabGeometry, rgb: [u8; 3]) -> Slab {
+    let mut s = Slab::new(g, Counts::new(4, 4, 4, 4)).unwrap();
+    for px in s.samples_mut() {
+        *px = [rgb[0], rgb[1], rgb[2], 255];
+    }
+    s.prepare();
+    s
+}
+
+fn render<'a>(
+    slab: &'a Slab,
+    surface: &'a Surface,
+    tiles: Vec2,
+    graft: Option<Graft<'a>>,
+) -> TextureRender<'a> {
+    TextureRender {
+        slab,
+        texture: LightTexture::new(slab, tiles).unwrap(),
+        surface,
+        filter: Filter::Quadrilinear,
+        base: Vec3::new(0.0, 0.0, 1.0),
+        light: Vec3::new(0.3, 0.8, 0.5),
+        ambient: 1.0,
+        background: lumitex::glam::Vec4::ZERO,
+        field: None,
+        vortex: None,
+        time: 0.0,
+        graft,
+        seam_width: 0.0,
+        untextured: false,
+        measure_seams: false,
+    }
+}
+
+#[test]
+fn sphere_silhouette_band_has_the_analytic_width_and_classes_stay_in_place() {
+    // Unit sphere seen from distance D: the inner disc's image radius is
+    // tan(asin(1/D))/tan(fov/2)·W/2, the shell's the same with 1 + d. A green light
+    // texture and a red edge field: every green pixel must lie in the inner disc, every
+    // red one in the annulus, and the counts must match the analytic areas.
+    let sphere = Surface::named("sphere").unwrap();
+    let d = 0.25;
+    let shell = sphere.shell(d, ScaleMap::Constant).unwrap();
+    let green = constant_slab(texture_geometry(1.0, 0.5), [0, 255, 0]);
+    let red = constant_slab(edge_geometry(0.2, 1.0, 0.25), [255, 0, 0]);
+    let (w, dist, fov) = (240u32, 6.0f32, 40.0f32);
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, dist),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: fov,
+        width: w,
+        height: w,
+    };
+    let px_radius =
+        |r: f32| (r / dist).asin().tan() / (fov.to_radians() / 2.0).tan() * w as f32 / 2.0;
+    let (ri, re) = (px_radius(1.0), px_radius(1.0 + d));
+    let graft = Graft {
+        shell: &shell,
+        front: &red,
+        back: None,
+        mu: MuMode::Sum(4.0, 2.0),
+        mv: MvMode::Height,
+    };
+    let (frame, stats) = render(&green, &sphere, Vec2::new(4.0, 2.0), Some(graft))
+        .render_with_stats(&cam)
+        .unwrap();
+    let (mut bad_green, mut bad_red) = (0, 0);
+    for y in 0..w {
+        for x in 0..w {
+            let c = frame.get(x, y);
+            let r = Vec2::new(
+                x as f32 + 0.5 - w as f32 / 2.0,
+                y as f32 + 0.5 - w as f32 / 2.0,
+            )
+            .length();
+            if c.y > 0.5 && r > ri + 1.0 {
+                bad_green += 1;
+            }
+            if c.x > 0.5 && !(ri - 1.0..re + 1.0).contains(&r) {
+                bad_red += 1;
+            }
+        }
+    }
+    assert_eq!(bad_green, 0, "regular pixels outside the inner disc");
+    assert_eq!(bad_red, 0, "silhouette pixels outside the shell's annulus");
+    let pi = std::f32::consts::PI;
+    let want_regular = pi * ri * ri;
+    let want_band = pi * (re * re - ri * ri);
+    assert!(
+        (stats.regular as f32 - want_regular).abs() < 0.02 * want_regular,
+        "{} regular vs {want_regular}",
+        stats.regular
+    );
+    assert!(
+        (stats.silhouette as f32 - want_band).abs() < 0.03 * want_band,
+        "{} silhouette vs {want_band}",
+        stats.silhouette
+    );
+    // Along the middle row the band is re − ri pixels wide on each side.
+    let row: Vec<bool> = (0..w).map(|x| frame.get(x, w / 2).x > 0.5).collect();
+    let left = row[..(w / 2) as usize].iter().filter(|&&b| b).count() as f32;
+    assert!(
+        (left - (re - ri)).abs() <= 1.5,
+        "band {left} px vs {}",
+        re - ri
+    );
+    assert_eq!(
+        stats.regular + stats.silhouette + stats.background,
+        (w * w) as u64
+    );
+}
+
+/// Tiny authored fur and edge fields for whole-frame tests.
+fn tiny_fur(periodic: bool, res: u32) -> Slab {
+    let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    req.counts = Counts::new(res, res, 4, 4);
+    req.spp = 1;
+    req.lighting.shadows = false;
+    if !periodic {
+        // A patch with real edges, cropped within them (thesis 4.2).
+        req.patch.set("periodic", "false").unwrap();
+        req.crop = 0.1;
+    }
+    let s = author(&req, None).unwrap().slabs.remove(0);
+    s.prepare();
+    s
+}
+
+fn tiny_edge() -> Slab {
+    let mut req = AuthorRequest::new(PatchKind::named("fur-edge").unwrap());
+    req.counts = Counts::new(32, 16, 4, 4);
+    req.spp = 1;
+    req.lighting.shadows = false;
+    let s = author(&req, None).unwrap().slabs.remove(0);
+    s.prepare();
+    s
+}
+
+#[test]
+fn furry_teapot_with_silhouettes_and_wind_is_identical_on_1_and_2_threads() {
+    let fur = tiny_fur(true, 24);
+    let edge = tiny_edge();
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    let wind =
+        lumitex::animate::config::warp_from_flags("wind", Some(0.1), Some(0.5), &[]).unwrap();
+    let cam = Camera {
+        eye: Vec3::new(5.0, 4.5, 8.5),
+        look_at: Vec3::new(0.2, 1.3, 0.0),
+        up: Vec3::Y,
+        fov_deg: 36.0,
+        width: 96,
+        height: 72,
+    };
+    let go = |threads: usize| -> (Vec<lumitex::glam::Vec4>, FrameStats) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut r = render(
+                &fur,
+                &teapot,
+                Vec2::new(8.0, 6.0),
+                Some(Graft {
+                    shell: &shell,
+                    front: &edge,
+                    back: None,
+                    mu: MuMode::Sum(8.0, 6.0),
+                    mv: MvMode::Height,
+                }),
+            );
+            r.field = Some(&wind.field);
+            r.time = 0.7;
+            let (f, s) = r.render_with_stats(&cam).unwrap();
+            (f.pixels().to_vec(), s)
+        })
+    };
+    let (a, sa) = go(1);
+    let (b, sb) = go(2);
+    assert!(a.iter().all(|p| p.is_finite()), "NaN in the frame");
+    assert!(sa.silhouette > 100 && sa.regular > 1000, "{sa:?}");
+    assert_eq!((sa.regular, sa.silhouette), (sb.regular, sb.silhouette));
+    assert!(a == b, "1 and 2 threads differ");
+}
+
+#[test]
+fn seams_are_invisible_with_a_periodic_patch_and_filtering_lowers_a_cropped_ones() {
+    // A plane seen from above with 3×3 tiles (thesis Fig 4.2's set-up, flat): the
+    // across-seam / inside-tile colour difference ratio.
+    let plane = Surface::named("plane").unwrap();
+    let cam = Camera {
+        eye: Vec3::new(0.05, 2.6, 0.1),
+        look_at: Vec3::ZERO,
+        up: Vec3::NEG_Z,
+        fov_deg: 40.0,
+        width: 180,
+        height: 180,
+    };
+    let ratio = |slab: &Slab, width: f32| {
+        let mut r = render(slab, &plane, Vec2::new(3.0, 3.0), None);
+        r.seam_width = width;
+        r.measure_seams = true;
+        r.render_with_stats(&cam).unwrap().1.seam_ratio.unwrap()
+    };
+    let periodic = tiny_fur(true, 48);
+    let cut = tiny_fur(false, 48);
+    let (p, c, cf) = (ratio(&periodic, 0.0), ratio(&cut, 0.0), ratio(&cut, 0.08));
+    eprintln!("seam ratio: periodic {p:.3}, cropped {c:.3}, cropped + filter 0.08 {cf:.3}");
+    assert!(p < 1.2, "periodic patch: seam ratio {p}");
+    assert!(
+        c > p + 0.1,
+        "a non-periodic patch should show seams: {c} vs {p}"
+    );
+    assert!(
+        cf < c - 0.05,
+        "filtering should lower the seam ratio: {cf} vs {c}"
+    );
+}
+
+#[test]
+fn a_uv_mesh_renders_like_the_same_built_in_plane() {
+    // The built-in plane as an OBJ (4×4 quads, UV = (O_u, O_v)): same frame.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("plane.obj");
+    let mut obj = String::new();
+    let n = 4;
+    for j in 0..=n {
+        for i in 0..=n {
+            let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
+            obj += &format!("v {} 0 {}\nvt {s} {t}\n", 2.0 * s - 1.0, 1.0 - 2.0 * t);
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i + 1;
+            let (b, c, d) = (a + 1, a + n + 2, a + n + 1);
+            obj += &format!("f {a}/{a} {b}/{b} {c}/{c}\nf {a}/{a} {c}/{c} {d}/{d}\n");
+        }
+    }
+    std::fs::write(&path, obj).unwrap();
+    let mesh = Surface::named(path.to_str().unwrap()).unwrap();
+    let plane = Surface::named("plane").unwrap();
+    let fur = tiny_fur(true, 24);
+    let cam = Camera {
+        eye: Vec3::new(0.6, 1.8, 2.2),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: 45.0,
+        width: 80,
+        height: 64,
+    };
+    let a = render(&fur, &mesh, Vec2::new(2.0, 2.0), None)
+        .render(&cam)
+        .unwrap();
+    let b = render(&fur, &plane, Vec2::new(2.0, 2.0), None)
+        .render(&cam)
+        .unwrap();
+    let diff: f32 = a
+        .pixels()
+        .iter()
+        .zip(b.pixels())
+        .map(|(x, y)| (*x - *y).abs().max_element())
+        .sum::<f32>()
+        / a.pixels().len() as f32;
+    assert!(
+        diff < 2e-3,
+        "mesh vs built-in plane: mean difference {diff}"
+    );
+    assert!(a.pixels().iter().filter(|p| p.w > 0.5).count() > 2000);
 }

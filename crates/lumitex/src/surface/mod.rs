@@ -1,11 +1,586 @@
-//! Parametric surfaces a light texture is tiled over (thesis 4.1: "for parametrically
-//! defined objects, the parameterization is produced as a natural byproduct of the
-//! surface construction"). So far: bicubic Bezier patches and the Newell teapot; the
-//! light texture issue adds the hat, sphere, torus, plane and the (O_u, O_v) layouts.
+//! Surfaces a light texture is tiled over (thesis 4.1: "light textures can be tiled on most
+//! surfaces, only requiring: a surface normal, surface derivatives and viewing vector for
+//! each rendered pixel"). Every surface answers a ray with P, N, dP/dO_u, dP/dO_v and the
+//! surface coordinates (O_u, O_v):
+//! - parametric surfaces ([`Parametric`]: plane, curved sheet, sphere, torus, the fur hat as
+//!   a surface of revolution, the Newell teapot's 32 Bezier patches) are tessellated for
+//!   the BVH and every hit is refined to the exact patch point by Newton's method, so
+//!   positions and derivatives are the patch's, not the triangles';
+//! - triangle meshes with UVs ([`mesh::UvMesh`]) take dP/du, dP/dv from each triangle's
+//!   affine map [x, y, z] = [u, v, 1]·[A; B; C] (4.1), smoothed across vertices.
+//!
+//! [`Surface::shell`] builds the displaced outer surface O_E = O_I + d·N of silhouette
+//! grafting (4.4) from the same tessellation.
 
 pub mod bezier;
+pub mod mesh;
+pub mod shapes;
 pub mod teapot;
 mod teapot_data;
 
+use std::path::Path;
+
+use glam::{Mat2, Mat3, Vec2, Vec3};
+
 pub use bezier::BicubicPatch;
 pub use teapot::{teapot_patches, tessellate, Tessellation};
+
+use crate::error::{Error, Result};
+use crate::lightfield::Ray;
+use crate::trace::Mesh;
+
+/// A point on a parameterised surface.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct SurfacePoint {
+    pub p: Vec3,
+    /// Unit outward normal.
+    pub n: Vec3,
+    /// dP/dO_u and dP/dO_v (not normalised: their lengths are the UV stretch).
+    pub dpdu: Vec3,
+    pub dpdv: Vec3,
+    /// Surface coordinates (O_u, O_v) (in [0, 1]² on the built-in surfaces; a mesh's UVs).
+    pub o: Vec2,
+}
+
+/// A surface made of patches with parameters (s, t) ∈ [0, 1]², each laid out affinely in
+/// the surface coordinates: O = o₀ + s·a_s + t·a_t. Implementations lay patches out so
+/// that (dP/dO_u, dP/dO_v, N) is right-handed with N pointing out of the object.
+pub trait Parametric: Send + Sync {
+    fn patch_count(&self) -> usize;
+    /// P, ∂P/∂s and ∂P/∂t of patch `k`.
+    fn eval(&self, k: usize, s: f32, t: f32) -> (Vec3, Vec3, Vec3);
+    /// (o₀, a_s, a_t) of patch `k`.
+    fn layout(&self, k: usize) -> (Vec2, Vec2, Vec2);
+    /// Tessellation of one patch (steps in s, steps in t).
+    fn resolution(&self) -> (u32, u32);
+}
+
+/// The surface point of a parametric surface at patch `k`, (s, t).
+pub fn param_point(g: &dyn Parametric, k: usize, s: f32, t: f32) -> SurfacePoint {
+    let (p, ps, pt) = g.eval(k, s, t);
+    let (o0, a_s, a_t) = g.layout(k);
+    // dP/dO = [∂P/∂s ∂P/∂t]·(∂(s,t)/∂O), and ∂(s,t)/∂O is the inverse of the layout.
+    let inv = Mat2::from_cols(a_s, a_t).inverse();
+    let mut dpdu = ps * inv.x_axis.x + pt * inv.x_axis.y;
+    let dpdv = ps * inv.y_axis.x + pt * inv.y_axis.y;
+    let mut n = dpdu.cross(dpdv);
+    if n.length_squared() < 1e-14 * (dpdu.length_squared() + dpdv.length_squared()).max(1e-20) {
+        // A pole (sphere, the teapot's lid and bottom centres, the hat's crown): take the
+        // normal from a point nudged into the patch and keep dP/dO_u non-zero.
+        let (s2, t2) = (s + (0.5 - s) * 2e-3, t + (0.5 - t) * 2e-3);
+        let (_, ps2, pt2) = g.eval(k, s2, t2);
+        let u2 = ps2 * inv.x_axis.x + pt2 * inv.x_axis.y;
+        let v2 = ps2 * inv.y_axis.x + pt2 * inv.y_axis.y;
+        n = u2.cross(v2);
+        if dpdu.length_squared() < 1e-14 {
+            dpdu = u2;
+        }
+    }
+    SurfacePoint {
+        p,
+        n: n.normalize_or(Vec3::Y),
+        dpdu,
+        dpdv,
+        o: o0 + a_s * s + a_t * t,
+    }
+}
+
+enum Geometry {
+    Param(Box<dyn Parametric>),
+    Mesh(mesh::UvMesh),
+}
+
+/// A traceable surface: its geometry, the tessellation the BVH holds (vertex UVs are the
+/// patch (s, t) for parametric surfaces, O for meshes) and per-vertex normals and O.
+pub struct Surface {
+    pub name: String,
+    geometry: Geometry,
+    tess: Mesh,
+    patch_of: Vec<u32>,
+    vertex_n: Vec<Vec3>,
+    vertex_o: Vec<Vec2>,
+    bvh: TriBvh,
+    /// A typical radius of curvature near silhouettes (the scale of the chord M_v mode).
+    pub radius: f32,
+}
+
+impl Surface {
+    /// A built-in surface by name, or a mesh file (`.obj`, `.gltf`, `.glb`) with UVs.
+    pub fn named(name: &str) -> Result<Surface> {
+        let g: Box<dyn Parametric> = match name {
+            "plane" => Box::new(shapes::Plane),
+            "sheet" => Box::new(shapes::Sheet),
+            "sphere" => Box::new(shapes::Sphere),
+            "torus" => Box::new(shapes::Torus::default()),
+            "hat" => Box::new(shapes::Revolution::hat()),
+            "teapot" => Box::new(shapes::Teapot::new()),
+            _ if name.contains('.') => {
+                return Surface::from_mesh(Path::new(name));
+            }
+            _ => {
+                return Err(Error::param(
+                    "surface",
+                    format!(
+                        "unknown surface '{name}' (plane, sheet, sphere, torus, hat, teapot, or a mesh file .obj/.gltf/.glb)"
+                    ),
+                ))
+            }
+        };
+        let radius = match name {
+            "plane" | "sheet" => 1.0,
+            "torus" => shapes::Torus::default().minor,
+            "hat" => 0.5,
+            "teapot" => 1.5,
+            _ => 1.0,
+        };
+        Ok(Surface::parametric(name, g, radius))
+    }
+
+    /// The Newell teapot.
+    pub fn teapot() -> Surface {
+        Surface::parametric("teapot", Box::new(shapes::Teapot::new()), 1.5)
+    }
+
+    /// Tessellates a parametric surface for the BVH.
+    pub fn parametric(name: &str, g: Box<dyn Parametric>, radius: f32) -> Surface {
+        let (ns, nt) = g.resolution();
+        let mut tess = Mesh::default();
+        let (mut patch_of, mut vertex_n, mut vertex_o) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..g.patch_count() {
+            let base = tess.positions.len() as u32;
+            for i in 0..=ns {
+                for j in 0..=nt {
+                    let (s, t) = (i as f32 / ns as f32, j as f32 / nt as f32);
+                    let sp = param_point(g.as_ref(), k, s, t);
+                    tess.positions.push(sp.p);
+                    tess.normals.push(sp.n);
+                    tess.uvs.push(Vec2::new(s, t));
+                    vertex_n.push(sp.n);
+                    vertex_o.push(sp.o);
+                }
+            }
+            let at = |i: u32, j: u32| base + i * (nt + 1) + j;
+            for i in 0..ns {
+                for j in 0..nt {
+                    for tri in [
+                        [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
+                        [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
+                    ] {
+                        let [a, b, c] = tri.map(|v| tess.positions[v as usize]);
+                        if (b - a).cross(c - a).length_squared() > 1e-16 {
+                            tess.triangles.push(tri);
+                            patch_of.push(k as u32);
+                        }
+                    }
+                }
+            }
+        }
+        let bvh = TriBvh::new(&tess);
+        Surface {
+            name: name.to_string(),
+            geometry: Geometry::Param(g),
+            tess,
+            patch_of,
+            vertex_n,
+            vertex_o,
+            bvh,
+            radius,
+        }
+    }
+
+    /// A triangle mesh with UVs (OBJ or glTF) as a light-textured surface.
+    pub fn from_mesh(path: &Path) -> Result<Surface> {
+        let m = crate::author::request::load_mesh(path)?;
+        let uv = mesh::UvMesh::new(m).map_err(|e| match e {
+            Error::Param { field, message } => Error::format(path, &field, message),
+            e => e,
+        })?;
+        let tess = uv.mesh.clone();
+        let vertex_n = uv.normals.clone();
+        let vertex_o = uv.mesh.uvs.clone();
+        let (lo, hi) = bounds(&tess.positions);
+        let bvh = TriBvh::new(&tess);
+        Ok(Surface {
+            name: path.display().to_string(),
+            patch_of: vec![0; tess.triangles.len()],
+            geometry: Geometry::Mesh(uv),
+            tess,
+            vertex_n,
+            vertex_o,
+            bvh,
+            radius: ((hi - lo).max_element() * 0.25).max(1e-3),
+        })
+    }
+
+    /// Axis-aligned bounds of the surface.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        bounds(&self.tess.positions)
+    }
+
+    /// Triangles in the BVH.
+    pub fn triangle_count(&self) -> usize {
+        self.tess.triangles.len()
+    }
+
+    /// The nearest surface point along a ray, refined to the exact surface.
+    pub fn hit(&self, ray: &Ray) -> Option<SurfacePoint> {
+        let (t, tri) = self.bvh.closest(ray, 1e-5, f32::INFINITY)?;
+        let p = ray.at(t);
+        match &self.geometry {
+            Geometry::Param(g) => {
+                let k = self.patch_of[tri] as usize;
+                let b = barycentric(&self.tess.positions, self.tess.triangles[tri], p);
+                let uv = self.interpolate_uv(tri, b);
+                Some(refine(g.as_ref(), k, uv, t, p, ray))
+            }
+            Geometry::Mesh(m) => Some(m.point(tri, p)),
+        }
+    }
+
+    fn interpolate_uv(&self, tri: usize, b: Vec3) -> Vec2 {
+        let [i, j, k] = self.tess.triangles[tri].map(|i| self.tess.uvs[i as usize]);
+        i * b.x + j * b.y + k * b.z
+    }
+
+    /// The surface's data at a point `p` of triangle `tri` of a tessellation with this
+    /// surface's topology (the surface itself or its shell), without refinement.
+    fn point_on(&self, tri: usize, p_tess: Vec3, positions: &[Vec3]) -> SurfacePoint {
+        let b = barycentric(positions, self.tess.triangles[tri], p_tess);
+        match &self.geometry {
+            Geometry::Param(g) => {
+                let uv = self.interpolate_uv(tri, b);
+                param_point(
+                    g.as_ref(),
+                    self.patch_of[tri] as usize,
+                    uv.x.clamp(0.0, 1.0),
+                    uv.y.clamp(0.0, 1.0),
+                )
+            }
+            Geometry::Mesh(m) => m.interpolate(tri, b),
+        }
+    }
+
+    /// The outer shell O_E = O_I + d·scale(P)·N (thesis 4.4), built on this surface's
+    /// tessellation (vertices moved along their normals).
+    pub fn shell(&self, depth: f32, scale: ScaleMap) -> Result<Shell> {
+        if !(depth.is_finite() && depth > 0.0 && depth <= 1e3) {
+            return Err(Error::param(
+                "shell",
+                format!("depth {depth} is outside (0, 1000]"),
+            ));
+        }
+        scale.check()?;
+        let mut m = self.tess.clone();
+        for (i, p) in m.positions.iter_mut().enumerate() {
+            *p += self.vertex_n[i] * (depth * scale.at(*p));
+        }
+        Ok(Shell {
+            bvh: TriBvh::new(&m),
+            positions: m.positions,
+            depth,
+            scale,
+        })
+    }
+
+    /// Surface coordinates at each tessellation vertex (for tests and plots).
+    pub fn vertex_coordinates(&self) -> &[Vec2] {
+        &self.vertex_o
+    }
+}
+
+/// Varying silhouette size (thesis 4.4, Fig 4.12): a scale factor over the surface that
+/// multiplies the shell depth d and proportionally stretches the light texture
+/// ("a proportionate (L_u, L_v) scaling of the light texture and object O_E thickness").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ScaleMap {
+    Constant,
+    /// A smooth solid height texture: 1 + amount·n(P·frequency), n the Catmull-Rom lattice
+    /// noise in [−½, ½] (so the scale stays in [1 − amount/2, 1 + amount/2]) evaluated at the undisplaced surface point (continuous across
+    /// every patch seam).
+    Noise {
+        amount: f32,
+        frequency: f32,
+        seed: u64,
+    },
+}
+
+impl ScaleMap {
+    pub fn check(&self) -> Result<()> {
+        if let ScaleMap::Noise {
+            amount, frequency, ..
+        } = *self
+        {
+            if !(amount.is_finite() && (0.0..=1.9).contains(&amount)) {
+                return Err(Error::param(
+                    "scale amount",
+                    format!("{amount} is outside [0, 1.9]"),
+                ));
+            }
+            if !(frequency.is_finite() && frequency > 0.0 && frequency <= 100.0) {
+                return Err(Error::param(
+                    "scale frequency",
+                    format!("{frequency} is outside (0, 100]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The scale factor at surface point `p` (always > 0).
+    #[inline]
+    pub fn at(&self, p: Vec3) -> f32 {
+        match *self {
+            ScaleMap::Constant => 1.0,
+            ScaleMap::Noise {
+                amount,
+                frequency,
+                seed,
+            } => {
+                // Building a noise object shuffles a permutation; they are cached per seed.
+                1.0 + amount * noise_for(seed).noise(p * frequency)
+            }
+        }
+    }
+}
+
+fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<Vec<(u64, &'static crate::author::noise::LatticeNoise)>>> =
+        OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
+    let mut c = cache.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, n)) = c.iter().find(|(s, _)| *s == seed) {
+        return n;
+    }
+    let n: &'static _ = Box::leak(Box::new(crate::author::noise::LatticeNoise::new(seed)));
+    c.push((seed, n));
+    n
+}
+
+/// The displaced outer surface O_E of silhouette grafting (thesis 4.4).
+pub struct Shell {
+    bvh: TriBvh,
+    positions: Vec<Vec3>,
+    pub depth: f32,
+    pub scale: ScaleMap,
+}
+
+/// Where a ray crosses the shell.
+#[derive(Clone, Copy, Debug)]
+pub struct ShellHit {
+    pub t: f32,
+    pub p: Vec3,
+    /// The inner surface's data at the same surface coordinates.
+    pub inner: SurfacePoint,
+}
+
+impl Shell {
+    /// The first crossing of the shell along `ray` after `tmin`.
+    pub fn hit(&self, surface: &Surface, ray: &Ray, tmin: f32) -> Option<ShellHit> {
+        let (t, tri) = self.bvh.closest(ray, tmin, f32::INFINITY)?;
+        let p = ray.at(t);
+        let inner = surface.point_on(tri, p, &self.positions);
+        Some(ShellHit { t, p, inner })
+    }
+
+    /// The local shell depth d·scale at an (undisplaced) surface point.
+    #[inline]
+    pub fn depth_at(&self, p: Vec3) -> f32 {
+        self.depth * self.scale.at(p)
+    }
+}
+
+/// A BVH over a triangle mesh (obvhs's compressed wide BVH, triangles stored in leaf
+/// order for Möller–Trumbore tests without indirection).
+struct TriBvh {
+    bvh: Option<obvhs::cwbvh::CwBvh>,
+    tris: Vec<obvhs::triangle::Triangle>,
+    /// Mesh triangle of each stored triangle.
+    index: Vec<u32>,
+    /// Bounds of all triangles: rays that miss them skip the traversal.
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl TriBvh {
+    fn new(m: &Mesh) -> TriBvh {
+        use glam::Vec3A;
+        let tris: Vec<obvhs::triangle::Triangle> = m
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| Vec3A::from(m.positions[i as usize]));
+                obvhs::triangle::Triangle {
+                    v0: a,
+                    v1: b,
+                    v2: c,
+                }
+            })
+            .collect();
+        if tris.is_empty() {
+            return TriBvh {
+                bvh: None,
+                tris,
+                index: Vec::new(),
+                lo: Vec3::ZERO,
+                hi: Vec3::ZERO,
+            };
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut Default::default(),
+        );
+        let index = bvh.primitive_indices.clone();
+        let tris = index.iter().map(|&i| tris[i as usize]).collect();
+        let (lo, hi) = bounds(&m.positions);
+        let pad = (hi - lo).max_element() * 1e-4 + 1e-6;
+        TriBvh {
+            bvh: Some(bvh),
+            tris,
+            index,
+            lo: lo - pad,
+            hi: hi + pad,
+        }
+    }
+
+    /// Nearest hit: (t, mesh triangle).
+    #[inline]
+    fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, usize)> {
+        use glam::Vec3A;
+        let bvh = self.bvh.as_ref()?;
+        // Slab test against the bounds first (most camera rays of a frame miss them).
+        let inv = ray.dir.recip();
+        let (a, b) = ((self.lo - ray.origin) * inv, (self.hi - ray.origin) * inv);
+        let (near, far) = (
+            a.min(b).max_element().max(tmin),
+            a.max(b).min_element().min(tmax),
+        );
+        if near > far || far.is_nan() {
+            return None;
+        }
+        // `+ 0.0`: obvhs takes the traversal octant from sign bits (−0.0 would miss).
+        let r = obvhs::ray::Ray::new(
+            Vec3A::from(ray.origin),
+            Vec3A::from(ray.dir + Vec3::ZERO),
+            tmin,
+            tmax,
+        );
+        let mut hit = obvhs::ray::RayHit::none();
+        if bvh.ray_traverse(r, &mut hit, |r, id| self.tris[id].intersect(r)) {
+            Some((hit.t, self.index[hit.primitive_id as usize] as usize))
+        } else {
+            None
+        }
+    }
+}
+
+fn bounds(ps: &[Vec3]) -> (Vec3, Vec3) {
+    ps.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(l, h), p| (l.min(*p), h.max(*p)),
+    )
+}
+
+/// Barycentric coordinates of `p` in triangle `tri`.
+pub(crate) fn barycentric(positions: &[Vec3], tri: [u32; 3], p: Vec3) -> Vec3 {
+    let [a, b, c] = tri.map(|i| positions[i as usize]);
+    let (e1, e2, ep) = (b - a, c - a, p - a);
+    let (d11, d12, d22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let (dp1, dp2) = (ep.dot(e1), ep.dot(e2));
+    let det = d11 * d22 - d12 * d12;
+    if det.abs() < 1e-30 {
+        return Vec3::new(1.0, 0.0, 0.0);
+    }
+    let v = (d22 * dp1 - d12 * dp2) / det;
+    let w = (d11 * dp2 - d12 * dp1) / det;
+    Vec3::new(1.0 - v - w, v, w)
+}
+
+/// Newton's method on P(s, t) = origin + λ·dir from the triangle hit: the exact patch point
+/// (converges in 2–3 steps from a tessellation of 10 or more steps per patch). Falls back
+/// to the triangle's point when it does not converge inside the patch.
+fn refine(
+    g: &dyn Parametric,
+    k: usize,
+    uv: Vec2,
+    t_hit: f32,
+    p_hit: Vec3,
+    ray: &Ray,
+) -> SurfacePoint {
+    let (mut s, mut t, mut lam) = (uv.x, uv.y, t_hit);
+    let mut ok = false;
+    for _ in 0..4 {
+        let (p, ps, pt) = g.eval(k, s, t);
+        let f = p - (ray.origin + ray.dir * lam);
+        if f.length_squared() < 1e-12 * (1.0 + p.length_squared()) {
+            ok = true;
+            break;
+        }
+        let j = Mat3::from_cols(ps, pt, -ray.dir);
+        let det = j.determinant();
+        if !det.is_finite() || det.abs() < 1e-20 {
+            break;
+        }
+        let d = j.inverse() * f;
+        s -= d.x;
+        t -= d.y;
+        lam -= d.z;
+        if !(s.is_finite() && t.is_finite()) {
+            break;
+        }
+    }
+    let inside = (-1e-3..=1.0 + 1e-3).contains(&s) && (-1e-3..=1.0 + 1e-3).contains(&t);
+    if ok && inside && lam > 0.0 {
+        param_point(g, k, s.clamp(0.0, 1.0), t.clamp(0.0, 1.0))
+    } else {
+        let mut sp = param_point(g, k, uv.x.clamp(0.0, 1.0), uv.y.clamp(0.0, 1.0));
+        sp.p = p_hit;
+        sp
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn newton_refinement_lands_on_the_exact_sphere() {
+        let s = Surface::named("sphere").unwrap();
+        for d in [
+            Vec3::new(-3.0, -0.6, -2.0),
+            Vec3::new(-3.0, 0.4, -2.2),
+            Vec3::new(-2.5, 1.5, -2.0),
+        ] {
+            let r = Ray::new(-d, d);
+            let p = s.hit(&r).unwrap();
+            assert!(
+                (p.p.length() - 1.0).abs() < 2e-6,
+                "refined point off the sphere by {}",
+                p.p.length() - 1.0
+            );
+            assert!((p.n - p.p).length() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn shell_of_a_sphere_is_the_offset_sphere() {
+        let s = Surface::named("sphere").unwrap();
+        let sh = s.shell(0.2, ScaleMap::Constant).unwrap();
+        let r = Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::new(0.0, 0.0, -1.0));
+        let h = sh.hit(&s, &r, 1e-5).unwrap();
+        assert!((h.p.length() - 1.2).abs() < 2e-3, "{}", h.p.length());
+        assert!((h.inner.p.length() - 1.0).abs() < 1e-4);
+        assert!(s.shell(f32::NAN, ScaleMap::Constant).is_err());
+        assert!(s
+            .shell(
+                0.1,
+                ScaleMap::Noise {
+                    amount: 5.0,
+                    frequency: 1.0,
+                    seed: 1
+                }
+            )
+            .is_err());
+    }
+}

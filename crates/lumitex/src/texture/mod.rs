@@ -1,9 +1,13 @@
-//! Light textures (thesis chapter 4): a light field tiled across a parameterised surface.
-//! So far the tiling map of 4.1; surfaces, edge filtering, silhouettes and the renderer
-//! follow (issue 5).
+//! Light textures (thesis chapter 4): a light field tiled across a parameterised surface
+//! (4.1), filtered at its seams (4.2), with real fur edges grafted at silhouettes (4.4),
+//! rendered in the three timed passes of the thesis's cost analysis (5.2).
 
+pub mod edge;
 pub mod render;
+pub mod seams;
 pub mod tile;
 
-pub use render::{Surface, SurfacePoint, TextureRender};
+pub use crate::surface::{ScaleMap, Shell, Surface, SurfacePoint};
+pub use edge::{EdgeTexture, MuMode, MvMode};
+pub use render::{FrameStats, Graft, TextureRender};
 pub use tile::{LightTexture, TexelRay};

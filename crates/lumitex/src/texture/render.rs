@@ -1,210 +1,42 @@
-//! Rendering light-textured surfaces (thesis 4.1, 5): camera rays meet the surface, the
-//! surface frame (dP/dO_u, dP/dO_v, N) carries the view vector into the light texture,
-//! which is looked up (optionally displaced by a field at the global surface coordinates,
-//! thesis 3.2 applied "globally over the entire surface") and composited premultiplied
-//! over the surface's base colour. No silhouette grafting yet (thesis 4.4, issue 5).
+//! Rendering light-textured surfaces (thesis 4.1, 4.4, 5.2). A frame is three passes over
+//! its pixels — the three stages of the thesis's cost analysis (5.2, Table 5):
+//! 1. **trace**: camera rays against the inner surface O_I and the shell O_E, classified
+//!    by Table 3 (regular, silhouette, background);
+//! 2. **transform**: view vectors into light field space (4.1 tiling map, vortex rotation,
+//!    displacement at the global surface coordinates; the edge field's frame for
+//!    silhouettes);
+//! 3. **look-up**: quadrilinear light field reconstruction (seam-filtered, 4.2) composited
+//!    premultiplied over the surface's base colour, or over the background for grafted
+//!    silhouettes.
+//!
+//! Every pixel depends on its own ray only, so frames are bit-identical on any number of
+//! threads. [`FrameStats`] times each pass.
+
+use std::time::Instant;
 
 use glam::{Vec2, Vec3, Vec4};
+use rayon::prelude::*;
 
-use super::tile::LightTexture;
+use super::edge::{EdgeRay, EdgeTexture, MuMode, MvMode, SilhouetteHit};
+use super::seams;
+use super::tile::{LightTexture, TexelRay};
 use crate::animate::grid::FieldGrid;
+use crate::animate::vortex::{rotate_about, ViewRotation};
 use crate::animate::DisplacementField;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Filter, Ray, Slab};
-use crate::surface::{teapot_patches, tessellate, BicubicPatch};
-use crate::trace::{Material, Scene, SceneBuilder, Shape};
+use crate::surface::{Shell, Surface, SurfacePoint};
 
-/// A point on a parameterised surface.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SurfacePoint {
-    pub p: Vec3,
-    /// Unit outward normal.
-    pub n: Vec3,
-    pub dpdu: Vec3,
-    pub dpdv: Vec3,
-    /// Surface coordinates (O_u, O_v) ∈ [0, 1]².
-    pub o: Vec2,
-}
-
-/// The surfaces a light texture can be tiled over (so far).
-pub enum Surface {
-    /// The square [−1, 1]² in the plane y = 0, facing +y; O_u along +x, O_v along −z.
-    Plane,
-    /// The unit sphere at the origin; O_u = longitude / 2π, O_v from the south pole (0) to
-    /// the north pole (1).
-    Sphere,
-    /// The Newell teapot, tessellated for ray queries and refined to the exact patch.
-    /// O_u runs around the pot (4 patches), O_v down its profile from the knob of the lid
-    /// (0) to the bottom (1) in six bands (knob, lid, rim, upper body, lower body, bottom);
-    /// the handle and the spout each take the whole [0, 1]² over their 2×2 patches.
-    Teapot {
-        patches: Vec<BicubicPatch>,
-        patch_of: Vec<u32>,
-        scene: Box<Scene>,
-        flip: bool,
-    },
-}
-
-impl Surface {
-    pub fn named(name: &str) -> Result<Surface> {
-        match name {
-            "plane" => Ok(Surface::Plane),
-            "sphere" => Ok(Surface::Sphere),
-            "teapot" => Ok(Surface::teapot()),
-            _ => Err(Error::param(
-                "surface",
-                format!("unknown surface '{name}' (plane, sphere, teapot)"),
-            )),
-        }
-    }
-
-    pub fn teapot() -> Surface {
-        let patches = teapot_patches();
-        let t = tessellate(&patches, 10);
-        let mut b = SceneBuilder::default();
-        let m = b.material(Material::matte(Vec3::ONE));
-        b.add_mesh(t.mesh, m);
-        // Orient (dP/dO_u, dP/dO_v, N) so N points out of the body.
-        let probe = Self::teapot_point(&patches, 5, 0.5, 0.5, false);
-        let flip = probe.n.dot(Vec3::new(probe.p.x, 0.0, probe.p.z)) < 0.0;
-        Surface::Teapot {
-            patches,
-            patch_of: t.patch_of,
-            scene: Box::new(b.build()),
-            flip,
-        }
-    }
-
-    /// (columns around, rows down, band offset, bands) of teapot patch `k`.
-    fn teapot_layout(k: usize) -> (f32, f32, f32, f32) {
-        match k {
-            0..=3 => (4.0, 1.0, 2.0, 6.0),
-            4..=7 => (4.0, 1.0, 3.0, 6.0),
-            8..=11 => (4.0, 1.0, 4.0, 6.0),
-            12..=19 => (2.0, 2.0, 0.0, 1.0),
-            20..=23 => (4.0, 1.0, 0.0, 6.0),
-            24..=27 => (4.0, 1.0, 1.0, 6.0),
-            _ => (4.0, 1.0, 5.0, 6.0),
-        }
-    }
-
-    fn teapot_point(
-        patches: &[BicubicPatch],
-        k: usize,
-        s: f32,
-        t: f32,
-        flip: bool,
-    ) -> SurfacePoint {
-        let (p, ds, dt) = patches[k].eval(s, t);
-        let (cols, rows, band, bands) = Self::teapot_layout(k);
-        let (col, row) = match k {
-            12..=19 => (((k - 12) % 2) as f32, (((k - 12) / 2) % 2) as f32),
-            _ => ((k % 4) as f32, 0.0),
-        };
-        let ou = (col + t) / cols;
-        let ov = (band + (row + s) / rows) / bands;
-        // dP/dO_u = dP/dt · cols; dP/dO_v = dP/ds · rows · bands.
-        let mut dpdu = dt * cols;
-        let mut dpdv = ds * (rows * bands);
-        let mut o = Vec2::new(ou, ov);
-        if flip {
-            dpdv = -dpdv;
-            o.y = 1.0 - o.y;
-        }
-        let mut n = dpdu.cross(dpdv);
-        if n.length_squared() < 1e-16 {
-            n = patches[k].normal(s, t) * if flip { 1.0 } else { -1.0 };
-            dpdu = dpdu.normalize_or(n.any_orthonormal_vector()) * dpdv.length().max(1e-3);
-        }
-        SurfacePoint {
-            p,
-            n: n.normalize_or_zero(),
-            dpdu,
-            dpdv,
-            o,
-        }
-    }
-
-    /// The nearest surface point along a ray.
-    pub fn hit(&self, ray: &Ray) -> Option<SurfacePoint> {
-        match self {
-            Surface::Plane => {
-                if ray.dir.y == 0.0 {
-                    return None;
-                }
-                let t = -ray.origin.y / ray.dir.y;
-                let p = ray.at(t);
-                (t > 0.0 && p.x.abs() <= 1.0 && p.z.abs() <= 1.0).then(|| SurfacePoint {
-                    p,
-                    n: Vec3::Y,
-                    dpdu: Vec3::X * 2.0,
-                    dpdv: Vec3::Z * -2.0,
-                    o: Vec2::new((p.x + 1.0) / 2.0, (1.0 - p.z) / 2.0),
-                })
-            }
-            Surface::Sphere => {
-                let d = ray.dir.normalize();
-                let b = ray.origin.dot(d);
-                let c = ray.origin.length_squared() - 1.0;
-                let disc = b * b - c;
-                if disc < 0.0 {
-                    return None;
-                }
-                let t = -b - disc.sqrt();
-                if t <= 0.0 {
-                    return None;
-                }
-                let p = ray.origin + d * t;
-                let phi = p.z.atan2(p.x);
-                let theta = p.y.clamp(-1.0, 1.0).acos();
-                let (st, ct) = theta.sin_cos();
-                let (sp, cp) = phi.sin_cos();
-                let tau = std::f32::consts::TAU;
-                let dpdu = Vec3::new(-st * sp, 0.0, st * cp) * tau;
-                let dpdv = Vec3::new(ct * cp, -st, ct * sp) * -std::f32::consts::PI;
-                let dpdu = if dpdu.length_squared() < 1e-12 {
-                    Vec3::new(-sp, 0.0, cp) * 1e-3
-                } else {
-                    dpdu
-                };
-                // O_u = ½ − φ/2π runs eastwards seen from outside, so (dP/dO_u, dP/dO_v, N) is
-                // right-handed with N outward.
-                Some(SurfacePoint {
-                    p,
-                    n: p.normalize(),
-                    dpdu: -dpdu,
-                    dpdv,
-                    o: Vec2::new(
-                        (0.5 - phi / tau).rem_euclid(1.0),
-                        1.0 - theta / std::f32::consts::PI,
-                    ),
-                })
-            }
-            Surface::Teapot {
-                scene,
-                patch_of,
-                flip,
-                patches,
-            } => {
-                let h = scene.closest(ray, 1e-5, f32::INFINITY)?;
-                let Shape::Triangle { index, .. } = scene.primitives()[h.prim as usize].shape
-                else {
-                    return None;
-                };
-                let k = patch_of[index as usize] as usize;
-                let mut sp = Self::teapot_point(
-                    patches,
-                    k,
-                    h.uv.x.clamp(0.0, 1.0),
-                    h.uv.y.clamp(0.0, 1.0),
-                    *flip,
-                );
-                sp.p = h.p;
-                Some(sp)
-            }
-        }
-    }
+/// Silhouette grafting set-up (thesis 4.4).
+pub struct Graft<'a> {
+    pub shell: &'a Shell,
+    /// The front-lit edge light field and, optionally, a back-lit one used where the light
+    /// is behind the silhouette.
+    pub front: &'a Slab,
+    pub back: Option<&'a Slab>,
+    pub mu: MuMode,
+    pub mv: MvMode,
 }
 
 /// How a light-textured surface is rendered.
@@ -215,39 +47,307 @@ pub struct TextureRender<'a> {
     pub filter: Filter,
     /// Colour under the light texture (linear), lit by `light` with this ambient.
     pub base: Vec3,
+    /// Direction towards the light.
     pub light: Vec3,
     pub ambient: f32,
     pub background: Vec4,
     pub field: Option<&'a dyn DisplacementField>,
+    pub vortex: Option<&'a dyn ViewRotation>,
     pub time: f32,
+    pub graft: Option<Graft<'a>>,
+    /// Seam filter width as a fraction of a tile (4.2); 0 = off.
+    pub seam_width: f32,
+    /// Plain shading of the same surfaces (no light texture, no silhouettes): the
+    /// baseline of the texture's cost.
+    pub untextured: bool,
+    /// Measure seam visibility (stats `seam_ratio`).
+    pub measure_seams: bool,
+}
+
+/// Per-frame statistics (thesis Table 5).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    pub trace_ms: f64,
+    pub transform_ms: f64,
+    pub lookup_ms: f64,
+    pub total_ms: f64,
+    pub regular: u64,
+    pub silhouette: u64,
+    pub background: u64,
+    /// Across-seam ÷ inside-tile mean colour difference (with `measure_seams`).
+    pub seam_ratio: Option<f64>,
+}
+
+impl FrameStats {
+    /// One JSON object (no dependency on a JSON crate: every field is a number).
+    pub fn to_json(&self, frame: Option<i64>) -> String {
+        let mut s = String::from("{");
+        if let Some(f) = frame {
+            s += &format!("\"frame\":{f},");
+        }
+        s += &format!(
+            "\"width\":{},\"height\":{},\"threads\":{},\"trace_ms\":{:.3},\"transform_ms\":{:.3},\"lookup_ms\":{:.3},\"total_ms\":{:.3},\"regular\":{},\"silhouette\":{},\"background\":{}",
+            self.width,
+            self.height,
+            self.threads,
+            self.trace_ms,
+            self.transform_ms,
+            self.lookup_ms,
+            self.total_ms,
+            self.regular,
+            self.silhouette,
+            self.background
+        );
+        if let Some(r) = self.seam_ratio.filter(|r| r.is_finite()) {
+            s += &format!(",\"seam_ratio\":{r:.4}");
+        }
+        s + "}"
+    }
+}
+
+/// Table 3's ray classes, with what the tracer found.
+#[derive(Clone, Copy, Debug)]
+enum Traced {
+    Background,
+    Regular(SurfacePoint),
+    Silhouette(SilhouetteHit),
+}
+
+/// What pass 3 looks up.
+#[derive(Clone, Copy, Debug)]
+enum Lookup {
+    Background,
+    Plain(Vec3),
+    Texel { r: TexelRay, base: Vec3 },
+    Edge { r: EdgeRay, back: bool },
 }
 
 impl TextureRender<'_> {
-    /// Renders a frame: rows in parallel, every pixel from its own ray (bit-identical on
-    /// any thread count).
+    /// Renders a frame.
     pub fn render(&self, camera: &Camera) -> Result<Frame> {
+        Ok(self.render_with_stats(camera)?.0)
+    }
+
+    /// Renders a frame and times its passes.
+    pub fn render_with_stats(&self, camera: &Camera) -> Result<(Frame, FrameStats)> {
+        let start = Instant::now();
         let rays = camera.rays()?;
-        let grid = self
-            .field
-            .map(|f| FieldGrid::sample(f, Vec2::ZERO, self.texture.tiles, self.time));
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let mut frame = Frame::new(camera.width, camera.height)?;
         let light = self.light.normalize_or_zero();
-        crate::lightfield::view::render_rays(&rays, |ray| {
-            let Some(sp) = self.surface.hit(ray) else {
-                return self.background;
-            };
-            let Some(tr) = self.texture.map(ray.dir, sp.dpdu, sp.dpdv, sp.n, sp.o) else {
-                return self.background;
-            };
-            let ds = grid.as_ref().map_or(Vec2::ZERO, |g| {
-                g.at(sp.o.x * self.texture.tiles.x, sp.o.y * self.texture.tiles.y)
+        let graft = if self.untextured {
+            None
+        } else {
+            self.graft.as_ref()
+        };
+
+        // Pass 1: trace.
+        let traced: Vec<Traced> = (0..w * h)
+            .into_par_iter()
+            .map(|i| self.trace(&rays.ray((i % w) as u32, (i / w) as u32), graft))
+            .collect();
+        let t1 = Instant::now();
+
+        // Pass 2: transform.
+        let tiles = self.texture.tiles;
+        let grid = match (self.field, self.untextured) {
+            (Some(f), false) => Some(FieldGrid::sample(f, Vec2::ZERO, tiles, self.time)),
+            _ => None,
+        };
+        let edges = graft.map(|g| {
+            (
+                EdgeTexture::new(g.front),
+                g.back.map(EdgeTexture::new).transpose(),
+            )
+        });
+        let (front_edge, back_edge) = match edges {
+            Some((f, b)) => (Some(f?), b?),
+            None => (None, None),
+        };
+        let lookups: Vec<Lookup> = traced
+            .par_iter()
+            .enumerate()
+            .map(|(i, tr)| {
+                let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
+                match tr {
+                    Traced::Background => Lookup::Background,
+                    Traced::Regular(sp) => {
+                        let base = self.base
+                            * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0));
+                        if self.untextured {
+                            return Lookup::Plain(base);
+                        }
+                        let g = sp.o * tiles;
+                        let mut d = dir;
+                        if let Some(v) = self.vortex {
+                            let a = v.angle(g.x, g.y, self.time);
+                            if a != 0.0 {
+                                d = rotate_about(d, sp.n, a);
+                            }
+                        }
+                        let sigma = graft.map_or(1.0, |gr| gr.shell.scale.at(sp.p));
+                        let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
+                        else {
+                            return Lookup::Plain(base);
+                        };
+                        if let Some(gr) = &grid {
+                            let ds = gr.at(g.x, g.y);
+                            r.s += ds.x;
+                            r.t += ds.y;
+                        }
+                        Lookup::Texel { r, base }
+                    }
+                    Traced::Silhouette(sh) => {
+                        let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
+                            return Lookup::Background;
+                        };
+                        let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
+                        let e = if back {
+                            back_edge.as_ref().unwrap_or(front)
+                        } else {
+                            front
+                        };
+                        // The wind moves the silhouette's fur with the surface's.
+                        let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
+                            let ds =
+                                g.at(sh.o.x * tiles.x, sh.o.y * tiles.y) * self.texture.st_size();
+                            sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
+                        });
+                        let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
+                        Lookup::Edge { r, back }
+                    }
+                }
+            })
+            .collect();
+        let t2 = Instant::now();
+
+        // Pass 3: look-up and composite.
+        let uv_per_st = self.texture.uv_per_st();
+        let wrap = self.texture.is_whole_patch();
+        frame
+            .pixels_mut()
+            .par_iter_mut()
+            .zip(lookups.par_iter())
+            .for_each(|(px, l)| {
+                *px = match l {
+                    Lookup::Background => self.background,
+                    Lookup::Plain(c) => c.extend(1.0),
+                    Lookup::Texel { r, base } => {
+                        let fur = seams::filtered(
+                            self.slab,
+                            r,
+                            self.seam_width,
+                            wrap,
+                            uv_per_st,
+                            self.filter,
+                        );
+                        fur + base.extend(1.0) * (1.0 - fur.w)
+                    }
+                    Lookup::Edge { r, back } => match (back, graft) {
+                        (true, Some(Graft { back: Some(b), .. })) => Some(*b),
+                        (_, Some(g)) => Some(g.front),
+                        _ => None,
+                    }
+                    .map_or(self.background, |slab| {
+                        let e = slab.sample(r.u, r.v, r.s, r.t, self.filter);
+                        e + self.background * (1.0 - e.w)
+                    }),
+                };
             });
-            let fur = self.texture.sample(self.slab, &tr, ds, self.filter);
-            let base = (self.base
-                * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0)))
-            .extend(1.0);
-            fur + base * (1.0 - fur.w)
+        let t3 = Instant::now();
+
+        let mut stats = FrameStats {
+            width: camera.width,
+            height: camera.height,
+            threads: rayon::current_num_threads(),
+            trace_ms: ms(t1 - start),
+            transform_ms: ms(t2 - t1),
+            lookup_ms: ms(t3 - t2),
+            total_ms: ms(t3 - start),
+            ..FrameStats::default()
+        };
+        for t in &traced {
+            match t {
+                Traced::Background => stats.background += 1,
+                Traced::Regular(_) => stats.regular += 1,
+                Traced::Silhouette(_) => stats.silhouette += 1,
+            }
+        }
+        if self.measure_seams {
+            let tile: Vec<Option<(i32, i32)>> = traced
+                .iter()
+                .zip(&lookups)
+                .map(|(t, l)| match (t, l) {
+                    (Traced::Regular(sp), Lookup::Texel { .. }) => {
+                        let g = (sp.o * tiles).floor();
+                        Some((g.x as i32, g.y as i32))
+                    }
+                    _ => None,
+                })
+                .collect();
+            stats.seam_ratio = seams::seam_visibility(frame.pixels(), &tile, w).map(|s| s.2);
+        }
+        Ok((frame, stats))
+    }
+
+    /// Pass 1 for one ray: Table 3.
+    fn trace(&self, ray: &Ray, graft: Option<&Graft>) -> Traced {
+        let Some(g) = graft else {
+            return match self.surface.hit(ray) {
+                Some(sp) => Traced::Regular(sp),
+                None => Traced::Background,
+            };
+        };
+        let Some(entry) = g.shell.hit(self.surface, ray, 1e-5) else {
+            // A ray that misses the shell misses the inner surface it encloses.
+            return Traced::Background;
+        };
+        if let Some(sp) = self.surface.hit(ray) {
+            return Traced::Regular(sp);
+        }
+        // Silhouette: find where the ray leaves the shell.
+        let len = ray.dir.length();
+        let eps = 1e-4 / len.max(1e-12);
+        let exit = g.shell.hit(self.surface, ray, entry.t + eps);
+        let (q, nq) = match exit {
+            Some(x) => (x.p, x.inner.n),
+            None => (entry.p, entry.inner.n),
+        };
+        let mut n = (entry.inner.n + nq).normalize_or(entry.inner.n);
+        // The normal at the closest approach is perpendicular to the view.
+        let d = ray.dir / len.max(1e-12);
+        n = (n - d * n.dot(d)).normalize_or(n);
+        let depth = g.shell.depth_at(entry.inner.p);
+        let height = match g.mv {
+            MvMode::Height => {
+                // Up from the middle of the chord to the shell: height = depth − distance.
+                let mid = (entry.p + q) * 0.5;
+                match g.shell.hit(self.surface, &Ray::new(mid, n), 1e-6) {
+                    Some(x) => (depth - x.t).clamp(0.0, depth),
+                    None => depth,
+                }
+            }
+            MvMode::Chord(_) => 0.0,
+        };
+        Traced::Silhouette(SilhouetteHit {
+            p: entry.p,
+            q,
+            o: entry.inner.o,
+            dpdu: entry.inner.dpdu,
+            dpdv: entry.inner.dpdv,
+            n,
+            depth,
+            scale: g.shell.scale.at(entry.inner.p),
+            height,
         })
     }
+}
+
+fn ms(d: std::time::Duration) -> f64 {
+    d.as_secs_f64() * 1e3
 }
 
 #[cfg(test)]
@@ -256,39 +356,48 @@ mod tests {
 
     #[test]
     fn frames_are_right_handed_and_outward() {
-        for s in [Surface::Plane, Surface::Sphere, Surface::teapot()] {
+        for name in ["plane", "sheet", "sphere", "torus", "hat", "teapot"] {
+            let s = Surface::named(name).unwrap();
+            let mut seen = 0;
             for (o, d) in [
-                (Vec3::new(0.3, 3.0, 0.2), Vec3::new(-0.05, -1.0, 0.02)),
+                (Vec3::new(0.3, 5.0, 0.2), Vec3::new(-0.05, -1.0, 0.02)),
                 (Vec3::new(3.0, 1.5, 4.0), Vec3::new(-3.0, -1.0, -4.0)),
-                (Vec3::new(-4.0, 0.8, 0.3), Vec3::new(4.0, 0.1, -0.3)),
+                (Vec3::new(-4.0, 0.4, 1.5), Vec3::new(4.0, 0.1, -1.5)),
+                (Vec3::new(0.2, 0.2, 4.0), Vec3::new(-0.05, 0.0, -1.0)),
+                (Vec3::new(1.1, 5.0, 0.8), Vec3::new(-0.2, -1.0, -0.1)),
+                (Vec3::new(3.0, 0.5, 0.0), Vec3::new(-1.0, -0.15, 0.1)),
+                (Vec3::new(0.7, 3.0, 0.1), Vec3::new(0.0, -1.0, 0.0)),
             ] {
                 let Some(p) = s.hit(&Ray::new(o, d)) else {
                     continue;
                 };
+                seen += 1;
                 let n = p.dpdu.cross(p.dpdv).normalize();
                 assert!(
                     n.dot(p.n) > 0.9,
-                    "frame not right-handed with N at {}: {n} vs {}",
+                    "{name}: frame not right-handed with N at {}: {n} vs {}",
                     p.p,
                     p.n
                 );
+                // Closed surfaces are seen from outside (plane and sheet have two sides).
                 assert!(
-                    p.n.dot(d) < 0.0 || matches!(s, Surface::Teapot { .. }),
-                    "normal faces away from the viewer at {}",
+                    p.n.dot(d) < 0.0 || matches!(name, "plane" | "sheet"),
+                    "{name}: normal faces away from the viewer at {}",
                     p.p
                 );
                 assert!(
                     (0.0..=1.0).contains(&p.o.x) && (0.0..=1.0).contains(&p.o.y),
-                    "{:?}",
+                    "{name}: {:?}",
                     p.o
                 );
             }
+            assert!(seen >= 2, "{name}: only {seen} rays hit");
         }
     }
 
     #[test]
     fn sphere_derivatives_match_finite_differences() {
-        let s = Surface::Sphere;
+        let s = Surface::named("sphere").unwrap();
         let a = s
             .hit(&Ray::new(
                 Vec3::new(3.0, 0.6, 2.0),
@@ -311,5 +420,28 @@ mod tests {
             (b.p - a.p) / du,
             a.dpdu
         );
+    }
+
+    #[test]
+    fn stats_json_has_the_table_5_fields() {
+        let s = FrameStats {
+            regular: 3,
+            seam_ratio: Some(1.5),
+            ..FrameStats::default()
+        };
+        let j = s.to_json(Some(7));
+        for k in [
+            "\"frame\":7",
+            "\"trace_ms\":",
+            "\"transform_ms\":",
+            "\"lookup_ms\":",
+            "\"total_ms\":",
+            "\"regular\":3",
+            "\"silhouette\":0",
+            "\"background\":0",
+            "\"seam_ratio\":1.5",
+        ] {
+            assert!(j.contains(k), "{j} lacks {k}");
+        }
     }
 }

@@ -73,17 +73,27 @@ impl LightTexture {
     /// The light field coordinates seen along view direction `w` (eye → surface, world)
     /// at a surface point with derivatives `dpdu` = dP/dO_u, `dpdv` = dP/dO_v, unit normal
     /// `n` and surface coordinates `o` = (O_u, O_v). One tile spans 1/tiles of O, so the
-    /// tangent frame of the light field is (dP/dO_u / tiles_u, dP/dO_v / tiles_v, N). Grazing views (w′_z → 0) are clamped to the most
-    /// oblique captured view: (s, t) stop at the ST plane's border. Degenerate frames
-    /// (u′, v′, N not independent) give `None`.
+    /// tangent frame of the light field is (dP/dO_u / tiles_u, dP/dO_v / tiles_v, N).
+    /// `sigma` is the local silhouette scale (4.4, Fig 4.12; 1 elsewhere): the frame's
+    /// normal becomes σ·N, so the texture's depth looks σ times as deep as the shell does.
+    /// Grazing views (w′_z → 0) are clamped to the most oblique captured view: (s, t) stop
+    /// at the ST plane's border. Degenerate frames (u′, v′, N not independent) give `None`.
     #[inline]
-    pub fn map(&self, w: Vec3, dpdu: Vec3, dpdv: Vec3, n: Vec3, o: Vec2) -> Option<TexelRay> {
+    pub fn map(
+        &self,
+        w: Vec3,
+        dpdu: Vec3,
+        dpdv: Vec3,
+        n: Vec3,
+        o: Vec2,
+        sigma: f32,
+    ) -> Option<TexelRay> {
         // Step 1: tile the surface coordinates into the patch [0, 1)², then into the
         // slab's UV rectangle (a cropped patch uses its inner rectangle).
         let l = (o * self.tiles).fract_gl();
         let p = self.uv_origin + l * self.uv_size;
         // Step 2: w = w′_x·u′ + w′_y·v′ + w′_z·N.
-        let m = Mat3::from_cols(dpdu / self.tiles.x, dpdv / self.tiles.y, n);
+        let m = Mat3::from_cols(dpdu / self.tiles.x, dpdv / self.tiles.y, n * sigma);
         if m.determinant().abs() < 1e-20 {
             return None;
         }
@@ -99,6 +109,23 @@ impl LightTexture {
             t: s.y,
             w: wl,
         })
+    }
+
+    /// Whether the UV plane is the whole patch [0, 1]² (not cropped): lumitex's authored
+    /// patches are then periodic and reconstruction wraps at tile edges.
+    pub fn is_whole_patch(&self) -> bool {
+        self.uv_origin == Vec2::ZERO && (self.uv_size - Vec2::ONE).abs().max_element() < 1e-6
+    }
+
+    /// Size of the ST plane (light field units).
+    pub fn st_size(&self) -> Vec2 {
+        self.st_size
+    }
+
+    /// UV plane size ÷ ST plane size: how far (in normalised s, t) the ST point moves when
+    /// the UV point moves by one normalised unit at a fixed view.
+    pub fn uv_per_st(&self) -> Vec2 {
+        self.uv_size / self.st_size
     }
 
     /// Looks the texel up: linear premultiplied RGBA (quadrilinear by default).
@@ -127,7 +154,7 @@ mod tests {
             (Vec2::new(0.3, 0.6), Vec3::new(0.2, -0.1, -1.0)),
             (Vec2::new(0.9, 0.1), Vec3::new(-0.5, 0.4, -0.8)),
         ] {
-            let r = t.map(w, Vec3::X, Vec3::Y, Vec3::Z, o).unwrap();
+            let r = t.map(w, Vec3::X, Vec3::Y, Vec3::Z, o, 1.0).unwrap();
             let hit = o.extend(0.0) - w * (1.0 / w.z); // point at z = 1 on the line
             let want = (hit.truncate() + Vec2::splat(0.5)) / 2.0;
             assert!(
@@ -144,10 +171,10 @@ mod tests {
         let t = tex();
         let w = Vec3::new(0.4, 0.0, -1.0);
         let a = t
-            .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.5))
+            .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.5), 1.0)
             .unwrap();
         let b = t
-            .map(w, Vec3::X * 2.0, Vec3::Y, Vec3::Z, Vec2::splat(0.5))
+            .map(w, Vec3::X * 2.0, Vec3::Y, Vec3::Z, Vec2::splat(0.5), 1.0)
             .unwrap();
         assert!((b.w.x - a.w.x / 2.0).abs() < 1e-6);
         assert!((b.s - 0.5).abs() < (a.s - 0.5).abs());
@@ -166,6 +193,7 @@ mod tests {
                 Vec3::Y,
                 Vec3::Z,
                 Vec2::new(0.5, 0.9),
+                1.0,
             )
             .unwrap();
         assert!(
@@ -178,7 +206,7 @@ mod tests {
             Vec3::new(0.0, 1.0, 0.2),
         ] {
             let r = t
-                .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.4))
+                .map(w, Vec3::X, Vec3::Y, Vec3::Z, Vec2::splat(0.4), 1.0)
                 .unwrap();
             assert!(
                 r.s.is_finite()
@@ -189,7 +217,7 @@ mod tests {
             );
         }
         assert!(t
-            .map(Vec3::Z, Vec3::X, Vec3::X, Vec3::Z, Vec2::ZERO)
+            .map(Vec3::Z, Vec3::X, Vec3::X, Vec3::Z, Vec2::ZERO, 1.0)
             .is_none());
     }
 }

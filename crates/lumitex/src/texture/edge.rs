@@ -1,0 +1,346 @@
+//! Silhouette grafting (thesis 4.4): rays that cross the outer shell O_E but miss the inner
+//! surface O_I (Table 3) read an edge light field M — a slab whose UV plane stands on the
+//! texture's edge (M_u along the edge, M_v from the fur's base, 0, to its top, 1) with the
+//! ST plane in front of it (as `lumitex author fur-edge` writes it, Fig 4.10).
+//!
+//! - M_u = (c·O_u) mod 1, (c·O_v) mod 1 or ((c·O_u) mod 1 + (k·O_v) mod 1)/2 ([`MuMode`]),
+//!   and lumitex's seamless (c·O_u + k·O_v) mod 1 (the default, with c, k = the tiles);
+//! - M_v: the thesis's chord form from the entry point P and exit point Q of the shell,
+//!   M_v = |P − Q|/r — which is longest where the ray grazes the inner surface (the fur's
+//!   base) and zero where it grazes the shell (the tips), so lumitex maps it as
+//!   M_v = 1 − |P − Q|/r with r the chord at the base, 2·√(2·R·d + d²) for a local radius of
+//!   curvature R ([`MvMode::Chord`]); or, the default, the exact height of the ray's closest
+//!   approach above O_I over the local depth d ([`MvMode::Height`], one more ray);
+//! - (M_s, M_t) "in the same fashion as in the standard light texturing": the view vector in
+//!   the edge's frame (x along the silhouette contour, z the outward normal, y into the
+//!   fur), scaled by the world size of one edge field unit, followed back to the ST plane.
+//!
+//! "The intensity value from the edge light field is directly accessed and applied as a
+//! transparency channel over the silhouette region": the edge field's premultiplied RGBA is
+//! composited over the background.
+
+use glam::{Mat2, Vec2, Vec3};
+
+use crate::error::{Error, Result};
+use crate::lightfield::{Plane, Slab};
+
+/// How M_u follows the surface coordinates (thesis 4.4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MuMode {
+    /// (c·O_u) mod 1.
+    U(f32),
+    /// (c·O_v) mod 1.
+    V(f32),
+    /// ((c·O_u) mod 1 + (k·O_v) mod 1) / 2.
+    Average(f32, f32),
+    /// (c·O_u + k·O_v) mod 1 — lumitex's addition: unlike the average it has no jump where
+    /// one term wraps, so a periodic edge field shows no seam along the silhouette.
+    Sum(f32, f32),
+}
+
+impl MuMode {
+    /// Parses `u:C`, `v:C`, `avg:C,K` or `sum:C,K`.
+    pub fn parse(s: &str) -> Result<MuMode> {
+        let bad = || {
+            Error::param(
+                "mu",
+                format!("'{s}' is not u:C, v:C, avg:C,K or sum:C,K (C, K positive numbers)"),
+            )
+        };
+        let (kind, rest) = s.split_once(':').ok_or_else(bad)?;
+        let nums: Vec<f32> = rest
+            .split(',')
+            .map(|x| x.trim().parse::<f32>().map_err(|_| bad()))
+            .collect::<Result<_>>()?;
+        if nums
+            .iter()
+            .any(|x| !(x.is_finite() && *x > 0.0 && *x <= 1e4))
+        {
+            return Err(bad());
+        }
+        match (kind, nums.as_slice()) {
+            ("u", [c]) => Ok(MuMode::U(*c)),
+            ("v", [c]) => Ok(MuMode::V(*c)),
+            ("avg", [c, k]) => Ok(MuMode::Average(*c, *k)),
+            ("sum", [c, k]) => Ok(MuMode::Sum(*c, *k)),
+            _ => Err(bad()),
+        }
+    }
+
+    /// M_u at surface coordinates `o`.
+    #[inline]
+    pub fn mu(&self, o: Vec2) -> f32 {
+        match *self {
+            MuMode::U(c) => (c * o.x).rem_euclid(1.0),
+            MuMode::V(c) => (c * o.y).rem_euclid(1.0),
+            MuMode::Average(c, k) => ((c * o.x).rem_euclid(1.0) + (k * o.y).rem_euclid(1.0)) / 2.0,
+            MuMode::Sum(c, k) => (c * o.x + k * o.y).rem_euclid(1.0),
+        }
+    }
+
+    /// dM_u/dO (ignoring the wrap).
+    #[inline]
+    fn gradient(&self) -> Vec2 {
+        match *self {
+            MuMode::U(c) => Vec2::new(c, 0.0),
+            MuMode::V(c) => Vec2::new(0.0, c),
+            MuMode::Average(c, k) => Vec2::new(c, k) / 2.0,
+            MuMode::Sum(c, k) => Vec2::new(c, k),
+        }
+    }
+}
+
+/// How M_v is computed (see the module comment).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MvMode {
+    Height,
+    /// 1 − |P − Q|/r; `None` for r = 2·√(2·R·d + d²) of the surface's radius R.
+    Chord(Option<f32>),
+}
+
+/// An edge light field slab prepared for grafting.
+#[derive(Clone, Copy, Debug)]
+pub struct EdgeTexture {
+    /// Height of the UV plane (the fur's top, in the edge field's units).
+    top: f32,
+    st_origin: Vec2,
+    st_size: Vec2,
+    /// Distance of the ST plane in front of the UV plane.
+    distance: f32,
+}
+
+/// Where a silhouette ray reads the edge light field (normalised slab coordinates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeRay {
+    pub u: f32,
+    pub v: f32,
+    pub s: f32,
+    pub t: f32,
+}
+
+/// What the tracer learnt about a silhouette ray.
+#[derive(Clone, Copy, Debug)]
+pub struct SilhouetteHit {
+    /// Entry into and exit from the shell.
+    pub p: Vec3,
+    pub q: Vec3,
+    /// Surface coordinates and derivatives of the inner surface under P.
+    pub o: Vec2,
+    pub dpdu: Vec3,
+    pub dpdv: Vec3,
+    /// Outward normal at the ray's closest approach.
+    pub n: Vec3,
+    /// Local shell depth d·scale and scale.
+    pub depth: f32,
+    pub scale: f32,
+    /// Height of the closest approach above O_I (Height mode), in [0, depth].
+    pub height: f32,
+}
+
+impl EdgeTexture {
+    /// Checks that `slab` has edge light field geometry: UV plane from the origin along +x
+    /// (length 1) and +z (the fur's height), ST plane parallel to it at y < 0.
+    pub fn new(slab: &Slab) -> Result<EdgeTexture> {
+        let g = slab.geometry;
+        let ok = |p: &Plane| {
+            !p.at_infinity
+                && p.edge_a.y == 0.0
+                && p.edge_a.z == 0.0
+                && p.edge_a.x > 0.0
+                && p.edge_b.x == 0.0
+                && p.edge_b.y == 0.0
+                && p.edge_b.z > 0.0
+        };
+        if !ok(&g.uv)
+            || !ok(&g.st)
+            || g.uv.origin != Vec3::ZERO
+            || (g.uv.edge_a.x - 1.0).abs() > 1e-4
+            || g.st.origin.y >= 0.0
+        {
+            return Err(Error::param(
+                "edge light field",
+                "the slab is not an edge light field (UV plane along x and z from the origin, ST plane parallel in front at y < 0; see lumitex author fur-edge)",
+            ));
+        }
+        Ok(EdgeTexture {
+            top: g.uv.edge_b.z,
+            st_origin: Vec2::new(g.st.origin.x, g.st.origin.z),
+            st_size: Vec2::new(g.st.edge_a.x, g.st.edge_b.z),
+            distance: -g.st.origin.y,
+        })
+    }
+
+    /// The edge field coordinates for a silhouette ray with direction `w`. `shift` is a
+    /// world-space displacement in the tangent plane (the wind moving the fur).
+    pub fn map(
+        &self,
+        w: Vec3,
+        h: &SilhouetteHit,
+        mu: MuMode,
+        mv: MvMode,
+        radius: f32,
+        shift: Vec3,
+    ) -> EdgeRay {
+        let w = w.normalize_or_zero();
+        let z = h.n;
+        // x along the silhouette contour, oriented so M_u grows along it.
+        let mut x = z.cross(w).normalize_or(z.any_orthonormal_vector());
+        // dO along x: least squares in the tangent plane, then dM_u/dx.
+        let g = Mat2::from_cols(
+            Vec2::new(h.dpdu.dot(h.dpdu), h.dpdu.dot(h.dpdv)),
+            Vec2::new(h.dpdu.dot(h.dpdv), h.dpdv.dot(h.dpdv)),
+        );
+        let do_dx = if g.determinant().abs() > 1e-20 {
+            g.inverse() * Vec2::new(h.dpdu.dot(x), h.dpdv.dot(x))
+        } else {
+            Vec2::ZERO
+        };
+        let mut dmu = mu.gradient().dot(do_dx);
+        if dmu < 0.0 {
+            x = -x;
+            dmu = -dmu;
+        }
+        // World length of one edge field unit along x (and into the fur), and along z.
+        let lx = (1.0 / dmu.max(1e-6)).min(h.depth * 50.0) * h.scale.max(1e-3);
+        let lz = h.depth / self.top;
+        let mut y = z.cross(x);
+        if y.dot(w) < 0.0 {
+            y = -y;
+        }
+        let we = Vec3::new(w.dot(x) / lx, w.dot(y).max(1e-6) / lx, w.dot(z) / lz);
+        let m_u = mu.mu(h.o);
+        let m_v = match mv {
+            MvMode::Height => h.height / h.depth.max(1e-12),
+            MvMode::Chord(r) => {
+                let d = h.depth;
+                let r = r.unwrap_or(2.0 * (2.0 * radius * d + d * d).sqrt());
+                1.0 - (h.p - h.q).length() / r.max(1e-12)
+            }
+        }
+        .clamp(0.0, 1.0);
+        let p = Vec2::new(m_u, m_v * self.top) + Vec2::new(shift.dot(x) / lx, shift.dot(z) / lz);
+        let st = p - Vec2::new(we.x, we.z) * (self.distance / we.y);
+        let st = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
+        EdgeRay {
+            u: m_u,
+            v: m_v,
+            s: st.x,
+            t: st.y,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::author::capture::edge_geometry;
+    use crate::lightfield::Counts;
+
+    fn hit(height: f32) -> SilhouetteHit {
+        SilhouetteHit {
+            p: Vec3::new(1.0, -0.3, 0.0),
+            q: Vec3::new(1.0, 0.3, 0.0),
+            o: Vec2::new(0.3, 0.6),
+            dpdu: Vec3::new(0.0, 0.0, 6.0),
+            dpdv: Vec3::new(0.0, 3.0, 0.0),
+            n: Vec3::X,
+            depth: 0.2,
+            scale: 1.0,
+            height,
+        }
+    }
+
+    #[test]
+    fn mu_modes_and_parsing() {
+        let o = Vec2::new(0.3, 0.8);
+        assert!((MuMode::U(5.0).mu(o) - 0.5).abs() < 1e-5);
+        assert!((MuMode::V(2.0).mu(o) - 0.6).abs() < 1e-5);
+        assert!((MuMode::Average(5.0, 2.0).mu(o) - 0.55).abs() < 1e-5);
+        assert_eq!(MuMode::parse("avg:5,2").unwrap(), MuMode::Average(5.0, 2.0));
+        assert_eq!(MuMode::parse("u:3").unwrap(), MuMode::U(3.0));
+        assert_eq!(MuMode::parse("sum:8,6").unwrap(), MuMode::Sum(8.0, 6.0));
+        assert!((MuMode::Sum(5.0, 2.0).mu(o) - 0.1).abs() < 1e-5);
+        for bad in ["w:2", "u:-1", "u:nan", "avg:1", "u", "v:1,2"] {
+            assert!(MuMode::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_head_on_silhouette_ray_reads_the_straight_view() {
+        // Looking along +y at a contour whose normal is +x: x_e along the contour, the view
+        // has no component along x or z, so (s, t) is the ST point straight in front of
+        // (M_u, M_v) and M_v is the height fraction.
+        let slab = Slab::new(edge_geometry(0.2, 1.0, 0.25), Counts::new(2, 2, 2, 2)).unwrap();
+        let e = EdgeTexture::new(&slab).unwrap();
+        let r = e.map(
+            Vec3::Y,
+            &hit(0.05),
+            MuMode::V(1.0),
+            MvMode::Height,
+            1.0,
+            Vec3::ZERO,
+        );
+        assert!((r.v - 0.25).abs() < 1e-5, "{r:?}");
+        assert!((r.u - 0.6).abs() < 1e-5);
+        assert!((r.s - (0.6 + 0.25) / 1.5).abs() < 1e-5, "{r:?}");
+        assert!(
+            (r.t - (0.25 * 0.2 + 0.25 * 0.2) / (0.2 * 1.5)).abs() < 1e-5,
+            "{r:?}"
+        );
+        // The chord form: the chord at the base gives 0, no chord gives 1.
+        let mut h = hit(0.0);
+        let r0 = 2.0 * (2.0 * 1.0 * 0.2f32 + 0.04).sqrt();
+        h.q = h.p + Vec3::Y * r0;
+        let base = e.map(
+            Vec3::Y,
+            &h,
+            MuMode::V(1.0),
+            MvMode::Chord(None),
+            1.0,
+            Vec3::ZERO,
+        );
+        assert!(base.v.abs() < 1e-5, "{base:?}");
+        h.q = h.p;
+        let tip = e.map(
+            Vec3::Y,
+            &h,
+            MuMode::V(1.0),
+            MvMode::Chord(None),
+            1.0,
+            Vec3::ZERO,
+        );
+        assert!((tip.v - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn looking_down_on_a_contour_moves_t() {
+        let slab = Slab::new(edge_geometry(0.2, 1.0, 0.25), Counts::new(2, 2, 2, 2)).unwrap();
+        let e = EdgeTexture::new(&slab).unwrap();
+        let level = e.map(
+            Vec3::Y,
+            &hit(0.1),
+            MuMode::V(1.0),
+            MvMode::Height,
+            1.0,
+            Vec3::ZERO,
+        );
+        let down = e.map(
+            Vec3::new(-0.1, 1.0, 0.0),
+            &hit(0.1),
+            MuMode::V(1.0),
+            MvMode::Height,
+            1.0,
+            Vec3::ZERO,
+        );
+        // A view going down (−x = into the surface) came from higher up: larger t.
+        assert!(down.t > level.t + 1e-3, "{level:?} {down:?}");
+        assert!(EdgeTexture::new(
+            &Slab::new(
+                crate::author::capture::texture_geometry(1.0, 0.5),
+                Counts::new(2, 2, 2, 2)
+            )
+            .unwrap()
+        )
+        .is_err());
+    }
+}
