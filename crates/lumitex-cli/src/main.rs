@@ -219,7 +219,8 @@ enum Command {
         #[arg(long, value_parser = parse_res, default_value = "128x128x16x16")]
         res: Counts,
         /// Height of the ST plane above the patch (edge fields: its distance from the edge).
-        #[arg(long, default_value_t = 1.0)]
+        /// Lower heights capture steeper views (see `lumitex::author::request::DEFAULT_HEIGHT`).
+        #[arg(long, default_value_t = lumitex::author::request::DEFAULT_HEIGHT)]
         height: f32,
         /// Stratified samples per axis per light field sample (N×N rays).
         #[arg(long, default_value_t = 2)]
@@ -316,6 +317,10 @@ enum Command {
         /// Plain shading of the same surface (no light texture, no silhouettes).
         #[arg(long)]
         untextured: bool,
+        /// Paint the ray classes of Table 3 (regular grey, silhouette white; tinted by a
+        /// varying --scale) instead of the texture (thesis Fig 4.9, 4.12).
+        #[arg(long)]
+        classes: bool,
         /// Print the frame's statistics (Table 5) as one JSON line on standard output.
         #[arg(long)]
         stats: bool,
@@ -335,6 +340,9 @@ enum Command {
         /// Frames per filter.
         #[arg(long, default_value_t = 24)]
         frames: usize,
+        /// Time the furry teapot instead (silhouettes + wind, texture only, untextured; Table 5).
+        #[arg(long)]
+        texture: bool,
     },
     /// Render a built-in demo with no input files: `teapot` (default: the furry teapot in wind)
     /// or `lightfield` (new views of a captured analytic scene).
@@ -678,6 +686,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             scale,
             seam_width,
             untextured,
+            classes,
             stats,
             camera,
             output,
@@ -721,6 +730,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 silhouette,
                 seam_width,
                 untextured,
+                show_classes: classes,
                 output: output.clone(),
             })?;
             if stats {
@@ -729,10 +739,21 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 println!("wrote {}", output.display());
             }
         }
-        Command::Bench { res, size, frames } => print!(
-            "{}",
-            lumitex::bench::view_bench(res, size.0, size.1, frames)?
-        ),
+        Command::Bench {
+            res,
+            size,
+            frames,
+            texture,
+        } => {
+            if texture {
+                print!("{}", lumitex::bench::texture_bench(size.0, size.1, frames)?)
+            } else {
+                print!(
+                    "{}",
+                    lumitex::bench::view_bench(res, size.0, size.1, frames)?
+                )
+            }
+        }
         Command::Demo {
             name,
             output,

@@ -235,6 +235,7 @@ pub struct TextureRequest {
     pub silhouette: Option<SilhouetteRequest>,
     pub seam_width: f32,
     pub untextured: bool,
+    pub show_classes: bool,
     pub output: PathBuf,
 }
 
@@ -311,6 +312,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         seam_width: req.seam_width,
         untextured: req.untextured,
         measure_seams: true,
+        show_classes: req.show_classes,
     };
     let (frame, stats) = r.render_with_stats(&req.camera)?;
     save_png(&req.output, &frame)?;

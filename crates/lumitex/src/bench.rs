@@ -185,3 +185,104 @@ impl fmt::Display for ViewBench {
         Ok(())
     }
 }
+
+/// The report of [`texture_bench`]: the furry teapot (thesis 5.2, Table 5).
+#[derive(Clone, Debug)]
+pub struct TextureBench {
+    pub width: u32,
+    pub height: u32,
+    pub frames: usize,
+    pub threads: usize,
+    pub author_ms: f64,
+    /// (label, median total ms, median stats) per variant.
+    pub variants: Vec<(String, f64, crate::texture::FrameStats)>,
+}
+
+/// Renders `frames` frames of the furry teapot (fur 128×128×16×16, edge fields
+/// 128×64×16×16, shadows off to keep authoring short) at `width`×`height` in four variants
+/// interleaved frame by frame: silhouettes + wind, silhouettes, plain texture, untextured.
+pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+    if frames == 0 {
+        return Err(Error::param("frames", "must be at least 1"));
+    }
+    let t0 = Instant::now();
+    let scene = crate::demo::FurryTeapot::new(128, 16, false)?;
+    let author_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let cam = crate::demo::FurryTeapot::camera(width, height);
+    let labels = [
+        "silhouettes + wind",
+        "silhouettes",
+        "texture only",
+        "untextured",
+    ];
+    let mut runs: Vec<Vec<crate::texture::FrameStats>> = vec![Vec::new(); labels.len()];
+    // One warm-up frame (thread pool, caches).
+    scene.render(0.0, true, true)?.render(&cam)?;
+    for i in 0..frames {
+        let time = i as f32 / 24.0;
+        for (k, run) in runs.iter_mut().enumerate() {
+            let mut r = scene.render(time, k <= 1, k == 0)?;
+            r.untextured = k == 3;
+            let (frame, stats) = r.render_with_stats(&cam)?;
+            std::hint::black_box(frame);
+            run.push(stats);
+        }
+    }
+    let variants = labels
+        .iter()
+        .zip(runs)
+        .map(|(l, mut v)| {
+            v.sort_by(|a, b| a.total_ms.total_cmp(&b.total_ms));
+            let m = v[v.len() / 2].clone();
+            (l.to_string(), m.total_ms, m)
+        })
+        .collect();
+    Ok(TextureBench {
+        width,
+        height,
+        frames,
+        threads: rayon::current_num_threads(),
+        author_ms,
+        variants,
+    })
+}
+
+impl fmt::Display for TextureBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "furry teapot {}x{}, {} frames per variant, {} threads (fields authored in {:.0} ms)",
+            self.width, self.height, self.frames, self.threads, self.author_ms
+        )?;
+        let base = self.variants.last().map_or(1.0, |v| v.1.max(1e-9));
+        writeln!(
+            f,
+            "{:<20} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
+            "variant",
+            "total ms",
+            "trace",
+            "transform",
+            "lookup",
+            "regular",
+            "silh.",
+            "backgr.",
+            "÷untex"
+        )?;
+        for (l, ms, s) in &self.variants {
+            writeln!(
+                f,
+                "{:<20} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
+                l,
+                ms,
+                s.trace_ms,
+                s.transform_ms,
+                s.lookup_ms,
+                s.regular,
+                s.silhouette,
+                s.background,
+                ms / base
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,4 +1,5 @@
-//! The built-in demo. Until the furry teapot (thesis Fig 5.5) lands, it captures an
+//! The built-in demos: the furry teapot with grafted silhouettes in procedural wind
+//! (thesis Fig 5.5, [`run_teapot`]), and the light field demo ([`run`]), which captures an
 //! analytic scene — a shaded, textured sphere floating over a checkered floor — from a
 //! 16×16 grid of cameras into one slab, stores it as `.lfz`, and renders new views from
 //! an arc of viewpoints with the quadrilinear filter.
@@ -109,60 +110,129 @@ pub fn run(out: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// The furry teapot in procedural wind (thesis Fig 5.5, without grafted silhouettes yet):
-/// authors a fur light texture (96×96×8×8), tiles it 6×4 over the Newell teapot and renders
-/// `frames` of wind displacing the ST grid over the whole surface, as PNGs and a GIF.
-pub fn run_teapot(out: &Path, frames: crate::frames::FrameRange) -> Result<Vec<PathBuf>> {
-    use crate::author::request::{author, AuthorRequest, PatchKind};
-    use crate::texture::{LightTexture, Surface, TextureRender};
-    create_dir(out)?;
-    let mut req = AuthorRequest::new(PatchKind::named("fur")?);
-    req.counts = Counts::new(96, 96, 8, 8);
-    req.spp = 1;
-    let lf = author(&req, None)?;
-    let lfz = out.join("fur.lfz");
-    lightfield::save(&lfz, &lf)?;
-    let mut written = vec![lfz];
-    let slab = &lf.slabs[0];
-    slab.prepare();
-    let tiles = glam::Vec2::new(6.0, 4.0);
-    let texture = LightTexture::new(slab, tiles)?;
-    let surface = Surface::teapot();
-    let wind = crate::animate::config::warp_from_flags(
-        "wind",
-        Some(0.12),
-        Some(0.5),
-        &["frequency=0.8".into()],
-    )?;
-    let camera = Camera {
-        eye: Vec3::new(5.0, 4.5, 8.5),
-        look_at: Vec3::new(0.2, 1.3, 0.0),
-        up: Vec3::Y,
-        fov_deg: 36.0,
-        width: 320,
-        height: 240,
-    };
-    let mut seq = Vec::new();
-    let fps = 24.0;
-    for f in frames.iter() {
-        let r = TextureRender {
+/// The furry teapot scene of thesis Fig 5.2/5.5: an authored fur light texture and its
+/// front- and back-lit edge light fields, tiled 8×6 over the Newell teapot with a shell of
+/// the fur's height for grafted silhouettes, in procedural wind.
+pub struct FurryTeapot {
+    pub fur: LightField,
+    pub edge: LightField,
+    pub edge_back: LightField,
+    pub surface: crate::surface::Surface,
+    pub shell: crate::surface::Shell,
+    pub wind: crate::animate::config::Warps,
+    pub tiles: glam::Vec2,
+}
+
+impl FurryTeapot {
+    /// Authors the fields at `res` (UV) × `st` (ST) samples, one ray per sample.
+    pub fn new(res: u32, st: u32, shadows: bool) -> Result<FurryTeapot> {
+        use crate::author::request::{author, AuthorRequest, PatchKind};
+        let field = |patch: &str, lit: Option<&str>, nv: u32| -> Result<LightField> {
+            let mut req = AuthorRequest::new(PatchKind::named(patch)?);
+            if let Some(l) = lit {
+                req.patch.set("lit", l)?;
+            }
+            req.counts = Counts::new(res, nv, st, st);
+            req.spp = 1;
+            req.lighting.shadows = shadows;
+            let lf = author(&req, None)?;
+            lf.slabs[0].prepare();
+            Ok(lf)
+        };
+        let fur = field("fur", None, res)?;
+        let edge = field("fur-edge", Some("front"), res / 2)?;
+        let edge_back = field("fur-edge", Some("back"), res / 2)?;
+        let surface = crate::surface::Surface::teapot();
+        // The fur stands ~0.18 light-texture units tall; N is unit in the tiling frame
+        // (4.1), so the shell depth in world units is the same.
+        let shell = surface.shell(0.18, crate::surface::ScaleMap::Constant)?;
+        let wind = crate::animate::config::warp_from_flags(
+            "wind",
+            Some(0.12),
+            Some(0.5),
+            &["frequency=0.8".into()],
+        )?;
+        Ok(FurryTeapot {
+            fur,
+            edge,
+            edge_back,
+            surface,
+            shell,
+            wind,
+            tiles: glam::Vec2::new(8.0, 6.0),
+        })
+    }
+
+    /// The demo's camera at `width`×`height`.
+    pub fn camera(width: u32, height: u32) -> Camera {
+        Camera {
+            eye: Vec3::new(5.0, 4.5, 8.5),
+            look_at: Vec3::new(0.2, 1.3, 0.0),
+            up: Vec3::Y,
+            fov_deg: 36.0,
+            width,
+            height,
+        }
+    }
+
+    /// A renderer of the scene at `time`, with or without silhouettes and wind.
+    pub fn render(
+        &self,
+        time: f32,
+        silhouettes: bool,
+        wind: bool,
+    ) -> Result<crate::texture::TextureRender<'_>> {
+        use crate::texture::{Graft, LightTexture, MuMode, MvMode, TextureRender};
+        let slab = &self.fur.slabs[0];
+        Ok(TextureRender {
             slab,
-            texture,
-            surface: &surface,
+            texture: LightTexture::new(slab, self.tiles)?,
+            surface: &self.surface,
             filter: Filter::Quadrilinear,
             base: Vec3::new(0.24, 0.14, 0.07).map(crate::color::srgb_to_linear),
             light: Vec3::new(0.4, 0.8, 0.5),
             ambient: 0.35,
             background: Vec4::new(0.02, 0.02, 0.03, 1.0),
-            field: Some(&wind.field),
+            field: wind.then_some(&self.wind.field as &dyn crate::animate::DisplacementField),
             vortex: None,
-            time: f as f32 / fps,
-            graft: None,
+            time,
+            graft: silhouettes.then(|| Graft {
+                shell: &self.shell,
+                front: &self.edge.slabs[0],
+                back: Some(&self.edge_back.slabs[0]),
+                mu: MuMode::Sum(self.tiles.x, self.tiles.y),
+                mv: MvMode::Height,
+            }),
             seam_width: 0.0,
             untextured: false,
             measure_seams: false,
-        };
-        let frame = r.render(&camera)?;
+            show_classes: false,
+        })
+    }
+}
+
+/// The furry teapot with grafted silhouettes in procedural wind (thesis Fig 5.5): authors
+/// a fur light texture (96×96×8×8) and its front- and back-lit edge light fields
+/// (96×48×8×8), tiles them over the Newell teapot and renders `frames` of wind displacing
+/// the ST grid over the whole surface, as PNGs and a GIF.
+pub fn run_teapot(out: &Path, frames: crate::frames::FrameRange) -> Result<Vec<PathBuf>> {
+    create_dir(out)?;
+    let scene = FurryTeapot::new(96, 8, true)?;
+    let mut written = Vec::new();
+    for (name, lf) in [
+        ("fur.lfz", &scene.fur),
+        ("fur_edge.lfz", &scene.edge),
+        ("fur_edge_back.lfz", &scene.edge_back),
+    ] {
+        let p = out.join(name);
+        lightfield::save(&p, lf)?;
+        written.push(p);
+    }
+    let camera = FurryTeapot::camera(320, 240);
+    let mut seq = Vec::new();
+    let fps = 24.0;
+    for f in frames.iter() {
+        let frame = scene.render(f as f32 / fps, true, true)?.render(&camera)?;
         let p = out.join(format!("frame_{f:04}.png"));
         save_png(&p, &frame)?;
         written.push(p);

@@ -264,6 +264,8 @@ fn every_patch_kind_authors_something_plausible() {
 fn shadows_darken_the_fur() {
     let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
     r.counts = Counts::new(24, 24, 3, 3);
+    // Views near the normal, where the fur's depth (and its shadow) shows most.
+    r.height = 1.0;
     let lit = author(&r, None).unwrap();
     r.lighting.shadows = false;
     let unshadowed = author(&r, None).unwrap();

@@ -153,6 +153,7 @@ fn render<'a>(
         seam_width: 0.0,
         untextured: false,
         measure_seams: false,
+        show_classes: false,
     }
 }
 

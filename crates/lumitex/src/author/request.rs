@@ -122,7 +122,7 @@ impl AuthorRequest {
         AuthorRequest {
             patch,
             counts: Counts::new(128, 128, 16, 16),
-            height: 1.0,
+            height: DEFAULT_HEIGHT,
             spp: 2,
             seed: 1,
             lighting: Lighting::default(),
@@ -131,9 +131,16 @@ impl AuthorRequest {
     }
 }
 
-/// Spread of the ST plane beyond the patch on each side (light textures): with height 1
-/// the steepest captured view is atan(1.5) ≈ 56° from the normal.
+/// Spread of the ST plane beyond the patch on each side (light textures).
 pub const ST_SPREAD: f32 = 0.5;
+
+/// Default height of the ST plane over the patch. A view at angle θ from the normal
+/// reaches the ST plane h·tan θ away from its UV point; with the ST plane spreading 0.5
+/// beyond the patch, every UV point has views up to atan(0.5/h) and the luckiest ones up to
+/// atan(1.5/h) — h = 0.4 gives 51° and 75° (h = 1 gave only 27° and 56°, and views
+/// between those clamp near one tile edge and not the other: a visible seam on oblique
+/// surfaces, thesis 4.1's "clamp to the most oblique captured view").
+pub const DEFAULT_HEIGHT: f32 = 0.4;
 
 /// Ray traces a patch into a one-slab light field.
 pub fn author(

@@ -224,16 +224,26 @@ impl Surface {
 
     /// The nearest surface point along a ray, refined to the exact surface.
     pub fn hit(&self, ray: &Ray) -> Option<SurfacePoint> {
-        let (t, tri) = self.bvh.closest(ray, 1e-5, f32::INFINITY)?;
+        self.hit_after(ray, 1e-5)
+    }
+
+    /// The nearest surface point along a ray beyond `tmin`.
+    pub fn hit_after(&self, ray: &Ray, tmin: f32) -> Option<SurfacePoint> {
+        let (t, tri) = self.bvh.closest(ray, tmin, f32::INFINITY)?;
+        Some(self.point_at(tri, t, ray))
+    }
+
+    /// The refined surface point of a hit at `t` on triangle `tri`.
+    fn point_at(&self, tri: usize, t: f32, ray: &Ray) -> SurfacePoint {
         let p = ray.at(t);
         match &self.geometry {
             Geometry::Param(g) => {
                 let k = self.patch_of[tri] as usize;
                 let b = barycentric(&self.tess.positions, self.tess.triangles[tri], p);
                 let uv = self.interpolate_uv(tri, b);
-                Some(refine(g.as_ref(), k, uv, t, p, ray))
+                refine(g.as_ref(), k, uv, t, p, ray)
             }
-            Geometry::Mesh(m) => Some(m.point(tri, p)),
+            Geometry::Mesh(m) => m.point(tri, p),
         }
     }
 
@@ -274,8 +284,18 @@ impl Surface {
         for (i, p) in m.positions.iter_mut().enumerate() {
             *p += self.vertex_n[i] * (depth * scale.at(*p));
         }
+        // One BVH over both surfaces too: a camera ray finds O_I and its first two
+        // crossings of O_E in a single traversal (Table 3's two tests at once).
+        let n_inner = self.tess.triangles.len();
+        let nv = self.tess.positions.len() as u32;
+        let mut both = self.tess.clone();
+        both.positions.extend_from_slice(&m.positions);
+        both.triangles
+            .extend(m.triangles.iter().map(|t| t.map(|i| i + nv)));
         Ok(Shell {
             bvh: TriBvh::new(&m),
+            both: TriBvh::new(&both),
+            n_inner,
             positions: m.positions,
             depth,
             scale,
@@ -360,9 +380,22 @@ fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
 /// The displaced outer surface O_E of silhouette grafting (thesis 4.4).
 pub struct Shell {
     bvh: TriBvh,
+    both: TriBvh,
+    n_inner: usize,
     positions: Vec<Vec3>,
     pub depth: f32,
     pub scale: ScaleMap,
+}
+
+/// Table 3's classes with what was found.
+#[derive(Clone, Copy, Debug)]
+pub enum Classified {
+    Background,
+    Regular(SurfacePoint),
+    Silhouette {
+        entry: ShellHit,
+        exit: Option<ShellHit>,
+    },
 }
 
 /// Where a ray crosses the shell.
@@ -381,6 +414,56 @@ impl Shell {
         let p = ray.at(t);
         let inner = surface.point_on(tri, p, &self.positions);
         Some(ShellHit { t, p, inner })
+    }
+
+    /// Table 3 for one ray in one traversal: the inner surface's hit (refined), and the
+    /// shell's entry and exit when the ray misses the inner surface (a silhouette ray).
+    pub fn classify(&self, surface: &Surface, ray: &Ray) -> Classified {
+        let mut inner: Option<(f32, usize)> = None;
+        let mut shell: [Option<(f32, usize)>; 2] = [None, None];
+        let n = self.n_inner;
+        let found = self.both.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
+            if tri < n {
+                if inner.is_none_or(|(ti, _)| t < ti) {
+                    inner = Some((t, tri));
+                }
+                t
+            } else {
+                // Keep the two nearest shell crossings; do not shrink the ray.
+                let h = Some((t, tri - n));
+                match shell {
+                    [None, _] => shell[0] = h,
+                    [Some((t0, _)), _] if t < t0 => {
+                        shell[1] = shell[0];
+                        shell[0] = h;
+                    }
+                    [Some((t0, _)), None] if t > t0 => shell[1] = h,
+                    [Some((t0, _)), Some((t1, _))] if t > t0 && t < t1 => shell[1] = h,
+                    _ => {}
+                }
+                f32::INFINITY
+            }
+        });
+        if !found && shell[0].is_none() {
+            return Classified::Background;
+        }
+        if let Some((t, tri)) = inner {
+            return Classified::Regular(surface.point_at(tri, t, ray));
+        }
+        let Some((t0, tri0)) = shell[0] else {
+            return Classified::Background;
+        };
+        let at = |(t, tri): (f32, usize)| {
+            let p = ray.at(t);
+            ShellHit {
+                t,
+                p,
+                inner: surface.point_on(tri, p, &self.positions),
+            }
+        };
+        let entry = at((t0, tri0));
+        let exit = shell[1].map(at);
+        Classified::Silhouette { entry, exit }
     }
 
     /// The local shell depth d·scale at an (undisplaced) surface point.
@@ -447,8 +530,29 @@ impl TriBvh {
     /// Nearest hit: (t, mesh triangle).
     #[inline]
     fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, usize)> {
+        let mut best = None;
+        self.traverse(ray, tmin, tmax, |t, tri| {
+            best = Some((t, tri));
+            t
+        });
+        best
+    }
+
+    /// Visits the triangles the ray crosses (nearest-first pruning): `f(t, triangle)`
+    /// returns the new far limit of the ray (t to keep only nearer hits, ∞ to go on).
+    /// True when some visit shrank the ray.
+    #[inline]
+    fn traverse(
+        &self,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+        mut f: impl FnMut(f32, usize) -> f32,
+    ) -> bool {
         use glam::Vec3A;
-        let bvh = self.bvh.as_ref()?;
+        let Some(bvh) = self.bvh.as_ref() else {
+            return false;
+        };
         // Slab test against the bounds first (most camera rays of a frame miss them).
         let inv = ray.dir.recip();
         let (a, b) = ((self.lo - ray.origin) * inv, (self.hi - ray.origin) * inv);
@@ -457,7 +561,7 @@ impl TriBvh {
             a.max(b).min_element().min(tmax),
         );
         if near > far || far.is_nan() {
-            return None;
+            return false;
         }
         // `+ 0.0`: obvhs takes the traversal octant from sign bits (−0.0 would miss).
         let r = obvhs::ray::Ray::new(
@@ -467,11 +571,14 @@ impl TriBvh {
             tmax,
         );
         let mut hit = obvhs::ray::RayHit::none();
-        if bvh.ray_traverse(r, &mut hit, |r, id| self.tris[id].intersect(r)) {
-            Some((hit.t, self.index[hit.primitive_id as usize] as usize))
-        } else {
-            None
-        }
+        bvh.ray_traverse(r, &mut hit, |r, id| {
+            let t = self.tris[id].intersect(r);
+            if t.is_finite() {
+                f(t, self.index[id] as usize)
+            } else {
+                f32::INFINITY
+            }
+        })
     }
 }
 
@@ -513,7 +620,7 @@ fn refine(
     for _ in 0..4 {
         let (p, ps, pt) = g.eval(k, s, t);
         let f = p - (ray.origin + ray.dir * lam);
-        if f.length_squared() < 1e-12 * (1.0 + p.length_squared()) {
+        if f.length_squared() < 1e-11 * (1.0 + p.length_squared()) {
             ok = true;
             break;
         }

@@ -26,7 +26,7 @@ use crate::animate::DisplacementField;
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Filter, Ray, Slab};
-use crate::surface::{Shell, Surface, SurfacePoint};
+use crate::surface::{Classified, Shell, Surface, SurfacePoint};
 
 /// Silhouette grafting set-up (thesis 4.4).
 pub struct Graft<'a> {
@@ -62,6 +62,10 @@ pub struct TextureRender<'a> {
     pub untextured: bool,
     /// Measure seam visibility (stats `seam_ratio`).
     pub measure_seams: bool,
+    /// Paint Table 3's classes instead of the texture (thesis Fig 4.9, 4.12): regular pixels
+    /// shaded grey, silhouette pixels white — both tinted from blue to red by the local
+    /// silhouette scale when a scale map varies.
+    pub show_classes: bool,
 }
 
 /// Per-frame statistics (thesis Table 5).
@@ -180,6 +184,12 @@ impl TextureRender<'_> {
                         if self.untextured {
                             return Lookup::Plain(base);
                         }
+                        if self.show_classes {
+                            let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sp.p));
+                            return Lookup::Plain(
+                                Vec3::splat(0.1 + 0.45 * sp.n.dot(light).max(0.0)) * tint,
+                            );
+                        }
                         let g = sp.o * tiles;
                         let mut d = dir;
                         if let Some(v) = self.vortex {
@@ -204,6 +214,12 @@ impl TextureRender<'_> {
                         let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
                             return Lookup::Background;
                         };
+                        if self.show_classes {
+                            return Lookup::Plain(
+                                Vec3::splat(0.9)
+                                    * scale_tint(gr.shell.scale, sh.p - sh.n * sh.height),
+                            );
+                        }
                         let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
                         let e = if back {
                             back_edge.as_ref().unwrap_or(front)
@@ -301,17 +317,12 @@ impl TextureRender<'_> {
                 None => Traced::Background,
             };
         };
-        let Some(entry) = g.shell.hit(self.surface, ray, 1e-5) else {
-            // A ray that misses the shell misses the inner surface it encloses.
-            return Traced::Background;
+        let (entry, exit) = match g.shell.classify(self.surface, ray) {
+            Classified::Background => return Traced::Background,
+            Classified::Regular(sp) => return Traced::Regular(sp),
+            Classified::Silhouette { entry, exit } => (entry, exit),
         };
-        if let Some(sp) = self.surface.hit(ray) {
-            return Traced::Regular(sp);
-        }
-        // Silhouette: find where the ray leaves the shell.
         let len = ray.dir.length();
-        let eps = 1e-4 / len.max(1e-12);
-        let exit = g.shell.hit(self.surface, ray, entry.t + eps);
         let (q, nq) = match exit {
             Some(x) => (x.p, x.inner.n),
             None => (entry.p, entry.inner.n),
@@ -320,29 +331,45 @@ impl TextureRender<'_> {
         // The normal at the closest approach is perpendicular to the view.
         let d = ray.dir / len.max(1e-12);
         n = (n - d * n.dot(d)).normalize_or(n);
-        let depth = g.shell.depth_at(entry.inner.p);
+        // Up from the middle of the chord (the ray's closest approach) to the shell: the
+        // surface point under the closest approach gives M_u and the edge's frame, and
+        // height = depth − distance (Height mode).
+        let mid = (entry.p + q) * 0.5;
+        let (under, up) = match g.shell.hit(self.surface, &Ray::new(mid, n), 1e-6) {
+            Some(x) => (x.inner, x.t),
+            None => (entry.inner, 0.0),
+        };
+        let depth = g.shell.depth_at(under.p);
         let height = match g.mv {
-            MvMode::Height => {
-                // Up from the middle of the chord to the shell: height = depth − distance.
-                let mid = (entry.p + q) * 0.5;
-                match g.shell.hit(self.surface, &Ray::new(mid, n), 1e-6) {
-                    Some(x) => (depth - x.t).clamp(0.0, depth),
-                    None => depth,
-                }
-            }
+            MvMode::Height => (depth - up).clamp(0.0, depth),
             MvMode::Chord(_) => 0.0,
         };
         Traced::Silhouette(SilhouetteHit {
             p: entry.p,
             q,
-            o: entry.inner.o,
-            dpdu: entry.inner.dpdu,
-            dpdv: entry.inner.dpdv,
+            o: under.o,
+            dpdu: under.dpdu,
+            dpdv: under.dpdv,
             n,
             depth,
-            scale: g.shell.scale.at(entry.inner.p),
+            scale: g.shell.scale.at(under.p),
             height,
         })
+    }
+}
+
+/// Blue (small) → white (1) → red (large) for a varying scale map; white when constant.
+fn scale_tint(m: crate::surface::ScaleMap, p: Vec3) -> Vec3 {
+    match m {
+        crate::surface::ScaleMap::Constant => Vec3::ONE,
+        crate::surface::ScaleMap::Noise { amount, .. } => {
+            let x = ((m.at(p) - 1.0) / (amount * 0.5).max(1e-6)).clamp(-1.0, 1.0);
+            if x < 0.0 {
+                Vec3::ONE.lerp(Vec3::new(0.15, 0.3, 1.0), -x)
+            } else {
+                Vec3::ONE.lerp(Vec3::new(1.0, 0.2, 0.1), x)
+            }
+        }
     }
 }
 
