@@ -284,18 +284,8 @@ impl Surface {
         for (i, p) in m.positions.iter_mut().enumerate() {
             *p += self.vertex_n[i] * (depth * scale.at(*p));
         }
-        // One BVH over both surfaces too: a camera ray finds O_I and its first two
-        // crossings of O_E in a single traversal (Table 3's two tests at once).
-        let n_inner = self.tess.triangles.len();
-        let nv = self.tess.positions.len() as u32;
-        let mut both = self.tess.clone();
-        both.positions.extend_from_slice(&m.positions);
-        both.triangles
-            .extend(m.triangles.iter().map(|t| t.map(|i| i + nv)));
         Ok(Shell {
             bvh: TriBvh::new(&m),
-            both: TriBvh::new(&both),
-            n_inner,
             positions: m.positions,
             depth,
             scale,
@@ -380,8 +370,6 @@ fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
 /// The displaced outer surface O_E of silhouette grafting (thesis 4.4).
 pub struct Shell {
     bvh: TriBvh,
-    both: TriBvh,
-    n_inner: usize,
     positions: Vec<Vec3>,
     pub depth: f32,
     pub scale: ScaleMap,
@@ -410,49 +398,48 @@ pub struct ShellHit {
 impl Shell {
     /// The first crossing of the shell along `ray` after `tmin`.
     pub fn hit(&self, surface: &Surface, ray: &Ray, tmin: f32) -> Option<ShellHit> {
-        let (t, tri) = self.bvh.closest(ray, tmin, f32::INFINITY)?;
+        self.hit_within(surface, ray, tmin, f32::INFINITY)
+    }
+
+    /// The first crossing of the shell along `ray` within (tmin, tmax).
+    pub fn hit_within(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<ShellHit> {
+        let (t, tri) = self.bvh.closest(ray, tmin, tmax)?;
         let p = ray.at(t);
         let inner = surface.point_on(tri, p, &self.positions);
         Some(ShellHit { t, p, inner })
     }
 
-    /// Table 3 for one ray in one traversal: the inner surface's hit (refined), and the
-    /// shell's entry and exit when the ray misses the inner surface (a silhouette ray).
+    /// Table 3 for one ray: the inner surface's hit (refined) makes it regular; otherwise
+    /// the shell's entry and exit make it a silhouette ray. The inner surface is traced
+    /// first: most rays that meet the object meet it, and need no shell test at all.
     pub fn classify(&self, surface: &Surface, ray: &Ray) -> Classified {
-        let mut inner: Option<(f32, usize)> = None;
-        let mut shell: [Option<(f32, usize)>; 2] = [None, None];
-        let n = self.n_inner;
-        let found = self.both.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
-            if tri < n {
-                if inner.is_none_or(|(ti, _)| t < ti) {
-                    inner = Some((t, tri));
+        if let Some(sp) = surface.hit(ray) {
+            return Classified::Regular(sp);
+        }
+        // The shell's two nearest crossings in one traversal (the ray is not shortened).
+        let mut near: [Option<(f32, usize)>; 2] = [None, None];
+        let eps = 1e-4 / ray.dir.length().max(1e-12);
+        self.bvh.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
+            match near {
+                [None, _] => near[0] = Some((t, tri)),
+                [Some((t0, _)), _] if t < t0 => {
+                    near[1] = if t0 > t + eps { near[0] } else { near[1] };
+                    near[0] = Some((t, tri));
                 }
-                t
-            } else {
-                // Keep the two nearest shell crossings; do not shrink the ray.
-                let h = Some((t, tri - n));
-                match shell {
-                    [None, _] => shell[0] = h,
-                    [Some((t0, _)), _] if t < t0 => {
-                        shell[1] = shell[0];
-                        shell[0] = h;
-                    }
-                    [Some((t0, _)), None] if t > t0 => shell[1] = h,
-                    [Some((t0, _)), Some((t1, _))] if t > t0 && t < t1 => shell[1] = h,
-                    _ => {}
+                [Some((t0, _)), None] if t > t0 + eps => near[1] = Some((t, tri)),
+                [Some((t0, _)), Some((t1, _))] if t > t0 + eps && t < t1 => {
+                    near[1] = Some((t, tri))
                 }
-                f32::INFINITY
+                _ => {}
             }
+            f32::INFINITY
         });
-        if !found && shell[0].is_none() {
-            return Classified::Background;
-        }
-        if let Some((t, tri)) = inner {
-            return Classified::Regular(surface.point_at(tri, t, ray));
-        }
-        let Some((t0, tri0)) = shell[0] else {
-            return Classified::Background;
-        };
         let at = |(t, tri): (f32, usize)| {
             let p = ray.at(t);
             ShellHit {
@@ -461,9 +448,13 @@ impl Shell {
                 inner: surface.point_on(tri, p, &self.positions),
             }
         };
-        let entry = at((t0, tri0));
-        let exit = shell[1].map(at);
-        Classified::Silhouette { entry, exit }
+        match near[0] {
+            None => Classified::Background,
+            Some(e) => Classified::Silhouette {
+                entry: at(e),
+                exit: near[1].map(at),
+            },
+        }
     }
 
     /// The local shell depth d·scale at an (undisplaced) surface point.

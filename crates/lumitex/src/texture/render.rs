@@ -335,7 +335,11 @@ impl TextureRender<'_> {
         // surface point under the closest approach gives M_u and the edge's frame, and
         // height = depth − distance (Height mode).
         let mid = (entry.p + q) * 0.5;
-        let (under, up) = match g.shell.hit(self.surface, &Ray::new(mid, n), 1e-6) {
+        let reach = 3.0 * g.shell.depth * max_scale(g.shell.scale);
+        let (under, up) = match g
+            .shell
+            .hit_within(self.surface, &Ray::new(mid, n), 1e-6, reach)
+        {
             Some(x) => (x.inner, x.t),
             None => (entry.inner, 0.0),
         };
@@ -355,6 +359,14 @@ impl TextureRender<'_> {
             scale: g.shell.scale.at(under.p),
             height,
         })
+    }
+}
+
+/// The largest value a scale map takes.
+fn max_scale(m: crate::surface::ScaleMap) -> f32 {
+    match m {
+        crate::surface::ScaleMap::Constant => 1.0,
+        crate::surface::ScaleMap::Noise { amount, .. } => 1.0 + amount * 0.5,
     }
 }
 
