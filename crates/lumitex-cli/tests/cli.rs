@@ -642,3 +642,139 @@ fn texture_tiles_a_light_field_over_surfaces() {
         &["obj.lfz", "not a light texture slab"],
     );
 }
+
+/// The value of `"key":N` in a one-line JSON object.
+fn json_num(json: &str, key: &str) -> f64 {
+    let pat = format!("\"{key}\":");
+    let start = json
+        .find(&pat)
+        .unwrap_or_else(|| panic!("{key} missing in {json}"))
+        + pat.len();
+    json[start..]
+        .split([',', '}'])
+        .next()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or_else(|| panic!("{key} is not a number in {json}"))
+}
+
+#[test]
+fn texture_grafts_silhouettes_and_reports_table_5_stats() {
+    let d = tempfile::tempdir().unwrap();
+    for (patch, res, out) in [
+        ("fur", "16x16x3x3", "fur.lfz"),
+        ("fur-edge", "16x8x3x3", "edge.lfz"),
+    ] {
+        ok(
+            d.path(),
+            &[
+                "author",
+                patch,
+                "--res",
+                res,
+                "--spp",
+                "1",
+                "--no-shadows",
+                "-o",
+                out,
+            ],
+        );
+    }
+    let cam = [
+        "--eye",
+        "0,0.4,3.2",
+        "--look-at",
+        "0,0,0",
+        "--size",
+        "80x64",
+    ];
+    let run = |extra: &[&str]| {
+        let mut a = vec!["texture", "fur.lfz", "--surface", "sphere", "--stats"];
+        a.extend_from_slice(&cam);
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-o", "s.png"]);
+        ok(d.path(), &a)
+    };
+    let grafted = run(&["--shell", "0.25", "--edge", "edge.lfz"]);
+    let plain = run(&[]);
+    let untex = run(&["--untextured"]);
+    for j in [&grafted, &plain, &untex] {
+        for k in ["trace_ms", "transform_ms", "lookup_ms", "total_ms"] {
+            assert!(json_num(j, k) >= 0.0, "{j}");
+        }
+        let px = json_num(j, "regular") + json_num(j, "silhouette") + json_num(j, "background");
+        assert_eq!(px, 80.0 * 64.0, "{j}");
+    }
+    assert!(json_num(&grafted, "silhouette") > 50.0, "{grafted}");
+    assert_eq!(json_num(&plain, "silhouette"), 0.0);
+    assert_eq!(json_num(&grafted, "regular"), json_num(&plain, "regular"));
+    // Every built-in surface renders, with silhouettes.
+    for surface in ["hat", "torus", "sheet"] {
+        let out = ok(
+            d.path(),
+            &[
+                "texture",
+                "fur.lfz",
+                "--surface",
+                surface,
+                "--shell",
+                "0.1",
+                "--edge",
+                "edge.lfz",
+                "--eye",
+                "0,1.6,2.6",
+                "--look-at",
+                "0,0.1,0",
+                "--size",
+                "48x40",
+                "--stats",
+                "-o",
+                "h.png",
+            ],
+        );
+        assert!(json_num(&out, "regular") > 100.0, "{surface}: {out}");
+    }
+    // Bad silhouette options: exit 2, the problem named, nothing written.
+    let bad: [(&[&str], &[&str]); 5] = [
+        (&["--shell", "0.2"], &["--edge"]),
+        (
+            &["--shell", "0.2", "--edge", "fur.lfz"],
+            &["fur.lfz", "edge light field"],
+        ),
+        (
+            &["--shell", "0.2", "--edge", "edge.lfz", "--mu", "w:3"],
+            &["mu", "w:3"],
+        ),
+        (
+            &[
+                "--shell",
+                "0.2",
+                "--edge",
+                "edge.lfz",
+                "--scale",
+                "noise:9,1",
+            ],
+            &["amount"],
+        ),
+        (&["--shell", "nan", "--edge", "edge.lfz"], &["shell"]),
+    ];
+    for (extra, want) in bad {
+        let mut a = vec!["texture", "fur.lfz", "--surface", "sphere"];
+        a.extend_from_slice(&cam);
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-o", "bad.png"]);
+        fails(d.path(), &a, 2, want);
+        assert!(!d.path().join("bad.png").exists());
+    }
+    // Meshes: a missing file and a mesh without UVs are errors naming the file.
+    std::fs::write(
+        d.path().join("nouv.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    )
+    .unwrap();
+    for (mesh, want) in [("missing.obj", "missing.obj"), ("nouv.obj", "nouv.obj")] {
+        let mut a = vec!["texture", "fur.lfz", "--surface", mesh];
+        a.extend_from_slice(&cam);
+        a.extend_from_slice(&["-o", "bad.png"]);
+        fails(d.path(), &a, 2, &[want]);
+    }
+}

@@ -395,3 +395,82 @@ fn a_uv_mesh_renders_like_the_same_built_in_plane() {
     );
     assert!(a.pixels().iter().filter(|p| p.w > 0.5).count() > 2000);
 }
+
+#[test]
+fn the_back_lit_edge_field_is_used_where_the_light_is_behind_the_silhouette() {
+    let sphere = Surface::named("sphere").unwrap();
+    let shell = sphere.shell(0.3, ScaleMap::Constant).unwrap();
+    let tex = constant_slab(texture_geometry(1.0, 0.5), [0, 255, 0]);
+    let front = constant_slab(edge_geometry(0.2, 1.0, 0.25), [255, 0, 0]);
+    let back = constant_slab(edge_geometry(0.2, 1.0, 0.25), [0, 0, 255]);
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, 5.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 64,
+        height: 64,
+    };
+    let silhouette_colour = |to_light: Vec3| {
+        let mut r = render(
+            &tex,
+            &sphere,
+            Vec2::new(4.0, 2.0),
+            Some(Graft {
+                shell: &shell,
+                front: &front,
+                back: Some(&back),
+                mu: MuMode::U(4.0),
+                mv: MvMode::Height,
+            }),
+        );
+        r.light = to_light;
+        let f = r.render(&cam).unwrap();
+        // Sum of red and blue over the frame's silhouette pixels (no green there).
+        f.pixels()
+            .iter()
+            .filter(|p| p.w > 0.5 && p.y < 0.1)
+            .fold(Vec3::ZERO, |a, p| a + p.truncate())
+    };
+    let lit_front = silhouette_colour(Vec3::new(0.2, 0.3, 1.0));
+    let lit_back = silhouette_colour(Vec3::new(0.2, 0.3, -1.0));
+    assert!(lit_front.x > 50.0 && lit_front.z < 1e-3, "{lit_front}");
+    assert!(lit_back.z > 50.0 && lit_back.x < 1e-3, "{lit_back}");
+}
+
+#[test]
+fn a_vortex_curls_the_texture_and_a_zero_vortex_does_nothing() {
+    use lumitex::animate::keyframe::Keyed;
+    use lumitex::animate::vortex::{Vortex, VortexField};
+    let fur = tiny_fur(true, 24);
+    let sphere = Surface::named("sphere").unwrap();
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.3, 3.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: 45.0,
+        width: 64,
+        height: 64,
+    };
+    let vortex = |strength: f32| VortexField {
+        vortices: vec![Vortex {
+            centre: Keyed::constant(Vec2::new(2.0, 1.0)),
+            strength: Keyed::constant(strength),
+            radius: 1.5,
+        }],
+    };
+    let frame = |v: Option<&VortexField>| {
+        let mut r = render(&fur, &sphere, Vec2::new(4.0, 2.0), None);
+        r.vortex = v.map(|v| v as &dyn lumitex::animate::vortex::ViewRotation);
+        r.render(&cam).unwrap().pixels().to_vec()
+    };
+    let none = frame(None);
+    assert!(frame(Some(&vortex(0.0))) == none);
+    let curled = frame(Some(&vortex(1.2)));
+    let changed = curled
+        .iter()
+        .zip(&none)
+        .filter(|(a, b)| (**a - **b).abs().max_element() > 0.02)
+        .count();
+    assert!(changed > 200, "only {changed} pixels changed");
+}
