@@ -344,16 +344,54 @@ enum Command {
         #[arg(long)]
         texture: bool,
     },
-    /// Render a built-in demo with no input files: `teapot` (default: the furry teapot in wind)
-    /// or `lightfield` (new views of a captured analytic scene).
+    /// Render a built-in demo with no input files: `teapot` (default: the furry teapot with
+    /// grafted silhouettes in wind, thesis Fig 5.5); `--list` names the others.
     Demo {
         name: Option<String>,
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
-        /// Frames of the teapot demo (half-open).
-        #[arg(long, default_value = "0..48")]
-        frames: FrameRange,
+        /// Frames (half-open; default: the scene's).
+        #[arg(long)]
+        frames: Option<FrameRange>,
+        /// List the built-in demos.
+        #[arg(long)]
+        list: bool,
+        #[command(flatten)]
+        progress: ProgressArgs,
     },
+    /// Render a scene file's frames (docs/scene-format.md): shards for render farms, resume,
+    /// cached light fields, PNG/EXR frames and GIF/APNG/MP4 sequences.
+    Render {
+        scene: PathBuf,
+        /// Output folder (overrides the scene's).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Frames A..B (half-open) or A..=B (overrides the scene's).
+        #[arg(long)]
+        frames: Option<FrameRange>,
+        /// Render only frames I, I+N, … of the range (1-based I), e.g. --shard $SLURM_ARRAY_TASK_ID/8.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<(u32, u32)>,
+        /// Skip frames whose files are already written (whole: writes are atomic).
+        #[arg(long)]
+        resume: bool,
+        /// Cache folder for authored light fields (default: OUTPUT/cache).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+        /// Re-author every procedural light field.
+        #[arg(long)]
+        no_cache: bool,
+        /// Quick look: a quarter of the size, light fields at most 32×32×4×4.
+        #[arg(long)]
+        preview: bool,
+        /// Only build the GIF/APNG/MP4 from frames already rendered (after a farm render).
+        #[arg(long)]
+        assemble: bool,
+        #[command(flatten)]
+        progress: ProgressArgs,
+    },
+    /// Validate a scene file without rendering (every error, with line and column).
+    Check { scene: PathBuf },
 }
 
 /// `n` numbers separated by `sep` (e.g. "1,2,3" or "64x48"), each passing `ok`.
@@ -758,18 +796,41 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             name,
             output,
             frames,
+            list,
+            progress,
         } => {
-            let t = std::time::Instant::now();
-            let files = match name.as_deref().unwrap_or("teapot") {
-                "teapot" => lumitex::demo::run_teapot(&output, frames)?,
-                "lightfield" => lumitex::demo::run(&output)?,
-                other => {
-                    return Err(lumitex::Error::Param {
-                        field: "demo".into(),
-                        message: format!("unknown demo '{other}' (teapot, lightfield)"),
-                    })
+            if list {
+                for d in lumitex::demo::BUILTIN {
+                    println!("{:<14} {}", d.name, d.about);
                 }
+                println!(
+                    "{:<14} new views of an analytic scene's light field (no scene file)",
+                    "lightfield"
+                );
+                return Ok(());
+            }
+            let name = name.as_deref().unwrap_or("teapot");
+            if name == "lightfield" {
+                let files = lumitex::demo::run(&output)?;
+                println!(
+                    "lumitex demo lightfield: wrote {} files into {}:",
+                    files.len(),
+                    output.display()
+                );
+                for f in &files {
+                    println!("  {}", f.display());
+                }
+                return Ok(());
+            }
+            let demo = lumitex::demo::builtin(name)?;
+            let scene = demo.scene()?;
+            let t = std::time::Instant::now();
+            let opts = lumitex::scene::render::RenderOptions {
+                output: Some(output.clone()),
+                frames,
+                ..Default::default()
             };
+            let files = render_scene(&scene, &opts, &progress, false)?;
             let is_frame = |f: &&PathBuf| {
                 f.file_name()
                     .and_then(|n| n.to_str())
@@ -777,7 +838,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             };
             let n_frames = files.iter().filter(is_frame).count();
             println!(
-                "lumitex demo: wrote {} files into {} in {:.1} s:",
+                "lumitex demo {name}: wrote {} files into {} in {:.1} s:",
                 files.len(),
                 output.display(),
                 t.elapsed().as_secs_f64()
@@ -788,9 +849,166 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             if n_frames > 0 {
                 println!("  {n_frames} frames: {}/frame_NNNN.png", output.display());
             }
+            println!(
+                "  light fields cached in {}",
+                output.join("cache").display()
+            );
+        }
+        Command::Render {
+            scene,
+            output,
+            frames,
+            shard,
+            resume,
+            cache,
+            no_cache,
+            preview,
+            assemble,
+            progress,
+        } => {
+            let sc = lumitex::scene::load(&scene)?;
+            let opts = lumitex::scene::render::RenderOptions {
+                output,
+                frames,
+                shard,
+                resume,
+                cache,
+                no_cache,
+                preview,
+            };
+            render_scene(&sc, &opts, &progress, assemble)?;
+        }
+        Command::Check { scene } => {
+            let sc = lumitex::scene::load(&scene)?;
+            println!(
+                "{}: ok — {} light fields, {} objects, {} frames of {}x{} at {} fps -> {}",
+                scene.display(),
+                sc.fields.len(),
+                sc.objects.len(),
+                sc.output.frames.len(),
+                sc.output.width,
+                sc.output.height,
+                sc.output.fps,
+                sc.output.folder.display()
+            );
         }
     }
     Ok(())
+}
+
+/// Progress and statistics flags of `render` and `demo`.
+#[derive(clap::Args, Debug, Clone)]
+struct ProgressArgs {
+    /// Plain log lines instead of progress bars.
+    #[arg(long)]
+    quiet: bool,
+    /// Print each frame's statistics (thesis Table 5) as a JSON line on standard output.
+    #[arg(long)]
+    stats: bool,
+}
+
+/// `I/N` with 1 ≤ I ≤ N.
+fn parse_shard(s: &str) -> Result<(u32, u32), String> {
+    let v = parse_nums(s, '/', 2, "I/N with 1 ≤ I ≤ N", |x: u32| x > 0)?;
+    if v[0] > v[1] {
+        return Err(format!("'{s}': shard {} of {} does not exist", v[0], v[1]));
+    }
+    Ok((v[0], v[1]))
+}
+
+/// Renders a scene with progress bars on a terminal, or log lines.
+fn render_scene(
+    scene: &lumitex::scene::Scene,
+    opts: &lumitex::scene::render::RenderOptions,
+    p: &ProgressArgs,
+    assemble_only: bool,
+) -> lumitex::Result<Vec<PathBuf>> {
+    use lumitex::scene::render::Event;
+    use std::io::IsTerminal;
+    let bars = !p.quiet && std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
+    let t0 = std::time::Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut report = |e: Event| match e {
+        Event::Field { name, cached, path } => {
+            let what = if cached { "cached" } else { "authoring" };
+            if bars {
+                let sp = indicatif::ProgressBar::new_spinner();
+                sp.set_message(format!("{what} light field '{name}'"));
+                sp.enable_steady_tick(std::time::Duration::from_millis(120));
+                if let Some(b) = bar.replace(sp) {
+                    b.finish_and_clear();
+                }
+            } else {
+                eprintln!("lumitex: {what} light field '{name}' ({})", path.display());
+            }
+        }
+        Event::Plan { frames, skipped } => {
+            if let Some(b) = bar.take() {
+                b.finish_and_clear();
+            }
+            if bars {
+                let b = indicatif::ProgressBar::new(frames as u64);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template(
+                        "frames [{bar:40}] {pos}/{len}, {per_sec}, ETA {eta}",
+                    )
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                    .progress_chars("=> "),
+                );
+                bar = Some(b);
+            } else {
+                eprintln!("lumitex: {frames} frames to render ({skipped} already written)");
+            }
+        }
+        Event::Frame {
+            frame,
+            stats,
+            files,
+        } => {
+            if p.stats {
+                println!("{}", stats.to_json(Some(i64::from(frame))));
+            }
+            match &bar {
+                Some(b) => b.inc(1),
+                None => eprintln!(
+                    "lumitex: frame {frame} in {:.0} ms -> {}",
+                    stats.total_ms,
+                    files
+                        .iter()
+                        .map(|f| f.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+        }
+        Event::Wrote(path) => {
+            if bar.is_none() {
+                eprintln!("lumitex: wrote {}", path.display());
+            }
+        }
+    };
+    let out = if assemble_only {
+        let range = opts.frames.unwrap_or(scene.output.frames);
+        let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
+        let (mut w, mut h) = (scene.output.width, scene.output.height);
+        if opts.preview {
+            w = (w / 4).max(16);
+            h = (h / 4).max(16);
+        }
+        lumitex::scene::render::assemble(scene, &folder, (w, h), range, &mut report)
+    } else {
+        lumitex::scene::render::run(scene, opts, &mut report)
+    };
+    if let Some(b) = bar.take() {
+        b.finish_and_clear();
+    }
+    let out = out?;
+    eprintln!(
+        "lumitex: wrote {} files in {:.1} s",
+        out.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(out)
 }
 
 /// `--mv height|chord[:R]`.

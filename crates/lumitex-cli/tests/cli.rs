@@ -488,7 +488,7 @@ fn author_capture_and_noise_commands() {
 #[test]
 fn default_demo_is_the_furry_teapot_in_wind() {
     let d = tempfile::tempdir().unwrap();
-    let out = ok(d.path(), &["demo", "--frames", "0..3"]);
+    let out = ok(d.path(), &["demo", "--frames", "0..3", "--quiet"]);
     assert!(
         out.contains("out/demo/demo.gif") && out.contains("3 frames"),
         "{out}"
@@ -506,9 +506,26 @@ fn default_demo_is_the_furry_teapot_in_wind() {
     // The wind moves the fur between frames; the background stays.
     assert_ne!(a.as_raw(), b.as_raw());
     assert_eq!(a.get_pixel(5, 5), b.get_pixel(5, 5));
-    let info = ok(d.path(), &["info", "out/demo/fur.lfz"]);
+    let cached: Vec<_> = std::fs::read_dir(d.path().join("out/demo/cache"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.file_name().unwrap().to_str().unwrap().starts_with("fur-"))
+        .collect();
+    assert_eq!(cached.len(), 1, "{cached:?}");
+    let info = ok(d.path(), &["info", cached[0].to_str().unwrap()]);
     assert!(info.contains("patch = fur"), "{info}");
-    fails(d.path(), &["demo", "duck"], 2, &["duck"]);
+    fails(d.path(), &["demo", "duck"], 2, &["duck", "--list"]);
+    let list = ok(d.path(), &["demo", "--list"]);
+    for name in [
+        "teapot",
+        "wicker-teapot",
+        "fur-hat",
+        "twisted-torus",
+        "grass-field",
+        "lightfield",
+    ] {
+        assert!(list.contains(name), "{list}");
+    }
 }
 
 #[test]
@@ -777,4 +794,328 @@ fn texture_grafts_silhouettes_and_reports_table_5_stats() {
         a.extend_from_slice(&["-o", "bad.png"]);
         fails(d.path(), &a, 2, &[want]);
     }
+}
+
+/// A small animated scene: fur on a sphere with silhouettes and wind, 6 frames.
+const SCENE: &str = r#"
+[output]
+folder = "out"
+size = [48, 40]
+frames = "0..6"
+fps = 12
+formats = ["png", "gif"]
+
+[camera]
+eye = [0, 0.4, 3.2]
+look_at = [0, 0, 0]
+
+[field.fur]
+patch = "fur"
+res = "16x16x3x3"
+spp = 1
+shadows = false
+set = { density = 14 }
+
+[field.edge]
+patch = "fur-edge"
+res = "16x8x3x3"
+spp = 1
+shadows = false
+
+[[object]]
+surface = "sphere"
+texture = "fur"
+tiles = [4, 2]
+silhouette = { shell = 0.2, edge = "edge" }
+
+[[warp]]
+kind = "wind"
+amplitude = 0.2
+"#;
+
+fn stderr_of(dir: &Path, args: &[&str]) -> String {
+    let o = lumitex(dir, args);
+    assert!(
+        o.status.success(),
+        "lumitex {args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+fn frames_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|r| {
+            r.map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+                .filter(|n| n.starts_with("frame_"))
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+#[test]
+fn render_shards_resume_cache_and_determinism() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), SCENE).unwrap();
+    // The whole range, with per-frame stats on stdout and a GIF.
+    let out = ok(d.path(), &["render", "s.toml", "--stats", "--quiet"]);
+    assert_eq!(out.lines().count(), 6, "{out}");
+    assert!(out
+        .lines()
+        .all(|l| l.contains("\"trace_ms\"") && l.contains("\"silhouette\"")));
+    let full = d.path().join("out");
+    assert_eq!(frames_in(&full).len(), 6);
+    assert!(full.join("s.gif").is_file());
+    // Second run (another output folder, the first one's cache): every field is cached.
+    let log = stderr_of(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "--quiet",
+            "-o",
+            "again",
+            "--cache",
+            "out/cache",
+        ],
+    );
+    assert!(
+        log.contains("cached light field 'fur'") && !log.contains("authoring"),
+        "{log}"
+    );
+    // A changed patch parameter is a new cache entry.
+    std::fs::write(
+        d.path().join("s2.toml"),
+        SCENE.replace("density = 14", "density = 15"),
+    )
+    .unwrap();
+    let log = stderr_of(
+        d.path(),
+        &[
+            "render",
+            "s2.toml",
+            "--quiet",
+            "-o",
+            "out2",
+            "--cache",
+            "out/cache",
+            "--frames",
+            "0..1",
+        ],
+    );
+    assert!(
+        log.contains("authoring light field 'fur'") && log.contains("cached light field 'edge'"),
+        "{log}"
+    );
+    // Shards 1/3, 2/3, 3/3 into separate folders: a partition of the range, each frame
+    // identical to the unsharded one.
+    let mut union = Vec::new();
+    for i in 1..=3 {
+        let dir = format!("shard{i}");
+        ok(
+            d.path(),
+            &[
+                "render",
+                "s.toml",
+                "--quiet",
+                "--shard",
+                &format!("{i}/3"),
+                "-o",
+                &dir,
+                "--cache",
+                "out/cache",
+            ],
+        );
+        let f = frames_in(&d.path().join(&dir));
+        assert_eq!(f.len(), 2, "shard {i}: {f:?}");
+        assert!(
+            !d.path().join(&dir).join("s.gif").exists(),
+            "shards write no sequence"
+        );
+        for name in &f {
+            let same = std::fs::read(d.path().join(&dir).join(name)).unwrap()
+                == std::fs::read(full.join(name)).unwrap();
+            assert!(same, "{name} differs between shard {i} and the full render");
+        }
+        union.extend(f);
+    }
+    union.sort();
+    assert_eq!(union, frames_in(&full));
+    // 1 and 2 threads give the same bytes.
+    let one = lumitex_env(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "--quiet",
+            "-o",
+            "one",
+            "--cache",
+            "out/cache",
+            "--frames",
+            "2..3",
+        ],
+        "1",
+    );
+    assert!(one.status.success());
+    let same = std::fs::read(d.path().join("one/frame_0002.png")).unwrap()
+        == std::fs::read(full.join("frame_0002.png")).unwrap();
+    assert!(same, "1 thread and 2 threads differ");
+    // Resume: delete two frames, only they are rendered again.
+    std::fs::remove_file(full.join("frame_0001.png")).unwrap();
+    std::fs::remove_file(full.join("frame_0004.png")).unwrap();
+    let before = std::fs::metadata(full.join("frame_0000.png"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let log = stderr_of(d.path(), &["render", "s.toml", "--quiet", "--resume"]);
+    assert!(
+        log.contains("2 frames to render (4 already written)"),
+        "{log}"
+    );
+    assert_eq!(frames_in(&full).len(), 6);
+    assert_eq!(
+        std::fs::metadata(full.join("frame_0000.png"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        before
+    );
+    // --assemble rebuilds the GIF from the frames.
+    std::fs::remove_file(full.join("s.gif")).unwrap();
+    ok(d.path(), &["render", "s.toml", "--quiet", "--assemble"]);
+    assert!(full.join("s.gif").is_file());
+    fails(
+        d.path(),
+        &["render", "s.toml", "--shard", "4/3"],
+        2,
+        &["shard"],
+    );
+}
+
+fn lumitex_env(dir: &Path, args: &[&str], threads: &str) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_lumitex"))
+        .args(args)
+        .current_dir(dir)
+        .env("RAYON_NUM_THREADS", threads)
+        .env("CI", "true")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn bad_scene_files_report_every_error_with_lines_and_exit_2() {
+    let d = tempfile::tempdir().unwrap();
+    let bad = SCENE
+        .replace("size = [48, 40]", "size = [48, 0]")
+        .replace("density = 14", "density = -3")
+        .replace("surface = \"sphere\"", "surface = \"sphere\"\ncolour = 1")
+        .replace("[[warp]]\nkind = \"wind\"", "[[warp]]\nkind = \"wnd\"");
+    std::fs::write(d.path().join("bad.toml"), &bad).unwrap();
+    for cmd in ["check", "render"] {
+        let o = lumitex(d.path(), &[cmd, "bad.toml"]);
+        assert_eq!(o.status.code(), Some(2), "{cmd}");
+        let e = String::from_utf8_lossy(&o.stderr);
+        for want in [
+            "bad.toml",
+            "4 errors",
+            "line 4, column 1: output.size",
+            "field.fur.set.density",
+            "object[0]",
+            "colour",
+            "warp[0].kind",
+        ] {
+            assert!(e.contains(want), "{cmd}: missing {want} in\n{e}");
+        }
+    }
+    assert!(
+        !d.path().join("out").exists(),
+        "a bad scene wrote something"
+    );
+    std::fs::write(d.path().join("good.toml"), SCENE).unwrap();
+    let out = ok(d.path(), &["check", "good.toml"]);
+    assert!(out.contains("ok") && out.contains("6 frames"), "{out}");
+    fails(d.path(), &["check", "missing.toml"], 2, &["missing.toml"]);
+    std::fs::write(d.path().join("broken.toml"), "[output\nsize = 1").unwrap();
+    fails(
+        d.path(),
+        &["check", "broken.toml"],
+        2,
+        &["broken.toml", "line 1"],
+    );
+}
+
+#[test]
+fn an_interrupted_render_leaves_no_partial_frame() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(
+        d.path().join("big.toml"),
+        SCENE
+            .replace("size = [48, 40]", "size = [900, 700]")
+            .replace("frames = \"0..6\"", "frames = \"0..40\""),
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lumitex"))
+        .args(["render", "big.toml", "--quiet"])
+        .current_dir(d.path())
+        .env("CI", "true")
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once a frame or two are out (mid-way through a later frame).
+    let out = d.path().join("out");
+    let t = std::time::Instant::now();
+    while frames_in(&out).len() < 2 && t.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(40));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let frames = frames_in(&out);
+    assert!(!frames.is_empty() && frames.len() < 40, "{frames:?}");
+    for f in &frames {
+        let img =
+            image::open(out.join(f)).unwrap_or_else(|e| panic!("{f} is not a whole PNG: {e}"));
+        assert_eq!(img.width(), 900);
+    }
+    assert!(!out.join("big.gif").exists());
+}
+
+#[test]
+fn every_example_scene_renders_a_preview_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let name = p.file_stem().unwrap().to_str().unwrap().to_string();
+        let out = d.path().join(&name);
+        ok(
+            d.path(),
+            &[
+                "render",
+                p.to_str().unwrap(),
+                "--preview",
+                "--frames",
+                "0..1",
+                "--quiet",
+                "-o",
+                out.to_str().unwrap(),
+            ],
+        );
+        let img = image::open(out.join("frame_0000.png")).unwrap().to_rgba8();
+        // Something other than the background: the object is in view.
+        let first = *img.get_pixel(0, 0);
+        assert!(
+            img.pixels().filter(|p| **p != first).count() > 20,
+            "{name}: empty frame"
+        );
+        n += 1;
+    }
+    assert!(n >= 10, "only {n} example scenes");
 }

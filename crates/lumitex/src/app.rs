@@ -313,6 +313,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         untextured: req.untextured,
         measure_seams: true,
         show_classes: req.show_classes,
+        placement: Default::default(),
     };
     let (frame, stats) = r.render_with_stats(&req.camera)?;
     save_png(&req.output, &frame)?;

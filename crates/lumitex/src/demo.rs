@@ -207,39 +207,74 @@ impl FurryTeapot {
             untextured: false,
             measure_seams: false,
             show_classes: false,
+            placement: Default::default(),
         })
     }
 }
 
-/// The furry teapot with grafted silhouettes in procedural wind (thesis Fig 5.5): authors
-/// a fur light texture (96×96×8×8) and its front- and back-lit edge light fields
-/// (96×48×8×8), tiles them over the Newell teapot and renders `frames` of wind displacing
-/// the ST grid over the whole surface, as PNGs and a GIF.
-pub fn run_teapot(out: &Path, frames: crate::frames::FrameRange) -> Result<Vec<PathBuf>> {
-    create_dir(out)?;
-    let scene = FurryTeapot::new(96, 8, true)?;
-    let mut written = Vec::new();
-    for (name, lf) in [
-        ("fur.lfz", &scene.fur),
-        ("fur_edge.lfz", &scene.edge),
-        ("fur_edge_back.lfz", &scene.edge_back),
-    ] {
-        let p = out.join(name);
-        lightfield::save(&p, lf)?;
-        written.push(p);
+/// A built-in scene of `lumitex demo`.
+pub struct Builtin {
+    pub name: &'static str,
+    pub about: &'static str,
+    pub file: &'static str,
+    pub text: &'static str,
+}
+
+/// The built-in scenes (the same files as in `examples/scenes/`, compiled in).
+pub const BUILTIN: &[Builtin] = &[
+    Builtin {
+        name: "teapot",
+        about: "the furry teapot with grafted silhouettes in procedural wind (Fig 5.5; default)",
+        file: "fig5_5_furry_teapot_wind.toml",
+        text: include_str!("../../../examples/scenes/fig5_5_furry_teapot_wind.toml"),
+    },
+    Builtin {
+        name: "wicker-teapot",
+        about: "the wicker teapot (Fig 5.1)",
+        file: "fig5_1_wicker_teapot.toml",
+        text: include_str!("../../../examples/scenes/fig5_1_wicker_teapot.toml"),
+    },
+    Builtin {
+        name: "fur-hat",
+        about: "a fur hat with grafted silhouettes (Fig 5.3)",
+        file: "fig5_3_fur_hat.toml",
+        text: include_str!("../../../examples/scenes/fig5_3_fur_hat.toml"),
+    },
+    Builtin {
+        name: "twisted-torus",
+        about: "a furry torus twisted by moving repulse points (stands in for the thesis's dragon)",
+        file: "twisted_torus.toml",
+        text: include_str!("../../../examples/scenes/twisted_torus.toml"),
+    },
+    Builtin {
+        name: "grass-field",
+        about: "a field of grass in the wind",
+        file: "grass_field.toml",
+        text: include_str!("../../../examples/scenes/grass_field.toml"),
+    },
+];
+
+/// A built-in scene by name.
+pub fn builtin(name: &str) -> Result<&'static Builtin> {
+    BUILTIN.iter().find(|b| b.name == name).ok_or_else(|| {
+        crate::Error::param(
+            "demo",
+            format!(
+                "unknown demo '{name}' ({}, lightfield; see lumitex demo --list)",
+                BUILTIN
+                    .iter()
+                    .map(|b| b.name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        )
+    })
+}
+
+impl Builtin {
+    /// The parsed scene (relative paths resolve against the current folder). Its sequence
+    /// outputs are named `demo.gif` etc.
+    pub fn scene(&self) -> Result<crate::scene::Scene> {
+        crate::scene::parse(Path::new("demo.toml"), Path::new("."), self.text)
     }
-    let camera = FurryTeapot::camera(320, 240);
-    let mut seq = Vec::new();
-    let fps = 24.0;
-    for f in frames.iter() {
-        let frame = scene.render(f as f32 / fps, true, true)?.render(&camera)?;
-        let p = out.join(format!("frame_{f:04}.png"));
-        save_png(&p, &frame)?;
-        written.push(p);
-        seq.push(frame.to_rgba8());
-    }
-    let gif = out.join("demo.gif");
-    crate::output::save_gif(&gif, camera.width, camera.height, &seq, fps)?;
-    written.push(gif);
-    Ok(written)
 }

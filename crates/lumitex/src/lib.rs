@@ -21,6 +21,7 @@ pub mod frames;
 pub mod lightfield;
 pub mod output;
 pub mod rng;
+pub mod scene;
 pub mod surface;
 pub mod texture;
 pub mod trace;

@@ -121,6 +121,68 @@ pub fn save_apng(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: 
     })
 }
 
+/// Writes a frame as OpenEXR: linear float RGBA, premultiplied alpha (the EXR convention),
+/// atomically.
+pub fn save_exr(path: &Path, frame: &Frame) -> Result<()> {
+    let data: Vec<f32> = frame
+        .pixels()
+        .iter()
+        .flat_map(|p| [p.x, p.y, p.z, p.w])
+        .collect();
+    let img = image::Rgba32FImage::from_raw(frame.width(), frame.height(), data)
+        .ok_or_else(|| Error::param("exr", "frame size mismatch"))?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image::DynamicImage::ImageRgba32F(img)
+        .write_to(&mut bytes, image::ImageFormat::OpenExr)
+        .map_err(|e| Error::param("exr", e.to_string()))?;
+    let bytes = bytes.into_inner();
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
+/// Encodes PNG frames `pattern` (an ffmpeg `%04d` pattern) into an H.264 MP4 with ffmpeg,
+/// when ffmpeg is on PATH; written under a temporary name and renamed.
+pub fn save_mp4(path: &Path, pattern: &Path, first: i64, fps: f32) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let tmp = dir.join(format!(
+        ".lumitex-{}.part.mp4",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("out")
+    ));
+    let out = std::process::Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error", "-framerate"])
+        .arg(format!("{fps}"))
+        .args(["-start_number", &first.to_string(), "-i"])
+        .arg(pattern)
+        .args([
+            "-pix_fmt",
+            "yuv420p",
+            "-vf",
+            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+        ])
+        .arg(&tmp)
+        .output();
+    match out {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Err(Error::param(
+            "mp4",
+            "ffmpeg is not on PATH: install it (e.g. apt install ffmpeg) or drop \"mp4\" from the outputs; the PNG frames are written",
+        )),
+        Err(e) => Err(Error::io(path, "running ffmpeg", e)),
+        Ok(o) if !o.status.success() => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(Error::param(
+                "mp4",
+                format!("ffmpeg failed: {}", String::from_utf8_lossy(&o.stderr).trim()),
+            ))
+        }
+        Ok(_) => std::fs::rename(&tmp, path).map_err(|e| Error::io(path, "renaming", e)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -154,6 +154,7 @@ fn render<'a>(
         untextured: false,
         measure_seams: false,
         show_classes: false,
+        placement: Default::default(),
     }
 }
 
@@ -473,4 +474,74 @@ fn a_vortex_curls_the_texture_and_a_zero_vortex_does_nothing() {
         .filter(|(a, b)| (**a - **b).abs().max_element() > 0.02)
         .count();
     assert!(changed > 200, "only {changed} pixels changed");
+}
+
+#[test]
+fn a_placed_object_renders_like_the_camera_moved_the_other_way() {
+    // Sphere scaled 2×, turned 40° about y and moved: seen from camera C it is the unit
+    // sphere seen from the inversely placed camera (light turned alike).
+    use lumitex::texture::Placement;
+    let fur = tiny_fur(true, 24);
+    let sphere = Surface::named("sphere").unwrap();
+    let pl = Placement {
+        translate: Vec3::new(1.0, -0.5, 0.3),
+        scale: 2.0,
+        rotate_y: 40f32.to_radians(),
+    };
+    let eye = Vec3::new(1.5, 1.0, 7.0);
+    let look = Vec3::new(1.0, -0.5, 0.3);
+    let light = Vec3::new(0.3, 0.8, 0.5);
+    let inv = |p: Vec3| {
+        let q = (p - pl.translate) / pl.scale;
+        let (s, c) = (-pl.rotate_y).sin_cos();
+        Vec3::new(c * q.x + s * q.z, q.y, -s * q.x + c * q.z)
+    };
+    let cam = |eye, look_at| Camera {
+        eye,
+        look_at,
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 64,
+        height: 64,
+    };
+    let mut placed = render(&fur, &sphere, Vec2::new(4.0, 2.0), None);
+    placed.placement = pl;
+    placed.light = light;
+    let a = placed.render(&cam(eye, look)).unwrap();
+    let mut plain = render(&fur, &sphere, Vec2::new(4.0, 2.0), None);
+    plain.light = inv(light + pl.translate) * pl.scale;
+    let b = plain.render(&cam(inv(eye), inv(look))).unwrap();
+    let diffs: Vec<f32> = a
+        .pixels()
+        .iter()
+        .zip(b.pixels())
+        .map(|(x, y)| (*x - *y).abs().max_element())
+        .collect();
+    let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+    // Rounding may flip a pixel or two on the outline (hit or miss of an edge triangle).
+    let off = diffs.iter().filter(|&&d| d > 1e-2).count();
+    assert!(mean < 1e-3 && off <= 4, "mean {mean}, {off} pixels differ");
+    assert!(a.pixels().iter().filter(|p| p.w > 0.5).count() > 500);
+}
+
+#[test]
+fn exr_frames_round_trip_linear_values_with_alpha() {
+    let mut f = lumitex::frame::Frame::new(5, 3).unwrap();
+    for (i, p) in f.pixels_mut().iter_mut().enumerate() {
+        let a = (i % 3) as f32 / 2.0;
+        *p = lumitex::glam::Vec4::new(0.1 * i as f32 * a, 0.5 * a, 2.5 * a, a);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("f.exr");
+    lumitex::output::save_exr(&p, &f).unwrap();
+    let img = image::open(&p).unwrap().to_rgba32f();
+    assert_eq!(img.dimensions(), (5, 3));
+    for (i, px) in img.pixels().enumerate() {
+        let want = f.pixels()[i];
+        let got = lumitex::glam::Vec4::from(px.0);
+        assert!(
+            (got - want).abs().max_element() < 1e-6,
+            "{i}: {got} vs {want}"
+        );
+    }
 }

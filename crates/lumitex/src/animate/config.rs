@@ -452,7 +452,7 @@ struct RawFile {
 
 /// Locates a deserialisation error inside a table: the line of the first key of the
 /// error's path within the table's span (the table's first line when not found).
-fn locate(text: &str, span: std::ops::Range<usize>, path: &str) -> (usize, usize) {
+pub(crate) fn locate(text: &str, span: std::ops::Range<usize>, path: &str) -> (usize, usize) {
     let key = path
         .split(['.', '['])
         .find(|k| !k.is_empty() && *k != "?")
@@ -486,7 +486,7 @@ fn typed<T: serde::de::DeserializeOwned>(
     typed_table(name, text, what, table.span(), table.get_ref().clone())
 }
 
-fn typed_table<T: serde::de::DeserializeOwned>(
+pub(crate) fn typed_table<T: serde::de::DeserializeOwned>(
     name: &Path,
     text: &str,
     what: &str,
@@ -530,8 +530,19 @@ pub fn parse_warps(name: &Path, text: &str) -> Result<Warps> {
             e.message().to_string(),
         )
     })?;
+    warps_from_tables(name, text, &raw.warp, &raw.vortex)
+}
+
+/// Builds warps from `[[warp]]` and `[[vortex]]` tables of a larger TOML document (scene
+/// files), with errors located in `text`.
+pub fn warps_from_tables(
+    name: &Path,
+    text: &str,
+    warps: &[toml::Spanned<toml::Table>],
+    vortices: &[toml::Spanned<toml::Table>],
+) -> Result<Warps> {
     let mut field = Stack::default();
-    for (i, t) in raw.warp.iter().enumerate() {
+    for (i, t) in warps.iter().enumerate() {
         let what = format!("warp[{i}]");
         // Dispatch on `kind` first, so that errors inside the table keep their key path.
         let mut table = t.get_ref().clone();
@@ -571,7 +582,7 @@ pub fn parse_warps(name: &Path, text: &str) -> Result<Warps> {
         );
     }
     let mut vortex = VortexField::default();
-    for (i, t) in raw.vortex.iter().enumerate() {
+    for (i, t) in vortices.iter().enumerate() {
         let what = format!("vortex[{i}]");
         let spec: VortexSpec = typed(name, text, &what, t)?;
         let (line, _) = line_col(text, t.span().start);

@@ -24,6 +24,7 @@ pub trait Animatable:
 }
 impl Animatable for f32 {}
 impl Animatable for Vec2 {}
+impl Animatable for glam::Vec3 {}
 
 /// A value over time: constant, or keys (time, value) sorted by time.
 #[derive(Clone, Debug, PartialEq)]

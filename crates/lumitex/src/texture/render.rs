@@ -66,6 +66,77 @@ pub struct TextureRender<'a> {
     /// shaded grey, silhouette pixels white — both tinted from blue to red by the local
     /// silhouette scale when a scale map varies.
     pub show_classes: bool,
+    /// Where the object stands in the world.
+    pub placement: Placement,
+}
+
+/// A similarity transform placing an object in the world: uniform `scale`, then a rotation
+/// of `rotate_y` radians about +y, then `translate`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    pub translate: Vec3,
+    pub scale: f32,
+    pub rotate_y: f32,
+}
+
+impl Default for Placement {
+    fn default() -> Self {
+        Placement::IDENTITY
+    }
+}
+
+impl Placement {
+    pub const IDENTITY: Placement = Placement {
+        translate: Vec3::ZERO,
+        scale: 1.0,
+        rotate_y: 0.0,
+    };
+
+    pub fn is_identity(&self) -> bool {
+        *self == Placement::IDENTITY
+    }
+
+    #[inline]
+    pub fn rotate(&self, v: Vec3) -> Vec3 {
+        let (s, c) = self.rotate_y.sin_cos();
+        Vec3::new(c * v.x + s * v.z, v.y, -s * v.x + c * v.z)
+    }
+
+    #[inline]
+    fn unrotate(&self, v: Vec3) -> Vec3 {
+        let (s, c) = self.rotate_y.sin_cos();
+        Vec3::new(c * v.x - s * v.z, v.y, s * v.x + c * v.z)
+    }
+
+    #[inline]
+    pub fn position_to_world(&self, p: Vec3) -> Vec3 {
+        self.rotate(p * self.scale) + self.translate
+    }
+
+    #[inline]
+    pub fn vector_to_world(&self, v: Vec3) -> Vec3 {
+        self.rotate(v * self.scale)
+    }
+
+    /// The ray in object coordinates, with the same parameter t.
+    #[inline]
+    pub fn ray_to_object(&self, r: &Ray) -> Ray {
+        Ray::new(
+            self.unrotate(r.origin - self.translate) / self.scale,
+            self.unrotate(r.dir) / self.scale,
+        )
+    }
+
+    #[inline]
+    pub fn point_to_world(&self, sp: &SurfacePoint) -> SurfacePoint {
+        SurfacePoint {
+            p: self.position_to_world(sp.p),
+            n: self.rotate(sp.n),
+            dpdu: self.vector_to_world(sp.dpdu),
+            dpdv: self.vector_to_world(sp.dpdv),
+            o: sp.o,
+        }
+    }
 }
 
 /// Per-frame statistics (thesis Table 5).
@@ -116,7 +187,9 @@ impl FrameStats {
 #[derive(Clone, Copy, Debug)]
 enum Traced {
     Background,
-    Regular(SurfacePoint),
+    /// The surface point and the depth scale of the texture there: the local silhouette
+    /// scale σ times the object's placement scale.
+    Regular(SurfacePoint, f32),
     Silhouette(SilhouetteHit),
 }
 
@@ -137,6 +210,14 @@ impl TextureRender<'_> {
 
     /// Renders a frame and times its passes.
     pub fn render_with_stats(&self, camera: &Camera) -> Result<(Frame, FrameStats)> {
+        let (frame, _, stats) = self.render_layer(camera)?;
+        Ok((frame, stats))
+    }
+
+    /// Renders a frame, its per-pixel distance from the eye to the nearest surface met
+    /// (inner hit or shell entry; ∞ for background) for compositing several objects, and
+    /// its statistics.
+    pub fn render_layer(&self, camera: &Camera) -> Result<(Frame, Vec<f32>, FrameStats)> {
         let start = Instant::now();
         let rays = camera.rays()?;
         let (w, h) = (camera.width as usize, camera.height as usize);
@@ -178,14 +259,16 @@ impl TextureRender<'_> {
                 let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
                 match tr {
                     Traced::Background => Lookup::Background,
-                    Traced::Regular(sp) => {
+                    Traced::Regular(sp, sigma) => {
+                        let sigma = *sigma;
                         let base = self.base
                             * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0));
                         if self.untextured {
                             return Lookup::Plain(base);
                         }
                         if self.show_classes {
-                            let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sp.p));
+                            let tint =
+                                graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
                             return Lookup::Plain(
                                 Vec3::splat(0.1 + 0.45 * sp.n.dot(light).max(0.0)) * tint,
                             );
@@ -198,7 +281,6 @@ impl TextureRender<'_> {
                                 d = rotate_about(d, sp.n, a);
                             }
                         }
-                        let sigma = graft.map_or(1.0, |gr| gr.shell.scale.at(sp.p));
                         let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
                         else {
                             return Lookup::Plain(base);
@@ -216,8 +298,7 @@ impl TextureRender<'_> {
                         };
                         if self.show_classes {
                             return Lookup::Plain(
-                                Vec3::splat(0.9)
-                                    * scale_tint(gr.shell.scale, sh.p - sh.n * sh.height),
+                                Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
                             );
                         }
                         let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
@@ -288,7 +369,7 @@ impl TextureRender<'_> {
         for t in &traced {
             match t {
                 Traced::Background => stats.background += 1,
-                Traced::Regular(_) => stats.regular += 1,
+                Traced::Regular(..) => stats.regular += 1,
                 Traced::Silhouette(_) => stats.silhouette += 1,
             }
         }
@@ -297,7 +378,7 @@ impl TextureRender<'_> {
                 .iter()
                 .zip(&lookups)
                 .map(|(t, l)| match (t, l) {
-                    (Traced::Regular(sp), Lookup::Texel { .. }) => {
+                    (Traced::Regular(sp, _), Lookup::Texel { .. }) => {
                         let g = (sp.o * tiles).floor();
                         Some((g.x as i32, g.y as i32))
                     }
@@ -306,20 +387,51 @@ impl TextureRender<'_> {
                 .collect();
             stats.seam_ratio = seams::seam_visibility(frame.pixels(), &tile, w).map(|s| s.2);
         }
-        Ok((frame, stats))
+        let depth = traced
+            .par_iter()
+            .map(|t| match t {
+                Traced::Background => f32::INFINITY,
+                Traced::Regular(sp, _) => (sp.p - camera.eye).length(),
+                Traced::Silhouette(h) => (h.p - camera.eye).length(),
+            })
+            .collect();
+        Ok((frame, depth, stats))
     }
 
-    /// Pass 1 for one ray: Table 3.
+    /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
     fn trace(&self, ray: &Ray, graft: Option<&Graft>) -> Traced {
+        let pl = self.placement;
+        if pl.is_identity() {
+            return self.trace_object(ray, graft);
+        }
+        match self.trace_object(&pl.ray_to_object(ray), graft) {
+            Traced::Background => Traced::Background,
+            // The tiling frame's normal is unit (4.1): the texture's depth scales with the
+            // object only through σ.
+            Traced::Regular(sp, sigma) => Traced::Regular(pl.point_to_world(&sp), sigma * pl.scale),
+            Traced::Silhouette(h) => Traced::Silhouette(SilhouetteHit {
+                p: pl.position_to_world(h.p),
+                q: pl.position_to_world(h.q),
+                dpdu: pl.vector_to_world(h.dpdu),
+                dpdv: pl.vector_to_world(h.dpdv),
+                n: pl.rotate(h.n),
+                depth: h.depth * pl.scale,
+                height: h.height * pl.scale,
+                ..h
+            }),
+        }
+    }
+
+    fn trace_object(&self, ray: &Ray, graft: Option<&Graft>) -> Traced {
         let Some(g) = graft else {
             return match self.surface.hit(ray) {
-                Some(sp) => Traced::Regular(sp),
+                Some(sp) => Traced::Regular(sp, 1.0),
                 None => Traced::Background,
             };
         };
         let (entry, exit) = match g.shell.classify(self.surface, ray) {
             Classified::Background => return Traced::Background,
-            Classified::Regular(sp) => return Traced::Regular(sp),
+            Classified::Regular(sp) => return Traced::Regular(sp, g.shell.scale.at(sp.p)),
             Classified::Silhouette { entry, exit } => (entry, exit),
         };
         let len = ray.dir.length();
@@ -371,11 +483,11 @@ fn max_scale(m: crate::surface::ScaleMap) -> f32 {
 }
 
 /// Blue (small) → white (1) → red (large) for a varying scale map; white when constant.
-fn scale_tint(m: crate::surface::ScaleMap, p: Vec3) -> Vec3 {
+fn scale_tint(m: crate::surface::ScaleMap, sigma: f32) -> Vec3 {
     match m {
         crate::surface::ScaleMap::Constant => Vec3::ONE,
         crate::surface::ScaleMap::Noise { amount, .. } => {
-            let x = ((m.at(p) - 1.0) / (amount * 0.5).max(1e-6)).clamp(-1.0, 1.0);
+            let x = ((sigma - 1.0) / (amount * 0.5).max(1e-6)).clamp(-1.0, 1.0);
             if x < 0.0 {
                 Vec3::ONE.lerp(Vec3::new(0.15, 0.3, 1.0), -x)
             } else {

@@ -1,0 +1,1287 @@
+//! Scene files (TOML): one file describes a whole animated light-textured scene — light
+//! fields (procedural patches or files), surfaces with placements, light texture bindings
+//! with silhouettes, displacement stacks, the camera (fixed, keyed or an orbit), image size,
+//! frames, fps and outputs. The reference is `docs/scene-format.md`.
+//!
+//! Validation in the spirit of pbrt's: unknown keys, wrong types and out-of-range values are
+//! errors naming file, line, column and key, and every table of the file is checked — all
+//! their errors are reported together, not only the first. Relative paths resolve against
+//! the scene file's folder.
+
+pub mod render;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use glam::{Vec2, Vec3};
+use serde::Deserialize;
+
+use crate::animate::config::{line_col, locate, typed_table, warps_from_tables, Warps};
+use crate::animate::keyframe::{Interp, Keyed};
+use crate::author::request::{AuthorRequest, PatchKind};
+use crate::error::{Error, Result};
+use crate::frames::FrameRange;
+use crate::lightfield::{Camera, Counts, Filter};
+use crate::surface::ScaleMap;
+use crate::texture::{MuMode, MvMode, Placement};
+
+/// A parsed, validated scene.
+#[derive(Debug)]
+pub struct Scene {
+    /// The scene file (`<embedded>` names for built-in scenes).
+    pub path: PathBuf,
+    pub output: Output,
+    pub camera: CameraPath,
+    pub light: Vec3,
+    pub ambient: f32,
+    /// Linear background colour.
+    pub background: Vec3,
+    /// Light fields by name.
+    pub fields: BTreeMap<String, FieldSource>,
+    pub objects: Vec<Object>,
+    pub warps: Warps,
+}
+
+/// What to write.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Output {
+    pub folder: PathBuf,
+    pub width: u32,
+    pub height: u32,
+    pub frames: FrameRange,
+    pub fps: f32,
+    pub formats: Vec<Format>,
+    pub mode: Mode,
+}
+
+/// Output formats: per frame (PNG, EXR) or of the sequence (GIF, APNG, MP4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Png,
+    Exr,
+    Gif,
+    Apng,
+    Mp4,
+}
+
+impl Format {
+    pub fn per_frame(self) -> bool {
+        matches!(self, Format::Png | Format::Exr)
+    }
+}
+
+/// How objects are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    Textured,
+    Untextured,
+    Classes,
+}
+
+/// A light field of the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FieldSource {
+    /// Authored by lumitex (and cached by the hash of this description).
+    Author(AuthorRequest),
+    /// A file (`.lfz`, `.lif` or an image-grid folder).
+    File(PathBuf),
+}
+
+/// A light-textured object.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Object {
+    /// A built-in surface name or a mesh path (resolved).
+    pub surface: String,
+    pub placement: Placement,
+    /// Name of the light texture field.
+    pub texture: String,
+    pub tiles: Vec2,
+    /// Linear base colour.
+    pub base: Vec3,
+    pub seam_width: f32,
+    pub filter: Filter,
+    pub silhouette: Option<Silhouette>,
+}
+
+/// Silhouette grafting of an object (thesis 4.4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Silhouette {
+    pub shell: f32,
+    pub scale: ScaleMap,
+    pub edge: String,
+    pub edge_back: Option<String>,
+    pub mu: MuMode,
+    pub mv: MvMode,
+}
+
+/// The camera over time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CameraPath {
+    Keys {
+        eye: Keyed<Vec3>,
+        look_at: Keyed<Vec3>,
+        up: Vec3,
+        fov: Keyed<f32>,
+    },
+    /// Circling `centre` at `radius` and `height` above it, one turn per `period` seconds
+    /// (counter-clockwise seen from above), starting at angle `start` (radians, from +z).
+    Orbit {
+        centre: Vec3,
+        radius: f32,
+        height: f32,
+        period: f32,
+        start: f32,
+        up: Vec3,
+        fov: f32,
+    },
+}
+
+impl Scene {
+    /// The camera at `time` seconds.
+    pub fn camera_at(&self, time: f32) -> Camera {
+        let (eye, look_at, up, fov) = match &self.camera {
+            CameraPath::Keys {
+                eye,
+                look_at,
+                up,
+                fov,
+            } => (eye.at(time), look_at.at(time), *up, fov.at(time)),
+            CameraPath::Orbit {
+                centre,
+                radius,
+                height,
+                period,
+                start,
+                up,
+                fov,
+            } => {
+                let a = start + std::f32::consts::TAU * time / period;
+                (
+                    *centre + Vec3::new(radius * a.sin(), *height, radius * a.cos()),
+                    *centre,
+                    *up,
+                    *fov,
+                )
+            }
+        };
+        Camera {
+            eye,
+            look_at,
+            up,
+            fov_deg: fov,
+            width: self.output.width,
+            height: self.output.height,
+        }
+    }
+}
+
+/// Reads and validates a scene file.
+pub fn load(path: &Path) -> Result<Scene> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading", e))?;
+    let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
+    parse(path, &dir, &text)
+}
+
+// ---- The file's schema (serde), one struct per table ----
+
+#[derive(Deserialize, Debug, Default)]
+struct RawScene {
+    output: Option<toml::Spanned<toml::Table>>,
+    camera: Option<toml::Spanned<toml::Table>>,
+    light: Option<toml::Spanned<toml::Table>>,
+    #[serde(default)]
+    field: BTreeMap<String, toml::Spanned<toml::Table>>,
+    #[serde(default)]
+    object: Vec<toml::Spanned<toml::Table>>,
+    #[serde(default)]
+    warp: Vec<toml::Spanned<toml::Table>>,
+    #[serde(default)]
+    vortex: Vec<toml::Spanned<toml::Table>>,
+}
+
+const TOP_KEYS: &[&str] = &[
+    "output", "camera", "light", "field", "object", "warp", "vortex",
+];
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct OutputSpec {
+    folder: Option<String>,
+    #[serde(default = "default_size")]
+    size: [u32; 2],
+    #[serde(default = "default_frames")]
+    frames: String,
+    #[serde(default = "default_fps")]
+    fps: f32,
+    #[serde(default = "default_formats")]
+    formats: Vec<String>,
+    #[serde(default = "default_mode")]
+    mode: String,
+}
+
+fn default_size() -> [u32; 2] {
+    [320, 240]
+}
+fn default_frames() -> String {
+    "0..1".into()
+}
+fn default_fps() -> f32 {
+    24.0
+}
+fn default_formats() -> Vec<String> {
+    vec!["png".into()]
+}
+fn default_mode() -> String {
+    "textured".into()
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct CameraSpec {
+    eye: Option<[f32; 3]>,
+    #[serde(default)]
+    look_at: [f32; 3],
+    #[serde(default = "default_up")]
+    up: [f32; 3],
+    #[serde(default = "default_fov")]
+    fov: f32,
+    orbit: Option<OrbitSpec>,
+    keys: Option<Vec<CameraKey>>,
+    #[serde(default)]
+    interpolation: Option<String>,
+}
+
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f32 {
+    40.0
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct OrbitSpec {
+    #[serde(default)]
+    centre: [f32; 3],
+    radius: f32,
+    #[serde(default)]
+    height: f32,
+    period: f32,
+    #[serde(default)]
+    start: f32,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct CameraKey {
+    time: f32,
+    eye: [f32; 3],
+    look_at: Option<[f32; 3]>,
+    fov: Option<f32>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct LightSpec {
+    #[serde(default = "default_light")]
+    direction: [f32; 3],
+    #[serde(default = "default_ambient")]
+    ambient: f32,
+    #[serde(default)]
+    background: [f32; 3],
+}
+
+fn default_light() -> [f32; 3] {
+    [0.4, 0.8, 0.5]
+}
+fn default_ambient() -> f32 {
+    0.35
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct FieldSpec {
+    patch: Option<String>,
+    file: Option<String>,
+    res: Option<String>,
+    spp: Option<u32>,
+    height: Option<f32>,
+    shadows: Option<bool>,
+    crop: Option<f32>,
+    seed: Option<u64>,
+    #[serde(default)]
+    set: toml::Table,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct ObjectSpec {
+    surface: String,
+    #[serde(default)]
+    translate: [f32; 3],
+    #[serde(default = "one")]
+    scale: f32,
+    /// Degrees about +y.
+    #[serde(default)]
+    rotate_y: f32,
+    texture: String,
+    #[serde(default = "default_tiles")]
+    tiles: [f32; 2],
+    #[serde(default = "default_base")]
+    base: [f32; 3],
+    #[serde(default)]
+    seam_width: f32,
+    #[serde(default = "default_filter")]
+    filter: String,
+    silhouette: Option<SilhouetteSpec>,
+}
+
+fn one() -> f32 {
+    1.0
+}
+fn default_tiles() -> [f32; 2] {
+    [8.0, 6.0]
+}
+fn default_base() -> [f32; 3] {
+    [0.24, 0.14, 0.07]
+}
+fn default_filter() -> String {
+    "quadrilinear".into()
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct SilhouetteSpec {
+    shell: f32,
+    edge: String,
+    edge_back: Option<String>,
+    mu: Option<String>,
+    #[serde(default = "default_mv")]
+    mv: String,
+    scale: Option<String>,
+}
+
+fn default_mv() -> String {
+    "height".into()
+}
+
+/// Errors of one file, each located.
+struct Errors<'a> {
+    path: &'a Path,
+    text: &'a str,
+    list: Vec<String>,
+}
+
+impl Errors<'_> {
+    /// Records an error at byte `span` for `key`.
+    fn at(&mut self, span: std::ops::Range<usize>, key: &str, msg: impl std::fmt::Display) {
+        let (line, col) = self.find(span, key);
+        self.list
+            .push(format!("line {line}, column {col}: {key}: {msg}"));
+    }
+
+    /// Where `key` (its last path component, else its parents') is assigned inside the
+    /// table starting at `span` — inline tables included — else the table's start.
+    fn find(&self, span: std::ops::Range<usize>, key: &str) -> (usize, usize) {
+        let start = span.start.min(self.text.len());
+        // The table runs to the next header line.
+        let body = &self.text[start..];
+        let end = body
+            .match_indices("\n[")
+            .map(|(i, _)| i)
+            .find(|&i| start + i >= span.end)
+            .map_or(self.text.len(), |i| start + i);
+        let region = &self.text[start..end];
+        for part in key.rsplit('.') {
+            let name = part.split('[').next().unwrap_or(part);
+            if name.is_empty() {
+                continue;
+            }
+            let mut from = 0;
+            while let Some(i) = region[from..].find(name) {
+                let at = from + i;
+                let before_ok = at == 0
+                    || !region[..at]
+                        .chars()
+                        .next_back()
+                        .is_some_and(|c| c.is_alphanumeric() || c == '_');
+                let after = region[at + name.len()..].trim_start();
+                if before_ok && after.starts_with('=') {
+                    return line_col(self.text, start + at);
+                }
+                from = at + name.len();
+            }
+        }
+        locate(self.text, span, key.rsplit('.').next().unwrap_or(key))
+    }
+    /// Records an `Error` from a typed table or a builder.
+    fn err(&mut self, e: Error) {
+        self.list.push(match e {
+            Error::Format { field, message, .. } => format!("{field}: {message}"),
+            e => e.to_string(),
+        });
+    }
+}
+
+fn typed<T: serde::de::DeserializeOwned>(
+    errs: &mut Errors,
+    what: &str,
+    t: &toml::Spanned<toml::Table>,
+) -> Option<T> {
+    match typed_table(errs.path, errs.text, what, t.span(), t.get_ref().clone()) {
+        Ok(v) => Some(v),
+        Err(e) => {
+            errs.err(e);
+            None
+        }
+    }
+}
+
+fn finite3(v: [f32; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn colour(errs: &mut Errors, span: std::ops::Range<usize>, key: &str, c: [f32; 3]) -> Vec3 {
+    if !c.iter().all(|x| x.is_finite() && (0.0..=1.0).contains(x)) {
+        errs.at(span, key, format!("{c:?} must be sRGB values in [0, 1]"));
+        return Vec3::ZERO;
+    }
+    Vec3::from(c).map(crate::color::srgb_to_linear)
+}
+
+/// Parses scene text; `dir` is the folder relative paths resolve against.
+pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
+    let mut errs = Errors {
+        path,
+        text,
+        list: Vec::new(),
+    };
+    // The document itself, and its top-level keys (all of them checked).
+    let top: toml::Table = toml::from_str(text).map_err(|e| {
+        let (line, col) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+        Error::format(
+            path,
+            format!("line {line}, column {col}"),
+            e.message().to_string(),
+        )
+    })?;
+    for k in top.keys() {
+        if !TOP_KEYS.contains(&k.as_str()) {
+            let at = text
+                .find(&format!("[{k}"))
+                .or_else(|| text.find(k.as_str()))
+                .unwrap_or(0);
+            errs.at(
+                at..at,
+                k,
+                format!("unknown table (expected one of {})", TOP_KEYS.join(", ")),
+            );
+        }
+    }
+    let raw: RawScene = toml::from_str(text).map_err(|e| {
+        let (line, col) = e.span().map(|s| line_col(text, s.start)).unwrap_or((0, 0));
+        Error::format(
+            path,
+            format!("line {line}, column {col}"),
+            e.message().to_string(),
+        )
+    })?;
+
+    let output = output(&mut errs, dir, &raw.output);
+    let camera = camera(&mut errs, &raw.camera);
+    let (light, ambient, background) = match &raw.light {
+        None => (Vec3::from(default_light()), default_ambient(), Vec3::ZERO),
+        Some(t) => match typed::<LightSpec>(&mut errs, "light", t) {
+            None => (Vec3::Y, 0.0, Vec3::ZERO),
+            Some(l) => {
+                let d = Vec3::from(l.direction);
+                if !(d.is_finite() && d.length() > 0.0) {
+                    errs.at(t.span(), "light.direction", "must be a non-zero direction");
+                }
+                if !(0.0..=1.0).contains(&l.ambient) {
+                    errs.at(
+                        t.span(),
+                        "light.ambient",
+                        format!("{} is outside [0, 1]", l.ambient),
+                    );
+                }
+                let bg = colour(&mut errs, t.span(), "light.background", l.background);
+                (d, l.ambient, bg)
+            }
+        },
+    };
+    let mut fields = BTreeMap::new();
+    for (name, t) in &raw.field {
+        if let Some(f) = field(&mut errs, dir, name, t) {
+            fields.insert(name.clone(), f);
+        }
+    }
+    if raw.object.is_empty() {
+        errs.list
+            .push("object: a scene needs at least one [[object]]".into());
+    }
+    let mut objects = Vec::new();
+    for (i, t) in raw.object.iter().enumerate() {
+        if let Some(o) = object(&mut errs, dir, i, t, &fields, &raw.field) {
+            objects.push(o);
+        }
+    }
+    let warps = match warps_from_tables(path, text, &raw.warp, &raw.vortex) {
+        Ok(w) => w,
+        Err(e) => {
+            errs.err(e);
+            Warps {
+                field: Default::default(),
+                vortex: Default::default(),
+            }
+        }
+    };
+    match errs.list.len() {
+        0 => Ok(Scene {
+            path: path.to_path_buf(),
+            output: output.unwrap_or_else(|| unreachable_output(dir)),
+            camera: camera.unwrap_or(CameraPath::Orbit {
+                centre: Vec3::ZERO,
+                radius: 1.0,
+                height: 0.0,
+                period: 1.0,
+                start: 0.0,
+                up: Vec3::Y,
+                fov: 40.0,
+            }),
+            light,
+            ambient,
+            background,
+            fields,
+            objects,
+            warps,
+        }),
+        1 => Err(Error::format(path, "scene", errs.list.remove(0))),
+        n => Err(Error::format(
+            path,
+            format!("{n} errors"),
+            format!("\n  {}", errs.list.join("\n  ")),
+        )),
+    }
+}
+
+/// Only reached when the output table failed, which is an error: a placeholder.
+fn unreachable_output(dir: &Path) -> Output {
+    Output {
+        folder: dir.join("out"),
+        width: 1,
+        height: 1,
+        frames: FrameRange { start: 0, end: 1 },
+        fps: 24.0,
+        formats: vec![Format::Png],
+        mode: Mode::Textured,
+    }
+}
+
+fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>) -> Option<Output> {
+    let empty = toml::Spanned::new(0..0, toml::Table::new());
+    let t = t.as_ref().unwrap_or(&empty);
+    let o: OutputSpec = typed(errs, "output", t)?;
+    let sp = t.span();
+    let mut ok = true;
+    for (k, v) in [("width", o.size[0]), ("height", o.size[1])] {
+        if !(1..=16384).contains(&v) {
+            errs.at(
+                sp.clone(),
+                "output.size",
+                format!("{k} {v} is outside 1..=16384"),
+            );
+            ok = false;
+        }
+    }
+    let frames = match o.frames.parse::<FrameRange>() {
+        Ok(f) => f,
+        Err(e) => {
+            errs.at(sp.clone(), "output.frames", e);
+            ok = false;
+            FrameRange { start: 0, end: 1 }
+        }
+    };
+    if !(o.fps.is_finite() && o.fps > 0.0 && o.fps <= 1000.0) {
+        errs.at(
+            sp.clone(),
+            "output.fps",
+            format!("{} is outside (0, 1000]", o.fps),
+        );
+        ok = false;
+    }
+    let mut formats = Vec::new();
+    for f in &o.formats {
+        formats.push(match f.as_str() {
+            "png" => Format::Png,
+            "exr" => Format::Exr,
+            "gif" => Format::Gif,
+            "apng" => Format::Apng,
+            "mp4" => Format::Mp4,
+            _ => {
+                errs.at(
+                    sp.clone(),
+                    "output.formats",
+                    format!("unknown format '{f}' (png, exr, gif, apng, mp4)"),
+                );
+                ok = false;
+                continue;
+            }
+        });
+    }
+    if formats.contains(&Format::Mp4) && !formats.contains(&Format::Png) {
+        errs.at(
+            sp.clone(),
+            "output.formats",
+            "mp4 is encoded from the PNG frames: add \"png\"",
+        );
+        ok = false;
+    }
+    let mode = match o.mode.as_str() {
+        "textured" => Mode::Textured,
+        "untextured" => Mode::Untextured,
+        "classes" => Mode::Classes,
+        m => {
+            errs.at(
+                sp.clone(),
+                "output.mode",
+                format!("unknown mode '{m}' (textured, untextured, classes)"),
+            );
+            ok = false;
+            Mode::Textured
+        }
+    };
+    let folder = match &o.folder {
+        Some(f) => dir.join(f),
+        None => dir.join("out"),
+    };
+    ok.then_some(Output {
+        folder,
+        width: o.size[0],
+        height: o.size[1],
+        frames,
+        fps: o.fps,
+        formats,
+        mode,
+    })
+}
+
+fn camera(errs: &mut Errors, t: &Option<toml::Spanned<toml::Table>>) -> Option<CameraPath> {
+    let Some(t) = t else {
+        errs.list.push(
+            "camera: the scene needs a [camera] table (eye, look_at; or orbit; or keys)".into(),
+        );
+        return None;
+    };
+    let c: CameraSpec = typed(errs, "camera", t)?;
+    let sp = t.span();
+    let up = Vec3::from(c.up);
+    if !(finite3(c.up) && up.length() > 0.0) {
+        errs.at(sp.clone(), "camera.up", "must be a non-zero direction");
+        return None;
+    }
+    let fov_ok = |f: f32| f.is_finite() && f > 0.0 && f < 180.0;
+    if !fov_ok(c.fov) {
+        errs.at(
+            sp.clone(),
+            "camera.fov",
+            format!("{} is outside (0, 180)", c.fov),
+        );
+        return None;
+    }
+    let interp = match c.interpolation.as_deref() {
+        None | Some("linear") => Interp::Linear,
+        Some("smooth") => Interp::Smooth,
+        Some(x) => {
+            errs.at(
+                sp.clone(),
+                "camera.interpolation",
+                format!("'{x}' is not linear or smooth"),
+            );
+            return None;
+        }
+    };
+    match (c.eye, c.orbit, c.keys) {
+        (Some(eye), None, None) => {
+            if !finite3(eye) || !finite3(c.look_at) || Vec3::from(eye) == Vec3::from(c.look_at) {
+                errs.at(sp, "camera.eye", "eye and look_at must be finite and apart");
+                return None;
+            }
+            Some(CameraPath::Keys {
+                eye: Keyed::constant(Vec3::from(eye)),
+                look_at: Keyed::constant(Vec3::from(c.look_at)),
+                up,
+                fov: Keyed::constant(c.fov),
+            })
+        }
+        (None, Some(o), None) => {
+            if !(o.radius.is_finite() && o.radius > 0.0) {
+                errs.at(
+                    sp,
+                    "camera.orbit.radius",
+                    format!("{} must be positive", o.radius),
+                );
+                return None;
+            }
+            if !(o.period.is_finite() && o.period != 0.0) {
+                errs.at(
+                    sp,
+                    "camera.orbit.period",
+                    "must be non-zero seconds per turn",
+                );
+                return None;
+            }
+            if !finite3(o.centre) || !o.height.is_finite() || !o.start.is_finite() {
+                errs.at(
+                    sp,
+                    "camera.orbit",
+                    "centre, height and start must be finite",
+                );
+                return None;
+            }
+            Some(CameraPath::Orbit {
+                centre: Vec3::from(o.centre),
+                radius: o.radius,
+                height: o.height,
+                period: o.period,
+                start: o.start.to_radians(),
+                up,
+                fov: c.fov,
+            })
+        }
+        (None, None, Some(keys)) if !keys.is_empty() => {
+            let mut eye = Vec::new();
+            let mut look = Vec::new();
+            let mut fov = Vec::new();
+            for (i, k) in keys.iter().enumerate() {
+                let la = k.look_at.unwrap_or(c.look_at);
+                let f = k.fov.unwrap_or(c.fov);
+                if !k.time.is_finite() || !finite3(k.eye) || !finite3(la) || !fov_ok(f) {
+                    errs.at(
+                        sp.clone(),
+                        &format!("camera.keys[{i}]"),
+                        "time, eye, look_at must be finite and fov in (0, 180)",
+                    );
+                    return None;
+                }
+                eye.push((k.time, Vec3::from(k.eye)));
+                look.push((k.time, Vec3::from(la)));
+                fov.push((k.time, f));
+            }
+            let keyed = |v| Keyed::new(v, interp);
+            match (keyed(eye), keyed(look), Keyed::new(fov, interp)) {
+                (Ok(eye), Ok(look_at), Ok(fov)) => Some(CameraPath::Keys {
+                    eye,
+                    look_at,
+                    up,
+                    fov,
+                }),
+                (Err(e), ..) | (_, Err(e), _) | (.., Err(e)) => {
+                    errs.at(sp, "camera.keys", e);
+                    None
+                }
+            }
+        }
+        _ => {
+            errs.at(
+                sp,
+                "camera",
+                "give exactly one of eye (with look_at), orbit = { … } or keys = [ … ]",
+            );
+            None
+        }
+    }
+}
+
+/// A `set` value as the `--set` text lumitex's patch parameters take.
+fn set_text(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        toml::Value::Boolean(b) => Some(b.to_string()),
+        toml::Value::Array(a) => a
+            .iter()
+            .map(set_text)
+            .collect::<Option<Vec<_>>>()
+            .map(|v| v.join(",")),
+        _ => None,
+    }
+}
+
+fn field(
+    errs: &mut Errors,
+    dir: &Path,
+    name: &str,
+    t: &toml::Spanned<toml::Table>,
+) -> Option<FieldSource> {
+    let what = format!("field.{name}");
+    let f: FieldSpec = typed(errs, &what, t)?;
+    let sp = t.span();
+    match (&f.patch, &f.file) {
+        (Some(_), Some(_)) | (None, None) => {
+            errs.at(
+                sp,
+                &what,
+                "give exactly one of patch = \"fur|wicker|grass|fur-edge\" or file = \"…\"",
+            );
+            None
+        }
+        (None, Some(file)) => {
+            if f.res.is_some() || f.spp.is_some() || f.height.is_some() || !f.set.is_empty() {
+                errs.at(
+                    sp,
+                    &what,
+                    "res, spp, height and set are for authored patches, not files",
+                );
+                return None;
+            }
+            Some(FieldSource::File(dir.join(file)))
+        }
+        (Some(patch), None) => {
+            let kind = match PatchKind::named(patch) {
+                Ok(k) => k,
+                Err(e) => {
+                    errs.at(sp, &format!("{what}.patch"), e);
+                    return None;
+                }
+            };
+            let mut req = AuthorRequest::new(kind);
+            let mut ok = true;
+            if let Some(r) = &f.res {
+                let v: Vec<u32> = r.split('x').filter_map(|x| x.trim().parse().ok()).collect();
+                if v.len() != 4 || v.iter().any(|&x| x == 0 || x > 4096) {
+                    errs.at(
+                        sp.clone(),
+                        &format!("{what}.res"),
+                        format!("'{r}' is not UxVxSxT (each 1..=4096)"),
+                    );
+                    ok = false;
+                } else {
+                    req.counts = Counts::new(v[0], v[1], v[2], v[3]);
+                }
+            }
+            if let Some(spp) = f.spp {
+                if !(1..=16).contains(&spp) {
+                    errs.at(
+                        sp.clone(),
+                        &format!("{what}.spp"),
+                        format!("{spp} is outside 1..=16"),
+                    );
+                    ok = false;
+                }
+                req.spp = spp;
+            }
+            if let Some(h) = f.height {
+                if !(h.is_finite() && h > 0.0 && h <= 100.0) {
+                    errs.at(
+                        sp.clone(),
+                        &format!("{what}.height"),
+                        format!("{h} is outside (0, 100]"),
+                    );
+                    ok = false;
+                }
+                req.height = h;
+            }
+            if let Some(c) = f.crop {
+                if !(0.0..0.5).contains(&c) {
+                    errs.at(
+                        sp.clone(),
+                        &format!("{what}.crop"),
+                        format!("{c} is outside [0, 0.5)"),
+                    );
+                    ok = false;
+                }
+                req.crop = c;
+            }
+            if let Some(s) = f.shadows {
+                req.lighting.shadows = s;
+            }
+            if let Some(s) = f.seed {
+                req.seed = s;
+            }
+            for (k, v) in &f.set {
+                let key = format!("{what}.set.{k}");
+                match set_text(v) {
+                    None => {
+                        errs.at(
+                            sp.clone(),
+                            &key,
+                            "must be a number, string, boolean or array of them",
+                        );
+                        ok = false;
+                    }
+                    Some(text) => {
+                        if let Err(e) = req.patch.set(k, &text) {
+                            errs.at(sp.clone(), &key, e);
+                            ok = false;
+                        }
+                    }
+                }
+            }
+            ok.then_some(FieldSource::Author(req))
+        }
+    }
+}
+
+fn object(
+    errs: &mut Errors,
+    dir: &Path,
+    i: usize,
+    t: &toml::Spanned<toml::Table>,
+    fields: &BTreeMap<String, FieldSource>,
+    declared: &BTreeMap<String, toml::Spanned<toml::Table>>,
+) -> Option<Object> {
+    let what = format!("object[{i}]");
+    let o: ObjectSpec = typed(errs, &what, t)?;
+    let sp = t.span();
+    let mut ok = true;
+    let builtin = ["teapot", "hat", "sphere", "torus", "plane", "sheet"];
+    let surface = if builtin.contains(&o.surface.as_str()) {
+        o.surface.clone()
+    } else if o.surface.contains('.') {
+        let p = dir.join(&o.surface);
+        if !p.is_file() {
+            errs.at(
+                sp.clone(),
+                &format!("{what}.surface"),
+                format!("mesh file {} does not exist", p.display()),
+            );
+            ok = false;
+        }
+        p.display().to_string()
+    } else {
+        errs.at(
+            sp.clone(),
+            &format!("{what}.surface"),
+            format!(
+                "unknown surface '{}' ({}, or a mesh file)",
+                o.surface,
+                builtin.join(", ")
+            ),
+        );
+        ok = false;
+        o.surface.clone()
+    };
+    if !(finite3(o.translate) && o.scale.is_finite() && o.scale > 0.0 && o.rotate_y.is_finite()) {
+        errs.at(
+            sp.clone(),
+            &format!("{what}.scale"),
+            "translate, rotate_y must be finite and scale positive",
+        );
+        ok = false;
+    }
+    let field_ref = |key: &str, name: &str, edge: bool, errs: &mut Errors| {
+        match fields.get(name) {
+            Some(FieldSource::Author(r))
+                if edge != matches!(r.patch, PatchKind::FurEdge { .. }) =>
+            {
+                errs.at(
+                    sp.clone(),
+                    key,
+                    if edge {
+                        format!("field '{name}' is not an edge light field (patch = \"fur-edge\")")
+                    } else {
+                        format!("field '{name}' is an edge light field, not a light texture")
+                    },
+                );
+                false
+            }
+            Some(_) => true,
+            // Declared but invalid: its own error is reported.
+            None if declared.contains_key(name) => false,
+            None => {
+                errs.at(
+                    sp.clone(),
+                    key,
+                    format!("no field named '{name}' (declare it as [field.{name}])"),
+                );
+                false
+            }
+        }
+    };
+    ok &= field_ref(&format!("{what}.texture"), &o.texture, false, errs);
+    if !o
+        .tiles
+        .iter()
+        .all(|x| x.is_finite() && *x > 0.0 && *x <= 1e4)
+    {
+        errs.at(
+            sp.clone(),
+            &format!("{what}.tiles"),
+            format!("{:?} must be positive", o.tiles),
+        );
+        ok = false;
+    }
+    if !(o.seam_width.is_finite() && (0.0..=0.5).contains(&o.seam_width)) {
+        errs.at(
+            sp.clone(),
+            &format!("{what}.seam_width"),
+            format!("{} is outside [0, 0.5]", o.seam_width),
+        );
+        ok = false;
+    }
+    let filter = match o.filter.parse::<Filter>() {
+        Ok(f) => f,
+        Err(e) => {
+            errs.at(sp.clone(), &format!("{what}.filter"), e);
+            ok = false;
+            Filter::Quadrilinear
+        }
+    };
+    let base = colour(errs, sp.clone(), &format!("{what}.base"), o.base);
+    let silhouette = match &o.silhouette {
+        None => None,
+        Some(s) => {
+            let key = |k: &str| format!("{what}.silhouette.{k}");
+            if !(s.shell.is_finite() && s.shell > 0.0 && s.shell <= 1e3) {
+                errs.at(
+                    sp.clone(),
+                    &key("shell"),
+                    format!("{} is outside (0, 1000]", s.shell),
+                );
+                ok = false;
+            }
+            ok &= field_ref(&key("edge"), &s.edge, true, errs);
+            if let Some(b) = &s.edge_back {
+                ok &= field_ref(&key("edge_back"), b, true, errs);
+            }
+            let mu = match &s.mu {
+                None => MuMode::Sum(o.tiles[0], o.tiles[1]),
+                Some(m) => MuMode::parse(m).unwrap_or_else(|e| {
+                    errs.at(sp.clone(), &key("mu"), e);
+                    ok = false;
+                    MuMode::U(1.0)
+                }),
+            };
+            let mv = match s.mv.split_once(':') {
+                None if s.mv == "height" => MvMode::Height,
+                None if s.mv == "chord" => MvMode::Chord(None),
+                Some(("chord", r)) => match r.parse::<f32>() {
+                    Ok(r) if r.is_finite() && r > 0.0 => MvMode::Chord(Some(r)),
+                    _ => {
+                        errs.at(
+                            sp.clone(),
+                            &key("mv"),
+                            format!("'{}' is not height, chord or chord:R", s.mv),
+                        );
+                        ok = false;
+                        MvMode::Height
+                    }
+                },
+                _ => {
+                    errs.at(
+                        sp.clone(),
+                        &key("mv"),
+                        format!("'{}' is not height, chord or chord:R", s.mv),
+                    );
+                    ok = false;
+                    MvMode::Height
+                }
+            };
+            let scale = match &s.scale {
+                None => ScaleMap::Constant,
+                Some(text) => match parse_scale(text) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        errs.at(sp.clone(), &key("scale"), e);
+                        ok = false;
+                        ScaleMap::Constant
+                    }
+                },
+            };
+            Some(Silhouette {
+                shell: s.shell,
+                scale,
+                edge: s.edge.clone(),
+                edge_back: s.edge_back.clone(),
+                mu,
+                mv,
+            })
+        }
+    };
+    ok.then(|| Object {
+        surface,
+        placement: Placement {
+            translate: Vec3::from(o.translate),
+            scale: o.scale,
+            rotate_y: o.rotate_y.to_radians(),
+        },
+        texture: o.texture.clone(),
+        tiles: Vec2::new(o.tiles[0], o.tiles[1]),
+        base,
+        seam_width: o.seam_width,
+        filter,
+        silhouette,
+    })
+}
+
+/// `noise:AMOUNT,FREQUENCY[,SEED]` (the `--scale` of `lumitex texture`).
+pub fn parse_scale(s: &str) -> Result<ScaleMap> {
+    let bad = || {
+        Error::param(
+            "scale",
+            format!("'{s}' is not noise:AMOUNT,FREQUENCY[,SEED]"),
+        )
+    };
+    let rest = s.strip_prefix("noise:").ok_or_else(bad)?;
+    let v: Vec<&str> = rest.split(',').collect();
+    if !(2..=3).contains(&v.len()) {
+        return Err(bad());
+    }
+    let amount: f32 = v[0].trim().parse().map_err(|_| bad())?;
+    let frequency: f32 = v[1].trim().parse().map_err(|_| bad())?;
+    let seed: u64 = match v.get(2) {
+        Some(x) => x.trim().parse().map_err(|_| bad())?,
+        None => 1,
+    };
+    let m = ScaleMap::Noise {
+        amount,
+        frequency,
+        seed,
+    };
+    m.check()?;
+    Ok(m)
+}
+
+/// A stable 64-bit FNV-1a hash (cache keys: the same description gives the same name on
+/// every machine and run).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// The cache key of an authored field: its full description and the `.lfz` format version.
+pub fn cache_key(req: &AuthorRequest) -> u64 {
+    fnv1a(
+        format!(
+            "lumitex-author v{} lfz {}.{} {:?}",
+            env!("CARGO_PKG_VERSION"),
+            crate::lightfield::container::VERSION_MAJOR,
+            crate::lightfield::container::VERSION_MINOR,
+            req
+        )
+        .as_bytes(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[output]
+size = [64, 48]
+frames = "0..4"
+formats = ["png", "gif"]
+
+[camera]
+eye = [5, 4.5, 8.5]
+look_at = [0.2, 1.3, 0]
+
+[field.fur]
+patch = "fur"
+res = "16x16x4x4"
+set = { density = 20, tip = [0.9, 0.8, 0.6] }
+
+[field.edge]
+patch = "fur-edge"
+res = "16x8x4x4"
+
+[[object]]
+surface = "teapot"
+texture = "fur"
+silhouette = { shell = 0.18, edge = "edge" }
+
+[[warp]]
+kind = "wind"
+amplitude = 0.1
+"#;
+
+    #[test]
+    fn a_good_scene_parses_with_defaults_and_resolved_paths() {
+        let s = parse(Path::new("s.toml"), Path::new("/scenes"), GOOD).unwrap();
+        assert_eq!(s.output.folder, Path::new("/scenes/out"));
+        assert_eq!(
+            (s.output.width, s.output.height, s.output.frames.len()),
+            (64, 48, 4)
+        );
+        assert_eq!(s.output.formats, vec![Format::Png, Format::Gif]);
+        assert_eq!(s.objects[0].tiles, Vec2::new(8.0, 6.0));
+        assert_eq!(
+            s.objects[0].silhouette.as_ref().unwrap().mu,
+            MuMode::Sum(8.0, 6.0)
+        );
+        assert_eq!(s.warps.field.0.len(), 1);
+        let FieldSource::Author(r) = &s.fields["fur"] else {
+            panic!()
+        };
+        assert_eq!(r.counts, Counts::new(16, 16, 4, 4));
+        assert!(format!("{:?}", r.patch).contains("density: 20"));
+        assert_eq!(s.camera_at(3.0).eye, Vec3::new(5.0, 4.5, 8.5));
+    }
+
+    #[test]
+    fn every_error_is_reported_with_its_line() {
+        let bad = GOOD
+            .replace("frames = \"0..4\"", "frames = \"4..1\"")
+            .replace("set = { density = 20,", "set = { densty = 20,")
+            .replace("surface = \"teapot\"", "surface = \"duck\"\ntiles = [0, 1]")
+            + "\n[lights]\nx = 1\n";
+        let e = parse(Path::new("s.toml"), Path::new("."), &bad)
+            .unwrap_err()
+            .to_string();
+        for want in [
+            "5 errors",
+            "line 4, column 1: output.frames",
+            "line 14, column 9: field.fur.set.densty",
+            "line 21, column 1: object[0].surface",
+            "output.frames",
+            "field.fur.set.densty",
+            "object[0].surface",
+            "object[0].tiles",
+            "lights",
+            "s.toml",
+        ] {
+            assert!(e.contains(want), "missing {want} in:\n{e}");
+        }
+    }
+
+    #[test]
+    fn cameras_orbit_and_keys() {
+        let orbit = GOOD.replace(
+            "eye = [5, 4.5, 8.5]\nlook_at = [0.2, 1.3, 0]",
+            "orbit = { centre = [0, 1, 0], radius = 8, height = 3, period = 4 }",
+        );
+        let s = parse(Path::new("s.toml"), Path::new("."), &orbit).unwrap();
+        let a = s.camera_at(0.0).eye;
+        let b = s.camera_at(1.0).eye;
+        assert!((a - Vec3::new(0.0, 4.0, 8.0)).length() < 1e-5, "{a}");
+        assert!((b - Vec3::new(8.0, 4.0, 0.0)).length() < 1e-4, "{b}");
+        let keys = GOOD.replace(
+            "eye = [5, 4.5, 8.5]\nlook_at = [0.2, 1.3, 0]",
+            "keys = [ { time = 0, eye = [0, 0, 5] }, { time = 2, eye = [0, 0, 9], fov = 20 } ]",
+        );
+        let s = parse(Path::new("s.toml"), Path::new("."), &keys).unwrap();
+        let c = s.camera_at(1.0);
+        assert!((c.eye.z - 7.0).abs() < 1e-5 && (c.fov_deg - 30.0).abs() < 1e-4);
+        let both = GOOD.replace("[camera]", "[camera]\norbit = { radius = 1, period = 1 }");
+        assert!(parse(Path::new("s.toml"), Path::new("."), &both).is_err());
+    }
+
+    #[test]
+    fn cache_keys_follow_the_description() {
+        let s = parse(Path::new("s.toml"), Path::new("."), GOOD).unwrap();
+        let FieldSource::Author(r) = &s.fields["fur"] else {
+            panic!()
+        };
+        let mut r2 = r.clone();
+        assert_eq!(cache_key(r), cache_key(&r2));
+        r2.patch.set("density", "21").unwrap();
+        assert_ne!(cache_key(r), cache_key(&r2));
+    }
+}

@@ -1,0 +1,431 @@
+//! Rendering a scene's frames (`lumitex render`): authored light fields are cached by the
+//! hash of their description, every frame is an independent output file written under a
+//! temporary name and renamed, a frame range can be split into shards for a render farm
+//! (frames I, I+N, … of the range), and `resume` skips frames already written whole.
+//! Several objects are composited by distance per pixel (front to back, premultiplied).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec4;
+use rayon::prelude::*;
+
+use super::{cache_key, FieldSource, Format, Mode, Scene};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::lightfield::{self, LightField};
+use crate::surface::{Shell, Surface};
+use crate::texture::{FrameStats, Graft, LightTexture, TextureRender};
+
+/// How to render.
+#[derive(Clone, Debug, Default)]
+pub struct RenderOptions {
+    /// Overrides the scene's output folder.
+    pub output: Option<PathBuf>,
+    /// Overrides the scene's frame range.
+    pub frames: Option<crate::frames::FrameRange>,
+    /// (I, N): render frames I−1, I−1+N, … of the range (1-based I, as farm job arrays count).
+    pub shard: Option<(u32, u32)>,
+    pub resume: bool,
+    /// Cache folder (default: `cache/` in the output folder); `no_cache` re-authors.
+    pub cache: Option<PathBuf>,
+    pub no_cache: bool,
+    /// Quick look: a quarter of the size, fields at most 32×32×4×4, one ray per sample.
+    pub preview: bool,
+}
+
+/// What happened, for progress displays and logs.
+#[derive(Debug)]
+pub enum Event<'a> {
+    /// A field is being authored (`cached` = read from the cache instead) or loaded.
+    Field {
+        name: &'a str,
+        cached: bool,
+        path: &'a Path,
+    },
+    /// Frames to render in this run (after sharding and resuming).
+    Plan {
+        frames: usize,
+        skipped: usize,
+    },
+    Frame {
+        frame: u32,
+        stats: &'a FrameStats,
+        files: &'a [PathBuf],
+    },
+    Wrote(&'a Path),
+}
+
+/// A scene with its fields, surfaces and shells ready.
+pub struct Prepared<'s> {
+    pub scene: &'s Scene,
+    fields: BTreeMap<String, LightField>,
+    surfaces: Vec<Surface>,
+    shells: Vec<Option<Shell>>,
+    pub folder: PathBuf,
+    width: u32,
+    height: u32,
+}
+
+/// Authors (or reads from the cache) and loads every field, builds surfaces and shells.
+pub fn prepare<'s>(
+    scene: &'s Scene,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+) -> Result<Prepared<'s>> {
+    let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
+    crate::output::create_dir(&folder)?;
+    let cache = opts.cache.clone().unwrap_or(folder.join("cache"));
+    let mut fields = BTreeMap::new();
+    for (name, src) in &scene.fields {
+        let lf = match src {
+            FieldSource::File(p) => {
+                report(Event::Field {
+                    name,
+                    cached: false,
+                    path: p,
+                });
+                lightfield::load(p)?
+            }
+            FieldSource::Author(req) => {
+                let mut req = req.clone();
+                if opts.preview {
+                    let c = req.counts;
+                    req.counts = crate::lightfield::Counts::new(
+                        c.nu.min(32),
+                        c.nv.min(32),
+                        c.ns.min(4),
+                        c.nt.min(4),
+                    );
+                    req.spp = 1;
+                }
+                let path = cache.join(format!("{name}-{:016x}.lfz", cache_key(&req)));
+                if !opts.no_cache && path.is_file() {
+                    report(Event::Field {
+                        name,
+                        cached: true,
+                        path: &path,
+                    });
+                    lightfield::load(&path)?
+                } else {
+                    report(Event::Field {
+                        name,
+                        cached: false,
+                        path: &path,
+                    });
+                    let lf = crate::author::request::author(&req, None)?;
+                    crate::output::create_dir(&cache)?;
+                    lightfield::save(&path, &lf)?;
+                    lf
+                }
+            }
+        };
+        if lf.slabs.is_empty() {
+            return Err(Error::param(name.as_str(), "the light field has no slab"));
+        }
+        lf.slabs[0].prepare();
+        fields.insert(name.clone(), lf);
+    }
+    let mut surfaces = Vec::new();
+    let mut shells = Vec::new();
+    for o in &scene.objects {
+        let s = Surface::named(&o.surface)?;
+        let sh = match &o.silhouette {
+            Some(g) => Some(s.shell(g.shell, g.scale)?),
+            None => None,
+        };
+        // Fail now, naming the field, if a binding does not fit its slab.
+        LightTexture::new(&fields[&o.texture].slabs[0], o.tiles)
+            .map_err(|e| Error::param(format!("texture '{}'", o.texture), e.to_string()))?;
+        if let Some(g) = &o.silhouette {
+            for e in std::iter::once(&g.edge).chain(g.edge_back.as_ref()) {
+                crate::texture::EdgeTexture::new(&fields[e].slabs[0])
+                    .map_err(|err| Error::param(format!("edge '{e}'"), err.to_string()))?;
+            }
+        }
+        surfaces.push(s);
+        shells.push(sh);
+    }
+    let (mut width, mut height) = (scene.output.width, scene.output.height);
+    if opts.preview {
+        width = (width / 4).max(16);
+        height = (height / 4).max(16);
+    }
+    Ok(Prepared {
+        scene,
+        fields,
+        surfaces,
+        shells,
+        folder,
+        width,
+        height,
+    })
+}
+
+impl Prepared<'_> {
+    /// Renders frame `f` (time f / fps): every object as a layer, composited by distance.
+    pub fn render_frame(&self, f: u32) -> Result<(Frame, FrameStats)> {
+        let s = self.scene;
+        let time = f as f32 / s.output.fps;
+        let mut camera = s.camera_at(time);
+        camera.width = self.width;
+        camera.height = self.height;
+        let mut layers = Vec::new();
+        let mut total = FrameStats::default();
+        for (k, o) in s.objects.iter().enumerate() {
+            let slab = &self.fields[&o.texture].slabs[0];
+            let graft = match (&o.silhouette, &self.shells[k]) {
+                (Some(g), Some(shell)) => Some(Graft {
+                    shell,
+                    front: &self.fields[&g.edge].slabs[0],
+                    back: g.edge_back.as_ref().map(|b| &self.fields[b].slabs[0]),
+                    mu: g.mu,
+                    mv: g.mv,
+                }),
+                _ => None,
+            };
+            let r = TextureRender {
+                slab,
+                texture: LightTexture::new(slab, o.tiles)?,
+                surface: &self.surfaces[k],
+                filter: o.filter,
+                base: o.base,
+                light: s.light,
+                ambient: s.ambient,
+                background: Vec4::ZERO,
+                field: (!s.warps.field.0.is_empty())
+                    .then_some(&s.warps.field as &dyn crate::animate::DisplacementField),
+                vortex: (!s.warps.vortex.vortices.is_empty())
+                    .then_some(&s.warps.vortex as &dyn crate::animate::vortex::ViewRotation),
+                time,
+                graft,
+                seam_width: o.seam_width,
+                untextured: s.output.mode == Mode::Untextured,
+                measure_seams: false,
+                show_classes: s.output.mode == Mode::Classes,
+                placement: o.placement,
+            };
+            let (frame, depth, st) = r.render_layer(&camera)?;
+            total.trace_ms += st.trace_ms;
+            total.transform_ms += st.transform_ms;
+            total.lookup_ms += st.lookup_ms;
+            total.regular += st.regular;
+            total.silhouette += st.silhouette;
+            total.background += st.background;
+            layers.push((frame, depth));
+        }
+        let t = Instant::now();
+        let bg = s.background.extend(1.0);
+        let mut out = Frame::new(self.width, self.height)?;
+        out.pixels_mut()
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, px)| {
+                // Front to back over the layers met at this pixel, then the background.
+                let mut order: Vec<(f32, Vec4)> = layers
+                    .iter()
+                    .filter(|(_, d)| d[i].is_finite())
+                    .map(|(f, d)| (d[i], f.pixels()[i]))
+                    .collect();
+                order.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let mut c = Vec4::ZERO;
+                for (_, l) in order {
+                    c += l * (1.0 - c.w);
+                }
+                *px = c + bg * (1.0 - c.w);
+            });
+        total.lookup_ms += t.elapsed().as_secs_f64() * 1e3;
+        total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
+        total.width = self.width;
+        total.height = self.height;
+        total.threads = rayon::current_num_threads();
+        Ok((out, total))
+    }
+
+    /// The files frame `f` is written to.
+    pub fn frame_files(&self, f: u32) -> Vec<PathBuf> {
+        self.scene
+            .output
+            .formats
+            .iter()
+            .filter(|x| x.per_frame())
+            .map(|x| {
+                self.folder.join(format!(
+                    "frame_{f:04}.{}",
+                    if *x == Format::Exr { "exr" } else { "png" }
+                ))
+            })
+            .collect()
+    }
+}
+
+/// The frames of `range` that shard (I, N) renders: I−1, I−1+N, … (1-based I).
+pub fn shard_frames(
+    range: crate::frames::FrameRange,
+    shard: Option<(u32, u32)>,
+) -> Result<Vec<u32>> {
+    let (i, n) = shard.unwrap_or((1, 1));
+    if n == 0 || i == 0 || i > n {
+        return Err(Error::param(
+            "shard",
+            format!("{i}/{n}: need 1 ≤ I ≤ N (e.g. --shard 2/8, or $SLURM_ARRAY_TASK_ID/8)"),
+        ));
+    }
+    Ok(range
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k as u32 % n == i - 1)
+        .map(|(_, f)| f)
+        .collect())
+}
+
+/// Renders the scene: returns the files written.
+pub fn run(
+    scene: &Scene,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+) -> Result<Vec<PathBuf>> {
+    let range = opts.frames.unwrap_or(scene.output.frames);
+    let frames = shard_frames(range, opts.shard)?;
+    let prep = prepare(scene, opts, report)?;
+    let done = |f: u32| prep.frame_files(f).iter().all(|p| p.is_file());
+    let todo: Vec<u32> = frames
+        .iter()
+        .copied()
+        .filter(|&f| !(opts.resume && done(f)))
+        .collect();
+    report(Event::Plan {
+        frames: todo.len(),
+        skipped: frames.len() - todo.len(),
+    });
+    let mut written = Vec::new();
+    for &f in &todo {
+        let (frame, stats) = prep.render_frame(f)?;
+        let files = prep.frame_files(f);
+        for p in &files {
+            if p.extension().is_some_and(|e| e == "exr") {
+                crate::output::save_exr(p, &frame)?;
+            } else {
+                crate::output::save_png(p, &frame)?;
+            }
+        }
+        report(Event::Frame {
+            frame: f,
+            stats: &stats,
+            files: &files,
+        });
+        written.extend(files);
+    }
+    // Sequence outputs need every frame of the range: only an unsharded run makes them
+    // (after a farm render, `--assemble` does).
+    let sharded = opts.shard.is_some_and(|(_, n)| n > 1);
+    if !sharded {
+        written.extend(assemble(
+            scene,
+            &prep.folder,
+            (prep.width, prep.height),
+            range,
+            report,
+        )?);
+    }
+    Ok(written)
+}
+
+/// Writes the GIF, APNG and MP4 of `range` from the PNG frames on disk (or rendered
+/// frames re-read), naming them after the scene.
+pub fn assemble(
+    s: &Scene,
+    folder: &Path,
+    (width, height): (u32, u32),
+    range: crate::frames::FrameRange,
+    report: &mut dyn FnMut(Event),
+) -> Result<Vec<PathBuf>> {
+    let wants: Vec<Format> = s
+        .output
+        .formats
+        .iter()
+        .copied()
+        .filter(|f| !f.per_frame())
+        .collect();
+    if wants.is_empty() {
+        return Ok(Vec::new());
+    }
+    if !s.output.formats.contains(&Format::Png) {
+        return Err(Error::param(
+            "formats",
+            "GIF, APNG and MP4 are assembled from the PNG frames: add \"png\"",
+        ));
+    }
+    let stem = s
+        .path
+        .file_stem()
+        .and_then(|x| x.to_str())
+        .unwrap_or("scene")
+        .to_string();
+    let mut seq = Vec::new();
+    for f in range.iter() {
+        let p = folder.join(format!("frame_{f:04}.png"));
+        let img = image::open(&p)
+            .map_err(|e| {
+                Error::format(
+                    &p,
+                    "frame",
+                    format!("cannot read the frame for the sequence: {e}"),
+                )
+            })?
+            .to_rgba8();
+        if img.dimensions() != (width, height) {
+            return Err(Error::format(
+                &p,
+                "size",
+                "frame size differs from the scene's",
+            ));
+        }
+        seq.push(img.into_raw());
+    }
+    let mut out = Vec::new();
+    for f in wants {
+        let p = folder.join(format!(
+            "{stem}.{}",
+            match f {
+                Format::Gif => "gif",
+                Format::Apng => "apng.png",
+                _ => "mp4",
+            }
+        ));
+        match f {
+            Format::Gif => crate::output::save_gif(&p, width, height, &seq, s.output.fps)?,
+            Format::Apng => crate::output::save_apng(&p, width, height, &seq, s.output.fps)?,
+            _ => crate::output::save_mp4(
+                &p,
+                &folder.join("frame_%04d.png"),
+                i64::from(range.start),
+                s.output.fps,
+            )?,
+        }
+        report(Event::Wrote(&p));
+        out.push(p);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::FrameRange;
+
+    #[test]
+    fn shards_partition_the_range() {
+        let r = FrameRange { start: 3, end: 13 };
+        let mut all: Vec<u32> = (1..=3)
+            .flat_map(|i| shard_frames(r, Some((i, 3))).unwrap())
+            .collect();
+        all.sort();
+        assert_eq!(all, (3..13).collect::<Vec<_>>());
+        assert_eq!(shard_frames(r, Some((2, 3))).unwrap(), vec![4, 7, 10]);
+        for bad in [(0, 3), (4, 3), (1, 0)] {
+            assert!(shard_frames(r, Some(bad)).is_err());
+        }
+    }
+}
