@@ -986,6 +986,7 @@ fn render_scene(
                 eprintln!("lumitex: wrote {}", path.display());
             }
         }
+        Event::Warning(w) => eprintln!("lumitex: warning: {w}"),
     };
     let out = if assemble_only {
         let range = opts.frames.unwrap_or(scene.output.frames);

@@ -1119,3 +1119,33 @@ fn every_example_scene_renders_a_preview_frame() {
     }
     assert!(n >= 10, "only {n} example scenes");
 }
+
+#[test]
+fn mp4_uses_ffmpeg_when_present_and_says_so_when_not() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(
+        d.path().join("m.toml"),
+        SCENE
+            .replace(
+                "formats = [\"png\", \"gif\"]",
+                "formats = [\"png\", \"mp4\", \"exr\"]",
+            )
+            .replace("frames = \"0..6\"", "frames = \"0..2\""),
+    )
+    .unwrap();
+    let have_ffmpeg = Command::new("ffmpeg").arg("-version").output().is_ok();
+    let log = stderr_of(d.path(), &["render", "m.toml", "--quiet"]);
+    let out = d.path().join("out");
+    assert_eq!(frames_in(&out).len(), 4, "PNG and EXR per frame");
+    let exr = image::open(out.join("frame_0001.exr")).unwrap();
+    assert_eq!((exr.width(), exr.height()), (48, 40));
+    if have_ffmpeg {
+        assert!(out.join("m.mp4").is_file(), "{log}");
+    } else {
+        assert!(
+            log.contains("warning") && log.contains("ffmpeg is not on PATH"),
+            "{log}"
+        );
+        assert!(!out.join("m.mp4").exists());
+    }
+}

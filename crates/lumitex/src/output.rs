@@ -142,6 +142,11 @@ pub fn save_exr(path: &Path, frame: &Frame) -> Result<()> {
     })
 }
 
+/// Whether `e` is [`save_mp4`]'s "ffmpeg is not on PATH".
+pub fn ffmpeg_missing(e: &Error) -> bool {
+    matches!(e, Error::Param { field, message } if field == "mp4" && message.starts_with("ffmpeg is not on PATH"))
+}
+
 /// Encodes PNG frames `pattern` (an ffmpeg `%04d` pattern) into an H.264 MP4 with ffmpeg,
 /// when ffmpeg is on PATH; written under a temporary name and renamed.
 pub fn save_mp4(path: &Path, pattern: &Path, first: i64, fps: f32) -> Result<()> {

@@ -526,6 +526,24 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             objects.push(o);
         }
     }
+    // pbrt-style: a declared field nothing uses is a mistake worth reporting.
+    for (name, t) in &raw.field {
+        let used = raw.object.iter().any(|o| {
+            let o = o.get_ref();
+            let is = |v: Option<&toml::Value>| v.and_then(|v| v.as_str()) == Some(name.as_str());
+            is(o.get("texture"))
+                || o.get("silhouette")
+                    .and_then(|s| s.as_table())
+                    .is_some_and(|s| is(s.get("edge")) || is(s.get("edge_back")))
+        });
+        if !used {
+            errs.at(
+                t.span(),
+                &format!("field.{name}"),
+                "declared but used by no object",
+            );
+        }
+    }
     let warps = match warps_from_tables(path, text, &raw.warp, &raw.vortex) {
         Ok(w) => w,
         Err(e) => {
@@ -1231,12 +1249,13 @@ amplitude = 0.1
             .replace("frames = \"0..4\"", "frames = \"4..1\"")
             .replace("set = { density = 20,", "set = { densty = 20,")
             .replace("surface = \"teapot\"", "surface = \"duck\"\ntiles = [0, 1]")
-            + "\n[lights]\nx = 1\n";
+            + "\n[lights]\nx = 1\n[field.spare]\nfile = \"x.lfz\"\n";
         let e = parse(Path::new("s.toml"), Path::new("."), &bad)
             .unwrap_err()
             .to_string();
         for want in [
-            "5 errors",
+            "6 errors",
+            "field.spare: declared but used by no object",
             "line 4, column 1: output.frames",
             "line 14, column 9: field.fur.set.densty",
             "line 21, column 1: object[0].surface",

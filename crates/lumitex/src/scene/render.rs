@@ -55,6 +55,8 @@ pub enum Event<'a> {
         files: &'a [PathBuf],
     },
     Wrote(&'a Path),
+    /// Something was skipped (ffmpeg missing for MP4).
+    Warning(&'a str),
 }
 
 /// A scene with its fields, surfaces and shells ready.
@@ -397,12 +399,21 @@ pub fn assemble(
         match f {
             Format::Gif => crate::output::save_gif(&p, width, height, &seq, s.output.fps)?,
             Format::Apng => crate::output::save_apng(&p, width, height, &seq, s.output.fps)?,
-            _ => crate::output::save_mp4(
-                &p,
-                &folder.join("frame_%04d.png"),
-                i64::from(range.start),
-                s.output.fps,
-            )?,
+            _ => {
+                if let Err(e) = crate::output::save_mp4(
+                    &p,
+                    &folder.join("frame_%04d.png"),
+                    i64::from(range.start),
+                    s.output.fps,
+                ) {
+                    // No ffmpeg is not a failed render: the frames are there.
+                    if crate::output::ffmpeg_missing(&e) {
+                        report(Event::Warning(&format!("skipped {}: {e}", p.display())));
+                        continue;
+                    }
+                    return Err(e);
+                }
+            }
         }
         report(Event::Wrote(&p));
         out.push(p);
