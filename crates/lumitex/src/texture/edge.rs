@@ -17,7 +17,8 @@
 //!
 //! "The intensity value from the edge light field is directly accessed and applied as a
 //! transparency channel over the silhouette region": the edge field's premultiplied RGBA is
-//! composited over the background.
+//! composited over the background, its opacity raised where the ray's chord through the
+//! shell is longer than the captured strip of hairs ([`EdgeRay::opacity`]).
 
 use glam::{Mat2, Vec2, Vec3};
 
@@ -116,6 +117,27 @@ pub struct EdgeRay {
     pub v: f32,
     pub s: f32,
     pub t: f32,
+    /// How many edge strips deep the ray's chord through the shell is (≥ 1): the edge
+    /// field's opacity α becomes 1 − (1 − α)^thickness (see [`EdgeRay::opacity`]).
+    pub thickness: f32,
+}
+
+/// Depth of the strip of hairs an edge light field shows (lumitex's `fur-edge` default,
+/// in patch units): the fur a ray crosses beside the edge in the capture.
+pub const EDGE_STRIP_DEPTH: f32 = 0.2;
+
+impl EdgeRay {
+    /// The edge field's premultiplied sample with its opacity corrected for the chord: a
+    /// ray grazing the base of the fur crosses far more hairs than the captured strip
+    /// holds, so without this the background shows through at the fur's roots.
+    #[inline]
+    pub fn opacity(&self, e: glam::Vec4) -> glam::Vec4 {
+        if self.thickness <= 1.0 || e.w <= 0.0 || e.w >= 1.0 {
+            return e;
+        }
+        let a = 1.0 - (1.0 - e.w).powf(self.thickness);
+        e * (a / e.w)
+    }
 }
 
 /// What the tracer learnt about a silhouette ray.
@@ -221,11 +243,13 @@ impl EdgeTexture {
         let p = Vec2::new(m_u, m_v * self.top) + Vec2::new(shift.dot(x) / lx, shift.dot(z) / lz);
         let st = p - Vec2::new(we.x, we.z) * (self.distance / we.y);
         let st = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
+        let thickness = ((h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx)).clamp(1.0, 64.0);
         EdgeRay {
             u: m_u,
             v: m_v,
             s: st.x,
             t: st.y,
+            thickness,
         }
     }
 }
@@ -310,6 +334,26 @@ mod tests {
             Vec3::ZERO,
         );
         assert!((tip.v - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn longer_chords_are_more_opaque_and_opaque_stays_opaque() {
+        let r = |thickness| EdgeRay {
+            u: 0.0,
+            v: 0.0,
+            s: 0.0,
+            t: 0.0,
+            thickness,
+        };
+        let e = glam::Vec4::new(0.2, 0.1, 0.05, 0.5);
+        assert_eq!(r(1.0).opacity(e), e);
+        let two = r(2.0).opacity(e);
+        assert!(
+            (two.w - 0.75).abs() < 1e-6 && (two.x / two.w - 0.4).abs() < 1e-6,
+            "{two}"
+        );
+        let full = glam::Vec4::new(0.3, 0.2, 0.1, 1.0);
+        assert_eq!(r(9.0).opacity(full), full);
     }
 
     #[test]
