@@ -186,6 +186,8 @@ pub fn load(path: &Path) -> Result<Scene> {
 
 #[derive(Deserialize, Debug, Default)]
 struct RawScene {
+    /// Default seed of every authored field (each `[field]` may set its own).
+    seed: Option<toml::Value>,
     output: Option<toml::Spanned<toml::Table>>,
     camera: Option<toml::Spanned<toml::Table>>,
     light: Option<toml::Spanned<toml::Table>>,
@@ -200,7 +202,7 @@ struct RawScene {
 }
 
 const TOP_KEYS: &[&str] = &[
-    "output", "camera", "light", "field", "object", "warp", "vortex",
+    "seed", "output", "camera", "light", "field", "object", "warp", "vortex",
 ];
 
 #[derive(Deserialize, Debug)]
@@ -510,9 +512,18 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             }
         },
     };
+    let seed = match &raw.seed {
+        None => 1,
+        Some(toml::Value::Integer(i)) if *i >= 0 => *i as u64,
+        Some(v) => {
+            let at = text.find("seed").unwrap_or(0);
+            errs.at(at..at, "seed", format!("{v} is not a non-negative integer"));
+            1
+        }
+    };
     let mut fields = BTreeMap::new();
     for (name, t) in &raw.field {
-        if let Some(f) = field(&mut errs, dir, name, t) {
+        if let Some(f) = field(&mut errs, dir, name, t, seed) {
             fields.insert(name.clone(), f);
         }
     }
@@ -827,11 +838,13 @@ fn set_text(v: &toml::Value) -> Option<String> {
     }
 }
 
+/// A `[field.NAME]` table; `seed` is the scene's default seed.
 fn field(
     errs: &mut Errors,
     dir: &Path,
     name: &str,
     t: &toml::Spanned<toml::Table>,
+    seed: u64,
 ) -> Option<FieldSource> {
     let what = format!("field.{name}");
     let f: FieldSpec = typed(errs, &what, t)?;
@@ -865,6 +878,7 @@ fn field(
                 }
             };
             let mut req = AuthorRequest::new(kind);
+            req.seed = seed;
             let mut ok = true;
             if let Some(r) = &f.res {
                 let v: Vec<u32> = r.split('x').filter_map(|x| x.trim().parse().ok()).collect();
@@ -1224,6 +1238,16 @@ amplitude = 0.1
     fn a_good_scene_parses_with_defaults_and_resolved_paths() {
         let s = parse(Path::new("s.toml"), Path::new("/scenes"), GOOD).unwrap();
         assert_eq!(s.output.folder, Path::new("/scenes/out"));
+        let seeded = parse(
+            Path::new("s.toml"),
+            Path::new("."),
+            &format!("seed = 7\n{GOOD}"),
+        )
+        .unwrap();
+        let FieldSource::Author(r) = &seeded.fields["edge"] else {
+            panic!()
+        };
+        assert_eq!(r.seed, 7);
         assert_eq!(
             (s.output.width, s.output.height, s.output.frames.len()),
             (64, 48, 4)
