@@ -737,14 +737,17 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             let silhouette = match (shell, edge) {
                 (Some(shell), Some(edge)) => Some(app::SilhouetteRequest {
                     shell,
-                    scale: parse_scale(scale.as_deref())?,
+                    scale: match scale.as_deref() {
+                        Some(text) => lumitex::scene::parse_scale(text)?,
+                        None => lumitex::surface::ScaleMap::Constant,
+                    },
                     edge,
                     edge_back,
                     mu: match &mu {
                         Some(m) => lumitex::texture::MuMode::parse(m)?,
                         None => lumitex::texture::MuMode::Sum(tiles.0, tiles.1),
                     },
-                    mv: parse_mv(&mv)?,
+                    mv: lumitex::texture::MvMode::parse(&mv)?,
                 }),
                 (None, None) if edge_back.is_none() && scale.is_none() && mu.is_none() => None,
                 _ => {
@@ -1010,54 +1013,6 @@ fn render_scene(
         t0.elapsed().as_secs_f64()
     );
     Ok(out)
-}
-
-/// `--mv height|chord[:R]`.
-fn parse_mv(s: &str) -> Result<lumitex::texture::MvMode, lumitex::Error> {
-    use lumitex::texture::MvMode;
-    let bad = || lumitex::Error::Param {
-        field: "mv".into(),
-        message: format!("'{s}' is not height, chord or chord:R (R > 0)"),
-    };
-    match s.split_once(':') {
-        None if s == "height" => Ok(MvMode::Height),
-        None if s == "chord" => Ok(MvMode::Chord(None)),
-        Some(("chord", r)) => match r.parse::<f32>() {
-            Ok(r) if r.is_finite() && r > 0.0 => Ok(MvMode::Chord(Some(r))),
-            _ => Err(bad()),
-        },
-        _ => Err(bad()),
-    }
-}
-
-/// `--scale noise:AMOUNT,FREQUENCY[,SEED]`.
-fn parse_scale(s: Option<&str>) -> Result<lumitex::surface::ScaleMap, lumitex::Error> {
-    use lumitex::surface::ScaleMap;
-    let Some(s) = s else {
-        return Ok(ScaleMap::Constant);
-    };
-    let bad = || lumitex::Error::Param {
-        field: "scale".into(),
-        message: format!("'{s}' is not noise:AMOUNT,FREQUENCY[,SEED]"),
-    };
-    let rest = s.strip_prefix("noise:").ok_or_else(bad)?;
-    let v: Vec<&str> = rest.split(',').collect();
-    if !(2..=3).contains(&v.len()) {
-        return Err(bad());
-    }
-    let amount: f32 = v[0].trim().parse().map_err(|_| bad())?;
-    let frequency: f32 = v[1].trim().parse().map_err(|_| bad())?;
-    let seed: u64 = match v.get(2) {
-        Some(x) => x.trim().parse().map_err(|_| bad())?,
-        None => 1,
-    };
-    let m = ScaleMap::Noise {
-        amount,
-        frequency,
-        seed,
-    };
-    m.check()?;
-    Ok(m)
 }
 
 /// A progress bar on a terminal (hidden otherwise, and under CI).

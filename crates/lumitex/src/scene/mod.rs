@@ -1086,31 +1086,11 @@ fn object(
                     MuMode::U(1.0)
                 }),
             };
-            let mv = match s.mv.split_once(':') {
-                None if s.mv == "height" => MvMode::Height,
-                None if s.mv == "chord" => MvMode::Chord(None),
-                Some(("chord", r)) => match r.parse::<f32>() {
-                    Ok(r) if r.is_finite() && r > 0.0 => MvMode::Chord(Some(r)),
-                    _ => {
-                        errs.at(
-                            sp.clone(),
-                            &key("mv"),
-                            format!("'{}' is not height, chord or chord:R", s.mv),
-                        );
-                        ok = false;
-                        MvMode::Height
-                    }
-                },
-                _ => {
-                    errs.at(
-                        sp.clone(),
-                        &key("mv"),
-                        format!("'{}' is not height, chord or chord:R", s.mv),
-                    );
-                    ok = false;
-                    MvMode::Height
-                }
-            };
+            let mv = MvMode::parse(&s.mv).unwrap_or_else(|e| {
+                errs.at(sp.clone(), &key("mv"), e);
+                ok = false;
+                MvMode::Height
+            });
             let scale = match &s.scale {
                 None => ScaleMap::Constant,
                 Some(text) => match parse_scale(text) {

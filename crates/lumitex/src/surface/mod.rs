@@ -23,7 +23,7 @@ use std::path::Path;
 use glam::{Mat2, Mat3, Vec2, Vec3};
 
 pub use bezier::BicubicPatch;
-pub use teapot::{teapot_patches, tessellate, Tessellation};
+pub use teapot::teapot_patches;
 
 use crate::error::{Error, Result};
 use crate::lightfield::Ray;
@@ -295,6 +295,11 @@ impl Surface {
     /// Surface coordinates at each tessellation vertex (for tests and plots).
     pub fn vertex_coordinates(&self) -> &[Vec2] {
         &self.vertex_o
+    }
+
+    /// Unit outward normal at each tessellation vertex.
+    pub fn vertex_normals(&self) -> &[Vec3] {
+        &self.vertex_n
     }
 }
 

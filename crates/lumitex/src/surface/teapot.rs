@@ -2,11 +2,10 @@
 //! frame (y up): the classic data's (x, y, z) with z up becomes (x, z, −y), so the pot keeps
 //! its data size (about 6.4 units wide with the spout, 3.15 tall) and stands on y = 0.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 
 use super::bezier::BicubicPatch;
 use super::teapot_data::{PATCHES, VERTICES};
-use crate::trace::Mesh;
 
 /// Patches 20..28 are the lid; `three` widens them by 7.7 % in x and y so the lid closes
 /// the gap to the rim. lumitex does the same.
@@ -33,60 +32,13 @@ pub fn teapot_patches() -> Vec<BicubicPatch> {
         .collect()
 }
 
-/// A tessellated teapot: the triangle mesh for the BVH, and for every vertex the patch
-/// and its (s, t), so a hit can be refined to the exact patch point (light textures).
-pub struct Tessellation {
-    pub mesh: Mesh,
-    /// Patch of each triangle.
-    pub patch_of: Vec<u32>,
-}
-
-/// Tessellates every patch into an n×n grid of quads (two triangles each; triangles that
-/// collapse at the lid's and bottom's centre points are dropped). UVs are each patch's (s, t).
-pub fn tessellate(patches: &[BicubicPatch], n: u32) -> Tessellation {
-    let n = n.max(1);
-    let mut mesh = Mesh::default();
-    let mut patch_of = Vec::new();
-    for (k, p) in patches.iter().enumerate() {
-        let base = mesh.positions.len() as u32;
-        for i in 0..=n {
-            for j in 0..=n {
-                let (s, t) = (i as f32 / n as f32, j as f32 / n as f32);
-                mesh.positions.push(p.eval(s, t).0);
-                mesh.normals.push(p.normal(s, t));
-                mesh.uvs.push(Vec2::new(s, t));
-            }
-        }
-        let at = |i: u32, j: u32| base + i * (n + 1) + j;
-        for i in 0..n {
-            for j in 0..n {
-                for tri in [
-                    [at(i, j), at(i + 1, j), at(i + 1, j + 1)],
-                    [at(i, j), at(i + 1, j + 1), at(i, j + 1)],
-                ] {
-                    let [a, b, c] = tri.map(|v| mesh.positions[v as usize]);
-                    if (b - a).cross(c - a).length_squared() > 1e-14 {
-                        mesh.triangles.push(tri);
-                        patch_of.push(k as u32);
-                    }
-                }
-            }
-        }
-    }
-    Tessellation { mesh, patch_of }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn classic_size_standing_on_y_zero() {
-        let t = tessellate(&teapot_patches(), 8);
-        let (lo, hi) = t.mesh.positions.iter().fold(
-            (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-            |(l, h), p| (l.min(*p), h.max(*p)),
-        );
+        let (lo, hi) = crate::surface::Surface::teapot().bounds();
         assert!(lo.y.abs() < 1e-4, "bottom at y = {}", lo.y);
         assert!((hi.y - 3.15).abs() < 0.01, "top at y = {}", hi.y);
         // Handle at x ≈ −3, spout tip at x ≈ 3.4; body radius 2 in z.
@@ -130,16 +82,14 @@ mod tests {
     }
 
     #[test]
-    fn tessellation_counts_and_derivatives_are_finite() {
-        let t = tessellate(&teapot_patches(), 6);
-        assert!(
-            t.mesh.triangles.len() > 32 * 2 * 36 - 8 * 6 * 2
-                && t.mesh.triangles.len() <= 32 * 2 * 36
-        );
-        assert_eq!(t.patch_of.len(), t.mesh.triangles.len());
-        assert!(t
-            .mesh
-            .normals
+    fn tessellation_counts_and_normals_are_sound() {
+        // 32 patches × 10 × 10 quads × 2 triangles, less those collapsed at the lid's and
+        // the bottom's centres; every vertex normal unit length.
+        let s = crate::surface::Surface::teapot();
+        let n = s.triangle_count();
+        assert!(n > 32 * 200 - 8 * 10 * 2 && n <= 32 * 200, "{n}");
+        assert!(s
+            .vertex_normals()
             .iter()
             .all(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-3));
     }

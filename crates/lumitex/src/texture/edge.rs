@@ -99,6 +99,27 @@ pub enum MvMode {
     Chord(Option<f32>),
 }
 
+impl MvMode {
+    /// Parses `height`, `chord` or `chord:R` (R > 0).
+    pub fn parse(s: &str) -> Result<MvMode> {
+        let bad = || {
+            Error::param(
+                "mv",
+                format!("'{s}' is not height, chord or chord:R (R > 0)"),
+            )
+        };
+        match s.split_once(':') {
+            None if s == "height" => Ok(MvMode::Height),
+            None if s == "chord" => Ok(MvMode::Chord(None)),
+            Some(("chord", r)) => match r.parse::<f32>() {
+                Ok(r) if r.is_finite() && r > 0.0 => Ok(MvMode::Chord(Some(r))),
+                _ => Err(bad()),
+            },
+            _ => Err(bad()),
+        }
+    }
+}
+
 /// An edge light field slab prepared for grafting.
 #[derive(Clone, Copy, Debug)]
 pub struct EdgeTexture {
