@@ -14,14 +14,19 @@ fn lumitex(dir: &Path, args: &[&str]) -> Output {
         .expect("run lumitex")
 }
 
-fn ok(dir: &Path, args: &[&str]) -> String {
+fn succeeds(dir: &Path, args: &[&str]) -> Output {
     let o = lumitex(dir, args);
     assert!(
         o.status.success(),
         "lumitex {args:?} failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    String::from_utf8_lossy(&o.stdout).to_string()
+    o
+}
+
+/// Standard output of a successful run.
+fn ok(dir: &Path, args: &[&str]) -> String {
+    String::from_utf8_lossy(&succeeds(dir, args).stdout).to_string()
 }
 
 fn fails(dir: &Path, args: &[&str], code: i32, want: &[&str]) {
@@ -833,14 +838,9 @@ kind = "wind"
 amplitude = 0.2
 "#;
 
+/// Standard error of a successful run (its log lines).
 fn stderr_of(dir: &Path, args: &[&str]) -> String {
-    let o = lumitex(dir, args);
-    assert!(
-        o.status.success(),
-        "lumitex {args:?} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stderr).to_string()
+    String::from_utf8_lossy(&succeeds(dir, args).stderr).to_string()
 }
 
 fn frames_in(dir: &Path) -> Vec<String> {

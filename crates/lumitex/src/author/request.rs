@@ -142,22 +142,43 @@ pub const ST_SPREAD: f32 = 0.5;
 /// surfaces, thesis 4.1's "clamp to the most oblique captured view").
 pub const DEFAULT_HEIGHT: f32 = 0.4;
 
+impl AuthorRequest {
+    /// Checks the request's ranges (height, crop, spp, sample counts against [`Limits`]);
+    /// the error names the field.
+    pub fn check(&self) -> Result<()> {
+        if !(self.height.is_finite() && self.height > 0.0 && self.height <= 100.0) {
+            return Err(Error::param(
+                "height",
+                format!("{} is outside (0, 100]", self.height),
+            ));
+        }
+        if !(0.0..0.5).contains(&self.crop) {
+            return Err(Error::param(
+                "crop",
+                format!("{} is outside [0, 0.5)", self.crop),
+            ));
+        }
+        if !(1..=16).contains(&self.spp) {
+            return Err(Error::param(
+                "spp",
+                format!("{} is outside 1..=16", self.spp),
+            ));
+        }
+        Limits::default().check_counts(
+            Path::new("<author>"),
+            "res",
+            self.counts.as_array().map(u64::from),
+        )?;
+        Ok(())
+    }
+}
+
 /// Ray traces a patch into a one-slab light field.
 pub fn author(
     req: &AuthorRequest,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<LightField> {
-    if !(req.height.is_finite() && req.height > 0.0 && req.height <= 100.0) {
-        return Err(Error::param(
-            "height",
-            format!("{} is outside (0, 100]", req.height),
-        ));
-    }
-    Limits::default().check_counts(
-        Path::new("<author>"),
-        "res",
-        req.counts.as_array().map(u64::from),
-    )?;
+    req.check()?;
     let slope = (1.0 + ST_SPREAD) / req.height;
     let (geometry, builder) = match &req.patch {
         PatchKind::Fur(p) => (
@@ -197,12 +218,6 @@ pub fn author(
             )
         }
     };
-    if !(0.0..0.5).contains(&req.crop) {
-        return Err(Error::param(
-            "crop",
-            format!("{} is outside [0, 0.5)", req.crop),
-        ));
-    }
     // Crop (thesis 4.2): capture only the inner [crop, 1 − crop]² of the patch, avoiding
     // its real edges; the UV plane shrinks, the ST plane stays.
     let geometry = if req.crop > 0.0 && !matches!(req.patch, PatchKind::FurEdge { .. }) {

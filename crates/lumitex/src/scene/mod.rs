@@ -894,37 +894,25 @@ fn field(
                 }
             }
             if let Some(spp) = f.spp {
-                if !(1..=16).contains(&spp) {
-                    errs.at(
-                        sp.clone(),
-                        &format!("{what}.spp"),
-                        format!("{spp} is outside 1..=16"),
-                    );
-                    ok = false;
-                }
                 req.spp = spp;
             }
             if let Some(h) = f.height {
-                if !(h.is_finite() && h > 0.0 && h <= 100.0) {
-                    errs.at(
-                        sp.clone(),
-                        &format!("{what}.height"),
-                        format!("{h} is outside (0, 100]"),
-                    );
-                    ok = false;
-                }
                 req.height = h;
             }
             if let Some(c) = f.crop {
-                if !(0.0..0.5).contains(&c) {
-                    errs.at(
-                        sp.clone(),
-                        &format!("{what}.crop"),
-                        format!("{c} is outside [0, 0.5)"),
-                    );
-                    ok = false;
-                }
                 req.crop = c;
+            }
+            if let Err(e) = req.check() {
+                let key = match &e {
+                    Error::Param { field, .. } | Error::Limit { field, .. } => field.clone(),
+                    _ => "res".into(),
+                };
+                let msg = match e {
+                    Error::Param { message, .. } => message,
+                    e => e.to_string(),
+                };
+                errs.at(sp.clone(), &format!("{what}.{key}"), msg);
+                ok = false;
             }
             if let Some(s) = f.shadows {
                 req.lighting.shadows = s;
