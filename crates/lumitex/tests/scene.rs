@@ -1,0 +1,74 @@
+//! Scenes through the library: several objects composited by distance, placements.
+
+use std::path::Path;
+
+use lumitex::scene::render::{prepare, RenderOptions};
+
+const TWO: &str = r#"
+[output]
+size = [64, 48]
+
+[camera]
+eye = [0, 1.5, 4]
+look_at = [0, 0, 0]
+
+[light]
+background = [0, 0, 1]
+
+[field.fur]
+patch = "fur"
+res = "16x16x3x3"
+spp = 1
+shadows = false
+
+[[object]]
+surface = "plane"
+scale = 2
+texture = "fur"
+base = [0, 1, 0]
+
+[[object]]
+surface = "sphere"
+scale = 0.5
+translate = [0, 0.6, 0.8]
+texture = "fur"
+base = [1, 0, 0]
+"#;
+
+fn render(text: &str, dir: &Path) -> lumitex::frame::Frame {
+    let scene = lumitex::scene::parse(Path::new("two.toml"), dir, text).unwrap();
+    let opts = RenderOptions {
+        output: Some(dir.join("out")),
+        ..Default::default()
+    };
+    let prep = prepare(&scene, &opts, &mut |_| {}).unwrap();
+    prep.render_frame(0).unwrap().0
+}
+
+#[test]
+fn objects_composite_by_distance_whatever_their_order_in_the_file() {
+    let d = tempfile::tempdir().unwrap();
+    let a = render(TWO, d.path());
+    // The same objects listed the other way round.
+    let i = TWO.find("[[object]]").unwrap();
+    let j = TWO.rfind("[[object]]").unwrap();
+    let swapped = format!("{}{}\n{}", &TWO[..i], &TWO[j..], &TWO[i..j]);
+    let b = render(&swapped, d.path());
+    assert!(a.pixels() == b.pixels(), "object order changed the picture");
+    // The sphere stands in front of the plane at the image centre-ish; the plane fills the
+    // lower corners; the sky is the background.
+    let px = |x, y| a.get(x, y);
+    assert!(px(32, 4).z > 0.9, "top should be background: {}", px(32, 4));
+    let sphere = px(32, 17);
+    let plane = px(4, 44);
+    assert!(sphere.w > 0.99 && plane.w > 0.99);
+    assert!(sphere != plane);
+    // Rendering the plane alone changes the sphere's pixels, not the far corners.
+    let plane_only = TWO[..j].to_string();
+    let c = render(&plane_only, d.path());
+    assert_eq!(c.get(4, 44), plane);
+    assert!(
+        c.get(32, 17) != sphere,
+        "the sphere should cover the plane there"
+    );
+}
