@@ -1149,3 +1149,37 @@ fn mp4_uses_ffmpeg_when_present_and_says_so_when_not() {
         assert!(!out.join("m.mp4").exists());
     }
 }
+
+#[test]
+fn scene_inputs_that_do_not_fit_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    // A light field file that is an edge field, used as a texture; a missing file; a size
+    // beyond the renderer's memory limit.
+    ok(
+        d.path(),
+        &[
+            "author", "fur-edge", "--res", "8x4x2x2", "--spp", "1", "-o", "edge.lfz",
+        ],
+    );
+    let with = |a: &str, b: &str| SCENE.replace(a, b);
+    let cases = [
+        (
+            with("patch = \"fur\"\nres = \"16x16x3x3\"\nspp = 1\nshadows = false\nset = { density = 14 }", "file = \"edge.lfz\""),
+            vec!["edge.lfz", "field 'fur'", "not a light texture slab"],
+        ),
+        (
+            with("patch = \"fur\"\nres = \"16x16x3x3\"\nspp = 1\nshadows = false\nset = { density = 14 }", "file = \"nothere.lfz\""),
+            vec!["nothere.lfz"],
+        ),
+        (with("size = [48, 40]", "size = [16000, 16000]"), vec!["output.size", "33554432"]),
+        (
+            with("res = \"16x16x3x3\"", "res = \"4096x4096x64x64\""),
+            vec!["field.fur.res", "exceeds the limit"],
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let name = format!("c{i}.toml");
+        std::fs::write(d.path().join(&name), text).unwrap();
+        fails(d.path(), &["render", &name, "--quiet"], 2, want);
+    }
+}

@@ -623,6 +623,12 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
             ok = false;
         }
     }
+    if ok {
+        if let Err(e) = crate::texture::render::check_frame_size(o.size[0], o.size[1]) {
+            errs.at(sp.clone(), "output.size", e);
+            ok = false;
+        }
+    }
     let frames = match o.frames.parse::<FrameRange>() {
         Ok(f) => f,
         Err(e) => {

@@ -137,13 +137,19 @@ pub fn prepare<'s>(
             Some(g) => Some(s.shell(g.shell, g.scale)?),
             None => None,
         };
-        // Fail now, naming the field, if a binding does not fit its slab.
+        // Fail now, naming the field (and its file), if a binding does not fit its slab.
+        let named = |name: &str, e: Error| match &scene.fields[name] {
+            FieldSource::File(p) => {
+                Error::format(p, format!("field '{name}', slab 0"), e.to_string())
+            }
+            FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
+        };
         LightTexture::new(&fields[&o.texture].slabs[0], o.tiles)
-            .map_err(|e| Error::param(format!("texture '{}'", o.texture), e.to_string()))?;
+            .map_err(|e| named(&o.texture, e))?;
         if let Some(g) = &o.silhouette {
             for e in std::iter::once(&g.edge).chain(g.edge_back.as_ref()) {
                 crate::texture::EdgeTexture::new(&fields[e].slabs[0])
-                    .map_err(|err| Error::param(format!("edge '{e}'"), err.to_string()))?;
+                    .map_err(|err| named(e, err))?;
             }
         }
         surfaces.push(s);

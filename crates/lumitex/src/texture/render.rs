@@ -139,6 +139,24 @@ impl Placement {
     }
 }
 
+/// Most pixels a light-textured frame may have: the three passes keep ~150 bytes of state
+/// per pixel (5 GB at this limit, an 8K × 4K frame).
+pub const MAX_FRAME_PIXELS: u64 = 1 << 25;
+
+/// Checks a frame size against [`MAX_FRAME_PIXELS`].
+pub fn check_frame_size(width: u32, height: u32) -> Result<()> {
+    let n = u64::from(width) * u64::from(height);
+    if n > MAX_FRAME_PIXELS {
+        return Err(crate::Error::Limit {
+            file: std::path::PathBuf::from("<frame>"),
+            field: format!("size {width}x{height} (pixels)"),
+            value: u128::from(n),
+            limit: u128::from(MAX_FRAME_PIXELS),
+        });
+    }
+    Ok(())
+}
+
 /// Per-frame statistics (thesis Table 5).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FrameStats {
@@ -218,6 +236,7 @@ impl TextureRender<'_> {
     /// (inner hit or shell entry; ∞ for background) for compositing several objects, and
     /// its statistics.
     pub fn render_layer(&self, camera: &Camera) -> Result<(Frame, Vec<f32>, FrameStats)> {
+        check_frame_size(camera.width, camera.height)?;
         let start = Instant::now();
         let rays = camera.rays()?;
         let (w, h) = (camera.width as usize, camera.height as usize);
