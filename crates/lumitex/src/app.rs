@@ -314,6 +314,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         measure_seams: true,
         show_classes: req.show_classes,
         placement: Default::default(),
+        bvh_only: false,
     };
     let (frame, stats) = r.render_with_stats(&req.camera)?;
     save_png(&req.output, &frame)?;

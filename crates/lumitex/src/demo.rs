@@ -208,6 +208,7 @@ impl FurryTeapot {
             measure_seams: false,
             show_classes: false,
             placement: Default::default(),
+            bvh_only: false,
         })
     }
 }

@@ -155,6 +155,7 @@ fn render<'a>(
         measure_seams: false,
         show_classes: false,
         placement: Default::default(),
+        bvh_only: false,
     }
 }
 
@@ -543,5 +544,58 @@ fn exr_frames_round_trip_linear_values_with_alpha() {
             (got - want).abs().max_element() < 1e-6,
             "{i}: {got} vs {want}"
         );
+    }
+}
+
+#[test]
+fn screen_space_binning_finds_what_the_bvh_finds() {
+    // The furry teapot with silhouettes, from above and from low behind: binned camera rays
+    // and BVH traversal classify alike and give the same pixels.
+    let fur = tiny_fur(true, 24);
+    let edge = tiny_edge();
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    for (eye, look) in [
+        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
+        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
+    ] {
+        let cam = Camera {
+            eye,
+            look_at: look,
+            up: Vec3::Y,
+            fov_deg: 40.0,
+            width: 120,
+            height: 90,
+        };
+        let go = |bvh_only: bool| {
+            let mut r = render(
+                &fur,
+                &teapot,
+                Vec2::new(8.0, 6.0),
+                Some(Graft {
+                    shell: &shell,
+                    front: &edge,
+                    back: None,
+                    mu: MuMode::Sum(8.0, 6.0),
+                    mv: MvMode::Height,
+                }),
+            );
+            r.bvh_only = bvh_only;
+            r.render_with_stats(&cam).unwrap()
+        };
+        let (a, sa) = go(false);
+        let (b, sb) = go(true);
+        assert!(sa.regular > 1000 && sa.silhouette > 100, "{sa:?}");
+        assert!(
+            sa.regular.abs_diff(sb.regular) <= 3 && sa.silhouette.abs_diff(sb.silhouette) <= 3,
+            "{sa:?} vs {sb:?}"
+        );
+        let off = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .filter(|(x, y)| (**x - **y).abs().max_element() > 1e-3)
+            .count();
+        assert!(off <= 6, "{off} pixels differ");
     }
 }

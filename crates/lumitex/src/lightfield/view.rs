@@ -92,6 +92,21 @@ impl CameraRays {
         let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
         Ray::new(self.eye, self.forward + self.right * px + self.up * py)
     }
+    /// Where point `p` appears: continuous pixel coordinates (pixel (x, y)'s centre is at
+    /// (x, y)), or `None` if it is not in front of the eye.
+    pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        let d = p - self.eye;
+        let z = d.dot(self.forward);
+        if z <= 1e-6 {
+            return None;
+        }
+        let px = d.dot(self.right) / (self.right.length_squared() * z);
+        let py = d.dot(self.up) / (self.up.length_squared() * z);
+        Some((
+            (px + 1.0) * self.width as f32 / 2.0 - 0.5,
+            (1.0 - py) * self.height as f32 / 2.0 - 0.5,
+        ))
+    }
     pub fn width(&self) -> u32 {
         self.width
     }

@@ -213,6 +213,7 @@ impl Prepared<'_> {
                 measure_seams: false,
                 show_classes: s.output.mode == Mode::Classes,
                 placement: o.placement,
+                bvh_only: false,
             };
             let (frame, depth, st) = r.render_layer(&camera)?;
             total.trace_ms += st.trace_ms;

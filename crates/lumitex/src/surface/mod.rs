@@ -14,6 +14,7 @@
 
 pub mod bezier;
 pub mod mesh;
+pub mod raster;
 pub mod shapes;
 pub mod teapot;
 mod teapot_data;
@@ -234,7 +235,7 @@ impl Surface {
     }
 
     /// The refined surface point of a hit at `t` on triangle `tri`.
-    fn point_at(&self, tri: usize, t: f32, ray: &Ray) -> SurfacePoint {
+    pub fn point_at(&self, tri: usize, t: f32, ray: &Ray) -> SurfacePoint {
         let p = ray.at(t);
         match &self.geometry {
             Geometry::Param(g) => {
@@ -295,6 +296,11 @@ impl Surface {
     /// Surface coordinates at each tessellation vertex (for tests and plots).
     pub fn vertex_coordinates(&self) -> &[Vec2] {
         &self.vertex_o
+    }
+
+    /// The tessellation's vertices and triangles.
+    pub fn tessellation(&self) -> (&[Vec3], &[[u32; 3]]) {
+        (&self.tess.positions, &self.tess.triangles)
     }
 
     /// Unit outward normal at each tessellation vertex.
@@ -427,7 +433,42 @@ impl Shell {
         if let Some(sp) = surface.hit(ray) {
             return Classified::Regular(sp);
         }
-        // The shell's two nearest crossings in one traversal (the ray is not shortened).
+        let near = self.crossings(ray);
+        self.classify_hits(surface, ray, None, near)
+    }
+
+    /// Table 3 from crossings found elsewhere ([`raster`] for camera rays): the inner
+    /// surface's nearest (t, triangle), and the shell's two nearest.
+    pub fn classify_hits(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        inner: Option<(f32, usize)>,
+        near: [Option<(f32, usize)>; 2],
+    ) -> Classified {
+        if let Some((t, tri)) = inner {
+            return Classified::Regular(surface.point_at(tri, t, ray));
+        }
+        let at = |(t, tri): (f32, usize)| {
+            let p = ray.at(t);
+            ShellHit {
+                t,
+                p,
+                inner: surface.point_on(tri, p, &self.positions),
+            }
+        };
+        match near[0] {
+            None => Classified::Background,
+            Some(e) => Classified::Silhouette {
+                entry: at(e),
+                exit: near[1].map(at),
+            },
+        }
+    }
+
+    /// The shell's two nearest crossings of `ray`, in one BVH traversal.
+    fn crossings(&self, ray: &Ray) -> [Option<(f32, usize)>; 2] {
+        // The ray is not shortened: every crossing is visited.
         let mut near: [Option<(f32, usize)>; 2] = [None, None];
         let eps = 1e-4 / ray.dir.length().max(1e-12);
         self.bvh.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
@@ -445,21 +486,12 @@ impl Shell {
             }
             f32::INFINITY
         });
-        let at = |(t, tri): (f32, usize)| {
-            let p = ray.at(t);
-            ShellHit {
-                t,
-                p,
-                inner: surface.point_on(tri, p, &self.positions),
-            }
-        };
-        match near[0] {
-            None => Classified::Background,
-            Some(e) => Classified::Silhouette {
-                entry: at(e),
-                exit: near[1].map(at),
-            },
-        }
+        near
+    }
+
+    /// The shell's tessellation (positions; the surface's triangles).
+    pub fn positions(&self) -> &[Vec3] {
+        &self.positions
     }
 
     /// The local shell depth d·scale at an (undisplaced) surface point.

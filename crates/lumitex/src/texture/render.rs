@@ -26,7 +26,7 @@ use crate::animate::DisplacementField;
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Filter, Ray, Slab};
-use crate::surface::{Classified, Shell, Surface, SurfacePoint};
+use crate::surface::{raster, Classified, Shell, Surface, SurfacePoint};
 
 /// Silhouette grafting set-up (thesis 4.4).
 pub struct Graft<'a> {
@@ -68,6 +68,9 @@ pub struct TextureRender<'a> {
     pub show_classes: bool,
     /// Where the object stands in the world.
     pub placement: Placement,
+    /// Find camera rays' crossings by BVH traversal only (the reference for the
+    /// screen-space binning that is used otherwise).
+    pub bvh_only: bool,
 }
 
 /// A similarity transform placing an object in the world: uniform `scale`, then a rotation
@@ -201,6 +204,10 @@ impl FrameStats {
     }
 }
 
+/// A camera ray's crossings found by screen-space binning: the inner surface's nearest and
+/// the shell's two nearest (t, triangle).
+type Hits = (Option<(f32, usize)>, [Option<(f32, usize)>; 2]);
+
 /// Table 3's ray classes, with what the tracer found.
 #[derive(Clone, Copy, Debug)]
 enum Traced {
@@ -248,10 +255,42 @@ impl TextureRender<'_> {
             self.graft.as_ref()
         };
 
-        // Pass 1: trace.
+        // Pass 1: trace. Camera rays find their crossings by screen-space binning of the
+        // tessellations (`surface::raster`) when every triangle is in front of the eye, by
+        // BVH traversal otherwise.
+        let pl = self.placement;
+        let to_world = |p: Vec3| pl.position_to_world(p);
+        let to_object = |r: &Ray| pl.ray_to_object(r);
+        let (pos, tris) = self.surface.tessellation();
+        let inner = if self.bvh_only {
+            None
+        } else {
+            raster::nearest_crossings::<1>(pos, tris, &rays, &to_world, &to_object)
+        };
+        let shell = match (graft, &inner) {
+            (Some(g), Some(_)) => raster::nearest_crossings::<2>(
+                g.shell.positions(),
+                tris,
+                &rays,
+                &to_world,
+                &to_object,
+            ),
+            _ => None,
+        };
         let traced: Vec<Traced> = (0..w * h)
             .into_par_iter()
-            .map(|i| self.trace(&rays.ray((i % w) as u32, (i / w) as u32), graft))
+            .map(|i| {
+                let ray = rays.ray((i % w) as u32, (i / w) as u32);
+                let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
+                let hits = match (&inner, &shell) {
+                    (Some(inn), Some(sh)) => {
+                        Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
+                    }
+                    (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
+                    _ => None,
+                };
+                self.trace(&ray, graft, hits)
+            })
             .collect();
         let t1 = Instant::now();
 
@@ -418,12 +457,12 @@ impl TextureRender<'_> {
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
-    fn trace(&self, ray: &Ray, graft: Option<&Graft>) -> Traced {
+    fn trace(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>) -> Traced {
         let pl = self.placement;
         if pl.is_identity() {
-            return self.trace_object(ray, graft);
+            return self.trace_object(ray, graft, hits);
         }
-        match self.trace_object(&pl.ray_to_object(ray), graft) {
+        match self.trace_object(&pl.ray_to_object(ray), graft, hits) {
             Traced::Background => Traced::Background,
             // The tiling frame's normal is unit (4.1): the texture's depth scales with the
             // object only through σ.
@@ -441,14 +480,24 @@ impl TextureRender<'_> {
         }
     }
 
-    fn trace_object(&self, ray: &Ray, graft: Option<&Graft>) -> Traced {
+    /// Table 3 in the object's frame; `hits` are the ray's crossings when already found
+    /// (inner surface's nearest, shell's two nearest), else the BVH finds them.
+    fn trace_object(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>) -> Traced {
         let Some(g) = graft else {
-            return match self.surface.hit(ray) {
+            let sp = match hits {
+                Some((inner, _)) => inner.map(|(t, tri)| self.surface.point_at(tri, t, ray)),
+                None => self.surface.hit(ray),
+            };
+            return match sp {
                 Some(sp) => Traced::Regular(sp, 1.0),
                 None => Traced::Background,
             };
         };
-        let (entry, exit) = match g.shell.classify(self.surface, ray) {
+        let classified = match hits {
+            Some((inner, shell)) => g.shell.classify_hits(self.surface, ray, inner, shell),
+            None => g.shell.classify(self.surface, ray),
+        };
+        let (entry, exit) = match classified {
             Classified::Background => return Traced::Background,
             Classified::Regular(sp) => return Traced::Regular(sp, g.shell.scale.at(sp.p)),
             Classified::Silhouette { entry, exit } => (entry, exit),
