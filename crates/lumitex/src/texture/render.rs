@@ -204,6 +204,13 @@ impl FrameStats {
     }
 }
 
+thread_local! {
+    /// Per-pixel state of the last frame rendered on this thread, reused (30 MB at
+    /// 500×500 would otherwise be faulted in afresh every frame).
+    static SCRATCH: std::cell::RefCell<(Vec<Traced>, Vec<Lookup>)> =
+        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+}
+
 /// A camera ray's crossings found by screen-space binning: the inner surface's nearest and
 /// the shell's two nearest (t, triangle).
 type Hits = (Option<(f32, usize)>, [Option<(f32, usize)>; 2]);
@@ -277,21 +284,20 @@ impl TextureRender<'_> {
             ),
             _ => None,
         };
-        let traced: Vec<Traced> = (0..w * h)
-            .into_par_iter()
-            .map(|i| {
-                let ray = rays.ray((i % w) as u32, (i / w) as u32);
-                let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
-                let hits = match (&inner, &shell) {
-                    (Some(inn), Some(sh)) => {
-                        Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
-                    }
-                    (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
-                    _ => None,
-                };
-                self.trace(&ray, graft, hits)
-            })
-            .collect();
+        let mut traced = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().0));
+        traced.clear();
+        traced.par_extend((0..w * h).into_par_iter().map(|i| {
+            let ray = rays.ray((i % w) as u32, (i / w) as u32);
+            let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
+            let hits = match (&inner, &shell) {
+                (Some(inn), Some(sh)) => {
+                    Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
+                }
+                (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
+                _ => None,
+            };
+            self.trace(&ray, graft, hits)
+        }));
         let t1 = Instant::now();
 
         // Pass 2: transform.
@@ -310,73 +316,69 @@ impl TextureRender<'_> {
             Some((f, b)) => (Some(f?), b?),
             None => (None, None),
         };
-        let lookups: Vec<Lookup> = traced
-            .par_iter()
-            .enumerate()
-            .map(|(i, tr)| {
-                let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
-                match tr {
-                    Traced::Background => Lookup::Background,
-                    Traced::Regular(sp, sigma) => {
-                        let sigma = *sigma;
-                        let base = self.base
-                            * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0));
-                        if self.untextured {
-                            return Lookup::Plain(base);
-                        }
-                        if self.show_classes {
-                            let tint =
-                                graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
-                            return Lookup::Plain(
-                                Vec3::splat(0.1 + 0.45 * sp.n.dot(light).max(0.0)) * tint,
-                            );
-                        }
-                        let g = sp.o * tiles;
-                        let mut d = dir;
-                        if let Some(v) = self.vortex {
-                            let a = v.angle(g.x, g.y, self.time);
-                            if a != 0.0 {
-                                d = rotate_about(d, sp.n, a);
-                            }
-                        }
-                        let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
-                        else {
-                            return Lookup::Plain(base);
-                        };
-                        if let Some(gr) = &grid {
-                            let ds = gr.at(g.x, g.y);
-                            r.s += ds.x;
-                            r.t += ds.y;
-                        }
-                        Lookup::Texel { r, base }
+        let mut lookups = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().1));
+        lookups.clear();
+        lookups.par_extend(traced.par_iter().enumerate().map(|(i, tr)| {
+            let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
+            match tr {
+                Traced::Background => Lookup::Background,
+                Traced::Regular(sp, sigma) => {
+                    let sigma = *sigma;
+                    let base = self.base
+                        * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0));
+                    if self.untextured {
+                        return Lookup::Plain(base);
                     }
-                    Traced::Silhouette(sh) => {
-                        let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
-                            return Lookup::Background;
-                        };
-                        if self.show_classes {
-                            return Lookup::Plain(
-                                Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
-                            );
-                        }
-                        let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
-                        let e = if back {
-                            back_edge.as_ref().unwrap_or(front)
-                        } else {
-                            front
-                        };
-                        // The wind moves the silhouette's fur with the surface's.
-                        let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
-                            let ds =
-                                g.at(sh.o.x * tiles.x, sh.o.y * tiles.y) * self.texture.st_size();
-                            sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
-                        });
-                        let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
-                        Lookup::Edge { r, back }
+                    if self.show_classes {
+                        let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
+                        return Lookup::Plain(
+                            Vec3::splat(0.1 + 0.45 * sp.n.dot(light).max(0.0)) * tint,
+                        );
                     }
+                    let g = sp.o * tiles;
+                    let mut d = dir;
+                    if let Some(v) = self.vortex {
+                        let a = v.angle(g.x, g.y, self.time);
+                        if a != 0.0 {
+                            d = rotate_about(d, sp.n, a);
+                        }
+                    }
+                    let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
+                    else {
+                        return Lookup::Plain(base);
+                    };
+                    if let Some(gr) = &grid {
+                        let ds = gr.at(g.x, g.y);
+                        r.s += ds.x;
+                        r.t += ds.y;
+                    }
+                    Lookup::Texel { r, base }
                 }
-            })
-            .collect();
+                Traced::Silhouette(sh) => {
+                    let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
+                        return Lookup::Background;
+                    };
+                    if self.show_classes {
+                        return Lookup::Plain(
+                            Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
+                        );
+                    }
+                    let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
+                    let e = if back {
+                        back_edge.as_ref().unwrap_or(front)
+                    } else {
+                        front
+                    };
+                    // The wind moves the silhouette's fur with the surface's.
+                    let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
+                        let ds = g.at(sh.o.x * tiles.x, sh.o.y * tiles.y) * self.texture.st_size();
+                        sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
+                    });
+                    let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
+                    Lookup::Edge { r, back }
+                }
+            }
+        }));
         let t2 = Instant::now();
 
         // Pass 3: look-up and composite.
@@ -453,6 +455,8 @@ impl TextureRender<'_> {
                 Traced::Silhouette(h) => (h.p - camera.eye).length(),
             })
             .collect();
+        // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
+        SCRATCH.with(|c| *c.borrow_mut() = (traced, lookups));
         Ok((frame, depth, stats))
     }
 
