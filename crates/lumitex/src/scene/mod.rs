@@ -425,13 +425,31 @@ impl Errors<'_> {
     }
 }
 
+/// A table as `T`: every unknown key is reported (not only the first), then the known
+/// ones are deserialised (the first wrong type among them reported).
 fn typed<T: serde::de::DeserializeOwned>(
     errs: &mut Errors,
     what: &str,
     t: &toml::Spanned<toml::Table>,
+    keys: &[&str],
 ) -> Option<T> {
-    match typed_table(errs.path, errs.text, what, t.span(), t.get_ref().clone()) {
-        Ok(v) => Some(v),
+    let mut table = t.get_ref().clone();
+    let unknown: Vec<String> = table
+        .keys()
+        .filter(|k| !keys.contains(&k.as_str()))
+        .cloned()
+        .collect();
+    for k in &unknown {
+        errs.at(
+            t.span(),
+            &format!("{what}.{k}"),
+            format!("unknown key (expected one of {})", keys.join(", ")),
+        );
+        table.remove(k);
+    }
+    match typed_table(errs.path, errs.text, what, t.span(), table) {
+        Ok(v) if unknown.is_empty() => Some(v),
+        Ok(_) => None,
         Err(e) => {
             errs.err(e);
             None
@@ -493,7 +511,12 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
     let camera = camera(&mut errs, &raw.camera);
     let (light, ambient, background) = match &raw.light {
         None => (Vec3::from(default_light()), default_ambient(), Vec3::ZERO),
-        Some(t) => match typed::<LightSpec>(&mut errs, "light", t) {
+        Some(t) => match typed::<LightSpec>(
+            &mut errs,
+            "light",
+            t,
+            &["direction", "ambient", "background"],
+        ) {
             None => (Vec3::Y, 0.0, Vec3::ZERO),
             Some(l) => {
                 let d = Vec3::from(l.direction);
@@ -610,7 +633,12 @@ fn unreachable_output(dir: &Path) -> Output {
 fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>) -> Option<Output> {
     let empty = toml::Spanned::new(0..0, toml::Table::new());
     let t = t.as_ref().unwrap_or(&empty);
-    let o: OutputSpec = typed(errs, "output", t)?;
+    let o: OutputSpec = typed(
+        errs,
+        "output",
+        t,
+        &["folder", "size", "frames", "fps", "formats", "mode"],
+    )?;
     let sp = t.span();
     let mut ok = true;
     for (k, v) in [("width", o.size[0]), ("height", o.size[1])] {
@@ -708,7 +736,20 @@ fn camera(errs: &mut Errors, t: &Option<toml::Spanned<toml::Table>>) -> Option<C
         );
         return None;
     };
-    let c: CameraSpec = typed(errs, "camera", t)?;
+    let c: CameraSpec = typed(
+        errs,
+        "camera",
+        t,
+        &[
+            "eye",
+            "look_at",
+            "up",
+            "fov",
+            "orbit",
+            "keys",
+            "interpolation",
+        ],
+    )?;
     let sp = t.span();
     let up = Vec3::from(c.up);
     if !(finite3(c.up) && up.length() > 0.0) {
@@ -853,7 +894,14 @@ fn field(
     seed: u64,
 ) -> Option<FieldSource> {
     let what = format!("field.{name}");
-    let f: FieldSpec = typed(errs, &what, t)?;
+    let f: FieldSpec = typed(
+        errs,
+        &what,
+        t,
+        &[
+            "patch", "file", "res", "spp", "height", "shadows", "crop", "seed", "set",
+        ],
+    )?;
     let sp = t.span();
     match (&f.patch, &f.file) {
         (Some(_), Some(_)) | (None, None) => {
@@ -959,7 +1007,23 @@ fn object(
     declared: &BTreeMap<String, toml::Spanned<toml::Table>>,
 ) -> Option<Object> {
     let what = format!("object[{i}]");
-    let o: ObjectSpec = typed(errs, &what, t)?;
+    let o: ObjectSpec = typed(
+        errs,
+        &what,
+        t,
+        &[
+            "surface",
+            "translate",
+            "scale",
+            "rotate_y",
+            "texture",
+            "tiles",
+            "base",
+            "seam_width",
+            "filter",
+            "silhouette",
+        ],
+    )?;
     let sp = t.span();
     let mut ok = true;
     let builtin = ["teapot", "hat", "sphere", "torus", "plane", "sheet"];
@@ -1247,16 +1311,19 @@ amplitude = 0.1
             .replace("frames = \"0..4\"", "frames = \"4..1\"")
             .replace("set = { density = 20,", "set = { densty = 20,")
             .replace("surface = \"teapot\"", "surface = \"duck\"\ntiles = [0, 1]")
+            .replace("[camera]", "[camera]\nlens = 1\nzoom = 2")
             + "\n[lights]\nx = 1\n[field.spare]\nfile = \"x.lfz\"\n";
         let e = parse(Path::new("s.toml"), Path::new("."), &bad)
             .unwrap_err()
             .to_string();
         for want in [
-            "6 errors",
+            "8 errors",
+            "camera.lens: unknown key",
+            "camera.zoom: unknown key",
             "field.spare: declared but used by no object",
             "line 4, column 1: output.frames",
-            "line 14, column 9: field.fur.set.densty",
-            "line 21, column 1: object[0].surface",
+            "line 16, column 9: field.fur.set.densty",
+            "line 23, column 1: object[0].surface",
             "output.frames",
             "field.fur.set.densty",
             "object[0].surface",
