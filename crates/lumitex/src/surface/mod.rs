@@ -58,7 +58,17 @@ pub trait Parametric: Send + Sync {
 
 /// The surface point of a parametric surface at patch `k`, (s, t).
 pub fn param_point(g: &dyn Parametric, k: usize, s: f32, t: f32) -> SurfacePoint {
-    let (p, ps, pt) = g.eval(k, s, t);
+    point_from(g, k, s, t, g.eval(k, s, t))
+}
+
+/// [`param_point`] from an evaluation `(P, ∂P/∂s, ∂P/∂t)` already made at (s, t).
+fn point_from(
+    g: &dyn Parametric,
+    k: usize,
+    s: f32,
+    t: f32,
+    (p, ps, pt): (Vec3, Vec3, Vec3),
+) -> SurfacePoint {
     let (o0, a_s, a_t) = g.layout(k);
     // dP/dO = [∂P/∂s ∂P/∂t]·(∂(s,t)/∂O), and ∂(s,t)/∂O is the inverse of the layout.
     let inv = Mat2::from_cols(a_s, a_t).inverse();
@@ -645,8 +655,9 @@ fn refine(
 ) -> SurfacePoint {
     let (mut s, mut t, mut lam) = (uv.x, uv.y, t_hit);
     let mut ok = false;
+    let mut e = g.eval(k, s, t);
     for _ in 0..4 {
-        let (p, ps, pt) = g.eval(k, s, t);
+        let (p, ps, pt) = e;
         let f = p - (ray.origin + ray.dir * lam);
         if f.length_squared() < 1e-11 * (1.0 + p.length_squared()) {
             ok = true;
@@ -664,9 +675,17 @@ fn refine(
         if !(s.is_finite() && t.is_finite()) {
             break;
         }
+        e = g.eval(k, s, t);
     }
-    let inside = (-1e-3..=1.0 + 1e-3).contains(&s) && (-1e-3..=1.0 + 1e-3).contains(&t);
+    let inside = (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t);
     if ok && inside && lam > 0.0 {
+        // The converged evaluation is the point: no need to evaluate again.
+        point_from(g, k, s, t, e)
+    } else if ok
+        && lam > 0.0
+        && (-1e-3..=1.0 + 1e-3).contains(&s)
+        && (-1e-3..=1.0 + 1e-3).contains(&t)
+    {
         param_point(g, k, s.clamp(0.0, 1.0), t.clamp(0.0, 1.0))
     } else {
         let mut sp = param_point(g, k, uv.x.clamp(0.0, 1.0), uv.y.clamp(0.0, 1.0));

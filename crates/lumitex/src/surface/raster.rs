@@ -18,6 +18,7 @@ const TILE: u32 = 64;
 /// The nearest `K` crossings (t, triangle) of every pixel's ray, nearest first; crossings
 /// closer than `eps`·t to a kept one are the same crossing (a shared edge) and not kept
 /// twice. `to_object` maps a camera ray into the triangles' frame (with the same t).
+/// Pixels for which `skip(index)` holds are left empty (their crossings are not needed).
 /// `None` when some triangle is not wholly in front of the eye (then use the BVH).
 pub fn nearest_crossings<const K: usize>(
     positions: &[Vec3],
@@ -25,6 +26,7 @@ pub fn nearest_crossings<const K: usize>(
     rays: &CameraRays,
     to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
     to_object: &(dyn Fn(&Ray) -> Ray + Sync),
+    skip: Option<&(dyn Fn(usize) -> bool + Sync)>,
 ) -> Option<Vec<[(f32, u32); K]>> {
     let (w, h) = (rays.width(), rays.height());
     let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
@@ -78,7 +80,9 @@ pub fn nearest_crossings<const K: usize>(
                 let [a, b, c] = triangles[k as usize].map(|i| positions[i as usize]);
                 for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
                     for x in x0.max(px0)..=x1.min(px0 + pw - 1) {
-                        if !f.near(x as f32, y as f32) {
+                        if !f.near(x as f32, y as f32)
+                            || skip.is_some_and(|s| s((y * w + x) as usize))
+                        {
                             continue;
                         }
                         let i = ((y - py0) * pw + (x - px0)) as usize;

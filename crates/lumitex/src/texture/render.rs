@@ -272,16 +272,21 @@ impl TextureRender<'_> {
         let inner = if self.bvh_only {
             None
         } else {
-            raster::nearest_crossings::<1>(pos, tris, &rays, &to_world, &to_object)
+            raster::nearest_crossings::<1>(pos, tris, &rays, &to_world, &to_object, None)
         };
         let shell = match (graft, &inner) {
-            (Some(g), Some(_)) => raster::nearest_crossings::<2>(
-                g.shell.positions(),
-                tris,
-                &rays,
-                &to_world,
-                &to_object,
-            ),
+            (Some(g), Some(inn)) => {
+                // Rays that meet the inner surface need no shell crossings (Table 3).
+                let hit_inner = |i: usize| inn[i][0].0.is_finite();
+                raster::nearest_crossings::<2>(
+                    g.shell.positions(),
+                    tris,
+                    &rays,
+                    &to_world,
+                    &to_object,
+                    Some(&hit_inner),
+                )
+            }
             _ => None,
         };
         let mut traced = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().0));
