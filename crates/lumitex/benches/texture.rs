@@ -1,5 +1,5 @@
-//! Light texture frame benchmarks (divan): the 500×500 furry teapot (fur 128×128×16×16 and
-//! its edge light fields) with grafted silhouettes and wind, silhouettes only, the texture
+//! Light texture frame benchmarks (divan): the 500×500 furry teapot of `lumitex demo`
+//! (fields at 128×128×16×16) with grafted silhouettes and wind, silhouettes only, the texture
 //! only, and untextured — the thesis's cost analysis (5.2). Run:
 //! `cargo bench -p lumitex --bench texture`; compare each to `untextured` within one run
 //! (`lumitex bench --texture` prints the ratios and the Table 5 breakdown directly).
@@ -7,30 +7,36 @@
 use std::sync::OnceLock;
 
 use divan::Bencher;
-use lumitex::demo::FurryTeapot;
+use lumitex::bench::{teapot_variant, TEXTURE_VARIANTS};
+use lumitex::scene::render::{prepare, RenderOptions};
+use lumitex::scene::Scene;
 
 fn main() {
     divan::main();
 }
 
-fn scene() -> &'static FurryTeapot {
-    static S: OnceLock<FurryTeapot> = OnceLock::new();
-    S.get_or_init(|| FurryTeapot::new(128, 16, false).expect("author the teapot's fields"))
+/// The variants' scenes and a cache folder shared by every benchmark (fields authored once).
+fn scenes() -> &'static (Vec<Scene>, tempfile::TempDir) {
+    static S: OnceLock<(Vec<Scene>, tempfile::TempDir)> = OnceLock::new();
+    S.get_or_init(|| {
+        let scenes = (0..TEXTURE_VARIANTS.len())
+            .map(|k| teapot_variant(k, 500, 500).expect("the teapot scene"))
+            .collect();
+        (scenes, tempfile::tempdir().expect("a temporary folder"))
+    })
 }
 
-const VARIANTS: [&str; 4] = [
-    "silhouettes_wind",
-    "silhouettes",
-    "texture_only",
-    "untextured",
-];
-
-#[divan::bench(args = VARIANTS, sample_count = 20, sample_size = 1)]
+#[divan::bench(args = TEXTURE_VARIANTS, sample_count = 20, sample_size = 1)]
 fn teapot_500x500(b: Bencher, variant: &str) {
-    let s = scene();
-    let cam = FurryTeapot::camera(500, 500);
-    let k = VARIANTS.iter().position(|v| *v == variant).unwrap_or(0);
-    let mut r = s.render(0.4, k <= 1, k == 0).expect("renderer");
-    r.untextured = k == 3;
-    b.bench(|| r.render(&cam).expect("frame"));
+    let (scenes, dir) = scenes();
+    let k = TEXTURE_VARIANTS
+        .iter()
+        .position(|v| *v == variant)
+        .unwrap_or(0);
+    let opts = RenderOptions {
+        output: Some(dir.path().to_path_buf()),
+        ..Default::default()
+    };
+    let p = prepare(&scenes[k], &opts, &mut |_| {}).expect("fields and surfaces");
+    b.bench(|| p.render_frame(10).expect("frame"));
 }

@@ -198,37 +198,78 @@ pub struct TextureBench {
     pub variants: Vec<(String, f64, crate::texture::FrameStats)>,
 }
 
-/// Renders `frames` frames of the furry teapot (fur 128×128×16×16, edge fields
-/// 128×64×16×16, shadows off to keep authoring short) at `width`×`height` in four variants
-/// interleaved frame by frame: silhouettes + wind, silhouettes, plain texture, untextured.
+/// The benchmark variants of the furry teapot, in [`teapot_variant`]'s order.
+pub const TEXTURE_VARIANTS: [&str; 4] = [
+    "silhouettes + wind",
+    "silhouettes",
+    "texture only",
+    "untextured",
+];
+
+/// The built-in furry teapot scene (`lumitex demo`) at `width`×`height` with fields at
+/// 128×128×16×16 (edge fields 128×64×16×16; shadows off to keep authoring short), as
+/// variant `k` of [`TEXTURE_VARIANTS`].
+pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene::Scene> {
+    use crate::author::request::PatchKind;
+    use crate::scene::{FieldSource, Mode};
+    let mut s = crate::demo::builtin("teapot")?.scene()?;
+    s.output.width = width;
+    s.output.height = height;
+    for f in s.fields.values_mut() {
+        if let FieldSource::Author(r) = f {
+            let edge = matches!(r.patch, PatchKind::FurEdge { .. });
+            r.counts = Counts::new(128, if edge { 64 } else { 128 }, 16, 16);
+            r.lighting.shadows = false;
+        }
+    }
+    if k >= 2 {
+        for o in &mut s.objects {
+            o.silhouette = None;
+        }
+    }
+    if k != 0 {
+        s.warps.field.0.clear();
+    }
+    if k == 3 {
+        s.output.mode = Mode::Untextured;
+    }
+    Ok(s)
+}
+
+/// Renders `frames` frames of each [`teapot_variant`] at `width`×`height`, interleaved frame
+/// by frame so that noise from other processes falls on all of them alike; the fields are
+/// authored once (into a temporary cache) and shared.
 pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+    use crate::scene::render::{prepare, RenderOptions};
     if frames == 0 {
         return Err(Error::param("frames", "must be at least 1"));
     }
+    let dir = tempfile::tempdir()
+        .map_err(|e| Error::io(std::env::temp_dir().as_path(), "creating a folder", e))?;
+    let opts = RenderOptions {
+        output: Some(dir.path().to_path_buf()),
+        ..Default::default()
+    };
+    let scenes = (0..TEXTURE_VARIANTS.len())
+        .map(|k| teapot_variant(k, width, height))
+        .collect::<Result<Vec<_>>>()?;
     let t0 = Instant::now();
-    let scene = crate::demo::FurryTeapot::new(128, 16, false)?;
+    let mut prepared = Vec::new();
+    for s in &scenes {
+        prepared.push(prepare(s, &opts, &mut |_| {})?);
+    }
     let author_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let cam = crate::demo::FurryTeapot::camera(width, height);
-    let labels = [
-        "silhouettes + wind",
-        "silhouettes",
-        "texture only",
-        "untextured",
-    ];
-    let mut runs: Vec<Vec<crate::texture::FrameStats>> = vec![Vec::new(); labels.len()];
+    let mut runs: Vec<Vec<crate::texture::FrameStats>> = vec![Vec::new(); prepared.len()];
     // One warm-up frame (thread pool, caches).
-    scene.render(0.0, true, true)?.render(&cam)?;
-    for i in 0..frames {
-        let time = i as f32 / 24.0;
-        for (k, run) in runs.iter_mut().enumerate() {
-            let mut r = scene.render(time, k <= 1, k == 0)?;
-            r.untextured = k == 3;
-            let (frame, stats) = r.render_with_stats(&cam)?;
+    prepared[0].render_frame(0)?;
+    for f in 0..frames as u32 {
+        for (p, run) in prepared.iter().zip(runs.iter_mut()) {
+            let (frame, stats) = p.render_frame(f)?;
             std::hint::black_box(frame);
             run.push(stats);
         }
     }
-    let variants = labels
+    let variants = TEXTURE_VARIANTS
         .iter()
         .zip(runs)
         .map(|(l, mut v)| {

@@ -181,6 +181,8 @@ impl Prepared<'_> {
         camera.height = self.height;
         let mut layers = Vec::new();
         let mut total = FrameStats::default();
+        let single = s.objects.len() == 1;
+        let bg = s.background.extend(1.0);
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];
             let graft = match (&o.silhouette, &self.shells[k]) {
@@ -201,7 +203,9 @@ impl Prepared<'_> {
                 base: o.base,
                 light: s.light,
                 ambient: s.ambient,
-                background: Vec4::ZERO,
+                // One object composites over the background itself (the same formula as
+                // the layering below); several are layered by distance.
+                background: if single { bg } else { Vec4::ZERO },
                 field: (!s.warps.field.0.is_empty())
                     .then_some(&s.warps.field as &dyn crate::animate::DisplacementField),
                 vortex: (!s.warps.vortex.vortices.is_empty())
@@ -222,10 +226,13 @@ impl Prepared<'_> {
             total.regular += st.regular;
             total.silhouette += st.silhouette;
             total.background += st.background;
+            if single {
+                total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
+                return Ok((frame, finish(total, self.width, self.height)));
+            }
             layers.push((frame, depth));
         }
         let t = Instant::now();
-        let bg = s.background.extend(1.0);
         let mut out = Frame::new(self.width, self.height)?;
         out.pixels_mut()
             .par_iter_mut()
@@ -238,18 +245,14 @@ impl Prepared<'_> {
                     .map(|(f, d)| (d[i], f.pixels()[i]))
                     .collect();
                 order.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let mut c = Vec4::ZERO;
-                for (_, l) in order {
-                    c += l * (1.0 - c.w);
-                }
+                let c = order
+                    .iter()
+                    .fold(Vec4::ZERO, |c, (_, l)| c + *l * (1.0 - c.w));
                 *px = c + bg * (1.0 - c.w);
             });
         total.lookup_ms += t.elapsed().as_secs_f64() * 1e3;
         total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
-        total.width = self.width;
-        total.height = self.height;
-        total.threads = rayon::current_num_threads();
-        Ok((out, total))
+        Ok((out, finish(total, self.width, self.height)))
     }
 
     /// The files frame `f` is written to.
@@ -267,6 +270,13 @@ impl Prepared<'_> {
             })
             .collect()
     }
+}
+
+fn finish(mut st: FrameStats, width: u32, height: u32) -> FrameStats {
+    st.width = width;
+    st.height = height;
+    st.threads = rayon::current_num_threads();
+    st
 }
 
 /// The frames of `range` that shard (I, N) renders: I−1, I−1+N, … (1-based I).
