@@ -387,8 +387,40 @@ enum Command {
         /// Only build the GIF/APNG/MP4 from frames already rendered (after a farm render).
         #[arg(long)]
         assemble: bool,
+        /// Render the ground truth instead: the patches' own primitives (hairs, strands,
+        /// blades) grown over the surfaces and ray traced, with a coverage mask
+        /// (frame_NNNN.mask.png) beside each frame for `lumitex compare`.
+        #[arg(long)]
+        reference: bool,
+        /// Reference samples: N for N×N stratified samples per pixel.
+        #[arg(long, default_value_t = 8, requires = "reference")]
+        spp: u32,
+        /// Reference lighting: world (the scene's light) or baked (the authoring light
+        /// through each strand's tangent frame, as the light texture assumes).
+        #[arg(
+            long = "reference-light",
+            default_value = "world",
+            requires = "reference"
+        )]
+        reference_light: String,
         #[command(flatten)]
         progress: ProgressArgs,
+    },
+    /// Compare an image with a reference: PSNR and SSIM for the whole image and, with the
+    /// reference's coverage mask (frame_NNNN.mask.png beside it, or --mask), for the
+    /// object, its interior, the silhouette band and the background.
+    Compare {
+        test: PathBuf,
+        reference: PathBuf,
+        /// Coverage mask (grey PNG, 255 = object); default: REFERENCE's .mask.png.
+        #[arg(long)]
+        mask: Option<PathBuf>,
+        /// Write a heat map of the per-pixel error (black 0 → red → yellow → white at 64/255).
+        #[arg(long)]
+        diff: Option<PathBuf>,
+        /// One JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// Validate a scene file without rendering (every error, with line and column).
     Check { scene: PathBuf },
@@ -867,9 +899,22 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             no_cache,
             preview,
             assemble,
+            reference,
+            spp,
+            reference_light,
             progress,
         } => {
             let sc = lumitex::scene::load(&scene)?;
+            let reference = if reference {
+                let r = lumitex::reference::ReferenceOptions {
+                    spp,
+                    light: lumitex::reference::ReferenceLight::parse(&reference_light)?,
+                };
+                r.check()?;
+                Some(r)
+            } else {
+                None
+            };
             let opts = lumitex::scene::render::RenderOptions {
                 output,
                 frames,
@@ -878,8 +923,29 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 cache,
                 no_cache,
                 preview,
+                reference,
             };
             render_scene(&sc, &opts, &progress, assemble)?;
+        }
+        Command::Compare {
+            test,
+            reference,
+            mask,
+            diff,
+            json,
+        } => {
+            let c = lumitex::compare::compare_files(&test, &reference, mask.as_deref())?;
+            if let Some(d) = diff {
+                let a = lumitex::compare::Rgb8::open(&test)?;
+                let b = lumitex::compare::Rgb8::open(&reference)?;
+                let heat = lumitex::compare::heat_map(&a, &b, 64.0);
+                lumitex::output::save_png_rgba8(&d, a.width, a.height, &heat)?;
+            }
+            if json {
+                println!("{}", c.to_json());
+            } else {
+                print!("{}", c.table());
+            }
         }
         Command::Check { scene } => {
             let sc = lumitex::scene::load(&scene)?;
@@ -953,11 +1019,12 @@ fn render_scene(
                 let b = indicatif::ProgressBar::new(frames as u64);
                 b.set_style(
                     indicatif::ProgressStyle::with_template(
-                        "frames [{bar:40}] {pos}/{len}, {per_sec}, ETA {eta}",
+                        "{msg} [{bar:40}] {pos}/{len}, ETA {eta}",
                     )
                     .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
                     .progress_chars("=> "),
                 );
+                b.set_message("frames");
                 bar = Some(b);
             } else {
                 eprintln!("lumitex: {frames} frames to render ({skipped} already written)");
@@ -990,6 +1057,19 @@ fn render_scene(
             }
         }
         Event::Warning(w) => eprintln!("lumitex: warning: {w}"),
+        Event::Rows { frame, done, rows } => match &bar {
+            Some(b) => {
+                b.set_length(rows as u64);
+                b.set_position(done as u64);
+                b.set_message(format!("reference frame {frame}, rows"));
+            }
+            None => {
+                // Log lines at every tenth of the frame.
+                if done * 10 / rows.max(1) != (done.saturating_sub(1)) * 10 / rows.max(1) {
+                    eprintln!("lumitex: reference frame {frame}: {done}/{rows} rows");
+                }
+            }
+        },
     };
     let out = if assemble_only {
         let range = opts.frames.unwrap_or(scene.output.frames);

@@ -61,6 +61,23 @@ pub fn save_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Resu
     })
 }
 
+/// Writes values in [0, 1] (one per pixel, rows top to bottom) as an 8-bit grey PNG,
+/// atomically: the coverage masks of reference frames.
+pub fn save_mask_png(path: &Path, width: u32, height: u32, values: &[f32]) -> Result<()> {
+    let grey: Vec<u8> = values
+        .iter()
+        .map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes)
+        .write_image(&grey, width, height, image::ExtendedColorType::L8)
+        .map_err(|e| Error::param("png", e.to_string()))?;
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
 /// Writes a frame as an 8-bit sRGB PNG with straight alpha, atomically.
 pub fn save_png(path: &Path, frame: &Frame) -> Result<()> {
     save_png_rgba8(path, frame.width(), frame.height(), &frame.to_rgba8())

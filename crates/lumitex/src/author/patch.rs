@@ -321,6 +321,55 @@ fn add_hairs(b: &mut SceneBuilder, p: &FurParams, margin: f32, keep: impl Fn(Vec
     }
 }
 
+/// How many copies of a periodic patch's strands a scene holds.
+#[derive(Clone, Copy, Debug)]
+enum Copies {
+    /// Everything within `margin` of the unit square, shifted by whole periods (authoring:
+    /// oblique capture rays must see the neighbouring tiles' strands).
+    Wrapped(f32),
+    /// Every strand once, rooted in [0, 1)² (the reference renderer grows each tile's
+    /// strands over the surface, so neighbours supply what leans across a tile edge).
+    OnePeriod,
+}
+
+impl Copies {
+    fn margin(self) -> f32 {
+        match self {
+            Copies::Wrapped(m) => m,
+            Copies::OnePeriod => 0.0,
+        }
+    }
+}
+
+/// One period of a patch's geometry, in its tangent space, for growing over a surface
+/// (the reference renderer): its strands (cones), each once, and the material of its
+/// floor (the skin, soil or backing quad), which the surface itself stands in for.
+pub struct PatchPrimitives {
+    pub strands: SceneBuilder,
+    pub floor: Option<Material>,
+}
+
+/// [`PatchPrimitives`] of a fur, wicker or grass patch lit by `light`.
+pub fn one_period(kind: &crate::author::request::PatchKind, light: &Lighting) -> PatchPrimitives {
+    use crate::author::request::PatchKind;
+    let mut b = match kind {
+        PatchKind::Fur(p) | PatchKind::FurEdge { fur: p, .. } => {
+            let mut q = p.clone();
+            q.periodic = false;
+            fur_scene(&q, light, 0.0)
+        }
+        PatchKind::Wicker(p) => wicker_copies(p, light, Copies::OnePeriod),
+        PatchKind::Grass(p) => grass_copies(p, light, Copies::OnePeriod),
+    };
+    let floor = b
+        .prims
+        .iter()
+        .find(|q| matches!(q.shape, Shape::Quad { .. }))
+        .map(|q| b.materials[q.material as usize].clone());
+    b.prims.retain(|q| matches!(q.shape, Shape::Cone(_)));
+    PatchPrimitives { strands: b, floor }
+}
+
 /// The fur patch as a scene (thesis Fig 3.3): cones over a skin plane, lit.
 pub fn fur_scene(p: &FurParams, light: &Lighting, margin: f32) -> SceneBuilder {
     let mut b = SceneBuilder::default();
@@ -418,6 +467,11 @@ impl WickerParams {
 /// over-under wave z = ±wave·cos(π·n·x) with alternate strands in opposite phase, over a
 /// dark backing; periodic over the unit square.
 pub fn wicker_scene(p: &WickerParams, light: &Lighting, margin: f32) -> SceneBuilder {
+    wicker_copies(p, light, Copies::Wrapped(margin))
+}
+
+fn wicker_copies(p: &WickerParams, light: &Lighting, copies: Copies) -> SceneBuilder {
+    let margin = copies.margin();
     let mut b = SceneBuilder::default();
     light.apply(&mut b);
     let noise = Box::new(LatticeNoise::new(p.seed));
@@ -451,12 +505,21 @@ pub fn wicker_scene(p: &WickerParams, light: &Lighting, margin: f32) -> SceneBui
     let n = p.strands as f32;
     let z0 = p.radius + p.wave;
     let segs = (16.0 * n) as i32;
-    let (start, end) = (
-        (-(margin + 0.2) * segs as f32) as i32,
-        ((1.0 + margin + 0.2) * segs as f32) as i32,
-    );
+    let ((start, end), (j0, j1)) = match copies {
+        Copies::Wrapped(_) => (
+            (
+                (-(margin + 0.2) * segs as f32) as i32,
+                ((1.0 + margin + 0.2) * segs as f32) as i32,
+            ),
+            (
+                (-(margin * n).ceil()) as i32,
+                ((1.0 + margin) * n).ceil() as i32,
+            ),
+        ),
+        Copies::OnePeriod => ((0, segs), (0, p.strands as i32)),
+    };
     let mut object = 0u32;
-    for j in ((-(margin * n).ceil()) as i32)..(((1.0 + margin) * n).ceil() as i32) {
+    for j in j0..j1 {
         let c = (j as f32 + 0.5) / n;
         let phase = if j.rem_euclid(2) == 0 {
             0.0
@@ -542,6 +605,11 @@ impl GrassParams {
 /// Grass: tapered blades (chains of truncated cones thinning to a point) on a jittered
 /// grid, each bending sideways along a quadratic curve; periodic over the unit square.
 pub fn grass_scene(p: &GrassParams, light: &Lighting, margin: f32) -> SceneBuilder {
+    grass_copies(p, light, Copies::Wrapped(margin))
+}
+
+fn grass_copies(p: &GrassParams, light: &Lighting, copies: Copies) -> SceneBuilder {
+    let margin = copies.margin();
     let mut b = SceneBuilder::default();
     light.apply(&mut b);
     let g = |r: f32, gg: f32, bl: f32| Vec3::new(r, gg, bl).map(crate::color::srgb_to_linear);
@@ -597,7 +665,11 @@ pub fn grass_scene(p: &GrassParams, light: &Lighting, margin: f32) -> SceneBuild
                 base.min(base + lean) - Vec2::splat(p.width),
                 base.max(base + lean) + Vec2::splat(p.width),
             );
-            for o in wrap_offsets(reach.0, reach.1, margin) {
+            let offsets = match copies {
+                Copies::Wrapped(m) => wrap_offsets(reach.0, reach.1, m),
+                Copies::OnePeriod => vec![Vec2::ZERO],
+            };
+            for o in offsets {
                 let d = o.extend(0.0);
                 for s in 0..SEGMENTS {
                     let (s0, s1) = (s as f32 / SEGMENTS as f32, (s + 1) as f32 / SEGMENTS as f32);

@@ -92,6 +92,14 @@ impl CameraRays {
         let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
         Ray::new(self.eye, self.forward + self.right * px + self.up * py)
     }
+    /// The ray through continuous pixel position (px, py): pixel (x, y) covers
+    /// [x, x + 1) × [y, y + 1), so (x + 0.5, y + 0.5) is [`CameraRays::ray`]'s.
+    #[inline]
+    pub fn ray_at(&self, px: f32, py: f32) -> Ray {
+        let x = 2.0 * px / self.width as f32 - 1.0;
+        let y = 1.0 - 2.0 * py / self.height as f32;
+        Ray::new(self.eye, self.forward + self.right * x + self.up * y)
+    }
     /// Where point `p` appears: continuous pixel coordinates (pixel (x, y)'s centre is at
     /// (x, y)), or `None` if it is not in front of the eye.
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {

@@ -33,6 +33,9 @@ pub struct RenderOptions {
     pub no_cache: bool,
     /// Quick look: a quarter of the size, fields at most 32×32×4×4, one ray per sample.
     pub preview: bool,
+    /// Render the ground truth instead (`--reference`): the patches' primitives grown over
+    /// the surfaces and ray traced ([`crate::reference`]); no light field is authored.
+    pub reference: Option<crate::reference::ReferenceOptions>,
 }
 
 /// What happened, for progress displays and logs.
@@ -55,6 +58,12 @@ pub enum Event<'a> {
         files: &'a [PathBuf],
     },
     Wrote(&'a Path),
+    /// Rows of a reference frame done (of `rows`).
+    Rows {
+        frame: u32,
+        done: usize,
+        rows: usize,
+    },
     /// Something was skipped (ffmpeg missing for MP4).
     Warning(&'a str),
 }
@@ -305,6 +314,9 @@ pub fn run(
     opts: &RenderOptions,
     report: &mut dyn FnMut(Event),
 ) -> Result<Vec<PathBuf>> {
+    if let Some(r) = opts.reference {
+        return run_reference(scene, opts, r, report);
+    }
     let range = opts.frames.unwrap_or(scene.output.frames);
     let frames = shard_frames(range, opts.shard)?;
     let prep = prepare(scene, opts, report)?;
@@ -338,6 +350,245 @@ pub fn run(
     }
     // Sequence outputs need every frame of the range: only an unsharded run makes them
     // (after a farm render, `--assemble` does).
+    let sharded = opts.shard.is_some_and(|(_, n)| n > 1);
+    if !sharded {
+        written.extend(assemble(
+            scene,
+            &prep.folder,
+            (prep.width, prep.height),
+            range,
+            report,
+        )?);
+    }
+    Ok(written)
+}
+
+/// The reference's coverage mask of frame file `frame` (`frame_0000.png` →
+/// `frame_0000.mask.png`): 8-bit grey, 255 where the object covers the whole pixel.
+pub fn mask_path(frame: &Path) -> PathBuf {
+    let stem = frame
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("frame")
+        .to_string();
+    frame.with_file_name(format!("{stem}.mask.png"))
+}
+
+/// A scene's objects ready to be grown for reference frames.
+pub struct ReferencePrepared<'s> {
+    pub scene: &'s Scene,
+    surfaces: Vec<Surface>,
+    prims: Vec<crate::author::patch::PatchPrimitives>,
+    requests: Vec<crate::author::request::AuthorRequest>,
+    pub folder: PathBuf,
+    pub width: u32,
+    pub height: u32,
+    pub options: crate::reference::ReferenceOptions,
+}
+
+/// Checks that every object can be grown (its light texture comes from a procedural patch;
+/// no vortex, which has no geometric equivalent) and builds its surface.
+pub fn prepare_reference<'s>(
+    scene: &'s Scene,
+    opts: &RenderOptions,
+    options: crate::reference::ReferenceOptions,
+) -> Result<ReferencePrepared<'s>> {
+    options.check()?;
+    if !scene.warps.vortex.vortices.is_empty() {
+        return Err(Error::format(
+            &scene.path,
+            "vortex",
+            "--reference cannot render a vortex: it rotates view vectors (thesis 6.2) and has no geometric equivalent to grow",
+        ));
+    }
+    let (mut surfaces, mut prims, mut requests) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, o) in scene.objects.iter().enumerate() {
+        let req = match &scene.fields[&o.texture] {
+            FieldSource::Author(r) => r.clone(),
+            FieldSource::File(p) => {
+                return Err(Error::format(
+                    &scene.path,
+                    format!("object {} (surface '{}')", k + 1, o.surface),
+                    format!(
+                        "its light texture '{}' is read from {}: --reference grows the primitives of a procedural patch (fur, wicker, grass) and a file has none",
+                        o.texture,
+                        p.display()
+                    ),
+                ))
+            }
+        };
+        prims.push(crate::author::patch::one_period(&req.patch, &req.lighting));
+        surfaces.push(Surface::named(&o.surface)?);
+        requests.push(req);
+    }
+    let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
+    crate::output::create_dir(&folder)?;
+    let (mut width, mut height) = (scene.output.width, scene.output.height);
+    if opts.preview {
+        width = (width / 4).max(16);
+        height = (height / 4).max(16);
+    }
+    Ok(ReferencePrepared {
+        scene,
+        surfaces,
+        prims,
+        requests,
+        folder,
+        width,
+        height,
+        options,
+    })
+}
+
+impl ReferencePrepared<'_> {
+    /// Grows every object at frame `f`'s time and traces the frame: the frame, its
+    /// coverage and what it took.
+    pub fn render_frame(
+        &self,
+        f: u32,
+        rows: Option<&(dyn Fn(usize) + Sync)>,
+    ) -> Result<(Frame, Vec<f32>, crate::reference::ReferenceStats)> {
+        use crate::reference::{Binding, ObjectInput, Reference};
+        let s = self.scene;
+        let time = f as f32 / s.output.fps;
+        let mut camera = s.camera_at(time);
+        camera.width = self.width;
+        camera.height = self.height;
+        let field = (!s.warps.field.0.is_empty())
+            .then_some(&s.warps.field as &dyn crate::animate::DisplacementField);
+        let mut inputs = Vec::new();
+        for (k, o) in s.objects.iter().enumerate() {
+            let req = &self.requests[k];
+            let geometry = crate::author::capture::texture_geometry(
+                req.height,
+                crate::author::request::ST_SPREAD,
+            );
+            let c = req.crop;
+            inputs.push(ObjectInput {
+                binding: Binding {
+                    surface: &self.surfaces[k],
+                    placement: o.placement,
+                    tiles: o.tiles,
+                    uv_origin: glam::Vec2::splat(c),
+                    uv_size: glam::Vec2::splat(1.0 - 2.0 * c),
+                    st_height: req.height,
+                    st_size: glam::Vec2::new(geometry.st.edge_a.x, geometry.st.edge_b.y),
+                    // σ is the scale map only where silhouettes are grafted, as in the
+                    // light texture renderer.
+                    scale: o
+                        .silhouette
+                        .as_ref()
+                        .map_or(crate::surface::ScaleMap::Constant, |g| g.scale),
+                    field,
+                    time,
+                    tangent_light: req.lighting.to_light,
+                },
+                prims: &self.prims[k],
+                lighting: req.lighting,
+                base: o.base,
+            });
+        }
+        let mut r = Reference::build(inputs, s.light, s.background, self.options.light)?;
+        let (frame, coverage) = r.render(&camera, self.options.spp, rows)?;
+        Ok((frame, coverage, r.stats))
+    }
+}
+
+/// `run` for reference frames: the same files (and sequences) as the light texture
+/// render, plus each frame's coverage mask.
+fn run_reference(
+    scene: &Scene,
+    opts: &RenderOptions,
+    options: crate::reference::ReferenceOptions,
+    report: &mut dyn FnMut(Event),
+) -> Result<Vec<PathBuf>> {
+    let range = opts.frames.unwrap_or(scene.output.frames);
+    let frames = shard_frames(range, opts.shard)?;
+    let prep = prepare_reference(scene, opts, options)?;
+    let files_of = |f: u32| -> Vec<PathBuf> {
+        scene
+            .output
+            .formats
+            .iter()
+            .filter(|x| x.per_frame())
+            .map(|x| {
+                prep.folder.join(format!(
+                    "frame_{f:04}.{}",
+                    if *x == Format::Exr { "exr" } else { "png" }
+                ))
+            })
+            .collect()
+    };
+    let mask_of = |f: u32| mask_path(&prep.folder.join(format!("frame_{f:04}.png")));
+    let done = |f: u32| files_of(f).iter().all(|p| p.is_file()) && mask_of(f).is_file();
+    let todo: Vec<u32> = frames
+        .iter()
+        .copied()
+        .filter(|&f| !(opts.resume && done(f)))
+        .collect();
+    report(Event::Plan {
+        frames: todo.len(),
+        skipped: frames.len() - todo.len(),
+    });
+    let mut written = Vec::new();
+    for &f in &todo {
+        // Rows finish on worker threads; the report runs on this one, so the count is
+        // passed through an atomic and reported between rows here (no Sync needed).
+        let rows_done = std::sync::atomic::AtomicUsize::new(0);
+        let height = prep.height as usize;
+        let (frame, coverage, rs) = std::thread::scope(|sc| {
+            let worker = sc.spawn(|| {
+                prep.render_frame(
+                    f,
+                    Some(&|d| {
+                        rows_done.fetch_max(d, std::sync::atomic::Ordering::Relaxed);
+                    }),
+                )
+            });
+            let mut last = 0;
+            while !worker.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(200));
+                let d = rows_done.load(std::sync::atomic::Ordering::Relaxed);
+                if d != last {
+                    last = d;
+                    report(Event::Rows {
+                        frame: f,
+                        done: d,
+                        rows: height,
+                    });
+                }
+            }
+            worker
+                .join()
+                .unwrap_or_else(|_| Err(Error::param("reference", "a render thread panicked")))
+        })?;
+        let mut files = files_of(f);
+        for p in &files {
+            if p.extension().is_some_and(|e| e == "exr") {
+                crate::output::save_exr(p, &frame)?;
+            } else {
+                crate::output::save_png(p, &frame)?;
+            }
+        }
+        let mask = mask_of(f);
+        crate::output::save_mask_png(&mask, prep.width, prep.height, &coverage)?;
+        files.push(mask);
+        let stats = FrameStats {
+            width: prep.width,
+            height: prep.height,
+            threads: rayon::current_num_threads(),
+            trace_ms: rs.trace_ms,
+            transform_ms: rs.build_ms,
+            total_ms: rs.trace_ms + rs.build_ms,
+            ..FrameStats::default()
+        };
+        report(Event::Frame {
+            frame: f,
+            stats: &stats,
+            files: &files,
+        });
+        written.extend(files);
+    }
     let sharded = opts.shard.is_some_and(|(_, n)| n > 1);
     if !sharded {
         written.extend(assemble(

@@ -303,6 +303,22 @@ impl Surface {
         })
     }
 
+    /// The parameterised patches, for a parametric surface.
+    pub fn parametric_geometry(&self) -> Option<&dyn Parametric> {
+        match &self.geometry {
+            Geometry::Param(g) => Some(g.as_ref()),
+            Geometry::Mesh(_) => None,
+        }
+    }
+
+    /// The UV mesh, for a mesh surface.
+    pub fn uv_mesh(&self) -> Option<&mesh::UvMesh> {
+        match &self.geometry {
+            Geometry::Param(_) => None,
+            Geometry::Mesh(m) => Some(m),
+        }
+    }
+
     /// Surface coordinates at each tessellation vertex (for tests and plots).
     pub fn vertex_coordinates(&self) -> &[Vec2] {
         &self.vertex_o

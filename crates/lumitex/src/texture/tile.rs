@@ -5,7 +5,8 @@
 //!    M⁻¹ = [u′; v′; N] (u′ = dP/du, v′ = dP/dv, not normalised: UV stretch is part of the
 //!    method), i.e. w = w′_x·u′ + w′_y·v′ + w′_z·N;
 //! 3. intersect the ST plane (at height h above the patch) with w′ from (L_u, L_v):
-//!    (L_s, L_t) = (L_u, L_v) − w′_xy·h / w′_z, then into the ST plane's [0, 1].
+//!    (L_s, L_t) = (L_u, L_v) + w′_xy·h / w′_z (back towards the eye: w′_z < 0), then
+//!    into the ST plane's [0, 1].
 
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
@@ -98,9 +99,10 @@ impl LightTexture {
             return None;
         }
         let wl = m.inverse() * w;
-        // Step 3: back along w′ from (p, 0) to z = h; w′_z < 0 for a view into the surface.
+        // Step 3: back along w′ from (p, 0) towards the eye to z = h: p + λ·w′ with
+        // λ·w′_z = h, λ < 0 for a view into the surface (w′_z < 0).
         let wz = wl.z.min(-1e-6);
-        let st = p - wl.truncate() * (self.height / wz);
+        let st = p + wl.truncate() * (self.height / wz);
         let s = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
         Some(TexelRay {
             u: l.x,
@@ -115,6 +117,17 @@ impl LightTexture {
     /// patches are then periodic and reconstruction wraps at tile edges.
     pub fn is_whole_patch(&self) -> bool {
         self.uv_origin == Vec2::ZERO && (self.uv_size - Vec2::ONE).abs().max_element() < 1e-6
+    }
+
+    /// Height of the ST plane over the UV plane (light field units).
+    pub fn height(&self) -> f32 {
+        self.height
+    }
+
+    /// The UV plane's rectangle in the patch: origin and size ((0, 0) and (1, 1) for a
+    /// whole patch; the inner rectangle of a cropped one).
+    pub fn uv_rect(&self) -> (Vec2, Vec2) {
+        (self.uv_origin, self.uv_size)
     }
 
     /// Size of the ST plane (light field units).
@@ -152,10 +165,11 @@ mod tests {
         let t = tex();
         for (o, w) in [
             (Vec2::new(0.3, 0.6), Vec3::new(0.2, -0.1, -1.0)),
-            (Vec2::new(0.9, 0.1), Vec3::new(-0.5, 0.4, -0.8)),
+            (Vec2::new(0.9, 0.1), Vec3::new(-0.2, 0.4, -0.8)),
         ] {
             let r = t.map(w, Vec3::X, Vec3::Y, Vec3::Z, o, 1.0).unwrap();
-            let hit = o.extend(0.0) - w * (1.0 / w.z); // point at z = 1 on the line
+            let hit = o.extend(0.0) + w * (1.0 / w.z); // point at z = 1 on the line
+            assert!((hit.z - 1.0).abs() < 1e-6);
             let want = (hit.truncate() + Vec2::splat(0.5)) / 2.0;
             assert!(
                 (Vec2::new(r.s, r.t) - want).length() < 1e-6,

@@ -182,6 +182,25 @@ impl Scene {
     /// cone segments (a hair, a wicker strand, a grass blade) does not shadow itself —
     /// its own facing is in N·L — and skipping it avoids shadow acne where segments join.
     pub fn transmittance_skipping(&self, p: Vec3, dir: Vec3, dist: f32, skip: Option<u32>) -> f32 {
+        self.transmittance_with(p, dir, dist, |prim, h| {
+            if skip.is_some() && skip == Some(prim.object) && matches!(prim.shape, Shape::Cone(_)) {
+                return 0.0;
+            }
+            self.materials[prim.material as usize].opacity_at(h.p, h.uv, prim.object)
+        })
+    }
+
+    /// Fraction of light that passes from `p` along `dir` for distance `dist`, where
+    /// `opacity` says how opaque each primitive met is at its hit (0 lets it be ignored):
+    /// the general form of [`Scene::transmittance`] for callers that keep their own
+    /// per-primitive data (the reference renderer's grown strands).
+    pub fn transmittance_with(
+        &self,
+        p: Vec3,
+        dir: Vec3,
+        dist: f32,
+        opacity: impl Fn(&Primitive, &Hit) -> f32,
+    ) -> f32 {
         // Transmittance is a product, so the order of the hits does not matter: one
         // traversal visits every primitive on the segment once. The closure reports "no
         // hit" (∞) so nothing is culled, until the light is blocked: then it reports a hit
@@ -197,14 +216,10 @@ impl Scene {
                 return r.tmin;
             }
             let prim = &self.prims[id];
-            if skip.is_some() && skip == Some(prim.object) && matches!(prim.shape, Shape::Cone(_)) {
-                return f32::INFINITY;
-            }
             let t = prim.shape.intersect_t(&self.meshes, p, dir, r.tmin, r.tmax);
             if t.is_finite() {
                 let h = prim.shape.hit(&self.meshes, p, dir, t, id as u32);
-                tr *=
-                    1.0 - self.materials[prim.material as usize].opacity_at(h.p, h.uv, prim.object);
+                tr *= 1.0 - opacity(prim, &h).clamp(0.0, 1.0);
                 if tr < OPAQUE {
                     return r.tmin;
                 }
