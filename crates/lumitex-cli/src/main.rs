@@ -304,8 +304,9 @@ enum Command {
         /// ((C·O_u + K·O_v) mod 1); default sum with C, K = the tiles.
         #[arg(long)]
         mu: Option<String>,
-        /// M_v: height (exact height above the surface) or chord[:R] (1 − |P − Q|/R).
-        #[arg(long, default_value = "height")]
+        /// M_v: visible (the height where the ray through the fur turns half opaque),
+        /// height (its closest approach above the surface) or chord[:R] (1 − |P − Q|/R).
+        #[arg(long, default_value = "visible")]
         mv: String,
         /// Varying silhouette size (Fig 4.12): noise:AMOUNT,FREQUENCY[,SEED] scales the shell
         /// depth and the texture's depth by 1 + AMOUNT·noise(P·FREQUENCY).

@@ -14,6 +14,12 @@ use crate::trace::{
     Colour, ColourSpline, Cone, Light, Material, Opacity, SceneBuilder, Shader, Shape,
 };
 
+/// Bumped whenever what a patch captures changes for the same parameters (it enters the
+/// scene cache's keys, so cached light fields of an older generation are re-authored).
+/// 2: the fur edge strip is shadowed by the fur around it, and its front-lit variant is
+/// lit by the texture's own light turned to the viewer's side.
+pub const GENERATION: u32 = 2;
+
 /// Parses a number for `key` and checks it lies in [lo, hi].
 fn num(key: &str, v: &str, lo: f32, hi: f32) -> Result<f32> {
     let x: f32 = v
@@ -297,6 +303,17 @@ fn hair_material(p: &FurParams) -> Material {
 /// Adds the hairs (wrapped when periodic) to a scene; `keep` filters hair bases. The
 /// hairs' flame colour and opacity are baked along each hair ([`bake_strands`]).
 fn add_hairs(b: &mut SceneBuilder, p: &FurParams, margin: f32, keep: impl Fn(Vec3) -> bool) {
+    add_hairs_split(b, p, margin, keep, false)
+}
+
+/// [`add_hairs`]; with `casters`, the hairs `keep` rejects are added as shadow casters.
+fn add_hairs_split(
+    b: &mut SceneBuilder,
+    p: &FurParams,
+    margin: f32,
+    keep: impl Fn(Vec3) -> bool,
+    casters: bool,
+) {
     let hairs = fur_hairs(p);
     let axes: Vec<(Vec3, Vec3)> = hairs.iter().map(|h| (h.base, h.top)).collect();
     let m = b.material(bake_strands(&hair_material(p), &axes));
@@ -310,12 +327,11 @@ fn add_hairs(b: &mut SceneBuilder, p: &FurParams, margin: f32, keep: impl Fn(Vec
         };
         for o in offsets {
             let d = o.extend(0.0);
+            let cone = Shape::Cone(Cone::new(h.base + d, h.top + d, h.radius, 0.0, false));
             if keep(h.base + d) {
-                b.add(
-                    Shape::Cone(Cone::new(h.base + d, h.top + d, h.radius, 0.0, false)),
-                    m,
-                    k as u32,
-                );
+                b.add(cone, m, k as u32);
+            } else if casters {
+                b.add_shadow_caster(cone, m, k as u32);
             }
         }
     }
@@ -394,13 +410,20 @@ pub fn fur_scene(p: &FurParams, light: &Lighting, margin: f32) -> SceneBuilder {
 }
 
 /// The hairs of a strip of the patch seen edge-on, for the edge light field (4.4):
-/// only hairs rooted within `depth` of the edge y = 0, no skin.
+/// only hairs rooted within `depth` of the edge y = 0 are seen, no skin; the rest of the
+/// periodic patch around it casts shadows only, as the fur around a silhouette does in
+/// the world (without them the strip was lit as if alone: measured against the reference
+/// renderer, its fringe was brighter than the fur it continues).
 pub fn fur_edge_scene(p: &FurParams, light: &Lighting, depth: f32, margin: f32) -> SceneBuilder {
     let mut b = SceneBuilder::default();
     light.apply(&mut b);
-    add_hairs(&mut b, p, margin, |base| {
-        base.y >= 0.0 && base.y <= depth && base.x >= -margin && base.x <= 1.0 + margin
-    });
+    add_hairs_split(
+        &mut b,
+        p,
+        margin,
+        |base| base.y >= 0.0 && base.y <= depth && base.x >= -margin && base.x <= 1.0 + margin,
+        true,
+    );
     b
 }
 

@@ -199,14 +199,17 @@ pub fn author(
             back_lit,
         } => {
             let mut light = req.lighting;
-            // Front-lit: the light is on the viewer's side (−y); back-lit: behind the fur.
+            // Front-lit: the texture's own light, turned to the viewer's side (−y), so the
+            // fringe continues the shading of the fur it grows from (a light pushed further
+            // round, as before, lit the hairs' sides and made the fringe ~25 % brighter than
+            // the reference renderer's); back-lit: behind the fur.
             let l = light.to_light;
             light.to_light = Vec3::new(
                 l.x,
                 if *back_lit {
                     l.y.abs() + 0.5
                 } else {
-                    -(l.y.abs() + 0.5)
+                    -l.y.abs()
                 },
                 l.z,
             )

@@ -364,7 +364,7 @@ struct SilhouetteSpec {
 }
 
 fn default_mv() -> String {
-    "height".into()
+    "visible".into()
 }
 
 /// Errors of one file, each located.
@@ -1147,7 +1147,7 @@ fn object(
             let mv = MvMode::parse(&s.mv).unwrap_or_else(|e| {
                 errs.at(sp.clone(), &key("mv"), e);
                 ok = false;
-                MvMode::Height
+                MvMode::Visible
             });
             let scale = match &s.scale {
                 None => ScaleMap::Constant,
@@ -1229,8 +1229,9 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
 pub fn cache_key(req: &AuthorRequest) -> u64 {
     fnv1a(
         format!(
-            "lumitex-author v{} lfz {}.{} {:?}",
+            "lumitex-author v{} patches {} lfz {}.{} {:?}",
             env!("CARGO_PKG_VERSION"),
+            crate::author::patch::GENERATION,
             crate::lightfield::container::VERSION_MAJOR,
             crate::lightfield::container::VERSION_MINOR,
             req

@@ -9,8 +9,13 @@
 //!   M_v = |P − Q|/r — which is longest where the ray grazes the inner surface (the fur's
 //!   base) and zero where it grazes the shell (the tips), so lumitex maps it as
 //!   M_v = 1 − |P − Q|/r with r the chord at the base, 2·√(2·R·d + d²) for a local radius of
-//!   curvature R ([`MvMode::Chord`]); or, the default, the exact height of the ray's closest
-//!   approach above O_I over the local depth d ([`MvMode::Height`], one more ray);
+//!   curvature R ([`MvMode::Chord`]); or the exact height of the ray's closest approach
+//!   above O_I over the local depth d ([`MvMode::Height`], one more ray); or, the default,
+//!   the height at which the ray, descending through the fur from its entry into the shell,
+//!   has become half opaque ([`MvMode::Visible`]): a ray grazing the base of the fur meets
+//!   the hairs' upper parts first, long before its closest approach, so reading the base
+//!   row there showed the dark roots as a line along every silhouette (measured against
+//!   the reference renderer; `docs/reference.md`);
 //! - (M_s, M_t) "in the same fashion as in the standard light texturing": the view vector in
 //!   the edge's frame (x along the silhouette contour, z the outward normal, y into the
 //!   fur), scaled by the world size of one edge field unit, followed back to the ST plane.
@@ -94,22 +99,27 @@ impl MuMode {
 /// How M_v is computed (see the module comment).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MvMode {
+    /// Height of the closest approach over the local depth.
     Height,
+    /// Height where the ray's opacity through the captured fur density reaches ½, walking
+    /// down a parabolic path from the shell to the closest approach.
+    Visible,
     /// 1 − |P − Q|/r; `None` for r = 2·√(2·R·d + d²) of the surface's radius R.
     Chord(Option<f32>),
 }
 
 impl MvMode {
-    /// Parses `height`, `chord` or `chord:R` (R > 0).
+    /// Parses `visible`, `height`, `chord` or `chord:R` (R > 0).
     pub fn parse(s: &str) -> Result<MvMode> {
         let bad = || {
             Error::param(
                 "mv",
-                format!("'{s}' is not height, chord or chord:R (R > 0)"),
+                format!("'{s}' is not visible, height, chord or chord:R (R > 0)"),
             )
         };
         match s.split_once(':') {
             None if s == "height" => Ok(MvMode::Height),
+            None if s == "visible" => Ok(MvMode::Visible),
             None if s == "chord" => Ok(MvMode::Chord(None)),
             Some(("chord", r)) => match r.parse::<f32>() {
                 Ok(r) if r.is_finite() && r > 0.0 => Ok(MvMode::Chord(Some(r))),
@@ -129,7 +139,13 @@ pub struct EdgeTexture {
     st_size: Vec2,
     /// Distance of the ST plane in front of the UV plane.
     distance: f32,
+    /// Optical density of the captured strip (per edge-field unit of path) at
+    /// [`DENSITY_ROWS`] heights from base to top, from the views straight into the strip.
+    density: [f32; DENSITY_ROWS],
 }
+
+/// Heights at which [`EdgeTexture`] keeps the fur's optical density.
+pub const DENSITY_ROWS: usize = 32;
 
 /// Where a silhouette ray reads the edge light field (normalised slab coordinates).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -205,11 +221,15 @@ impl EdgeTexture {
                 "the slab is not an edge light field (UV plane along x and z from the origin, ST plane parallel in front at y < 0; see lumitex author fur-edge)",
             ));
         }
+        let top = g.uv.edge_b.z;
+        let st_origin = Vec2::new(g.st.origin.x, g.st.origin.z);
+        let st_size = Vec2::new(g.st.edge_a.x, g.st.edge_b.z);
         Ok(EdgeTexture {
-            top: g.uv.edge_b.z,
-            st_origin: Vec2::new(g.st.origin.x, g.st.origin.z),
-            st_size: Vec2::new(g.st.edge_a.x, g.st.edge_b.z),
+            top,
+            st_origin,
+            st_size,
             distance: -g.st.origin.y,
+            density: strip_density(slab, top, st_origin.y, st_size.y),
         })
     }
 
@@ -254,6 +274,7 @@ impl EdgeTexture {
         let m_u = mu.mu(h.o);
         let m_v = match mv {
             MvMode::Height => h.height / h.depth.max(1e-12),
+            MvMode::Visible => self.visible_height(h, lx).0,
             MvMode::Chord(r) => {
                 let d = h.depth;
                 let r = r.unwrap_or(2.0 * (2.0 * radius * d + d * d).sqrt());
@@ -264,7 +285,16 @@ impl EdgeTexture {
         let p = Vec2::new(m_u, m_v * self.top) + Vec2::new(shift.dot(x) / lx, shift.dot(z) / lz);
         let st = p - Vec2::new(we.x, we.z) * (self.distance / we.y);
         let st = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
-        let thickness = ((h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx)).clamp(1.0, 64.0);
+        let thickness = match mv {
+            // The whole chord's optical depth over the read row's: the sample's opacity
+            // becomes 1 − exp(−τ) of the ray's own path through the fur.
+            MvMode::Visible => {
+                let tau = 2.0 * self.visible_height(h, lx).1;
+                tau / (self.density_at(m_v) * EDGE_STRIP_DEPTH).max(1e-3)
+            }
+            _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx),
+        }
+        .clamp(1.0, 64.0);
         EdgeRay {
             u: m_u,
             v: m_v,
@@ -273,6 +303,79 @@ impl EdgeTexture {
             thickness,
         }
     }
+}
+
+impl EdgeTexture {
+    /// The fur's optical density at height fraction `f` (linear between the rows).
+    fn density_at(&self, f: f32) -> f32 {
+        let x =
+            (f.clamp(0.0, 1.0) * DENSITY_ROWS as f32 - 0.5).clamp(0.0, (DENSITY_ROWS - 1) as f32);
+        let i = (x as usize).min(DENSITY_ROWS - 2);
+        let t = x - i as f32;
+        self.density[i] * (1.0 - t) + self.density[i + 1] * t
+    }
+
+    /// [`MvMode::Visible`]: the ray's height runs h(s) = h₀ + (d − h₀)·(s/a)² along its
+    /// chord (a parabola through the shell at both ends, s ∈ [−a, 0] from the entry to
+    /// the closest approach at height h₀, a half the chord); its optical depth grows by
+    /// κ(h/d)·ds/l (κ the strip's captured density, l the world length of an edge field
+    /// unit); M_v is h/d where the transmittance falls to ½, or h₀/d if it never does.
+    /// Also returns the optical depth of the half chord from the entry to the closest
+    /// approach.
+    fn visible_height(&self, h: &SilhouetteHit, l: f32) -> (f32, f32) {
+        let d = h.depth.max(1e-12);
+        let h0 = h.height.clamp(0.0, d);
+        let a = 0.5 * (h.p - h.q).length();
+        const STEPS: usize = 32;
+        if a <= 0.0 || !(l > 0.0) {
+            return (h0 / d, 0.0);
+        }
+        let height = |s: f32| h0 + (d - h0) * (s / a) * (s / a);
+        let ds = a / STEPS as f32;
+        let half = std::f32::consts::LN_2;
+        let mut tau = 0.0;
+        let mut visible = None;
+        for k in 0..STEPS {
+            let s0 = -a + k as f32 * ds;
+            let dt = self.density_at(height(s0 + 0.5 * ds) / d) * ds / l;
+            if visible.is_none() && tau + dt >= half {
+                let f = (half - tau) / dt.max(1e-12);
+                visible = Some(height(s0 + f * ds) / d);
+            }
+            tau += dt;
+        }
+        (visible.unwrap_or(h0 / d), tau)
+    }
+}
+
+/// Optical density −ln(1 − ᾱ)/strip depth of an edge light field at [`DENSITY_ROWS`]
+/// heights: ᾱ the mean opacity over u and s of row v seen from the camera row at v's own
+/// height (the view straight into the strip).
+fn strip_density(slab: &Slab, top: f32, st_z0: f32, st_zsize: f32) -> [f32; DENSITY_ROWS] {
+    let c = slab.counts();
+    let mut out = [0.0; DENSITY_ROWS];
+    if c.nu == 0 || c.nv == 0 || c.ns == 0 || c.nt == 0 {
+        return out;
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        let f = (i as f32 + 0.5) / DENSITY_ROWS as f32;
+        let v = ((f * c.nv as f32) as u32).min(c.nv - 1);
+        let z = f * top;
+        let t = (((z - st_z0) / st_zsize * c.nt as f32 - 0.5)
+            .round()
+            .max(0.0) as u32)
+            .min(c.nt - 1);
+        let (mut sum, mut n) = (0.0f64, 0u32);
+        for s in 0..c.ns {
+            for u in 0..c.nu {
+                sum += f64::from(slab.get(u, v, s, t)[3]) / 255.0;
+                n += 1;
+            }
+        }
+        let alpha = (sum / f64::from(n.max(1))) as f32;
+        *o = -(1.0 - alpha).max(1e-3).ln() / EDGE_STRIP_DEPTH;
+    }
+    out
 }
 
 #[cfg(test)]

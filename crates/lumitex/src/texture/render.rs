@@ -414,7 +414,8 @@ impl TextureRender<'_> {
                         _ => None,
                     }
                     .map_or(self.background, |slab| {
-                        let e = slab.sample(r.u, r.v, r.s, r.t, self.filter);
+                        // Opacity raised for the ray's own chord through the fur.
+                        let e = r.opacity(slab.sample(r.u, r.v, r.s, r.t, self.filter));
                         e + self.background * (1.0 - e.w)
                     }),
                 };
@@ -530,11 +531,16 @@ impl TextureRender<'_> {
             .hit_within(self.surface, &Ray::new(mid, n), 1e-6, reach)
         {
             Some(x) => (x.inner, x.t),
-            None => (entry.inner, 0.0),
+            // No shell above the chord's middle: the ray left one sheet of the shell and
+            // entered another (over the teapot's rim, through the handle's loop), so its
+            // middle is outside the fur. It still crossed the shell near the entry, at the
+            // fur's base height there as far as we know: read the base (opaque) rather
+            // than the tips (transparent), which showed the background as cracks.
+            None => (entry.inner, f32::INFINITY),
         };
         let depth = g.shell.depth_at(under.p);
         let height = match g.mv {
-            MvMode::Height => (depth - up).clamp(0.0, depth),
+            MvMode::Height | MvMode::Visible => (depth - up).clamp(0.0, depth),
             MvMode::Chord(_) => 0.0,
         };
         Traced::Silhouette(SilhouetteHit {

@@ -20,6 +20,8 @@ pub struct Primitive {
     pub shape: Shape,
     pub material: u32,
     pub object: u32,
+    /// Seen by camera rays; `false` for shadow casters only ([`SceneBuilder::add_shadow_caster`]).
+    pub camera: bool,
 }
 
 /// What a scene is made of, before the BVH is built.
@@ -42,6 +44,17 @@ impl SceneBuilder {
             shape,
             material,
             object,
+            camera: true,
+        });
+    }
+    /// Adds a primitive that casts shadows but is not seen by camera rays (the fur around
+    /// an edge light field's strip, which shadows it in the world).
+    pub fn add_shadow_caster(&mut self, shape: Shape, material: u32, object: u32) {
+        self.prims.push(Primitive {
+            shape,
+            material,
+            object,
+            camera: false,
         });
     }
     /// Adds every triangle of a mesh.
@@ -268,6 +281,9 @@ impl Scene {
         self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
         for &(t, id) in hits.iter().take(self.max_layers as usize) {
             let prim = &self.prims[id as usize];
+            if !prim.camera {
+                continue;
+            }
             let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
             let m = &self.materials[prim.material as usize];
             let a = m.opacity_at(h.p, h.uv, prim.object);
