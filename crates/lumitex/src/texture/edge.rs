@@ -327,7 +327,7 @@ impl EdgeTexture {
         let h0 = h.height.clamp(0.0, d);
         let a = 0.5 * (h.p - h.q).length();
         const STEPS: usize = 32;
-        if a <= 0.0 || !(l > 0.0) {
+        if a <= 0.0 || l.is_nan() || l <= 0.0 {
             return (h0 / d, 0.0);
         }
         let height = |s: f32| h0 + (d - h0) * (s / a) * (s / a);
