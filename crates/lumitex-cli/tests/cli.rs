@@ -1183,3 +1183,145 @@ fn scene_inputs_that_do_not_fit_are_named() {
         fails(d.path(), &["render", &name, "--quiet"], 2, want);
     }
 }
+
+/// A tiny furry plane scene (its reference is quick).
+const REF_SCENE: &str = r#"
+[output]
+size = [40, 32]
+frames = "0..1"
+formats = ["png"]
+
+[camera]
+eye = [0.0, 4.0, 0.0]
+look_at = [0, 0, 0]
+up = [0, 0, -1]
+
+[field.fur]
+patch = "fur"
+res = "16x16x4x4"
+spp = 1
+
+[[object]]
+surface = "plane"
+texture = "fur"
+tiles = [2, 2]
+"#;
+
+#[test]
+fn render_reference_writes_frames_and_masks_and_compare_measures_them() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), REF_SCENE).unwrap();
+    ok(d.path(), &["render", "s.toml", "-o", "lt", "--quiet"]);
+    ok(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "--reference",
+            "--spp",
+            "2",
+            "-o",
+            "ref",
+            "--quiet",
+        ],
+    );
+    let mask = image::open(d.path().join("ref/frame_0000.mask.png"))
+        .unwrap()
+        .to_luma8();
+    assert_eq!(mask.dimensions(), (40, 32));
+    // The plane (seen from above) covers the middle of the frame, not its corners.
+    assert_eq!(mask.get_pixel(20, 16)[0], 255);
+    assert_eq!(mask.get_pixel(0, 0)[0], 0);
+    // An image against itself: infinite PSNR, SSIM 1, in JSON and as a table.
+    let j = ok(
+        d.path(),
+        &[
+            "compare",
+            "ref/frame_0000.png",
+            "ref/frame_0000.png",
+            "--json",
+        ],
+    );
+    assert!(
+        j.starts_with("{\"psnr\":\"inf\",\"ssim\":1.0000,\"object\":{"),
+        "{j}"
+    );
+    for k in ["\"interior\":", "\"silhouette\":", "\"background\":"] {
+        assert!(j.contains(k), "{j}");
+    }
+    let t = ok(
+        d.path(),
+        &[
+            "compare",
+            "lt/frame_0000.png",
+            "ref/frame_0000.png",
+            "--diff",
+            "diff.png",
+        ],
+    );
+    assert!(t.contains("silhouette") && t.contains("interior"), "{t}");
+    let psnr: f64 = t
+        .lines()
+        .find(|l| l.starts_with("image"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|x| x.parse().ok())
+        .expect("a PSNR");
+    assert!(psnr.is_finite() && psnr > 10.0, "{t}");
+    assert_eq!(
+        image::open(d.path().join("diff.png"))
+            .unwrap()
+            .to_rgb8()
+            .dimensions(),
+        (40, 32)
+    );
+}
+
+#[test]
+fn compare_and_reference_reject_bad_input_with_exit_2() {
+    let d = tempfile::tempdir().unwrap();
+    image::RgbImage::new(8, 8)
+        .save(d.path().join("a.png"))
+        .unwrap();
+    image::RgbImage::new(9, 8)
+        .save(d.path().join("b.png"))
+        .unwrap();
+    std::fs::write(d.path().join("junk.png"), b"not a png").unwrap();
+    fails(
+        d.path(),
+        &["compare", "a.png", "b.png"],
+        2,
+        &["a.png", "size", "9x8"],
+    );
+    fails(
+        d.path(),
+        &["compare", "junk.png", "a.png"],
+        2,
+        &["junk.png"],
+    );
+    fails(
+        d.path(),
+        &["compare", "a.png", "missing.png"],
+        2,
+        &["missing.png"],
+    );
+    // A light texture read from a file has no primitives to grow.
+    small(d.path());
+    let text = REF_SCENE.replace(
+        "patch = \"fur\"\nres = \"16x16x4x4\"\nspp = 1",
+        "file = \"small.lfz\"",
+    );
+    std::fs::write(d.path().join("f.toml"), text).unwrap();
+    fails(
+        d.path(),
+        &["render", "f.toml", "--reference", "-o", "r"],
+        2,
+        &["object 1", "small.lfz", "procedural patch"],
+    );
+    fails(
+        d.path(),
+        &["render", "f.toml", "--reference", "--spp", "0", "-o", "r"],
+        2,
+        &["spp"],
+    );
+    assert!(!d.path().join("r/frame_0000.png").exists());
+}
