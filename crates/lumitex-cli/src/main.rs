@@ -344,6 +344,17 @@ enum Command {
         /// Time the furry teapot instead (silhouettes + wind, texture only, untextured; Table 5).
         #[arg(long)]
         texture: bool,
+        /// Light texture against the reference renderer (PSNR, SSIM per region, speed) for
+        /// the furry teapot (static and in wind), the fur hat, a furry sphere and the
+        /// wicker teapot; side-by-side pictures into --output.
+        #[arg(long)]
+        fidelity: bool,
+        /// Reference samples for --fidelity: N for N×N per pixel.
+        #[arg(long, default_value_t = 8)]
+        spp: u32,
+        /// Folder for --fidelity's pictures and light field cache.
+        #[arg(short, long, default_value = "out/fidelity")]
+        output: PathBuf,
     },
     /// Render a built-in demo with no input files: `teapot` (default: the furry teapot with
     /// grafted silhouettes in wind, thesis Fig 5.5); `--list` names the others.
@@ -818,8 +829,16 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             size,
             frames,
             texture,
+            fidelity,
+            spp,
+            output,
         } => {
-            if texture {
+            if fidelity {
+                let r = lumitex::bench::fidelity_bench(size.0, size.1, spp, &output, &mut |m| {
+                    eprintln!("lumitex: {m}")
+                })?;
+                print!("{r}");
+            } else if texture {
                 print!("{}", lumitex::bench::texture_bench(size.0, size.1, frames)?)
             } else {
                 print!(

@@ -327,3 +327,251 @@ impl fmt::Display for TextureBench {
         Ok(())
     }
 }
+
+/// A scene of the fidelity benchmark: the furry sphere (no built-in scene has one).
+const FURRY_SPHERE: &str = r#"
+[output]
+size = [500, 500]
+frames = "0..1"
+formats = ["png"]
+
+[camera]
+eye = [0.0, 0.6, 4.0]
+look_at = [0, 0, 0]
+fov = 36
+
+[light]
+direction = [0.4, 0.8, 0.5]
+ambient = 0.35
+background = [0.15, 0.15, 0.19]
+
+[field.fur]
+patch = "fur"
+res = "128x128x16x16"
+spp = 1
+
+[field.fur_edge]
+patch = "fur-edge"
+res = "128x64x16x16"
+spp = 1
+
+[field.fur_edge_back]
+patch = "fur-edge"
+res = "128x64x16x16"
+spp = 1
+set = { lit = "back" }
+
+[[object]]
+surface = "sphere"
+texture = "fur"
+tiles = [8, 4]
+base = [0.53, 0.41, 0.29]
+silhouette = { shell = 0.18, edge = "fur_edge", edge_back = "fur_edge_back" }
+"#;
+
+/// The cases of [`fidelity_bench`]: (name, scene, frame).
+pub fn fidelity_cases(width: u32, height: u32) -> Result<Vec<(String, crate::scene::Scene, u32)>> {
+    use crate::author::request::PatchKind;
+    use crate::scene::FieldSource;
+    let demo = |name: &str| crate::demo::builtin(name)?.scene();
+    let mut teapot = demo("teapot")?;
+    teapot.warps.field.0.clear();
+    let wind = demo("teapot")?;
+    let sphere = crate::scene::parse(
+        std::path::Path::new("<fidelity sphere>"),
+        std::path::Path::new("."),
+        FURRY_SPHERE,
+    )?;
+    let mut cases = vec![
+        ("furry teapot".to_string(), teapot, 0),
+        ("furry teapot, wind".to_string(), wind, 12),
+        ("fur hat".to_string(), demo("fur-hat")?, 0),
+        ("furry sphere".to_string(), sphere, 0),
+        ("wicker teapot".to_string(), demo("wicker-teapot")?, 0),
+    ];
+    for (_, s, _) in cases.iter_mut() {
+        s.output.width = width;
+        s.output.height = height;
+        // Every light texture at 128×128×16×16 (edge fields 128×64×16×16), self-shadowed
+        // as authored by default: the fidelity the README's figures have.
+        for f in s.fields.values_mut() {
+            if let FieldSource::Author(r) = f {
+                let edge = matches!(r.patch, PatchKind::FurEdge { .. });
+                r.counts = Counts::new(128, if edge { 64 } else { 128 }, 16, 16);
+            }
+        }
+    }
+    Ok(cases)
+}
+
+/// One row of [`fidelity_bench`].
+#[derive(Clone, Debug)]
+pub struct FidelityRow {
+    pub name: String,
+    /// Median light texture frame time (ms).
+    pub texture_ms: f64,
+    /// Reference frame time: growing, BVH and tracing (ms).
+    pub reference_ms: f64,
+    pub comparison: crate::compare::Comparison,
+    pub strands: u64,
+    pub segments: u64,
+}
+
+/// The report of [`fidelity_bench`].
+#[derive(Clone, Debug)]
+pub struct FidelityBench {
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    pub threads: usize,
+    pub rows: Vec<FidelityRow>,
+    /// Side-by-side pictures written (light texture | reference | error heat map).
+    pub pictures: Vec<std::path::PathBuf>,
+}
+
+fn frame_rgb(f: &crate::frame::Frame) -> crate::compare::Rgb8 {
+    crate::compare::Rgb8 {
+        width: f.width(),
+        height: f.height(),
+        data: f
+            .to_rgba8()
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .collect(),
+    }
+}
+
+/// Light texture against reference (N×N samples) for each of [`fidelity_cases`] at
+/// `width`×`height`: the light texture frame timed as the median of 3, the reference
+/// once; side-by-side pictures written into `out`. Fields are authored once into
+/// `out/cache` and reused by later runs.
+pub fn fidelity_bench(
+    width: u32,
+    height: u32,
+    spp: u32,
+    out: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<FidelityBench> {
+    use crate::reference::{ReferenceLight, ReferenceOptions};
+    use crate::scene::render::{prepare, prepare_reference, RenderOptions};
+    crate::output::create_dir(out)?;
+    let opts = RenderOptions {
+        output: Some(out.to_path_buf()),
+        cache: Some(out.join("cache")),
+        ..Default::default()
+    };
+    let ropts = ReferenceOptions {
+        spp,
+        light: ReferenceLight::World,
+    };
+    ropts.check()?;
+    let mut rows = Vec::new();
+    let mut pictures = Vec::new();
+    for (name, scene, frame) in fidelity_cases(width, height)? {
+        progress(&format!("{name}: light texture"));
+        let p = prepare(&scene, &opts, &mut |_| {})?;
+        let mut times = Vec::new();
+        let mut lt = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            lt = Some(p.render_frame(frame)?.0);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        times.sort_by(f64::total_cmp);
+        let lt = lt.ok_or_else(|| Error::param("frames", "none rendered"))?;
+        progress(&format!("{name}: reference ({spp}×{spp} samples)"));
+        let rp = prepare_reference(&scene, &opts, ropts)?;
+        let t = Instant::now();
+        let (reference, coverage, rs) = rp.render_frame(frame, None)?;
+        let reference_ms = t.elapsed().as_secs_f64() * 1e3;
+        let (a, b) = (frame_rgb(&lt), frame_rgb(&reference));
+        let comparison = crate::compare::compare(&a, &b, Some(&coverage))?;
+        // Light texture | reference | heat map, side by side.
+        let heat = crate::compare::heat_map(&a, &b, 64.0);
+        let (w, h) = (width as usize, height as usize);
+        let mut side = vec![0u8; w * 3 * h * 4];
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let px = |k: usize, p: [u8; 4]| {
+                    let o = (y * w * 3 + k * w + x) * 4;
+                    (o, p)
+                };
+                for (o, p) in [
+                    px(
+                        0,
+                        [a.data[i * 3], a.data[i * 3 + 1], a.data[i * 3 + 2], 255],
+                    ),
+                    px(
+                        1,
+                        [b.data[i * 3], b.data[i * 3 + 1], b.data[i * 3 + 2], 255],
+                    ),
+                    px(2, [heat[i * 4], heat[i * 4 + 1], heat[i * 4 + 2], 255]),
+                ] {
+                    side[o..o + 4].copy_from_slice(&p);
+                }
+            }
+        }
+        let file = out.join(format!(
+            "fidelity_{}.png",
+            name.replace([' ', ','], "_").replace("__", "_")
+        ));
+        crate::output::save_png_rgba8(&file, width * 3, height, &side)?;
+        pictures.push(file);
+        rows.push(FidelityRow {
+            name,
+            texture_ms: times[1],
+            reference_ms,
+            comparison,
+            strands: rs.strands,
+            segments: rs.segments,
+        });
+    }
+    Ok(FidelityBench {
+        width,
+        height,
+        spp,
+        threads: rayon::current_num_threads(),
+        rows,
+        pictures,
+    })
+}
+
+impl fmt::Display for FidelityBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "fidelity: {}x{}, light texture (median of 3) against the reference ({}x{} samples per pixel), {} threads",
+            self.width, self.height, self.spp, self.spp, self.threads
+        )?;
+        writeln!(
+            f,
+            "| case | light texture ms | reference ms | speed-up | PSNR object | SSIM object | PSNR interior | PSNR silhouette | SSIM silhouette | strands grown |"
+        )?;
+        writeln!(f, "|---|---|---|---|---|---|---|---|---|---|")?;
+        let p = |m: &Option<crate::compare::Metrics>| {
+            m.map_or(("-".to_string(), "-".to_string()), |m| {
+                (format!("{:.2}", m.psnr), format!("{:.3}", m.ssim))
+            })
+        };
+        for r in &self.rows {
+            let c = &r.comparison;
+            let (po, so) = p(&c.object);
+            let (pi, _) = p(&c.interior);
+            let (ps, ss) = p(&c.silhouette);
+            writeln!(
+                f,
+                "| {} | {:.1} | {:.0} | {:.0}× | {po} | {so} | {pi} | {ps} | {ss} | {} |",
+                r.name,
+                r.texture_ms,
+                r.reference_ms,
+                r.reference_ms / r.texture_ms.max(1e-9),
+                r.strands
+            )?;
+        }
+        for p in &self.pictures {
+            writeln!(f, "wrote {}", p.display())?;
+        }
+        Ok(())
+    }
+}

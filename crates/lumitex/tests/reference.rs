@@ -396,3 +396,45 @@ fn reference_frames_are_the_same_on_any_thread_count() {
     assert_eq!(one.0, two.0);
     assert_eq!(one.1, two.1);
 }
+
+/// A mesh with UVs grows the same fur as the parametric surface it tessellates: the
+/// plane as an OBJ quad (two triangles, UVs = the plane's (s, t)).
+#[test]
+fn a_uv_mesh_grows_the_same_fur_as_its_parametric_surface() {
+    let d = tempfile::tempdir().unwrap();
+    let obj = "v -1 0 1\nv 1 0 1\nv 1 0 -1\nv -1 0 -1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 1 0\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n";
+    std::fs::write(d.path().join("quad.obj"), obj).unwrap();
+    let text = at_angle(PLANE, 30.0);
+    let mesh_text = text.replace(
+        "surface = \"plane\"",
+        &format!("surface = \"{}\"", d.path().join("quad.obj").display()),
+    );
+    let render = |t: &str| {
+        let scene = lumitex::scene::parse(Path::new("m.toml"), d.path(), t).unwrap();
+        let opts = RenderOptions {
+            output: Some(d.path().join("o")),
+            ..Default::default()
+        };
+        let p = prepare_reference(
+            &scene,
+            &opts,
+            ReferenceOptions {
+                spp: 2,
+                light: ReferenceLight::World,
+            },
+        )
+        .unwrap();
+        p.render_frame(0, None).unwrap()
+    };
+    let (a, ca, sa) = render(&text);
+    let (b, cb, sb) = render(&mesh_text);
+    assert_eq!(sa.strands, sb.strands, "the same hairs grow on both");
+    let c = compare(&rgb(&a), &rgb(&b), Some(&ca)).unwrap();
+    assert!(
+        c.whole.psnr > 40.0,
+        "mesh vs parametric: {:.2} dB",
+        c.whole.psnr
+    );
+    let covered = |c: &[f32]| c.iter().filter(|&&v| v >= 0.5).count() as f32;
+    assert!((covered(&ca) - covered(&cb)).abs() <= 0.01 * covered(&ca));
+}

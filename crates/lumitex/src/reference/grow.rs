@@ -191,7 +191,9 @@ pub fn grow(
                     let strand_key = tile_id(i, j) * objects as u64 + prim.object as u64;
                     let strand = strand_base + (strand_key as u32);
                     max_strand = max_strand.max(strand + 1);
-                    if strands_seen.insert(strand_key) {
+                    // A strand grown on this chart in this tile (the teapot's body, handle
+                    // and spout share O, so the same key grows once on each).
+                    if strands_seen.insert((home, strand_key)) {
                         count.strands += 1;
                     }
                     let pa = b.place(&charts, home, tile, a);
