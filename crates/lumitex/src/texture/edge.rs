@@ -194,6 +194,9 @@ pub struct SilhouetteHit {
     pub scale: f32,
     /// Height of the closest approach above O_I (Height mode), in [0, depth].
     pub height: f32,
+    /// The ray's height above O_I at a quarter, half and three quarters of its chord
+    /// (Visible mode; all `height` otherwise).
+    pub profile: [f32; 3],
 }
 
 impl EdgeTexture {
@@ -289,7 +292,7 @@ impl EdgeTexture {
             // The whole chord's optical depth over the read row's: the sample's opacity
             // becomes 1 − exp(−τ) of the ray's own path through the fur.
             MvMode::Visible => {
-                let tau = 2.0 * self.visible_height(h, lx).1;
+                let tau = self.visible_height(h, lx).1;
                 tau / (self.density_at(m_v) * EDGE_STRIP_DEPTH).max(1e-3)
             }
             _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx),
@@ -315,36 +318,46 @@ impl EdgeTexture {
         self.density[i] * (1.0 - t) + self.density[i + 1] * t
     }
 
-    /// [`MvMode::Visible`]: the ray's height runs h(s) = h₀ + (d − h₀)·(s/a)² along its
-    /// chord (a parabola through the shell at both ends, s ∈ [−a, 0] from the entry to
-    /// the closest approach at height h₀, a half the chord); its optical depth grows by
-    /// κ(h/d)·ds/l (κ the strip's captured density, l the world length of an edge field
-    /// unit); M_v is h/d where the transmittance falls to ½, or h₀/d if it never does.
-    /// Also returns the optical depth of the half chord from the entry to the closest
-    /// approach.
+    /// [`MvMode::Visible`]: the ray's height along its chord P → Q runs piecewise
+    /// linearly through d (the shell) at both ends and the measured heights at a quarter,
+    /// half and three quarters of it; its optical depth grows by κ(h/d)·ds/l (κ the strip's
+    /// captured density, l the world length of an edge field unit). M_v is h/d where the
+    /// transmittance from P falls to ½, or the lowest height over d if it never does.
+    /// Also returns the whole chord's optical depth.
     fn visible_height(&self, h: &SilhouetteHit, l: f32) -> (f32, f32) {
         let d = h.depth.max(1e-12);
-        let h0 = h.height.clamp(0.0, d);
-        let a = 0.5 * (h.p - h.q).length();
-        const STEPS: usize = 32;
-        if a <= 0.0 || l.is_nan() || l <= 0.0 {
-            return (h0 / d, 0.0);
+        let len = (h.p - h.q).length();
+        let knots = [
+            d,
+            h.profile[0].clamp(0.0, d),
+            h.profile[1].clamp(0.0, d),
+            h.profile[2].clamp(0.0, d),
+            d,
+        ];
+        let lowest = knots[1..4].iter().fold(d, |a, &b| a.min(b));
+        const STEPS: usize = 48;
+        if len <= 0.0 || l.is_nan() || l <= 0.0 {
+            return (lowest / d, 0.0);
         }
-        let height = |s: f32| h0 + (d - h0) * (s / a) * (s / a);
-        let ds = a / STEPS as f32;
+        let height = |f: f32| {
+            let x = (f.clamp(0.0, 1.0) * 4.0).min(3.9999);
+            let i = x as usize;
+            knots[i] + (knots[i + 1] - knots[i]) * (x - i as f32)
+        };
+        let df = 1.0 / STEPS as f32;
         let half = std::f32::consts::LN_2;
         let mut tau = 0.0;
         let mut visible = None;
         for k in 0..STEPS {
-            let s0 = -a + k as f32 * ds;
-            let dt = self.density_at(height(s0 + 0.5 * ds) / d) * ds / l;
+            let f0 = k as f32 * df;
+            let dt = self.density_at(height(f0 + 0.5 * df) / d) * df * len / l;
             if visible.is_none() && tau + dt >= half {
                 let f = (half - tau) / dt.max(1e-12);
-                visible = Some(height(s0 + f * ds) / d);
+                visible = Some(height(f0 + f * df) / d);
             }
             tau += dt;
         }
-        (visible.unwrap_or(h0 / d), tau)
+        (visible.unwrap_or(lowest / d), tau)
     }
 }
 
@@ -395,6 +408,7 @@ mod tests {
             depth: 0.2,
             scale: 1.0,
             height,
+            profile: [height; 3],
         }
     }
 
@@ -458,6 +472,45 @@ mod tests {
             Vec3::ZERO,
         );
         assert!((tip.v - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn visible_height_is_where_a_grazing_ray_turns_half_opaque() {
+        let g = edge_geometry(0.2, 1.0, 0.25);
+        let empty = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
+        let mut dense = empty.clone();
+        for px in dense.samples_mut() {
+            *px = [100, 60, 30, 200];
+        }
+        // A chord 0.6 long dipping to 0.02 above the surface (depth 0.2).
+        let mut h = hit(0.02);
+        h.profile = [0.08, 0.02, 0.08];
+        h.q = h.p + Vec3::Y * 0.6;
+        let map = |slab: &Slab| {
+            EdgeTexture::new(slab).unwrap().map(
+                Vec3::Y,
+                &h,
+                MuMode::U(6.0),
+                MvMode::Visible,
+                1.0,
+                Vec3::ZERO,
+            )
+        };
+        // No fur captured: nothing stops the ray, M_v is its lowest point, as in Height.
+        let e = map(&empty);
+        assert!((e.v - 0.1).abs() < 1e-5 && e.thickness == 1.0, "{e:?}");
+        // Dense fur (α = 200/255 through a strip): the ray is half opaque soon after it
+        // enters at the top, far above its lowest point; and it is far thicker than a strip.
+        let d = map(&dense);
+        let kappa = -(1.0f32 - 200.0 / 255.0).ln() / EDGE_STRIP_DEPTH;
+        // M_u = 6·O_u and dP/dO_u = 6: one edge unit is one world unit along the contour.
+        // Transmittance ½ after ln2/κ units along the chord, on its first linear piece.
+        let s = std::f32::consts::LN_2 / kappa;
+        let want = (0.2 + (0.08 - 0.2) * (s / 0.15)) / 0.2;
+        assert!(d.v > 0.5 && (d.v - want).abs() < 0.03, "{d:?} want {want}");
+        // The whole chord (0.6 units at density κ) over one strip's optical depth.
+        let thick = 0.6 * kappa / (kappa * EDGE_STRIP_DEPTH);
+        assert!((d.thickness - thick).abs() < 0.1, "{d:?} want {thick}");
     }
 
     #[test]

@@ -485,6 +485,7 @@ impl TextureRender<'_> {
                 n: pl.rotate(h.n),
                 depth: h.depth * pl.scale,
                 height: h.height * pl.scale,
+                profile: h.profile.map(|x| x * pl.scale),
                 ..h
             }),
         }
@@ -543,6 +544,22 @@ impl TextureRender<'_> {
             MvMode::Height | MvMode::Visible => (depth - up).clamp(0.0, depth),
             MvMode::Chord(_) => 0.0,
         };
+        // Visible mode follows the ray's height along the whole chord: at its quarter
+        // points too, since over a crease (the teapot lid's edge) the ray's lowest point
+        // is far from the chord's middle.
+        let mut profile = [height; 3];
+        if g.mv == MvMode::Visible {
+            for (k, f) in [(0usize, 0.25f32), (2, 0.75)] {
+                let at = entry.p + (q - entry.p) * f;
+                profile[k] = match g
+                    .shell
+                    .hit_within(self.surface, &Ray::new(at, n), 1e-6, reach)
+                {
+                    Some(x) => (g.shell.depth_at(x.inner.p) - x.t).clamp(0.0, depth),
+                    None => 0.0,
+                };
+            }
+        }
         Traced::Silhouette(SilhouetteHit {
             p: entry.p,
             q,
@@ -553,6 +570,7 @@ impl TextureRender<'_> {
             depth,
             scale: g.shell.scale.at(under.p),
             height,
+            profile,
         })
     }
 }
