@@ -281,15 +281,15 @@ fn the_furry_sphere_is_within_the_measured_fidelity_of_its_reference() {
     let (interior, silhouette) = regions(&c);
     // Thresholds, measured on this scene with the reference at 4×4 samples: the light
     // texture before the tiling map's sign fix and the silhouette work (commit c144d01)
-    // reached 19.47 dB interior and 18.98 dB in the silhouette band; now 20.03 and
-    // 19.00. The interior threshold sits between (the old mapping fails it); the band's
+    // reached 19.47 dB interior and 18.98 dB in the silhouette band; now 20.02 and
+    // 18.94. The interior threshold sits between (the old mapping fails it); the band's
     // PSNR barely moved, so its threshold only guards against losing the grafting
     // (18.5 dB), and the root line the old silhouettes drew is checked directly below.
     assert!(interior >= 19.75, "interior {interior:.2} dB");
     assert!(silhouette >= 18.5, "silhouette {silhouette:.2} dB");
     // No dark line where the fringe meets the body: the ring of pixels just outside the
     // inner silhouette (radius 48.3 px) is not darker than the ring just inside it (old
-    // silhouettes: 0.89; the reference: 1.07; now 1.25).
+    // silhouettes: 0.89; the reference: 1.07; now 1.23).
     let ring = |f: &Frame, a: f32, b: f32| {
         let (mut sum, mut n) = (0.0f32, 0.0f32);
         for y in 0..f.height() {

@@ -275,9 +275,10 @@ impl EdgeTexture {
         }
         let we = Vec3::new(w.dot(x) / lx, w.dot(y).max(1e-6) / lx, w.dot(z) / lz);
         let m_u = mu.mu(h.o);
+        let visible = (mv == MvMode::Visible).then(|| self.visible_height(h, lx));
         let m_v = match mv {
             MvMode::Height => h.height / h.depth.max(1e-12),
-            MvMode::Visible => self.visible_height(h, lx).0,
+            MvMode::Visible => visible.map_or(0.0, |v| v.0),
             MvMode::Chord(r) => {
                 let d = h.depth;
                 let r = r.unwrap_or(2.0 * (2.0 * radius * d + d * d).sqrt());
@@ -292,7 +293,7 @@ impl EdgeTexture {
             // The whole chord's optical depth over the read row's: the sample's opacity
             // becomes 1 − exp(−τ) of the ray's own path through the fur.
             MvMode::Visible => {
-                let tau = self.visible_height(h, lx).1;
+                let tau = visible.map_or(0.0, |v| v.1);
                 tau / (self.density_at(m_v) * EDGE_STRIP_DEPTH).max(1e-3)
             }
             _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx),
@@ -335,7 +336,7 @@ impl EdgeTexture {
             d,
         ];
         let lowest = knots[1..4].iter().fold(d, |a, &b| a.min(b));
-        const STEPS: usize = 48;
+        const STEPS: usize = 24;
         if len <= 0.0 || l.is_nan() || l <= 0.0 {
             return (lowest / d, 0.0);
         }
