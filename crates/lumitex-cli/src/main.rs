@@ -1077,6 +1077,29 @@ fn render_scene(
             }
         }
         Event::Warning(w) => eprintln!("lumitex: warning: {w}"),
+        Event::ReferenceFrame {
+            frame,
+            stats,
+            files,
+        } => {
+            if p.stats {
+                println!("{}", stats.to_json(Some(i64::from(frame))));
+            }
+            match &bar {
+                Some(b) => b.set_message("frames"),
+                None => eprintln!(
+                    "lumitex: reference frame {frame} in {:.0} ms ({} strands, {} segments) -> {}",
+                    stats.build_ms + stats.trace_ms,
+                    stats.strands,
+                    stats.segments,
+                    files
+                        .iter()
+                        .map(|f| f.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+        }
         Event::Rows { frame, done, rows } => match &bar {
             Some(b) => {
                 b.set_length(rows as u64);

@@ -1212,7 +1212,7 @@ fn render_reference_writes_frames_and_masks_and_compare_measures_them() {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("s.toml"), REF_SCENE).unwrap();
     ok(d.path(), &["render", "s.toml", "-o", "lt", "--quiet"]);
-    ok(
+    let stats = ok(
         d.path(),
         &[
             "render",
@@ -1223,7 +1223,31 @@ fn render_reference_writes_frames_and_masks_and_compare_measures_them() {
             "-o",
             "ref",
             "--quiet",
+            "--stats",
         ],
+    );
+    assert!(
+        stats.starts_with("{\"reference\":true,\"frame\":0,")
+            && stats.contains("\"strands\":")
+            && stats.contains("\"samples\":5120"),
+        "{stats}"
+    );
+    // Resumed: frame and mask are there, nothing is rendered again.
+    let again = stderr_of(
+        d.path(),
+        &[
+            "render",
+            "s.toml",
+            "--reference",
+            "-o",
+            "ref",
+            "--resume",
+            "--quiet",
+        ],
+    );
+    assert!(
+        again.contains("0 frames to render (1 already written)"),
+        "{again}"
     );
     let mask = image::open(d.path().join("ref/frame_0000.mask.png"))
         .unwrap()

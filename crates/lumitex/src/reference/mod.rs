@@ -135,6 +135,25 @@ pub struct ReferenceStats {
     pub samples: u64,
 }
 
+impl ReferenceStats {
+    /// One JSON object (`--stats` of `render --reference`).
+    pub fn to_json(&self, frame: Option<i64>) -> String {
+        let mut s = String::from("{\"reference\":true,");
+        if let Some(f) = frame {
+            s += &format!("\"frame\":{f},");
+        }
+        s + &format!(
+            "\"build_ms\":{:.3},\"trace_ms\":{:.3},\"total_ms\":{:.3},\"strands\":{},\"segments\":{},\"samples\":{}}}",
+            self.build_ms,
+            self.trace_ms,
+            self.build_ms + self.trace_ms,
+            self.strands,
+            self.segments,
+            self.samples
+        )
+    }
+}
+
 /// A grown scene ready to trace.
 pub struct Reference<'a> {
     scene: crate::trace::Scene,

@@ -58,6 +58,12 @@ pub enum Event<'a> {
         files: &'a [PathBuf],
     },
     Wrote(&'a Path),
+    /// A reference frame was written (`render --reference`).
+    ReferenceFrame {
+        frame: u32,
+        stats: &'a crate::reference::ReferenceStats,
+        files: &'a [PathBuf],
+    },
     /// Rows of a reference frame done (of `rows`).
     Rows {
         frame: u32,
@@ -573,18 +579,9 @@ fn run_reference(
         let mask = mask_of(f);
         crate::output::save_mask_png(&mask, prep.width, prep.height, &coverage)?;
         files.push(mask);
-        let stats = FrameStats {
-            width: prep.width,
-            height: prep.height,
-            threads: rayon::current_num_threads(),
-            trace_ms: rs.trace_ms,
-            transform_ms: rs.build_ms,
-            total_ms: rs.trace_ms + rs.build_ms,
-            ..FrameStats::default()
-        };
-        report(Event::Frame {
+        report(Event::ReferenceFrame {
             frame: f,
-            stats: &stats,
+            stats: &rs,
             files: &files,
         });
         written.extend(files);
