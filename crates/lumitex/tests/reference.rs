@@ -70,8 +70,13 @@ fn at_angle(text: &str, degrees: f32) -> String {
     )
 }
 
-/// The light texture frame and the reference (4×4 samples) of a scene text.
+/// The light texture frame and the reference (4×4 samples, world light) of a scene text.
 fn both(text: &str, dir: &Path) -> (Frame, Frame, Vec<f32>) {
+    both_lit(text, dir, ReferenceLight::World)
+}
+
+/// [`both`] with the reference lit by `light`.
+fn both_lit(text: &str, dir: &Path, light: ReferenceLight) -> (Frame, Frame, Vec<f32>) {
     let scene = lumitex::scene::parse(Path::new("test.toml"), dir, text).unwrap();
     let opts = RenderOptions {
         output: Some(dir.join("out")),
@@ -82,10 +87,7 @@ fn both(text: &str, dir: &Path) -> (Frame, Frame, Vec<f32>) {
         .render_frame(0)
         .unwrap()
         .0;
-    let options = ReferenceOptions {
-        spp: 4,
-        light: ReferenceLight::World,
-    };
+    let options = ReferenceOptions { spp: 4, light };
     let (r, cov, _) = prepare_reference(&scene, &opts, options)
         .unwrap()
         .render_frame(0, None)
@@ -308,6 +310,23 @@ fn the_furry_sphere_is_within_the_measured_fidelity_of_its_reference() {
     assert!(
         root >= 0.97,
         "a dark line at the fringe's root: ratio {root:.3}"
+    );
+    // Against the reference lit by the authoring light through each strand's frame (the
+    // light texture's own assumption, so baked lighting is not part of the error): the old
+    // build reached 21.46 dB interior, 22.85 dB and SSIM 0.582 in the silhouette band; now
+    // 22.83, 23.09 and 0.608. Thresholds about midway: the old light texture fails each.
+    let (_, baked, cov_b) = both_lit(SPHERE, d.path(), ReferenceLight::Baked);
+    let c = compare(&rgb(&lt), &rgb(&baked), Some(&cov_b)).unwrap();
+    let (interior, silhouette) = regions(&c);
+    let band_ssim = c.silhouette.unwrap().ssim;
+    assert!(interior >= 22.1, "interior vs baked {interior:.2} dB");
+    assert!(
+        silhouette >= 22.97,
+        "silhouette vs baked {silhouette:.2} dB"
+    );
+    assert!(
+        band_ssim >= 0.595,
+        "silhouette SSIM vs baked {band_ssim:.4}"
     );
     // Without grafting, the silhouette band shows the background where the fur is.
     let (head, tail) = SPHERE.split_once("[field.edge]").unwrap();
