@@ -16,7 +16,7 @@ use glam::{Vec2, Vec3};
 use super::charts::Charts;
 use crate::animate::DisplacementField;
 use crate::author::patch::PatchPrimitives;
-use crate::surface::{ScaleMap, Surface};
+use crate::surface::{ScaleMap, Surface, SurfacePoint};
 use crate::texture::Placement;
 use crate::trace::{Cone, Material, SceneBuilder, Shape};
 
@@ -116,15 +116,28 @@ impl Binding<'_> {
     fn baked_light(&self, charts: &Charts, home: usize, tile: Vec2, q: Vec3) -> Vec3 {
         let l = (q.truncate() - self.uv_origin) / self.uv_size;
         let sp = charts.point(home, (tile + l) / self.tiles);
-        let sigma = self.scale.at(sp.p);
-        let t = self.tangent_light;
-        let w = sp.dpdu / (self.tiles.x * self.uv_size.x) * t.x
-            + sp.dpdv / (self.tiles.y * self.uv_size.y) * t.y
-            + sp.n * (sigma * t.z);
-        self.placement
-            .rotate(w)
-            .normalize_or(self.placement.rotate(sp.n))
+        tangent_light(
+            self.tangent_light,
+            &sp,
+            self.tiles * self.uv_size,
+            self.scale.at(sp.p),
+            &self.placement,
+        )
     }
+}
+
+/// Direction `t` of the patch's tangent space carried into the world by the tiling frame
+/// (dP/dO_u/n_u, dP/dO_v/n_v, σN) at object-space surface point `sp` (thesis 4.1, run
+/// forwards), `n` = tiles × the UV rectangle's size: unit, or the normal if degenerate.
+pub fn tangent_light(
+    t: Vec3,
+    sp: &SurfacePoint,
+    n: Vec2,
+    sigma: f32,
+    placement: &Placement,
+) -> Vec3 {
+    let w = sp.dpdu / n.x * t.x + sp.dpdv / n.y * t.y + sp.n * (sigma * t.z);
+    placement.rotate(w).normalize_or(placement.rotate(sp.n))
 }
 
 /// Counts of what [`grow`] added.

@@ -423,19 +423,13 @@ impl<'a> Reference<'a> {
 impl Object<'_> {
     /// The authoring light through the tangent frame at a surface point (object space).
     fn frame_light(&self, sp: &SurfacePoint) -> Vec3 {
-        let t = Lighting::default().to_light;
-        let t = if self.lighting.to_light.is_finite() {
-            self.lighting.to_light
-        } else {
-            t
-        };
-        let sigma = self.scale.at(sp.p);
-        let w = sp.dpdu / (self.tiles.x * self.uv_size.x) * t.x
-            + sp.dpdv / (self.tiles.y * self.uv_size.y) * t.y
-            + sp.n * (sigma * t.z);
-        self.placement
-            .rotate(w)
-            .normalize_or(self.placement.rotate(sp.n))
+        grow::tangent_light(
+            self.lighting.to_light,
+            sp,
+            self.tiles * self.uv_size,
+            self.scale.at(sp.p),
+            &self.placement,
+        )
     }
 }
 

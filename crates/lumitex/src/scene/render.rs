@@ -272,19 +272,36 @@ impl Prepared<'_> {
 
     /// The files frame `f` is written to.
     pub fn frame_files(&self, f: u32) -> Vec<PathBuf> {
-        self.scene
-            .output
-            .formats
-            .iter()
-            .filter(|x| x.per_frame())
-            .map(|x| {
-                self.folder.join(format!(
-                    "frame_{f:04}.{}",
-                    if *x == Format::Exr { "exr" } else { "png" }
-                ))
-            })
-            .collect()
+        frame_files(self.scene, &self.folder, f)
     }
+}
+
+/// The per-frame files (PNG, EXR) of frame `f` of a scene in `folder`.
+fn frame_files(scene: &Scene, folder: &Path, f: u32) -> Vec<PathBuf> {
+    scene
+        .output
+        .formats
+        .iter()
+        .filter(|x| x.per_frame())
+        .map(|x| {
+            folder.join(format!(
+                "frame_{f:04}.{}",
+                if *x == Format::Exr { "exr" } else { "png" }
+            ))
+        })
+        .collect()
+}
+
+/// Writes a frame to each of `files` (by extension: EXR, else PNG), atomically.
+fn write_frame(files: &[PathBuf], frame: &Frame) -> Result<()> {
+    for p in files {
+        if p.extension().is_some_and(|e| e == "exr") {
+            crate::output::save_exr(p, frame)?;
+        } else {
+            crate::output::save_png(p, frame)?;
+        }
+    }
+    Ok(())
 }
 
 fn finish(mut st: FrameStats, width: u32, height: u32) -> FrameStats {
@@ -340,13 +357,7 @@ pub fn run(
     for &f in &todo {
         let (frame, stats) = prep.render_frame(f)?;
         let files = prep.frame_files(f);
-        for p in &files {
-            if p.extension().is_some_and(|e| e == "exr") {
-                crate::output::save_exr(p, &frame)?;
-            } else {
-                crate::output::save_png(p, &frame)?;
-            }
-        }
+        write_frame(&files, &frame)?;
         report(Event::Frame {
             frame: f,
             stats: &stats,
@@ -511,20 +522,7 @@ fn run_reference(
     let range = opts.frames.unwrap_or(scene.output.frames);
     let frames = shard_frames(range, opts.shard)?;
     let prep = prepare_reference(scene, opts, options)?;
-    let files_of = |f: u32| -> Vec<PathBuf> {
-        scene
-            .output
-            .formats
-            .iter()
-            .filter(|x| x.per_frame())
-            .map(|x| {
-                prep.folder.join(format!(
-                    "frame_{f:04}.{}",
-                    if *x == Format::Exr { "exr" } else { "png" }
-                ))
-            })
-            .collect()
-    };
+    let files_of = |f: u32| frame_files(scene, &prep.folder, f);
     let mask_of = |f: u32| mask_path(&prep.folder.join(format!("frame_{f:04}.png")));
     let done = |f: u32| files_of(f).iter().all(|p| p.is_file()) && mask_of(f).is_file();
     let todo: Vec<u32> = frames
@@ -569,13 +567,7 @@ fn run_reference(
                 .unwrap_or_else(|_| Err(Error::param("reference", "a render thread panicked")))
         })?;
         let mut files = files_of(f);
-        for p in &files {
-            if p.extension().is_some_and(|e| e == "exr") {
-                crate::output::save_exr(p, &frame)?;
-            } else {
-                crate::output::save_png(p, &frame)?;
-            }
-        }
+        write_frame(&files, &frame)?;
         let mask = mask_of(f);
         crate::output::save_mask_png(&mask, prep.width, prep.height, &coverage)?;
         files.push(mask);
