@@ -457,3 +457,51 @@ fn a_uv_mesh_grows_the_same_fur_as_its_parametric_surface() {
     let covered = |c: &[f32]| c.iter().filter(|&&v| v >= 0.5).count() as f32;
     assert!((covered(&ca) - covered(&cb)).abs() <= 0.01 * covered(&ca));
 }
+
+/// Every tile grows every hair of the patch exactly once: on the sphere (one chart, closed
+/// in O_u) tiles × hairs; on the teapot three layers of charts share O (body, handle,
+/// spout), so three times that — none lost at tile or chart edges, none doubled.
+#[test]
+fn every_tile_grows_each_hair_once() {
+    let kind = PatchKind::named("fur").unwrap();
+    let light = Lighting::default();
+    let prims = one_period(&kind, &light);
+    let hairs = prims.strands.prims.len() as u64;
+    assert_eq!(
+        hairs, 1600,
+        "the default fur patch has 40×40 hairs, each one cone"
+    );
+    for (name, tiles, layers) in [
+        ("sphere", Vec2::new(8.0, 4.0), 1u64),
+        ("teapot", Vec2::new(8.0, 6.0), 3),
+    ] {
+        let surface = Surface::named(name).unwrap();
+        let input = ObjectInput {
+            binding: Binding {
+                surface: &surface,
+                placement: Placement::IDENTITY,
+                tiles,
+                uv_origin: Vec2::ZERO,
+                uv_size: Vec2::ONE,
+                st_height: lumitex::author::request::DEFAULT_HEIGHT,
+                st_size: Vec2::splat(1.0 + 2.0 * ST_SPREAD),
+                scale: ScaleMap::Constant,
+                field: None,
+                time: 0.0,
+                tangent_light: light.to_light,
+            },
+            prims: &prims,
+            lighting: light,
+            base: Vec3::splat(0.3),
+        };
+        let r = Reference::build(vec![input], Vec3::Y, Vec3::ZERO, ReferenceLight::World).unwrap();
+        let want = (tiles.x * tiles.y) as u64 * hairs * layers;
+        assert_eq!(r.stats.strands, want, "{name}");
+        // Strands bend with the surface: at least one segment each, more where it curves.
+        assert!(
+            r.stats.segments >= want,
+            "{name}: {} segments",
+            r.stats.segments
+        );
+    }
+}
