@@ -954,12 +954,11 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             diff,
             json,
         } => {
-            let c = lumitex::compare::compare_files(&test, &reference, mask.as_deref())?;
+            let (a, b, m) = lumitex::compare::open_pair(&test, &reference, mask.as_deref())?;
+            let c = lumitex::compare::compare(&a, &b, m.as_deref())?;
             if let Some(d) = diff {
-                let a = lumitex::compare::Rgb8::open(&test)?;
-                let b = lumitex::compare::Rgb8::open(&reference)?;
                 let heat = lumitex::compare::heat_map(&a, &b, 64.0);
-                lumitex::output::save_png_rgba8(&d, a.width, a.height, &heat)?;
+                lumitex::output::save_png_rgba8(&d, heat.width, heat.height, &heat.to_rgba8())?;
             }
             if json {
                 println!("{}", c.to_json());
@@ -994,6 +993,15 @@ struct ProgressArgs {
     /// Print each frame's statistics (thesis Table 5) as a JSON line on standard output.
     #[arg(long)]
     stats: bool,
+}
+
+/// Paths, comma-separated, for log lines.
+fn list(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .map(|f| f.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `I/N` with 1 ≤ I ≤ N.
@@ -1063,11 +1071,7 @@ fn render_scene(
                 None => eprintln!(
                     "lumitex: frame {frame} in {:.0} ms -> {}",
                     stats.total_ms,
-                    files
-                        .iter()
-                        .map(|f| f.display().to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    list(files)
                 ),
             }
         }
@@ -1092,11 +1096,7 @@ fn render_scene(
                     stats.build_ms + stats.trace_ms,
                     stats.strands,
                     stats.segments,
-                    files
-                        .iter()
-                        .map(|f| f.display().to_string())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    list(files)
                 ),
             }
         }
@@ -1117,12 +1117,8 @@ fn render_scene(
     let out = if assemble_only {
         let range = opts.frames.unwrap_or(scene.output.frames);
         let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
-        let (mut w, mut h) = (scene.output.width, scene.output.height);
-        if opts.preview {
-            w = (w / 4).max(16);
-            h = (h / 4).max(16);
-        }
-        lumitex::scene::render::assemble(scene, &folder, (w, h), range, &mut report)
+        let size = lumitex::scene::render::frame_size(scene, opts);
+        lumitex::scene::render::assemble(scene, &folder, size, range, &mut report)
     } else {
         lumitex::scene::render::run(scene, opts, &mut report)
     };

@@ -429,18 +429,6 @@ pub struct FidelityBench {
     pub pictures: Vec<std::path::PathBuf>,
 }
 
-fn frame_rgb(f: &crate::frame::Frame) -> crate::compare::Rgb8 {
-    crate::compare::Rgb8 {
-        width: f.width(),
-        height: f.height(),
-        data: f
-            .to_rgba8()
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect(),
-    }
-}
-
 /// Light texture against reference (N×N samples) for each of [`fidelity_cases`] at
 /// `width`×`height`: the light texture frame timed as the median of 3, the reference
 /// once; side-by-side pictures written into `out`. Fields are authored once into
@@ -484,39 +472,19 @@ pub fn fidelity_bench(
         let t = Instant::now();
         let (reference, coverage, rs) = rp.render_frame(frame, None)?;
         let reference_ms = t.elapsed().as_secs_f64() * 1e3;
-        let (a, b) = (frame_rgb(&lt), frame_rgb(&reference));
+        let (a, b) = (
+            crate::compare::Rgb8::from_frame(&lt),
+            crate::compare::Rgb8::from_frame(&reference),
+        );
         let comparison = crate::compare::compare(&a, &b, Some(&coverage))?;
         // Light texture | reference | heat map, side by side.
         let heat = crate::compare::heat_map(&a, &b, 64.0);
-        let (w, h) = (width as usize, height as usize);
-        let mut side = vec![0u8; w * 3 * h * 4];
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                let px = |k: usize, p: [u8; 4]| {
-                    let o = (y * w * 3 + k * w + x) * 4;
-                    (o, p)
-                };
-                for (o, p) in [
-                    px(
-                        0,
-                        [a.data[i * 3], a.data[i * 3 + 1], a.data[i * 3 + 2], 255],
-                    ),
-                    px(
-                        1,
-                        [b.data[i * 3], b.data[i * 3 + 1], b.data[i * 3 + 2], 255],
-                    ),
-                    px(2, [heat[i * 4], heat[i * 4 + 1], heat[i * 4 + 2], 255]),
-                ] {
-                    side[o..o + 4].copy_from_slice(&p);
-                }
-            }
-        }
+        let side = crate::compare::Rgb8::side_by_side(&[&a, &b, &heat])?;
         let file = out.join(format!(
             "fidelity_{}.png",
             name.replace([' ', ','], "_").replace("__", "_")
         ));
-        crate::output::save_png_rgba8(&file, width * 3, height, &side)?;
+        crate::output::save_png_rgba8(&file, side.width, side.height, &side.to_rgba8())?;
         pictures.push(file);
         rows.push(FidelityRow {
             name,

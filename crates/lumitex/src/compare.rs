@@ -32,6 +32,48 @@ pub struct Rgb8 {
 }
 
 impl Rgb8 {
+    /// A frame's 8-bit sRGB colour (alpha dropped).
+    pub fn from_frame(f: &crate::frame::Frame) -> Rgb8 {
+        Rgb8 {
+            width: f.width(),
+            height: f.height(),
+            data: f
+                .to_rgba8()
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect(),
+        }
+    }
+
+    /// RGBA bytes (opaque), for the PNG writers.
+    pub fn to_rgba8(&self) -> Vec<u8> {
+        self.data
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 255])
+            .collect()
+    }
+
+    /// Images of one height placed left to right.
+    pub fn side_by_side(images: &[&Rgb8]) -> Result<Rgb8> {
+        let height = images.first().map_or(0, |i| i.height);
+        if images.iter().any(|i| i.height != height) {
+            return Err(Error::param("size", "side by side images differ in height"));
+        }
+        let width = images.iter().map(|i| i.width).sum();
+        let mut data = Vec::with_capacity((width * height * 3) as usize);
+        for y in 0..height as usize {
+            for i in images {
+                let row = i.width as usize * 3;
+                data.extend_from_slice(&i.data[y * row..(y + 1) * row]);
+            }
+        }
+        Ok(Rgb8 {
+            width,
+            height,
+            data,
+        })
+    }
+
     /// Reads an image file (PNG or anything the `image` crate decodes; alpha is dropped).
     pub fn open(path: &Path) -> Result<Rgb8> {
         let img = image::open(path)
@@ -271,9 +313,14 @@ pub fn read_mask(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
     ))
 }
 
-/// Compares two image files; the mask is `mask`, else the reference's
-/// `frame_NNNN.mask.png` beside it when there is one.
-pub fn compare_files(test: &Path, reference: &Path, mask: Option<&Path>) -> Result<Comparison> {
+/// Reads a test image, its reference and the reference's coverage mask (`mask`, else
+/// the reference's `frame_NNNN.mask.png` beside it when there is one), checking that their
+/// sizes agree; the errors name the file.
+pub fn open_pair(
+    test: &Path,
+    reference: &Path,
+    mask: Option<&Path>,
+) -> Result<(Rgb8, Rgb8, Option<Vec<f32>>)> {
     let a = Rgb8::open(test)?;
     let b = Rgb8::open(reference)?;
     if (a.width, a.height) != (b.width, b.height) {
@@ -309,33 +356,41 @@ pub fn compare_files(test: &Path, reference: &Path, mask: Option<&Path>) -> Resu
         }
         None => None,
     };
+    Ok((a, b, m))
+}
+
+/// Compares two image files ([`open_pair`], then [`compare`]).
+pub fn compare_files(test: &Path, reference: &Path, mask: Option<&Path>) -> Result<Comparison> {
+    let (a, b, m) = open_pair(test, reference, mask)?;
     compare(&a, &b, m.as_deref())
 }
 
 /// A heat map of the per-pixel error (mean absolute difference of R, G, B): black at 0,
-/// through red and yellow to white at `full` (in 8-bit units), as RGBA bytes.
-pub fn heat_map(test: &Rgb8, reference: &Rgb8, full: f32) -> Vec<u8> {
-    let n = (test.width * test.height) as usize;
-    let mut out = Vec::with_capacity(n * 4);
-    for i in 0..n {
-        let e = (0..3)
-            .map(|c| (test.data[i * 3 + c] as f32 - reference.data[i * 3 + c] as f32).abs())
-            .sum::<f32>()
-            / 3.0;
-        let x = (e / full.max(1e-6)).clamp(0.0, 1.0) * 3.0;
-        let (r, g, b) = (
-            x.min(1.0),
-            (x - 1.0).clamp(0.0, 1.0),
-            (x - 2.0).clamp(0.0, 1.0),
-        );
-        out.extend_from_slice(&[
-            (r * 255.0).round() as u8,
-            (g * 255.0).round() as u8,
-            (b * 255.0).round() as u8,
-            255,
-        ]);
+/// through red and yellow to white at `full` (in 8-bit units).
+pub fn heat_map(test: &Rgb8, reference: &Rgb8, full: f32) -> Rgb8 {
+    let data = test
+        .data
+        .chunks_exact(3)
+        .zip(reference.data.chunks_exact(3))
+        .flat_map(|(a, b)| {
+            let e = (0..3)
+                .map(|c| (a[c] as f32 - b[c] as f32).abs())
+                .sum::<f32>()
+                / 3.0;
+            let x = (e / full.max(1e-6)).clamp(0.0, 1.0) * 3.0;
+            [
+                x.min(1.0),
+                (x - 1.0).clamp(0.0, 1.0),
+                (x - 2.0).clamp(0.0, 1.0),
+            ]
+            .map(|v| (v * 255.0).round() as u8)
+        })
+        .collect();
+    Rgb8 {
+        width: test.width,
+        height: test.height,
+        data,
     }
-    out
 }
 
 fn json_num(x: f64) -> String {
@@ -484,6 +539,18 @@ mod tests {
         let hw = BAND as f32 + 0.5;
         let want = std::f32::consts::PI * ((r + hw).powi(2) - (r - hw).powi(2));
         assert!((band / want - 1.0).abs() < 0.06, "{band} vs {want}");
+    }
+
+    #[test]
+    fn side_by_side_places_rows_left_to_right_and_heat_is_zero_for_equal_images() {
+        let a = noise_image(2, 3, 1);
+        let b = noise_image(4, 3, 2);
+        let s = Rgb8::side_by_side(&[&a, &b]).unwrap();
+        assert_eq!((s.width, s.height), (6, 3));
+        assert_eq!(&s.data[6 * 3..6 * 3 + 6], &a.data[6..12]);
+        assert_eq!(&s.data[6 * 3 + 6..6 * 3 * 2], &b.data[12..24]);
+        assert!(Rgb8::side_by_side(&[&a, &noise_image(2, 2, 1)]).is_err());
+        assert!(heat_map(&a, &a, 64.0).data.iter().all(|&v| v == 0));
     }
 
     #[test]

@@ -49,10 +49,6 @@ impl Frame {
     pub fn get(&self, x: u32, y: u32) -> Vec4 {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
-    /// Pixel (x, y) as 8-bit sRGB with straight alpha.
-    pub fn to_rgba8_pixel(&self, x: u32, y: u32) -> [u8; 4] {
-        linear_premul_to_rgba8(self.get(x, y))
-    }
     /// 8-bit sRGB, straight alpha, row-major RGBA bytes.
     pub fn to_rgba8(&self) -> Vec<u8> {
         self.pixels

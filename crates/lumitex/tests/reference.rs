@@ -16,15 +16,7 @@ use lumitex::texture::Placement;
 use lumitex::trace::Shape;
 
 fn rgb(f: &Frame) -> Rgb8 {
-    Rgb8 {
-        width: f.width(),
-        height: f.height(),
-        data: f
-            .to_rgba8()
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect(),
-    }
+    Rgb8::from_frame(f)
 }
 
 /// A fur plane: 2×2 world units tiled 2×2, so one patch unit is one world unit along u,
@@ -298,7 +290,7 @@ fn the_furry_sphere_is_within_the_measured_fidelity_of_its_reference() {
             for x in 0..f.width() {
                 let r = (x as f32 + 0.5 - 64.0).hypot(y as f32 + 0.5 - 64.0);
                 if (a..b).contains(&r) {
-                    let p = f.to_rgba8_pixel(x, y);
+                    let p = lumitex::color::linear_premul_to_rgba8(f.get(x, y));
                     sum += (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0;
                     n += 1.0;
                 }

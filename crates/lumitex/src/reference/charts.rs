@@ -11,7 +11,7 @@
 use glam::{Mat2, Vec2, Vec3};
 
 use crate::surface::mesh::UvMesh;
-use crate::surface::{param_point, Parametric, Surface, SurfacePoint};
+use crate::surface::{param_point, GeometryRef, Parametric, Surface, SurfacePoint};
 
 /// One chart: where it lies in O, and how to map O into it.
 #[derive(Clone, Copy, Debug)]
@@ -46,39 +46,40 @@ impl<'a> Charts<'a> {
     /// The charts of `surface`.
     pub fn new(surface: &'a Surface) -> Charts<'a> {
         let mut charts = Vec::new();
-        let kind = if let Some(g) = surface.parametric_geometry() {
-            for k in 0..g.patch_count() {
-                let (o0, a_s, a_t) = g.layout(k);
-                let fwd = Mat2::from_cols(a_s, a_t);
-                let corners = [o0, o0 + a_s, o0 + a_t, o0 + a_s + a_t];
-                charts.push(Chart {
-                    o0,
-                    inv: fwd.inverse(),
-                    lo: corners.iter().fold(Vec2::MAX, |a, &c| a.min(c)),
-                    hi: corners.iter().fold(Vec2::MIN, |a, &c| a.max(c)),
-                });
+        let kind = match surface.geometry() {
+            GeometryRef::Param(g) => {
+                for k in 0..g.patch_count() {
+                    let (o0, a_s, a_t) = g.layout(k);
+                    let fwd = Mat2::from_cols(a_s, a_t);
+                    let corners = [o0, o0 + a_s, o0 + a_t, o0 + a_s + a_t];
+                    charts.push(Chart {
+                        o0,
+                        inv: fwd.inverse(),
+                        lo: corners.iter().fold(Vec2::MAX, |a, &c| a.min(c)),
+                        hi: corners.iter().fold(Vec2::MIN, |a, &c| a.max(c)),
+                    });
+                }
+                Kind::Param(g)
             }
-            Kind::Param(g)
-        } else if let Some(m) = surface.uv_mesh() {
-            for t in &m.mesh.triangles {
-                let [a, b, c] = t.map(|i| m.mesh.uvs[i as usize]);
-                let fwd = Mat2::from_cols(b - a, c - a);
-                // Degenerate UV triangles own no point (their inverse is not finite).
-                let inv = if fwd.determinant().abs() > 1e-20 {
-                    fwd.inverse()
-                } else {
-                    Mat2::ZERO
-                };
-                charts.push(Chart {
-                    o0: a,
-                    inv,
-                    lo: a.min(b).min(c),
-                    hi: a.max(b).max(c),
-                });
+            GeometryRef::Mesh(m) => {
+                for t in &m.mesh.triangles {
+                    let [a, b, c] = t.map(|i| m.mesh.uvs[i as usize]);
+                    let fwd = Mat2::from_cols(b - a, c - a);
+                    // Degenerate UV triangles own no point (their inverse is not finite).
+                    let inv = if fwd.determinant().abs() > 1e-20 {
+                        fwd.inverse()
+                    } else {
+                        Mat2::ZERO
+                    };
+                    charts.push(Chart {
+                        o0: a,
+                        inv,
+                        lo: a.min(b).min(c),
+                        hi: a.max(b).max(c),
+                    });
+                }
+                Kind::Mesh(m)
             }
-            Kind::Mesh(m)
-        } else {
-            unreachable!("a surface is parametric or a mesh")
         };
         let (lo, hi) = charts.iter().fold((Vec2::MAX, Vec2::MIN), |(l, h), c| {
             (l.min(c.lo), h.max(c.hi))
@@ -270,12 +271,19 @@ fn cell_of(lo: Vec2, cell: Vec2, side: usize, o: Vec2) -> (usize, usize) {
 mod tests {
     use super::*;
 
+    fn param(s: &Surface) -> &dyn Parametric {
+        match s.geometry() {
+            GeometryRef::Param(g) => g,
+            GeometryRef::Mesh(_) => panic!("{} is a mesh", s.name),
+        }
+    }
+
     #[test]
     fn a_chart_gives_back_the_points_of_the_surface() {
         for name in ["sphere", "teapot", "hat", "plane"] {
             let s = Surface::named(name).unwrap();
             let ch = Charts::new(&s);
-            let g = s.parametric_geometry().unwrap();
+            let g = param(&s);
             for k in 0..g.patch_count() {
                 for (a, b) in [(0.3, 0.6), (0.9, 0.1), (0.5, 0.5)] {
                     let want = param_point(g, k, a, b);
@@ -295,14 +303,14 @@ mod tests {
         // Sphere: O_u wraps, so O_u = 1.02 is O_u = 0.02 of the same chart.
         let s = Surface::named("sphere").unwrap();
         let ch = Charts::new(&s);
-        let g = s.parametric_geometry().unwrap();
+        let g = param(&s);
         let want = param_point(g, 0, 0.02, 0.4);
         let got = ch.point(0, Vec2::new(1.02, 0.4));
         assert!((got.p - want.p).length() < 1e-4, "{got:?} vs {want:?}");
         // Teapot body: a point past patch 0's edge is on its neighbour, on the surface.
         let t = Surface::named("teapot").unwrap();
         let ch = Charts::new(&t);
-        let g = t.parametric_geometry().unwrap();
+        let g = param(&t);
         let (o0, a_s, a_t) = g.layout(0);
         let o = o0 + a_s * 0.5 + a_t * 1.03;
         let p = ch.point(0, o);

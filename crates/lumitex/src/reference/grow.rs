@@ -85,6 +85,8 @@ struct Placed {
     p: Vec3,
     stretch: f32,
     n: Vec3,
+    /// The surface point under it (object space).
+    under: SurfacePoint,
 }
 
 impl Binding<'_> {
@@ -108,36 +110,21 @@ impl Binding<'_> {
             p: self.placement.position_to_world(p),
             stretch: (du * dv).sqrt() * self.placement.scale,
             n: self.placement.rotate(sp.n),
+            under: sp,
         }
     }
 
     /// The authoring light through the tangent frame (dP/dO_u/tiles, dP/dO_v/tiles, σN)
-    /// at patch point `q` of tile `tile`, in the world.
-    fn baked_light(&self, charts: &Charts, home: usize, tile: Vec2, q: Vec3) -> Vec3 {
-        let l = (q.truncate() - self.uv_origin) / self.uv_size;
-        let sp = charts.point(home, (tile + l) / self.tiles);
-        tangent_light(
-            self.tangent_light,
-            &sp,
+    /// at object-space surface point `sp`, in the world.
+    pub fn frame_light(&self, sp: &SurfacePoint) -> Vec3 {
+        let (n, t, pl) = (
             self.tiles * self.uv_size,
-            self.scale.at(sp.p),
+            self.tangent_light,
             &self.placement,
-        )
+        );
+        let w = sp.dpdu / n.x * t.x + sp.dpdv / n.y * t.y + sp.n * (self.scale.at(sp.p) * t.z);
+        pl.rotate(w).normalize_or(pl.rotate(sp.n))
     }
-}
-
-/// Direction `t` of the patch's tangent space carried into the world by the tiling frame
-/// (dP/dO_u/n_u, dP/dO_v/n_v, σN) at object-space surface point `sp` (thesis 4.1, run
-/// forwards), `n` = tiles × the UV rectangle's size: unit, or the normal if degenerate.
-pub fn tangent_light(
-    t: Vec3,
-    sp: &SurfacePoint,
-    n: Vec2,
-    sigma: f32,
-    placement: &Placement,
-) -> Vec3 {
-    let w = sp.dpdu / n.x * t.x + sp.dpdv / n.y * t.y + sp.n * (sigma * t.z);
-    placement.rotate(w).normalize_or(placement.rotate(sp.n))
 }
 
 /// Counts of what [`grow`] added.
@@ -212,7 +199,7 @@ pub fn grow(
                     let pa = b.place(&charts, home, tile, a);
                     let pb = b.place(&charts, home, tile, top);
                     let n = segments_for(pa.n.angle_between(pb.n));
-                    let light = b.baked_light(&charts, home, tile, a);
+                    let light = b.frame_light(&pa.under);
                     let mut prev = (pa.p, pa.stretch * c.r0, 0.0f32);
                     for k in 1..=n {
                         let f = k as f32 / n as f32;

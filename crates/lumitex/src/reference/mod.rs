@@ -37,8 +37,7 @@ use crate::error::{Error, Result};
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Ray};
 use crate::rng::Rng;
-use crate::surface::{Surface, SurfacePoint};
-use crate::texture::Placement;
+use crate::surface::SurfacePoint;
 use crate::trace::shade::{reflect, ShadingFrame};
 use crate::trace::{Mesh, SceneBuilder, Shader, Shape};
 
@@ -110,13 +109,9 @@ pub struct ObjectInput<'a> {
 }
 
 struct Object<'a> {
-    surface: &'a Surface,
-    placement: Placement,
+    binding: Binding<'a>,
     floor: u32,
     lighting: Lighting,
-    tiles: Vec2,
-    uv_size: Vec2,
-    scale: crate::surface::ScaleMap,
     /// Shadow rays from this object's surface ignore its own tessellation this close
     /// (the exact surface lies off its chords by up to the tessellation's sagitta).
     surface_eps: f32,
@@ -217,14 +212,10 @@ impl<'a> Reference<'a> {
             b.meshes.push(mesh);
             let (lo, hi) = bi.surface.bounds();
             objects.push(Object {
-                surface: bi.surface,
-                placement: pl,
+                surface_eps: 0.01 * (hi - lo).length() * 0.5 * pl.scale,
+                binding: input.binding,
                 floor,
                 lighting: input.lighting,
-                tiles: bi.tiles,
-                uv_size: bi.uv_size,
-                scale: bi.scale,
-                surface_eps: 0.01 * (hi - lo).length() * 0.5 * pl.scale,
             });
         }
         let scene = b.build();
@@ -301,11 +292,12 @@ impl<'a> Reference<'a> {
     fn nearest_surface(&self, ray: &Ray) -> Option<(f32, usize, SurfacePoint, SurfacePoint)> {
         let mut best: Option<(f32, usize, SurfacePoint, SurfacePoint)> = None;
         for (k, o) in self.objects.iter().enumerate() {
-            let r = o.placement.ray_to_object(ray);
-            if let Some(sp) = o.surface.hit(&r) {
+            let pl = o.binding.placement;
+            let r = pl.ray_to_object(ray);
+            if let Some(sp) = o.binding.surface.hit(&r) {
                 let t = (sp.p - r.origin).dot(r.dir) / r.dir.length_squared();
                 if t > 0.0 && best.as_ref().is_none_or(|b| t < b.0) {
-                    best = Some((t, k, o.placement.point_to_world(&sp), sp));
+                    best = Some((t, k, pl.point_to_world(&sp), sp));
                 }
             }
         }
@@ -370,7 +362,7 @@ impl<'a> Reference<'a> {
             let n = if sp.n.dot(v) < 0.0 { -sp.n } else { sp.n };
             let to_light = match self.mode {
                 ReferenceLight::World => self.light,
-                ReferenceLight::Baked => obj.frame_light(&sp_obj),
+                ReferenceLight::Baked => obj.binding.frame_light(&sp_obj),
             };
             let lit = Vec3::splat(obj.lighting.intensity)
                 * self.shadow(sp.p + n * 1e-4, to_light, None, obj);
@@ -400,9 +392,17 @@ impl<'a> Reference<'a> {
             return 1.0;
         }
         let n_obj = self.objects.len() as u32;
-        self.scene
-            .transmittance_with(p, dir, f32::INFINITY, |prim, h| {
-                if prim.object > SURFACE_TAG - n_obj {
+        let is_surface = |prim: &crate::trace::Primitive| prim.object > SURFACE_TAG - n_obj;
+        self.scene.transmittance_with(
+            p,
+            dir,
+            f32::INFINITY,
+            |prim| {
+                !is_surface(prim)
+                    && own.is_some_and(|s| self.segments[prim.object as usize].strand == s)
+            },
+            |prim, h| {
+                if is_surface(prim) {
                     let k = (SURFACE_TAG - prim.object) as usize;
                     return if h.t < self.objects[k].surface_eps {
                         0.0
@@ -411,24 +411,9 @@ impl<'a> Reference<'a> {
                     };
                 }
                 let seg = &self.segments[prim.object as usize];
-                if Some(seg.strand) == own {
-                    return 0.0;
-                }
                 let (pp, uv) = patch_point(seg, h.uv);
                 self.scene.materials[seg.material as usize].opacity_at(pp, uv, seg.texture)
-            })
-    }
-}
-
-impl Object<'_> {
-    /// The authoring light through the tangent frame at a surface point (object space).
-    fn frame_light(&self, sp: &SurfacePoint) -> Vec3 {
-        grow::tangent_light(
-            self.lighting.to_light,
-            sp,
-            self.tiles * self.uv_size,
-            self.scale.at(sp.p),
-            &self.placement,
+            },
         )
     }
 }

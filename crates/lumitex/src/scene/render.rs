@@ -170,11 +170,7 @@ pub fn prepare<'s>(
         surfaces.push(s);
         shells.push(sh);
     }
-    let (mut width, mut height) = (scene.output.width, scene.output.height);
-    if opts.preview {
-        width = (width / 4).max(16);
-        height = (height / 4).max(16);
-    }
+    let (width, height) = frame_size(scene, opts);
     Ok(Prepared {
         scene,
         fields,
@@ -276,6 +272,16 @@ impl Prepared<'_> {
     }
 }
 
+/// The size frames are rendered at: the scene's, or a quarter of it for `--preview`.
+pub fn frame_size(scene: &Scene, opts: &RenderOptions) -> (u32, u32) {
+    let (w, h) = (scene.output.width, scene.output.height);
+    if opts.preview {
+        ((w / 4).max(16), (h / 4).max(16))
+    } else {
+        (w, h)
+    }
+}
+
 /// The per-frame files (PNG, EXR) of frame `f` of a scene in `folder`.
 fn frame_files(scene: &Scene, folder: &Path, f: u32) -> Vec<PathBuf> {
     scene
@@ -344,15 +350,7 @@ pub fn run(
     let frames = shard_frames(range, opts.shard)?;
     let prep = prepare(scene, opts, report)?;
     let done = |f: u32| prep.frame_files(f).iter().all(|p| p.is_file());
-    let todo: Vec<u32> = frames
-        .iter()
-        .copied()
-        .filter(|&f| !(opts.resume && done(f)))
-        .collect();
-    report(Event::Plan {
-        frames: todo.len(),
-        skipped: frames.len() - todo.len(),
-    });
+    let todo = plan(&frames, opts.resume, done, report);
     let mut written = Vec::new();
     for &f in &todo {
         let (frame, stats) = prep.render_frame(f)?;
@@ -365,19 +363,51 @@ pub fn run(
         });
         written.extend(files);
     }
-    // Sequence outputs need every frame of the range: only an unsharded run makes them
-    // (after a farm render, `--assemble` does).
-    let sharded = opts.shard.is_some_and(|(_, n)| n > 1);
-    if !sharded {
-        written.extend(assemble(
-            scene,
-            &prep.folder,
-            (prep.width, prep.height),
-            range,
-            report,
-        )?);
-    }
+    written.extend(sequences(
+        scene,
+        opts,
+        &prep.folder,
+        (prep.width, prep.height),
+        range,
+        report,
+    )?);
     Ok(written)
+}
+
+/// The frames still to render (all of them unless `resume`, then those not `done`),
+/// reported as the plan.
+fn plan(
+    frames: &[u32],
+    resume: bool,
+    done: impl Fn(u32) -> bool,
+    report: &mut dyn FnMut(Event),
+) -> Vec<u32> {
+    let todo: Vec<u32> = frames
+        .iter()
+        .copied()
+        .filter(|&f| !(resume && done(f)))
+        .collect();
+    report(Event::Plan {
+        frames: todo.len(),
+        skipped: frames.len() - todo.len(),
+    });
+    todo
+}
+
+/// The sequence outputs of a run: they need every frame of the range, so only an
+/// unsharded run makes them (after a farm render, `--assemble` does).
+fn sequences(
+    scene: &Scene,
+    opts: &RenderOptions,
+    folder: &Path,
+    size: (u32, u32),
+    range: crate::frames::FrameRange,
+    report: &mut dyn FnMut(Event),
+) -> Result<Vec<PathBuf>> {
+    if opts.shard.is_some_and(|(_, n)| n > 1) {
+        return Ok(Vec::new());
+    }
+    assemble(scene, folder, size, range, report)
 }
 
 /// The reference's coverage mask of frame file `frame` (`frame_0000.png` →
@@ -440,11 +470,7 @@ pub fn prepare_reference<'s>(
     }
     let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
     crate::output::create_dir(&folder)?;
-    let (mut width, mut height) = (scene.output.width, scene.output.height);
-    if opts.preview {
-        width = (width / 4).max(16);
-        height = (height / 4).max(16);
-    }
+    let (width, height) = frame_size(scene, opts);
     Ok(ReferencePrepared {
         scene,
         surfaces,
@@ -458,20 +484,14 @@ pub fn prepare_reference<'s>(
 }
 
 impl ReferencePrepared<'_> {
-    /// Grows every object at frame `f`'s time and traces the frame: the frame, its
-    /// coverage and what it took.
-    pub fn render_frame(
-        &self,
-        f: u32,
-        rows: Option<&(dyn Fn(usize) + Sync)>,
-    ) -> Result<(Frame, Vec<f32>, crate::reference::ReferenceStats)> {
+    /// Every object grown at frame `f`'s time (the warp's shear is the only thing that
+    /// changes with time), under one BVH.
+    pub fn reference_at(&self, f: u32) -> Result<crate::reference::Reference<'_>> {
         use crate::reference::{Binding, ObjectInput, Reference};
         let s = self.scene;
         let time = f as f32 / s.output.fps;
-        let mut camera = s.camera_at(time);
-        camera.width = self.width;
-        camera.height = self.height;
-        let field = (!s.warps.field.0.is_empty())
+        let field = self
+            .animated()
             .then_some(&s.warps.field as &dyn crate::animate::DisplacementField);
         let mut inputs = Vec::new();
         for (k, o) in s.objects.iter().enumerate() {
@@ -505,8 +525,36 @@ impl ReferencePrepared<'_> {
                 base: o.base,
             });
         }
-        let mut r = Reference::build(inputs, s.light, s.background, self.options.light)?;
-        let (frame, coverage) = r.render(&camera, self.options.spp, rows)?;
+        Reference::build(inputs, s.light, s.background, self.options.light)
+    }
+
+    /// Whether the grown geometry changes from frame to frame (a warp shears it).
+    pub fn animated(&self) -> bool {
+        !self.scene.warps.field.0.is_empty()
+    }
+
+    /// Traces frame `f` of a grown scene: the frame and its coverage.
+    pub fn trace_frame(
+        &self,
+        r: &mut crate::reference::Reference<'_>,
+        f: u32,
+        rows: Option<&(dyn Fn(usize) + Sync)>,
+    ) -> Result<(Frame, Vec<f32>)> {
+        let mut camera = self.scene.camera_at(f as f32 / self.scene.output.fps);
+        camera.width = self.width;
+        camera.height = self.height;
+        r.render(&camera, self.options.spp, rows)
+    }
+
+    /// Grows every object at frame `f`'s time and traces the frame: the frame, its
+    /// coverage and what it took.
+    pub fn render_frame(
+        &self,
+        f: u32,
+        rows: Option<&(dyn Fn(usize) + Sync)>,
+    ) -> Result<(Frame, Vec<f32>, crate::reference::ReferenceStats)> {
+        let mut r = self.reference_at(f)?;
+        let (frame, coverage) = self.trace_frame(&mut r, f, rows)?;
         Ok((frame, coverage, r.stats))
     }
 }
@@ -525,47 +573,62 @@ fn run_reference(
     let files_of = |f: u32| frame_files(scene, &prep.folder, f);
     let mask_of = |f: u32| mask_path(&prep.folder.join(format!("frame_{f:04}.png")));
     let done = |f: u32| files_of(f).iter().all(|p| p.is_file()) && mask_of(f).is_file();
-    let todo: Vec<u32> = frames
-        .iter()
-        .copied()
-        .filter(|&f| !(opts.resume && done(f)))
-        .collect();
-    report(Event::Plan {
-        frames: todo.len(),
-        skipped: frames.len() - todo.len(),
-    });
+    let todo = plan(&frames, opts.resume, done, report);
     let mut written = Vec::new();
+    // Without a warp the grown scene is the same every frame: grow it once.
+    let mut grown: Option<crate::reference::Reference> = None;
     for &f in &todo {
+        let mut r = match grown.take() {
+            Some(mut r) => {
+                r.stats.build_ms = 0.0;
+                r
+            }
+            None => prep.reference_at(f)?,
+        };
         // Rows finish on worker threads; the report runs on this one, so the count is
-        // passed through an atomic and reported between rows here (no Sync needed).
+        // passed through an atomic and reported while waiting for the frame.
         let rows_done = std::sync::atomic::AtomicUsize::new(0);
         let height = prep.height as usize;
-        let (frame, coverage, rs) = std::thread::scope(|sc| {
-            let worker = sc.spawn(|| {
-                prep.render_frame(
+        let (tx, rx) = std::sync::mpsc::channel();
+        let traced = std::thread::scope(|sc| {
+            let (r, rows_done, prep) = (&mut r, &rows_done, &prep);
+            sc.spawn(move || {
+                let out = prep.trace_frame(
+                    r,
                     f,
                     Some(&|d| {
                         rows_done.fetch_max(d, std::sync::atomic::Ordering::Relaxed);
                     }),
-                )
+                );
+                // The receiver waits below for as long as this thread runs.
+                let _ = tx.send(out);
             });
             let mut last = 0;
-            while !worker.is_finished() {
-                std::thread::sleep(std::time::Duration::from_millis(200));
-                let d = rows_done.load(std::sync::atomic::Ordering::Relaxed);
-                if d != last {
-                    last = d;
-                    report(Event::Rows {
-                        frame: f,
-                        done: d,
-                        rows: height,
-                    });
+            loop {
+                match rx.recv_timeout(std::time::Duration::from_millis(200)) {
+                    Ok(out) => return out,
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                        let d = rows_done.load(std::sync::atomic::Ordering::Relaxed);
+                        if d != last {
+                            last = d;
+                            report(Event::Rows {
+                                frame: f,
+                                done: d,
+                                rows: height,
+                            });
+                        }
+                    }
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                        return Err(Error::param("reference", "a render thread panicked"))
+                    }
                 }
             }
-            worker
-                .join()
-                .unwrap_or_else(|_| Err(Error::param("reference", "a render thread panicked")))
-        })?;
+        });
+        let (frame, coverage) = traced?;
+        let rs = r.stats;
+        if !prep.animated() {
+            grown = Some(r);
+        }
         let mut files = files_of(f);
         write_frame(&files, &frame)?;
         let mask = mask_of(f);
@@ -578,16 +641,14 @@ fn run_reference(
         });
         written.extend(files);
     }
-    let sharded = opts.shard.is_some_and(|(_, n)| n > 1);
-    if !sharded {
-        written.extend(assemble(
-            scene,
-            &prep.folder,
-            (prep.width, prep.height),
-            range,
-            report,
-        )?);
-    }
+    written.extend(sequences(
+        scene,
+        opts,
+        &prep.folder,
+        (prep.width, prep.height),
+        range,
+        report,
+    )?);
     Ok(written)
 }
 

@@ -101,6 +101,12 @@ enum Geometry {
     Mesh(mesh::UvMesh),
 }
 
+/// A surface's geometry, borrowed ([`Surface::geometry`]).
+pub enum GeometryRef<'a> {
+    Param(&'a dyn Parametric),
+    Mesh(&'a mesh::UvMesh),
+}
+
 /// A traceable surface: its geometry, the tessellation the BVH holds (vertex UVs are the
 /// patch (s, t) for parametric surfaces, O for meshes) and per-vertex normals and O.
 pub struct Surface {
@@ -303,19 +309,11 @@ impl Surface {
         })
     }
 
-    /// The parameterised patches, for a parametric surface.
-    pub fn parametric_geometry(&self) -> Option<&dyn Parametric> {
+    /// What the surface is made of: parameterised patches or a UV mesh.
+    pub fn geometry(&self) -> GeometryRef<'_> {
         match &self.geometry {
-            Geometry::Param(g) => Some(g.as_ref()),
-            Geometry::Mesh(_) => None,
-        }
-    }
-
-    /// The UV mesh, for a mesh surface.
-    pub fn uv_mesh(&self) -> Option<&mesh::UvMesh> {
-        match &self.geometry {
-            Geometry::Param(_) => None,
-            Geometry::Mesh(m) => Some(m),
+            Geometry::Param(g) => GeometryRef::Param(g.as_ref()),
+            Geometry::Mesh(m) => GeometryRef::Mesh(m),
         }
     }
 

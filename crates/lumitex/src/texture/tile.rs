@@ -119,17 +119,6 @@ impl LightTexture {
         self.uv_origin == Vec2::ZERO && (self.uv_size - Vec2::ONE).abs().max_element() < 1e-6
     }
 
-    /// Height of the ST plane over the UV plane (light field units).
-    pub fn height(&self) -> f32 {
-        self.height
-    }
-
-    /// The UV plane's rectangle in the patch: origin and size ((0, 0) and (1, 1) for a
-    /// whole patch; the inner rectangle of a cropped one).
-    pub fn uv_rect(&self) -> (Vec2, Vec2) {
-        (self.uv_origin, self.uv_size)
-    }
-
     /// Size of the ST plane (light field units).
     pub fn st_size(&self) -> Vec2 {
         self.st_size

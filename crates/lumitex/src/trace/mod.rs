@@ -195,23 +195,28 @@ impl Scene {
     /// cone segments (a hair, a wicker strand, a grass blade) does not shadow itself —
     /// its own facing is in N·L — and skipping it avoids shadow acne where segments join.
     pub fn transmittance_skipping(&self, p: Vec3, dir: Vec3, dist: f32, skip: Option<u32>) -> f32 {
-        self.transmittance_with(p, dir, dist, |prim, h| {
-            if skip.is_some() && skip == Some(prim.object) && matches!(prim.shape, Shape::Cone(_)) {
-                return 0.0;
-            }
-            self.materials[prim.material as usize].opacity_at(h.p, h.uv, prim.object)
-        })
+        self.transmittance_with(
+            p,
+            dir,
+            dist,
+            |prim| {
+                skip.is_some() && skip == Some(prim.object) && matches!(prim.shape, Shape::Cone(_))
+            },
+            |prim, h| self.materials[prim.material as usize].opacity_at(h.p, h.uv, prim.object),
+        )
     }
 
-    /// Fraction of light that passes from `p` along `dir` for distance `dist`, where
-    /// `opacity` says how opaque each primitive met is at its hit (0 lets it be ignored):
-    /// the general form of [`Scene::transmittance`] for callers that keep their own
-    /// per-primitive data (the reference renderer's grown strands).
+    /// Fraction of light that passes from `p` along `dir` for distance `dist`: primitives
+    /// `ignore` names are not even intersected, and `opacity` says how opaque each other
+    /// one met is at its hit (0 lets it pass too): the general form of
+    /// [`Scene::transmittance`] for callers that keep their own per-primitive data (the
+    /// reference renderer's grown strands).
     pub fn transmittance_with(
         &self,
         p: Vec3,
         dir: Vec3,
         dist: f32,
+        ignore: impl Fn(&Primitive) -> bool,
         opacity: impl Fn(&Primitive, &Hit) -> f32,
     ) -> f32 {
         // Transmittance is a product, so the order of the hits does not matter: one
@@ -229,6 +234,9 @@ impl Scene {
                 return r.tmin;
             }
             let prim = &self.prims[id];
+            if ignore(prim) {
+                return f32::INFINITY;
+            }
             let t = prim.shape.intersect_t(&self.meshes, p, dir, r.tmin, r.tmax);
             if t.is_finite() {
                 let h = prim.shape.hit(&self.meshes, p, dir, t, id as u32);
@@ -246,8 +254,10 @@ impl Scene {
         }
     }
 
-    /// Every primitive the ray meets in (tmin, tmax), nearest first, as (t, primitive):
-    /// each primitive once (its nearest crossing), so a hair's opacity counts once.
+    /// Every primitive seen by camera rays that the ray meets in (tmin, tmax), nearest
+    /// first, as (t, primitive): each primitive once (its nearest crossing), so a hair's
+    /// opacity counts once; shadow casters ([`SceneBuilder::add_shadow_caster`]) are left
+    /// out before they are intersected.
     pub fn hits_along(&self, ray: &Ray, tmin: f32, tmax: f32, out: &mut Vec<(f32, u32)>) {
         out.clear();
         let Some(bvh) = self.bvh.as_ref() else { return };
@@ -258,10 +268,13 @@ impl Scene {
             tmax,
         );
         bvh.ray_traverse_anyhit(r, |r, id| {
-            let t =
-                self.prims[id]
-                    .shape
-                    .intersect_t(&self.meshes, ray.origin, ray.dir, r.tmin, r.tmax);
+            let prim = &self.prims[id];
+            if !prim.camera {
+                return;
+            }
+            let t = prim
+                .shape
+                .intersect_t(&self.meshes, ray.origin, ray.dir, r.tmin, r.tmax);
             if t.is_finite() {
                 out.push((t, id as u32));
             }
@@ -281,9 +294,6 @@ impl Scene {
         self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
         for &(t, id) in hits.iter().take(self.max_layers as usize) {
             let prim = &self.prims[id as usize];
-            if !prim.camera {
-                continue;
-            }
             let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
             let m = &self.materials[prim.material as usize];
             let a = m.opacity_at(h.p, h.uv, prim.object);
