@@ -236,6 +236,12 @@ enum Command {
         /// Crop margin: capture only [C, 1-C]² of the patch (thesis 4.2), e.g. with --set periodic=false.
         #[arg(long, default_value_t = 0.0)]
         crop: f32,
+        /// Relightable: capture under K key light directions over the whole sphere (K = 4m²+2:
+        /// 6, 18, 38, 66, …) plus ambient only, K+1 slabs; renders then follow the scene's
+        /// lights. 0 = lit once (baked).
+        #[arg(long, default_value_t = 0)]
+        lights: u32,
+        /// The light field file to write (.lfz, .lif or an image-grid folder).
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -666,6 +672,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             set,
             no_shadows,
             crop,
+            lights,
             output,
         } => {
             use lumitex::author::request::{author, AuthorRequest, PatchKind};
@@ -685,15 +692,22 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             req.seed = seed;
             req.lighting.shadows = !no_shadows;
             req.crop = crop;
+            req.lights = lights;
+            req.check()?;
             let pb = progress(res.st_len() as u64, &format!("authoring {patch} {res}"));
             let t = std::time::Instant::now();
             let lf = author(&req, Some(&|d| pb.set_position(d as u64)))?;
             pb.finish_and_clear();
             lumitex::lightfield::save(&output, &lf)?;
             println!(
-                "authored {patch} UxVxSxT {res} ({}x{} rays per sample) in {:.1} s -> {}",
+                "authored {patch} UxVxSxT {res} ({}x{} rays per sample{}) in {:.1} s -> {}",
                 spp,
                 spp,
+                if lights > 0 {
+                    format!(", {lights} light directions + ambient")
+                } else {
+                    String::new()
+                },
                 t.elapsed().as_secs_f64(),
                 output.display()
             );

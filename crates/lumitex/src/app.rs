@@ -262,7 +262,12 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     let surface = Surface::named(&req.surface)?;
     let lf = lightfield::load(&req.input)?;
     let slab = &lf.slabs[0];
-    slab.prepare();
+    let set = crate::relight::light_set(&lf)
+        .map_err(|e| Error::format(&req.input, "relight", e.to_string()))?;
+    match &set {
+        Some(_) => lf.slabs.iter().for_each(|s| s.prepare()),
+        None => slab.prepare(),
+    }
     let texture = LightTexture::new(slab, req.tiles)
         .map_err(|e| Error::format(&req.input, "slab 0", e.to_string()))?;
     let mut edges = Vec::new();
@@ -272,8 +277,10 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
                 let e = lightfield::load(path)?;
                 crate::texture::EdgeTexture::new(&e.slabs[0])
                     .map_err(|err| Error::format(path, "slab 0", err.to_string()))?;
-                e.slabs[0].prepare();
-                edges.push(e);
+                let set = crate::relight::light_set(&e)
+                    .map_err(|err| Error::format(path, "relight", err.to_string()))?;
+                e.slabs.iter().for_each(|s| s.prepare());
+                edges.push((e, set));
             }
             Some(surface.shell(s.shell, s.scale)?)
         }
@@ -282,8 +289,13 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     let graft = match (&req.silhouette, &shell) {
         (Some(s), Some(shell)) => Some(Graft {
             shell,
-            front: &edges[0].slabs[0],
-            back: edges.get(1).map(|e| &e.slabs[0]),
+            front: &edges[0].0.slabs[0],
+            back: edges.get(1).map(|e| &e.0.slabs[0]),
+            relit: edges[0].1.as_ref().map(|set| crate::relight::Relit {
+                set,
+                ambient: &edges[0].0.slabs[0],
+                lit: &edges[0].0.slabs[1..],
+            }),
             mu: s.mu,
             mv: s.mv,
         }),
@@ -294,9 +306,18 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         texture,
         surface: &surface,
         filter: req.filter,
+        relit: set.as_ref().map(|set| crate::relight::Relit {
+            set,
+            ambient: &lf.slabs[0],
+            lit: &lf.slabs[1..],
+        }),
         base,
-        light: req.light,
+        lights: vec![crate::trace::Light::Distant {
+            to_light: req.light.normalize(),
+            colour: Vec3::ONE,
+        }],
         ambient: 0.35,
+        shadows: true,
         background,
         field: req
             .warps

@@ -22,6 +22,7 @@ pub mod frames;
 pub mod lightfield;
 pub mod output;
 pub mod reference;
+pub mod relight;
 pub mod rng;
 pub mod scene;
 pub mod surface;

@@ -121,6 +121,14 @@ use lumitex::lightfield::Slab;
 use lumitex::surface::{ScaleMap, Surface};
 use lumitex::texture::{FrameStats, Graft, MuMode, MvMode, TextureRender};
 
+/// A white distant light towards `d`.
+fn distant(d: Vec3) -> lumitex::trace::Light {
+    lumitex::trace::Light::Distant {
+        to_light: d.normalize(),
+        colour: Vec3::ONE,
+    }
+}
+
 /// A slab of one opaque colour (sRGB bytes) with the given geometry.
 fn constant_slab(g: lumitex::lightfield::SlabGeometry, rgb: [u8; 3]) -> Slab {
     let mut s = Slab::new(g, Counts::new(4, 4, 4, 4)).unwrap();
@@ -142,9 +150,14 @@ fn render<'a>(
         texture: LightTexture::new(slab, tiles).unwrap(),
         surface,
         filter: Filter::Quadrilinear,
+        relit: None,
         base: Vec3::new(0.0, 0.0, 1.0),
-        light: Vec3::new(0.3, 0.8, 0.5),
+        lights: vec![lumitex::trace::Light::Distant {
+            to_light: Vec3::new(0.3, 0.8, 0.5).normalize(),
+            colour: Vec3::ONE,
+        }],
         ambient: 1.0,
+        shadows: true,
         background: lumitex::glam::Vec4::ZERO,
         field: None,
         vortex: None,
@@ -186,6 +199,7 @@ fn sphere_silhouette_band_has_the_analytic_width_and_classes_stay_in_place() {
         shell: &shell,
         front: &red,
         back: None,
+        relit: None,
         mu: MuMode::Sum(4.0, 2.0),
         mv: MvMode::Height,
     };
@@ -294,6 +308,7 @@ fn furry_teapot_with_silhouettes_and_wind_is_identical_on_1_and_2_threads() {
                     shell: &shell,
                     front: &edge,
                     back: None,
+                    relit: None,
                     mu: MuMode::Sum(8.0, 6.0),
                     mv: MvMode::Height,
                 }),
@@ -422,11 +437,12 @@ fn the_back_lit_edge_field_is_used_where_the_light_is_behind_the_silhouette() {
                 shell: &shell,
                 front: &front,
                 back: Some(&back),
+                relit: None,
                 mu: MuMode::U(4.0),
                 mv: MvMode::Height,
             }),
         );
-        r.light = to_light;
+        r.lights = vec![distant(to_light)];
         let f = r.render(&cam).unwrap();
         // Sum of red and blue over the frame's silhouette pixels (no green there).
         f.pixels()
@@ -507,10 +523,10 @@ fn a_placed_object_renders_like_the_camera_moved_the_other_way() {
     };
     let mut placed = render(&fur, &sphere, Vec2::new(4.0, 2.0), None);
     placed.placement = pl;
-    placed.light = light;
+    placed.lights = vec![distant(light)];
     let a = placed.render(&cam(eye, look)).unwrap();
     let mut plain = render(&fur, &sphere, Vec2::new(4.0, 2.0), None);
-    plain.light = inv(light + pl.translate) * pl.scale;
+    plain.lights = vec![distant(inv(light + pl.translate) * pl.scale)];
     let b = plain.render(&cam(inv(eye), inv(look))).unwrap();
     let diffs: Vec<f32> = a
         .pixels()
@@ -576,6 +592,7 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
                     shell: &shell,
                     front: &edge,
                     back: None,
+                    relit: None,
                     mu: MuMode::Sum(8.0, 6.0),
                     mv: MvMode::Height,
                 }),

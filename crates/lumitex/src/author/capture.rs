@@ -72,52 +72,86 @@ fn capture<F>(
 where
     F: Fn(&Ray) -> Vec4 + Sync,
 {
+    let mut slabs = capture_many(geometry, counts, n, seed, progress, 1, |ray, out| {
+        out[0] = radiance(ray)
+    })?;
+    Ok(slabs.remove(0))
+}
+
+/// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
+/// [`crate::relight`]): `radiance` fills the k values of each ray — the same rays, jitter and
+/// sample order as a single capture, so slab i equals the single capture of value i.
+pub fn capture_many<F>(
+    geometry: SlabGeometry,
+    counts: Counts,
+    n: u32,
+    seed: Option<u64>,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    k: usize,
+    radiance: F,
+) -> Result<Vec<Slab>>
+where
+    F: Fn(&Ray, &mut [Vec4]) + Sync,
+{
     if !(1..=16).contains(&n) {
         return Err(crate::Error::param(
             "spp",
             format!("{n}x{n} samples per sample: n must be 1..=16"),
         ));
     }
-    let mut slab = Slab::new(geometry, counts)?;
+    let mut slabs = (0..k)
+        .map(|_| Slab::new(geometry, counts))
+        .collect::<Result<Vec<_>>>()?;
     let uv_len = counts.uv_len();
     let done = std::sync::atomic::AtomicUsize::new(0);
-    slab.samples_mut()
-        .par_chunks_mut(uv_len)
-        .enumerate()
-        .for_each(|(k, img)| {
-            let (s, t) = (
-                (k % counts.ns as usize) as u32,
-                (k / counts.ns as usize) as u32,
-            );
-            let p_st = geometry
-                .st
-                .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
-            for v in 0..counts.nv {
-                for u in 0..counts.nu {
-                    let index = counts.index(u, v, s, t) as u64;
-                    let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
-                    let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
-                    let mut acc = Vec4::ZERO;
-                    for b in 0..n {
-                        for a in 0..n {
-                            let fu =
-                                (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
-                            let fv =
-                                (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
-                            acc +=
-                                radiance(&ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
+    // Per ST image, its UV image in every slab.
+    let mut images: Vec<Vec<&mut [[u8; 4]]>> = (0..counts.st_len()).map(|_| Vec::with_capacity(k)).collect();
+    for s in slabs.iter_mut() {
+        for (img, chunk) in images.iter_mut().zip(s.samples_mut().chunks_mut(uv_len)) {
+            img.push(chunk);
+        }
+    }
+    images.into_par_iter().enumerate().for_each(|(idx, mut imgs)| {
+        let (s, t) = (
+            (idx % counts.ns as usize) as u32,
+            (idx / counts.ns as usize) as u32,
+        );
+        let p_st = geometry
+            .st
+            .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
+        let mut acc = vec![Vec4::ZERO; k];
+        let mut one = vec![Vec4::ZERO; k];
+        for v in 0..counts.nv {
+            for u in 0..counts.nu {
+                let index = counts.index(u, v, s, t) as u64;
+                let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
+                let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
+                acc.fill(Vec4::ZERO);
+                for b in 0..n {
+                    for a in 0..n {
+                        let fu = (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
+                        let fv = (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
+                        radiance(
+                            &ray_between(&geometry, p_st, geometry.uv.point(fu, fv)),
+                            &mut one,
+                        );
+                        for (a, o) in acc.iter_mut().zip(&one) {
+                            *a += *o;
                         }
                     }
-                    img[(v * counts.nu + u) as usize] =
-                        linear_premul_to_rgba8(acc / (n * n) as f32);
+                }
+                let at = (v * counts.nu + u) as usize;
+                for (img, a) in imgs.iter_mut().zip(&acc) {
+                    img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
                 }
             }
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if let Some(p) = progress {
-                p(d);
-            }
-        });
-    Ok(slab)
+        }
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if let Some(p) = progress {
+            p(d);
+        }
+    });
+    Ok(slabs)
 }
 
 /// The light texture slab of a patch (thesis 4.1): UV = the patch, [0, 1]² at z = 0;

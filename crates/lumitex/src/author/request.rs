@@ -11,7 +11,7 @@ use super::noise::{octaves_for_width, LatticeNoise};
 use super::patch::{self, FurParams, GrassParams, Lighting, WickerParams};
 use crate::error::{Error, Limits, Result};
 use crate::lightfield::{Counts, LightField, Plane, SlabGeometry};
-use crate::trace::{ColourSpline, Material, Mesh, SceneBuilder};
+use crate::trace::{ColourSpline, Light, Material, Mesh, SceneBuilder};
 
 /// Which patch to author.
 #[derive(Clone, Debug, PartialEq)]
@@ -115,6 +115,10 @@ pub struct AuthorRequest {
     /// Crop margin: capture only [crop, 1 − crop]² of the patch (thesis 4.2; for patches
     /// made with `periodic=false`). 0 for periodic patches.
     pub crop: f32,
+    /// Relightable capture under this many key light directions (an octahedral
+    /// [`crate::relight::LightSet`], K = 4m² + 2), plus one ambient-only slab; 0 = lit
+    /// once by `lighting` (the thesis's baked light texture).
+    pub lights: u32,
 }
 
 impl AuthorRequest {
@@ -127,6 +131,7 @@ impl AuthorRequest {
             seed: 1,
             lighting: Lighting::default(),
             crop: 0.0,
+            lights: 0,
         }
     }
 }
@@ -163,6 +168,9 @@ impl AuthorRequest {
                 "spp",
                 format!("{} is outside 1..=16", self.spp),
             ));
+        }
+        if self.lights != 0 {
+            crate::relight::LightSet::with_count(self.lights)?;
         }
         Limits::default().check_counts(
             Path::new("<author>"),
@@ -239,10 +247,36 @@ pub fn author(
     };
     let mut scene = builder.build();
     scene.shadows = req.lighting.shadows;
-    let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {
-        scene.radiance(ray)
-    })?;
-    let mut lf = LightField::new(vec![slab]);
+    let (slabs, set) = if req.lights == 0 {
+        let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {
+            scene.radiance(ray)
+        })?;
+        (vec![slab], None)
+    } else {
+        // Relightable (thesis ch. 6): the key light from every direction of the set, in the
+        // patch's own frame (the edge strip's too: no turning towards the viewer), one
+        // camera ray per sample shared by all of them.
+        let set = crate::relight::LightSet::with_count(req.lights)?;
+        let keys: Vec<Light> = set
+            .directions()
+            .iter()
+            .map(|&d| Light::Distant {
+                to_light: d,
+                colour: Vec3::splat(req.lighting.intensity),
+            })
+            .collect();
+        let slabs = crate::author::capture::capture_many(
+            geometry,
+            req.counts,
+            req.spp,
+            Some(req.seed),
+            progress,
+            keys.len() + 1,
+            |ray, out| scene.radiance_relit(ray, &keys, out),
+        )?;
+        (slabs, Some(set))
+    };
+    let mut lf = LightField::new(slabs);
     lf.metadata.push(("patch".into(), req.patch.name().into()));
     lf.metadata
         .push(("parameters".into(), format!("{:?}", req.patch)));
@@ -253,6 +287,9 @@ pub fn author(
             req.counts, req.spp, req.spp, req.seed, req.height, req.lighting.shadows
         ),
     ));
+    if let Some(set) = &set {
+        lf.metadata.extend(crate::relight::metadata(set));
+    }
     Ok(lf)
 }
 

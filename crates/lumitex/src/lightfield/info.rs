@@ -101,10 +101,22 @@ impl fmt::Display for FileInfo {
         if !self.creator.is_empty() {
             writeln!(f, "creator:   {}", self.creator)?;
         }
+        let light_of = |k: usize| {
+            let key = format!("slab.{k}.light");
+            self.metadata.iter().find(|(m, _)| *m == key).map(|(_, v)| v.as_str())
+        };
         for (k, v) in &self.metadata {
-            if k != "creator" {
+            if k != "creator" && !(k.starts_with("slab.") && k.ends_with(".light")) {
                 writeln!(f, "meta:      {k} = {v}")?;
             }
+        }
+        if let Some(r) = self.metadata.iter().find(|(k, _)| k == crate::relight::META_KEY) {
+            writeln!(
+                f,
+                "relight:   {} ({} key light directions in the tangent frame + ambient-only slab 0)",
+                r.1,
+                self.slabs.len().saturating_sub(1)
+            )?;
         }
         writeln!(
             f,
@@ -136,6 +148,9 @@ impl fmt::Display for FileInfo {
                 s.raw_bytes,
                 s.stored_bytes
             )?;
+            if let Some(l) = light_of(k) {
+                writeln!(f, "    light:       {l}")?;
+            }
             writeln!(f, "    uv (focal):  {}", plane(&g.uv))?;
             writeln!(f, "    st (camera): {}", plane(&g.st))?;
         }

@@ -32,14 +32,52 @@ pub struct Scene {
     pub path: PathBuf,
     pub output: Output,
     pub camera: CameraPath,
-    pub light: Vec3,
+    /// The lights (at least one): `[light]` and its `[[light.extra]]` tables.
+    pub lights: Vec<SceneLight>,
     pub ambient: f32,
+    /// Shadow rays of relit light textures against their own surface (`light.shadows`).
+    pub shadows: bool,
     /// Linear background colour.
     pub background: Vec3,
     /// Light fields by name.
     pub fields: BTreeMap<String, FieldSource>,
     pub objects: Vec<Object>,
     pub warps: Warps,
+}
+
+/// A light of the scene: distant (a direction towards it) or a point (a position, its
+/// intensity falling off as 1/d²), keyed over time or circling an axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneLight {
+    /// Direction (distant) or position (point) over time.
+    pub at: Keyed<Vec3>,
+    pub point: bool,
+    /// Linear colour × intensity; 1 is the key light a light field was authored under.
+    pub colour: Vec3,
+    /// Circling `axis` (through the origin), one turn per `period` seconds.
+    pub orbit: Option<(Vec3, f32)>,
+}
+
+impl SceneLight {
+    /// The light at `time` seconds (world frame).
+    pub fn light_at(&self, time: f32) -> crate::trace::Light {
+        let mut v = self.at.at(time);
+        if let Some((axis, period)) = self.orbit {
+            let a = std::f32::consts::TAU * time / period;
+            v = glam::Quat::from_axis_angle(axis, a) * v;
+        }
+        if self.point {
+            crate::trace::Light::Point {
+                position: v,
+                colour: self.colour,
+            }
+        } else {
+            crate::trace::Light::Distant {
+                to_light: v.normalize_or(Vec3::Y),
+                colour: self.colour,
+            }
+        }
+    }
 }
 
 /// What to write.
@@ -137,6 +175,11 @@ pub enum CameraPath {
 }
 
 impl Scene {
+    /// The lights at `time` seconds (world frame).
+    pub fn lights_at(&self, time: f32) -> Vec<crate::trace::Light> {
+        self.lights.iter().map(|l| l.light_at(time)).collect()
+    }
+
     /// The camera at `time` seconds.
     pub fn camera_at(&self, time: f32) -> Camera {
         let (eye, look_at, up, fov) = match &self.camera {
@@ -285,12 +328,143 @@ struct CameraKey {
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 struct LightSpec {
-    #[serde(default = "default_light")]
-    direction: [f32; 3],
+    direction: Option<[f32; 3]>,
+    position: Option<[f32; 3]>,
+    colour: Option<[f32; 3]>,
+    intensity: Option<f32>,
+    orbit: Option<LightOrbit>,
+    keys: Option<Vec<LightKey>>,
     #[serde(default = "default_ambient")]
     ambient: f32,
     #[serde(default)]
     background: [f32; 3],
+    shadows: Option<bool>,
+    #[serde(default)]
+    extra: Vec<SourceSpec>,
+}
+
+/// One more light (`[[light.extra]]`).
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct SourceSpec {
+    direction: Option<[f32; 3]>,
+    position: Option<[f32; 3]>,
+    colour: Option<[f32; 3]>,
+    intensity: Option<f32>,
+    orbit: Option<LightOrbit>,
+    keys: Option<Vec<LightKey>>,
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct LightOrbit {
+    period: f32,
+    #[serde(default = "default_axis")]
+    axis: [f32; 3],
+}
+
+fn default_axis() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct LightKey {
+    time: f32,
+    direction: Option<[f32; 3]>,
+    position: Option<[f32; 3]>,
+}
+
+/// A light's keys, checked; errors are reported under `what` (e.g. `light.extra[0]`).
+#[allow(clippy::too_many_arguments)]
+fn light_source(
+    errs: &mut Errors,
+    span: std::ops::Range<usize>,
+    what: &str,
+    direction: Option<[f32; 3]>,
+    position: Option<[f32; 3]>,
+    colour_in: Option<[f32; 3]>,
+    intensity: Option<f32>,
+    orbit: Option<LightOrbit>,
+    keys: Option<Vec<LightKey>>,
+) -> Option<SceneLight> {
+    let n0 = errs.list.len();
+    let nonzero = |v: [f32; 3]| finite3(v) && Vec3::from(v).length() > 0.0;
+    let at = match (direction, position, keys) {
+        (Some(_), Some(_), _) => {
+            errs.at(span.clone(), &format!("{what}.position"), "a light has a direction or a position, not both");
+            return None;
+        }
+        (d, p, Some(keys)) => {
+            if d.is_some() || p.is_some() {
+                errs.at(span.clone(), &format!("{what}.keys"), "keys replace direction and position: give one or the other");
+                return None;
+            }
+            let point = keys.first().is_some_and(|k| k.position.is_some());
+            let mut list = Vec::new();
+            for (i, k) in keys.iter().enumerate() {
+                let v = if point { k.position } else { k.direction };
+                let other = if point { k.direction } else { k.position };
+                match (v, other) {
+                    (Some(v), None) if nonzero(v) || (point && finite3(v)) => {
+                        list.push((k.time, Vec3::from(v)))
+                    }
+                    _ => errs.at(
+                        span.clone(),
+                        &format!("{what}.keys[{i}]"),
+                        if point {
+                            "every key needs a finite position (the first key has one)"
+                        } else {
+                            "every key needs a non-zero direction (the first key has one)"
+                        },
+                    ),
+                }
+            }
+            match Keyed::new(list, Interp::Linear) {
+                Ok(k) => (k, point),
+                Err(e) => {
+                    errs.at(span.clone(), &format!("{what}.keys"), e.to_string());
+                    return None;
+                }
+            }
+        }
+        (_, Some(p), None) => {
+            if !finite3(p) {
+                errs.at(span.clone(), &format!("{what}.position"), "must be finite");
+            }
+            (Keyed::constant(Vec3::from(p)), true)
+        }
+        (d, None, None) => {
+            let d = d.unwrap_or(default_light());
+            if !nonzero(d) {
+                errs.at(span.clone(), &format!("{what}.direction"), "must be a non-zero direction");
+            }
+            (Keyed::constant(Vec3::from(d)), false)
+        }
+    };
+    let c = colour(errs, span.clone(), &format!("{what}.colour"), colour_in.unwrap_or([1.0; 3]));
+    let k = intensity.unwrap_or(1.0);
+    if !(k.is_finite() && (0.0..=1e6).contains(&k)) {
+        errs.at(span.clone(), &format!("{what}.intensity"), format!("{k} is outside [0, 1e6]"));
+    }
+    let orbit = match orbit {
+        None => None,
+        Some(o) => {
+            if !(o.period.is_finite() && o.period != 0.0) {
+                errs.at(span.clone(), &format!("{what}.orbit.period"), "must be non-zero seconds per turn");
+            }
+            if !nonzero(o.axis) {
+                errs.at(span.clone(), &format!("{what}.orbit.axis"), "must be a non-zero direction");
+            }
+            Some((Vec3::from(o.axis).normalize_or(Vec3::Y), o.period))
+        }
+    };
+    (errs.list.len() == n0).then(|| SceneLight {
+        at: at.0,
+        point: at.1,
+        colour: c * k,
+        orbit,
+    })
 }
 
 fn default_light() -> [f32; 3] {
@@ -311,6 +485,7 @@ struct FieldSpec {
     shadows: Option<bool>,
     crop: Option<f32>,
     seed: Option<u64>,
+    lights: Option<u32>,
     #[serde(default)]
     set: toml::Table,
 }
@@ -509,20 +684,25 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
 
     let output = output(&mut errs, dir, &raw.output);
     let camera = camera(&mut errs, &raw.camera);
-    let (light, ambient, background) = match &raw.light {
-        None => (Vec3::from(default_light()), default_ambient(), Vec3::ZERO),
+    let default_source = || SceneLight {
+        at: Keyed::constant(Vec3::from(default_light())),
+        point: false,
+        colour: Vec3::ONE,
+        orbit: None,
+    };
+    let (lights, ambient, background, shadows) = match &raw.light {
+        None => (vec![default_source()], default_ambient(), Vec3::ZERO, true),
         Some(t) => match typed::<LightSpec>(
             &mut errs,
             "light",
             t,
-            &["direction", "ambient", "background"],
+            &[
+                "direction", "position", "colour", "intensity", "orbit", "keys", "ambient",
+                "background", "shadows", "extra",
+            ],
         ) {
-            None => (Vec3::Y, 0.0, Vec3::ZERO),
+            None => (vec![default_source()], 0.0, Vec3::ZERO, true),
             Some(l) => {
-                let d = Vec3::from(l.direction);
-                if !(d.is_finite() && d.length() > 0.0) {
-                    errs.at(t.span(), "light.direction", "must be a non-zero direction");
-                }
                 if !(0.0..=1.0).contains(&l.ambient) {
                     errs.at(
                         t.span(),
@@ -531,7 +711,40 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
                     );
                 }
                 let bg = colour(&mut errs, t.span(), "light.background", l.background);
-                (d, l.ambient, bg)
+                let mut lights = Vec::new();
+                lights.extend(light_source(
+                    &mut errs, t.span(), "light", l.direction, l.position, l.colour,
+                    l.intensity, l.orbit, l.keys,
+                ));
+                if l.extra.len() + 1 > crate::relight::MAX_LIGHTS {
+                    errs.at(
+                        t.span(),
+                        "light.extra",
+                        format!(
+                            "{} lights: at most {} (the key light and {} extra)",
+                            l.extra.len() + 1,
+                            crate::relight::MAX_LIGHTS,
+                            crate::relight::MAX_LIGHTS - 1
+                        ),
+                    );
+                }
+                for (i, x) in l.extra.into_iter().enumerate() {
+                    lights.extend(light_source(
+                        &mut errs,
+                        t.span(),
+                        &format!("light.extra[{i}]"),
+                        x.direction,
+                        x.position,
+                        x.colour,
+                        x.intensity,
+                        x.orbit,
+                        x.keys,
+                    ));
+                }
+                if lights.is_empty() {
+                    lights.push(default_source());
+                }
+                (lights, l.ambient, bg, l.shadows.unwrap_or(true))
             }
         },
     };
@@ -601,8 +814,9 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
                 up: Vec3::Y,
                 fov: 40.0,
             }),
-            light,
+            lights,
             ambient,
+            shadows,
             background,
             fields,
             objects,
@@ -899,7 +1113,7 @@ fn field(
         &what,
         t,
         &[
-            "patch", "file", "res", "spp", "height", "shadows", "crop", "seed", "set",
+            "patch", "file", "res", "spp", "height", "shadows", "crop", "seed", "lights", "set",
         ],
     )?;
     let sp = t.span();
@@ -955,6 +1169,9 @@ fn field(
             }
             if let Some(c) = f.crop {
                 req.crop = c;
+            }
+            if let Some(k) = f.lights {
+                req.lights = k;
             }
             if let Err(e) = req.check() {
                 let key = match &e {

@@ -78,6 +78,8 @@ pub enum Event<'a> {
 pub struct Prepared<'s> {
     pub scene: &'s Scene,
     fields: BTreeMap<String, LightField>,
+    /// The light set of each relightable field.
+    sets: BTreeMap<String, crate::relight::LightSet>,
     surfaces: Vec<Surface>,
     shells: Vec<Option<Shell>>,
     pub folder: PathBuf,
@@ -95,6 +97,7 @@ pub fn prepare<'s>(
     crate::output::create_dir(&folder)?;
     let cache = opts.cache.clone().unwrap_or(folder.join("cache"));
     let mut fields = BTreeMap::new();
+    let mut sets = BTreeMap::new();
     for (name, src) in &scene.fields {
         let lf = match src {
             FieldSource::File(p) => {
@@ -141,7 +144,17 @@ pub fn prepare<'s>(
         if lf.slabs.is_empty() {
             return Err(Error::param(name.as_str(), "the light field has no slab"));
         }
-        lf.slabs[0].prepare();
+        let named_file = |e: Error| match src {
+            FieldSource::File(p) => Error::format(p, format!("field '{name}'"), e.to_string()),
+            FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
+        };
+        match crate::relight::light_set(&lf).map_err(named_file)? {
+            Some(set) => {
+                lf.slabs.iter().for_each(|s| s.prepare());
+                sets.insert(name.clone(), set);
+            }
+            None => lf.slabs[0].prepare(),
+        }
         fields.insert(name.clone(), lf);
     }
     let mut surfaces = Vec::new();
@@ -174,6 +187,7 @@ pub fn prepare<'s>(
     Ok(Prepared {
         scene,
         fields,
+        sets,
         surfaces,
         shells,
         folder,
@@ -183,6 +197,17 @@ pub fn prepare<'s>(
 }
 
 impl Prepared<'_> {
+    /// The relightable slabs of field `name`, if it is one.
+    fn relit(&self, name: &str) -> Option<crate::relight::Relit<'_>> {
+        let set = self.sets.get(name)?;
+        let slabs = &self.fields[name].slabs;
+        Some(crate::relight::Relit {
+            set,
+            ambient: &slabs[0],
+            lit: &slabs[1..],
+        })
+    }
+
     /// Renders frame `f` (time f / fps): every object as a layer, composited by distance.
     pub fn render_frame(&self, f: u32) -> Result<(Frame, FrameStats)> {
         let s = self.scene;
@@ -201,6 +226,7 @@ impl Prepared<'_> {
                     shell,
                     front: &self.fields[&g.edge].slabs[0],
                     back: g.edge_back.as_ref().map(|b| &self.fields[b].slabs[0]),
+                    relit: self.relit(&g.edge),
                     mu: g.mu,
                     mv: g.mv,
                 }),
@@ -212,8 +238,10 @@ impl Prepared<'_> {
                 surface: &self.surfaces[k],
                 filter: o.filter,
                 base: o.base,
-                light: s.light,
+                relit: self.relit(&o.texture),
+                lights: s.lights_at(time),
                 ambient: s.ambient,
+                shadows: s.shadows,
                 // One object composites over the background itself (the same formula as
                 // the layering below); several are layered by distance.
                 background: if single { bg } else { Vec4::ZERO },
@@ -448,6 +476,17 @@ pub fn prepare_reference<'s>(
             "--reference cannot render a vortex: it rotates view vectors (thesis 6.2) and has no geometric equivalent to grow",
         ));
     }
+    if scene.lights.len() != 1 || scene.lights[0].point {
+        return Err(Error::format(
+            &scene.path,
+            "light",
+            format!(
+                "--reference lights the grown fur with one distant light; the scene has {} light(s){}",
+                scene.lights.len(),
+                if scene.lights[0].point { ", a point light among them" } else { "" }
+            ),
+        ));
+    }
     let (mut surfaces, mut prims, mut requests) = (Vec::new(), Vec::new(), Vec::new());
     for (k, o) in scene.objects.iter().enumerate() {
         let req = match &scene.fields[&o.texture] {
@@ -525,12 +564,19 @@ impl ReferencePrepared<'_> {
                 base: o.base,
             });
         }
-        Reference::build(inputs, s.light, s.background, self.options.light)
+        let key = s.lights[0].light_at(time).towards(glam::Vec3::ZERO).0;
+        Reference::build(inputs, key, s.background, self.options.light)
     }
 
-    /// Whether the grown geometry changes from frame to frame (a warp shears it).
+    /// Whether the grown scene changes from frame to frame (a warp shears it, or the light
+    /// moves).
     pub fn animated(&self) -> bool {
         !self.scene.warps.field.0.is_empty()
+            || self
+                .scene
+                .lights
+                .iter()
+                .any(|l| l.orbit.is_some() || l.at.keys().len() > 1)
     }
 
     /// Traces frame `f` of a grown scene: the frame and its coverage.

@@ -244,6 +244,12 @@ impl Surface {
         self.hit_after(ray, 1e-5)
     }
 
+    /// Whether the ray meets the surface (its tessellation) for t in (tmin, tmax): a shadow
+    /// ray's test, stopping at the first triangle found.
+    pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        self.bvh.traverse(ray, tmin, tmax, |_, _| tmin)
+    }
+
     /// The nearest surface point along a ray beyond `tmin`.
     pub fn hit_after(&self, ray: &Ray, tmin: f32) -> Option<SurfacePoint> {
         let (t, tri) = self.bvh.closest(ray, tmin, f32::INFINITY)?;

@@ -157,6 +157,9 @@ pub struct EdgeRay {
     /// How many edge strips deep the ray's chord through the shell is (≥ 1): the edge
     /// field's opacity α becomes 1 − (1 − α)^thickness (see [`EdgeRay::opacity`]).
     pub thickness: f32,
+    /// World vectors into the edge field's frame (x along the contour, y into the fur,
+    /// z the outward normal): where a relightable edge field reads the light.
+    pub frame: glam::Mat3,
 }
 
 /// Depth of the strip of hairs an edge light field shows (lumitex's `fur-edge` default,
@@ -305,6 +308,7 @@ impl EdgeTexture {
             s: st.x,
             t: st.y,
             thickness,
+            frame: glam::Mat3::from_cols(x, y, z).transpose(),
         }
     }
 }
@@ -522,6 +526,7 @@ mod tests {
             s: 0.0,
             t: 0.0,
             thickness,
+            frame: glam::Mat3::IDENTITY,
         };
         let e = glam::Vec4::new(0.2, 0.1, 0.05, 0.5);
         assert_eq!(r(1.0).opacity(e), e);

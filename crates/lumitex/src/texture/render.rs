@@ -14,7 +14,7 @@
 
 use std::time::Instant;
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Mat3, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::edge::{EdgeRay, EdgeTexture, MuMode, MvMode, SilhouetteHit};
@@ -26,6 +26,8 @@ use crate::animate::DisplacementField;
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Filter, Ray, Slab};
+use crate::relight::{Mix, Relit};
+use crate::trace::Light;
 use crate::surface::{raster, Classified, Shell, Surface, SurfacePoint};
 
 /// Silhouette grafting set-up (thesis 4.4).
@@ -35,6 +37,8 @@ pub struct Graft<'a> {
     /// is behind the silhouette.
     pub front: &'a Slab,
     pub back: Option<&'a Slab>,
+    /// A relightable edge field (its captures replace `front` and `back`).
+    pub relit: Option<Relit<'a>>,
     pub mu: MuMode,
     pub mv: MvMode,
 }
@@ -45,11 +49,19 @@ pub struct TextureRender<'a> {
     pub texture: LightTexture,
     pub surface: &'a Surface,
     pub filter: Filter,
-    /// Colour under the light texture (linear), lit by `light` with this ambient.
+    /// A relightable light texture ([`crate::relight`]): its captures, blended per pixel
+    /// for the world's `lights` in the surface's tangent frame, replace `slab`.
+    pub relit: Option<Relit<'a>>,
+    /// Colour under the light texture (linear), lit by `lights` with this ambient.
     pub base: Vec3,
-    /// Direction towards the light.
-    pub light: Vec3,
+    /// The world's lights (world frame). A baked light texture ignores them but for the
+    /// base colour and the choice of the back-lit edge field (by the first light); a
+    /// relit one follows them all: colour 1 = the capture's own key light.
+    pub lights: Vec<Light>,
     pub ambient: f32,
+    /// Shadow rays from relit pixels towards each light against the inner surface (the
+    /// surface's own shadow: the far side of the teapot from the light is dark).
+    pub shadows: bool,
     pub background: Vec4,
     pub field: Option<&'a dyn DisplacementField>,
     pub vortex: Option<&'a dyn ViewRotation>,
@@ -230,8 +242,25 @@ enum Traced {
 enum Lookup {
     Background,
     Plain(Vec3),
-    Texel { r: TexelRay, base: Vec3 },
-    Edge { r: EdgeRay, back: bool },
+    Texel {
+        r: TexelRay,
+        base: Vec3,
+        light: Option<LightPx>,
+    },
+    Edge {
+        r: EdgeRay,
+        back: bool,
+        light: Option<LightPx>,
+    },
+}
+
+/// What pass 3 needs to relight a pixel: world → field frame, the point (for point
+/// lights' direction and fall-off) and which lights reach it (bit j: light j unshadowed).
+#[derive(Clone, Copy, Debug)]
+struct LightPx {
+    to_field: Mat3,
+    p: Vec3,
+    lit: u8,
 }
 
 impl TextureRender<'_> {
@@ -255,7 +284,6 @@ impl TextureRender<'_> {
         let rays = camera.rays()?;
         let (w, h) = (camera.width as usize, camera.height as usize);
         let mut frame = Frame::new(camera.width, camera.height)?;
-        let light = self.light.normalize_or_zero();
         let graft = if self.untextured {
             None
         } else {
@@ -323,22 +351,28 @@ impl TextureRender<'_> {
         };
         let mut lookups = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().1));
         lookups.clear();
+        let key = self.key_light();
         lookups.par_extend(traced.par_iter().enumerate().map(|(i, tr)| {
             let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
             match tr {
                 Traced::Background => Lookup::Background,
                 Traced::Regular(sp, sigma) => {
                     let sigma = *sigma;
-                    let base = self.base
-                        * (self.ambient + (1.0 - self.ambient) * sp.n.dot(light).max(0.0));
-                    if self.untextured {
-                        return Lookup::Plain(base);
-                    }
                     if self.show_classes {
                         let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
                         return Lookup::Plain(
-                            Vec3::splat(0.1 + 0.45 * sp.n.dot(light).max(0.0)) * tint,
+                            Vec3::splat(0.1 + 0.45 * sp.n.dot(key).max(0.0)) * tint,
                         );
+                    }
+                    let relit = self.relit.is_some() && !self.untextured;
+                    let lit = if relit {
+                        self.unshadowed(sp.p, sp.n)
+                    } else {
+                        u8::MAX
+                    };
+                    let base = self.base * self.base_light(sp.p, sp.n, lit);
+                    if self.untextured {
+                        return Lookup::Plain(base);
                     }
                     let g = sp.o * tiles;
                     let mut d = dir;
@@ -357,7 +391,16 @@ impl TextureRender<'_> {
                         r.s += ds.x;
                         r.t += ds.y;
                     }
-                    Lookup::Texel { r, base }
+                    // The light goes into the same frame as the view (thesis 4.1).
+                    let light = relit
+                        .then(|| self.texture.to_field(sp.dpdu, sp.dpdv, sp.n, sigma))
+                        .flatten()
+                        .map(|to_field| LightPx {
+                            to_field,
+                            p: sp.p,
+                            lit,
+                        });
+                    Lookup::Texel { r, base, light }
                 }
                 Traced::Silhouette(sh) => {
                     let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
@@ -368,7 +411,7 @@ impl TextureRender<'_> {
                             Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
                         );
                     }
-                    let back = back_edge.is_some() && light.dot(dir.normalize()) > 0.0;
+                    let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
                     let e = if back {
                         back_edge.as_ref().unwrap_or(front)
                     } else {
@@ -380,7 +423,17 @@ impl TextureRender<'_> {
                         sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
                     });
                     let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
-                    Lookup::Edge { r, back }
+                    // Relit: the edge frame (x along the contour, y into the fur, z out),
+                    // shadowed from the chord's middle.
+                    let light = gr.relit.is_some().then(|| {
+                        let mid = (sh.p + sh.q) * 0.5;
+                        LightPx {
+                            to_field: r.frame,
+                            p: mid,
+                            lit: self.unshadowed(mid, sh.n),
+                        }
+                    });
+                    Lookup::Edge { r, back, light }
                 }
             }
         }));
@@ -397,27 +450,37 @@ impl TextureRender<'_> {
                 *px = match l {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
-                    Lookup::Texel { r, base } => {
-                        let fur = seams::filtered(
-                            self.slab,
-                            r,
-                            self.seam_width,
-                            wrap,
-                            uv_per_st,
-                            self.filter,
-                        );
+                    Lookup::Texel { r, base, light } => {
+                        let read = |slab: &Slab| {
+                            seams::filtered(slab, r, self.seam_width, wrap, uv_per_st, self.filter)
+                        };
+                        let fur = match (light, &self.relit) {
+                            (Some(lp), Some(rl)) => self
+                                .mix(rl, lp)
+                                .combine(|i| read(&rl.lit[i]), || read(rl.ambient)),
+                            _ => read(self.slab),
+                        };
                         fur + base.extend(1.0) * (1.0 - fur.w)
                     }
-                    Lookup::Edge { r, back } => match (back, graft) {
-                        (true, Some(Graft { back: Some(b), .. })) => Some(*b),
-                        (_, Some(g)) => Some(g.front),
-                        _ => None,
+                    Lookup::Edge { r, back, light } => {
+                        let read = |slab: &Slab| slab.sample(r.u, r.v, r.s, r.t, self.filter);
+                        let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
+                            (Some(lp), Some(rl)) => Some(
+                                self.mix(rl, lp)
+                                    .combine(|i| read(&rl.lit[i]), || read(rl.ambient)),
+                            ),
+                            _ => match (back, graft) {
+                                (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
+                                (_, Some(g)) => Some(read(g.front)),
+                                _ => None,
+                            },
+                        };
+                        e.map_or(self.background, |e| {
+                            // Opacity raised for the ray's own chord through the fur.
+                            let e = r.opacity(e);
+                            e + self.background * (1.0 - e.w)
+                        })
                     }
-                    .map_or(self.background, |slab| {
-                        // Opacity raised for the ray's own chord through the fur.
-                        let e = r.opacity(slab.sample(r.u, r.v, r.s, r.t, self.filter));
-                        e + self.background * (1.0 - e.w)
-                    }),
                 };
             });
         let t3 = Instant::now();
@@ -464,6 +527,60 @@ impl TextureRender<'_> {
         // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
         SCRATCH.with(|c| *c.borrow_mut() = (traced, lookups));
         Ok((frame, depth, stats))
+    }
+
+    /// Direction towards the first light (at the origin for a point light), for what a
+    /// baked texture's render takes from the light: the base's class shading and which
+    /// edge field (front- or back-lit) a silhouette reads.
+    fn key_light(&self) -> Vec3 {
+        self.lights
+            .first()
+            .map_or(Vec3::ZERO, |l| l.towards(Vec3::ZERO).0.normalize_or_zero())
+    }
+
+    /// The base colour's light at `p` with normal `n`: ambient + (1 − ambient)·Σ colour·N·L
+    /// over the lights whose bit is set in `lit`.
+    fn base_light(&self, p: Vec3, n: Vec3, lit: u8) -> Vec3 {
+        let mut c = Vec3::splat(self.ambient);
+        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+            if lit & (1 << j) != 0 {
+                let (d, _, colour) = l.towards(p);
+                c += colour * ((1.0 - self.ambient) * n.dot(d).max(0.0));
+            }
+        }
+        c
+    }
+
+    /// Which lights reach world point `p` (normal `n`) past the inner surface (bit j for
+    /// light j): one shadow ray per light above the horizon (below it, the captures
+    /// themselves are dark) when `shadows`, in the object's frame.
+    fn unshadowed(&self, p: Vec3, n: Vec3) -> u8 {
+        let mut lit = 0u8;
+        let eps = 2e-3 * self.surface.radius.max(1e-3) * self.placement.scale;
+        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+            let (d, dist, _) = l.towards(p);
+            let blocked = self.shadows && n.dot(d) > 0.0 && {
+                let r = self.placement.ray_to_object(&Ray::new(p + n * eps, d));
+                self.surface.occluded(&r, 0.5 * eps / self.placement.scale, dist)
+            };
+            if !blocked {
+                lit |= 1 << j;
+            }
+        }
+        lit
+    }
+
+    /// The blend of a relightable field's captures for pixel light data `lp`.
+    #[inline]
+    fn mix(&self, rl: &Relit, lp: &LightPx) -> Mix {
+        let mut mix = Mix::default();
+        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+            if lp.lit & (1 << j) != 0 {
+                let (d, _, colour) = l.towards(lp.p);
+                mix.add(&rl.set.weights(lp.to_field * d), colour);
+            }
+        }
+        mix
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.

@@ -113,6 +113,14 @@ impl LightTexture {
         })
     }
 
+    /// The matrix taking world vectors into the light field's frame at a surface point
+    /// (M of step 2: w′ = M·w), as [`LightTexture::map`] uses it; `None` for a degenerate
+    /// frame.
+    pub fn to_field(&self, dpdu: Vec3, dpdv: Vec3, n: Vec3, sigma: f32) -> Option<Mat3> {
+        let m = Mat3::from_cols(dpdu / self.tiles.x, dpdv / self.tiles.y, n * sigma);
+        (m.determinant().abs() >= 1e-20).then(|| m.inverse())
+    }
+
     /// Whether the UV plane is the whole patch [0, 1]² (not cropped): lumitex's authored
     /// patches are then periodic and reconstruction wraps at tile edges.
     pub fn is_whole_patch(&self) -> bool {

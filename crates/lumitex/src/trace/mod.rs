@@ -338,6 +338,70 @@ impl Scene {
     }
 }
 
+impl Scene {
+    /// Radiance along a ray under each of several key lights at once (relightable capture,
+    /// [`crate::relight`]): `out[0]` lit by the ambient light alone, `out[1 + i]` by the
+    /// ambient plus `keys[i]` — each exactly what [`Scene::radiance`] gives with that one
+    /// light (the same arithmetic), from one traversal of the camera ray; shadow rays run
+    /// per light. `self.lights` is not used.
+    pub fn radiance_relit(&self, ray: &Ray, keys: &[Light], out: &mut [Vec4]) {
+        debug_assert_eq!(out.len(), keys.len() + 1);
+        let mut tr = 1.0f32;
+        let mut colour = vec![Vec3::ZERO; out.len()];
+        let v = -ray.dir.normalize_or_zero();
+        let mut hits = Vec::with_capacity(32);
+        self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
+        for &(t, id) in hits.iter().take(self.max_layers as usize) {
+            let prim = &self.prims[id as usize];
+            let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
+            let m = &self.materials[prim.material as usize];
+            let a = m.opacity_at(h.p, h.uv, prim.object);
+            if a <= 0.0 {
+                continue;
+            }
+            let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
+            let tangent = h.dpdv.normalize_or(n);
+            let frame = shade::ShadingFrame { n, tangent, v };
+            let cs = m.colour_at(h.p, h.uv, prim.object);
+            let unlit = shade::reflect(&m.shader, cs, m.specular, self.ambient, &frame, &[]);
+            colour[0] += unlit * (tr * a);
+            let constant = matches!(m.shader, Shader::Constant);
+            let own = matches!(prim.shape, Shape::Cone(_)).then_some(prim.object);
+            for (k, l) in keys.iter().enumerate() {
+                let (dir, dist, c) = l.towards(h.p);
+                let shadow = if constant {
+                    0.0
+                } else if self.shadows {
+                    self.transmittance_skipping(h.p + n * 1e-4, dir, dist, own)
+                } else {
+                    1.0
+                };
+                let lit = if shadow > 0.0 {
+                    shade::reflect(
+                        &m.shader,
+                        cs,
+                        m.specular,
+                        self.ambient,
+                        &frame,
+                        &[(dir, c * shadow)],
+                    )
+                } else {
+                    unlit
+                };
+                colour[k + 1] += lit * (tr * a);
+            }
+            tr *= 1.0 - a;
+            if tr < OPAQUE {
+                tr = 0.0;
+                break;
+            }
+        }
+        for (o, c) in out.iter_mut().zip(colour) {
+            *o = c.extend(1.0 - tr);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
