@@ -350,6 +350,10 @@ enum Command {
         /// Time the furry teapot instead (silhouettes + wind, texture only, untextured; Table 5).
         #[arg(long)]
         texture: bool,
+        /// Time relighting: the furry teapot with relightable fields (18 light directions)
+        /// under one and two lights, as ratios to the same frame with baked fields.
+        #[arg(long)]
+        relight: bool,
         /// Light texture against the reference renderer (PSNR, SSIM per region, speed) for
         /// the furry teapot (static and in wind), the fur hat, a furry sphere and the
         /// wicker teapot; side-by-side pictures into --output.
@@ -843,11 +847,14 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             size,
             frames,
             texture,
+            relight,
             fidelity,
             spp,
             output,
         } => {
-            if fidelity {
+            if relight {
+                print!("{}", lumitex::bench::relight_bench(size.0, size.1, frames)?)
+            } else if fidelity {
                 let r = lumitex::bench::fidelity_bench(size.0, size.1, spp, &output, &mut |m| {
                     eprintln!("lumitex: {m}")
                 })?;

@@ -240,6 +240,60 @@ pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene:
 /// by frame so that noise from other processes falls on all of them alike; the fields are
 /// authored once (into a temporary cache) and shared.
 pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+    let scenes = (0..TEXTURE_VARIANTS.len())
+        .map(|k| teapot_variant(k, width, height))
+        .collect::<Result<Vec<_>>>()?;
+    let labels = TEXTURE_VARIANTS.map(String::from).to_vec();
+    interleaved(&scenes, labels, width, height, frames)
+}
+
+/// Relighting's cost (thesis ch. 6): the furry teapot with silhouettes ([`teapot_variant`]
+/// 1) with its fields baked, and relightable (18 light directions, edge field too) under
+/// one and under two lights (a warm key and a cool fill); the last row is the baked one,
+/// so "÷" is the relit frame's cost over the baked frame's.
+pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+    use crate::author::request::PatchKind;
+    use crate::scene::{FieldSource, SceneLight};
+    let baked = teapot_variant(1, width, height)?;
+    let mut relit = teapot_variant(1, width, height)?;
+    for f in relit.fields.values_mut() {
+        if let FieldSource::Author(r) = f {
+            r.lights = 18;
+            if matches!(r.patch, PatchKind::FurEdge { .. }) {
+                r.counts.nv = 64;
+            }
+        }
+    }
+    for o in &mut relit.objects {
+        if let Some(g) = &mut o.silhouette {
+            g.edge_back = None;
+        }
+    }
+    relit.fields.retain(|name, _| name != "fur_edge_back");
+    let mut two = teapot_variant(1, width, height)?;
+    two.fields = relit.fields.clone();
+    two.objects = relit.objects.clone();
+    two.lights[0].colour = glam::Vec3::new(1.0, 0.8, 0.6);
+    two.lights.push(SceneLight {
+        at: crate::animate::keyframe::Keyed::constant(glam::Vec3::new(-0.8, 0.3, 0.4)),
+        point: false,
+        colour: glam::Vec3::new(0.3, 0.45, 0.8),
+        orbit: None,
+    });
+    let labels = vec!["relit, 1 light".into(), "relit, 2 lights".into(), "baked".into()];
+    interleaved(&[relit, two, baked], labels, width, height, frames)
+}
+
+/// Renders `frames` frames of each scene, interleaved frame by frame so that noise from
+/// other processes falls on all of them alike; the fields are authored once (into a
+/// temporary cache) and shared.
+fn interleaved(
+    scenes: &[crate::scene::Scene],
+    labels: Vec<String>,
+    width: u32,
+    height: u32,
+    frames: usize,
+) -> Result<TextureBench> {
     use crate::scene::render::{prepare, RenderOptions};
     if frames == 0 {
         return Err(Error::param("frames", "must be at least 1"));
@@ -250,12 +304,9 @@ pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
         output: Some(dir.path().to_path_buf()),
         ..Default::default()
     };
-    let scenes = (0..TEXTURE_VARIANTS.len())
-        .map(|k| teapot_variant(k, width, height))
-        .collect::<Result<Vec<_>>>()?;
     let t0 = Instant::now();
     let mut prepared = Vec::new();
-    for s in &scenes {
+    for s in scenes {
         prepared.push(prepare(s, &opts, &mut |_| {})?);
     }
     let author_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -269,13 +320,13 @@ pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
             run.push(stats);
         }
     }
-    let variants = TEXTURE_VARIANTS
-        .iter()
+    let variants = labels
+        .into_iter()
         .zip(runs)
         .map(|(l, mut v)| {
             v.sort_by(|a, b| a.total_ms.total_cmp(&b.total_ms));
             let m = v[v.len() / 2].clone();
-            (l.to_string(), m.total_ms, m)
+            (l, m.total_ms, m)
         })
         .collect();
     Ok(TextureBench {
@@ -296,6 +347,7 @@ impl fmt::Display for TextureBench {
             self.width, self.height, self.frames, self.threads, self.author_ms
         )?;
         let base = self.variants.last().map_or(1.0, |v| v.1.max(1e-9));
+        let last = self.variants.last().map_or("", |v| v.0.as_str());
         writeln!(
             f,
             "{:<20} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
@@ -307,7 +359,7 @@ impl fmt::Display for TextureBench {
             "regular",
             "silh.",
             "backgr.",
-            "÷untex"
+            format!("÷{}", last.split(' ').next().unwrap_or(""))
         )?;
         for (l, ms, s) in &self.variants {
             writeln!(
