@@ -116,6 +116,11 @@ enum Command {
         /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
         #[arg(long, value_parser = parse_vec3)]
         background: Option<Vec3>,
+        /// Light direction X,Y,Z in the field's frame (relightable fields only; default the
+        /// authoring light 0.35,0.45,1).
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        light: Option<Vec3>,
+        /// The PNG to write.
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -505,6 +510,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             camera,
             filter,
             background,
+            light,
             output,
         } => {
             app::view(&app::ViewRequest {
@@ -512,6 +518,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 camera: camera.camera(),
                 filter,
                 background,
+                light,
                 output: output.clone(),
             })?;
             println!("wrote {}", output.display());

@@ -22,14 +22,53 @@ pub struct ViewRequest {
     pub filter: Filter,
     /// Opaque background colour (sRGB 0..1), or transparent when `None`.
     pub background: Option<Vec3>,
+    /// Direction towards the light in the field's own frame, for relightable fields
+    /// (default: the authoring light, [`crate::author::patch::Lighting`]).
+    pub light: Option<Vec3>,
     pub output: PathBuf,
 }
 
-/// `lumitex view FILE ... -o OUT.png`.
+/// `lumitex view FILE ... -o OUT.png`. A relightable field is viewed under `light`: its
+/// captures blended as a light texture's are ([`crate::relight`]).
 pub fn view(req: &ViewRequest) -> Result<()> {
     req.camera.rays()?;
     let lf = lightfield::load(&req.input)?;
-    let frame = lightfield::Viewer::new(&lf).render(&req.camera, req.filter, Vec4::ZERO)?;
+    let set = crate::relight::light_set(&lf)
+        .map_err(|e| Error::format(&req.input, "relight", e.to_string()))?;
+    if let Some(l) = req.light {
+        if !(l.is_finite() && l.length() > 0.0) {
+            return Err(Error::param(
+                "light",
+                format!("{l} must be a non-zero direction"),
+            ));
+        }
+        if set.is_none() {
+            return Err(Error::format(
+                &req.input,
+                "light",
+                "--light needs a relightable field (lumitex author --lights K); this one was lit once",
+            ));
+        }
+    }
+    let viewer = lightfield::Viewer::new(&lf);
+    let frame = match &set {
+        None => viewer.render(&req.camera, req.filter, Vec4::ZERO)?,
+        Some(set) => {
+            // Every slab has slab 0's geometry, so rays locate in slab 0.
+            let light = req
+                .light
+                .unwrap_or(crate::author::patch::Lighting::default().to_light);
+            let mut mix = crate::relight::Mix::default();
+            mix.add(&set.weights(light), Vec3::ONE);
+            let rays = req.camera.rays()?;
+            crate::lightfield::view::render_rays(&rays, |ray| {
+                viewer.locate(ray).map_or(Vec4::ZERO, |x| {
+                    let at = |k: usize| lf.slabs[k].sample(x.u, x.v, x.s, x.t, req.filter);
+                    mix.combine(|i| at(1 + i), || at(0))
+                })
+            })?
+        }
+    };
     let frame = match check_background(req.background)? {
         Some(c) => frame.over(c),
         None => frame,
@@ -265,7 +304,11 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     let set = crate::relight::light_set(&lf)
         .map_err(|e| Error::format(&req.input, "relight", e.to_string()))?;
     match &set {
-        Some(_) => lf.slabs.iter().for_each(|s| s.prepare()),
+        Some(_) => {
+            if crate::relight::LINEAR_COPIES {
+                lf.slabs.iter().for_each(|s| s.prepare())
+            }
+        }
         None => slab.prepare(),
     }
     let texture = LightTexture::new(slab, req.tiles)
@@ -279,7 +322,14 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
                     .map_err(|err| Error::format(path, "slab 0", err.to_string()))?;
                 let set = crate::relight::light_set(&e)
                     .map_err(|err| Error::format(path, "relight", err.to_string()))?;
-                e.slabs.iter().for_each(|s| s.prepare());
+                match &set {
+                    Some(_) => {
+                        if crate::relight::LINEAR_COPIES {
+                            e.slabs.iter().for_each(|s| s.prepare())
+                        }
+                    }
+                    None => e.slabs[0].prepare(),
+                }
                 edges.push((e, set));
             }
             Some(surface.shell(s.shell, s.scale)?)

@@ -196,6 +196,8 @@ pub struct TextureBench {
     pub author_ms: f64,
     /// (label, median total ms, median stats) per variant.
     pub variants: Vec<(String, f64, crate::texture::FrameStats)>,
+    /// Lines printed under the table.
+    pub notes: Vec<String>,
 }
 
 /// The benchmark variants of the furry teapot, in [`teapot_variant`]'s order.
@@ -244,13 +246,13 @@ pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
         .map(|k| teapot_variant(k, width, height))
         .collect::<Result<Vec<_>>>()?;
     let labels = TEXTURE_VARIANTS.map(String::from).to_vec();
-    interleaved(&scenes, labels, width, height, frames)
+    interleaved(&scenes, labels, width, height, frames, &mut |_| Vec::new())
 }
 
-/// Relighting's cost (thesis ch. 6): the furry teapot with silhouettes ([`teapot_variant`]
-/// 1) with its fields baked, and relightable (18 light directions, edge field too) under
-/// one and under two lights (a warm key and a cool fill); the last row is the baked one,
-/// so "÷" is the relit frame's cost over the baked frame's.
+/// Relighting's cost (thesis ch. 6): the furry teapot with silhouettes (variant 1 of
+/// [`teapot_variant`]) with its fields baked, and relightable (18 light directions, the
+/// edge field too) under one and under two lights (a warm key and a cool fill). The last
+/// row is the baked one, so "÷" is the relit frame's cost over the baked frame's.
 pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
     use crate::author::request::PatchKind;
     use crate::scene::{FieldSource, SceneLight};
@@ -280,8 +282,44 @@ pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
         colour: glam::Vec3::new(0.3, 0.45, 0.8),
         orbit: None,
     });
-    let labels = vec!["relit, 1 light".into(), "relit, 2 lights".into(), "baked".into()];
-    interleaved(&[relit, two, baked], labels, width, height, frames)
+    let labels = vec![
+        "relit, 1 light".into(),
+        "relit, 2 lights".into(),
+        "baked".into(),
+    ];
+    // Memory and the factorisation across light directions, from the relit fur field.
+    let mut notes = |p: &[crate::scene::render::Prepared]| {
+        let Some(rl) = p[0].relit("fur") else {
+            return Vec::new();
+        };
+        let raw = rl.ambient.bytes().len() as f64 / 1048576.0;
+        let k = rl.lit.len();
+        let ranks = crate::relight::rank_psnr(&rl, &[1, 2, 3, 4, 6, 8]);
+        vec![
+            format!(
+                "relit fur field: {k} directions + ambient = {} slabs of {raw:.1} MiB RGBA8 ({:.0} MiB; {:.0} MiB with the 16-bit linear copies)",
+                k + 1,
+                raw * (k + 1) as f64,
+                raw * 3.0 * (k + 1) as f64
+            ),
+            format!(
+                "rank-r factorisation across the {k} directions (PSNR of the captures, 8-bit): {}",
+                ranks
+                    .iter()
+                    .map(|(r, p)| format!("r {r}: {p:.1} dB"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ]
+    };
+    interleaved(
+        &[relit, two, baked],
+        labels,
+        width,
+        height,
+        frames,
+        &mut notes,
+    )
 }
 
 /// Renders `frames` frames of each scene, interleaved frame by frame so that noise from
@@ -293,6 +331,7 @@ fn interleaved(
     width: u32,
     height: u32,
     frames: usize,
+    notes: &mut dyn FnMut(&[crate::scene::render::Prepared]) -> Vec<String>,
 ) -> Result<TextureBench> {
     use crate::scene::render::{prepare, RenderOptions};
     if frames == 0 {
@@ -310,6 +349,7 @@ fn interleaved(
         prepared.push(prepare(s, &opts, &mut |_| {})?);
     }
     let author_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let notes = notes(&prepared);
     let mut runs: Vec<Vec<crate::texture::FrameStats>> = vec![Vec::new(); prepared.len()];
     // One warm-up frame (thread pool, caches).
     prepared[0].render_frame(0)?;
@@ -336,6 +376,7 @@ fn interleaved(
         threads: rayon::current_num_threads(),
         author_ms,
         variants,
+        notes,
     })
 }
 
@@ -375,6 +416,9 @@ impl fmt::Display for TextureBench {
                 s.background,
                 ms / base
             )?;
+        }
+        for n in &self.notes {
+            writeln!(f, "{n}")?;
         }
         Ok(())
     }

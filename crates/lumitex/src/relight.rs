@@ -234,7 +234,10 @@ impl Mix {
         self.ambient -= k;
         for (i, x) in w.iter() {
             let c = k * x;
-            match self.idx[..self.n as usize].iter().position(|&j| j as u32 == i) {
+            match self.idx[..self.n as usize]
+                .iter()
+                .position(|&j| j as u32 == i)
+            {
                 Some(p) => self.coef[p] += c,
                 None => {
                     self.idx[self.n as usize] = i as u16;
@@ -253,7 +256,11 @@ impl Mix {
     /// ambient-only slab (read only when its coefficient is not zero). Alpha is the
     /// captures' own (light does not change coverage): that of the first capture read.
     #[inline]
-    pub fn combine(&self, mut sample: impl FnMut(usize) -> Vec4, ambient: impl FnOnce() -> Vec4) -> Vec4 {
+    pub fn combine(
+        &self,
+        mut sample: impl FnMut(usize) -> Vec4,
+        ambient: impl FnOnce() -> Vec4,
+    ) -> Vec4 {
         let mut rgb = Vec3::ZERO;
         let mut alpha = None;
         for (i, c) in self.entries() {
@@ -268,6 +275,24 @@ impl Mix {
         }
         rgb.max(Vec3::ZERO).extend(alpha.unwrap_or(0.0))
     }
+}
+
+impl Mix {
+    /// The captures of `rl` this mix reads, as one source for reconstruction (taps summed
+    /// before filtering); the colour may need [`clamp`] after it (a negative ambient
+    /// coefficient with several lights).
+    pub fn slabs<'a>(&self, rl: &Relit<'a>) -> crate::lightfield::sample::MixedSlabs<'a> {
+        let lit = self.entries().map(|(i, c)| (&rl.lit[i], c));
+        let amb = (self.ambient != Vec3::ZERO || self.n == 0).then_some((rl.ambient, self.ambient));
+        crate::lightfield::sample::MixedSlabs::new(lit.chain(amb))
+    }
+}
+
+/// A mix's result with negative colour (more ambient subtracted than a texel holds) cut
+/// to zero.
+#[inline]
+pub fn clamp(c: Vec4) -> Vec4 {
+    c.truncate().max(Vec3::ZERO).extend(c.w)
 }
 
 /// Metadata key naming a relightable field's light set.
@@ -285,7 +310,10 @@ pub struct Relit<'a> {
 /// The metadata that marks a relightable field (`relight = "octahedral M"`), and per slab
 /// `slab.N.light` (`ambient` or the direction x,y,z), which `lumitex info` lists.
 pub fn metadata(set: &LightSet) -> Vec<(String, String)> {
-    let mut m = vec![(META_KEY.to_string(), format!("octahedral {}", set.subdivision()))];
+    let mut m = vec![(
+        META_KEY.to_string(),
+        format!("octahedral {}", set.subdivision()),
+    )];
     m.push(("slab.0.light".into(), "ambient".into()));
     for (i, d) in set.directions().iter().enumerate() {
         m.push((
@@ -318,7 +346,11 @@ pub fn light_set(lf: &LightField) -> Result<Option<LightSet>> {
         )));
     }
     let (g, c) = (lf.slabs[0].geometry, lf.slabs[0].counts());
-    if let Some(k) = lf.slabs.iter().position(|s| s.geometry != g || s.counts() != c) {
+    if let Some(k) = lf
+        .slabs
+        .iter()
+        .position(|s| s.geometry != g || s.counts() != c)
+    {
         return Err(bad(format!(
             "slab {k} differs from slab 0 in geometry or counts (a relightable field's slabs share both)"
         )));
@@ -326,16 +358,166 @@ pub fn light_set(lf: &LightField) -> Result<Option<LightSet>> {
     Ok(Some(set))
 }
 
+/// How well a relightable field factorises across its light directions (thesis ch. 6's
+/// memory question): the PSNR (8-bit sRGB values) of the best rank-r approximation of the
+/// K lit captures — every texel's K values as a combination of r basis vectors over the
+/// directions, shared by all texels (principal components of the texels × K matrix, no
+/// centring) — for each r in `ranks`. A rank-r store needs r/K of the captures' memory
+/// plus r·K weights. Rows are subsampled to at most ~2 M texel channels, evenly.
+pub fn rank_psnr(rl: &Relit, ranks: &[usize]) -> Vec<(usize, f64)> {
+    let k = rl.lit.len();
+    let n = rl.ambient.samples().len();
+    let stride = (n * 3 / 2_000_000).max(1);
+    // Gram matrix G = Σ r rᵀ over rows r (one texel channel's K values).
+    let mut g = vec![0.0f64; k * k];
+    let mut rows = 0u64;
+    let mut row = vec![0.0f64; k];
+    for idx in (0..n).step_by(stride) {
+        for ch in 0..3 {
+            for (j, slab) in rl.lit.iter().enumerate() {
+                row[j] = slab.samples()[idx][ch] as f64;
+            }
+            for a in 0..k {
+                for b in a..k {
+                    g[a * k + b] += row[a] * row[b];
+                }
+            }
+            rows += 1;
+        }
+    }
+    for a in 0..k {
+        for b in 0..a {
+            g[a * k + b] = g[b * k + a];
+        }
+    }
+    let total: f64 = (0..k).map(|i| g[i * k + i]).sum();
+    let mut eig = symmetric_eigenvalues(g, k);
+    eig.sort_by(|a, b| b.total_cmp(a));
+    ranks
+        .iter()
+        .map(|&r| {
+            let kept: f64 = eig.iter().take(r).sum();
+            let mse = ((total - kept).max(0.0)) / (rows as f64 * k as f64);
+            let psnr = if mse <= 1e-12 {
+                f64::INFINITY
+            } else {
+                10.0 * (255.0f64 * 255.0 / mse).log10()
+            };
+            (r, psnr)
+        })
+        .collect()
+}
+
+/// Eigenvalues of a symmetric k×k matrix (row-major) by cyclic Jacobi rotations.
+fn symmetric_eigenvalues(mut a: Vec<f64>, k: usize) -> Vec<f64> {
+    for _sweep in 0..64 {
+        let off: f64 = (0..k)
+            .flat_map(|i| (0..k).filter(move |&j| j != i).map(move |j| (i, j)))
+            .map(|(i, j)| a[i * k + j] * a[i * k + j])
+            .sum();
+        let diag: f64 = (0..k).map(|i| a[i * k + i] * a[i * k + i]).sum();
+        if off <= 1e-22 * diag.max(1e-300) {
+            break;
+        }
+        for p in 0..k {
+            for q in p + 1..k {
+                let apq = a[p * k + q];
+                if apq.abs() < 1e-300 {
+                    continue;
+                }
+                let theta = (a[q * k + q] - a[p * k + p]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for r in 0..k {
+                    let (arp, arq) = (a[r * k + p], a[r * k + q]);
+                    a[r * k + p] = c * arp - s * arq;
+                    a[r * k + q] = s * arp + c * arq;
+                }
+                for r in 0..k {
+                    let (apr, aqr) = (a[p * k + r], a[q * k + r]);
+                    a[p * k + r] = c * apr - s * aqr;
+                    a[q * k + r] = s * apr + c * aqr;
+                }
+            }
+        }
+    }
+    (0..k).map(|i| a[i * k + i]).collect()
+}
+
+/// Relightable fields are read from their 8-bit samples: no 16-bit linear copies
+/// ([`crate::lightfield::Slab::prepare`]) are built for them. A relit look-up reads three
+/// or more captures, so it is bound by memory traffic, and the copies (twice the bytes of
+/// every slab) made the furry teapot's relit look-up pass slower (44.5 against 27.5 ms at
+/// 500², `lumitex bench --relight`) as well as the field three times as large.
+pub const LINEAR_COPIES: bool = false;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn jacobi_finds_known_eigenvalues_and_rank_one_fields_need_rank_one() {
+        // [[2, 1], [1, 2]]: 3 and 1; diag(5, 0, 1) stays.
+        let mut e = symmetric_eigenvalues(vec![2.0, 1.0, 1.0, 2.0], 2);
+        e.sort_by(f64::total_cmp);
+        assert!(
+            (e[0] - 1.0).abs() < 1e-9 && (e[1] - 3.0).abs() < 1e-9,
+            "{e:?}"
+        );
+        let mut e = symmetric_eigenvalues(vec![5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 3);
+        e.sort_by(f64::total_cmp);
+        assert_eq!(e, vec![0.0, 1.0, 5.0]);
+        // Captures that are one image at several brightnesses are rank 1 exactly; two
+        // unrelated images need rank 2.
+        use crate::lightfield::{Counts, Slab};
+        let g = crate::author::capture::texture_geometry(0.4, 0.5);
+        let c = Counts::new(4, 4, 2, 2);
+        let img = |f: &dyn Fn(usize) -> u8| {
+            let mut s = Slab::new(g, c).unwrap();
+            for (i, p) in s.samples_mut().iter_mut().enumerate() {
+                *p = [f(i), f(i + 1), f(i + 2), 255];
+            }
+            s
+        };
+        let base = |i: usize| ((i * 37) % 100) as u8;
+        let lit = vec![img(&base), img(&|i| base(i) * 2)];
+        let set = LightSet::octahedral(1);
+        let amb = img(&|_| 0);
+        let r = rank_psnr(
+            &Relit {
+                set: &set,
+                ambient: &amb,
+                lit: &lit,
+            },
+            &[1, 2],
+        );
+        assert!(r[0].1.is_infinite() && r[1].1.is_infinite(), "{r:?}");
+        let other = vec![img(&base), img(&|i| ((i * 91) % 200) as u8)];
+        let r = rank_psnr(
+            &Relit {
+                set: &set,
+                ambient: &amb,
+                lit: &other,
+            },
+            &[1, 2],
+        );
+        assert!(
+            r[0].1.is_finite() && r[0].1 < 40.0 && r[1].1.is_infinite(),
+            "{r:?}"
+        );
+    }
 
     #[test]
     fn sets_have_4m2_plus_2_unit_directions_with_the_horizon() {
         for m in 1..=5 {
             let s = LightSet::octahedral(m);
             assert_eq!(s.len() as u32, 4 * m * m + 2);
-            assert!(s.directions().iter().all(|d| (d.length() - 1.0).abs() < 1e-6));
+            assert!(s
+                .directions()
+                .iter()
+                .all(|d| (d.length() - 1.0).abs() < 1e-6));
             let horizon = s.directions().iter().filter(|d| d.z == 0.0).count();
             assert_eq!(horizon as u32, 4 * m, "m = {m}");
             assert_eq!(s.direction(0), Vec3::Z);
@@ -364,7 +546,10 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-5 && w.iter().all(|x| x.1 > 0.0));
             // The blend of the vertices (on the flattened octahedron) points along d.
             let flat = |v: Vec3| v / (v.x.abs() + v.y.abs() + v.z.abs());
-            let p: Vec3 = w.iter().map(|(k, x)| flat(s.direction(k as usize)) * x).sum();
+            let p: Vec3 = w
+                .iter()
+                .map(|(k, x)| flat(s.direction(k as usize)) * x)
+                .sum();
             assert!(p.normalize().dot(d.normalize()) > 1.0 - 1e-5, "{d} → {p}");
         }
     }
@@ -405,7 +590,10 @@ mod tests {
         assert!((c.truncate() - want).length() < 1e-6 && c.w == 0.5);
         // Two lights: ambient counted once (−1 on the ambient-only capture).
         let mut two = mix;
-        two.add(&s.weights(Vec3::new(-0.5, 0.1, 0.4)), Vec3::new(1.0, 0.5, 0.0));
+        two.add(
+            &s.weights(Vec3::new(-0.5, 0.1, 0.4)),
+            Vec3::new(1.0, 0.5, 0.0),
+        );
         assert_eq!(two.ambient, Vec3::new(-1.0, -0.5, 0.0));
         // No light at all: the ambient-only capture.
         let none = Mix::default().combine(|_| unreachable!(), || Vec4::new(0.2, 0.2, 0.2, 0.7));

@@ -55,7 +55,12 @@ fn each_capture_is_the_baked_capture_under_its_light_and_the_file_keeps_them() {
         s.iter().map(|p| p[0] as f64).sum::<f64>() / s.len() as f64
     };
     assert!(mean(1) > mean(0) + 5.0, "{} vs {}", mean(1), mean(0));
-    assert!((mean(6) - mean(0)).abs() < 1.0, "{} vs {}", mean(6), mean(0));
+    assert!(
+        (mean(6) - mean(0)).abs() < 1.0,
+        "{} vs {}",
+        mean(6),
+        mean(0)
+    );
     // Round trip through .lfz: the light set and every slab survive.
     let d = tempfile::tempdir().unwrap();
     let p = d.path().join("relit.lfz");
@@ -176,8 +181,18 @@ fn a_light_at_a_captured_direction_renders_that_capture_bit_for_bit() {
         true,
         vec![distant(w, Vec3::ONE), distant(w, Vec3::ONE)],
     );
-    let black = render_plane(&p, 0, true, vec![distant(w, Vec3::ONE), distant(-w, Vec3::ZERO)]);
-    assert!(lum(&two) > 1.2 * lum(&one), "{} vs {}", lum(&two), lum(&one));
+    let black = render_plane(
+        &p,
+        0,
+        true,
+        vec![distant(w, Vec3::ONE), distant(-w, Vec3::ZERO)],
+    );
+    assert!(
+        lum(&two) > 1.2 * lum(&one),
+        "{} vs {}",
+        lum(&two),
+        lum(&one)
+    );
     assert!(black.pixels() == one.pixels());
     // A red light tints the fur red.
     let red = render_plane(&p, 0, true, vec![distant(w, Vec3::new(1.0, 0.0, 0.0))]);
@@ -189,7 +204,12 @@ fn a_light_at_a_captured_direction_renders_that_capture_bit_for_bit() {
         .pixels()
         .iter()
         .fold((0.0, 0.0), |a, c| (a.0 + c.x, a.1 + c.y));
-    assert!(r / g > 1.5 * r1 / g1, "red/green {:.3} vs white {:.3}", r / g, r1 / g1);
+    assert!(
+        r / g > 1.5 * r1 / g1,
+        "red/green {:.3} vs white {:.3}",
+        r / g,
+        r1 / g1
+    );
 }
 
 #[test]
@@ -321,7 +341,10 @@ fn a_side_lit_furry_sphere_has_a_terminator_and_is_closer_to_its_reference() {
         SPHERE
             .replace("surface = \"sphere\"", "surface = \"torus\"")
             .replace("eye = [0.0, 0.0, 4.2]", "eye = [0.0, 3.0, 1.6]")
-            .replace("direction = [1, 0.3, 0]", &format!("direction = [1, 0.25, 0]\nshadows = {shadows}"))
+            .replace(
+                "direction = [1, 0.3, 0]",
+                &format!("direction = [1, 0.25, 0]\nshadows = {shadows}"),
+            )
     };
     let shadowed = render_scene(&torus("true"), d.path());
     let open = render_scene(&torus("false"), d.path());

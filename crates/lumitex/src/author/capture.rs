@@ -105,52 +105,59 @@ where
     let uv_len = counts.uv_len();
     let done = std::sync::atomic::AtomicUsize::new(0);
     // Per ST image, its UV image in every slab.
-    let mut images: Vec<Vec<&mut [[u8; 4]]>> = (0..counts.st_len()).map(|_| Vec::with_capacity(k)).collect();
+    let mut images: Vec<Vec<&mut [[u8; 4]]>> = (0..counts.st_len())
+        .map(|_| Vec::with_capacity(k))
+        .collect();
     for s in slabs.iter_mut() {
         for (img, chunk) in images.iter_mut().zip(s.samples_mut().chunks_mut(uv_len)) {
             img.push(chunk);
         }
     }
-    images.into_par_iter().enumerate().for_each(|(idx, mut imgs)| {
-        let (s, t) = (
-            (idx % counts.ns as usize) as u32,
-            (idx / counts.ns as usize) as u32,
-        );
-        let p_st = geometry
-            .st
-            .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
-        let mut acc = vec![Vec4::ZERO; k];
-        let mut one = vec![Vec4::ZERO; k];
-        for v in 0..counts.nv {
-            for u in 0..counts.nu {
-                let index = counts.index(u, v, s, t) as u64;
-                let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
-                let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
-                acc.fill(Vec4::ZERO);
-                for b in 0..n {
-                    for a in 0..n {
-                        let fu = (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
-                        let fv = (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
-                        radiance(
-                            &ray_between(&geometry, p_st, geometry.uv.point(fu, fv)),
-                            &mut one,
-                        );
-                        for (a, o) in acc.iter_mut().zip(&one) {
-                            *a += *o;
+    images
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(idx, mut imgs)| {
+            let (s, t) = (
+                (idx % counts.ns as usize) as u32,
+                (idx / counts.ns as usize) as u32,
+            );
+            let p_st = geometry
+                .st
+                .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
+            let mut acc = vec![Vec4::ZERO; k];
+            let mut one = vec![Vec4::ZERO; k];
+            for v in 0..counts.nv {
+                for u in 0..counts.nu {
+                    let index = counts.index(u, v, s, t) as u64;
+                    let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
+                    let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
+                    acc.fill(Vec4::ZERO);
+                    for b in 0..n {
+                        for a in 0..n {
+                            let fu =
+                                (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
+                            let fv =
+                                (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
+                            radiance(
+                                &ray_between(&geometry, p_st, geometry.uv.point(fu, fv)),
+                                &mut one,
+                            );
+                            for (a, o) in acc.iter_mut().zip(&one) {
+                                *a += *o;
+                            }
                         }
                     }
-                }
-                let at = (v * counts.nu + u) as usize;
-                for (img, a) in imgs.iter_mut().zip(&acc) {
-                    img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
+                    let at = (v * counts.nu + u) as usize;
+                    for (img, a) in imgs.iter_mut().zip(&acc) {
+                        img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
+                    }
                 }
             }
-        }
-        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-        if let Some(p) = progress {
-            p(d);
-        }
-    });
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if let Some(p) = progress {
+                p(d);
+            }
+        });
     Ok(slabs)
 }
 

@@ -103,14 +103,21 @@ impl fmt::Display for FileInfo {
         }
         let light_of = |k: usize| {
             let key = format!("slab.{k}.light");
-            self.metadata.iter().find(|(m, _)| *m == key).map(|(_, v)| v.as_str())
+            self.metadata
+                .iter()
+                .find(|(m, _)| *m == key)
+                .map(|(_, v)| v.as_str())
         };
         for (k, v) in &self.metadata {
             if k != "creator" && !(k.starts_with("slab.") && k.ends_with(".light")) {
                 writeln!(f, "meta:      {k} = {v}")?;
             }
         }
-        if let Some(r) = self.metadata.iter().find(|(k, _)| k == crate::relight::META_KEY) {
+        if let Some(r) = self
+            .metadata
+            .iter()
+            .find(|(k, _)| k == crate::relight::META_KEY)
+        {
             writeln!(
                 f,
                 "relight:   {} ({} key light directions in the tangent frame + ambient-only slab 0)",

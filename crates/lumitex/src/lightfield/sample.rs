@@ -2,7 +2,7 @@
 //! ST or UV, or quadrilinear over both"). Interpolation runs on linear, premultiplied
 //! values; coordinates outside [0, 1] clamp to the border samples.
 
-use glam::Vec4;
+use glam::{Vec3, Vec4};
 
 use super::slab::{Counts, Slab};
 use crate::color::decode_lut;
@@ -175,6 +175,126 @@ impl Slab {
     }
 }
 
+/// Most slabs one [`MixedSlabs`] sums: three captures per light for eight lights, and the
+/// ambient-only capture.
+pub const MAX_MIXED: usize = 25;
+
+/// A weighted sum of slabs of equal counts, reconstructed as one: Σ coef_i ⊙ L_i in
+/// colour (linear premultiplied), the first slab's alpha (the captures of a relightable
+/// field share their coverage). Reconstruction is linear, so the taps are summed before
+/// filtering: the filter's coordinates and weights are computed once for all slabs. One
+/// slab of coefficient 1 reconstructs exactly as [`Slab::sample`] does.
+#[derive(Clone, Copy)]
+pub struct MixedSlabs<'a> {
+    n: usize,
+    slabs: [Option<&'a Slab>; MAX_MIXED],
+    coef: [Vec3; MAX_MIXED],
+    /// The slabs' 16-bit linear copies, when every slab has one.
+    lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
+}
+
+impl<'a> MixedSlabs<'a> {
+    /// `entries`: (slab, colour coefficient); at most [`MAX_MIXED`] (more are ignored), all
+    /// with the first one's counts.
+    pub fn new(entries: impl IntoIterator<Item = (&'a Slab, Vec3)>) -> Self {
+        let mut m = MixedSlabs {
+            n: 0,
+            slabs: [None; MAX_MIXED],
+            coef: [Vec3::ZERO; MAX_MIXED],
+            lin: Some([&[]; MAX_MIXED]),
+        };
+        for (s, c) in entries.into_iter().take(MAX_MIXED) {
+            debug_assert!(m.n == 0 || m.slabs[0].is_some_and(|f| f.counts() == s.counts()));
+            m.slabs[m.n] = Some(s);
+            m.coef[m.n] = c;
+            match (&mut m.lin, s.linear.get()) {
+                (Some(l), Some(x)) => l[m.n] = x.as_slice(),
+                _ => m.lin = None,
+            }
+            m.n += 1;
+        }
+        m
+    }
+
+    pub fn counts(&self) -> Counts {
+        self.slabs[0].map_or(Counts::new(1, 1, 1, 1), |s| s.counts())
+    }
+
+    /// Σ coef_i ⊙ L_i(u, v, s, t) with the first slab's alpha; transparent black when empty.
+    #[inline]
+    pub fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+        let Some(first) = self.slabs[0] else {
+            return Vec4::ZERO;
+        };
+        let slabs = &self.slabs[..self.n];
+        match &self.lin {
+            Some(lin) => reconstruct(
+                &MixLinear16(&lin[..self.n], &self.coef[..self.n]),
+                first.counts(),
+                u,
+                v,
+                s,
+                t,
+                filter,
+            ),
+            None => {
+                // The 8-bit samples through the sRGB table (exact), mixed per tap.
+                let mut raw: [&[[u8; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
+                for (r, sl) in raw.iter_mut().zip(slabs) {
+                    *r = sl.map_or(&[][..], |sl| sl.samples());
+                }
+                reconstruct(
+                    &MixSrgb8(&raw[..self.n], &self.coef[..self.n], decode_lut()),
+                    first.counts(),
+                    u,
+                    v,
+                    s,
+                    t,
+                    filter,
+                )
+            }
+        }
+    }
+}
+
+struct MixSrgb8<'a, 'b>(&'b [&'a [[u8; 4]]], &'b [Vec3], &'a [f32; 256]);
+
+impl Taps for MixSrgb8<'_, '_> {
+    const SCALE: f32 = 1.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        let lut = self.2;
+        let alpha = self.0[0][idx][3] as f32 * (1.0 / 255.0);
+        let mut rgb = Vec3::ZERO;
+        for (raw, c) in self.0.iter().zip(self.1) {
+            let p = raw[idx];
+            let a = p[3] as f32 * (1.0 / 255.0);
+            rgb += Vec3::new(
+                lut[p[0] as usize] * a,
+                lut[p[1] as usize] * a,
+                lut[p[2] as usize] * a,
+            ) * *c;
+        }
+        rgb.extend(alpha)
+    }
+}
+
+struct MixLinear16<'a, 'b>(&'b [&'a [[u16; 4]]], &'b [Vec3]);
+
+impl Taps for MixLinear16<'_, '_> {
+    const SCALE: f32 = 1.0 / 65535.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        let a = self.0[0][idx][3] as f32;
+        let mut rgb = Vec3::ZERO;
+        for (lin, c) in self.0.iter().zip(self.1) {
+            let p = lin[idx];
+            rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
+        }
+        rgb.extend(a)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -301,6 +421,42 @@ mod tests {
                     (a - b).abs().max_element() < 1.0 / 65535.0,
                     "{f:?}: {a} vs {b}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn a_mix_of_slabs_is_the_weighted_sum_of_their_samples() {
+        let a = ramp_slab();
+        let mut b = ramp_slab();
+        for (i, p) in b.samples_mut().iter_mut().enumerate() {
+            *p = [(i * 7 % 256) as u8, (i * 3 % 256) as u8, 40, p[3]];
+        }
+        for prepared in [false, true] {
+            if prepared {
+                a.prepare();
+                b.prepare();
+            }
+            let (ca, cb) = (Vec3::new(0.5, 1.0, 2.0), Vec3::new(-0.25, 0.3, 1.0));
+            let mix = MixedSlabs::new([(&a, ca), (&b, cb)]);
+            let one = MixedSlabs::new([(&b, Vec3::ONE)]);
+            for f in [
+                Filter::Nearest,
+                Filter::Uv,
+                Filter::St,
+                Filter::Quadrilinear,
+            ] {
+                for (u, v, s, t) in [(0.3, 0.7, 0.2, 0.9), (0.51, 0.02, 0.66, 0.4)] {
+                    let (x, y) = (a.sample(u, v, s, t, f), b.sample(u, v, s, t, f));
+                    let want = (x.truncate() * ca + y.truncate() * cb).extend(x.w);
+                    let got = mix.sample(u, v, s, t, f);
+                    assert!(
+                        (got - want).abs().max_element() < 1e-5,
+                        "{f:?}: {got} vs {want}"
+                    );
+                    // One slab of coefficient 1 reconstructs bit for bit.
+                    assert_eq!(one.sample(u, v, s, t, f), y);
+                }
             }
         }
     }

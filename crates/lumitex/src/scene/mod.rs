@@ -392,12 +392,20 @@ fn light_source(
     let nonzero = |v: [f32; 3]| finite3(v) && Vec3::from(v).length() > 0.0;
     let at = match (direction, position, keys) {
         (Some(_), Some(_), _) => {
-            errs.at(span.clone(), &format!("{what}.position"), "a light has a direction or a position, not both");
+            errs.at(
+                span.clone(),
+                &format!("{what}.position"),
+                "a light has a direction or a position, not both",
+            );
             return None;
         }
         (d, p, Some(keys)) => {
             if d.is_some() || p.is_some() {
-                errs.at(span.clone(), &format!("{what}.keys"), "keys replace direction and position: give one or the other");
+                errs.at(
+                    span.clone(),
+                    &format!("{what}.keys"),
+                    "keys replace direction and position: give one or the other",
+                );
                 return None;
             }
             let point = keys.first().is_some_and(|k| k.position.is_some());
@@ -437,24 +445,45 @@ fn light_source(
         (d, None, None) => {
             let d = d.unwrap_or(default_light());
             if !nonzero(d) {
-                errs.at(span.clone(), &format!("{what}.direction"), "must be a non-zero direction");
+                errs.at(
+                    span.clone(),
+                    &format!("{what}.direction"),
+                    "must be a non-zero direction",
+                );
             }
             (Keyed::constant(Vec3::from(d)), false)
         }
     };
-    let c = colour(errs, span.clone(), &format!("{what}.colour"), colour_in.unwrap_or([1.0; 3]));
+    let c = colour(
+        errs,
+        span.clone(),
+        &format!("{what}.colour"),
+        colour_in.unwrap_or([1.0; 3]),
+    );
     let k = intensity.unwrap_or(1.0);
     if !(k.is_finite() && (0.0..=1e6).contains(&k)) {
-        errs.at(span.clone(), &format!("{what}.intensity"), format!("{k} is outside [0, 1e6]"));
+        errs.at(
+            span.clone(),
+            &format!("{what}.intensity"),
+            format!("{k} is outside [0, 1e6]"),
+        );
     }
     let orbit = match orbit {
         None => None,
         Some(o) => {
             if !(o.period.is_finite() && o.period != 0.0) {
-                errs.at(span.clone(), &format!("{what}.orbit.period"), "must be non-zero seconds per turn");
+                errs.at(
+                    span.clone(),
+                    &format!("{what}.orbit.period"),
+                    "must be non-zero seconds per turn",
+                );
             }
             if !nonzero(o.axis) {
-                errs.at(span.clone(), &format!("{what}.orbit.axis"), "must be a non-zero direction");
+                errs.at(
+                    span.clone(),
+                    &format!("{what}.orbit.axis"),
+                    "must be a non-zero direction",
+                );
             }
             Some((Vec3::from(o.axis).normalize_or(Vec3::Y), o.period))
         }
@@ -697,8 +726,16 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             "light",
             t,
             &[
-                "direction", "position", "colour", "intensity", "orbit", "keys", "ambient",
-                "background", "shadows", "extra",
+                "direction",
+                "position",
+                "colour",
+                "intensity",
+                "orbit",
+                "keys",
+                "ambient",
+                "background",
+                "shadows",
+                "extra",
             ],
         ) {
             None => (vec![default_source()], 0.0, Vec3::ZERO, true),
@@ -713,8 +750,15 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
                 let bg = colour(&mut errs, t.span(), "light.background", l.background);
                 let mut lights = Vec::new();
                 lights.extend(light_source(
-                    &mut errs, t.span(), "light", l.direction, l.position, l.colour,
-                    l.intensity, l.orbit, l.keys,
+                    &mut errs,
+                    t.span(),
+                    "light",
+                    l.direction,
+                    l.position,
+                    l.colour,
+                    l.intensity,
+                    l.orbit,
+                    l.keys,
                 ));
                 if l.extra.len() + 1 > crate::relight::MAX_LIGHTS {
                     errs.at(
@@ -1573,6 +1617,79 @@ amplitude = 0.1
         assert!((c.eye.z - 7.0).abs() < 1e-5 && (c.fov_deg - 30.0).abs() < 1e-4);
         let both = GOOD.replace("[camera]", "[camera]\norbit = { radius = 1, period = 1 }");
         assert!(parse(Path::new("s.toml"), Path::new("."), &both).is_err());
+    }
+
+    #[test]
+    fn lights_orbit_key_and_add_up_and_bad_ones_are_named() {
+        let text = GOOD.to_string()
+            + r#"
+[light]
+direction = [1, 0, 0]
+orbit = { period = 4 }
+colour = [1, 0, 0]
+intensity = 2
+
+[[light.extra]]
+keys = [{ time = 0, position = [0, 3, 0] }, { time = 2, position = [4, 3, 0] }]
+"#;
+        let s = parse(Path::new("s.toml"), Path::new("."), &text).unwrap();
+        assert_eq!(s.lights.len(), 2);
+        let key = |t: f32| match s.lights_at(t)[0] {
+            crate::trace::Light::Distant { to_light, colour } => (to_light, colour),
+            _ => panic!("a distant key light"),
+        };
+        // A quarter turn about +y in a quarter period: +x → −z.
+        assert!((key(1.0).0 - Vec3::NEG_Z).length() < 1e-5, "{}", key(1.0).0);
+        assert!((key(4.0).0 - Vec3::X).length() < 1e-5);
+        assert_eq!(key(0.0).1, Vec3::new(2.0, 0.0, 0.0));
+        match s.lights_at(1.0)[1] {
+            crate::trace::Light::Point { position, .. } => {
+                assert!((position - Vec3::new(2.0, 3.0, 0.0)).length() < 1e-6)
+            }
+            _ => panic!("a point light"),
+        }
+        for (bad, key) in [
+            (
+                "direction = [1, 0, 0]\nposition = [0, 1, 0]",
+                "light.position",
+            ),
+            ("direction = [0, 0, 0]", "light.direction"),
+            ("intensity = -1", "light.intensity"),
+            ("orbit = { period = 0 }", "light.orbit.period"),
+            (
+                "keys = [{ time = 0, direction = [1, 0, 0] }, { time = 1 }]",
+                "light.keys[1]",
+            ),
+            (
+                "[[light.extra]]\ncolour = [2, 0, 0]",
+                "light.extra[0].colour",
+            ),
+        ] {
+            let text = GOOD.to_string() + "\n[light]\n" + bad + "\n";
+            let e = parse(Path::new("s.toml"), Path::new("."), &text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
+        let nine = GOOD.to_string()
+            + "\n[light]\n"
+            + &"[[light.extra]]\ndirection = [0, 1, 0]\n".repeat(8);
+        let e = parse(Path::new("s.toml"), Path::new("."), &nine)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("light.extra") && e.contains("at most 8"), "{e}");
+        // A relightable field names a set size that exists.
+        let e = parse(
+            Path::new("s.toml"),
+            Path::new("."),
+            &GOOD.replace("res = \"16x8x4x4\"", "res = \"16x8x4x4\"\nlights = 7"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("field.edge.lights") && e.contains("6, 18"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -150,7 +150,9 @@ pub fn prepare<'s>(
         };
         match crate::relight::light_set(&lf).map_err(named_file)? {
             Some(set) => {
-                lf.slabs.iter().for_each(|s| s.prepare());
+                if crate::relight::LINEAR_COPIES {
+                    lf.slabs.iter().for_each(|s| s.prepare())
+                };
                 sets.insert(name.clone(), set);
             }
             None => lf.slabs[0].prepare(),
@@ -198,7 +200,7 @@ pub fn prepare<'s>(
 
 impl Prepared<'_> {
     /// The relightable slabs of field `name`, if it is one.
-    fn relit(&self, name: &str) -> Option<crate::relight::Relit<'_>> {
+    pub fn relit(&self, name: &str) -> Option<crate::relight::Relit<'_>> {
         let set = self.sets.get(name)?;
         let slabs = &self.fields[name].slabs;
         Some(crate::relight::Relit {

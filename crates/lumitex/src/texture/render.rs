@@ -27,8 +27,8 @@ use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::{Camera, Filter, Ray, Slab};
 use crate::relight::{Mix, Relit};
-use crate::trace::Light;
 use crate::surface::{raster, Classified, Shell, Surface, SurfacePoint};
+use crate::trace::Light;
 
 /// Silhouette grafting set-up (thesis 4.4).
 pub struct Graft<'a> {
@@ -451,24 +451,34 @@ impl TextureRender<'_> {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
                     Lookup::Texel { r, base, light } => {
-                        let read = |slab: &Slab| {
-                            seams::filtered(slab, r, self.seam_width, wrap, uv_per_st, self.filter)
-                        };
                         let fur = match (light, &self.relit) {
-                            (Some(lp), Some(rl)) => self
-                                .mix(rl, lp)
-                                .combine(|i| read(&rl.lit[i]), || read(rl.ambient)),
-                            _ => read(self.slab),
+                            (Some(lp), Some(rl)) => crate::relight::clamp(seams::filtered(
+                                &self.mix(rl, lp).slabs(rl),
+                                r,
+                                self.seam_width,
+                                wrap,
+                                uv_per_st,
+                                self.filter,
+                            )),
+                            _ => seams::filtered(
+                                self.slab,
+                                r,
+                                self.seam_width,
+                                wrap,
+                                uv_per_st,
+                                self.filter,
+                            ),
                         };
                         fur + base.extend(1.0) * (1.0 - fur.w)
                     }
                     Lookup::Edge { r, back, light } => {
                         let read = |slab: &Slab| slab.sample(r.u, r.v, r.s, r.t, self.filter);
                         let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
-                            (Some(lp), Some(rl)) => Some(
+                            (Some(lp), Some(rl)) => Some(crate::relight::clamp(
                                 self.mix(rl, lp)
-                                    .combine(|i| read(&rl.lit[i]), || read(rl.ambient)),
-                            ),
+                                    .slabs(rl)
+                                    .sample(r.u, r.v, r.s, r.t, self.filter),
+                            )),
                             _ => match (back, graft) {
                                 (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
                                 (_, Some(g)) => Some(read(g.front)),
@@ -542,7 +552,12 @@ impl TextureRender<'_> {
     /// over the lights whose bit is set in `lit`.
     fn base_light(&self, p: Vec3, n: Vec3, lit: u8) -> Vec3 {
         let mut c = Vec3::splat(self.ambient);
-        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+        for (j, l) in self
+            .lights
+            .iter()
+            .take(crate::relight::MAX_LIGHTS)
+            .enumerate()
+        {
             if lit & (1 << j) != 0 {
                 let (d, _, colour) = l.towards(p);
                 c += colour * ((1.0 - self.ambient) * n.dot(d).max(0.0));
@@ -557,11 +572,17 @@ impl TextureRender<'_> {
     fn unshadowed(&self, p: Vec3, n: Vec3) -> u8 {
         let mut lit = 0u8;
         let eps = 2e-3 * self.surface.radius.max(1e-3) * self.placement.scale;
-        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+        for (j, l) in self
+            .lights
+            .iter()
+            .take(crate::relight::MAX_LIGHTS)
+            .enumerate()
+        {
             let (d, dist, _) = l.towards(p);
             let blocked = self.shadows && n.dot(d) > 0.0 && {
                 let r = self.placement.ray_to_object(&Ray::new(p + n * eps, d));
-                self.surface.occluded(&r, 0.5 * eps / self.placement.scale, dist)
+                self.surface
+                    .occluded(&r, 0.5 * eps / self.placement.scale, dist)
             };
             if !blocked {
                 lit |= 1 << j;
@@ -574,7 +595,12 @@ impl TextureRender<'_> {
     #[inline]
     fn mix(&self, rl: &Relit, lp: &LightPx) -> Mix {
         let mut mix = Mix::default();
-        for (j, l) in self.lights.iter().take(crate::relight::MAX_LIGHTS).enumerate() {
+        for (j, l) in self
+            .lights
+            .iter()
+            .take(crate::relight::MAX_LIGHTS)
+            .enumerate()
+        {
             if lp.lit & (1 << j) != 0 {
                 let (d, _, colour) = l.towards(lp.p);
                 mix.add(&rl.set.weights(lp.to_field * d), colour);

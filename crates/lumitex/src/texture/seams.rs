@@ -17,7 +17,37 @@
 use glam::{Vec2, Vec4};
 
 use super::tile::TexelRay;
-use crate::lightfield::{Filter, Slab};
+use crate::lightfield::sample::MixedSlabs;
+use crate::lightfield::{Counts, Filter, Slab};
+
+/// What a light texture is read from: one slab, or a relit blend of a relightable field's
+/// slabs ([`MixedSlabs`]).
+pub trait Source {
+    fn counts(&self) -> Counts;
+    fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4;
+}
+
+impl Source for Slab {
+    #[inline]
+    fn counts(&self) -> Counts {
+        Slab::counts(self)
+    }
+    #[inline]
+    fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+        Slab::sample(self, u, v, s, t, filter)
+    }
+}
+
+impl Source for MixedSlabs<'_> {
+    #[inline]
+    fn counts(&self) -> Counts {
+        MixedSlabs::counts(self)
+    }
+    #[inline]
+    fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+        MixedSlabs::sample(self, u, v, s, t, filter)
+    }
+}
 
 /// Within half a sample of a tile edge: (the other side's UV coordinate, the ST shift in
 /// patches, its weight).
@@ -37,8 +67,8 @@ fn border(x: f32, n: u32) -> Option<(f32, f32, f32)> {
 /// the neighbouring tile's first (or last) samples, whose ST coordinates are one patch
 /// (`uv_per_st` in normalised ST units) further along the same view.
 #[inline]
-pub fn wrapped(
-    slab: &Slab,
+pub fn wrapped<S: Source + ?Sized>(
+    slab: &S,
     u: f32,
     v: f32,
     s: f32,
@@ -73,8 +103,8 @@ pub fn wrapped(
 
 /// One texel of a light texture: wrapped at tile edges when `wrap` (periodic patches),
 /// and blended with its complement across the seam within `width` of a tile edge.
-pub fn filtered(
-    slab: &Slab,
+pub fn filtered<S: Source + ?Sized>(
+    slab: &S,
     r: &TexelRay,
     width: f32,
     wrap: bool,
