@@ -238,42 +238,72 @@ impl<'a> MixedSlabs<'a> {
                 filter,
             ),
             None => {
-                // The 8-bit samples through the sRGB table (exact), mixed per tap.
+                // The 8-bit samples through the sRGB table (exact), mixed per tap, with
+                // the loop over slabs unrolled for the common counts (one light: three).
+                // Measured on the relit teapot at 500²: look-up pass 42–52 ms against
+                // 56–58 ms summing per slab after reconstruction.
                 let mut raw: [&[[u8; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
                 for (r, sl) in raw.iter_mut().zip(slabs) {
                     *r = sl.map_or(&[][..], |sl| sl.samples());
                 }
-                reconstruct(
-                    &MixSrgb8(&raw[..self.n], &self.coef[..self.n], decode_lut()),
-                    first.counts(),
-                    u,
-                    v,
-                    s,
-                    t,
-                    filter,
-                )
+                let c = first.counts();
+                macro_rules! mixed {
+                    ($n:literal) => {
+                        reconstruct(
+                            &MixSrgb8::<$n>(
+                                std::array::from_fn(|k| raw[k]),
+                                std::array::from_fn(|k| self.coef[k]),
+                                decode_lut(),
+                            ),
+                            c,
+                            u,
+                            v,
+                            s,
+                            t,
+                            filter,
+                        )
+                    };
+                }
+                match self.n {
+                    1 => mixed!(1),
+                    2 => mixed!(2),
+                    3 => mixed!(3),
+                    4 => mixed!(4),
+                    _ => {
+                        let mut rgb = Vec3::ZERO;
+                        let mut alpha = 0.0;
+                        for (k, sl) in slabs.iter().enumerate() {
+                            let x = sl.map_or(Vec4::ZERO, |sl| sl.sample(u, v, s, t, filter));
+                            rgb += x.truncate() * self.coef[k];
+                            if k == 0 {
+                                alpha = x.w;
+                            }
+                        }
+                        rgb.extend(alpha)
+                    }
+                }
             }
         }
     }
 }
 
-struct MixSrgb8<'a, 'b>(&'b [&'a [[u8; 4]]], &'b [Vec3], &'a [f32; 256]);
+struct MixSrgb8<'a, const N: usize>([&'a [[u8; 4]]; N], [Vec3; N], &'a [f32; 256]);
 
-impl Taps for MixSrgb8<'_, '_> {
+impl<const N: usize> Taps for MixSrgb8<'_, N> {
     const SCALE: f32 = 1.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
         let lut = self.2;
         let alpha = self.0[0][idx][3] as f32 * (1.0 / 255.0);
         let mut rgb = Vec3::ZERO;
-        for (raw, c) in self.0.iter().zip(self.1) {
-            let p = raw[idx];
+        for k in 0..N {
+            let p = self.0[k][idx];
             let a = p[3] as f32 * (1.0 / 255.0);
             rgb += Vec3::new(
                 lut[p[0] as usize] * a,
                 lut[p[1] as usize] * a,
                 lut[p[2] as usize] * a,
-            ) * *c;
+            ) * self.1[k];
         }
         rgb.extend(alpha)
     }

@@ -157,9 +157,41 @@ pub struct EdgeRay {
     /// How many edge strips deep the ray's chord through the shell is (≥ 1): the edge
     /// field's opacity α becomes 1 − (1 − α)^thickness (see [`EdgeRay::opacity`]).
     pub thickness: f32,
-    /// World vectors into the edge field's frame (x along the contour, y into the fur,
-    /// z the outward normal): where a relightable edge field reads the light.
-    pub frame: glam::Mat3,
+}
+
+/// The edge field's frame at a silhouette hit seen along unit `w`: x along the silhouette
+/// contour, oriented so M_u grows along it, y into the fur (away from the eye), z the
+/// outward normal; and dM_u/dx.
+fn edge_axes(w: Vec3, h: &SilhouetteHit, mu: MuMode) -> (Vec3, Vec3, Vec3, f32) {
+    let z = h.n;
+    let mut x = z.cross(w).normalize_or(z.any_orthonormal_vector());
+    // dO along x: least squares in the tangent plane, then dM_u/dx.
+    let g = Mat2::from_cols(
+        Vec2::new(h.dpdu.dot(h.dpdu), h.dpdu.dot(h.dpdv)),
+        Vec2::new(h.dpdu.dot(h.dpdv), h.dpdv.dot(h.dpdv)),
+    );
+    let do_dx = if g.determinant().abs() > 1e-20 {
+        g.inverse() * Vec2::new(h.dpdu.dot(x), h.dpdv.dot(x))
+    } else {
+        Vec2::ZERO
+    };
+    let mut dmu = mu.gradient().dot(do_dx);
+    if dmu < 0.0 {
+        x = -x;
+        dmu = -dmu;
+    }
+    let mut y = z.cross(x);
+    if y.dot(w) < 0.0 {
+        y = -y;
+    }
+    (x, y, z, dmu)
+}
+
+/// The matrix taking world vectors into the edge field's frame ([`edge_axes`]) for a
+/// silhouette ray along `w`: where a relightable edge field reads the light.
+pub fn edge_frame(w: Vec3, h: &SilhouetteHit, mu: MuMode) -> glam::Mat3 {
+    let (x, y, z, _) = edge_axes(w.normalize_or_zero(), h, mu);
+    glam::Mat3::from_cols(x, y, z).transpose()
 }
 
 /// Depth of the strip of hairs an edge light field shows (lumitex's `fur-edge` default,
@@ -251,31 +283,10 @@ impl EdgeTexture {
         shift: Vec3,
     ) -> EdgeRay {
         let w = w.normalize_or_zero();
-        let z = h.n;
-        // x along the silhouette contour, oriented so M_u grows along it.
-        let mut x = z.cross(w).normalize_or(z.any_orthonormal_vector());
-        // dO along x: least squares in the tangent plane, then dM_u/dx.
-        let g = Mat2::from_cols(
-            Vec2::new(h.dpdu.dot(h.dpdu), h.dpdu.dot(h.dpdv)),
-            Vec2::new(h.dpdu.dot(h.dpdv), h.dpdv.dot(h.dpdv)),
-        );
-        let do_dx = if g.determinant().abs() > 1e-20 {
-            g.inverse() * Vec2::new(h.dpdu.dot(x), h.dpdv.dot(x))
-        } else {
-            Vec2::ZERO
-        };
-        let mut dmu = mu.gradient().dot(do_dx);
-        if dmu < 0.0 {
-            x = -x;
-            dmu = -dmu;
-        }
+        let (x, y, z, dmu) = edge_axes(w, h, mu);
         // World length of one edge field unit along x (and into the fur), and along z.
         let lx = (1.0 / dmu.max(1e-6)).min(h.depth * 50.0) * h.scale.max(1e-3);
         let lz = h.depth / self.top;
-        let mut y = z.cross(x);
-        if y.dot(w) < 0.0 {
-            y = -y;
-        }
         let we = Vec3::new(w.dot(x) / lx, w.dot(y).max(1e-6) / lx, w.dot(z) / lz);
         let m_u = mu.mu(h.o);
         let visible = (mv == MvMode::Visible).then(|| self.visible_height(h, lx));
@@ -308,7 +319,6 @@ impl EdgeTexture {
             s: st.x,
             t: st.y,
             thickness,
-            frame: glam::Mat3::from_cols(x, y, z).transpose(),
         }
     }
 }
@@ -526,7 +536,6 @@ mod tests {
             s: 0.0,
             t: 0.0,
             thickness,
-            frame: glam::Mat3::IDENTITY,
         };
         let e = glam::Vec4::new(0.2, 0.1, 0.05, 0.5);
         assert_eq!(r(1.0).opacity(e), e);

@@ -242,19 +242,12 @@ enum Traced {
 enum Lookup {
     Background,
     Plain(Vec3),
-    Texel {
-        r: TexelRay,
-        base: Vec3,
-        light: Option<LightPx>,
-    },
-    Edge {
-        r: EdgeRay,
-        back: bool,
-        light: Option<LightPx>,
-    },
+    Texel { r: TexelRay, base: Vec3 },
+    Edge { r: EdgeRay, back: bool },
 }
 
-/// What pass 3 needs to relight a pixel: world → field frame, the point (for point
+/// What pass 3 needs to relight a pixel (kept beside the look-ups, only for relit
+/// renders, so a baked frame's per-pixel state stays small): world → field frame, the point (for point
 /// lights' direction and fall-off) and which lights reach it (bit j: light j unshadowed).
 #[derive(Clone, Copy, Debug)]
 struct LightPx {
@@ -352,16 +345,20 @@ impl TextureRender<'_> {
         let mut lookups = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().1));
         lookups.clear();
         let key = self.key_light();
-        lookups.par_extend(traced.par_iter().enumerate().map(|(i, tr)| {
+        let relit_any = !self.untextured
+            && !self.show_classes
+            && (self.relit.is_some() || graft.is_some_and(|g| g.relit.is_some()));
+        let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
             let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
             match tr {
-                Traced::Background => Lookup::Background,
+                Traced::Background => (Lookup::Background, None),
                 Traced::Regular(sp, sigma) => {
                     let sigma = *sigma;
                     if self.show_classes {
                         let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
-                        return Lookup::Plain(
-                            Vec3::splat(0.1 + 0.45 * sp.n.dot(key).max(0.0)) * tint,
+                        return (
+                            Lookup::Plain(Vec3::splat(0.1 + 0.45 * sp.n.dot(key).max(0.0)) * tint),
+                            None,
                         );
                     }
                     let relit = self.relit.is_some() && !self.untextured;
@@ -372,7 +369,7 @@ impl TextureRender<'_> {
                     };
                     let base = self.base * self.base_light(sp.p, sp.n, lit);
                     if self.untextured {
-                        return Lookup::Plain(base);
+                        return (Lookup::Plain(base), None);
                     }
                     let g = sp.o * tiles;
                     let mut d = dir;
@@ -384,7 +381,7 @@ impl TextureRender<'_> {
                     }
                     let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
                     else {
-                        return Lookup::Plain(base);
+                        return (Lookup::Plain(base), None);
                     };
                     if let Some(gr) = &grid {
                         let ds = gr.at(g.x, g.y);
@@ -400,15 +397,16 @@ impl TextureRender<'_> {
                             p: sp.p,
                             lit,
                         });
-                    Lookup::Texel { r, base, light }
+                    (Lookup::Texel { r, base }, light)
                 }
                 Traced::Silhouette(sh) => {
                     let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
-                        return Lookup::Background;
+                        return (Lookup::Background, None);
                     };
                     if self.show_classes {
-                        return Lookup::Plain(
-                            Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
+                        return (
+                            Lookup::Plain(Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale)),
+                            None,
                         );
                     }
                     let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
@@ -428,15 +426,25 @@ impl TextureRender<'_> {
                     let light = gr.relit.is_some().then(|| {
                         let mid = (sh.p + sh.q) * 0.5;
                         LightPx {
-                            to_field: r.frame,
+                            to_field: super::edge::edge_frame(dir, sh, gr.mu),
                             p: mid,
                             lit: self.unshadowed(mid, sh.n),
                         }
                     });
-                    Lookup::Edge { r, back, light }
+                    (Lookup::Edge { r, back }, light)
                 }
             }
-        }));
+        };
+        let mut relight_px: Vec<Option<LightPx>> = Vec::new();
+        if relit_any {
+            traced
+                .par_iter()
+                .enumerate()
+                .map(transform)
+                .unzip_into_vecs(&mut lookups, &mut relight_px);
+        } else {
+            lookups.par_extend(traced.par_iter().enumerate().map(|x| transform(x).0));
+        }
         let t2 = Instant::now();
 
         // Pass 3: look-up and composite.
@@ -446,11 +454,13 @@ impl TextureRender<'_> {
             .pixels_mut()
             .par_iter_mut()
             .zip(lookups.par_iter())
-            .for_each(|(px, l)| {
+            .enumerate()
+            .for_each(|(i, (px, l))| {
+                let light = relight_px.get(i).and_then(|x| x.as_ref());
                 *px = match l {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
-                    Lookup::Texel { r, base, light } => {
+                    Lookup::Texel { r, base } => {
                         let fur = match (light, &self.relit) {
                             (Some(lp), Some(rl)) => crate::relight::clamp(seams::filtered(
                                 &self.mix(rl, lp).slabs(rl),
@@ -471,7 +481,7 @@ impl TextureRender<'_> {
                         };
                         fur + base.extend(1.0) * (1.0 - fur.w)
                     }
-                    Lookup::Edge { r, back, light } => {
+                    Lookup::Edge { r, back } => {
                         let read = |slab: &Slab| slab.sample(r.u, r.v, r.s, r.t, self.filter);
                         let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
                             (Some(lp), Some(rl)) => Some(crate::relight::clamp(
