@@ -239,7 +239,8 @@ impl<'a> MixedSlabs<'a> {
             ),
             None => {
                 // The 8-bit samples through the sRGB table (exact), mixed per tap, with
-                // the loop over slabs unrolled for the common counts (one light: three).
+                // the loop over slabs unrolled for up to seven slabs (one light: three; two
+                // lights and the ambient: seven).
                 // Measured on the relit teapot at 500²: look-up pass 42–52 ms against
                 // 56–58 ms summing per slab after reconstruction.
                 let mut raw: [&[[u8; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
@@ -269,6 +270,9 @@ impl<'a> MixedSlabs<'a> {
                     2 => mixed!(2),
                     3 => mixed!(3),
                     4 => mixed!(4),
+                    5 => mixed!(5),
+                    6 => mixed!(6),
+                    7 => mixed!(7),
                     _ => {
                         let mut rgb = Vec3::ZERO;
                         let mut alpha = 0.0;
