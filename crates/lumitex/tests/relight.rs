@@ -404,3 +404,56 @@ fn a_side_lit_furry_sphere_has_a_terminator_and_is_closer_to_its_reference() {
         assert!(pr > pb + 0.1, "{dir}: relit {pr:.2} dB, baked {pb:.2} dB");
     }
 }
+
+#[test]
+fn viewing_a_relightable_field_under_a_captured_light_shows_that_capture() {
+    let d = tempfile::tempdir().unwrap();
+    let lf = author(&fur_request(6), None).unwrap();
+    let set = light_set(&lf).unwrap().unwrap();
+    let relit = d.path().join("relit.lfz");
+    lumitex::lightfield::save(&relit, &lf).unwrap();
+    let camera = Camera {
+        eye: Vec3::new(0.5, -0.2, 1.6),
+        look_at: Vec3::new(0.5, 0.5, 0.0),
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 48,
+        height: 48,
+    };
+    let view = |input: &Path, light: Option<Vec3>, out: &str| {
+        let output = d.path().join(out);
+        lumitex::app::view(&lumitex::app::ViewRequest {
+            input: input.to_path_buf(),
+            camera,
+            filter: Filter::Quadrilinear,
+            background: None,
+            light,
+            output: output.clone(),
+        })
+        .unwrap();
+        std::fs::read(output).unwrap()
+    };
+    for i in [0usize, 1, 4] {
+        let one = d.path().join(format!("capture{i}.lfz"));
+        lumitex::lightfield::save(&one, &LightField::new(vec![lf.slabs[1 + i].clone()])).unwrap();
+        let a = view(&relit, Some(set.direction(i)), "a.png");
+        assert_eq!(a, view(&one, None, "b.png"), "light at capture {i}");
+    }
+    // Light from the other side changes the view; a field lit once refuses --light.
+    let left = view(&relit, Some(Vec3::new(-1.0, 0.0, 0.4)), "l.png");
+    let right = view(&relit, Some(Vec3::new(1.0, 0.0, 0.4)), "r.png");
+    assert_ne!(left, right);
+    let once = d.path().join("once.lfz");
+    lumitex::lightfield::save(&once, &LightField::new(vec![lf.slabs[1].clone()])).unwrap();
+    let e = lumitex::app::view(&lumitex::app::ViewRequest {
+        input: once.clone(),
+        camera,
+        filter: Filter::Quadrilinear,
+        background: None,
+        light: Some(Vec3::X),
+        output: d.path().join("x.png"),
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("once.lfz") && e.contains("relightable"), "{e}");
+}
