@@ -303,14 +303,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     let slab = &lf.slabs[0];
     let set = crate::relight::light_set(&lf)
         .map_err(|e| Error::format(&req.input, "relight", e.to_string()))?;
-    match &set {
-        Some(_) => {
-            if crate::relight::LINEAR_COPIES {
-                lf.slabs.iter().for_each(|s| s.prepare())
-            }
-        }
-        None => slab.prepare(),
-    }
+    crate::relight::prepare(&lf, set.is_some());
     let texture = LightTexture::new(slab, req.tiles)
         .map_err(|e| Error::format(&req.input, "slab 0", e.to_string()))?;
     let mut edges = Vec::new();
@@ -322,14 +315,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
                     .map_err(|err| Error::format(path, "slab 0", err.to_string()))?;
                 let set = crate::relight::light_set(&e)
                     .map_err(|err| Error::format(path, "relight", err.to_string()))?;
-                match &set {
-                    Some(_) => {
-                        if crate::relight::LINEAR_COPIES {
-                            e.slabs.iter().for_each(|s| s.prepare())
-                        }
-                    }
-                    None => e.slabs[0].prepare(),
-                }
+                crate::relight::prepare(&e, set.is_some());
                 edges.push((e, set));
             }
             Some(surface.shell(s.shell, s.scale)?)

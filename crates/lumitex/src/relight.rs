@@ -446,12 +446,19 @@ fn symmetric_eigenvalues(mut a: Vec<f64>, k: usize) -> Vec<f64> {
     (0..k).map(|i| a[i * k + i]).collect()
 }
 
-/// Relightable fields are read from their 8-bit samples: no 16-bit linear copies
-/// ([`crate::lightfield::Slab::prepare`]) are built for them. A relit look-up reads three
-/// or more captures, so it is bound by memory traffic, and the copies (twice the bytes of
-/// every slab) made the furry teapot's relit look-up pass slower (44.5 against 27.5 ms at
-/// 500², `lumitex bench --relight`) as well as the field three times as large.
-pub const LINEAR_COPIES: bool = false;
+/// Readies a light field's slabs for rendering: a field lit once gets the 16-bit linear
+/// copy of its slab 0 ([`crate::lightfield::Slab::prepare`]); a relightable one is read
+/// from its 8-bit samples, with no copies — a relit look-up reads three or more captures,
+/// so it is bound by memory traffic, and the copies (twice the bytes of every slab) made
+/// the furry teapot's relit look-up pass slower (44.5 against 27.5 ms at 500²,
+/// `lumitex bench --relight`) as well as the field three times as large.
+pub fn prepare(lf: &LightField, relightable: bool) {
+    if !relightable {
+        if let Some(s) = lf.slabs.first() {
+            s.prepare();
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -148,14 +148,10 @@ pub fn prepare<'s>(
             FieldSource::File(p) => Error::format(p, format!("field '{name}'"), e.to_string()),
             FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
         };
-        match crate::relight::light_set(&lf).map_err(named_file)? {
-            Some(set) => {
-                if crate::relight::LINEAR_COPIES {
-                    lf.slabs.iter().for_each(|s| s.prepare())
-                };
-                sets.insert(name.clone(), set);
-            }
-            None => lf.slabs[0].prepare(),
+        let set = crate::relight::light_set(&lf).map_err(named_file)?;
+        crate::relight::prepare(&lf, set.is_some());
+        if let Some(set) = set {
+            sets.insert(name.clone(), set);
         }
         fields.insert(name.clone(), lf);
     }
