@@ -457,3 +457,58 @@ fn viewing_a_relightable_field_under_a_captured_light_shows_that_capture() {
     .to_string();
     assert!(e.contains("once.lfz") && e.contains("relightable"), "{e}");
 }
+
+#[test]
+fn a_relightable_back_lit_edge_field_is_refused_by_name() {
+    let text = r#"
+[output]
+size = [32, 32]
+frames = "0..1"
+formats = ["png"]
+[camera]
+eye = [0, 0, 4]
+look_at = [0, 0, 0]
+[field.fur]
+patch = "fur"
+res = "8x8x2x2"
+spp = 1
+[field.e]
+patch = "fur-edge"
+res = "8x4x2x2"
+spp = 1
+[field.eb]
+patch = "fur-edge"
+res = "8x4x2x2"
+spp = 1
+lights = 6
+[[object]]
+surface = "sphere"
+texture = "fur"
+silhouette = { shell = 0.1, edge = "e", edge_back = "eb" }
+"#;
+    let d = tempfile::tempdir().unwrap();
+    let scene = lumitex::scene::parse(Path::new("test.toml"), d.path(), text).unwrap();
+    let opts = RenderOptions {
+        output: Some(d.path().join("out")),
+        ..Default::default()
+    };
+    let e = prepare(&scene, &opts, &mut |_| {})
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("'eb'") && e.contains("edge_back"), "{e}");
+    // As `edge` it renders, lit by the scene's light.
+    let ok = text
+        .replace("edge = \"e\", edge_back = \"eb\"", "edge = \"eb\"")
+        .replace(
+            "[field.e]\npatch = \"fur-edge\"\nres = \"8x4x2x2\"\nspp = 1\n",
+            "",
+        );
+    let scene = lumitex::scene::parse(Path::new("test.toml"), d.path(), &ok).unwrap();
+    let f = prepare(&scene, &opts, &mut |_| {})
+        .unwrap()
+        .render_frame(0)
+        .unwrap()
+        .0;
+    assert!(f.pixels().iter().any(|c| c.w > 0.0));
+}

@@ -177,6 +177,15 @@ pub fn prepare<'s>(
                 crate::texture::EdgeTexture::new(&fields[e].slabs[0])
                     .map_err(|err| named(e, err))?;
             }
+            if let Some(b) = g.edge_back.as_ref().filter(|b| sets.contains_key(*b)) {
+                return Err(named(
+                    b,
+                    Error::param(
+                        "edge_back",
+                        "a relightable edge field is lit from every side: give it as `edge` and leave `edge_back` out",
+                    ),
+                ));
+            }
         }
         surfaces.push(s);
         shells.push(sh);
