@@ -375,19 +375,35 @@ struct LightKey {
     position: Option<[f32; 3]>,
 }
 
+impl LightSpec {
+    /// The key light's own keys (the rest of `[light]` is scene-wide).
+    fn source(&mut self) -> SourceSpec {
+        SourceSpec {
+            direction: self.direction.take(),
+            position: self.position.take(),
+            colour: self.colour.take(),
+            intensity: self.intensity.take(),
+            orbit: self.orbit.take(),
+            keys: self.keys.take(),
+        }
+    }
+}
+
 /// A light's keys, checked; errors are reported under `what` (e.g. `light.extra[0]`).
-#[allow(clippy::too_many_arguments)]
 fn light_source(
     errs: &mut Errors,
     span: std::ops::Range<usize>,
     what: &str,
-    direction: Option<[f32; 3]>,
-    position: Option<[f32; 3]>,
-    colour_in: Option<[f32; 3]>,
-    intensity: Option<f32>,
-    orbit: Option<LightOrbit>,
-    keys: Option<Vec<LightKey>>,
+    spec: SourceSpec,
 ) -> Option<SceneLight> {
+    let SourceSpec {
+        direction,
+        position,
+        colour: colour_in,
+        intensity,
+        orbit,
+        keys,
+    } = spec;
     let n0 = errs.list.len();
     let nonzero = |v: [f32; 3]| finite3(v) && Vec3::from(v).length() > 0.0;
     let at = match (direction, position, keys) {
@@ -739,7 +755,7 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             ],
         ) {
             None => (vec![default_source()], 0.0, Vec3::ZERO, true),
-            Some(l) => {
+            Some(mut l) => {
                 if !(0.0..=1.0).contains(&l.ambient) {
                     errs.at(
                         t.span(),
@@ -749,17 +765,8 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
                 }
                 let bg = colour(&mut errs, t.span(), "light.background", l.background);
                 let mut lights = Vec::new();
-                lights.extend(light_source(
-                    &mut errs,
-                    t.span(),
-                    "light",
-                    l.direction,
-                    l.position,
-                    l.colour,
-                    l.intensity,
-                    l.orbit,
-                    l.keys,
-                ));
+                let key = l.source();
+                lights.extend(light_source(&mut errs, t.span(), "light", key));
                 if l.extra.len() + 1 > crate::relight::MAX_LIGHTS {
                     errs.at(
                         t.span(),
@@ -773,17 +780,8 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
                     );
                 }
                 for (i, x) in l.extra.into_iter().enumerate() {
-                    lights.extend(light_source(
-                        &mut errs,
-                        t.span(),
-                        &format!("light.extra[{i}]"),
-                        x.direction,
-                        x.position,
-                        x.colour,
-                        x.intensity,
-                        x.orbit,
-                        x.keys,
-                    ));
+                    let what = format!("light.extra[{i}]");
+                    lights.extend(light_source(&mut errs, t.span(), &what, x));
                 }
                 if lights.is_empty() {
                     lights.push(default_source());

@@ -282,14 +282,14 @@ impl Scene {
         out.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     }
 
-    /// Radiance along a ray as linear premultiplied RGBA: surfaces are shaded and
-    /// composited front to back, C += T·α·colour, T *= 1 − α, until T is negligible or
-    /// `max_layers` surfaces (each primitive counted once); alpha = 1 − T.
-    pub fn radiance(&self, ray: &Ray) -> Vec4 {
+    /// Front-to-back compositing along a ray: every surface met (each primitive once,
+    /// nearest first, at most `max_layers`) with its opacity α > 0 is handed to `layer`
+    /// with its weight T·α, then T *= 1 − α, until T is negligible. Returns the final T
+    /// (alpha = 1 − T). The one loop under [`Scene::radiance`] and
+    /// [`Scene::radiance_relit`].
+    fn composite(&self, ray: &Ray, mut layer: impl FnMut(&Layer, f32)) -> f32 {
         let mut tr = 1.0f32;
-        let mut colour = Vec3::ZERO;
         let v = -ray.dir.normalize_or_zero();
-        let mut lit = [(Vec3::ZERO, Vec3::ZERO); MAX_LIGHTS];
         let mut hits = Vec::with_capacity(32);
         self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
         for &(t, id) in hits.iter().take(self.max_layers as usize) {
@@ -302,43 +302,57 @@ impl Scene {
             }
             let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
             let tangent = h.dpdv.normalize_or(n);
-            let mut n_lit = 0;
-            if !matches!(m.shader, Shader::Constant) {
-                for l in self.lights.iter().take(MAX_LIGHTS) {
-                    let (dir, dist, c) = l.towards(h.p);
-                    let own = matches!(prim.shape, Shape::Cone(_)).then_some(prim.object);
-                    let shadow = if self.shadows {
-                        self.transmittance_skipping(h.p + n * 1e-4, dir, dist, own)
-                    } else {
-                        1.0
-                    };
-                    if shadow > 0.0 {
-                        lit[n_lit] = (dir, c * shadow);
-                        n_lit += 1;
-                    }
-                }
-            }
-            let cs = m.colour_at(h.p, h.uv, prim.object);
-            let c = shade::reflect(
-                &m.shader,
-                cs,
-                m.specular,
-                self.ambient,
-                &shade::ShadingFrame { n, tangent, v },
-                &lit[..n_lit],
-            );
-            colour += c * (tr * a);
+            let l = Layer {
+                prim,
+                m,
+                p: h.p,
+                cs: m.colour_at(h.p, h.uv, prim.object),
+                frame: shade::ShadingFrame { n, tangent, v },
+            };
+            layer(&l, tr * a);
             tr *= 1.0 - a;
             if tr < OPAQUE {
-                tr = 0.0;
-                break;
+                return 0.0;
             }
         }
+        tr
+    }
+
+    /// Light arriving at a layer from `l` after shadowing: (direction, intensity), or
+    /// `None` when none arrives (constant shaders take no light).
+    fn arriving(&self, layer: &Layer, l: &Light) -> Option<(Vec3, Vec3)> {
+        if matches!(layer.m.shader, Shader::Constant) {
+            return None;
+        }
+        let (dir, dist, c) = l.towards(layer.p);
+        let own = matches!(layer.prim.shape, Shape::Cone(_)).then_some(layer.prim.object);
+        let shadow = if self.shadows {
+            self.transmittance_skipping(layer.p + layer.frame.n * 1e-4, dir, dist, own)
+        } else {
+            1.0
+        };
+        (shadow > 0.0).then_some((dir, c * shadow))
+    }
+
+    /// Radiance along a ray as linear premultiplied RGBA: surfaces are shaded and
+    /// composited front to back, C += T·α·colour, T *= 1 − α, until T is negligible or
+    /// `max_layers` surfaces (each primitive counted once); alpha = 1 − T.
+    pub fn radiance(&self, ray: &Ray) -> Vec4 {
+        let mut colour = Vec3::ZERO;
+        let mut lit = [(Vec3::ZERO, Vec3::ZERO); MAX_LIGHTS];
+        let tr = self.composite(ray, |layer, w| {
+            let mut n_lit = 0;
+            for l in self.lights.iter().take(MAX_LIGHTS) {
+                if let Some(x) = self.arriving(layer, l) {
+                    lit[n_lit] = x;
+                    n_lit += 1;
+                }
+            }
+            colour += layer.reflect(self.ambient, &lit[..n_lit]) * w;
+        });
         colour.extend(1.0 - tr)
     }
-}
 
-impl Scene {
     /// Radiance along a ray under each of several key lights at once (relightable capture,
     /// [`crate::relight`]): `out[0]` lit by the ambient light alone, `out[1 + i]` by the
     /// ambient plus `keys[i]` — each exactly what [`Scene::radiance`] gives with that one
@@ -346,59 +360,44 @@ impl Scene {
     /// per light. `self.lights` is not used.
     pub fn radiance_relit(&self, ray: &Ray, keys: &[Light], out: &mut [Vec4]) {
         debug_assert_eq!(out.len(), keys.len() + 1);
-        let mut tr = 1.0f32;
-        let mut colour = vec![Vec3::ZERO; out.len()];
-        let v = -ray.dir.normalize_or_zero();
-        let mut hits = Vec::with_capacity(32);
-        self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
-        for &(t, id) in hits.iter().take(self.max_layers as usize) {
-            let prim = &self.prims[id as usize];
-            let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
-            let m = &self.materials[prim.material as usize];
-            let a = m.opacity_at(h.p, h.uv, prim.object);
-            if a <= 0.0 {
-                continue;
-            }
-            let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
-            let tangent = h.dpdv.normalize_or(n);
-            let frame = shade::ShadingFrame { n, tangent, v };
-            let cs = m.colour_at(h.p, h.uv, prim.object);
-            let unlit = shade::reflect(&m.shader, cs, m.specular, self.ambient, &frame, &[]);
-            colour[0] += unlit * (tr * a);
-            let constant = matches!(m.shader, Shader::Constant);
-            let own = matches!(prim.shape, Shape::Cone(_)).then_some(prim.object);
+        out.fill(Vec4::ZERO);
+        let tr = self.composite(ray, |layer, w| {
+            let unlit = layer.reflect(self.ambient, &[]);
+            out[0] += (unlit * w).extend(0.0);
             for (k, l) in keys.iter().enumerate() {
-                let (dir, dist, c) = l.towards(h.p);
-                let shadow = if constant {
-                    0.0
-                } else if self.shadows {
-                    self.transmittance_skipping(h.p + n * 1e-4, dir, dist, own)
-                } else {
-                    1.0
+                let c = match self.arriving(layer, l) {
+                    Some(x) => layer.reflect(self.ambient, &[x]),
+                    None => unlit,
                 };
-                let lit = if shadow > 0.0 {
-                    shade::reflect(
-                        &m.shader,
-                        cs,
-                        m.specular,
-                        self.ambient,
-                        &frame,
-                        &[(dir, c * shadow)],
-                    )
-                } else {
-                    unlit
-                };
-                colour[k + 1] += lit * (tr * a);
+                out[k + 1] += (c * w).extend(0.0);
             }
-            tr *= 1.0 - a;
-            if tr < OPAQUE {
-                tr = 0.0;
-                break;
-            }
+        });
+        for o in out.iter_mut() {
+            o.w = 1.0 - tr;
         }
-        for (o, c) in out.iter_mut().zip(colour) {
-            *o = c.extend(1.0 - tr);
-        }
+    }
+}
+
+/// A surface met by a camera ray, as [`Scene::composite`] hands it out.
+struct Layer<'a> {
+    prim: &'a Primitive,
+    m: &'a Material,
+    p: Vec3,
+    /// Surface colour there.
+    cs: Vec3,
+    frame: shade::ShadingFrame,
+}
+
+impl Layer<'_> {
+    fn reflect(&self, ambient: Vec3, lights: &[(Vec3, Vec3)]) -> Vec3 {
+        shade::reflect(
+            &self.m.shader,
+            self.cs,
+            self.m.specular,
+            ambient,
+            &self.frame,
+            lights,
+        )
     }
 }
 
