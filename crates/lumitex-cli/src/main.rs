@@ -996,10 +996,13 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         }
         Command::Check { scene } => {
             let sc = lumitex::scene::load(&scene)?;
+            let r = lumitex::scene::render::check(&sc)?;
             println!(
-                "{}: ok — {} light fields, {} objects, {} frames of {}x{} at {} fps -> {}",
+                "{}: ok — {} light fields ({} files read and verified, {} to author), {} objects, {} frames of {}x{} at {} fps -> {}",
                 scene.display(),
                 sc.fields.len(),
+                r.files,
+                r.authored,
                 sc.objects.len(),
                 sc.output.frames.len(),
                 sc.output.width,
@@ -1054,8 +1057,8 @@ fn render_scene(
     let t0 = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     let mut report = |e: Event| match e {
-        Event::Field { name, cached, path } => {
-            let what = if cached { "cached" } else { "authoring" };
+        Event::Field { name, how, path } => {
+            let what = how.verb();
             if bars {
                 let sp = indicatif::ProgressBar::new_spinner();
                 sp.set_message(format!("{what} light field '{name}'"));
@@ -1181,12 +1184,39 @@ fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
 }
 
 fn main() -> ExitCode {
+    // The last line of defence: a panic anywhere (a dependency's included) is reported as
+    // an internal error with exit status 1, not a raw backtrace and status 101. Unwinding
+    // still runs destructors, so temporary output files are removed on the way out.
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!(
+            "lumitex: internal error: {what}{at}; this is a bug in lumitex, please report it with the command that caused it"
+        );
+    }));
     let cli = Cli::parse();
-    match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        lumitex::error::Limits::from_env()?;
+        // Lets the test suite prove the hook above works without a real bug to trigger.
+        if std::env::var_os("LUMITEX_TEST_INTERNAL_PANIC").is_some() {
+            panic!("LUMITEX_TEST_INTERNAL_PANIC is set");
+        }
+        run(cli)
+    }));
+    match result {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
             eprintln!("lumitex: error: {e}");
             ExitCode::from(if e.is_input() { 2 } else { 1 })
         }
+        Err(_) => ExitCode::from(1),
     }
 }

@@ -31,6 +31,7 @@ pub struct ViewRequest {
 /// `lumitex view FILE ... -o OUT.png`. A relightable field is viewed under `light`: its
 /// captures blended as a light texture's are ([`crate::relight`]).
 pub fn view(req: &ViewRequest) -> Result<()> {
+    crate::output::check_extension(&req.output, &["png"])?;
     req.camera.rays()?;
     let lf = lightfield::load(&req.input)?;
     let set = crate::relight::light_set(&lf)
@@ -97,6 +98,7 @@ pub fn export(input: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// `lumitex sheet FILE -o OUT.png`.
 pub fn sheet(input: &Path, slab: usize, max_side: u32, output: &Path) -> Result<(u32, u32)> {
+    crate::output::check_extension(output, &["png"])?;
     let lf = lightfield::load(input)?;
     let s = lf.slabs.get(slab).ok_or_else(|| {
         Error::param(
@@ -108,7 +110,7 @@ pub fn sheet(input: &Path, slab: usize, max_side: u32, output: &Path) -> Result<
             ),
         )
     })?;
-    let (w, h, px) = grid::contact_sheet(s, max_side);
+    let (w, h, px) = grid::contact_sheet(s, max_side)?;
     save_png_rgba8(output, w, h, &px)?;
     Ok((w, h))
 }
@@ -154,6 +156,12 @@ fn check_background(c: Option<Vec3>) -> Result<Option<Vec3>> {
 /// frame / fps seconds), and optionally an animated GIF and APNG of the sequence.
 pub fn animate(req: &AnimateRequest) -> Result<Vec<PathBuf>> {
     req.camera.rays()?;
+    if let Some(g) = &req.gif {
+        crate::output::check_extension(g, &["gif"])?;
+    }
+    if let Some(a) = &req.apng {
+        crate::output::check_extension(a, &["png", "apng"])?;
+    }
     if !(req.fps.is_finite() && req.fps > 0.0 && req.fps <= 1000.0) {
         return Err(Error::param(
             "fps",
@@ -223,6 +231,7 @@ pub struct PlotRequest {
 /// ST grid (Fig 3.9–3.11).
 pub fn warp_plot(req: &PlotRequest) -> Result<()> {
     use crate::animate::plot;
+    crate::output::check_extension(&req.output, &["png"])?;
     if !req.time.is_finite() {
         return Err(Error::param("time", "must be a finite number of seconds"));
     }
@@ -283,6 +292,7 @@ pub struct TextureRequest {
 /// frame's statistics (Table 5).
 pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     use crate::texture::{Graft, LightTexture, Surface, TextureRender};
+    crate::output::check_extension(&req.output, &["png"])?;
     req.camera.rays()?;
     if !req.time.is_finite() {
         return Err(Error::param("time", "must be finite"));

@@ -87,7 +87,7 @@ pub fn run(out: &Path) -> Result<Vec<PathBuf>> {
     lightfield::save(&lfz, &lf)?;
     written.push(lfz.clone());
     let lf = lightfield::load(&lfz)?;
-    let (w, h, px) = grid::contact_sheet(&lf.slabs[0], 1024);
+    let (w, h, px) = grid::contact_sheet(&lf.slabs[0], 1024)?;
     let sheet = out.join("sheet.png");
     save_png_rgba8(&sheet, w, h, &px)?;
     written.push(sheet);

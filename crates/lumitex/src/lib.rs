@@ -19,6 +19,7 @@ pub mod demo;
 pub mod error;
 pub mod frame;
 pub mod frames;
+pub mod input;
 pub mod lightfield;
 pub mod output;
 pub mod reference;

@@ -8,7 +8,97 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::frame::Frame;
 
-/// Writes `path` through `write`, atomically (temp file + rename).
+/// The prefix of lumitex's temporary files: `.lumitex-HOST-PID-XXXXXX.part`.
+const TEMP_PREFIX: &str = ".lumitex-";
+const TEMP_SUFFIX: &str = ".part";
+
+/// This machine's name, reduced to characters safe in a file name.
+fn host() -> &'static str {
+    static HOST: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    HOST.get_or_init(|| {
+        let h = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+        let h: String = h
+            .trim()
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .take(32)
+            .collect();
+        if h.is_empty() {
+            "host".into()
+        } else {
+            h
+        }
+    })
+}
+
+/// Whether process `pid` is running on this machine (Linux `/proc`; elsewhere every
+/// process counts as running, so nothing is removed).
+fn alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        true
+    }
+}
+
+/// Removes the temporary files that interrupted lumitex runs left in `dir`: those named
+/// `.lumitex-HOST-PID-*.part` with this machine's HOST and a PID that is no longer
+/// running (so a concurrent writer's, or another machine's on a shared folder, are kept),
+/// and those of the older pattern `.lumitex-XXXXXX.part` untouched for an hour. Each
+/// folder is swept once per process, the first time lumitex writes into it. Returns the
+/// files removed.
+pub fn remove_stale_temp_files(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return removed;
+    };
+    let ours = format!("{TEMP_PREFIX}{}-", host());
+    for e in rd.flatten() {
+        let name = e.file_name();
+        let Some(name) = name.to_str() else { continue };
+        let Some(stem) = name
+            .strip_prefix(TEMP_PREFIX)
+            .and_then(|n| n.strip_suffix(TEMP_SUFFIX))
+        else {
+            continue;
+        };
+        let stale = if let Some(rest) = name.strip_prefix(&ours) {
+            rest.split('-')
+                .next()
+                .and_then(|p| p.parse::<u32>().ok())
+                .is_some_and(|pid| pid != std::process::id() && !alive(pid))
+        } else {
+            let legacy = stem.len() == 6 && stem.chars().all(|c| c.is_ascii_alphanumeric());
+            legacy
+                && e.metadata()
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .is_some_and(|age| age.as_secs() > 3600)
+        };
+        if stale
+            && e.file_type().is_ok_and(|t| t.is_file())
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            removed.push(e.path());
+        }
+    }
+    removed
+}
+
+/// Sweeps `dir` for stale temporary files the first time this process writes there.
+fn sweep_once(dir: &Path) {
+    static SWEPT: std::sync::Mutex<Vec<std::path::PathBuf>> = std::sync::Mutex::new(Vec::new());
+    let mut swept = SWEPT.lock().unwrap_or_else(|e| e.into_inner());
+    if !swept.iter().any(|d| d == dir) {
+        swept.push(dir.to_path_buf());
+        remove_stale_temp_files(dir);
+    }
+}
+
+/// Writes `path` through `write`, atomically (temp file + rename). The temporary file is
+/// `.lumitex-HOST-PID-XXXXXX.part` beside `path`; one left by an interrupted run is
+/// removed the next time lumitex writes into that folder ([`remove_stale_temp_files`]).
 pub fn write_atomic<F>(path: &Path, write: F) -> Result<()>
 where
     F: FnOnce(&mut dyn Write) -> Result<()>,
@@ -17,8 +107,10 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    sweep_once(dir);
+    let prefix = format!("{TEMP_PREFIX}{}-{}-", host(), std::process::id());
     let mut builder = tempfile::Builder::new();
-    builder.prefix(".lumitex-").suffix(".part");
+    builder.prefix(&prefix).suffix(TEMP_SUFFIX);
     // Temporary files are private (0600) by default; outputs are ordinary files.
     #[cfg(unix)]
     {
@@ -52,8 +144,31 @@ pub fn encode_png(width: u32, height: u32, rgba: &[u8]) -> Result<Vec<u8>> {
 
 use image::ImageEncoder;
 
+/// Checks that an output path ends in one of `exts` (lowercase, without the dot), so
+/// that no file is ever written in one format under another's name.
+pub fn check_extension(path: &Path, exts: &[&str]) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref().is_some_and(|e| exts.contains(&e)) {
+        return Ok(());
+    }
+    let list: Vec<String> = exts.iter().map(|e| format!(".{e}")).collect();
+    Err(Error::format(
+        path,
+        "extension",
+        format!(
+            "this output is written as {}: name it {}",
+            exts[0].to_ascii_uppercase(),
+            list.join(" or ")
+        ),
+    ))
+}
+
 /// Writes RGBA8 pixels as a PNG, atomically.
 pub fn save_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
+    check_extension(path, &["png"])?;
     let bytes = encode_png(width, height, rgba)?;
     write_atomic(path, |w| {
         w.write_all(&bytes)
@@ -90,6 +205,7 @@ pub fn create_dir(path: &Path) -> Result<()> {
 
 /// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically.
 pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
+    check_extension(path, &["gif"])?;
     use image::codecs::gif::{GifEncoder, Repeat};
     let delay = image::Delay::from_numer_denom_ms((1000.0 / fps.max(0.01)).round() as u32, 1);
     let mut bytes = Vec::new();
@@ -112,6 +228,7 @@ pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f
 
 /// Writes an animated PNG (APNG) of RGBA8 frames, atomically.
 pub fn save_apng(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
+    check_extension(path, &["png", "apng"])?;
     let err = |e: png::EncodingError| Error::param("apng", e.to_string());
     let mut bytes = Vec::new();
     {
@@ -141,6 +258,7 @@ pub fn save_apng(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: 
 /// Writes a frame as OpenEXR: linear float RGBA, premultiplied alpha (the EXR convention),
 /// atomically.
 pub fn save_exr(path: &Path, frame: &Frame) -> Result<()> {
+    check_extension(path, &["exr"])?;
     let data: Vec<f32> = frame
         .pixels()
         .iter()

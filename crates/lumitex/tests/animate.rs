@@ -235,6 +235,51 @@ fn bezier_hits_end_points_and_stays_in_the_convex_hull() {
     assert!((b.at(0.5, 1.0) - 0.25).abs() < 1e-6);
 }
 
+/// De Casteljau's O(n²) evaluation, the reference the O(n) Bernstein sum is held to.
+fn de_casteljau(levels: &[f32], d: f32) -> f64 {
+    let mut p: Vec<f64> = levels.iter().map(|&x| f64::from(x)).collect();
+    for r in (1..p.len()).rev() {
+        for i in 0..r {
+            p[i] += (p[i + 1] - p[i]) * f64::from(d);
+        }
+    }
+    p[0]
+}
+
+#[test]
+fn bezier_of_any_degree_matches_de_casteljau_and_keeps_linear_precision() {
+    let mut rng = 12345u64;
+    let mut next = || {
+        rng = rng
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((rng >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    };
+    for n in [1usize, 2, 3, 7, 20, 60, 200] {
+        let levels: Vec<f32> = (0..=n).map(|_| next()).collect();
+        let b = Bezier::constant(&levels).unwrap();
+        for i in 0..=64 {
+            let d = i as f32 / 64.0;
+            let want = de_casteljau(&levels, d);
+            assert!(
+                (f64::from(b.at(d, 0.0)) - want).abs() < 2e-5,
+                "degree {n} at {d}: {} vs {want}",
+                b.at(d, 0.0)
+            );
+        }
+        assert_eq!(b.at(0.0, 0.0), levels[0]);
+        assert_eq!(b.at(1.0, 0.0), levels[n]);
+    }
+    // Levels i/n on a curve of degree 4000 (where binomials overflow and dⁿ underflows):
+    // Bernstein polynomials reproduce linear functions, so M(d) = d.
+    let n = 4000;
+    let b = Bezier::constant(&(0..=n).map(|i| i as f32 / n as f32).collect::<Vec<_>>()).unwrap();
+    for i in 0..=100 {
+        let d = i as f32 / 100.0;
+        assert!((b.at(d, 0.0) - d).abs() < 1e-4, "{} at {d}", b.at(d, 0.0));
+    }
+}
+
 fn one_point(axis: Axis, k: f32) -> Repulse {
     Repulse {
         amplitude: 1.0,

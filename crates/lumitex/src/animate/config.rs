@@ -500,8 +500,12 @@ pub(crate) fn typed_table<T: serde::de::DeserializeOwned>(
         // An unknown key is reported at the table: take its name from the message.
         if let Some(rest) = msg.strip_prefix("unknown field `") {
             if let Some(k) = rest.split('`').next() {
+                // serde_path_to_error's path may already end at the unknown key.
+                let ends_at_key = path == k || path.ends_with(&format!(".{k}"));
                 path = if path == "." || path.is_empty() {
                     k.to_string()
+                } else if ends_at_key {
+                    path
                 } else {
                     format!("{path}.{k}")
                 };
@@ -596,7 +600,7 @@ pub fn warps_from_tables(
 
 /// Reads a warp file.
 pub fn load_warps(path: &Path) -> Result<Warps> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading", e))?;
+    let text = crate::input::read_text(path)?;
     parse_warps(path, &text)
 }
 

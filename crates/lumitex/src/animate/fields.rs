@@ -135,16 +135,36 @@ impl Bezier {
     pub fn constant(levels: &[f32]) -> crate::Result<Self> {
         Self::new(levels.iter().map(|&l| Keyed::constant(l)).collect())
     }
-    /// M(d, t') by de Casteljau's algorithm (d clamped to [0, 1]).
+    /// M(d, t') = Σ Bᵢⁿ(d)·Pᵢ(t') (d clamped to [0, 1]) in O(n): the Bernstein weights
+    /// are built outwards from the largest one, i* = round(n·d), by their ratio
+    /// Bᵢ₊₁/Bᵢ = (n − i)/(i + 1) · d/(1 − d), and normalised by their sum (Σ Bᵢⁿ = 1), so
+    /// no binomial overflows and no power of d underflows at any degree; weights below
+    /// 1e-17 of the largest are dropped. The ends are exact: M(0) = P₀, M(1) = Pₙ.
     pub fn at(&self, d: f32, time: f32) -> f32 {
-        let d = d.clamp(0.0, 1.0);
-        let mut p: Vec<f32> = self.points.iter().map(|k| k.at(time)).collect();
-        for r in (1..p.len()).rev() {
-            for i in 0..r {
-                p[i] = p[i] + (p[i + 1] - p[i]) * d;
+        let d = f64::from(d.clamp(0.0, 1.0));
+        let n = self.degree();
+        let level = |i: usize| f64::from(self.points[i].at(time));
+        let mode = ((n as f64 * d).round() as usize).min(n);
+        let (mut sum_w, mut sum) = (1.0f64, level(mode));
+        let mut w = 1.0f64;
+        for i in mode..n {
+            w *= (n - i) as f64 / (i + 1) as f64 * (d / (1.0 - d));
+            if w < 1e-17 {
+                break;
             }
+            sum_w += w;
+            sum += w * level(i + 1);
         }
-        p[0]
+        w = 1.0;
+        for i in (1..=mode).rev() {
+            w *= i as f64 / (n - i + 1) as f64 * ((1.0 - d) / d);
+            if w < 1e-17 {
+                break;
+            }
+            sum_w += w;
+            sum += w * level(i - 1);
+        }
+        (sum / sum_w) as f32
     }
     /// Largest |level| of any control point at any key (bounds the curve: convex hull).
     pub fn max_level(&self) -> f32 {

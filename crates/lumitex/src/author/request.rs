@@ -2,7 +2,7 @@
 //! every ST camera's image, and return the light field with its parameters recorded in
 //! the metadata.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
@@ -172,11 +172,13 @@ impl AuthorRequest {
         if self.lights != 0 {
             crate::relight::LightSet::with_count(self.lights)?;
         }
-        Limits::default().check_counts(
-            Path::new("<author>"),
-            "res",
-            self.counts.as_array().map(u64::from),
-        )?;
+        Limits::default()
+            .check_counts(
+                Path::new(""),
+                "samples",
+                self.counts.as_array().map(u64::from),
+            )
+            .map_err(|e| e.into_param("res"))?;
         Ok(())
     }
 }
@@ -301,8 +303,14 @@ pub fn load_mesh(path: &Path) -> Result<Mesh> {
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
-    if !path.is_file() {
-        return Err(Error::format(path, "mesh", "no such file"));
+    let len = crate::input::regular_file(path)?.len();
+    if len > MAX_MESH_BYTES {
+        return Err(Error::limit(
+            path,
+            "file size",
+            len.into(),
+            MAX_MESH_BYTES.into(),
+        ));
     }
     let mesh = match ext.as_str() {
         "obj" => load_obj(path)?,
@@ -318,6 +326,12 @@ pub fn load_mesh(path: &Path) -> Result<Mesh> {
     check_mesh(path, mesh)
 }
 
+/// The largest mesh file or glTF buffer lumitex reads: 4 GiB.
+pub const MAX_MESH_BYTES: u64 = 4 << 30;
+
+/// The largest vertex coordinate a mesh may have (its square stays far below f32::MAX).
+pub const MAX_COORDINATE: f32 = 1e15;
+
 fn check_mesh(path: &Path, mut mesh: Mesh) -> Result<Mesh> {
     if mesh.uvs.len() != mesh.positions.len() {
         mesh.uvs.clear();
@@ -328,11 +342,30 @@ fn check_mesh(path: &Path, mut mesh: Mesh) -> Result<Mesh> {
     if mesh.triangles.is_empty() {
         return Err(Error::format(path, "faces", "the mesh has no triangles"));
     }
-    if mesh.positions.iter().any(|p| !p.is_finite()) {
+    if let Some((i, p)) = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !p.is_finite())
+    {
         return Err(Error::format(
             path,
             "positions",
-            "a vertex position is not finite",
+            format!("vertex {i} ({p}) is not finite"),
+        ));
+    }
+    // Bounding boxes, their surface areas and ray distances square coordinates: keep
+    // them far from f32's 3.4e38 so that no BVH builder or intersector overflows.
+    if let Some((i, p)) = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .find(|(_, p)| p.abs().max_element() > MAX_COORDINATE)
+    {
+        return Err(Error::format(
+            path,
+            "positions",
+            format!("vertex {i} ({p}) lies beyond ±{MAX_COORDINATE:e}, the largest coordinate lumitex accepts"),
         ));
     }
     if mesh
@@ -355,7 +388,7 @@ fn check_mesh(path: &Path, mut mesh: Mesh) -> Result<Mesh> {
 }
 
 fn load_gltf(path: &Path) -> Result<Mesh> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, "reading", e))?;
+    let bytes = crate::input::read(path, "file size", MAX_MESH_BYTES)?;
     let g =
         gltf::Gltf::from_slice(&bytes).map_err(|e| Error::format(path, "gltf", e.to_string()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -377,8 +410,8 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
                 ))
             }
             gltf::buffer::Source::Uri(uri) => {
-                let p = dir.join(uri);
-                std::fs::read(&p).map_err(|e| Error::io(&p, "reading glTF buffer", e))?
+                let p = gltf_buffer_path(path, dir, b.index(), uri)?;
+                crate::input::read(&p, "file size", MAX_MESH_BYTES)?
             }
         };
         if data.len() < b.length() {
@@ -396,7 +429,18 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
             Some(s) => s.nodes().map(|n| (n, glam::Mat4::IDENTITY)).collect(),
             None => Vec::new(),
         };
+    // glTF 2.0 §3.5.3: the node hierarchy is a set of disjoint trees, so no node is
+    // reached twice; one that is (a cycle, or a node with two parents) is an error rather
+    // than an endless walk.
+    let mut seen = vec![false; g.nodes().len()];
     while let Some((node, parent)) = visit.pop() {
+        if std::mem::replace(&mut seen[node.index()], true) {
+            return Err(Error::format(
+                path,
+                format!("nodes[{}]", node.index()),
+                "is reached twice in the node hierarchy (a cycle, or two parents); glTF nodes form trees",
+            ));
+        }
         let m = parent * glam::Mat4::from_cols_array_2d(&node.transform().matrix());
         visit.extend(node.children().map(|c| (c, m)));
         let Some(gm) = node.mesh() else { continue };
@@ -405,14 +449,19 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
             if prim.mode() != gltf::mesh::Mode::Triangles {
                 continue;
             }
+            check_layouts(path, &gm, &prim)?;
             let r = prim.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
             let Some(pos) = r.read_positions() else {
                 continue;
             };
+            let field = format!("meshes[{}].primitives[{}]", gm.index(), prim.index());
             let base = mesh.positions.len() as u32;
             mesh.positions
                 .extend(pos.map(|p| m.transform_point3(Vec3::from(p))));
             let n = mesh.positions.len() - base as usize;
+            if let Some(a) = prim.get(&gltf::Semantic::Positions) {
+                check_accessor(path, &format!("{field}.POSITION"), a.count(), n)?;
+            }
             if let Some(t) = r.read_tex_coords(0) {
                 mesh.uvs
                     .extend(t.into_f32().map(|t| Vec2::new(t[0], 1.0 - t[1])).take(n));
@@ -427,10 +476,13 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
                 Some(i) => i.into_u32().collect(),
                 None => (0..n as u32).collect(),
             };
+            if let Some(a) = prim.indices() {
+                check_accessor(path, &format!("{field}.indices"), a.count(), idx.len())?;
+            }
             if idx.iter().any(|&i| i as usize >= n) {
                 return Err(Error::format(
                     path,
-                    format!("meshes[{}].indices", gm.index()),
+                    format!("{field}.indices"),
                     "vertex index out of range",
                 ));
             }
@@ -441,6 +493,104 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
         }
     }
     Ok(mesh)
+}
+
+/// The accessors a primitive's reader will use must have the types glTF 2.0 §3.7.2.1
+/// prescribes (the reader assumes them), a byte stride no smaller than one element, and
+/// no sparse storage (which lumitex does not read).
+fn check_layouts(path: &Path, gm: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> {
+    use gltf::accessor::{DataType as D, Dimensions as N};
+    let field = |what: &str| format!("meshes[{}].primitives[{}].{what}", gm.index(), prim.index());
+    let mut uses: Vec<(String, gltf::Accessor, &[D], N)> = Vec::new();
+    for (sem, a) in prim.attributes() {
+        let (types, dims): (&[D], N) = match sem {
+            gltf::Semantic::Positions | gltf::Semantic::Normals => (&[D::F32], N::Vec3),
+            gltf::Semantic::TexCoords(0) => (&[D::F32, D::U8, D::U16], N::Vec2),
+            _ => continue,
+        };
+        uses.push((field(&sem.to_string()), a, types, dims));
+    }
+    if let Some(a) = prim.indices() {
+        uses.push((field("indices"), a, &[D::U8, D::U16, D::U32], N::Scalar));
+    }
+    for (name, a, types, dims) in uses {
+        let bad = |msg: String| {
+            Err(Error::format(
+                path,
+                format!("{name} (accessors[{}])", a.index()),
+                msg,
+            ))
+        };
+        if !types.contains(&a.data_type()) || a.dimensions() != dims {
+            return bad(format!(
+                "is {:?} {:?}; glTF requires {dims:?} of {types:?}",
+                a.dimensions(),
+                a.data_type()
+            ));
+        }
+        if a.sparse().is_some() {
+            return bad("is sparse; lumitex reads dense accessors only".into());
+        }
+        if let Some(stride) = a.view().and_then(|v| v.stride()) {
+            if stride < a.size() {
+                return bad(format!(
+                    "its buffer view's byteStride {stride} is smaller than one element ({} bytes)",
+                    a.size()
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// An accessor that claims more elements than its buffer view holds is refused (the
+/// reader would silently stop at the view's end).
+fn check_accessor(path: &Path, field: &str, claimed: usize, read: usize) -> Result<()> {
+    if claimed == read {
+        return Ok(());
+    }
+    Err(Error::format(
+        path,
+        field,
+        format!("the accessor claims {claimed} elements but its buffer view holds {read}"),
+    ))
+}
+
+/// Where an external glTF buffer lives: a relative path inside the model's own folder.
+/// Absolute paths, `..`, URL schemes and symbolic links leading out of the folder are
+/// refused, so a model can never make lumitex read files elsewhere (as the image-grid
+/// sidecar's paths are confined too).
+fn gltf_buffer_path(path: &Path, dir: &Path, index: usize, uri: &str) -> Result<PathBuf> {
+    let field = format!("buffers[{index}].uri");
+    let refuse = |why: &str| {
+        Err(Error::format(
+            path,
+            field.clone(),
+            format!("{uri:?} {why}; buffers must be relative paths inside the model's folder"),
+        ))
+    };
+    let rel = Path::new(uri);
+    if uri.contains("://") {
+        return refuse("is a URL");
+    }
+    if rel.is_absolute() || uri.starts_with('/') || uri.starts_with('\\') {
+        return refuse("is an absolute path");
+    }
+    if rel.components().any(|c| {
+        !matches!(
+            c,
+            std::path::Component::Normal(_) | std::path::Component::CurDir
+        )
+    }) {
+        return refuse("leaves the model's folder");
+    }
+    let p = dir.join(rel);
+    if let (Ok(real), Ok(root)) = (p.canonicalize(), dir.canonicalize()) {
+        if !real.starts_with(&root) {
+            return refuse("links outside the model's folder");
+        }
+    }
+    Ok(p)
 }
 
 fn load_obj(path: &Path) -> Result<Mesh> {

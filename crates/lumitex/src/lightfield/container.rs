@@ -314,6 +314,7 @@ fn parse_header(
         let f = |name: &str| format!("slab[{k}].{name}");
         let uv = c.plane(&f("uv"))?;
         let st = c.plane(&f("st"))?;
+        SlabGeometry { uv, st }.validate(file, &format!("slab[{k}]"))?;
         let counts = Counts::new(
             c.u32(&f("nu"))?,
             c.u32(&f("nv"))?,
@@ -404,6 +405,11 @@ fn parse_header(
             ),
         ));
     }
+    let raw: Vec<u128> = slabs.iter().map(|s| u128::from(s.raw_bytes())).collect();
+    limits.check_field(file, &raw)?;
+    check_chunk_layout(file, &slabs, end as u64)?;
+    let stored: u128 = slabs.iter().map(|s| u128::from(s.stored_bytes())).sum();
+    limits.check_ratio(file, raw.iter().sum(), stored)?;
     Ok((
         Header {
             version: (major, minor),
@@ -413,6 +419,45 @@ fn parse_header(
         },
         end,
     ))
+}
+
+/// Chunks lie after the header and never share bytes: a writer stores each ST image once,
+/// so overlapping chunks can only be a file built to make a small payload decode many
+/// times (a decompression bomb), and are refused naming the two chunks.
+fn check_chunk_layout(file: &Path, slabs: &[SlabHeader], header_end: u64) -> Result<()> {
+    let mut spans: Vec<(u64, u64, usize, usize)> = slabs
+        .iter()
+        .enumerate()
+        .flat_map(|(k, s)| {
+            s.chunks
+                .iter()
+                .enumerate()
+                .map(move |(i, e)| (e.offset, e.offset + e.stored_len, k, i))
+        })
+        .collect();
+    spans.sort_unstable();
+    if let Some(&(start, _, k, i)) = spans.first() {
+        if start < header_end {
+            return Err(Error::format(
+                file,
+                format!("slab[{k}].chunk[{i}].offset"),
+                format!("chunk at {start} overlaps the header, which ends at {header_end}"),
+            ));
+        }
+    }
+    for w in spans.windows(2) {
+        let ((_, end_a, ka, ia), (start_b, _, kb, ib)) = (w[0], w[1]);
+        if start_b < end_a {
+            return Err(Error::format(
+                file,
+                format!("slab[{kb}].chunk[{ib}].offset"),
+                format!(
+                    "chunk at {start_b} overlaps slab[{ka}].chunk[{ia}] (which ends at {end_a}); chunks must not share bytes"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Decodes one stored chunk into `dst` (the raw RGBA8 bytes of one ST image).
@@ -471,11 +516,7 @@ impl LfzFile {
     }
 
     pub fn open_with(path: &Path, limits: &Limits) -> Result<Self> {
-        let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, "opening", e))?;
-        let file_len = file
-            .metadata()
-            .map_err(|e| Error::io(path, "reading metadata", e))?
-            .len();
+        let (mut file, file_len) = crate::input::open(path)?;
         let mut prefix = vec![0u8; 16.min(file_len as usize)];
         file.read_exact(&mut prefix)
             .map_err(|e| Error::io(path, "reading", e))?;
@@ -543,43 +584,71 @@ impl LfzFile {
         Ok(out)
     }
 
-    /// Checks every chunk's stored checksum without decoding; returns the bad chunks'
-    /// field names.
+    /// Reads and decodes every chunk, one at a time (memory: one ST image), checking its
+    /// stored checksum, that it decodes to exactly one ST image, and its raw checksum;
+    /// returns each bad chunk as `slab[k].chunk[i] (why)`.
     pub fn verify(&mut self) -> Result<Vec<String>> {
         let mut bad = Vec::new();
         for k in 0..self.header.slabs.len() {
-            for i in 0..self.header.slabs[k].chunks.len() {
+            let sh = &self.header.slabs[k];
+            let (codec, mut raw) = (sh.codec, vec![0u8; sh.counts.uv_len() * 4]);
+            for i in 0..sh.chunks.len() {
                 let e = self.header.slabs[k].chunks[i];
                 let stored = self.read_stored(&e)?;
-                if crc32fast::hash(&stored) != e.crc_stored {
-                    bad.push(format!("slab[{k}].chunk[{i}]"));
+                let name = format!("slab[{k}].chunk[{i}]");
+                if let Err(Error::Format { message, .. }) =
+                    decode_chunk(&self.path, &name, codec, &e, &stored, &mut raw)
+                {
+                    bad.push(format!("{name} ({message})"));
                 }
             }
         }
         Ok(bad)
     }
 
-    /// Reads and decodes the whole light field (chunks in parallel).
-    pub fn load(mut self) -> Result<LightField> {
-        let mut data = Vec::new();
-        self.file
-            .seek(SeekFrom::Start(0))
-            .map_err(|e| Error::io(&self.path, "seeking", e))?;
-        self.file
-            .read_to_end(&mut data)
-            .map_err(|e| Error::io(&self.path, "reading", e))?;
-        if data.len() as u64 != self.file_len {
+    /// Reads and decodes the whole light field, chunks in parallel, each read straight
+    /// from the file into its worker: the peak memory is the decoded samples plus one
+    /// stored chunk per thread, not the file held whole beside them.
+    pub fn load(self) -> Result<LightField> {
+        let len = crate::input::regular_file(&self.path)?.len();
+        if len != self.file_len {
             return Err(Error::format(
                 &self.path,
                 "file",
                 "changed size while being read",
             ));
         }
-        decode_all(&self.path, &self.header, &data)
+        let file = &self.file;
+        let path = &self.path;
+        decode_all(path, &self.header, |e| {
+            let mut buf = vec![0u8; e.stored_len as usize];
+            read_at(file, &mut buf, e.offset).map_err(|err| Error::io(path, "reading", err))?;
+            Ok(std::borrow::Cow::Owned(buf))
+        })
     }
 }
 
-fn decode_all(path: &Path, header: &Header, data: &[u8]) -> Result<LightField> {
+/// Positioned read, safe to call from several threads on one file.
+#[cfg(unix)]
+fn read_at(file: &std::fs::File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
+    std::os::unix::fs::FileExt::read_exact_at(file, buf, offset)
+}
+
+#[cfg(not(unix))]
+fn read_at(file: &std::fs::File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
+    // `try_clone` shares the cursor, so positioned reads are serialised.
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _g = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let mut f = file;
+    f.seek(SeekFrom::Start(offset))?;
+    f.read_exact(buf)
+}
+
+/// Decodes every slab of `header`, fetching each chunk's stored bytes with `read`.
+fn decode_all<'a, R>(path: &Path, header: &Header, read: R) -> Result<LightField>
+where
+    R: Fn(&ChunkEntry) -> Result<std::borrow::Cow<'a, [u8]>> + Sync,
+{
     let mut slabs = Vec::new();
     for (k, sh) in header.slabs.iter().enumerate() {
         let mut samples = vec![[0u8; 4]; sh.counts.len()];
@@ -590,13 +659,13 @@ fn decode_all(path: &Path, header: &Header, data: &[u8]) -> Result<LightField> {
             .zip(sh.chunks.par_iter())
             .enumerate()
             .try_for_each(|(i, (dst, e))| {
-                let stored = &data[e.offset as usize..(e.offset + e.stored_len) as usize];
+                let stored = read(e)?;
                 decode_chunk(
                     path,
                     &format!("slab[{k}].chunk[{i}]"),
                     sh.codec,
                     e,
-                    stored,
+                    &stored,
                     dst,
                 )
             })?;
@@ -619,7 +688,11 @@ pub fn load_lfz(path: &Path) -> Result<LightField> {
 /// Parses an `.lfz` image held in memory (`name` is used in errors). Used by the fuzzer.
 pub fn decode_lfz(name: &Path, data: &[u8]) -> Result<LightField> {
     let (header, _) = parse_header(name, data, data.len() as u64, &Limits::default())?;
-    decode_all(name, &header, data)
+    decode_all(name, &header, |e| {
+        Ok(std::borrow::Cow::Borrowed(
+            &data[e.offset as usize..(e.offset + e.stored_len) as usize],
+        ))
+    })
 }
 
 /// Encodes a light field as `.lfz` bytes.

@@ -383,8 +383,7 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
 
 fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
     let cfg_path = dir.join("parameters.cfg");
-    let text =
-        std::fs::read_to_string(&cfg_path).map_err(|e| Error::io(&cfg_path, "reading", e))?;
+    let text = crate::input::read_text(&cfg_path)?;
     let get = |key: &str| -> Result<f32> {
         for line in text.lines() {
             if let Some((k, v)) = line.split_once('=') {
@@ -397,22 +396,32 @@ fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
         }
         Err(Error::format(&cfg_path, key, "missing"))
     };
-    let ncx = get("num_cams_x")?;
-    let ncy = get("num_cams_y")?;
-    if !(ncx >= 1.0 && ncy >= 1.0 && ncx <= 1024.0 && ncy <= 1024.0) {
-        return Err(Error::format(
-            &cfg_path,
-            "num_cams_x",
-            "camera counts must be 1..=1024",
-        ));
-    }
-    let (ns, nt) = (ncx as u32, ncy as u32);
-    let baseline = check_positive("baseline_mm", get("baseline_mm")?)? / 1000.0;
-    let focus = check_positive("focus_distance_m", get("focus_distance_m")?)?;
-    let focal = check_positive("focal_length_mm", get("focal_length_mm")?)?;
-    let sensor = check_positive("sensor_size_mm", get("sensor_size_mm")?)?;
-    let rx = check_positive("image_resolution_x_px", get("image_resolution_x_px")?)?;
-    let ry = check_positive("image_resolution_y_px", get("image_resolution_y_px")?)?;
+    let count = |key: &str| -> Result<u32> {
+        let n = get(key)?;
+        if n.fract() == 0.0 && (1.0..=1024.0).contains(&n) {
+            Ok(n as u32)
+        } else {
+            Err(Error::format(
+                &cfg_path,
+                key,
+                format!("{n} is not a whole camera count in 1..=1024"),
+            ))
+        }
+    };
+    let (ns, nt) = (count("num_cams_x")?, count("num_cams_y")?);
+    // Every value is named with the file it came from.
+    let positive = |key: &str| -> Result<f32> {
+        check_positive(key, get(key)?).map_err(|e| match e {
+            Error::Param { field, message } => Error::format(&cfg_path, field, message),
+            e => e,
+        })
+    };
+    let baseline = positive("baseline_mm")? / 1000.0;
+    let focus = positive("focus_distance_m")?;
+    let focal = positive("focal_length_mm")?;
+    let sensor = positive("sensor_size_mm")?;
+    let rx = positive("image_resolution_x_px")?;
+    let ry = positive("image_resolution_y_px")?;
     let paths: Vec<PathBuf> = (0..ns * nt)
         .map(|i| dir.join(format!("input_Cam{i:03}.png")))
         .collect();
@@ -475,7 +484,7 @@ type PendingSlab = (String, Option<Counts>, Option<Plane>, Option<Plane>);
 
 fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
     let side = dir.join(SIDECAR);
-    let text = std::fs::read_to_string(&side).map_err(|e| Error::io(&side, "reading", e))?;
+    let text = crate::input::read_text(&side)?;
     let mut lf = LightField::default();
     let mut cur: Option<PendingSlab> = None;
     let finish = |cur: Option<PendingSlab>, lf: &mut LightField| -> Result<()> {
@@ -486,6 +495,7 @@ fn import_lumitex(dir: &Path, limits: &Limits) -> Result<LightField> {
                 uv: uv.ok_or_else(|| Error::format(&side, "uv", "missing"))?,
                 st: st.ok_or_else(|| Error::format(&side, "st", "missing"))?,
             };
+            geometry.validate(&side, &format!("slab {sub}"))?;
             let sd = dir.join(&sub);
             let paths: Vec<PathBuf> = (0..c.nt)
                 .flat_map(|t| (0..c.ns).map(move |s| (s, t)))
@@ -624,7 +634,7 @@ pub fn export_grid(field: &LightField, dir: &Path) -> Result<Vec<PathBuf>> {
             )
         })?;
         written.extend(files.iter().map(|&(s, t)| sd.join(st_image_name(s, t))));
-        let (w, h, px) = contact_sheet(slab, 4096);
+        let (w, h, px) = contact_sheet(slab, 4096)?;
         let sp = sd.join("sheet.png");
         save_png_rgba8(&sp, w, h, &px)?;
         written.push(sp);
@@ -642,18 +652,44 @@ pub fn export_grid(field: &LightField, dir: &Path) -> Result<Vec<PathBuf>> {
 /// the 4D light field"): s across, t down, separated by a 1-pixel dark gutter, each image
 /// subsampled by the smallest integer step that keeps the sheet within `max_side`.
 /// Returns (width, height, RGBA8).
-pub fn contact_sheet(slab: &Slab, max_side: u32) -> (u32, u32, Vec<u8>) {
+///
+/// A sheet shows every camera at least one pixel wide, so it needs
+/// 2·max(ns, nt) + 1 pixels across: a smaller `max_side` is raised to that, and a slab
+/// whose cameras would need more than [`MAX_SHEET_SIDE`] is an error naming `max-size`.
+pub fn contact_sheet(slab: &Slab, max_side: u32) -> Result<(u32, u32, Vec<u8>)> {
     let c = slab.counts();
-    let max_side = max_side.max(c.ns.max(c.nt) * 2);
-    let mut step = 1u32;
+    let least = 2 * u64::from(c.ns.max(c.nt)) + 1;
+    if least > u64::from(MAX_SHEET_SIDE) {
+        return Err(Error::param(
+            "max-size",
+            format!(
+                "a contact sheet of {}×{} ST cameras needs {least} pixels across                  (2·max(ns, nt) + 1), more than the {MAX_SHEET_SIDE} a sheet may have;                  view single cameras with `lumitex view` instead",
+                c.ns, c.nt
+            ),
+        ));
+    }
+    let max_side = max_side.max(least as u32);
     let size = |step: u32| {
         let w = c.nu.div_ceil(step);
         let h = c.nv.div_ceil(step);
         (w, h, c.ns * (w + 1) + 1, c.nt * (h + 1) + 1)
     };
-    while size(step).2 > max_side || size(step).3 > max_side {
-        step += 1;
+    // Each side shrinks monotonically with the step and reaches `least` at the step
+    // max(nu, nv), so the smallest fitting step is found by bisection.
+    let fits = |step: u32| {
+        let (_, _, sw, sh) = size(step);
+        sw <= max_side && sh <= max_side
+    };
+    let (mut lo, mut hi) = (1u32, c.nu.max(c.nv).max(1));
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if fits(mid) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
     }
+    let step = lo;
     let (iw, ih, sw, sh) = size(step);
     let mut px = vec![0u8; sw as usize * sh as usize * 4];
     for p in px.chunks_exact_mut(4) {
@@ -672,8 +708,11 @@ pub fn contact_sheet(slab: &Slab, max_side: u32) -> (u32, u32, Vec<u8>) {
             }
         }
     }
-    (sw, sh, px)
+    Ok((sw, sh, px))
 }
+
+/// The largest side of a contact sheet, in pixels (a 16384² RGBA8 sheet is 1 GiB).
+pub const MAX_SHEET_SIDE: u32 = 16384;
 
 #[cfg(test)]
 mod tests {

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::container::LfzFile;
 use super::slab::{Counts, SlabGeometry};
 use super::FileKind;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// One slab's summary.
 #[derive(Clone, Debug)]
@@ -30,16 +30,15 @@ pub struct FileInfo {
     pub bad_chunks: Option<Vec<String>>,
 }
 
-/// Inspects an `.lfz` (header + checksums, no decoding), a `.lif` or an image-grid folder.
+/// Inspects an `.lfz` (header, then every chunk decoded one at a time and both its
+/// checksums verified), a `.lif` or an image-grid folder (read in full).
 pub fn file_info(path: &Path) -> Result<FileInfo> {
     if path.is_dir() {
         let lf = super::load(path)?;
         let file_bytes = lf.raw_bytes();
         return Ok(summarise("image grid", lf, file_bytes));
     }
-    let file_bytes = std::fs::metadata(path)
-        .map_err(|e| Error::io(path, "reading metadata", e))?
-        .len();
+    let file_bytes = crate::input::regular_file(path)?.len();
     match FileKind::of(path)? {
         FileKind::Lfz => {
             let mut f = LfzFile::open(path)?;
@@ -162,7 +161,10 @@ impl fmt::Display for FileInfo {
             writeln!(f, "    st (camera): {}", plane(&g.st))?;
         }
         match &self.bad_chunks {
-            Some(b) if b.is_empty() => writeln!(f, "checksums: ok (every chunk verified)"),
+            Some(b) if b.is_empty() => writeln!(
+                f,
+                "checksums: ok (every chunk read and decoded; stored and decoded CRC-32s match)"
+            ),
             Some(b) => writeln!(f, "checksums: {} BAD chunk(s): {}", b.len(), b.join(", ")),
             None => writeln!(f, "checksums: none in this format (samples decoded fine)"),
         }

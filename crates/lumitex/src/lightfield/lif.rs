@@ -24,6 +24,16 @@ use crate::output::write_atomic;
 /// Largest ASCII header accepted.
 pub const MAX_HEADER: usize = 16 << 20;
 
+/// A header token as an error quotes it: whole up to 64 characters, else its start and
+/// its length (a hostile file's megabyte-long token is not echoed to the terminal).
+fn shown(token: &str) -> String {
+    const KEEP: usize = 64;
+    match token.char_indices().nth(KEEP) {
+        None => token.to_string(),
+        Some((cut, _)) => format!("{}… ({} bytes)", &token[..cut], token.len()),
+    }
+}
+
 #[derive(Clone, Debug, Default)]
 struct Channel {
     kind: String,
@@ -92,7 +102,7 @@ impl<'a> Tokens<'a> {
         let t = self.next(field)?;
         t.parse().map_err(|_| {
             self.pos -= 1;
-            self.err(field, format!("'{t}' is not a valid number"))
+            self.err(field, format!("'{}' is not a valid number", shown(t)))
         })
     }
     fn channel(&mut self, kind: &str) -> Result<Channel> {
@@ -106,7 +116,11 @@ impl<'a> Tokens<'a> {
                 "type" => ch.kind = self.next("type")?.to_string(),
                 "offset" => ch.offset = Some(self.num("offset")?),
                 "size" => ch.size = Some(self.num("size")?),
-                other => return Err(self.err("bgnchannel", format!("unknown keyword '{other}'"))),
+                other => {
+                    return Err(
+                        self.err("bgnchannel", format!("unknown keyword '{}'", shown(other)))
+                    )
+                }
             }
         }
     }
@@ -255,7 +269,7 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                                     o => {
                                         return Err(tk.err(
                                             "compression",
-                                            format!("'{o}' is not none or vq"),
+                                            format!("'{}' is not none or vq", shown(o)),
                                         ))
                                     }
                                 },
@@ -275,9 +289,10 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                                 "geometry_uv" => s.geometry_uv = Some(tk.geometry("geometry_uv")?),
                                 "geometry_st" => s.geometry_st = Some(tk.geometry("geometry_st")?),
                                 o => {
-                                    return Err(
-                                        tk.err("slab segment", format!("unknown keyword '{o}'"))
-                                    )
+                                    return Err(tk.err(
+                                        "slab segment",
+                                        format!("unknown keyword '{}'", shown(o)),
+                                    ))
                                 }
                             }
                         }
@@ -311,9 +326,10 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                                     ])
                                 }
                                 o => {
-                                    return Err(
-                                        tk.err("vq segment", format!("unknown keyword '{o}'"))
-                                    )
+                                    return Err(tk.err(
+                                        "vq segment",
+                                        format!("unknown keyword '{}'", shown(o)),
+                                    ))
                                 }
                             }
                         }
@@ -322,12 +338,12 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
                     o => {
                         return Err(tk.err(
                             "bgnsegment",
-                            format!("unknown segment kind '{o}' (expected slab or vq)"),
+                            format!("unknown segment kind '{}' (expected slab or vq)", shown(o)),
                         ))
                     }
                 }
             }
-            o => return Err(tk.err("header", format!("unknown keyword '{o}'"))),
+            o => return Err(tk.err("header", format!("unknown keyword '{}'", shown(o)))),
         }
     }
     if let Some(ds) = datasize {
@@ -415,6 +431,7 @@ fn decode_slab(
         uv: plane_from_vertices(file, &f("geometry_st"), &g_pix)?,
         st: plane_from_vertices(file, &f("geometry_uv"), &g_cam)?,
     };
+    geometry.validate(file, &format!("slab {}", seg.id))?;
     let ch = seg
         .channel
         .as_ref()
@@ -432,7 +449,7 @@ fn decode_slab(
                 (Some("rgb") | None, "int8x3") => 3,
                 (Some("rgba") | None, "int8x4") => 4,
                 (fmt, kind) => {
-                    return Err(Error::format(file, f("format"), format!("format {fmt:?} with channel type '{kind}' is not a supported uncompressed layout (rgb/int8x3, rgba/int8x4)")))
+                    return Err(Error::format(file, f("format"), format!("format {fmt:?} with channel type '{}' is not a supported uncompressed layout (rgb/int8x3, rgba/int8x4)", shown(kind))))
                 }
             };
             let want = counts.len() as u64 * bpp as u64;
@@ -498,7 +515,7 @@ fn decode_slab(
                     Error::format(
                         file,
                         vf("type"),
-                        format!("'{}' is not int8x3 or int8x4", vch.kind),
+                        format!("'{}' is not int8x3 or int8x4", shown(&vch.kind)),
                     )
                 })?;
             let tile_len = cs * ct * pu * pv;
@@ -513,7 +530,7 @@ fn decode_slab(
                 return Err(Error::format(
                     file,
                     f("type"),
-                    format!("VQ index channel is '{}', expected int16", ch.kind),
+                    format!("VQ index channel is '{}', expected int16", shown(&ch.kind)),
                 ));
             }
             let n_tiles = counts.len() / tile_len;
@@ -604,7 +621,10 @@ pub fn encode_lif(field: &LightField) -> Vec<u8> {
 
 /// Reads a `.lif` file.
 pub fn load_lif(path: &Path) -> Result<LightField> {
-    let data = std::fs::read(path).map_err(|e| Error::io(path, "reading", e))?;
+    // A .lif holds its samples (raw or vector-quantised) in one read: no file larger
+    // than a field's whole memory budget can be a field lumitex would load.
+    let limit = Limits::default().max_field_bytes;
+    let data = crate::input::read(path, "file size", limit)?;
     decode_lif(path, &data)
 }
 

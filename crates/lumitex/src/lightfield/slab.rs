@@ -168,6 +168,45 @@ pub struct SlabGeometry {
     pub st: Plane,
 }
 
+impl SlabGeometry {
+    /// Checks both planes ([`Plane::validate`]) and that they are two planes: a ray of a
+    /// two-plane light field is the line through a point of each (thesis 2.1), which two
+    /// coincident planes cannot define. `field` prefixes the planes' names in errors.
+    pub fn validate(&self, file: &Path, field: &str) -> Result<()> {
+        let name = |p: &str| {
+            if field.is_empty() {
+                p.to_string()
+            } else {
+                format!("{field}.{p}")
+            }
+        };
+        self.uv.validate(file, &name("uv"))?;
+        self.st.validate(file, &name("st"))?;
+        if self.uv.at_infinity || self.st.at_infinity {
+            return Ok(());
+        }
+        let (nu, ns) = (self.uv.normal().normalize(), self.st.normal().normalize());
+        let size = [
+            self.uv.edge_a,
+            self.uv.edge_b,
+            self.st.edge_a,
+            self.st.edge_b,
+        ]
+        .iter()
+        .map(|e| e.length())
+        .fold(0.0f32, f32::max);
+        let gap = nu.dot(self.st.origin - self.uv.origin).abs();
+        if nu.cross(ns).length() <= 1e-6 && gap <= 1e-6 * size {
+            return Err(Error::format(
+                file,
+                name("st"),
+                "lies in the UV plane: a two-plane light field needs two distinct planes",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Sample counts of a slab: nu × nv samples on the UV plane (pixels of each camera image),
 /// ns × nt on the ST plane (cameras).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -224,10 +263,13 @@ pub fn sample_position(i: u32, n: u32) -> f32 {
 
 /// Validates geometry and counts of an in-memory slab; returns its byte size.
 fn check_slab(geometry: &SlabGeometry, counts: Counts) -> Result<usize> {
-    let memory = Path::new("<memory>");
-    geometry.uv.validate(memory, "geometry_uv")?;
-    geometry.st.validate(memory, "geometry_st")?;
-    Limits::default().check_counts(memory, "slab", counts.as_array().map(u64::from))
+    let none = Path::new("");
+    geometry
+        .validate(none, "geometry")
+        .map_err(|e| e.into_param("slab"))?;
+    Limits::default()
+        .check_counts(none, "counts", counts.as_array().map(u64::from))
+        .map_err(|e| e.into_param("slab"))
 }
 
 /// One light slab: geometry, counts and RGBA8 samples (sRGB colour, straight alpha),
@@ -449,6 +491,20 @@ mod tests {
             st: Plane::new(Vec3::Z, Vec3::X, Vec3::Y),
         };
         let e = Slab::from_samples(g, Counts::new(1, 1, 1, 1), vec![[0; 4]]).unwrap_err();
-        assert!(e.to_string().contains("geometry_uv"), "{e}");
+        assert!(e.to_string().contains("slab.geometry.uv"), "{e}");
+        // Two coincident planes (ST shifted within the UV plane) define no rays.
+        let g = SlabGeometry {
+            uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+            st: Plane::new(Vec3::new(-1.0, -1.0, 0.0), Vec3::X * 3.0, Vec3::Y * 3.0),
+        };
+        let e = Slab::from_samples(g, Counts::new(1, 1, 1, 1), vec![[0; 4]]).unwrap_err();
+        assert!(e.to_string().contains("lies in the UV plane"), "{e}");
+        assert!(!e.to_string().contains('<'), "{e}");
+        // Parallel but apart is a slab.
+        let g = SlabGeometry {
+            st: Plane::new(Vec3::new(-1.0, -1.0, 0.4), Vec3::X * 3.0, Vec3::Y * 3.0),
+            ..g
+        };
+        assert!(Slab::from_samples(g, Counts::new(1, 1, 1, 1), vec![[0; 4]]).is_ok());
     }
 }

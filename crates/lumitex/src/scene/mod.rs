@@ -106,6 +106,16 @@ impl Format {
     pub fn per_frame(self) -> bool {
         matches!(self, Format::Png | Format::Exr)
     }
+    /// The name a scene file gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Exr => "exr",
+            Format::Gif => "gif",
+            Format::Apng => "apng",
+            Format::Mp4 => "mp4",
+        }
+    }
 }
 
 /// How objects are drawn.
@@ -220,7 +230,7 @@ impl Scene {
 
 /// Reads and validates a scene file.
 pub fn load(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, "reading", e))?;
+    let text = crate::input::read_text(path)?;
     let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
     parse(path, &dir, &text)
 }
@@ -843,27 +853,45 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             }
         }
     };
-    match errs.list.len() {
-        0 => Ok(Scene {
-            path: path.to_path_buf(),
-            output: output.unwrap_or_else(|| unreachable_output(dir)),
-            camera: camera.unwrap_or(CameraPath::Orbit {
-                centre: Vec3::ZERO,
-                radius: 1.0,
-                height: 0.0,
-                period: 1.0,
-                start: 0.0,
-                up: Vec3::Y,
-                fov: 40.0,
-            }),
-            lights,
-            ambient,
-            shadows,
-            background,
-            fields,
-            objects,
-            warps,
+    let scene = errs.list.is_empty().then(|| Scene {
+        path: path.to_path_buf(),
+        output: output.unwrap_or_else(|| unreachable_output(dir)),
+        camera: camera.unwrap_or(CameraPath::Orbit {
+            centre: Vec3::ZERO,
+            radius: 1.0,
+            height: 0.0,
+            period: 1.0,
+            start: 0.0,
+            up: Vec3::Y,
+            fov: 40.0,
         }),
+        lights,
+        ambient,
+        shadows,
+        background,
+        fields,
+        objects,
+        warps,
+    });
+    // The camera must be usable at every frame it will render (an orbit or keyed path can
+    // pass through a bad pose: `up` along the view, the eye on the point looked at).
+    if let (Some(s), Some(t)) = (&scene, &raw.camera) {
+        if let Some((f, e)) = s.output.frames.iter().find_map(|f| {
+            s.camera_at(f as f32 / s.output.fps)
+                .rays()
+                .err()
+                .map(|e| (f, e))
+        }) {
+            let (key, msg) = match e {
+                Error::Param { field, message } => (format!("camera.{field}"), message),
+                e => ("camera".to_string(), e.to_string()),
+            };
+            let time = f as f32 / s.output.fps;
+            errs.at(t.span(), &key, format!("{msg} at frame {f} (t = {time} s)"));
+        }
+    }
+    match errs.list.len() {
+        0 => Ok(scene.expect("built when there are no errors")),
         1 => Err(Error::format(path, "scene", errs.list.remove(0))),
         n => Err(Error::format(
             path,
@@ -948,11 +976,28 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
             }
         });
     }
-    if formats.contains(&Format::Mp4) && !formats.contains(&Format::Png) {
+    if o.formats.is_empty() {
         errs.at(
             sp.clone(),
             "output.formats",
-            "mp4 is encoded from the PNG frames: add \"png\"",
+            "is empty: nothing would be written (png, exr, gif, apng, mp4)",
+        );
+        ok = false;
+    }
+    let sequence: Vec<&str> = formats
+        .iter()
+        .filter(|f| !f.per_frame())
+        .map(|f| f.name())
+        .collect();
+    if !sequence.is_empty() && !formats.contains(&Format::Png) {
+        errs.at(
+            sp.clone(),
+            "output.formats",
+            format!(
+                "{} {} assembled from the PNG frames: add \"png\"",
+                sequence.join(" and "),
+                if sequence.len() == 1 { "is" } else { "are" }
+            ),
         );
         ok = false;
     }

@@ -39,12 +39,34 @@ pub struct RenderOptions {
 }
 
 /// What happened, for progress displays and logs.
+/// Where a scene's field comes from on this run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FieldLoad {
+    /// The scene names a light field file.
+    File,
+    /// An authored field found in the cache.
+    Cached,
+    /// An authored field not in the cache: authored now.
+    Authoring,
+}
+
+impl FieldLoad {
+    /// The word progress lines use.
+    pub fn verb(self) -> &'static str {
+        match self {
+            FieldLoad::File => "reading",
+            FieldLoad::Cached => "cached",
+            FieldLoad::Authoring => "authoring",
+        }
+    }
+}
+
 #[derive(Debug)]
 pub enum Event<'a> {
-    /// A field is being authored (`cached` = read from the cache instead) or loaded.
+    /// A field is being read from its file, read from the cache, or authored.
     Field {
         name: &'a str,
-        cached: bool,
+        how: FieldLoad,
         path: &'a Path,
     },
     /// Frames to render in this run (after sharding and resuming).
@@ -103,7 +125,7 @@ pub fn prepare<'s>(
             FieldSource::File(p) => {
                 report(Event::Field {
                     name,
-                    cached: false,
+                    how: FieldLoad::File,
                     path: p,
                 });
                 lightfield::load(p)?
@@ -124,14 +146,14 @@ pub fn prepare<'s>(
                 if !opts.no_cache && path.is_file() {
                     report(Event::Field {
                         name,
-                        cached: true,
+                        how: FieldLoad::Cached,
                         path: &path,
                     });
                     lightfield::load(&path)?
                 } else {
                     report(Event::Field {
                         name,
-                        cached: false,
+                        how: FieldLoad::Authoring,
                         path: &path,
                     });
                     let lf = crate::author::request::author(&req, None)?;
@@ -141,52 +163,16 @@ pub fn prepare<'s>(
                 }
             }
         };
-        if lf.slabs.is_empty() {
-            return Err(Error::param(name.as_str(), "the light field has no slab"));
-        }
-        let named_file = |e: Error| match src {
-            FieldSource::File(p) => Error::format(p, format!("field '{name}'"), e.to_string()),
-            FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
-        };
-        let set = crate::relight::light_set(&lf).map_err(named_file)?;
-        crate::relight::prepare(&lf, set.is_some());
-        if let Some(set) = set {
+        if let Some(set) = field_set(name, src, &lf)? {
             sets.insert(name.clone(), set);
         }
+        crate::relight::prepare(&lf, sets.contains_key(name));
         fields.insert(name.clone(), lf);
     }
     let mut surfaces = Vec::new();
     let mut shells = Vec::new();
     for o in &scene.objects {
-        let s = Surface::named(&o.surface)?;
-        let sh = match &o.silhouette {
-            Some(g) => Some(s.shell(g.shell, g.scale)?),
-            None => None,
-        };
-        // Fail now, naming the field (and its file), if a binding does not fit its slab.
-        let named = |name: &str, e: Error| match &scene.fields[name] {
-            FieldSource::File(p) => {
-                Error::format(p, format!("field '{name}', slab 0"), e.to_string())
-            }
-            FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
-        };
-        LightTexture::new(&fields[&o.texture].slabs[0], o.tiles)
-            .map_err(|e| named(&o.texture, e))?;
-        if let Some(g) = &o.silhouette {
-            for e in std::iter::once(&g.edge).chain(g.edge_back.as_ref()) {
-                crate::texture::EdgeTexture::new(&fields[e].slabs[0])
-                    .map_err(|err| named(e, err))?;
-            }
-            if let Some(b) = g.edge_back.as_ref().filter(|b| sets.contains_key(*b)) {
-                return Err(named(
-                    b,
-                    Error::param(
-                        "edge_back",
-                        "a relightable edge field is lit from every side: give it as `edge` and leave `edge_back` out",
-                    ),
-                ));
-            }
-        }
+        let (s, sh) = object_parts(scene, o, &fields, &sets)?;
         surfaces.push(s);
         shells.push(sh);
     }
@@ -201,6 +187,109 @@ pub fn prepare<'s>(
         width,
         height,
     })
+}
+
+/// Checks a loaded field as a scene uses it: at least one slab, and well-formed light-set
+/// metadata; returns its light set if it is relightable. Errors name the field's file.
+fn field_set(
+    name: &str,
+    src: &FieldSource,
+    lf: &LightField,
+) -> Result<Option<crate::relight::LightSet>> {
+    let named_file = |e: Error| match src {
+        FieldSource::File(p) => Error::format(p, format!("field '{name}'"), e.to_string()),
+        FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
+    };
+    if lf.slabs.is_empty() {
+        return Err(named_file(Error::param(
+            "slabs",
+            "the light field has no slab",
+        )));
+    }
+    crate::relight::light_set(lf).map_err(named_file)
+}
+
+/// Builds an object's surface (reading and validating its mesh) and shell, and checks
+/// that each field bound to it — among those in `fields` — fits its role (texture, edge).
+fn object_parts(
+    scene: &Scene,
+    o: &crate::scene::Object,
+    fields: &BTreeMap<String, LightField>,
+    sets: &BTreeMap<String, crate::relight::LightSet>,
+) -> Result<(Surface, Option<Shell>)> {
+    let s = Surface::named(&o.surface)?;
+    let sh = match &o.silhouette {
+        Some(g) => Some(s.shell(g.shell, g.scale)?),
+        None => None,
+    };
+    // Fail now, naming the field (and its file), if a binding does not fit its slab.
+    let named = |name: &str, e: Error| match &scene.fields[name] {
+        FieldSource::File(p) => Error::format(p, format!("field '{name}', slab 0"), e.to_string()),
+        FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
+    };
+    if let Some(lf) = fields.get(&o.texture) {
+        LightTexture::new(&lf.slabs[0], o.tiles).map_err(|e| named(&o.texture, e))?;
+    }
+    if let Some(g) = &o.silhouette {
+        for e in std::iter::once(&g.edge).chain(g.edge_back.as_ref()) {
+            if let Some(lf) = fields.get(e) {
+                crate::texture::EdgeTexture::new(&lf.slabs[0]).map_err(|err| named(e, err))?;
+            }
+        }
+        if let Some(b) = g.edge_back.as_ref().filter(|b| sets.contains_key(*b)) {
+            return Err(named(
+                b,
+                Error::param(
+                    "edge_back",
+                    "a relightable edge field is lit from every side: give it as `edge` and leave `edge_back` out",
+                ),
+            ));
+        }
+    }
+    Ok((s, sh))
+}
+
+/// What [`check`] verified.
+#[derive(Clone, Debug, Default)]
+pub struct CheckReport {
+    /// Field files read and decoded in full (every checksum verified).
+    pub files: usize,
+    /// Fields lumitex would author (their requests checked; authored at render time).
+    pub authored: usize,
+    /// Surfaces built (meshes read and validated).
+    pub surfaces: usize,
+}
+
+/// `lumitex check`: everything `render` verifies before its first frame, by the same
+/// code — every field file read and decoded, its light set read, every mesh read and
+/// validated, every shell built, every binding of a field to an object checked — without
+/// authoring a field or writing a file. A scene `check` accepts is one `render` starts.
+pub fn check(scene: &Scene) -> Result<CheckReport> {
+    let mut report = CheckReport::default();
+    let mut fields = BTreeMap::new();
+    let mut sets = BTreeMap::new();
+    for (name, src) in &scene.fields {
+        match src {
+            FieldSource::File(p) => {
+                let lf = lightfield::load(p)?;
+                if let Some(set) = field_set(name, src, &lf)? {
+                    sets.insert(name.clone(), set);
+                }
+                fields.insert(name.clone(), lf);
+                report.files += 1;
+            }
+            FieldSource::Author(req) => {
+                req.check()
+                    .map_err(|e| Error::param(format!("field '{name}'"), e.to_string()))?;
+                report.authored += 1;
+            }
+        }
+    }
+    for o in &scene.objects {
+        object_parts(scene, o, &fields, &sets)?;
+        report.surfaces += 1;
+    }
+    Ok(report)
 }
 
 impl Prepared<'_> {

@@ -167,6 +167,7 @@ pub fn check_frame_size(width: u32, height: u32) -> Result<()> {
             field: format!("size {width}x{height} (pixels)"),
             value: u128::from(n),
             limit: u128::from(MAX_FRAME_PIXELS),
+            hint: String::new(),
         });
     }
     Ok(())
