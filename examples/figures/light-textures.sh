@@ -4,7 +4,7 @@
 # Authors the fields once (about 40 s on 2 cores), then renders each figure (< 1 s each).
 set -euo pipefail
 OUT=${1:-out/figures}
-L=${LUMITEX:-target/release/lumitex}
+L=${LUMITEX:-${CARGO_TARGET_DIR:-target}/release/lumitex}
 [ -x "$L" ] || cargo build --release -q
 mkdir -p "$OUT"
 F="$OUT/fields"

@@ -104,9 +104,13 @@ impl WarpArgs {
 #[derive(Subcommand)]
 enum Command {
     /// Slabs, sample counts, bytes raw and on disk, codec, checksum status.
-    Info { file: PathBuf },
+    Info {
+        /// The light field: .lfz, .lif or an image-grid folder.
+        file: PathBuf,
+    },
     /// Render a new view of a light field (lightpack's lifview).
     View {
+        /// The light field: .lfz, .lif or an image-grid folder.
         file: PathBuf,
         #[command(flatten)]
         camera: CameraArgs,
@@ -126,6 +130,7 @@ enum Command {
     },
     /// Import a folder of camera images (Stanford archive, HCI benchmark, a naming pattern) as one slab.
     Import {
+        /// The folder of camera images (and parameters.cfg or lumitex-grid.txt).
         dir: PathBuf,
         /// stanford, hci, pattern or lumitex (detected when absent).
         #[arg(long)]
@@ -150,32 +155,49 @@ enum Command {
         output: PathBuf,
     },
     /// Write one PNG per ST camera, a contact sheet and the geometry sidecar into DIR.
-    Export { file: PathBuf, dir: PathBuf },
+    Export {
+        /// The light field to export.
+        file: PathBuf,
+        /// The folder to write (created if missing).
+        dir: PathBuf,
+    },
     /// Contact sheet of a slab's ST images (thesis Fig 3.4).
     Sheet {
+        /// The light field.
         file: PathBuf,
+        /// Which slab (0-based).
         #[arg(long, default_value_t = 0)]
         slab: usize,
         /// Largest side of the sheet in pixels (ST images are subsampled to fit).
         #[arg(long = "max-size", default_value_t = 2048)]
         max_size: u32,
+        /// The PNG to write.
         #[arg(short, long)]
         output: PathBuf,
     },
     /// Convert between .lfz, .lif and image-grid folders (by extension; no extension = folder).
-    Convert { input: PathBuf, output: PathBuf },
+    Convert {
+        /// The light field to read (.lfz, .lif or an image-grid folder).
+        input: PathBuf,
+        /// The file to write: .lfz, .lif, or a path without extension for an image grid.
+        output: PathBuf,
+    },
     /// Animate a light field by displacing its ST grid (thesis 3.2): a PNG per frame, GIF, APNG.
     Animate {
+        /// The light field to animate.
         file: PathBuf,
         #[command(flatten)]
         warp: WarpArgs,
         /// Frames, half-open as in Rust: 0..48 is 48 frames; A..=B is inclusive.
         #[arg(long, default_value = "0..48")]
         frames: FrameRange,
+        /// Frames per second: frame N shows time N / fps (GIF delays are whole
+        /// hundredths of a second, so a GIF plays at the nearest such rate).
         #[arg(long, default_value_t = 24.0)]
         fps: f32,
         #[command(flatten)]
         camera: CameraArgs,
+        /// Reconstruction filter: nearest, uv, st or quadrilinear.
         #[arg(long, default_value = "quadrilinear")]
         filter: Filter,
         /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
@@ -187,8 +209,10 @@ enum Command {
         /// Folder for frame_NNNN.png.
         #[arg(short, long)]
         output: PathBuf,
+        /// Also write the sequence as an animated GIF here.
         #[arg(long)]
         gif: Option<PathBuf>,
+        /// Also write the sequence as an animated PNG (APNG) here.
         #[arg(long)]
         apng: Option<PathBuf>,
     },
@@ -199,6 +223,7 @@ enum Command {
         /// Time in seconds.
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f32,
+        /// Picture size WxH.
         #[arg(long, value_parser = parse_size, default_value = "512x512")]
         size: (u32, u32),
         /// Component of a slice: s or t.
@@ -213,6 +238,7 @@ enum Command {
         /// Grid lines per axis with --grid.
         #[arg(long, default_value_t = 17)]
         lines: u32,
+        /// The PNG to write.
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -230,6 +256,7 @@ enum Command {
         /// Stratified samples per axis per light field sample (N×N rays).
         #[arg(long, default_value_t = 2)]
         spp: u32,
+        /// Random seed of the patch (hair placement, noise); same seed, same field.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Patch parameters key=value (repeatable), e.g. density=50, length=0.2, tip=0.9,0.8,0.6.
@@ -250,48 +277,64 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Capture a light field of a mesh (OBJ) in up to 6 slabs around it (Levoy's cube).
+    /// Capture a light field of a mesh (OBJ, glTF or GLB) in up to 6 slabs around it (Levoy's cube).
     Capture {
+        /// The mesh: .obj, .gltf (external buffers beside it) or .glb.
         mesh: PathBuf,
+        /// Slabs 1..=6: the faces of the bounding cube, +X, −X, +Y, −Y, +Z, −Z in turn.
         #[arg(long, default_value_t = 6)]
         slabs: usize,
+        /// Resolution of each slab UxVxSxT.
         #[arg(long, value_parser = parse_res, default_value = "64x64x16x16")]
         res: Counts,
+        /// Stratified samples per axis per light field sample (N×N rays).
         #[arg(long, default_value_t = 1)]
         spp: u32,
+        /// Random seed of the sample jitter.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Skip shadow rays (faster; no self-shadowing).
         #[arg(long = "no-shadows")]
         no_shadows: bool,
+        /// The light field file to write (.lfz or .lif).
         #[arg(short, long)]
         output: PathBuf,
     },
     /// Pictures of the procedural noise: lattice (Fig 3.1), turbulence (Fig 3.2), flame.
     Noise {
+        /// lattice (Fig 3.1), turbulence (Fig 3.2) or flame.
         #[arg(long, default_value = "lattice")]
         kind: String,
+        /// Picture size WxH.
         #[arg(long, value_parser = parse_size, default_value = "256x256")]
         size: (u32, u32),
         /// Lattice cells across the picture.
         #[arg(long, default_value_t = 8.0)]
         scale: f32,
+        /// Random seed of the lattice.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The PNG to write.
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Tile a light texture over a surface (thesis 4.1): plane, sphere or teapot; optional warp at --time.
+    /// Tile a light texture over a surface (thesis 4.1): a built-in one or a mesh with UVs; optional warp at --time.
     Texture {
+        /// The light texture (a light field authored with `lumitex author`).
         file: PathBuf,
+        /// plane, sheet, sphere, torus, hat, teapot, or a mesh file with UVs (.obj, .gltf, .glb).
         #[arg(long, default_value = "teapot")]
         surface: String,
         /// Tiles along O_u, O_v.
         #[arg(long, value_parser = parse_tiles, default_value = "8,6")]
         tiles: (f32, f32),
+        /// Colour R,G,B (sRGB 0..1) of the surface under the fur, seen where it is sparse.
         #[arg(long, value_parser = parse_vec3, default_value = "0.24,0.14,0.07")]
         base: Vec3,
+        /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
         #[arg(long, value_parser = parse_vec3)]
         background: Option<Vec3>,
+        /// Reconstruction filter: nearest, uv, st or quadrilinear.
         #[arg(long, default_value = "quadrilinear")]
         filter: Filter,
         /// Time in seconds for --warp/--warps.
@@ -338,6 +381,7 @@ enum Command {
         stats: bool,
         #[command(flatten)]
         camera: CameraArgs,
+        /// The PNG to write.
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -374,7 +418,9 @@ enum Command {
     /// Render a built-in demo with no input files: `teapot` (default: the furry teapot with
     /// grafted silhouettes in wind, thesis Fig 5.5); `--list` names the others.
     Demo {
+        /// Which demo (default teapot); `lumitex demo --list` names them all.
         name: Option<String>,
+        /// Folder to write into.
         #[arg(short, long, default_value = "out/demo")]
         output: PathBuf,
         /// Frames (half-open; default: the scene's).
@@ -389,6 +435,7 @@ enum Command {
     /// Render a scene file's frames (docs/scene-format.md): shards for render farms, resume,
     /// cached light fields, PNG/EXR frames and GIF/APNG/MP4 sequences.
     Render {
+        /// The scene file (TOML, docs/scene-format.md).
         scene: PathBuf,
         /// Output folder (overrides the scene's).
         #[arg(short, long)]
@@ -437,7 +484,9 @@ enum Command {
     /// reference's coverage mask (frame_NNNN.mask.png beside it, or --mask), for the
     /// object, its interior, the silhouette band and the background.
     Compare {
+        /// The image to judge (PNG).
         test: PathBuf,
+        /// The reference image (PNG), e.g. a frame of `lumitex render --reference`.
         reference: PathBuf,
         /// Coverage mask (grey PNG, 255 = object); default: REFERENCE's .mask.png.
         #[arg(long)]
@@ -450,7 +499,10 @@ enum Command {
         json: bool,
     },
     /// Validate a scene file without rendering (every error, with line and column).
-    Check { scene: PathBuf },
+    Check {
+        /// The scene file (TOML, docs/scene-format.md).
+        scene: PathBuf,
+    },
 }
 
 /// `n` numbers separated by `sep` (e.g. "1,2,3" or "64x48"), each passing `ok`.
@@ -844,7 +896,9 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 output: output.clone(),
             })?;
             if stats {
+                // Standard output stays one JSON line; the note goes to standard error.
                 println!("{}", st.to_json(None));
+                eprintln!("wrote {}", output.display());
             } else {
                 println!("wrote {}", output.display());
             }
@@ -1218,5 +1272,141 @@ fn main() -> ExitCode {
             ExitCode::from(if e.is_input() { 2 } else { 1 })
         }
         Err(_) => ExitCode::from(1),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::{CommandFactory, Parser};
+
+    /// Every argument of every subcommand says what it is (not only its default).
+    #[test]
+    fn every_argument_has_help_text() {
+        let cli = Cli::command();
+        let mut bare = Vec::new();
+        for sub in cli.get_subcommands() {
+            for a in sub.get_arguments() {
+                let id = a.get_id().as_str();
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                if a.get_help().is_none_or(|h| h.to_string().trim().is_empty()) {
+                    bare.push(format!("{} {id}", sub.get_name()));
+                }
+            }
+        }
+        assert!(bare.is_empty(), "arguments without help: {bare:?}");
+    }
+
+    /// Every `lumitex SUBCOMMAND … --flag` in the README names a subcommand and flags the
+    /// binary has.
+    #[test]
+    fn readme_commands_match_the_binary() {
+        let readme = include_str!("../../../README.md");
+        let cli = Cli::command();
+        let mut checked = 0;
+        let mut wrong = Vec::new();
+        for line in readme.lines() {
+            let mut rest = line;
+            while let Some(i) = rest.find("lumitex ") {
+                let cmd = &rest[i + "lumitex ".len()..];
+                rest = &rest[i + 1..];
+                // Up to the end of a code span or the line; `\` continuations are rare.
+                let cmd = cmd.split(['`', '&', ';', '|']).next().unwrap_or(cmd);
+                let mut words = cmd.split_whitespace();
+                let Some(name) = words.next() else { continue };
+                if !name.chars().all(|c| c.is_ascii_lowercase() || c == '-') || name.is_empty() {
+                    continue;
+                }
+                let Some(sub) = cli.find_subcommand(name) else {
+                    // Prose such as "lumitex renders": only words that could be commands.
+                    if cmd.contains(" --") || cmd.contains(" -o ") {
+                        wrong.push(format!("no subcommand '{name}': {line}"));
+                    }
+                    continue;
+                };
+                checked += 1;
+                for w in words {
+                    let Some(flag) = w.strip_prefix("--") else {
+                        continue;
+                    };
+                    let flag = flag.split('=').next().unwrap_or(flag);
+                    let flag: String = flag
+                        .chars()
+                        .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
+                        .collect();
+                    if flag.is_empty() || flag == "help" {
+                        continue;
+                    }
+                    if !sub
+                        .get_arguments()
+                        .any(|a| a.get_long() == Some(flag.as_str()))
+                    {
+                        wrong.push(format!("'{name}' has no --{flag}: {line}"));
+                    }
+                }
+            }
+        }
+        assert!(checked > 20, "only {checked} README commands found");
+        // Whole command lines parse, required flags included: those of the code blocks
+        // (continuation lines joined) and inline `lumitex …` code spans.
+        let mut commands = Vec::new();
+        let mut block = false;
+        let mut joined = String::new();
+        for line in readme.lines() {
+            if line.trim_start().starts_with("```") {
+                block = !block;
+                continue;
+            }
+            if !block {
+                // Inline spans that only name a subcommand and flags (`lumitex render
+                // --reference`) are prose; those with an argument are commands to run.
+                let spans = line.split('`').skip(1).step_by(2);
+                commands.extend(
+                    spans
+                        .filter(|s| s.split_whitespace().skip(2).any(|w| !w.starts_with('-')))
+                        .map(str::to_string),
+                );
+                continue;
+            }
+            let l = line.trim();
+            if !joined.is_empty() || l.starts_with("lumitex ") {
+                joined.push_str(l.trim_end_matches('\\'));
+                joined.push(' ');
+                if l.ends_with('\\') {
+                    continue;
+                }
+            }
+            commands.push(std::mem::take(&mut joined));
+        }
+        let mut parsed = 0;
+        for cmd in commands {
+            for part in cmd.split("&&") {
+                let part = part.split(['#', '>']).next().unwrap_or(part).trim();
+                // Synopses ([optional], a|b, ...) and shell variables are not runnable.
+                let synopsis = ["...", "$", "[", "|"].iter().any(|m| part.contains(m));
+                if !part.starts_with("lumitex ") || synopsis {
+                    continue;
+                }
+                // An elision (…) stands for a value: parse with a plausible one.
+                let words: Vec<String> = part
+                    .split_whitespace()
+                    .map(|w| w.trim_matches(['"', '\'']).replace('…', "0,0,0"))
+                    .collect();
+                parsed += 1;
+                if let Err(e) = Cli::try_parse_from(&words) {
+                    if !matches!(e.kind(), clap::error::ErrorKind::DisplayHelp) {
+                        wrong.push(format!("{part}: {}", e.kind()));
+                    }
+                }
+            }
+        }
+        assert!(parsed > 10, "only {parsed} runnable README commands found");
+        assert!(
+            wrong.is_empty(),
+            "README and --help disagree:\n{}",
+            wrong.join("\n")
+        );
     }
 }

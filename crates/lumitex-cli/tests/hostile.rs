@@ -257,7 +257,7 @@ fn malformed_light_fields_are_refused_naming_the_field() {
 fn hostile_meshes_are_refused_by_capture_and_texture() {
     let d = tempfile::tempdir().unwrap();
     let f = small_field(d.path());
-    let cases: [(&str, &[&str]); 7] = [
+    let cases: [(&str, &[&str]); 8] = [
         ("huge-vertex.obj", &["positions", "vertex 2", "1e15"]),
         ("nan-vertex.obj", &["positions", "vertex 2", "not finite"]),
         ("node-cycle.gltf", &["nodes[1]", "reached twice"]),
@@ -269,6 +269,11 @@ fn hostile_meshes_are_refused_by_capture_and_texture() {
         ),
         // Found by the mesh fuzz target: a Vec4 POSITION tripped gltf's reader.
         ("fuzz-stride.glb", &["POSITION", "requires Vec3"]),
+        // And a GLB header length below 12 underflowed its length arithmetic.
+        (
+            "fuzz-glb-length.glb",
+            &["glb header.length", "shorter than the 12-byte header"],
+        ),
     ];
     for (mesh, want) in cases {
         let m = corpus(mesh);

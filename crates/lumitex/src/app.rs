@@ -203,6 +203,9 @@ pub fn animate(req: &AnimateRequest) -> Result<Vec<PathBuf>> {
     }
     let (w, h) = (req.camera.width, req.camera.height);
     if let Some(g) = &req.gif {
+        if let Some(note) = crate::output::gif_rate_note(req.fps) {
+            eprintln!("lumitex: note: {note}");
+        }
         crate::output::save_gif(g, w, h, &seq, req.fps)?;
         written.push(g.clone());
     }

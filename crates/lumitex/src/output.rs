@@ -203,11 +203,32 @@ pub fn create_dir(path: &Path) -> Result<()> {
     std::fs::create_dir_all(path).map_err(|e| Error::io(path, "creating folder", e))
 }
 
-/// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically.
+/// The rate a GIF of `fps` frames per second plays at: GIF frame delays are whole
+/// hundredths of a second, so 24 fps becomes a 4/100 s delay, 25 fps.
+pub fn gif_fps(fps: f32) -> f32 {
+    100.0 / gif_delay_cs(fps) as f32
+}
+
+fn gif_delay_cs(fps: f32) -> u32 {
+    ((100.0 / fps.max(0.01)).round() as u32).max(1)
+}
+
+/// The note a writer prints when a GIF cannot keep the requested rate ([`gif_fps`]).
+pub fn gif_rate_note(fps: f32) -> Option<String> {
+    let g = gif_fps(fps);
+    ((g - fps).abs() > 1e-3 * fps).then(|| {
+        format!(
+            "GIF frame delays are whole hundredths of a second: {fps} fps plays at {g} fps in the GIF (the PNG/APNG frames keep {fps})"
+        )
+    })
+}
+
+/// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically; each frame
+/// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]).
 pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
     check_extension(path, &["gif"])?;
     use image::codecs::gif::{GifEncoder, Repeat};
-    let delay = image::Delay::from_numer_denom_ms((1000.0 / fps.max(0.01)).round() as u32, 1);
+    let delay = image::Delay::from_numer_denom_ms(gif_delay_cs(fps) * 10, 1);
     let mut bytes = Vec::new();
     {
         let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
@@ -326,6 +347,39 @@ pub fn save_mp4(path: &Path, pattern: &Path, first: i64, fps: f32) -> Result<()>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn gif_rates_are_whole_hundredths_and_said_so() {
+        assert_eq!(gif_fps(24.0), 25.0);
+        assert_eq!(gif_fps(25.0), 25.0);
+        assert_eq!(gif_fps(12.0), 12.5);
+        assert_eq!(gif_fps(1000.0), 100.0);
+        assert!(gif_rate_note(24.0).is_some_and(|n| n.contains("25 fps")));
+        assert!(gif_rate_note(25.0).is_none() && gif_rate_note(50.0).is_none());
+        // The delay written is the one gif_fps reports.
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.gif");
+        save_gif(&p, 1, 1, &[vec![0, 0, 0, 255], vec![255; 4]], 24.0).unwrap();
+        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+            std::fs::File::open(&p).unwrap(),
+        ))
+        .unwrap();
+        use image::AnimationDecoder;
+        let frames = dec.into_frames().collect_frames().unwrap();
+        assert_eq!(frames[0].delay().numer_denom_ms(), (40, 1));
+    }
+
+    #[test]
+    fn outputs_are_written_only_under_their_own_extension() {
+        let d = tempfile::tempdir().unwrap();
+        for bad in ["x.bmp", "x", "x.png.tmp"] {
+            let p = d.path().join(bad);
+            let e = save_png_rgba8(&p, 1, 1, &[0, 0, 0, 255]).unwrap_err();
+            assert!(e.to_string().contains("extension"), "{e}");
+            assert!(!p.exists());
+        }
+        save_png_rgba8(&d.path().join("x.PNG"), 1, 1, &[0, 0, 0, 255]).unwrap();
+    }
 
     #[test]
     fn failed_write_leaves_no_file() {

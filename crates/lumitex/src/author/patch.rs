@@ -202,6 +202,38 @@ impl FurParams {
     pub fn top(&self) -> f32 {
         self.length * (1.0 + self.length_var)
     }
+
+    /// Every parameter as `key=value` in [`FurParams::KEYS`] order, the syntax `set` (and
+    /// `--set`) reads back.
+    pub fn describe(&self) -> String {
+        [
+            format!("density={}", self.density),
+            format!("jitter={}", self.jitter),
+            format!("length={}", self.length),
+            format!("length_var={}", self.length_var),
+            format!("radius={}", self.radius),
+            format!("radius_var={}", self.radius_var),
+            format!("tilt={}", self.tilt),
+            format!("tilt_var={}", self.tilt_var),
+            format!("comb={}", self.comb),
+            format!("comb_var={}", self.comb_var),
+            format!("root={}", srgb_text(self.root)),
+            format!("mid={}", srgb_text(self.mid)),
+            format!("tip={}", srgb_text(self.tip)),
+            format!("skin={}", srgb_text(self.skin)),
+            format!("root_opacity={}", self.root_opacity),
+            format!("tip_opacity={}", self.tip_opacity),
+            format!("seed={}", self.seed),
+            format!("periodic={}", self.periodic),
+        ]
+        .join(" ")
+    }
+}
+
+/// A linear colour as the sRGB `R,G,B` text `colour` parses (4 decimals).
+fn srgb_text(c: Vec3) -> String {
+    let s = c.map(crate::color::linear_to_srgb);
+    format!("{:.4},{:.4},{:.4}", s.x, s.y, s.z)
 }
 
 /// Standard normal pair (Box–Muller).
@@ -453,6 +485,17 @@ impl Default for WickerParams {
 
 impl WickerParams {
     pub const KEYS: &'static [&'static str] = &["strands", "radius", "wave", "colour", "seed"];
+    /// Every parameter as `key=value` (the syntax `set` reads back).
+    pub fn describe(&self) -> String {
+        format!(
+            "strands={} radius={} wave={} colour={} seed={}",
+            self.strands,
+            self.radius,
+            self.wave,
+            srgb_text(self.colour),
+            self.seed
+        )
+    }
     pub fn set(&mut self, key: &str, v: &str) -> Result<()> {
         match key {
             "strands" => {
@@ -603,6 +646,13 @@ impl Default for GrassParams {
 impl GrassParams {
     pub const KEYS: &'static [&'static str] =
         &["density", "height", "height_var", "width", "bend", "seed"];
+    /// Every parameter as `key=value` (the syntax `set` reads back).
+    pub fn describe(&self) -> String {
+        format!(
+            "density={} height={} height_var={} width={} bend={} seed={}",
+            self.density, self.height, self.height_var, self.width, self.bend, self.seed
+        )
+    }
     pub fn set(&mut self, key: &str, v: &str) -> Result<()> {
         match key {
             "density" => self.density = num(key, v, 1.0, 200.0)?,

@@ -49,6 +49,25 @@ impl PatchKind {
         })
     }
 
+    /// Every parameter as space-separated `key=value` pairs, the syntax of `set` and of
+    /// `lumitex author --set` (recorded as the `parameters` metadata of authored fields).
+    pub fn describe(&self) -> String {
+        match self {
+            PatchKind::Fur(p) => p.describe(),
+            PatchKind::Wicker(p) => p.describe(),
+            PatchKind::Grass(p) => p.describe(),
+            PatchKind::FurEdge {
+                fur,
+                depth,
+                back_lit,
+            } => format!(
+                "{} depth={depth} lit={}",
+                fur.describe(),
+                if *back_lit { "back" } else { "front" }
+            ),
+        }
+    }
+
     /// Sets a `key=value` parameter.
     pub fn set(&mut self, key: &str, value: &str) -> Result<()> {
         match self {
@@ -281,7 +300,7 @@ pub fn author(
     let mut lf = LightField::new(slabs);
     lf.metadata.push(("patch".into(), req.patch.name().into()));
     lf.metadata
-        .push(("parameters".into(), format!("{:?}", req.patch)));
+        .push(("parameters".into(), req.patch.describe()));
     lf.metadata.push((
         "capture".into(),
         format!(
@@ -389,6 +408,23 @@ fn check_mesh(path: &Path, mut mesh: Mesh) -> Result<Mesh> {
 
 fn load_gltf(path: &Path) -> Result<Mesh> {
     let bytes = crate::input::read(path, "file size", MAX_MESH_BYTES)?;
+    // GLB framing (glTF 2.0 §4.4.3): the declared length includes the 12-byte header (a
+    // smaller one made the gltf crate's length arithmetic underflow).
+    if bytes.starts_with(b"glTF") {
+        let declared = bytes
+            .get(8..12)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+        if declared.is_none_or(|n| n < 12) {
+            return Err(Error::format(
+                path,
+                "glb header.length",
+                format!(
+                    "{} is shorter than the 12-byte header it includes",
+                    declared.map_or("missing".into(), |n| n.to_string())
+                ),
+            ));
+        }
+    }
     let g =
         gltf::Gltf::from_slice(&bytes).map_err(|e| Error::format(path, "gltf", e.to_string()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -774,6 +810,26 @@ pub fn noise_picture(
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn patch_descriptions_read_back_through_set() {
+        for name in ["fur", "wicker", "grass", "fur-edge"] {
+            let mut p = PatchKind::named(name).unwrap();
+            if name != "wicker" {
+                p.set("seed", "7").unwrap();
+            }
+            let text = p.describe();
+            assert!(!text.contains('{') && !text.contains("Vec3"), "{text}");
+            let mut q = PatchKind::named(name).unwrap();
+            for kv in text.split_whitespace() {
+                let (k, v) = kv.split_once('=').unwrap();
+                q.set(k, v).unwrap_or_else(|e| panic!("{name}: {kv}: {e}"));
+            }
+            // Colours pass through 4-decimal sRGB text: equal to within that rounding.
+            assert_eq!(q.describe(), text, "{name}");
+        }
+    }
+
     use super::*;
 
     /// A quad (2 triangles) with UVs in a buffer, under a node translated by (0, 0, 5).

@@ -35,8 +35,7 @@ pub struct FileInfo {
 pub fn file_info(path: &Path) -> Result<FileInfo> {
     if path.is_dir() {
         let lf = super::load(path)?;
-        let file_bytes = lf.raw_bytes();
-        return Ok(summarise("image grid", lf, file_bytes));
+        return Ok(summarise("image grid", lf, folder_bytes(path, 3)));
     }
     let file_bytes = crate::input::regular_file(path)?.len();
     match FileKind::of(path)? {
@@ -69,6 +68,21 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
             file_bytes,
         )),
     }
+}
+
+/// Bytes of the regular files in `dir` and its sub-folders (down to `depth` levels): an
+/// image grid's size on disk.
+fn folder_bytes(dir: &Path, depth: u32) -> u64 {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    rd.flatten()
+        .map(|e| match e.file_type() {
+            Ok(t) if t.is_file() => e.metadata().map_or(0, |m| m.len()),
+            Ok(t) if t.is_dir() && depth > 0 => folder_bytes(&e.path(), depth - 1),
+            _ => 0,
+        })
+        .sum()
 }
 
 fn summarise(format: &str, lf: super::LightField, file_bytes: u64) -> FileInfo {

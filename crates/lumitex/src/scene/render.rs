@@ -117,6 +117,9 @@ pub fn prepare<'s>(
 ) -> Result<Prepared<'s>> {
     let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
     crate::output::create_dir(&folder)?;
+    // Even a run that writes nothing (`--resume` with every frame done) clears the
+    // temporary files interrupted runs left here.
+    crate::output::remove_stale_temp_files(&folder);
     let cache = opts.cache.clone().unwrap_or(folder.join("cache"));
     let mut fields = BTreeMap::new();
     let mut sets = BTreeMap::new();
@@ -349,7 +352,8 @@ impl Prepared<'_> {
                 graft,
                 seam_width: o.seam_width,
                 untextured: s.output.mode == Mode::Untextured,
-                measure_seams: false,
+                // The seam measure (`--stats`' seam_ratio) is one pass over the layer.
+                measure_seams: true,
                 show_classes: s.output.mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
@@ -361,6 +365,11 @@ impl Prepared<'_> {
             total.regular += st.regular;
             total.silhouette += st.silhouette;
             total.background += st.background;
+            // Several objects: the most visible seams of any of them.
+            total.seam_ratio = match (total.seam_ratio, st.seam_ratio) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                (a, b) => a.or(b),
+            };
             if single {
                 total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
                 return Ok((frame, finish(total, self.width, self.height)));
@@ -857,7 +866,12 @@ pub fn assemble(
             }
         ));
         match f {
-            Format::Gif => crate::output::save_gif(&p, width, height, &seq, s.output.fps)?,
+            Format::Gif => {
+                if let Some(note) = crate::output::gif_rate_note(s.output.fps) {
+                    report(Event::Warning(&note));
+                }
+                crate::output::save_gif(&p, width, height, &seq, s.output.fps)?
+            }
             Format::Apng => crate::output::save_apng(&p, width, height, &seq, s.output.fps)?,
             _ => {
                 if let Err(e) = crate::output::save_mp4(
