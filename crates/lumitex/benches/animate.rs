@@ -36,6 +36,16 @@ fn field_eval(b: Bencher, kind: &str) {
     });
 }
 
+/// One Bezier evaluation against its degree: linear in the control points (it was
+/// quadratic, de Casteljau's); compare ns per point across the arguments.
+#[divan::bench(args = [4, 64, 1000, 4000])]
+fn bezier_eval(b: Bencher, n: usize) {
+    let levels: Vec<f32> = (0..n).map(|i| (i % 7) as f32 / 7.0).collect();
+    let curve = lumitex::animate::Bezier::constant(&levels).expect("curve");
+    b.counter(ItemsCount::new(n))
+        .bench(|| (0..16).fold(0.0, |acc, i| acc + curve.at(i as f32 / 15.0, 0.0)));
+}
+
 #[divan::bench(args = KINDS)]
 fn field_grid_per_frame(b: Bencher, kind: &str) {
     let w = warp(kind);

@@ -51,7 +51,8 @@ pub fn view(req: &ViewRequest) -> Result<()> {
             ));
         }
     }
-    let viewer = lightfield::Viewer::new(&lf);
+    // One frame: the linear copy would cost more than it saves (Viewer::exact).
+    let viewer = lightfield::Viewer::exact(&lf);
     let frame = match &set {
         None => viewer.render(&req.camera, req.filter, Vec4::ZERO)?,
         Some(set) => {

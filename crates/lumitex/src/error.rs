@@ -142,8 +142,7 @@ impl Error {
 #[derive(Clone, Copy, Debug)]
 pub struct Limits {
     /// The memory budget of one light field once loaded, in bytes: every slab's RGBA8
-    /// samples plus the 16-bit linear copy a renderer keeps of slab 0
-    /// ([`crate::relight::prepare`]) — see [`Limits::field_cost`].
+    /// samples plus the 16-bit linear copies renderers keep — see [`Limits::field_cost`].
     pub max_field_bytes: u64,
     /// Largest sample count along any one of u, v, s, t.
     pub max_axis: u32,
@@ -254,10 +253,15 @@ impl Limits {
         })
     }
 
-    /// Memory a loaded field of these slab sizes (decoded RGBA8 bytes each) takes: the
-    /// samples, plus the 16-bit linear copy (2× the samples) of slab 0.
+    /// Memory a loaded field of these slab sizes (decoded RGBA8 bytes each) may take: the
+    /// samples, plus the 16-bit linear copy (2× the samples) a viewer builds of every slab
+    /// within [`crate::lightfield::slab::linear_cache_limit`] ([`crate::lightfield::Slab::prepare`]).
     pub fn field_cost(slab_bytes: &[u128]) -> u128 {
-        slab_bytes.iter().sum::<u128>() + 2 * slab_bytes.first().copied().unwrap_or(0)
+        let cache = u128::from(crate::lightfield::slab::linear_cache_limit());
+        slab_bytes
+            .iter()
+            .map(|&b| if b <= cache { 3 * b } else { b })
+            .sum()
     }
 
     /// Checks a whole field's memory ([`Limits::field_cost`]) against the budget.
@@ -267,7 +271,7 @@ impl Limits {
             return Err(Error::limit_hint(
                 file,
                 format!(
-                    "memory (bytes: {} slab(s) of RGBA8 samples and slab 0's 16-bit linear copy)",
+                    "memory (bytes: {} slab(s) of RGBA8 samples and their 16-bit linear copies)",
                     slab_bytes.len()
                 ),
                 cost,
