@@ -4,6 +4,8 @@
 Every file here is small and hand-built to break one rule of a reader; hostile.rs lists
 what each must give (exit status, the file and field named). Run from this folder:
 `python3 make_corpus.py` (the files are committed; rerun only to change them).
+The `fuzz-*.glb` files are not made here: they are inputs the `mesh` fuzz target found,
+kept byte for byte.
 """
 import json, struct, zlib
 
