@@ -425,8 +425,9 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
             ));
         }
     }
-    let g =
-        gltf::Gltf::from_slice(&bytes).map_err(|e| Error::format(path, "gltf", e.to_string()))?;
+    let g = gltf::Gltf::from_slice_without_validation(&bytes)
+        .map_err(|e| Error::format(path, "gltf", e.to_string()))?;
+    validate_gltf(path, g.document.as_json())?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut buffers: Vec<Vec<u8>> = Vec::new();
     for b in g.buffers() {
@@ -529,6 +530,56 @@ fn load_gltf(path: &Path) -> Result<Mesh> {
         }
     }
     Ok(mesh)
+}
+
+/// glTF 2.0 validation (the `gltf` crate's own rules), preceded by the one check its
+/// validator assumes: a POSITION attribute that names an accessor which does not exist
+/// made the validator index past the accessor list (found by the `mesh` fuzz target).
+fn validate_gltf(path: &Path, root: &gltf::json::Root) -> Result<()> {
+    use gltf::json::validation::Validate;
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            for (sem, index) in &prim.attributes {
+                if index.value() >= root.accessors.len() {
+                    return Err(Error::format(
+                        path,
+                        format!(
+                            "meshes[{m}].primitives[{p}].attributes.{}",
+                            match sem {
+                                gltf::json::validation::Checked::Valid(s) => s.to_string(),
+                                gltf::json::validation::Checked::Invalid => "?".into(),
+                            }
+                        ),
+                        format!(
+                            "names accessor {} of the {} the file has",
+                            index.value(),
+                            root.accessors.len()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    let mut first: Option<(String, String)> = None;
+    let mut count = 0usize;
+    root.validate(root, gltf::json::Path::new, &mut |at, e| {
+        count += 1;
+        if first.is_none() {
+            first = Some((at().to_string(), e.to_string()));
+        }
+    });
+    match first {
+        None => Ok(()),
+        Some((at, e)) => Err(Error::format(
+            path,
+            at,
+            if count > 1 {
+                format!("{e} (and {} more validation errors)", count - 1)
+            } else {
+                e
+            },
+        )),
+    }
 }
 
 /// The accessors a primitive's reader will use must have the types glTF 2.0 §3.7.2.1
