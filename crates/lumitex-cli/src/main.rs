@@ -556,7 +556,18 @@ fn parse_fsize(s: &str) -> Result<(f32, f32), String> {
 fn run(cli: Cli) -> lumitex::Result<()> {
     use lumitex::app;
     match cli.command {
-        Command::Info { file } => print!("{}", app::info(&file)?),
+        Command::Info { file } => {
+            let info = app::info(&file)?;
+            print!("{info}");
+            // The report is printed whole; a damaged file still ends with status 2.
+            if let Some(bad) = info.bad_chunks.as_ref().filter(|b| !b.is_empty()) {
+                return Err(lumitex::Error::Format {
+                    file: file.clone(),
+                    field: "checksums".into(),
+                    message: format!("{} chunk(s) failed to decode or verify", bad.len()),
+                });
+            }
+        }
         Command::View {
             file,
             camera,

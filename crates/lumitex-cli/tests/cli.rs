@@ -162,8 +162,12 @@ fn bad_flags_and_files_exit_2_naming_the_problem_and_write_nothing() {
         &["bad.lfz", "checksum"],
     );
     fails(d.path(), &["convert", "bad.lfz", "y.lif"], 2, &["bad.lfz"]);
-    let info = ok(d.path(), &["info", "bad.lfz"]);
+    // info reports every chunk, then ends with status 2 for a damaged file.
+    let o = lumitex(d.path(), &["info", "bad.lfz"]);
+    let info = String::from_utf8_lossy(&o.stdout);
     assert!(info.contains("BAD chunk"), "{info}");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.lfz: checksums: 1 chunk(s)"));
     assert!(!d.path().join("x.png").exists() && !d.path().join("y.lif").exists());
     let leftovers: Vec<_> = std::fs::read_dir(d.path())
         .unwrap()

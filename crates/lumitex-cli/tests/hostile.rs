@@ -241,6 +241,12 @@ fn malformed_light_fields_are_refused_naming_the_field() {
         "{}",
         o.stdout
     );
+    assert_eq!(o.code, Some(2), "{}", o.stderr);
+    assert!(
+        o.stderr.contains("undecodable.lfz: checksums"),
+        "{}",
+        o.stderr
+    );
     assert!(!o.stdout.contains("checksums: ok"), "{}", o.stdout);
     // A 2 MiB header token is quoted by its start and its length, not echoed whole.
     let o = refused(
