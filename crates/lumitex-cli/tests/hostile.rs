@@ -263,7 +263,7 @@ fn malformed_light_fields_are_refused_naming_the_field() {
 fn hostile_meshes_are_refused_by_capture_and_texture() {
     let d = tempfile::tempdir().unwrap();
     let f = small_field(d.path());
-    let cases: [(&str, &[&str]); 9] = [
+    let cases: [(&str, &[&str]); 10] = [
         ("huge-vertex.obj", &["positions", "vertex 2", "1e15"]),
         ("nan-vertex.obj", &["positions", "vertex 2", "not finite"]),
         ("node-cycle.gltf", &["nodes[1]", "reached twice"]),
@@ -280,6 +280,8 @@ fn hostile_meshes_are_refused_by_capture_and_texture() {
             "fuzz-glb-length.glb",
             &["glb header.length", "shorter than the 12-byte header"],
         ),
+        // And a face index tobj multiplied unchecked (overflow).
+        ("fuzz-face-index.obj", &["line 14", "face index"]),
         // And a POSITION naming a missing accessor made gltf's validator index past the end.
         (
             "fuzz-position-index.gltf",

@@ -680,7 +680,51 @@ fn gltf_buffer_path(path: &Path, dir: &Path, index: usize, uri: &str) -> Result<
     Ok(p)
 }
 
+/// Checks every face's `v/vt/vn` indices against the counts the file declares before
+/// tobj reads them: tobj multiplies indices unchecked (`vt * 2`), so a huge one overflowed
+/// (found by the `mesh` fuzz target). OBJ indices are 1-based, or negative (relative).
+fn check_obj_indices(path: &Path) -> Result<()> {
+    let text = crate::input::read(path, "file size", MAX_MESH_BYTES)?;
+    let text = String::from_utf8_lossy(&text);
+    // tobj resolves indices as it reads, against the entries read so far.
+    let (mut nv, mut nvt, mut nvn) = (0i64, 0i64, 0i64);
+    for (i, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => nv += 1,
+            Some("vt") => nvt += 1,
+            Some("vn") => nvn += 1,
+            Some("f") | Some("l") | Some("p") => {
+                for w in words {
+                    for (k, part) in w.split('/').enumerate().take(3) {
+                        if part.is_empty() {
+                            continue;
+                        }
+                        let (n, what) = [(nv, "v"), (nvt, "vt"), (nvn, "vn")][k];
+                        let ok = part
+                            .parse::<i64>()
+                            .is_ok_and(|x| x != 0 && x.unsigned_abs() <= n as u64);
+                        if !ok {
+                            return Err(Error::format(
+                                path,
+                                format!("line {}", i + 1),
+                                format!(
+                                    "face index '{}' is not one of the {n} {what} entries before it",
+                                    part.chars().take(24).collect::<String>()
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 fn load_obj(path: &Path) -> Result<Mesh> {
+    check_obj_indices(path)?;
     let (models, _) = tobj::load_obj(
         path,
         &tobj::LoadOptions {
