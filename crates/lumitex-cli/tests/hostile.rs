@@ -581,21 +581,12 @@ fn stale_temporary_files_of_dead_runs_are_removed_and_live_ones_kept() {
     let d = tempfile::tempdir().unwrap();
     let dir = d.path();
     let f = small_field(dir);
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap();
-    let host: String = host
-        .trim()
-        .chars()
-        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
-        .take(32)
-        .collect();
+    let prefix = lumitex::output::temp_file_prefix;
     let out = dir.join("out");
     std::fs::create_dir(&out).unwrap();
     // A PID above Linux's largest (2^22) never runs; this test's own PID does.
-    let dead = out.join(format!(".lumitex-{host}-4999999-abcdef.part"));
-    let live = out.join(format!(
-        ".lumitex-{host}-{}-abcdef.part",
-        std::process::id()
-    ));
+    let dead = out.join(format!("{}abcdef.part", prefix(4_999_999)));
+    let live = out.join(format!("{}abcdef.part", prefix(std::process::id())));
     let other_host = out.join(".lumitex-elsewhere-4999999-abcdef.part");
     let not_ours = out.join(".notes-4999999.part");
     for p in [&dead, &live, &other_host, &not_ours] {

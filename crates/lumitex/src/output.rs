@@ -31,6 +31,12 @@ fn host() -> &'static str {
     })
 }
 
+/// The start of the name of a temporary file process `pid` writes on this machine:
+/// `.lumitex-HOST-PID-` (then six random characters and `.part`).
+pub fn temp_file_prefix(pid: u32) -> String {
+    format!("{TEMP_PREFIX}{}-{pid}-", host())
+}
+
 /// Whether process `pid` is running on this machine (Linux `/proc`; elsewhere every
 /// process counts as running, so nothing is removed).
 fn alive(pid: u32) -> bool {
@@ -108,7 +114,7 @@ where
         _ => Path::new("."),
     };
     sweep_once(dir);
-    let prefix = format!("{TEMP_PREFIX}{}-{}-", host(), std::process::id());
+    let prefix = temp_file_prefix(std::process::id());
     let mut builder = tempfile::Builder::new();
     builder.prefix(&prefix).suffix(TEMP_SUFFIX);
     // Temporary files are private (0600) by default; outputs are ordinary files.

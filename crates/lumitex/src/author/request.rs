@@ -322,15 +322,8 @@ pub fn load_mesh(path: &Path) -> Result<Mesh> {
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
-    let len = crate::input::regular_file(path)?.len();
-    if len > MAX_MESH_BYTES {
-        return Err(Error::limit(
-            path,
-            "file size",
-            len.into(),
-            MAX_MESH_BYTES.into(),
-        ));
-    }
+    // Each loader reads the file once through `input::read` (regular files only, at
+    // most MAX_MESH_BYTES).
     let mesh = match ext.as_str() {
         "obj" => load_obj(path)?,
         "gltf" | "glb" => load_gltf(path)?,
@@ -683,9 +676,7 @@ fn gltf_buffer_path(path: &Path, dir: &Path, index: usize, uri: &str) -> Result<
 /// Checks every face's `v/vt/vn` indices against the counts the file declares before
 /// tobj reads them: tobj multiplies indices unchecked (`vt * 2`), so a huge one overflowed
 /// (found by the `mesh` fuzz target). OBJ indices are 1-based, or negative (relative).
-fn check_obj_indices(path: &Path) -> Result<()> {
-    let text = crate::input::read(path, "file size", MAX_MESH_BYTES)?;
-    let text = String::from_utf8_lossy(&text);
+fn check_obj_indices(path: &Path, text: &str) -> Result<()> {
     // tobj resolves indices as it reads, against the entries read so far.
     let (mut nv, mut nvt, mut nvn) = (0i64, 0i64, 0i64);
     for (i, line) in text.lines().enumerate() {
@@ -723,16 +714,22 @@ fn check_obj_indices(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Reads an OBJ once: its indices are checked on the text, which tobj then parses from
+/// memory. Materials are never opened (lumitex does not use them), so an OBJ's `mtllib`
+/// cannot make lumitex read files elsewhere.
 fn load_obj(path: &Path) -> Result<Mesh> {
-    check_obj_indices(path)?;
-    let (models, _) = tobj::load_obj(
-        path,
+    let bytes = crate::input::read(path, "file size", MAX_MESH_BYTES)?;
+    let text = String::from_utf8_lossy(&bytes);
+    check_obj_indices(path, &text)?;
+    let (models, _) = tobj::load_obj_buf(
+        &mut text.as_bytes(),
         &tobj::LoadOptions {
             triangulate: true,
             single_index: true,
             ignore_points: true,
             ignore_lines: true,
         },
+        |_| Err(tobj::LoadError::OpenFileFailed),
     )
     .map_err(|e| Error::format(path, "obj", e.to_string()))?;
     let mut mesh = Mesh::default();
