@@ -116,8 +116,16 @@ fn refused(dir: &Path, args: &[&str], env: &[(&str, &str)], code: i32, want: &[&
     o
 }
 
-fn args(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
+/// `lumitex view FILE` from a fixed camera into `out`.
+fn view<'a>(file: &'a str, out: &'a str) -> [&'a str; 6] {
+    [
+        "view",
+        file,
+        "--eye=0.5,0.5,3",
+        "--look-at=0.5,0.5,0",
+        "-o",
+        out,
+    ]
 }
 
 fn small_field(dir: &Path) -> PathBuf {
@@ -133,32 +141,25 @@ fn s(p: &Path) -> &str {
 #[test]
 fn memory_bombs_are_refused_before_allocating() {
     let d = tempfile::tempdir().unwrap();
-    let view = |f: &str| {
-        vec![
-            "view".to_string(),
-            s(&corpus(f)).to_string(),
-            "--eye=0.5,0.5,3".into(),
-            "--look-at=0.5,0.5,0".into(),
-            "-o".into(),
-            "v.png".into(),
-        ]
-    };
     // Every chunk entry of a 4 GiB field points at one 43-byte zstd frame.
     // (Under a budget that lets its claimed 4 GiB through, so the layout check is met.)
-    let v = view("alias-bomb.lfz");
+    let bomb = |f: &str| s(&corpus(f)).to_string();
+    let f = bomb("alias-bomb.lfz");
+    let v = view(&f, "v.png");
     refused(
         d.path(),
-        &args(&v),
+        &v,
         &[("LUMITEX_MAX_FIELD_BYTES", "64G")],
         2,
         &["alias-bomb.lfz", "slab[0].chunk[1].offset", "overlaps"],
     );
     // Six 4 GiB slabs (24 GiB, 32 GiB with the linear copy) in 148 KB; 512 GiB in 197 KB.
     for f in ["claims-24g.lfz", "claims-512g.lfz"] {
-        let v = view(f);
+        let path = bomb(f);
+        let v = view(&path, "v.png");
         let o = refused(
             d.path(),
-            &args(&v),
+            &v,
             &[],
             2,
             &[f, "exceeds the limit", "LUMITEX_MAX_FIELD_BYTES"],
@@ -183,24 +184,24 @@ fn memory_bombs_are_refused_before_allocating() {
     assert!(o.stdout.contains("checksums: ok"), "{}", o.stdout);
     // The budget is the user's to set, and an unreadable setting is an error.
     let small = small_field(d.path());
-    let v = view(s(&small));
+    let v = view(s(&small), "v.png");
     refused(
         d.path(),
-        &args(&v),
+        &v,
         &[("LUMITEX_MAX_FIELD_BYTES", "16K")],
         2,
         &["small.lfz", "memory", "16384"],
     );
     refused(
         d.path(),
-        &args(&v),
+        &v,
         &[("LUMITEX_MAX_FIELD_BYTES", "lots")],
         2,
         &["LUMITEX_MAX_FIELD_BYTES", "lots"],
     );
     let o = run(
         d.path(),
-        &args(&v),
+        &v,
         &[("LUMITEX_MAX_FIELD_BYTES", "1G")],
         Duration::from_secs(60),
     );
@@ -213,14 +214,7 @@ fn malformed_light_fields_are_refused_naming_the_field() {
     let p = corpus("coincident-planes.lfz");
     refused(
         d.path(),
-        &[
-            "view",
-            s(&p),
-            "--eye=0.5,0.5,3",
-            "--look-at=0.5,0.5,0",
-            "-o",
-            "v.png",
-        ],
+        &view(s(&p), "v.png"),
         &[],
         2,
         &[
@@ -450,14 +444,7 @@ fn non_files_where_files_belong_are_input_errors() {
     // A write that fails is status 1, however the operating system words it.
     refused(
         dir,
-        &[
-            "view",
-            s(&f),
-            "--eye=0.5,0.5,3",
-            "--look-at=0.5,0.5,0",
-            "-o",
-            "/nonexistent/dir/x.png",
-        ],
+        &view(s(&f), "/nonexistent/dir/x.png"),
         &[],
         1,
         &["/nonexistent/dir/x.png"],
@@ -465,14 +452,7 @@ fn non_files_where_files_belong_are_input_errors() {
     // A PNG is never written under another format's name.
     refused(
         dir,
-        &[
-            "view",
-            s(&f),
-            "--eye=0.5,0.5,3",
-            "--look-at=0.5,0.5,0",
-            "-o",
-            "x.bmp",
-        ],
+        &view(s(&f), "x.bmp"),
         &[],
         2,
         &["x.bmp", "extension", ".png"],
@@ -592,19 +572,7 @@ fn stale_temporary_files_of_dead_runs_are_removed_and_live_ones_kept() {
     for p in [&dead, &live, &other_host, &not_ours] {
         std::fs::write(p, b"half a frame").unwrap();
     }
-    let o = run(
-        dir,
-        &[
-            "view",
-            s(&f),
-            "--eye=0.5,0.5,3",
-            "--look-at=0.5,0.5,0",
-            "-o",
-            "out/v.png",
-        ],
-        &[],
-        Duration::from_secs(60),
-    );
+    let o = run(dir, &view(s(&f), "out/v.png"), &[], Duration::from_secs(60));
     assert_eq!(o.code, Some(0), "{}", o.stderr);
     assert!(!dead.exists(), "a dead run's temporary file survived");
     assert!(live.exists() && other_host.exists() && not_ours.exists());
