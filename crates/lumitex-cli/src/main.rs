@@ -379,6 +379,15 @@ enum Command {
         /// Print the frame's statistics (Table 5) as one JSON line on standard output.
         #[arg(long)]
         stats: bool,
+        /// Camera samples per pixel: N for N×N (stratum centres, box-filtered), for
+        /// antialiased edges and silhouettes.
+        #[arg(long, default_value_t = 1)]
+        spp: u32,
+        /// Mip-mapped light field look-ups: on (each pixel reads the UV levels its footprint
+        /// covers; distant fur is filtered, not aliased), full (UV and ST levels) or off
+        /// (one base look-up per pixel, as in the thesis).
+        #[arg(long, default_value = "on")]
+        lod: lumitex::texture::Lod,
         #[command(flatten)]
         camera: CameraArgs,
         /// The PNG to write.
@@ -411,7 +420,12 @@ enum Command {
         /// Reference samples for --fidelity: N for N×N per pixel.
         #[arg(long, default_value_t = 8)]
         spp: u32,
-        /// Folder for --fidelity's pictures and light field cache.
+        /// Mip-maps: the furry teapot near, 3× and 10× as far, with and without mip-mapped
+        /// look-ups against 4×4 samples per pixel (PSNR, shimmer of an orbit, frame time);
+        /// a strip and an orbit GIF into --output.
+        #[arg(long)]
+        lod: bool,
+        /// Folder for --fidelity's and --lod's pictures and light field cache.
         #[arg(short, long, default_value = "out/fidelity")]
         output: PathBuf,
     },
@@ -466,9 +480,13 @@ enum Command {
         /// (frame_NNNN.mask.png) beside each frame for `lumitex compare`.
         #[arg(long)]
         reference: bool,
-        /// Reference samples: N for N×N stratified samples per pixel.
-        #[arg(long, default_value_t = 8, requires = "reference")]
-        spp: u32,
+        /// Camera samples per pixel, N for N×N: with --reference, its stratified samples
+        /// (default 8); otherwise overrides the scene's `[output] spp` (default 1).
+        #[arg(long)]
+        spp: Option<u32>,
+        /// Mip-mapped look-ups on, off or full (overrides the scene's `[output] lod`, default on).
+        #[arg(long)]
+        lod: Option<lumitex::texture::Lod>,
         /// Reference lighting: world (the scene's light) or baked (the authoring light
         /// through each strand's tangent frame, as the light texture assumes).
         #[arg(
@@ -858,6 +876,8 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             untextured,
             classes,
             stats,
+            spp,
+            lod,
             camera,
             output,
         } => {
@@ -904,6 +924,8 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 seam_width,
                 untextured,
                 show_classes: classes,
+                spp,
+                lod,
                 output: output.clone(),
             })?;
             if stats {
@@ -922,9 +944,15 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             relight,
             fidelity,
             spp,
+            lod,
             output,
         } => {
-            if relight {
+            if lod {
+                let r = lumitex::bench::lod_bench(size.0, size.1, frames, &output, &mut |m| {
+                    eprintln!("lumitex: {m}")
+                })?;
+                print!("{r}");
+            } else if relight {
                 print!("{}", lumitex::bench::relight_bench(size.0, size.1, frames)?)
             } else if fidelity {
                 let r = lumitex::bench::fidelity_bench(size.0, size.1, spp, &output, &mut |m| {
@@ -1014,13 +1042,14 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             assemble,
             reference,
             spp,
+            lod,
             reference_light,
             progress,
         } => {
             let sc = lumitex::scene::load(&scene)?;
             let reference = if reference {
                 let r = lumitex::reference::ReferenceOptions {
-                    spp,
+                    spp: spp.unwrap_or(8),
                     light: lumitex::reference::ReferenceLight::parse(&reference_light)?,
                 };
                 r.check()?;
@@ -1036,6 +1065,8 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 cache,
                 no_cache,
                 preview,
+                spp: if reference.is_some() { None } else { spp },
+                lod,
                 reference,
             };
             render_scene(&sc, &opts, &progress, assemble)?;

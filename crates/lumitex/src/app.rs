@@ -288,6 +288,10 @@ pub struct TextureRequest {
     pub seam_width: f32,
     pub untextured: bool,
     pub show_classes: bool,
+    /// N for N×N camera samples per pixel (antialiasing).
+    pub spp: u32,
+    /// Mip-mapped look-ups.
+    pub lod: crate::texture::Lod,
     pub output: PathBuf,
 }
 
@@ -310,6 +314,16 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     if !(req.light.is_finite() && req.light.length() > 0.0) {
         return Err(Error::param("light", "must be a non-zero direction"));
     }
+    if !(1..=crate::scene::MAX_SPP).contains(&req.spp) {
+        return Err(Error::param(
+            "spp",
+            format!("{} is outside 1..={}", req.spp, crate::scene::MAX_SPP),
+        ));
+    }
+    crate::texture::render::check_frame_size(
+        req.camera.width * req.spp,
+        req.camera.height * req.spp,
+    )?;
     let base = check_background(Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
     let surface = Surface::named(&req.surface)?;
@@ -386,8 +400,22 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         show_classes: req.show_classes,
         placement: Default::default(),
         bvh_only: false,
+        lod: req.lod,
     };
-    let (frame, stats) = r.render_with_stats(&req.camera)?;
+    // N×N samples per pixel: rendered at N× the size, filtered down.
+    let camera = Camera {
+        width: req.camera.width * req.spp,
+        height: req.camera.height * req.spp,
+        ..req.camera
+    };
+    let (frame, mut stats) = r.render_with_stats(&camera)?;
+    let frame = if req.spp > 1 {
+        stats.width = req.camera.width;
+        stats.height = req.camera.height;
+        frame.downsample(req.spp)?
+    } else {
+        frame
+    };
     save_png(&req.output, &frame)?;
     Ok(stats)
 }

@@ -639,3 +639,348 @@ impl fmt::Display for FidelityBench {
         Ok(())
     }
 }
+
+/// The report of [`lod_bench`]: mip-mapped look-ups ([`crate::texture::Lod`] on and
+/// full) against one look-up per pixel (off), judged against the same frames with many
+/// camera samples per pixel and no mip-maps.
+#[derive(Clone, Debug)]
+pub struct LodBench {
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    /// (distance factor, PSNR over the object against [`LOD_REFERENCE_SPP`]² samples per
+    /// pixel: lod off, on, full).
+    pub distances: Vec<(f32, [f64; 3])>,
+    /// PSNR of a close-up (every footprint within the base's kernel) with lod on against off.
+    pub close_on_off: f64,
+    /// Mean |Δ| between consecutive frames of the far orbit (8-bit units): lod off, on,
+    /// full and 4×4 samples per pixel.
+    pub shimmer: [f64; 4],
+    /// (distance factor, median frame's statistics: lod off, on, full).
+    pub timing: Vec<(f32, [crate::texture::FrameStats; 3])>,
+    pub frames: usize,
+    /// Building every level of the fur field: ms and MiB (RGBA8 + 16-bit copies).
+    pub pyramid: (f64, f64),
+    pub pictures: Vec<std::path::PathBuf>,
+}
+
+/// Distance factors of [`lod_bench`]: the demo's camera, 3× and 10× as far.
+pub const LOD_DISTANCES: [f32; 3] = [1.0, 3.0, 10.0];
+
+/// Samples per pixel per axis of [`lod_bench`]'s still references.
+pub const LOD_REFERENCE_SPP: u32 = 8;
+
+/// Mip-mapping measured on the furry teapot with silhouettes (variant 1 of
+/// [`teapot_variant`], static) at `width`×`height`: at [`LOD_DISTANCES`] along the demo
+/// camera's line of sight (same field of view, so the teapot shrinks), PSNR over the
+/// object (the pixels the reference does not leave at the background) with lod off, on
+/// and full against [`LOD_REFERENCE_SPP`]² samples per pixel with lod off; a close-up
+/// (0.35×) with lod on against off; the shimmer of a 24-frame orbit (1° per frame) at
+/// the farthest distance, against the same orbit at 4×4 samples; `frames` frames of each
+/// at the two nearer distances timed interleaved; pictures (a near/far/very far strip,
+/// the orbit as a GIF) into `out`.
+pub fn lod_bench(
+    width: u32,
+    height: u32,
+    frames: usize,
+    out: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<LodBench> {
+    use crate::compare::Rgb8;
+    use crate::scene::render::{prepare, RenderOptions};
+    use crate::texture::Lod;
+    if frames == 0 {
+        return Err(Error::param("frames", "must be at least 1"));
+    }
+    crate::output::create_dir(out)?;
+    let scene = teapot_variant(1, width, height)?;
+    // off, on, full, the still reference, the orbit's reference.
+    let variants = [
+        (1, Lod::Off),
+        (1, Lod::On),
+        (1, Lod::Full),
+        (LOD_REFERENCE_SPP, Lod::Off),
+        (4, Lod::Off),
+    ];
+    let mut prepared = Vec::new();
+    let t0 = Instant::now();
+    for (spp, lod) in variants {
+        let opts = RenderOptions {
+            output: Some(out.to_path_buf()),
+            cache: Some(out.join("cache")),
+            spp: Some(spp),
+            lod: Some(lod),
+            ..Default::default()
+        };
+        prepared.push(prepare(&scene, &opts, &mut |_| {})?);
+    }
+    progress(&format!(
+        "fields ready in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    ));
+    let base = scene.camera_at(0.0);
+    let bg = scene.background;
+    let at = |factor: f32, degrees: f32| {
+        let d = base.eye - base.look_at;
+        let (s, c) = degrees.to_radians().sin_cos();
+        let d = Vec3::new(c * d.x + s * d.z, d.y, -s * d.x + c * d.z) * factor;
+        Camera {
+            eye: base.look_at + d,
+            ..base
+        }
+    };
+    let render = |k: usize, cam: Camera| -> Result<Rgb8> {
+        Ok(Rgb8::from_frame(&prepared[k].render_view(cam, 0.0)?.0))
+    };
+    // The object: pixels the reference does not leave at the background.
+    let bg8 = Rgb8::from_frame(&{
+        let mut f = crate::frame::Frame::new(1, 1)?;
+        f.pixels_mut()[0] = bg.extend(1.0);
+        f
+    });
+    let mask = |r: &Rgb8| -> Vec<f32> {
+        r.data
+            .chunks(3)
+            .map(|p| if p == &bg8.data[..] { 0.0 } else { 1.0 })
+            .collect()
+    };
+    let object_psnr = |a: &Rgb8, b: &Rgb8, m: &[f32]| -> Result<f64> {
+        let c = crate::compare::compare(a, b, Some(m))?;
+        Ok(c.object.map_or(f64::INFINITY, |m| m.psnr))
+    };
+    let mut distances = Vec::new();
+    let mut strip_rows = Vec::new();
+    for &k in &LOD_DISTANCES {
+        progress(&format!("{k}× distance"));
+        let cam = at(k, 0.0);
+        let imgs = [0, 1, 2, 3].map(|v| render(v, cam));
+        let [off, on, full, reference] = imgs;
+        let (off, on, full, reference) = (off?, on?, full?, reference?);
+        let m = mask(&reference);
+        distances.push((
+            k,
+            [
+                object_psnr(&off, &reference, &m)?,
+                object_psnr(&on, &reference, &m)?,
+                object_psnr(&full, &reference, &m)?,
+            ],
+        ));
+        strip_rows.push((k, [off, on, reference]));
+    }
+    // A close-up: sharpness kept where footprints are small.
+    let close = at(0.35, 0.0);
+    let (off, on) = (render(0, close)?, render(1, close)?);
+    let close_on_off = object_psnr(&on, &off, &mask(&off))?;
+    // Shimmer: a slow orbit at the farthest distance.
+    progress("far orbit");
+    let far = LOD_DISTANCES[LOD_DISTANCES.len() - 1];
+    let orbit_frames = 24;
+    let mut orbit: [Vec<Rgb8>; 4] = Default::default();
+    for i in 0..orbit_frames {
+        for (o, v) in orbit.iter_mut().zip([0, 1, 2, 4]) {
+            o.push(render(v, at(far, i as f32))?);
+        }
+    }
+    let mad = |v: &[Rgb8]| -> f64 {
+        let mut sum = 0f64;
+        for w in v.windows(2) {
+            sum += w[0]
+                .data
+                .iter()
+                .zip(&w[1].data)
+                .map(|(a, b)| (*a as f64 - *b as f64).abs())
+                .sum::<f64>()
+                / w[0].data.len() as f64;
+        }
+        sum / (v.len() - 1) as f64
+    };
+    let shimmer = [0, 1, 2, 3].map(|k| mad(&orbit[k]));
+    // Frame time, interleaved, at the nearer distances.
+    progress("timing");
+    let mut timing = Vec::new();
+    for &k in &LOD_DISTANCES[..2] {
+        let cam = at(k, 0.0);
+        let mut t: [Vec<crate::texture::FrameStats>; 3] = Default::default();
+        for (j, _) in t.iter().enumerate() {
+            prepared[j].render_view(cam, 0.0)?;
+        }
+        for _ in 0..frames {
+            for (j, tj) in t.iter_mut().enumerate() {
+                let (frame, st) = prepared[j].render_view(cam, 0.0)?;
+                std::hint::black_box(frame);
+                tj.push(st);
+            }
+        }
+        timing.push((
+            k,
+            t.map(|mut v| {
+                v.sort_by(|a, b| a.total_ms.total_cmp(&b.total_ms));
+                v[v.len() / 2].clone()
+            }),
+        ));
+    }
+    // The whole pyramid of a fresh copy of the fur field.
+    let fur = prepared[0].field_slab("fur")?.clone();
+    fur.prepare();
+    let s = Instant::now();
+    std::hint::black_box(crate::lightfield::pyramid::Pyramid::new(
+        &fur,
+        crate::lightfield::pyramid::coarsest(fur.counts()),
+    ));
+    let pyramid = (
+        s.elapsed().as_secs_f64() * 1e3,
+        fur.level_bytes() as f64 / 1048576.0,
+    );
+    // Pictures: rows near / far / very far, columns off / on / reference; farther rows
+    // are the middle 1/k of the frame enlarged (pixels kept square and sharp).
+    let tile = (width.min(height) / 2).max(16);
+    let view =
+        |img: &Rgb8, k: f32| resample_centre(img, (width.min(height) as f32 / k) as u32, tile);
+    let mut rows = Vec::new();
+    for (k, rgb) in &strip_rows {
+        let tiles: Vec<Rgb8> = rgb.iter().map(|x| view(x, *k)).collect();
+        rows.push(Rgb8::side_by_side(&tiles.iter().collect::<Vec<_>>())?);
+    }
+    let strip = stack(&rows);
+    let strip_path = out.join("lod_strip.png");
+    crate::output::save_png_rgba8(&strip_path, strip.width, strip.height, &strip.to_rgba8())?;
+    let gif_frames: Vec<Rgb8> = (0..orbit_frames)
+        .map(|i| {
+            let tiles: Vec<Rgb8> = [0, 1, 3].iter().map(|&k| view(&orbit[k][i], far)).collect();
+            Rgb8::side_by_side(&tiles.iter().collect::<Vec<_>>())
+        })
+        .collect::<Result<_>>()?;
+    let gif_path = out.join("lod_orbit.gif");
+    let (gw, gh) = (gif_frames[0].width, gif_frames[0].height);
+    crate::output::save_gif(
+        &gif_path,
+        gw,
+        gh,
+        &gif_frames.iter().map(|f| f.to_rgba8()).collect::<Vec<_>>(),
+        12.0,
+    )?;
+    Ok(LodBench {
+        width,
+        height,
+        threads: rayon::current_num_threads(),
+        distances,
+        close_on_off,
+        shimmer,
+        timing,
+        frames,
+        pyramid,
+        pictures: vec![strip_path, gif_path],
+    })
+}
+
+/// The centred `side`×`side` square of `img` resampled to `tile`×`tile`: box-averaged
+/// when shrinking, nearest pixel when enlarging (aliasing stays visible as it is).
+fn resample_centre(img: &crate::compare::Rgb8, side: u32, tile: u32) -> crate::compare::Rgb8 {
+    let side = side.clamp(1, img.width.min(img.height));
+    let (x0, y0) = ((img.width - side) / 2, (img.height - side) / 2);
+    let scale = side as f32 / tile as f32;
+    let mut data = Vec::with_capacity((tile * tile * 3) as usize);
+    for y in 0..tile {
+        for x in 0..tile {
+            let (a, b) = (x as f32 * scale, y as f32 * scale);
+            let (xa, ya) = (a as u32, b as u32);
+            let (xb, yb) = (
+                (((x + 1) as f32 * scale) as u32).max(xa + 1).min(side),
+                (((y + 1) as f32 * scale) as u32).max(ya + 1).min(side),
+            );
+            let mut c = [0u32; 3];
+            let mut n = 0;
+            for yy in ya..yb {
+                for xx in xa..xb {
+                    let i = (((y0 + yy) * img.width + x0 + xx) * 3) as usize;
+                    for (k, ck) in c.iter_mut().enumerate() {
+                        *ck += img.data[i + k] as u32;
+                    }
+                    n += 1;
+                }
+            }
+            data.extend(c.map(|v| ((v + n / 2) / n.max(1)) as u8));
+        }
+    }
+    crate::compare::Rgb8 {
+        width: tile,
+        height: tile,
+        data,
+    }
+}
+
+/// Images of one width stacked top to bottom.
+fn stack(rows: &[crate::compare::Rgb8]) -> crate::compare::Rgb8 {
+    let width = rows.first().map_or(0, |r| r.width);
+    crate::compare::Rgb8 {
+        width,
+        height: rows.iter().map(|r| r.height).sum(),
+        data: rows.iter().flat_map(|r| r.data.iter().copied()).collect(),
+    }
+}
+
+impl fmt::Display for LodBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "mip-maps: furry teapot with silhouettes {}x{}, {} threads; reference = {r}×{r} samples per pixel, no mip-maps",
+            self.width,
+            self.height,
+            self.threads,
+            r = LOD_REFERENCE_SPP
+        )?;
+        writeln!(
+            f,
+            "| distance | PSNR object, lod off | lod on | lod full | gain (on) |"
+        )?;
+        writeln!(f, "|---|---|---|---|---|")?;
+        for (k, [off, on, full]) in &self.distances {
+            writeln!(
+                f,
+                "| {k}× | {off:.2} | {on:.2} | {full:.2} | {:+.2} dB |",
+                on - off
+            )?;
+        }
+        writeln!(
+            f,
+            "close-up (0.35×), lod on against off: {:.2} dB",
+            self.close_on_off
+        )?;
+        let [off, on, full, ss] = self.shimmer;
+        writeln!(
+            f,
+            "shimmer at {}× (mean |Δ| between orbit frames ÷ that at 4×4 samples): lod off {:.2}, on {:.2}, full {:.2} ({off:.4} / {on:.4} / {full:.4} / {ss:.4})",
+            LOD_DISTANCES[LOD_DISTANCES.len() - 1],
+            off / ss.max(1e-12),
+            on / ss.max(1e-12),
+            full / ss.max(1e-12)
+        )?;
+        for (k, [a, b, c]) in &self.timing {
+            let line = |s: &crate::texture::FrameStats| {
+                format!(
+                    "{:.2} ms (trace {:.1}, transform {:.1}, look-up {:.1})",
+                    s.total_ms, s.trace_ms, s.transform_ms, s.lookup_ms
+                )
+            };
+            writeln!(
+                f,
+                "frame time at {k}× (median of {}): lod off {}, on {}, full {}; on ÷ off {:.3}, full ÷ off {:.3}",
+                self.frames,
+                line(a),
+                line(b),
+                line(c),
+                b.total_ms / a.total_ms.max(1e-12),
+                c.total_ms / a.total_ms.max(1e-12)
+            )?;
+        }
+        writeln!(
+            f,
+            "whole pyramid of the fur field: {:.0} ms, {:.1} MiB",
+            self.pyramid.0, self.pyramid.1
+        )?;
+        for p in &self.pictures {
+            writeln!(f, "wrote {}", p.display())?;
+        }
+        Ok(())
+    }
+}

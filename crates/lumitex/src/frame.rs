@@ -2,6 +2,7 @@
 //! straight alpha only when written.
 
 use glam::Vec4;
+use rayon::prelude::*;
 
 use crate::color::linear_premul_to_rgba8;
 use crate::error::{Error, Result};
@@ -55,6 +56,41 @@ impl Frame {
             .iter()
             .flat_map(|&p| linear_premul_to_rgba8(p))
             .collect()
+    }
+    /// The frame box-filtered down by `n` along each axis (n×n samples per pixel, the
+    /// mean of premultiplied values): how a frame rendered at n× its size with one
+    /// camera ray per stratum centre becomes an antialiased one. `n` must divide both
+    /// sides; 1 returns a copy.
+    pub fn downsample(&self, n: u32) -> Result<Frame> {
+        if n == 0 || self.width % n != 0 || self.height % n != 0 {
+            return Err(Error::param(
+                "spp",
+                format!(
+                    "{n} does not divide the frame {}x{}",
+                    self.width, self.height
+                ),
+            ));
+        }
+        let (w, h) = (self.width / n, self.height / n);
+        let mut out = Frame::new(w, h)?;
+        let inv = 1.0 / (n * n) as f32;
+        let (n, sw) = (n as usize, self.width as usize);
+        out.pixels
+            .par_chunks_mut(w as usize)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, px) in row.iter_mut().enumerate() {
+                    let mut c = Vec4::ZERO;
+                    for dy in 0..n {
+                        let r = (y * n + dy) * sw + x * n;
+                        for p in &self.pixels[r..r + n] {
+                            c += *p;
+                        }
+                    }
+                    *px = c * inv;
+                }
+            });
+        Ok(out)
     }
     /// Composites the frame over an opaque background colour (linear RGB).
     pub fn over(&self, background: glam::Vec3) -> Frame {

@@ -282,8 +282,18 @@ impl Mix {
     /// before filtering); the colour may need [`clamp`] after it (a negative ambient
     /// coefficient with several lights).
     pub fn slabs<'a>(&self, rl: &Relit<'a>) -> crate::lightfield::sample::MixedSlabs<'a> {
-        let lit = self.entries().map(|(i, c)| (&rl.lit[i], c));
-        let amb = (self.ambient != Vec3::ZERO || self.n == 0).then_some((rl.ambient, self.ambient));
+        self.slabs_of(rl.ambient, |i| &rl.lit[i])
+    }
+
+    /// [`Mix::slabs`] over any slabs standing for the captures: `ambient` and `lit(i)` for
+    /// capture i (a mip level of each, say).
+    pub fn slabs_of<'a>(
+        &self,
+        ambient: &'a crate::lightfield::Slab,
+        lit: impl Fn(usize) -> &'a crate::lightfield::Slab,
+    ) -> crate::lightfield::sample::MixedSlabs<'a> {
+        let lit = self.entries().map(|(i, c)| (lit(i), c));
+        let amb = (self.ambient != Vec3::ZERO || self.n == 0).then_some((ambient, self.ambient));
         crate::lightfield::sample::MixedSlabs::new(lit.chain(amb))
     }
 }

@@ -137,6 +137,7 @@ fn render_plane(p: &Plane, slab: usize, relit: bool, lights: Vec<Light>) -> Fram
         show_classes: false,
         placement: Default::default(),
         bvh_only: false,
+        lod: lumitex::texture::Lod::On,
     }
     .render(&p.camera)
     .unwrap()

@@ -169,6 +169,7 @@ fn render<'a>(
         show_classes: false,
         placement: Default::default(),
         bvh_only: false,
+        lod: lumitex::texture::Lod::On,
     }
 }
 

@@ -4,6 +4,7 @@ pub mod container;
 pub mod grid;
 pub mod info;
 pub mod lif;
+pub mod pyramid;
 pub mod sample;
 pub mod slab;
 pub mod view;

@@ -191,6 +191,8 @@ pub struct MixedSlabs<'a> {
     coef: [Vec3; MAX_MIXED],
     /// The slabs' 16-bit linear copies, when every slab has one.
     lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
+    /// Read at a fixed view direction ([`Slab::sample_sheared`]) when non-zero: mip levels.
+    shear: glam::Vec2,
 }
 
 impl<'a> MixedSlabs<'a> {
@@ -202,6 +204,7 @@ impl<'a> MixedSlabs<'a> {
             slabs: [None; MAX_MIXED],
             coef: [Vec3::ZERO; MAX_MIXED],
             lin: Some([&[]; MAX_MIXED]),
+            shear: glam::Vec2::ZERO,
         };
         for (s, c) in entries.into_iter().take(MAX_MIXED) {
             debug_assert!(m.n == 0 || m.slabs[0].is_some_and(|f| f.counts() == s.counts()));
@@ -220,6 +223,18 @@ impl<'a> MixedSlabs<'a> {
         self.slabs[0].map_or(Counts::new(1, 1, 1, 1), |s| s.counts())
     }
 
+    /// The same sum read at a fixed view direction (`k` as in [`Slab::sample_sheared`]):
+    /// how mip levels of relightable fields are read.
+    pub fn sheared(mut self, k: glam::Vec2) -> Self {
+        self.shear = k;
+        self
+    }
+
+    /// Whether reads are sheared ([`MixedSlabs::sheared`]).
+    pub fn is_sheared(&self) -> bool {
+        self.shear != glam::Vec2::ZERO
+    }
+
     /// Σ coef_i ⊙ L_i(u, v, s, t) with the first slab's alpha; transparent black when empty.
     #[inline]
     pub fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
@@ -227,6 +242,31 @@ impl<'a> MixedSlabs<'a> {
             return Vec4::ZERO;
         };
         let slabs = &self.slabs[..self.n];
+        if self.is_sheared() {
+            return match &self.lin {
+                Some(lin) => reconstruct_sheared(
+                    &MixLinear16(&lin[..self.n], &self.coef[..self.n]),
+                    first.counts(),
+                    (u, v, s, t),
+                    self.shear,
+                    filter,
+                ),
+                None => {
+                    let mut rgb = Vec3::ZERO;
+                    let mut alpha = 0.0;
+                    for (k, sl) in slabs.iter().enumerate() {
+                        let x = sl.map_or(Vec4::ZERO, |sl| {
+                            sl.sample_sheared(u, v, s, t, self.shear, filter)
+                        });
+                        rgb += x.truncate() * self.coef[k];
+                        if k == 0 {
+                            alpha = x.w;
+                        }
+                    }
+                    rgb.extend(alpha)
+                }
+            };
+        }
         match &self.lin {
             Some(lin) => reconstruct(
                 &MixLinear16(&lin[..self.n], &self.coef[..self.n]),
@@ -326,6 +366,129 @@ impl Taps for MixLinear16<'_, '_> {
             rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
         }
         rgb.extend(a)
+    }
+}
+
+/// Reconstruction at a fixed view direction: each UV tap u_i reads the ST plane where the
+/// ray's direction, moved to u_i, crosses it — (s + (u_i − u)·k.x, t + (v_j − v)·k.y) —
+/// instead of at (s, t) itself. `k` is the ST shift (normalised) per unit of UV
+/// (normalised) that keeps a direction ([`super::pyramid::direction_shear`]). With k = 0
+/// this is the plain kernel. The mip levels of [`super::pyramid`] are read this way: a
+/// coarse UV texel spans a wide fan of directions from one camera, so the plain kernel
+/// would mix views far from the ray's own.
+#[inline(always)]
+fn reconstruct_sheared<T: Taps>(
+    x: &T,
+    c: Counts,
+    (u, v, s, t): (f32, f32, f32, f32),
+    k: glam::Vec2,
+    filter: Filter,
+) -> Vec4 {
+    let nu = c.nu as usize;
+    let uv_len = c.uv_len();
+    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+    if filter == Filter::Quadrilinear {
+        // The common case, unrolled: two ST columns (one per UV column) and two ST rows.
+        let (u0, u1, fu) = linear(u, c.nu);
+        let (v0, v1, fv) = linear(v, c.nv);
+        let pos = super::slab::sample_position;
+        let su = [u0, u1].map(|iu| linear(s + (pos(iu, c.nu) - u) * k.x, c.ns));
+        let tv = [v0, v1].map(|iv| linear(t + (pos(iv, c.nv) - v) * k.y, c.nt));
+        let mut acc = Vec4::ZERO;
+        for (r, (iv, wv)) in [(v0, 1.0 - fv), (v1, fv)].into_iter().enumerate() {
+            let (t0, t1, ft) = tv[r];
+            for (q, (iu, wu)) in [(u0, 1.0 - fu), (u1, fu)].into_iter().enumerate() {
+                let (s0, s1, fs) = su[q];
+                let off = iv as usize * nu + iu as usize;
+                let a = x.tap(st_base(s0, t0) + off);
+                let b = x.tap(st_base(s1, t0) + off);
+                let cc = x.tap(st_base(s0, t1) + off);
+                let d = x.tap(st_base(s1, t1) + off);
+                let top = a + (b - a) * fs;
+                let bot = cc + (d - cc) * fs;
+                acc += (top + (bot - top) * ft) * (wu * wv);
+            }
+        }
+        return acc * T::SCALE;
+    }
+    let (uv_lin, st_lin) = match filter {
+        Filter::Nearest => (false, false),
+        Filter::Uv => (true, false),
+        Filter::St => (false, true),
+        Filter::Quadrilinear => (true, true),
+    };
+    let axis = |x: f32, n: u32, lin: bool| -> [(u32, f32); 2] {
+        if lin {
+            let (i0, i1, f) = linear(x, n);
+            [(i0, 1.0 - f), (i1, f)]
+        } else {
+            [(nearest(x, n), 1.0), (0, 0.0)]
+        }
+    };
+    let mut acc = Vec4::ZERO;
+    for (iv, wv) in axis(v, c.nv, uv_lin) {
+        if wv == 0.0 {
+            continue;
+        }
+        let tt = t + (super::slab::sample_position(iv, c.nv) - v) * k.y;
+        for (iu, wu) in axis(u, c.nu, uv_lin) {
+            if wu == 0.0 {
+                continue;
+            }
+            let ss = s + (super::slab::sample_position(iu, c.nu) - u) * k.x;
+            let off = iv as usize * nu + iu as usize;
+            let mut val = Vec4::ZERO;
+            for (it, wt) in axis(tt, c.nt, st_lin) {
+                if wt == 0.0 {
+                    continue;
+                }
+                for (is, ws) in axis(ss, c.ns, st_lin) {
+                    if ws != 0.0 {
+                        val += x.tap(st_base(is, it) + off) * (ws * wt);
+                    }
+                }
+            }
+            acc += val * (wu * wv);
+        }
+    }
+    acc * T::SCALE
+}
+
+impl Slab {
+    /// L(u, v, s, t) reconstructed at a fixed view direction (see [`reconstruct_sheared`]):
+    /// every UV tap reads the ST point its own copy of the ray crosses; `k` from
+    /// [`super::pyramid::direction_shear`]. How mip levels are read.
+    #[inline]
+    pub fn sample_sheared(
+        &self,
+        u: f32,
+        v: f32,
+        s: f32,
+        t: f32,
+        k: glam::Vec2,
+        filter: Filter,
+    ) -> Vec4 {
+        let c = self.counts();
+        match self.linear.get() {
+            Some(lin) => reconstruct_sheared(&Linear16(lin), c, (u, v, s, t), k, filter),
+            None => reconstruct_sheared(
+                &Srgb8(self.samples(), decode_lut()),
+                c,
+                (u, v, s, t),
+                k,
+                filter,
+            ),
+        }
+    }
+
+    /// Sample `idx` (of [`Slab::samples`]) as linear premultiplied RGBA: from the 16-bit
+    /// copy when built, else decoded.
+    #[inline]
+    pub(crate) fn linear_sample(&self, idx: usize) -> Vec4 {
+        match self.linear.get() {
+            Some(lin) => Linear16(lin).tap(idx) * Linear16::SCALE,
+            None => Srgb8(self.samples(), decode_lut()).tap(idx),
+        }
     }
 }
 

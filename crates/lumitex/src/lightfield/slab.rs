@@ -282,6 +282,8 @@ pub struct Slab {
     /// Samples decoded to linear premultiplied RGBA, 16 bits per channel (×65535), built
     /// on demand by [`Slab::prepare`] for fast reconstruction; not part of equality.
     pub(crate) linear: std::sync::OnceLock<Vec<[u16; 4]>>,
+    /// Mip levels built so far ([`Slab::level`]); not part of equality.
+    pub(crate) levels: super::pyramid::Levels,
 }
 
 impl PartialEq for Slab {
@@ -310,6 +312,7 @@ impl Slab {
             counts,
             samples: vec![[0; 4]; bytes / 4],
             linear: Default::default(),
+            levels: Default::default(),
         })
     }
 
@@ -336,6 +339,7 @@ impl Slab {
             counts,
             samples,
             linear: Default::default(),
+            levels: Default::default(),
         })
     }
 
@@ -348,6 +352,7 @@ impl Slab {
     /// Mutable samples (drops the decoded copy built by [`Slab::prepare`]).
     pub fn samples_mut(&mut self) -> &mut [[u8; 4]] {
         self.linear.take();
+        self.levels.clear();
         &mut self.samples
     }
 
@@ -388,6 +393,7 @@ impl Slab {
     /// Mutable UV image of ST camera (s, t).
     pub fn st_image_mut(&mut self, s: u32, t: u32) -> &mut [[u8; 4]] {
         self.linear.take();
+        self.levels.clear();
         let start = self.counts.index(0, 0, s, t);
         let n = self.counts.uv_len();
         &mut self.samples[start..start + n]

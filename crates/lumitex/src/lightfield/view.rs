@@ -100,6 +100,15 @@ impl CameraRays {
         let y = 1.0 - 2.0 * py / self.height as f32;
         Ray::new(self.eye, self.forward + self.right * x + self.up * y)
     }
+    /// How a camera ray's direction changes from one pixel to the next: along +x (one
+    /// column right) and +y (one row down) — the ray differentials of pbrt's camera.
+    #[inline]
+    pub fn differentials(&self) -> (Vec3, Vec3) {
+        (
+            self.right * (2.0 / self.width as f32),
+            self.up * (-2.0 / self.height as f32),
+        )
+    }
     /// Where point `p` appears: continuous pixel coordinates (pixel (x, y)'s centre is at
     /// (x, y)), or `None` if it is not in front of the eye.
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {

@@ -90,7 +90,15 @@ pub struct Output {
     pub fps: f32,
     pub formats: Vec<Format>,
     pub mode: Mode,
+    /// N for N×N camera samples per pixel (stratum centres, box-filtered): antialiased
+    /// edges and silhouettes.
+    pub spp: u32,
+    /// Mip-mapped light field look-ups.
+    pub lod: crate::texture::Lod,
 }
+
+/// Most camera samples per pixel per axis (`spp`): 16×16 = 256 per pixel.
+pub const MAX_SPP: u32 = 16;
 
 /// Output formats: per frame (PNG, EXR) or of the sequence (GIF, APNG, MP4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -272,6 +280,17 @@ struct OutputSpec {
     formats: Vec<String>,
     #[serde(default = "default_mode")]
     mode: String,
+    #[serde(default = "one_u32")]
+    spp: u32,
+    #[serde(default = "default_lod")]
+    lod: String,
+}
+
+fn one_u32() -> u32 {
+    1
+}
+fn default_lod() -> String {
+    "on".into()
 }
 
 fn default_size() -> [u32; 2] {
@@ -911,6 +930,8 @@ fn unreachable_output(dir: &Path) -> Output {
         fps: 24.0,
         formats: vec![Format::Png],
         mode: Mode::Textured,
+        spp: 1,
+        lod: crate::texture::Lod::On,
     }
 }
 
@@ -921,7 +942,9 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
         errs,
         "output",
         t,
-        &["folder", "size", "frames", "fps", "formats", "mode"],
+        &[
+            "folder", "size", "frames", "fps", "formats", "mode", "spp", "lod",
+        ],
     )?;
     let sp = t.span();
     let mut ok = true;
@@ -935,8 +958,19 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
             ok = false;
         }
     }
+    if !(1..=MAX_SPP).contains(&o.spp) {
+        errs.at(
+            sp.clone(),
+            "output.spp",
+            format!("{} is outside 1..={MAX_SPP}", o.spp),
+        );
+        ok = false;
+    }
     if ok {
-        if let Err(e) = crate::texture::render::check_frame_size(o.size[0], o.size[1]) {
+        // The frame is rendered at spp× its size, then filtered down.
+        if let Err(e) =
+            crate::texture::render::check_frame_size(o.size[0] * o.spp, o.size[1] * o.spp)
+        {
             errs.at(sp.clone(), "output.size", e);
             ok = false;
         }
@@ -1015,6 +1049,18 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
             Mode::Textured
         }
     };
+    let lod = match o.lod.parse::<crate::texture::Lod>() {
+        Ok(l) => l,
+        Err(_) => {
+            errs.at(
+                sp.clone(),
+                "output.lod",
+                format!("unknown lod '{}' (on, off, full)", o.lod),
+            );
+            ok = false;
+            crate::texture::Lod::On
+        }
+    };
     let folder = match &o.folder {
         Some(f) => dir.join(f),
         None => dir.join("out"),
@@ -1027,6 +1073,8 @@ fn output(errs: &mut Errors, dir: &Path, t: &Option<toml::Spanned<toml::Table>>)
         fps: o.fps,
         formats,
         mode,
+        spp: o.spp,
+        lod,
     })
 }
 

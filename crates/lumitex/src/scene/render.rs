@@ -36,6 +36,10 @@ pub struct RenderOptions {
     /// Render the ground truth instead (`--reference`): the patches' primitives grown over
     /// the surfaces and ray traced ([`crate::reference`]); no light field is authored.
     pub reference: Option<crate::reference::ReferenceOptions>,
+    /// Overrides the scene's camera samples per pixel (`[output] spp`).
+    pub spp: Option<u32>,
+    /// Overrides the scene's mip-mapping switch (`[output] lod`).
+    pub lod: Option<crate::texture::Lod>,
 }
 
 /// What happened, for progress displays and logs.
@@ -107,6 +111,9 @@ pub struct Prepared<'s> {
     pub folder: PathBuf,
     width: u32,
     height: u32,
+    /// N×N camera samples per pixel and mip-mapping, from the scene or the options.
+    spp: u32,
+    lod: crate::texture::Lod,
 }
 
 /// Authors (or reads from the cache) and loads every field, builds surfaces and shells.
@@ -116,6 +123,15 @@ pub fn prepare<'s>(
     report: &mut dyn FnMut(Event),
 ) -> Result<Prepared<'s>> {
     let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
+    let spp = opts.spp.unwrap_or(scene.output.spp);
+    if !(1..=super::MAX_SPP).contains(&spp) {
+        return Err(Error::param(
+            "spp",
+            format!("{spp} is outside 1..={}", super::MAX_SPP),
+        ));
+    }
+    let (width, height) = frame_size(scene, opts);
+    crate::texture::render::check_frame_size(width * spp, height * spp)?;
     crate::output::create_dir(&folder)?;
     // Even a run that writes nothing (`--resume` with every frame done) clears the
     // temporary files interrupted runs left here.
@@ -179,7 +195,6 @@ pub fn prepare<'s>(
         surfaces.push(s);
         shells.push(sh);
     }
-    let (width, height) = frame_size(scene, opts);
     Ok(Prepared {
         scene,
         fields,
@@ -189,6 +204,8 @@ pub fn prepare<'s>(
         folder,
         width,
         height,
+        spp,
+        lod: opts.lod.unwrap_or(scene.output.lod),
     })
 }
 
@@ -307,13 +324,33 @@ impl Prepared<'_> {
         })
     }
 
+    /// Slab 0 of field `name`.
+    pub fn field_slab(&self, name: &str) -> Result<&crate::lightfield::Slab> {
+        self.fields
+            .get(name)
+            .and_then(|f| f.slabs.first())
+            .ok_or_else(|| Error::param("field", format!("the scene has no field '{name}'")))
+    }
+
     /// Renders frame `f` (time f / fps): every object as a layer, composited by distance.
     pub fn render_frame(&self, f: u32) -> Result<(Frame, FrameStats)> {
+        let time = f as f32 / self.scene.output.fps;
+        self.render_view(self.scene.camera_at(time), time)
+    }
+
+    /// Renders the scene at `time` from `camera` (its size replaced by the frame's): what
+    /// [`Prepared::render_frame`] does with the scene's own camera.
+    pub fn render_view(
+        &self,
+        mut camera: crate::lightfield::Camera,
+        time: f32,
+    ) -> Result<(Frame, FrameStats)> {
         let s = self.scene;
-        let time = f as f32 / s.output.fps;
-        let mut camera = s.camera_at(time);
-        camera.width = self.width;
-        camera.height = self.height;
+        // N×N samples per pixel: the frame at N× its size, filtered down at the end.
+        let spp = self.spp;
+        camera.width = self.width * spp;
+        camera.height = self.height * spp;
+        let down = |f: Frame| if spp == 1 { Ok(f) } else { f.downsample(spp) };
         let mut layers = Vec::new();
         let mut total = FrameStats::default();
         let single = s.objects.len() == 1;
@@ -357,6 +394,7 @@ impl Prepared<'_> {
                 show_classes: s.output.mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
+                lod: self.lod,
             };
             let (frame, depth, st) = r.render_layer(&camera)?;
             total.trace_ms += st.trace_ms;
@@ -372,12 +410,12 @@ impl Prepared<'_> {
             };
             if single {
                 total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
-                return Ok((frame, finish(total, self.width, self.height)));
+                return Ok((down(frame)?, finish(total, self.width, self.height)));
             }
             layers.push((frame, depth));
         }
         let t = Instant::now();
-        let mut out = Frame::new(self.width, self.height)?;
+        let mut out = Frame::new(camera.width, camera.height)?;
         out.pixels_mut()
             .par_iter_mut()
             .enumerate()
@@ -394,6 +432,7 @@ impl Prepared<'_> {
                     .fold(Vec4::ZERO, |c, (_, l)| c + *l * (1.0 - c.w));
                 *px = c + bg * (1.0 - c.w);
             });
+        let out = down(out)?;
         total.lookup_ms += t.elapsed().as_secs_f64() * 1e3;
         total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
         Ok((out, finish(total, self.width, self.height)))

@@ -157,6 +157,9 @@ pub struct EdgeRay {
     /// How many edge strips deep the ray's chord through the shell is (≥ 1): the edge
     /// field's opacity α becomes 1 − (1 − α)^thickness (see [`EdgeRay::opacity`]).
     pub thickness: f32,
+    /// Edge field units (normalised M_u, M_v) per world unit along the silhouette contour
+    /// and up the fur: with a pixel's world size, its footprint in the edge field.
+    pub per_world: Vec2,
 }
 
 /// The edge field's frame at a silhouette hit seen along unit `w`: x along the silhouette
@@ -319,6 +322,7 @@ impl EdgeTexture {
             s: st.x,
             t: st.y,
             thickness,
+            per_world: Vec2::new(1.0 / lx, 1.0 / h.depth.max(1e-12)),
         }
     }
 }
@@ -531,6 +535,7 @@ mod tests {
     #[test]
     fn longer_chords_are_more_opaque_and_opaque_stays_opaque() {
         let r = |thickness| EdgeRay {
+            per_world: Vec2::ONE,
             u: 0.0,
             v: 0.0,
             s: 0.0,

@@ -25,7 +25,9 @@ use crate::animate::vortex::{rotate_about, ViewRotation};
 use crate::animate::DisplacementField;
 use crate::error::Result;
 use crate::frame::Frame;
-use crate::lightfield::{Camera, Filter, Ray, Slab};
+use crate::lightfield::pyramid::{Level, Pyramid};
+use crate::lightfield::sample::MixedSlabs;
+use crate::lightfield::{Camera, Counts, Filter, Ray, Slab};
 use crate::relight::{Mix, Relit};
 use crate::surface::{raster, Classified, Shell, Surface, SurfacePoint};
 use crate::trace::Light;
@@ -83,6 +85,53 @@ pub struct TextureRender<'a> {
     /// Find camera rays' crossings by BVH traversal only (the reference for the
     /// screen-space binning that is used otherwise).
     pub bvh_only: bool,
+    /// Mip-mapped look-ups ([`Lod`]).
+    pub lod: Lod,
+}
+
+/// Mip-mapped light field look-ups ([`crate::lightfield::pyramid`]): each pixel reads
+/// the levels of the light texture (and edge field) that match its footprint, so distant
+/// fur is filtered instead of aliased. Pixels whose footprint is within the base level's
+/// kernel ([`LOD_BIAS`]) read the base, identically to `Off`. Relightable fields are read
+/// at the base.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Lod {
+    /// One base look-up per pixel, as in the thesis.
+    Off,
+    /// UV levels from the pixel's ray differentials on the surface (the default).
+    #[default]
+    On,
+    /// UV levels and ST levels, the latter from the view directions the neighbouring
+    /// pixels see. Measured on the furry teapot against 8×8 samples per pixel, ST
+    /// filtering costs 0.1–0.15 dB at every distance (`lumitex bench --lod`), so it is
+    /// not the default.
+    Full,
+}
+
+impl std::str::FromStr for Lod {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "off" => Ok(Lod::Off),
+            "on" => Ok(Lod::On),
+            "full" => Ok(Lod::Full),
+            _ => Err(crate::Error::param(
+                "lod",
+                format!("'{s}' is not on, off or full"),
+            )),
+        }
+    }
+}
+
+impl Lod {
+    /// The name scene files and flags use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Lod::Off => "off",
+            Lod::On => "on",
+            Lod::Full => "full",
+        }
+    }
 }
 
 /// A similarity transform placing an object in the world: uniform `scale`, then a rotation
@@ -238,13 +287,14 @@ enum Traced {
     Silhouette(SilhouetteHit),
 }
 
-/// What pass 3 looks up.
+/// What pass 3 looks up; `lod`: log2 of the pixel's footprint in texels (UV, ST; the
+/// edge field's UV), ≤ 0 when it reads the base level alone.
 #[derive(Clone, Copy, Debug)]
 enum Lookup {
     Background,
     Plain(Vec3),
-    Texel { r: TexelRay, base: Vec3 },
-    Edge { r: EdgeRay, back: bool },
+    Texel { r: TexelRay, base: Vec3, lod: Vec2 },
+    Edge { r: EdgeRay, back: bool, lod: f32 },
 }
 
 /// What pass 3 needs to relight a pixel (kept beside the look-ups, only for relit
@@ -346,6 +396,8 @@ impl TextureRender<'_> {
         let mut lookups = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().1));
         lookups.clear();
         let key = self.key_light();
+        let footprint = Footprint::new(&rays, w, h, self.slab.counts());
+        let reach = LodReach::default();
         let relit_any = !self.untextured
             && !self.show_classes
             && (self.relit.is_some() || graft.is_some_and(|g| g.relit.is_some()));
@@ -389,6 +441,14 @@ impl TextureRender<'_> {
                         r.s += ds.x;
                         r.t += ds.y;
                     }
+                    // UV footprint now; the ST footprint from the neighbours' views below.
+                    let lod = if self.lod != Lod::Off {
+                        let x = self.uv_lod(&footprint, i, sp);
+                        reach.see(0, x);
+                        Vec2::new(x, 0.0)
+                    } else {
+                        Vec2::ZERO
+                    };
                     // The light goes into the same frame as the view (thesis 4.1).
                     let light = relit
                         .then(|| self.texture.to_field(sp.dpdu, sp.dpdv, sp.n, sigma))
@@ -398,7 +458,7 @@ impl TextureRender<'_> {
                             p: sp.p,
                             lit,
                         });
-                    (Lookup::Texel { r, base }, light)
+                    (Lookup::Texel { r, base, lod }, light)
                 }
                 Traced::Silhouette(sh) => {
                     let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
@@ -422,6 +482,17 @@ impl TextureRender<'_> {
                         sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
                     });
                     let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
+                    let lod = if self.lod != Lod::Off && gr.relit.is_none() {
+                        let slab = match (back, gr.back) {
+                            (true, Some(b)) => b,
+                            _ => gr.front,
+                        };
+                        let x = footprint.edge_lod(dir, sh.p, &r, slab.counts());
+                        reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
+                        x
+                    } else {
+                        0.0
+                    };
                     // Relit: the edge frame (x along the contour, y into the fur, z out),
                     // shadowed from the chord's middle.
                     let light = gr.relit.is_some().then(|| {
@@ -432,7 +503,7 @@ impl TextureRender<'_> {
                             lit: self.unshadowed(mid, sh.n),
                         }
                     });
-                    (Lookup::Edge { r, back }, light)
+                    (Lookup::Edge { r, back, lod }, light)
                 }
             }
         };
@@ -446,6 +517,9 @@ impl TextureRender<'_> {
         } else {
             lookups.par_extend(traced.par_iter().enumerate().map(|x| transform(x).0));
         }
+        // The mip levels this frame reads, built (once per slab) before the parallel
+        // look-ups.
+        let ((tex_levels, relit_levels), edge_levels) = self.pyramids(&reach, graft);
         let t2 = Instant::now();
 
         // Pass 3: look-up and composite.
@@ -461,29 +535,80 @@ impl TextureRender<'_> {
                 *px = match l {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
-                    Lookup::Texel { r, base } => {
+                    Lookup::Texel { r, base, lod } => {
                         let fur = match (light, &self.relit) {
-                            (Some(lp), Some(rl)) => crate::relight::clamp(seams::filtered(
-                                &self.mix(rl, lp).slabs(rl),
-                                r,
-                                self.seam_width,
-                                wrap,
-                                uv_per_st,
-                                self.filter,
-                            )),
-                            _ => seams::filtered(
-                                self.slab,
-                                r,
-                                self.seam_width,
-                                wrap,
-                                uv_per_st,
-                                self.filter,
-                            ),
+                            (Some(lp), Some(rl)) => {
+                                let mix = self.mix(rl, lp);
+                                let filtered = |src: &MixedSlabs| {
+                                    seams::filtered(src, r, self.seam_width, wrap, uv_per_st, self.filter)
+                                };
+                                let c = match &relit_levels {
+                                    Some((amb, lit)) => {
+                                        let lod = Vec2::new(
+                                            lod.x,
+                                            if self.lod == Lod::Full {
+                                                self.st_lod(&footprint, i, &lookups, &traced)
+                                            } else {
+                                                0.0
+                                            },
+                                        );
+                                        let (ls, n) = amb.blend(lod);
+                                        ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
+                                            let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
+                                            c + wt * if l == Level::BASE {
+                                                filtered(&m)
+                                            } else {
+                                                filtered(&m.sheared(amb.shear))
+                                            }
+                                        })
+                                    }
+                                    None => filtered(&mix.slabs(rl)),
+                                };
+                                crate::relight::clamp(c)
+                            }
+                            _ => {
+                                let levels = tex_levels.as_ref();
+                                let lod = match levels {
+                                    Some(_) if self.lod == Lod::Full => Vec2::new(
+                                        lod.x,
+                                        self.st_lod(&footprint, i, &lookups, &traced),
+                                    ),
+                                    Some(_) => Vec2::new(lod.x, 0.0),
+                                    None => Vec2::ZERO,
+                                };
+                                self.texel(levels, lod, r, wrap, uv_per_st)
+                            }
                         };
                         fur + base.extend(1.0) * (1.0 - fur.w)
                     }
-                    Lookup::Edge { r, back } => {
-                        let read = |slab: &Slab| slab.sample(r.u, r.v, r.s, r.t, self.filter);
+                    Lookup::Edge { r, back, lod } => {
+                        let levels = match (back, &edge_levels) {
+                            (true, (_, Some(b))) => Some(b),
+                            (_, (Some(f), _)) => Some(f),
+                            _ => None,
+                        };
+                        let read = |slab: &Slab| match levels {
+                            Some(p) if *lod > 0.0 => {
+                                let (ls, n) = p.blend(Vec2::new(*lod, 0.0));
+                                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
+                                    let x = p.level(l);
+                                    c + wt
+                                        * if l == Level::BASE {
+                                            x.sample(r.u, r.v, r.s, r.t, self.filter)
+                                        } else {
+                                            x.sample_sheared(
+                                                r.u,
+                                                r.v,
+                                                r.s,
+                                                r.t,
+                                                p.shear,
+                                                self.filter,
+                                            )
+                                        }
+                                })
+                            }
+                            _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
+                        };
                         let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
                             (Some(lp), Some(rl)) => Some(crate::relight::clamp(
                                 self.mix(rl, lp)
@@ -726,6 +851,292 @@ impl TextureRender<'_> {
             height,
             profile,
         })
+    }
+}
+
+/// What the footprint of a pixel is measured with (pass 2): the camera's ray
+/// differentials and the light texture's sample counts.
+struct Footprint<'a> {
+    rays: &'a crate::lightfield::view::CameraRays,
+    w: usize,
+    h: usize,
+    dx: Vec3,
+    dy: Vec3,
+    counts: Counts,
+}
+
+impl<'a> Footprint<'a> {
+    fn new(
+        rays: &'a crate::lightfield::view::CameraRays,
+        w: usize,
+        h: usize,
+        counts: Counts,
+    ) -> Self {
+        let (dx, dy) = rays.differentials();
+        Footprint {
+            rays,
+            w,
+            h,
+            dx,
+            dy,
+            counts,
+        }
+    }
+
+    /// The tangent-plane steps dP at surface point `sp` of pixel `i` to the rays of the
+    /// next column and the next row (infinite for a ray parallel to the plane).
+    #[inline]
+    fn steps(&self, i: usize, sp: &SurfacePoint) -> [Vec3; 2] {
+        let ray = self.rays.ray((i % self.w) as u32, (i / self.w) as u32);
+        [self.dx, self.dy].map(|dd| {
+            let d1 = ray.dir + dd;
+            let dn = sp.n.dot(d1);
+            if dn.abs() > 1e-12 {
+                ray.origin + d1 * (sp.n.dot(sp.p - ray.origin) / dn) - sp.p
+            } else {
+                Vec3::splat(f32::INFINITY)
+            }
+        })
+    }
+
+    /// log2 of a silhouette pixel's footprint in the edge field's UV texels (of `counts`):
+    /// the pixel's world size at the shell entry `p` times the edge field units per world
+    /// unit along the contour and up the fur, the larger of the two.
+    fn edge_lod(&self, dir: Vec3, p: Vec3, r: &EdgeRay, counts: Counts) -> f32 {
+        let eye = self.rays.ray(0, 0).origin;
+        let dist = (p - eye).length() / dir.length().max(1e-12);
+        let px = self.dx.length().max(self.dy.length()) * dist;
+        let texels =
+            (px * r.per_world.x * counts.nu as f32).max(px * r.per_world.y * counts.nv as f32);
+        if texels > 0.0 && texels.is_finite() {
+            texels.log2() - LOD_BIAS
+        } else {
+            0.0
+        }
+    }
+}
+
+/// How many levels finer than its footprint a pixel reads: the quadrilinear kernel spans
+/// two texels of the level it reads (a tent of half-width one texel), so a footprint of
+/// F texels is filtered by level log2(F) − 1, and footprints up to two texels read the
+/// base. Chosen by measurement against 8×8 samples per pixel (`lumitex bench --lod`; 0,
+/// ½, 1 and 1½ tried in UV: 1 has the best PSNR near and far).
+pub const LOD_BIAS: f32 = 1.0;
+
+/// ½·log2 of a squared footprint: 0 for none, at most 64 (∞ and NaN — a ray parallel
+/// to the tangent plane — read the coarsest level).
+#[inline]
+fn log2_of_squared(x2: f32) -> f32 {
+    if x2 > 0.0 {
+        (0.5 * x2.log2()).min(64.0)
+    } else if x2.is_nan() {
+        64.0
+    } else {
+        0.0
+    }
+}
+
+/// dO for a surface displacement `dp` in the tangent plane: least squares on dP/dO_u,
+/// dP/dO_v (pbrt's ray differentials).
+#[inline]
+fn surface_delta(sp: &SurfacePoint, dp: Vec3) -> Vec2 {
+    let (a, b) = (sp.dpdu, sp.dpdv);
+    let (aa, ab, bb) = (a.dot(a), a.dot(b), b.dot(b));
+    let det = aa * bb - ab * ab;
+    if det.abs() < 1e-30 {
+        return Vec2::splat(f32::INFINITY);
+    }
+    let (ra, rb) = (a.dot(dp), b.dot(dp));
+    Vec2::new(bb * ra - ab * rb, aa * rb - ab * ra) / det
+}
+
+impl TextureRender<'_> {
+    /// Pass 3 for a baked light texture: the texel of ray `r`, seam-filtered (4.2), from
+    /// the base alone (no pyramid, or a footprint up to a texel: today's look-up) or as
+    /// the blend of the levels its footprint `lod` reaches (levels above the base read
+    /// at the ray's direction, [`seams::Sheared`]).
+    #[inline]
+    fn texel(
+        &self,
+        levels: Option<&Pyramid>,
+        lod: Vec2,
+        r: &TexelRay,
+        wrap: bool,
+        uv_per_st: Vec2,
+    ) -> Vec4 {
+        let filtered = |src: &dyn seams::Source| {
+            seams::filtered(src, r, self.seam_width, wrap, uv_per_st, self.filter)
+        };
+        match levels {
+            Some(p) if lod.max_element() > 0.0 => {
+                let (ls, n) = p.blend(lod);
+                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
+                    let slab = p.level(l);
+                    c + wt
+                        * if l == Level::BASE {
+                            filtered(slab)
+                        } else {
+                            filtered(&seams::Sheared {
+                                slab,
+                                shear: p.shear,
+                            })
+                        }
+                })
+            }
+            _ => seams::filtered(self.slab, r, self.seam_width, wrap, uv_per_st, self.filter),
+        }
+    }
+
+    /// log2 of regular pixel `i`'s footprint in UV texels (point `sp`): the neighbouring
+    /// pixels' rays (ray differentials) met on the tangent plane at P, into dO by least
+    /// squares, times tiles × samples; the larger of the two screen axes (an isotropic
+    /// filter). Also the tangent-plane steps dP along x and y, for [`Self::st_lods`].
+    #[inline]
+    fn uv_lod(&self, f: &Footprint, i: usize, sp: &SurfacePoint) -> f32 {
+        let uv_texels = self.texture.tiles * Vec2::new(f.counts.nu as f32, f.counts.nv as f32);
+        let mut uv2 = 0.0f32;
+        for dp in f.steps(i, sp) {
+            uv2 = uv2.max((surface_delta(sp, dp) * uv_texels).length_squared());
+        }
+        log2_of_squared(uv2) - LOD_BIAS
+    }
+
+    /// log2 of regular pixel `i`'s footprint in ST texels: how far its view's ST offset
+    /// ([`LightTexture::offset_of`]: the direction as the field resolves it, grazing
+    /// clamp, warp and vortex included) moves to a neighbouring pixel that continues the
+    /// same surface (the next pixel, else the previous; only the camera's own change at
+    /// this point when neither does), the larger of the two screen axes. It reads the
+    /// neighbours' transformed rays, so pass 3 computes it.
+    fn st_lod(&self, f: &Footprint, i: usize, lookups: &[Lookup], traced: &[Traced]) -> f32 {
+        let c = f.counts;
+        let st_texels = Vec2::new(c.ns as f32, c.nt as f32);
+        let at = |j: usize| -> Option<(&TexelRay, &SurfacePoint, f32)> {
+            match (&lookups[j], &traced[j]) {
+                (Lookup::Texel { r, .. }, Traced::Regular(q, qs)) => Some((r, q, *qs)),
+                _ => None,
+            }
+        };
+        let Some((r, sp, sigma)) = at(i) else {
+            return 0.0;
+        };
+        let own = self.texture.offset_of(r);
+        let (x, y) = (i % f.w, i / f.w);
+        let mut st2 = 0.0f32;
+        for (axis, dp) in f.steps(i, sp).into_iter().enumerate() {
+            let (ahead, behind) = if axis == 0 {
+                ((x + 1 < f.w).then(|| i + 1), (x > 0).then(|| i - 1))
+            } else {
+                ((y + 1 < f.h).then(|| i + f.w), (y > 0).then(|| i - f.w))
+            };
+            let reach = 0.5 * dp.length() + 1e-6;
+            let mut d2 = None;
+            for (j, sign) in [(ahead, 1.0f32), (behind, -1.0)] {
+                let Some((rj, q, _)) = j.and_then(at) else {
+                    continue;
+                };
+                if (q.p - (sp.p + dp * sign)).length() <= reach {
+                    d2 = Some(((self.texture.offset_of(rj) - own) * st_texels).length_squared());
+                    break;
+                }
+            }
+            let d2 = d2.unwrap_or_else(|| {
+                // The camera's own change: the next pixel's ray at this point.
+                let dd = if axis == 0 { f.dx } else { f.dy };
+                let dir = f.rays.ray(x as u32, y as u32).dir;
+                let map = |d: Vec3| self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma);
+                match (map(dir), map(dir + dd)) {
+                    (Some(a), Some(b)) => {
+                        ((self.texture.offset_of(&b) - self.texture.offset_of(&a)) * st_texels)
+                            .length_squared()
+                    }
+                    _ => 0.0,
+                }
+            });
+            st2 = st2.max(d2);
+        }
+        log2_of_squared(st2) - LOD_BIAS
+    }
+
+    /// The pyramids of the light texture and of the front and back edge fields that this
+    /// frame's look-ups reach into (`None` where no pixel's UV footprint exceeds a texel),
+    /// built before pass 3 so its parallel loop only reads: UV levels up to the largest
+    /// footprint pass 2 saw (`reach`: texture, front, back edge) and, for [`Lod::Full`],
+    /// every ST level (the ST footprint is known only in pass 3).
+    fn pyramids<'s>(&'s self, reach: &LodReach, graft: Option<&'s Graft<'s>>) -> Pyramids<'s> {
+        if self.lod == Lod::Off || self.untextured || self.show_classes {
+            return ((None, None), (None, None));
+        }
+        let [uv, front, back] = reach.get();
+        let up = |x: f32| x.ceil().clamp(0.0, 255.0) as u8;
+        let upto = Level {
+            uv: up(uv),
+            st: if self.lod == Lod::Full { u8::MAX } else { 0 },
+        };
+        let needed = reach.any_texel() && (uv > 0.0 || self.lod == Lod::Full);
+        let tex = (needed && self.relit.is_none()).then(|| Pyramid::new(self.slab, upto));
+        // A relightable texture: every capture's levels (each read through the mix).
+        let relit = self.relit.as_ref().filter(|_| needed).map(|rl| {
+            (
+                Pyramid::new(rl.ambient, upto),
+                rl.lit.iter().map(|s| Pyramid::new(s, upto)).collect::<Vec<_>>(),
+            )
+        });
+        let edge = |slab: &'s Slab, uv: f32| {
+            (uv > 0.0).then(|| Pyramid::new(slab, Level { uv: up(uv), st: 0 }))
+        };
+        let edges = match graft {
+            Some(g) if g.relit.is_none() => match g.back {
+                Some(b) => (edge(g.front, front), edge(b, back)),
+                // A back-lit pixel without a back-lit field reads the front one.
+                None => (edge(g.front, front.max(back)), None),
+            },
+            _ => (None, None),
+        };
+        ((tex, relit), edges)
+    }
+}
+
+/// The pyramids of a frame: the light texture's (baked, or every capture of a relightable
+/// one: ambient and lit), and the front and back edge fields'.
+type Pyramids<'s> = (
+    (Option<Pyramid<'s>>, Option<RelitPyramids<'s>>),
+    (Option<Pyramid<'s>>, Option<Pyramid<'s>>),
+);
+
+/// The levels of a relightable texture's ambient capture and of each lit capture.
+type RelitPyramids<'s> = (Pyramid<'s>, Vec<Pyramid<'s>>);
+
+/// The largest UV level of detail pass 2 met for the light texture and the front and back
+/// edge fields (f32 bits in atomics: non-negative floats order as their bits), and
+/// whether any pixel reads the light texture.
+#[derive(Default)]
+struct LodReach {
+    max: [std::sync::atomic::AtomicU32; 3],
+    texel: std::sync::atomic::AtomicBool,
+}
+
+impl LodReach {
+    #[inline]
+    fn see(&self, k: usize, lod: f32) {
+        use std::sync::atomic::Ordering::Relaxed;
+        // Loads first: a store per pixel would bounce the cache line between cores.
+        if k == 0 && !self.texel.load(Relaxed) {
+            self.texel.store(true, Relaxed);
+        }
+        if lod > 0.0 {
+            let bits = lod.min(255.0).to_bits();
+            if bits > self.max[k].load(Relaxed) {
+                self.max[k].fetch_max(bits, Relaxed);
+            }
+        }
+    }
+    fn get(&self) -> [f32; 3] {
+        self.max
+            .each_ref()
+            .map(|m| f32::from_bits(m.load(std::sync::atomic::Ordering::Relaxed)))
+    }
+    fn any_texel(&self) -> bool {
+        self.texel.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
 

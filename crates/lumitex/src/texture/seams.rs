@@ -25,6 +25,35 @@ use crate::lightfield::{Counts, Filter, Slab};
 pub trait Source {
     fn counts(&self) -> Counts;
     fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4;
+    /// Whether [`wrapped`] passes the neighbouring tile's reads at the ray's own position
+    /// in that tile (u ± 1, clamped to its border samples by the kernel) rather than at
+    /// the border sample itself — the two are the same for the plain kernel; a sheared
+    /// one ([`Sheared`]) needs the true position to keep the ray's direction.
+    fn reads_beyond_the_border(&self) -> bool {
+        false
+    }
+}
+
+/// A mip level ([`crate::lightfield::pyramid`]) read at a fixed view direction
+/// ([`Slab::sample_sheared`]).
+#[derive(Clone, Copy)]
+pub struct Sheared<'a> {
+    pub slab: &'a Slab,
+    pub shear: Vec2,
+}
+
+impl Source for Sheared<'_> {
+    #[inline]
+    fn counts(&self) -> Counts {
+        self.slab.counts()
+    }
+    #[inline]
+    fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+        self.slab.sample_sheared(u, v, s, t, self.shear, filter)
+    }
+    fn reads_beyond_the_border(&self) -> bool {
+        true
+    }
 }
 
 impl Source for Slab {
@@ -46,6 +75,9 @@ impl Source for MixedSlabs<'_> {
     #[inline]
     fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
         MixedSlabs::sample(self, u, v, s, t, filter)
+    }
+    fn reads_beyond_the_border(&self) -> bool {
+        self.is_sheared()
     }
 }
 
@@ -85,8 +117,11 @@ pub fn wrapped<S: Source + ?Sized>(
     if bu.is_none() && bv.is_none() {
         return slab.sample(u, v, s, t, filter);
     }
-    let (uo, su, wu) = bu.unwrap_or((u, 0.0, 0.0));
-    let (vo, sv, wv) = bv.unwrap_or((v, 0.0, 0.0));
+    let (mut uo, su, wu) = bu.unwrap_or((u, 0.0, 0.0));
+    let (mut vo, sv, wv) = bv.unwrap_or((v, 0.0, 0.0));
+    if slab.reads_beyond_the_border() {
+        (uo, vo) = (u + su, v + sv);
+    }
     let (so, to) = (s + su * uv_per_st.x, t + sv * uv_per_st.y);
     let mut acc = slab.sample(u, v, s, t, filter) * ((1.0 - wu) * (1.0 - wv));
     if wu > 0.0 {

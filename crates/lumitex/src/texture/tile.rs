@@ -113,6 +113,17 @@ impl LightTexture {
         })
     }
 
+    /// Where a looked-up ray reads the ST plane relative to its UV point's own
+    /// projection onto it (normalised ST units): its view direction as the light field
+    /// resolves it — after the grazing clamp, with any warp added to (s, t) — so that its
+    /// change across a pixel is the pixel's footprint in ST. Continuous across tile edges
+    /// (u and s jump together there).
+    #[inline]
+    pub fn offset_of(&self, r: &TexelRay) -> Vec2 {
+        let p = self.uv_origin + Vec2::new(r.u, r.v) * self.uv_size;
+        Vec2::new(r.s, r.t).clamp(Vec2::ZERO, Vec2::ONE) - (p - self.st_origin) / self.st_size
+    }
+
     /// The matrix taking world vectors into the light field's frame at a surface point
     /// (M of step 2: w′ = M·w), as [`LightTexture::map`] uses it; `None` for a degenerate
     /// frame.
