@@ -1353,3 +1353,59 @@ fn compare_and_reference_reject_bad_input_with_exit_2() {
     );
     assert!(!d.path().join("r/frame_0000.png").exists());
 }
+
+#[test]
+fn texture_takes_lod_and_spp_and_refuses_bad_values() {
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "author",
+            "fur",
+            "--res",
+            "16x16x3x3",
+            "--spp",
+            "1",
+            "-o",
+            "fur.lfz",
+        ],
+    );
+    let base = [
+        "texture",
+        "fur.lfz",
+        "--surface",
+        "sphere",
+        "--tiles",
+        "16,8",
+        "--eye",
+        "0,0,9",
+        "--look-at",
+        "0,0,0",
+        "--size",
+        "40x30",
+        "--background",
+        "0,0,1",
+    ];
+    let run = |extra: &[&str], out: &str| {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        a.extend_from_slice(&["-o", out]);
+        ok(d.path(), &a);
+        image::open(d.path().join(out)).unwrap().to_rgba8()
+    };
+    let off = run(&["--lod", "off"], "off.png");
+    let on = run(&[], "on.png");
+    let full = run(&["--lod", "full", "--spp", "3"], "full.png");
+    assert_eq!(off.dimensions(), (40, 30));
+    assert_eq!(full.dimensions(), (40, 30));
+    // 16×8 tiles of 16 texels on a sphere 9 away: far past one texel per pixel, so mip-maps
+    // change the picture (and the default is on).
+    assert_ne!(off.as_raw(), on.as_raw());
+    let mut a = base.to_vec();
+    a.extend_from_slice(&["--lod", "maybe", "-o", "x.png"]);
+    fails(d.path(), &a, 2, &["lod", "maybe"]);
+    let mut a = base.to_vec();
+    a.extend_from_slice(&["--spp", "0", "-o", "x.png"]);
+    fails(d.path(), &a, 2, &["spp", "0"]);
+    assert!(!d.path().join("x.png").exists());
+}

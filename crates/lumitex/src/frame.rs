@@ -106,3 +106,22 @@ impl Frame {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downsampling_averages_each_block_and_refuses_uneven_sizes() {
+        let mut f = Frame::new(4, 2).unwrap();
+        for (i, p) in f.pixels_mut().iter_mut().enumerate() {
+            *p = Vec4::splat(i as f32);
+        }
+        // Blocks {0, 1, 4, 5} and {2, 3, 6, 7}.
+        let d = f.downsample(2).unwrap();
+        assert_eq!((d.width(), d.height()), (2, 1));
+        assert_eq!(d.pixels(), &[Vec4::splat(2.5), Vec4::splat(4.5)]);
+        assert_eq!(f.downsample(1).unwrap(), f);
+        assert!(f.downsample(3).is_err() && f.downsample(0).is_err());
+    }
+}

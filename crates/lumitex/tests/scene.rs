@@ -72,3 +72,46 @@ fn objects_composite_by_distance_whatever_their_order_in_the_file() {
         "the sphere should cover the plane there"
     );
 }
+
+#[test]
+fn output_spp_renders_the_frame_larger_and_filters_it_down() {
+    use lumitex::texture::Lod;
+    let d = tempfile::tempdir().unwrap();
+    let text = TWO.replace("size = [64, 48]", "size = [64, 48]\nspp = 3\nlod = \"off\"");
+    let scene = lumitex::scene::parse(Path::new("two.toml"), d.path(), &text).unwrap();
+    assert_eq!((scene.output.spp, scene.output.lod), (3, Lod::Off));
+    let aa = render(&text, d.path());
+    assert_eq!((aa.width(), aa.height()), (64, 48));
+    // The same scene at three times the size, one sample per pixel, box-filtered by 3.
+    let big = render(
+        &TWO.replace("size = [64, 48]", "size = [192, 144]\nlod = \"off\""),
+        d.path(),
+    );
+    assert_eq!(aa, big.downsample(3).unwrap());
+    // and the default (lod on, one sample) is a different picture of the same size.
+    let plain = render(TWO, d.path());
+    assert_eq!((plain.width(), plain.height()), (64, 48));
+    assert_ne!(plain, aa);
+}
+
+#[test]
+fn bad_spp_and_lod_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    for (set, want) in [
+        ("spp = 0", "output.spp"),
+        ("spp = 17", "output.spp"),
+        ("lod = \"maybe\"", "output.lod"),
+        ("size = [16384, 16384]\nspp = 4", "output.size"),
+    ] {
+        let text = TWO.replace("size = [64, 48]", &format!("size = [64, 48]\n{set}"));
+        let text = if set.starts_with("size") {
+            TWO.replace("size = [64, 48]", set)
+        } else {
+            text
+        };
+        let e = lumitex::scene::parse(Path::new("two.toml"), d.path(), &text)
+            .err()
+            .unwrap_or_else(|| panic!("{set} accepted"));
+        assert!(e.to_string().contains(want), "{set}: {e}");
+    }
+}

@@ -617,3 +617,173 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
         assert!(off <= 6, "{off} pixels differ");
     }
 }
+
+/// A light texture whose UV texels alternate black and white (the same in every view):
+/// its mean is 0.5 in linear light, and any point sample is far from it.
+fn checker(n: u32) -> Slab {
+    let c = Counts::new(n, n, 4, 4);
+    let mut s = Slab::new(texture_geometry(1.0, 0.5), c).unwrap();
+    for (i, px) in s.samples_mut().iter_mut().enumerate() {
+        let (u, v) = (i as u32 % n, (i as u32 / n) % n);
+        let on = (u + v) % 2 == 0;
+        *px = if on {
+            [255, 255, 255, 255]
+        } else {
+            [0, 0, 0, 255]
+        };
+    }
+    s.prepare();
+    s
+}
+
+/// The plane seen from above.
+fn above(height: f32, size: u32) -> Camera {
+    Camera {
+        eye: Vec3::new(0.0, height, 0.01),
+        look_at: Vec3::ZERO,
+        up: Vec3::NEG_Z,
+        fov_deg: 40.0,
+        width: size,
+        height: size,
+    }
+}
+
+/// Red of the central half of a frame (inside the plane).
+fn centre_red(f: &lumitex::frame::Frame) -> Vec<f32> {
+    let (w, h) = (f.width(), f.height());
+    let mut v = Vec::new();
+    for y in h / 4..3 * h / 4 {
+        for x in w / 4..3 * w / 4 {
+            v.push(f.get(x, y).x);
+        }
+    }
+    v
+}
+
+#[test]
+fn far_fur_is_filtered_to_its_mean_by_mip_maps_and_point_sampled_without() {
+    use lumitex::texture::Lod;
+    // 64×64 tiles of a 16×16 checker seen from 3 units: ~17 texels per pixel.
+    let slab = checker(16);
+    let plane = Surface::named("plane").unwrap();
+    let cam = above(3.0, 64);
+    let with = |lod: Lod| {
+        let mut r = render(&slab, &plane, Vec2::splat(64.0), None);
+        r.lod = lod;
+        r
+    };
+    let on = with(Lod::On).render(&cam).unwrap();
+    let off = with(Lod::Off).render(&cam).unwrap();
+    // The same frame at 8×8 samples per pixel without mip-maps: the pixel's true mean.
+    let ss = with(Lod::Off)
+        .render(&Camera {
+            width: 512,
+            height: 512,
+            ..cam
+        })
+        .unwrap()
+        .downsample(8)
+        .unwrap();
+    let stats = |v: &[f32]| {
+        let m = v.iter().sum::<f32>() / v.len() as f32;
+        let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / v.len() as f32).sqrt();
+        (m, sd)
+    };
+    let (m_on, sd_on) = stats(&centre_red(&on));
+    let (_, sd_off) = stats(&centre_red(&off));
+    let (m_ss, sd_ss) = stats(&centre_red(&ss));
+    assert!(
+        (m_on - 0.5).abs() < 0.01 && sd_on < 0.01,
+        "lod on: mean {m_on}, sd {sd_on}"
+    );
+    assert!(sd_off > 0.1, "lod off should alias: sd {sd_off}");
+    assert!(
+        (m_ss - 0.5).abs() < 0.02 && sd_ss < 0.05,
+        "8×8: mean {m_ss}, sd {sd_ss}"
+    );
+    let mad = |a: &lumitex::frame::Frame| {
+        let (x, y) = (centre_red(a), centre_red(&ss));
+        x.iter().zip(&y).map(|(p, q)| (p - q).abs()).sum::<f32>() / x.len() as f32
+    };
+    assert!(
+        mad(&on) < 0.03 && mad(&off) > 0.1,
+        "on {} off {}",
+        mad(&on),
+        mad(&off)
+    );
+    // Full (UV and ST levels): a view-independent field gives the same mean.
+    let (m_full, _) = stats(&centre_red(&with(Lod::Full).render(&cam).unwrap()));
+    assert!((m_full - 0.5).abs() < 0.01, "lod full: mean {m_full}");
+    // The levels are built once and every pixel depends on its own footprint only: the
+    // same frame on one thread and on two.
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| with(Lod::On).render(&cam).unwrap());
+    assert_eq!(one, on, "mip-mapped frames differ between 1 and 2 threads");
+}
+
+#[test]
+fn close_up_views_read_the_base_level_identically() {
+    use lumitex::texture::Lod;
+    // One tile of a 16×16 checker from 0.5 above: a texel spans several pixels, so every
+    // footprint is within the base level's kernel and mip-mapping changes nothing.
+    let slab = checker(16);
+    let plane = Surface::named("plane").unwrap();
+    let cam = above(0.5, 48);
+    let frame = |lod: Lod| {
+        let mut r = render(&slab, &plane, Vec2::ONE, None);
+        r.lod = lod;
+        r.render(&cam).unwrap()
+    };
+    assert_eq!(frame(Lod::On), frame(Lod::Off));
+    assert_eq!(slab.level_bytes(), 0, "no level was needed, none was built");
+    // Full builds the ST levels up front (the ST footprint is known only per pixel in
+    // the look-up pass), and reads none of them here.
+    assert_eq!(frame(Lod::Full), frame(Lod::Off));
+}
+
+#[test]
+fn samples_per_pixel_antialias_the_surface_edge() {
+    // The plane's edge x = 1 crosses the frame obliquely: one sample per pixel gives
+    // coverage 0 or 1 only; 4×4 gives fractions along the edge, and the covered area
+    // (the sum of alpha) stays the same within the edge's pixels.
+    let slab = checker(4);
+    let plane = Surface::named("plane").unwrap();
+    let mut r = render(&slab, &plane, Vec2::ONE, None);
+    r.untextured = true;
+    let cam = Camera {
+        eye: Vec3::new(1.2, 2.0, 0.4),
+        look_at: Vec3::new(1.0, 0.0, 0.0),
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 48,
+        height: 48,
+    };
+    let one = r.render(&cam).unwrap();
+    let aa = r
+        .render(&Camera {
+            width: 192,
+            height: 192,
+            ..cam
+        })
+        .unwrap()
+        .downsample(4)
+        .unwrap();
+    let partial = |f: &lumitex::frame::Frame| {
+        f.pixels()
+            .iter()
+            .filter(|p| p.w > 0.01 && p.w < 0.99)
+            .count()
+    };
+    assert_eq!(partial(&one), 0);
+    assert!(partial(&aa) > 20, "{} partly covered pixels", partial(&aa));
+    let area = |f: &lumitex::frame::Frame| f.pixels().iter().map(|p| p.w).sum::<f32>();
+    assert!(
+        (area(&one) - area(&aa)).abs() < 0.02 * area(&aa),
+        "{} vs {}",
+        area(&one),
+        area(&aa)
+    );
+}

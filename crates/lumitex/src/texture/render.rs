@@ -540,7 +540,14 @@ impl TextureRender<'_> {
                             (Some(lp), Some(rl)) => {
                                 let mix = self.mix(rl, lp);
                                 let filtered = |src: &MixedSlabs| {
-                                    seams::filtered(src, r, self.seam_width, wrap, uv_per_st, self.filter)
+                                    seams::filtered(
+                                        src,
+                                        r,
+                                        self.seam_width,
+                                        wrap,
+                                        uv_per_st,
+                                        self.filter,
+                                    )
                                 };
                                 let c = match &relit_levels {
                                     Some((amb, lit)) => {
@@ -555,11 +562,12 @@ impl TextureRender<'_> {
                                         let (ls, n) = amb.blend(lod);
                                         ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
                                             let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
-                                            c + wt * if l == Level::BASE {
-                                                filtered(&m)
-                                            } else {
-                                                filtered(&m.sheared(amb.shear))
-                                            }
+                                            c + wt
+                                                * if l == Level::BASE {
+                                                    filtered(&m)
+                                                } else {
+                                                    filtered(&m.sheared(amb.shear))
+                                                }
                                         })
                                     }
                                     None => filtered(&mix.slabs(rl)),
@@ -1078,7 +1086,10 @@ impl TextureRender<'_> {
         let relit = self.relit.as_ref().filter(|_| needed).map(|rl| {
             (
                 Pyramid::new(rl.ambient, upto),
-                rl.lit.iter().map(|s| Pyramid::new(s, upto)).collect::<Vec<_>>(),
+                rl.lit
+                    .iter()
+                    .map(|s| Pyramid::new(s, upto))
+                    .collect::<Vec<_>>(),
             )
         });
         let edge = |slab: &'s Slab, uv: f32| {
