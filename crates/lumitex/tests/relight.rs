@@ -366,9 +366,10 @@ fn a_side_lit_furry_sphere_has_a_terminator_and_is_closer_to_its_reference() {
     assert_eq!(brighter, 0, "a shadow never brightens");
     // Against the reference (the grown fur lit in the world), at three light directions:
     // the relit texture's interior is closer than the baked one's. Measured (48×48×8×8
-    // fields, reference at 4×4 samples): from the side 21.83 vs 18.13 dB, from the
-    // default direction (near the authoring light) 20.34 vs 20.14, from behind 27.67 vs
-    // 15.78.
+    // fields, reference at 4×4 samples, mip-maps on for both): from the side 22.12 vs
+    // 18.21 dB, from the default direction (near the authoring light) 20.60 vs 20.29,
+    // from behind 28.23 vs 15.80. (Before relit fields had mip levels, the baked one's
+    // 20.29 overtook the relit 20.34 near the authoring light.)
     let baked_text = SPHERE.replace("lights = 18\n", "");
     for dir in [
         "direction = [1, 0.3, 0]",
