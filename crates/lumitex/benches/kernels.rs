@@ -158,3 +158,64 @@ fn lfz_load_256x256x32x32(b: Bencher) {
     lightfield::save(&path, big()).expect("save");
     b.bench(|| lightfield::load(&path).expect("load"));
 }
+
+/// The coherent look-ups read at a fixed view direction, as mip levels are
+/// (`Slab::sample_sheared`, k = ½ as on a light texture): against `coherent_quadrilinear`.
+#[divan::bench(args = [1, 2])]
+fn coherent_quadrilinear_sheared(b: Bencher, threads: usize) {
+    let slab = &big().slabs[0];
+    let pool = pool(threads);
+    let k = lumitex::glam::Vec2::splat(0.5);
+    let cs = coherent();
+    b.counter(ItemsCount::new(cs.len())).bench(|| {
+        pool.install(|| {
+            cs.par_chunks(4096)
+                .map(|chunk| {
+                    chunk.iter().fold(Vec4::ZERO, |acc, c| {
+                        acc + slab.sample_sheared(c[0], c[1], c[2], c[3], k, Filter::Quadrilinear)
+                    })
+                })
+                .reduce(|| Vec4::ZERO, |a, b| a + b)
+        })
+    });
+}
+
+/// A light texture's size (the benchmarks' fur, 128×128×16×16, 16 MiB), prepared.
+fn medium() -> &'static LightField {
+    static F: OnceLock<LightField> = OnceLock::new();
+    F.get_or_init(|| {
+        let lf = demo_field(Counts::new(128, 128, 16, 16)).expect("capture");
+        lf.slabs[0].prepare();
+        lf
+    })
+}
+
+/// Building a 128×128×16×16 slab's UV mip levels (down to 1×1, what `--lod on` reads),
+/// and its whole pyramid (`--lod full`), from a fresh copy each time: against
+/// `lfz_load_128x128x16x16`, the cost of storing the levels instead (they are built in
+/// memory; see ARCHITECTURE.md).
+#[divan::bench(args = ["uv", "full"], sample_count = 10)]
+fn pyramid_128x128x16x16(b: Bencher, which: &str) {
+    use lumitex::lightfield::pyramid::{coarsest, Level, Pyramid};
+    let s = &medium().slabs[0];
+    let top = coarsest(s.counts());
+    let upto = if which == "uv" {
+        Level { uv: top.uv, st: 0 }
+    } else {
+        top
+    };
+    b.with_inputs(|| {
+        let c = s.clone();
+        c.prepare();
+        c
+    })
+    .bench_refs(|c| Pyramid::new(c, upto).upto());
+}
+
+#[divan::bench(sample_count = 10)]
+fn lfz_load_128x128x16x16(b: Bencher) {
+    let dir = tempfile::tempdir().expect("tmp");
+    let path = dir.path().join("medium.lfz");
+    lightfield::save(&path, medium()).expect("save");
+    b.bench(|| lightfield::load(&path).expect("load"));
+}

@@ -335,6 +335,10 @@ fn halve_uv(p: &Slab) -> Slab {
     p.prepare();
     let tap = Tap::of(p);
     let mut out = vec![Vec4::ZERO; m.len()];
+    if let (Tap::Linear(lin), true) = (&tap, c.nu % 2 == 0 && c.nv % 2 == 0) {
+        halve_uv_even(lin, c, m, k, &mut out);
+        return from_linear(p.geometry, m, out);
+    }
     out.par_chunks_mut(m.uv_len())
         .enumerate()
         .for_each(|(cam, img)| {
@@ -367,6 +371,53 @@ fn halve_uv(p: &Slab) -> Slab {
             }
         });
     from_linear(p.geometry, m, out)
+}
+
+/// [`halve_uv`] for even UV counts from a 16-bit copy: each coarse texel is the mean of
+/// exactly 2×2 finer ones, at ∓½ a fine texel from its centre, so the four ST reads (one
+/// per finer texel's parity) and their bilinear weights are the same for every coarse
+/// texel of a camera and are found once per camera.
+fn halve_uv_even(samples: &[[u16; 4]], c: Counts, m: Counts, k: Vec2, out: &mut [Vec4]) {
+    let uv_len = c.uv_len();
+    let nu = c.nu as usize;
+    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+    let (du, dv) = (0.5 / c.nu as f32 * k.x, 0.5 / c.nv as f32 * k.y);
+    out.par_chunks_mut(m.uv_len())
+        .enumerate()
+        .for_each(|(cam, img)| {
+            let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
+            let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
+            // (index offset of the finer texel within its 2×2 block + camera base, weight).
+            let mut taps = [(0usize, 0.0f32); 16];
+            let mut n = 0;
+            for py in 0..2 {
+                let (t0, t1, ft) = lin(t + if py == 0 { -dv } else { dv }, c.nt);
+                for px in 0..2 {
+                    let (s0, s1, fs) = lin(s + if px == 0 { -du } else { du }, c.ns);
+                    let off = py * nu + px;
+                    for (base, w) in [
+                        (st_base(s0, t0), (1.0 - fs) * (1.0 - ft)),
+                        (st_base(s1, t0), fs * (1.0 - ft)),
+                        (st_base(s0, t1), (1.0 - fs) * ft),
+                        (st_base(s1, t1), fs * ft),
+                    ] {
+                        taps[n] = (base + off, 0.25 * w / 65535.0);
+                        n += 1;
+                    }
+                }
+            }
+            for jv in 0..m.nv as usize {
+                for ju in 0..m.nu as usize {
+                    let fine = 2 * jv * nu + 2 * ju;
+                    let mut acc = Vec4::ZERO;
+                    for &(b, w) in &taps {
+                        let q = samples[b + fine];
+                        acc += Vec4::new(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32) * w;
+                    }
+                    img[jv * m.nu as usize + ju] = acc;
+                }
+            }
+        });
 }
 
 /// One level up in ST: each coarse camera's UV image is the box average of the finer
