@@ -656,11 +656,13 @@ pub struct LodBench {
     /// Mean |Δ| between consecutive frames of the far orbit (8-bit units): lod off, on,
     /// full and 4×4 samples per pixel.
     pub shimmer: [f64; 4],
-    /// (distance factor, median frame's statistics: lod off, on, full).
-    pub timing: Vec<(f32, [crate::texture::FrameStats; 3])>,
+    /// (distance factor, median frame's statistics and fastest frame's ms: lod off, on,
+    /// full).
+    pub timing: Vec<(f32, [(crate::texture::FrameStats, f64); 3])>,
     pub frames: usize,
-    /// Building every level of the fur field: ms and MiB (RGBA8 + 16-bit copies).
-    pub pyramid: (f64, f64),
+    /// Building the fur field's UV levels (what lod on reads) and its whole pyramid (lod
+    /// full): (ms, MiB of RGBA8 + 16-bit copies) each.
+    pub pyramid: [(f64, f64); 2],
     pub pictures: Vec<std::path::PathBuf>,
 }
 
@@ -815,22 +817,26 @@ pub fn lod_bench(
             k,
             t.map(|mut v| {
                 v.sort_by(|a, b| a.total_ms.total_cmp(&b.total_ms));
-                v[v.len() / 2].clone()
+                (v[v.len() / 2].clone(), v[0].total_ms)
             }),
         ));
     }
-    // The whole pyramid of a fresh copy of the fur field.
-    let fur = prepared[0].field_slab("fur")?.clone();
-    fur.prepare();
-    let s = Instant::now();
-    std::hint::black_box(crate::lightfield::pyramid::Pyramid::new(
-        &fur,
-        crate::lightfield::pyramid::coarsest(fur.counts()),
-    ));
-    let pyramid = (
-        s.elapsed().as_secs_f64() * 1e3,
-        fur.level_bytes() as f64 / 1048576.0,
-    );
+    // The fur field's UV levels and its whole pyramid, each on a fresh copy.
+    let top = crate::lightfield::pyramid::coarsest(prepared[0].field_slab("fur")?.counts());
+    let mut pyramid = [(0.0, 0.0); 2];
+    for (p, upto) in pyramid
+        .iter_mut()
+        .zip([crate::lightfield::pyramid::Level { uv: top.uv, st: 0 }, top])
+    {
+        let fur = prepared[0].field_slab("fur")?.clone();
+        fur.prepare();
+        let s = Instant::now();
+        std::hint::black_box(crate::lightfield::pyramid::Pyramid::new(&fur, upto));
+        *p = (
+            s.elapsed().as_secs_f64() * 1e3,
+            fur.level_bytes() as f64 / 1048576.0,
+        );
+    }
     // Pictures: rows near / far / very far, columns off / on / reference; farther rows
     // are the middle 1/k of the frame enlarged (pixels kept square and sharp).
     let tile = (width.min(height) / 2).max(16);
@@ -941,11 +947,15 @@ impl fmt::Display for LodBench {
                 on - off
             )?;
         }
-        writeln!(
-            f,
-            "close-up (0.35×), lod on against off: {:.2} dB",
-            self.close_on_off
-        )?;
+        if self.close_on_off.is_infinite() {
+            writeln!(f, "close-up (0.35×), lod on against off: identical")?;
+        } else {
+            writeln!(
+                f,
+                "close-up (0.35×), lod on against off: {:.2} dB",
+                self.close_on_off
+            )?;
+        }
         let [off, on, full, ss] = self.shimmer;
         writeln!(
             f,
@@ -955,7 +965,7 @@ impl fmt::Display for LodBench {
             on / ss.max(1e-12),
             full / ss.max(1e-12)
         )?;
-        for (k, [a, b, c]) in &self.timing {
+        for (k, [(a, a0), (b, b0), (c, c0)]) in &self.timing {
             let line = |s: &crate::texture::FrameStats| {
                 format!(
                     "{:.2} ms (trace {:.1}, transform {:.1}, look-up {:.1})",
@@ -964,19 +974,21 @@ impl fmt::Display for LodBench {
             };
             writeln!(
                 f,
-                "frame time at {k}× (median of {}): lod off {}, on {}, full {}; on ÷ off {:.3}, full ÷ off {:.3}",
+                "frame time at {k}× (median of {}): lod off {}, on {}, full {}; on ÷ off {:.3} (fastest frames {:.3}), full ÷ off {:.3} ({:.3})",
                 self.frames,
                 line(a),
                 line(b),
                 line(c),
                 b.total_ms / a.total_ms.max(1e-12),
-                c.total_ms / a.total_ms.max(1e-12)
+                b0 / a0.max(1e-12),
+                c.total_ms / a.total_ms.max(1e-12),
+                c0 / a0.max(1e-12)
             )?;
         }
+        let [(a, b), (c, d)] = self.pyramid;
         writeln!(
             f,
-            "whole pyramid of the fur field: {:.0} ms, {:.1} MiB",
-            self.pyramid.0, self.pyramid.1
+            "fur field's levels, built once per process: UV (lod on) {a:.0} ms, {b:.1} MiB; whole pyramid (lod full) {c:.0} ms, {d:.1} MiB"
         )?;
         for p in &self.pictures {
             writeln!(f, "wrote {}", p.display())?;

@@ -293,8 +293,17 @@ enum Traced {
 enum Lookup {
     Background,
     Plain(Vec3),
-    Texel { r: TexelRay, base: Vec3, lod: Vec2 },
-    Edge { r: EdgeRay, back: bool, lod: f32 },
+    Texel {
+        r: TexelRay,
+        base: Vec3,
+        lod: Vec2,
+        probes: Probes,
+    },
+    Edge {
+        r: EdgeRay,
+        back: bool,
+        lod: f32,
+    },
 }
 
 /// What pass 3 needs to relight a pixel (kept beside the look-ups, only for relit
@@ -442,9 +451,11 @@ impl TextureRender<'_> {
                         r.t += ds.y;
                     }
                     // UV footprint now; the ST footprint from the neighbours' views below.
+                    let mut probes = Probes::ONE;
                     let lod = if self.lod != Lod::Off {
-                        let x = self.uv_lod(&footprint, i, sp);
+                        let (x, p) = self.uv_footprint(&footprint, i, sp);
                         reach.see(0, x);
+                        probes = p;
                         Vec2::new(x, 0.0)
                     } else {
                         Vec2::ZERO
@@ -458,7 +469,15 @@ impl TextureRender<'_> {
                             p: sp.p,
                             lit,
                         });
-                    (Lookup::Texel { r, base, lod }, light)
+                    (
+                        Lookup::Texel {
+                            r,
+                            base,
+                            lod,
+                            probes,
+                        },
+                        light,
+                    )
                 }
                 Traced::Silhouette(sh) => {
                     let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
@@ -535,19 +554,26 @@ impl TextureRender<'_> {
                 *px = match l {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
-                    Lookup::Texel { r, base, lod } => {
+                    Lookup::Texel {
+                        r,
+                        base,
+                        lod,
+                        probes,
+                    } => {
                         let fur = match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
                                 let mix = self.mix(rl, lp);
                                 let filtered = |src: &MixedSlabs| {
-                                    seams::filtered(
-                                        src,
-                                        r,
-                                        self.seam_width,
-                                        wrap,
-                                        uv_per_st,
-                                        self.filter,
-                                    )
+                                    probes.mean(r, uv_per_st, |q| {
+                                        seams::filtered(
+                                            src,
+                                            q,
+                                            self.seam_width,
+                                            wrap,
+                                            uv_per_st,
+                                            self.filter,
+                                        )
+                                    })
                                 };
                                 let c = match &relit_levels {
                                     Some((amb, lit)) => {
@@ -584,7 +610,7 @@ impl TextureRender<'_> {
                                     Some(_) => Vec2::new(lod.x, 0.0),
                                     None => Vec2::ZERO,
                                 };
-                                self.texel(levels, lod, r, wrap, uv_per_st)
+                                self.texel(levels, lod, *probes, r, wrap, uv_per_st)
                             }
                         };
                         fur + base.extend(1.0) * (1.0 - fur.w)
@@ -909,7 +935,8 @@ impl<'a> Footprint<'a> {
 
     /// log2 of a silhouette pixel's footprint in the edge field's UV texels (of `counts`):
     /// the pixel's world size at the shell entry `p` times the edge field units per world
-    /// unit along the contour and up the fur, the larger of the two.
+    /// unit along the contour and up the fur, the larger of the two (isotropic: measured
+    /// against 8×8 samples, the contour's footprint alone scored 0.7–1.7 dB lower).
     fn edge_lod(&self, dir: Vec3, p: Vec3, r: &EdgeRay, counts: Counts) -> f32 {
         let eye = self.rays.ray(0, 0).origin;
         let dist = (p - eye).length() / dir.length().max(1e-12);
@@ -921,6 +948,50 @@ impl<'a> Footprint<'a> {
         } else {
             0.0
         }
+    }
+}
+
+/// Most look-ups along a stretched footprint ([`Probes`]).
+pub const MAX_PROBES: u8 = 4;
+
+/// Anisotropic filtering: `n` look-ups spaced `step` (in tiles) apart along a pixel's
+/// longest footprint axis, centred on its ray, each at a fixed view direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Probes {
+    step: Vec2,
+    n: u8,
+}
+
+impl Probes {
+    const ONE: Probes = Probes {
+        step: Vec2::ZERO,
+        n: 1,
+    };
+
+    /// The mean of `read` over the probes' rays (`r` itself for one probe). A probe moved
+    /// by d in UV keeps the view direction (its ST point moves by d·uv_per_st), and one
+    /// that leaves the tile reads the neighbouring tile (u wraps; its ST plane is one
+    /// patch along).
+    #[inline]
+    fn mean(&self, r: &TexelRay, uv_per_st: Vec2, mut read: impl FnMut(&TexelRay) -> Vec4) -> Vec4 {
+        if self.n <= 1 {
+            return read(r);
+        }
+        let mut c = Vec4::ZERO;
+        for p in 0..self.n {
+            let d = self.step * (p as f32 - 0.5 * (self.n - 1) as f32);
+            let (u, v) = (r.u + d.x, r.v + d.y);
+            let (fu, fv) = (u.floor(), v.floor());
+            let q = TexelRay {
+                u: u - fu,
+                v: v - fv,
+                s: r.s + (d.x - fu) * uv_per_st.x,
+                t: r.t + (d.y - fv) * uv_per_st.y,
+                w: r.w,
+            };
+            c += read(&q);
+        }
+        c / self.n as f32
     }
 }
 
@@ -968,15 +1039,18 @@ impl TextureRender<'_> {
         &self,
         levels: Option<&Pyramid>,
         lod: Vec2,
+        probes: Probes,
         r: &TexelRay,
         wrap: bool,
         uv_per_st: Vec2,
     ) -> Vec4 {
         let filtered = |src: &dyn seams::Source| {
-            seams::filtered(src, r, self.seam_width, wrap, uv_per_st, self.filter)
+            probes.mean(r, uv_per_st, |q| {
+                seams::filtered(src, q, self.seam_width, wrap, uv_per_st, self.filter)
+            })
         };
         match levels {
-            Some(p) if lod.max_element() > 0.0 => {
+            Some(p) if lod.max_element() > 0.0 || probes.n > 1 => {
                 let (ls, n) = p.blend(lod);
                 ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
                     let slab = p.level(l);
@@ -995,18 +1069,41 @@ impl TextureRender<'_> {
         }
     }
 
-    /// log2 of regular pixel `i`'s footprint in UV texels (point `sp`): the neighbouring
-    /// pixels' rays (ray differentials) met on the tangent plane at P, into dO by least
-    /// squares, times tiles × samples; the larger of the two screen axes (an isotropic
-    /// filter). Also the tangent-plane steps dP along x and y, for [`Self::st_lods`].
+    /// Regular pixel `i`'s footprint in UV (point `sp`): the neighbouring pixels' rays (ray
+    /// differentials) met on the tangent plane at P, into dO by least squares, in tiles —
+    /// two vectors, one per screen axis. The longer one spans `major` texels, the shorter
+    /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
+    /// the base once, as without mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes
+    /// (at most [`MAX_PROBES`]) spaced along the major axis each read level
+    /// log2(major / n) − bias (anisotropic filtering as GPUs do it: a stretched footprint
+    /// — a grazing view, the teapot's handle — is not blurred across its short side).
+    /// Returns (level of detail, probes).
     #[inline]
-    fn uv_lod(&self, f: &Footprint, i: usize, sp: &SurfacePoint) -> f32 {
-        let uv_texels = self.texture.tiles * Vec2::new(f.counts.nu as f32, f.counts.nv as f32);
-        let mut uv2 = 0.0f32;
-        for dp in f.steps(i, sp) {
-            uv2 = uv2.max((surface_delta(sp, dp) * uv_texels).length_squared());
+    fn uv_footprint(&self, f: &Footprint, i: usize, sp: &SurfacePoint) -> (f32, Probes) {
+        let texels = Vec2::new(f.counts.nu as f32, f.counts.nv as f32);
+        let tiles = self.texture.tiles;
+        let [a, b] = f.steps(i, sp).map(|dp| surface_delta(sp, dp) * tiles);
+        let (la, lb) = ((a * texels).length(), (b * texels).length());
+        let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
+        if !major.is_finite() {
+            // A ray parallel to the tangent plane: the coarsest level.
+            return (64.0, Probes::ONE);
         }
-        log2_of_squared(uv2) - LOD_BIAS
+        let kernel = LOD_BIAS.exp2();
+        if major <= kernel {
+            return (log2_of_squared(major * major) - LOD_BIAS, Probes::ONE);
+        }
+        let n = (major / minor.max(kernel))
+            .ceil()
+            .clamp(1.0, MAX_PROBES as f32);
+        let lod = (major / n).log2() - LOD_BIAS;
+        (
+            lod,
+            Probes {
+                step: axis / n,
+                n: n as u8,
+            },
+        )
     }
 
     /// log2 of regular pixel `i`'s footprint in ST texels: how far its view's ST offset
@@ -1248,6 +1345,41 @@ mod tests {
             (b.p - a.p) / du,
             a.dpdu
         );
+    }
+
+    #[test]
+    fn probes_keep_the_direction_and_wrap_into_the_next_tile() {
+        let r = TexelRay {
+            u: 0.9,
+            v: 0.5,
+            s: 0.6,
+            t: 0.4,
+            w: Vec3::NEG_Z,
+        };
+        let k = Vec2::splat(0.5);
+        let p = Probes {
+            step: Vec2::new(0.5, 0.1),
+            n: 2,
+        };
+        let mut seen = Vec::new();
+        let mean = p.mean(&r, k, |q| {
+            seen.push(*q);
+            Vec4::splat(q.u)
+        });
+        // Offsets ∓½ step: u 0.65 (s moves back by 0.25·k), and 1.15 → 0.15 in the next
+        // tile, whose ST plane is one patch along: s + (0.25 − 1)·k.
+        assert_eq!(seen.len(), 2);
+        assert!((seen[0].u - 0.65).abs() < 1e-6 && (seen[0].s - (0.6 - 0.125)).abs() < 1e-6);
+        assert!((seen[0].v - 0.45).abs() < 1e-6 && (seen[0].t - (0.4 - 0.025)).abs() < 1e-6);
+        assert!((seen[1].u - 0.15).abs() < 1e-6 && (seen[1].s - (0.6 - 0.375)).abs() < 1e-6);
+        assert!((mean.x - 0.4).abs() < 1e-6);
+        // One probe reads the ray itself.
+        let mut one = Vec::new();
+        Probes::ONE.mean(&r, k, |q| {
+            one.push(*q);
+            Vec4::ZERO
+        });
+        assert_eq!(one, vec![r]);
     }
 
     #[test]
