@@ -1358,7 +1358,12 @@ mod tests {
                 let cmd = cmd.split(['`', '&', ';', '|']).next().unwrap_or(cmd);
                 let mut words = cmd.split_whitespace();
                 let Some(name) = words.next() else { continue };
-                if !name.chars().all(|c| c.is_ascii_lowercase() || c == '-') || name.is_empty() {
+                // A flag after "lumitex" belongs to another program (`cargo bench -p lumitex
+                // --bench kernels`).
+                if !name.chars().all(|c| c.is_ascii_lowercase() || c == '-')
+                    || name.is_empty()
+                    || name.starts_with('-')
+                {
                     continue;
                 }
                 let Some(sub) = cli.find_subcommand(name) else {
