@@ -4,13 +4,16 @@
 //!    by Table 3 (regular, silhouette, background);
 //! 2. **transform**: view vectors into light field space (4.1 tiling map, vortex rotation,
 //!    displacement at the global surface coordinates; the edge field's frame for
-//!    silhouettes);
-//! 3. **look-up**: quadrilinear light field reconstruction (seam-filtered, 4.2) composited
+//!    silhouettes), and each pixel's footprint in UV ([`Lod`]); the mip levels the frame
+//!    reaches are built after it;
+//! 3. **look-up**: quadrilinear light field reconstruction (seam-filtered, 4.2) — from the
+//!    mip levels of the pixel's footprint, in probes along a stretched one — composited
 //!    premultiplied over the surface's base colour, or over the background for grafted
 //!    silhouettes.
 //!
-//! Every pixel depends on its own ray only, so frames are bit-identical on any number of
-//! threads. [`FrameStats`] times each pass.
+//! Every pixel depends on its own ray (and, for `Lod::Full`, its neighbours' transformed
+//! rays) only, so frames are bit-identical on any number of threads. [`FrameStats`]
+//! times each pass.
 
 use std::time::Instant;
 
@@ -92,8 +95,9 @@ pub struct TextureRender<'a> {
 /// Mip-mapped light field look-ups ([`crate::lightfield::pyramid`]): each pixel reads
 /// the levels of the light texture (and edge field) that match its footprint, so distant
 /// fur is filtered instead of aliased. Pixels whose footprint is within the base level's
-/// kernel ([`LOD_BIAS`]) read the base, identically to `Off`. Relightable fields are read
-/// at the base.
+/// kernel ([`LOD_BIAS`]) read the base, identically to `Off`. A relightable texture has
+/// levels per capture, read through the same mix; a relightable edge field is read at
+/// its base.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Lod {
     /// One base look-up per pixel, as in the thesis.
@@ -103,7 +107,7 @@ pub enum Lod {
     On,
     /// UV levels and ST levels, the latter from the view directions the neighbouring
     /// pixels see. Measured on the furry teapot against 8×8 samples per pixel, ST
-    /// filtering costs 0.1–0.15 dB at every distance (`lumitex bench --lod`), so it is
+    /// filtering costs about 0.1 dB at every distance (`lumitex bench --lod`), so it is
     /// not the default.
     Full,
 }
@@ -450,7 +454,8 @@ impl TextureRender<'_> {
                         r.s += ds.x;
                         r.t += ds.y;
                     }
-                    // UV footprint now; the ST footprint from the neighbours' views below.
+                    // The UV footprint now; the ST one (Full) from the neighbours' views in
+                    // pass 3.
                     let mut probes = Probes::ONE;
                     let lod = if self.lod != Lod::Off {
                         let (x, p) = self.uv_footprint(&footprint, i, sp);
@@ -562,43 +567,21 @@ impl TextureRender<'_> {
                     } => {
                         let fur = match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
-                                let mix = self.mix(rl, lp);
-                                let filtered = |src: &MixedSlabs| {
-                                    probes.mean(r, uv_per_st, |q| {
-                                        seams::filtered(
-                                            src,
-                                            q,
-                                            self.seam_width,
-                                            wrap,
-                                            uv_per_st,
-                                            self.filter,
-                                        )
-                                    })
+                                let lod_st = if self.lod == Lod::Full {
+                                    self.st_lod(&footprint, i, &lookups, &traced)
+                                } else {
+                                    0.0
                                 };
-                                let c = match &relit_levels {
-                                    Some((amb, lit)) => {
-                                        let lod = Vec2::new(
-                                            lod.x,
-                                            if self.lod == Lod::Full {
-                                                self.st_lod(&footprint, i, &lookups, &traced)
-                                            } else {
-                                                0.0
-                                            },
-                                        );
-                                        let (ls, n) = amb.blend(lod);
-                                        ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
-                                            let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
-                                            c + wt
-                                                * if l == Level::BASE {
-                                                    filtered(&m)
-                                                } else {
-                                                    filtered(&m.sheared(amb.shear))
-                                                }
-                                        })
-                                    }
-                                    None => filtered(&mix.slabs(rl)),
-                                };
-                                crate::relight::clamp(c)
+                                self.relit_texel(
+                                    rl,
+                                    lp,
+                                    relit_levels.as_ref(),
+                                    Vec2::new(lod.x, lod_st),
+                                    *probes,
+                                    r,
+                                    wrap,
+                                    uv_per_st,
+                                )
                             }
                             _ => {
                                 let levels = tex_levels.as_ref();
@@ -1104,6 +1087,46 @@ impl TextureRender<'_> {
                 n: n as u8,
             },
         )
+    }
+
+    /// Pass 3 for a relightable light texture: the captures mixed for pixel light `lp`
+    /// ([`Mix`]), read like [`Self::texel`] — from the base, or blending the levels of
+    /// every capture its footprint `lod` reaches, in `probes` along a stretched one.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn relit_texel(
+        &self,
+        rl: &Relit,
+        lp: &LightPx,
+        levels: Option<&RelitPyramids>,
+        lod: Vec2,
+        probes: Probes,
+        r: &TexelRay,
+        wrap: bool,
+        uv_per_st: Vec2,
+    ) -> Vec4 {
+        let mix = self.mix(rl, lp);
+        let filtered = |src: &MixedSlabs| {
+            probes.mean(r, uv_per_st, |q| {
+                seams::filtered(src, q, self.seam_width, wrap, uv_per_st, self.filter)
+            })
+        };
+        let c = match levels {
+            Some((amb, lit)) => {
+                let (ls, n) = amb.blend(lod);
+                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
+                    let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
+                    c + wt
+                        * if l == Level::BASE {
+                            filtered(&m)
+                        } else {
+                            filtered(&m.sheared(amb.shear))
+                        }
+                })
+            }
+            None => filtered(&mix.slabs(rl)),
+        };
+        crate::relight::clamp(c)
     }
 
     /// log2 of regular pixel `i`'s footprint in ST texels: how far its view's ST offset
