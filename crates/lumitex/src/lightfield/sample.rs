@@ -109,6 +109,25 @@ fn bilinear_uv<T: Taps>(
     top + (bot - top) * v.2
 }
 
+/// Bilinear over ST of UV sample `off` of each camera: the cameras' first samples at
+/// `st_base(s, t)`, the (index, index, weight) pairs of [`linear`].
+#[inline(always)]
+fn bilinear_st<T: Taps>(
+    x: &T,
+    st_base: impl Fn(u32, u32) -> usize,
+    off: usize,
+    (s0, s1, fs): (u32, u32, f32),
+    (t0, t1, ft): (u32, u32, f32),
+) -> Vec4 {
+    let a = x.tap(st_base(s0, t0) + off);
+    let b = x.tap(st_base(s1, t0) + off);
+    let cc = x.tap(st_base(s0, t1) + off);
+    let d = x.tap(st_base(s1, t1) + off);
+    let top = a + (b - a) * fs;
+    let bot = cc + (d - cc) * fs;
+    top + (bot - top) * ft
+}
+
 #[inline(always)]
 fn reconstruct<T: Taps>(x: &T, c: Counts, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
     let uv_len = c.uv_len();
@@ -126,16 +145,8 @@ fn reconstruct<T: Taps>(x: &T, c: Counts, u: f32, v: f32, s: f32, t: f32, filter
             bilinear_uv(x, nu, base, linear(u, c.nu), linear(v, c.nv))
         }
         Filter::St => {
-            let (s0, s1, fs) = linear(s, c.ns);
-            let (t0, t1, ft) = linear(t, c.nt);
             let off = nearest(v, c.nv) as usize * nu + nearest(u, c.nu) as usize;
-            let a = x.tap(st_base(s0, t0) + off);
-            let b = x.tap(st_base(s1, t0) + off);
-            let cc = x.tap(st_base(s0, t1) + off);
-            let d = x.tap(st_base(s1, t1) + off);
-            let top = a + (b - a) * fs;
-            let bot = cc + (d - cc) * fs;
-            top + (bot - top) * ft
+            bilinear_st(x, st_base, off, linear(s, c.ns), linear(t, c.nt))
         }
         Filter::Quadrilinear => {
             let lu = linear(u, c.nu);
@@ -396,17 +407,9 @@ fn reconstruct_sheared<T: Taps>(
         let tv = [v0, v1].map(|iv| linear(t + (pos(iv, c.nv) - v) * k.y, c.nt));
         let mut acc = Vec4::ZERO;
         for (r, (iv, wv)) in [(v0, 1.0 - fv), (v1, fv)].into_iter().enumerate() {
-            let (t0, t1, ft) = tv[r];
             for (q, (iu, wu)) in [(u0, 1.0 - fu), (u1, fu)].into_iter().enumerate() {
-                let (s0, s1, fs) = su[q];
                 let off = iv as usize * nu + iu as usize;
-                let a = x.tap(st_base(s0, t0) + off);
-                let b = x.tap(st_base(s1, t0) + off);
-                let cc = x.tap(st_base(s0, t1) + off);
-                let d = x.tap(st_base(s1, t1) + off);
-                let top = a + (b - a) * fs;
-                let bot = cc + (d - cc) * fs;
-                acc += (top + (bot - top) * ft) * (wu * wv);
+                acc += bilinear_st(x, st_base, off, su[q], tv[r]) * (wu * wv);
             }
         }
         return acc * T::SCALE;
