@@ -314,16 +314,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     if !(req.light.is_finite() && req.light.length() > 0.0) {
         return Err(Error::param("light", "must be a non-zero direction"));
     }
-    if !(1..=crate::scene::MAX_SPP).contains(&req.spp) {
-        return Err(Error::param(
-            "spp",
-            format!("{} is outside 1..={}", req.spp, crate::scene::MAX_SPP),
-        ));
-    }
-    crate::texture::render::check_frame_size(
-        req.camera.width * req.spp,
-        req.camera.height * req.spp,
-    )?;
+    crate::texture::render::check_spp(req.spp, req.camera.width, req.camera.height)?;
     let base = check_background(Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
     let surface = Surface::named(&req.surface)?;

@@ -35,6 +35,7 @@ use std::sync::{Arc, Mutex};
 use glam::{Vec2, Vec4};
 use rayon::prelude::*;
 
+use super::sample::linear as lin;
 use super::slab::{sample_position, Counts, Slab, SlabGeometry};
 
 /// A mip level: UV halved `uv` times, ST halved `st` times.
@@ -272,6 +273,21 @@ impl<'a> Pyramid<'a> {
         }
     }
 
+    /// The blend of `read` over the levels a footprint reaches ([`Pyramid::blend`]):
+    /// `read(level, shear)` reads one level — `None` at the base (the plain kernel, so a
+    /// footprint within the base reads exactly what it would without mip-maps), the
+    /// slab's [`direction_shear`] above it (a fixed-direction read).
+    #[inline]
+    pub fn read(&self, lod: Vec2, mut read: impl FnMut(Level, Option<Vec2>) -> Vec4) -> Vec4 {
+        let (ls, n) = self.blend(lod);
+        if n == 1 && ls[0].0 == Level::BASE {
+            return read(Level::BASE, None);
+        }
+        ls[..n].iter().fold(Vec4::ZERO, |c, &(l, w)| {
+            c + w * read(l, (l != Level::BASE).then_some(self.shear))
+        })
+    }
+
     /// The levels a footprint of 2^lod.x UV texels and 2^lod.y ST texels reads and their
     /// weights: linear in log2 of the footprint between the two UV levels around lod.x
     /// and, independently, the two ST levels around lod.y (trilinear mip-mapping, in two
@@ -473,14 +489,6 @@ impl<'a> Tap<'a> {
             Tap::Decode(s) => s.linear_sample(i),
         }
     }
-}
-
-/// Two neighbouring sample indices of `x` among `n` and the second's weight (clamped).
-#[inline]
-fn lin(x: f32, n: u32) -> (u32, u32, f32) {
-    let p = (x * n as f32 - 0.5).max(0.0).min((n - 1) as f32);
-    let i0 = p as u32;
-    (i0, (i0 + 1).min(n - 1), p - i0 as f32)
 }
 
 #[cfg(test)]

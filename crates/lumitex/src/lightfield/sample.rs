@@ -44,9 +44,9 @@ fn nearest(x: f32, n: u32) -> u32 {
     ((x * n as f32).max(0.0) as u32).min(n - 1)
 }
 
-/// Two neighbouring sample indices and the weight of the second.
+/// Two neighbouring sample indices and the weight of the second (clamped at the ends).
 #[inline]
-fn linear(x: f32, n: u32) -> (u32, u32, f32) {
+pub(crate) fn linear(x: f32, n: u32) -> (u32, u32, f32) {
     let p = (x * n as f32 - 0.5).max(0.0).min((n - 1) as f32);
     let i0 = p as u32;
     let i1 = (i0 + 1).min(n - 1);

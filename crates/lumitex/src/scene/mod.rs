@@ -97,8 +97,7 @@ pub struct Output {
     pub lod: crate::texture::Lod,
 }
 
-/// Most camera samples per pixel per axis (`spp`): 16×16 = 256 per pixel.
-pub const MAX_SPP: u32 = 16;
+pub use crate::texture::render::MAX_SPP;
 
 /// Output formats: per frame (PNG, EXR) or of the sequence (GIF, APNG, MP4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -124,14 +124,8 @@ pub fn prepare<'s>(
 ) -> Result<Prepared<'s>> {
     let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());
     let spp = opts.spp.unwrap_or(scene.output.spp);
-    if !(1..=super::MAX_SPP).contains(&spp) {
-        return Err(Error::param(
-            "spp",
-            format!("{spp} is outside 1..={}", super::MAX_SPP),
-        ));
-    }
     let (width, height) = frame_size(scene, opts);
-    crate::texture::render::check_frame_size(width * spp, height * spp)?;
+    crate::texture::render::check_spp(spp, width, height)?;
     crate::output::create_dir(&folder)?;
     // Even a run that writes nothing (`--resume` with every frame done) clears the
     // temporary files interrupted runs left here.

@@ -127,17 +127,6 @@ impl std::str::FromStr for Lod {
     }
 }
 
-impl Lod {
-    /// The name scene files and flags use.
-    pub fn name(self) -> &'static str {
-        match self {
-            Lod::Off => "off",
-            Lod::On => "on",
-            Lod::Full => "full",
-        }
-    }
-}
-
 /// A similarity transform placing an object in the world: uniform `scale`, then a rotation
 /// of `rotate_y` radians about +y, then `translate`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -210,6 +199,21 @@ impl Placement {
 /// Most pixels a light-textured frame may have: the three passes keep ~150 bytes of state
 /// per pixel (5 GB at this limit, an 8K × 4K frame).
 pub const MAX_FRAME_PIXELS: u64 = 1 << 25;
+
+/// Most camera samples per pixel per axis (`spp`): 16×16 = 256 per pixel.
+pub const MAX_SPP: u32 = 16;
+
+/// Checks N×N samples per pixel (`spp`) for a `width`×`height` frame: 1..=[`MAX_SPP`],
+/// and the frame rendered at N× its size within [`MAX_FRAME_PIXELS`].
+pub fn check_spp(spp: u32, width: u32, height: u32) -> Result<()> {
+    if !(1..=MAX_SPP).contains(&spp) {
+        return Err(crate::Error::param(
+            "spp",
+            format!("{spp} is outside 1..={MAX_SPP}"),
+        ));
+    }
+    check_frame_size(width.saturating_mul(spp), height.saturating_mul(spp))
+}
 
 /// Checks a frame size against [`MAX_FRAME_PIXELS`].
 pub fn check_frame_size(width: u32, height: u32) -> Result<()> {
@@ -604,26 +608,15 @@ impl TextureRender<'_> {
                             (_, (Some(f), _)) => Some(f),
                             _ => None,
                         };
+                        // The pyramid (when there is one) is the read slab's own.
                         let read = |slab: &Slab| match levels {
-                            Some(p) if *lod > 0.0 => {
-                                let (ls, n) = p.blend(Vec2::new(*lod, 0.0));
-                                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
-                                    let x = p.level(l);
-                                    c + wt
-                                        * if l == Level::BASE {
-                                            x.sample(r.u, r.v, r.s, r.t, self.filter)
-                                        } else {
-                                            x.sample_sheared(
-                                                r.u,
-                                                r.v,
-                                                r.s,
-                                                r.t,
-                                                p.shear,
-                                                self.filter,
-                                            )
-                                        }
-                                })
-                            }
+                            Some(p) if *lod > 0.0 => p.read(Vec2::new(*lod, 0.0), |l, shear| {
+                                let x = p.level(l);
+                                match shear {
+                                    None => x.sample(r.u, r.v, r.s, r.t, self.filter),
+                                    Some(k) => x.sample_sheared(r.u, r.v, r.s, r.t, k, self.filter),
+                                }
+                            }),
                             _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
                         };
                         let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
@@ -877,6 +870,7 @@ struct Footprint<'a> {
     rays: &'a crate::lightfield::view::CameraRays,
     w: usize,
     h: usize,
+    eye: Vec3,
     dx: Vec3,
     dy: Vec3,
     counts: Counts,
@@ -894,6 +888,7 @@ impl<'a> Footprint<'a> {
             rays,
             w,
             h,
+            eye: rays.ray(0, 0).origin,
             dx,
             dy,
             counts,
@@ -921,8 +916,7 @@ impl<'a> Footprint<'a> {
     /// unit along the contour and up the fur, the larger of the two (isotropic: measured
     /// against 8×8 samples, the contour's footprint alone scored 0.7–1.7 dB lower).
     fn edge_lod(&self, dir: Vec3, p: Vec3, r: &EdgeRay, counts: Counts) -> f32 {
-        let eye = self.rays.ray(0, 0).origin;
-        let dist = (p - eye).length() / dir.length().max(1e-12);
+        let dist = (p - self.eye).length() / dir.length().max(1e-12);
         let px = self.dx.length().max(self.dy.length()) * dist;
         let texels =
             (px * r.per_world.x * counts.nu as f32).max(px * r.per_world.y * counts.nv as f32);
@@ -1013,10 +1007,11 @@ fn surface_delta(sp: &SurfacePoint, dp: Vec3) -> Vec2 {
 }
 
 impl TextureRender<'_> {
-    /// Pass 3 for a baked light texture: the texel of ray `r`, seam-filtered (4.2), from
-    /// the base alone (no pyramid, or a footprint up to a texel: today's look-up) or as
-    /// the blend of the levels its footprint `lod` reaches (levels above the base read
-    /// at the ray's direction, [`seams::Sheared`]).
+    /// Pass 3 for a baked light texture: the texel of ray `r`, seam-filtered (4.2), in
+    /// `probes` along a stretched footprint, from the base alone (no pyramid, or a
+    /// footprint within the base: the look-up without mip-maps) or blending the levels
+    /// its footprint `lod` reaches ([`Pyramid::read`]; above the base at the ray's
+    /// direction, [`seams::Sheared`]).
     #[inline]
     fn texel(
         &self,
@@ -1027,28 +1022,22 @@ impl TextureRender<'_> {
         wrap: bool,
         uv_per_st: Vec2,
     ) -> Vec4 {
-        let filtered = |src: &dyn seams::Source| {
-            probes.mean(r, uv_per_st, |q| {
-                seams::filtered(src, q, self.seam_width, wrap, uv_per_st, self.filter)
+        let read = |slab: &Slab, shear: Option<Vec2>| {
+            probes.mean(r, uv_per_st, |q| match shear {
+                None => seams::filtered(slab, q, self.seam_width, wrap, uv_per_st, self.filter),
+                Some(shear) => seams::filtered(
+                    &seams::Sheared { slab, shear },
+                    q,
+                    self.seam_width,
+                    wrap,
+                    uv_per_st,
+                    self.filter,
+                ),
             })
         };
         match levels {
-            Some(p) if lod.max_element() > 0.0 || probes.n > 1 => {
-                let (ls, n) = p.blend(lod);
-                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
-                    let slab = p.level(l);
-                    c + wt
-                        * if l == Level::BASE {
-                            filtered(slab)
-                        } else {
-                            filtered(&seams::Sheared {
-                                slab,
-                                shear: p.shear,
-                            })
-                        }
-                })
-            }
-            _ => seams::filtered(self.slab, r, self.seam_width, wrap, uv_per_st, self.filter),
+            Some(p) => p.read(lod, |l, shear| read(p.level(l), shear)),
+            None => read(self.slab, None),
         }
     }
 
@@ -1106,25 +1095,20 @@ impl TextureRender<'_> {
         uv_per_st: Vec2,
     ) -> Vec4 {
         let mix = self.mix(rl, lp);
-        let filtered = |src: &MixedSlabs| {
+        let read = |m: MixedSlabs| {
             probes.mean(r, uv_per_st, |q| {
-                seams::filtered(src, q, self.seam_width, wrap, uv_per_st, self.filter)
+                seams::filtered(&m, q, self.seam_width, wrap, uv_per_st, self.filter)
             })
         };
         let c = match levels {
-            Some((amb, lit)) => {
-                let (ls, n) = amb.blend(lod);
-                ls[..n].iter().fold(Vec4::ZERO, |c, &(l, wt)| {
-                    let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
-                    c + wt
-                        * if l == Level::BASE {
-                            filtered(&m)
-                        } else {
-                            filtered(&m.sheared(amb.shear))
-                        }
+            Some((amb, lit)) => amb.read(lod, |l, shear| {
+                let m = mix.slabs_of(amb.level(l), |k| lit[k].level(l));
+                read(match shear {
+                    Some(k) => m.sheared(k),
+                    None => m,
                 })
-            }
-            None => filtered(&mix.slabs(rl)),
+            }),
+            None => read(mix.slabs(rl)),
         };
         crate::relight::clamp(c)
     }
