@@ -250,9 +250,17 @@ enum Command {
         #[arg(long, value_parser = parse_res, default_value = "128x128x16x16")]
         res: Counts,
         /// Height of the ST plane above the patch (edge fields: its distance from the edge).
-        /// Lower heights capture steeper views (see `lumitex::author::request::DEFAULT_HEIGHT`).
+        /// With `--st plane` lower heights capture steeper views (see
+        /// `lumitex::author::request::DEFAULT_HEIGHT`); with `--st hemisphere` it only
+        /// scales how far warps tilt the views.
         #[arg(long, default_value_t = lumitex::author::request::DEFAULT_HEIGHT)]
         height: f32,
+        /// How a light texture's views are parameterised: hemisphere (every direction to
+        /// grazing, evenly in angle; no seams at oblique views) or plane (the thesis's
+        /// camera plane above the patch; views beyond its border clamp). Edge fields always
+        /// use a plane.
+        #[arg(long, default_value = "hemisphere")]
+        st: lumitex::author::request::ViewParam,
         /// Stratified samples per axis per light field sample (N×N rays).
         #[arg(long, default_value_t = 2)]
         spp: u32,
@@ -759,6 +767,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             patch,
             res,
             height,
+            st,
             spp,
             seed,
             set,
@@ -780,6 +789,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             let mut req = AuthorRequest::new(kind);
             req.counts = res;
             req.height = height;
+            req.st = st;
             req.spp = spp;
             req.seed = seed;
             req.lighting.shadows = !no_shadows;

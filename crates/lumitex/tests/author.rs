@@ -138,7 +138,7 @@ fn vertical_view(p: FurParams, n: u32) -> Vec<[u8; 4]> {
             origin: Vec3::new(-0.5, -0.5, 10.0),
             edge_a: Vec3::X,
             edge_b: Vec3::Y,
-            at_infinity: true,
+            kind: lumitex::lightfield::PlaneKind::AtInfinity,
         },
     };
     let s = fur_scene(&p, &Lighting::default(), 0.3).build();
@@ -171,32 +171,30 @@ fn seam_ratio(img: &[[u8; 4]], n: usize) -> f64 {
 #[test]
 fn the_fur_patch_is_periodic_and_tiles_without_seams() {
     let n = 96;
-    let periodic = seam_ratio(
-        &vertical_view(
-            FurParams {
-                density: 24.0,
-                ..Default::default()
-            },
-            n,
-        ),
-        n as usize,
-    );
-    let cut = seam_ratio(
-        &vertical_view(
-            FurParams {
-                density: 24.0,
-                periodic: false,
-                ..Default::default()
-            },
-            n,
-        ),
-        n as usize,
-    );
-    eprintln!("seam / inside: periodic {periodic:.3}, not periodic {cut:.3}");
-    assert!(periodic < 1.25, "periodic patch shows a seam: {periodic}");
+    let fur = |seed| FurParams {
+        density: 24.0,
+        seed,
+        ..Default::default()
+    };
+    let a = vertical_view(fur(1), n);
+    let periodic = seam_ratio(&a, n as usize);
+    // The control: the same picture with its first row and column from an unrelated
+    // patch (another seed) — a seam the measure must see. (A patch made with
+    // `periodic=false` was the control once; seen from above with exact hair hits, its
+    // cut edges differ from the periodic patch's only where a hair leans across them.)
+    let b = vertical_view(fur(2), n);
+    let n = n as usize;
+    let mut joined = a.clone();
+    for i in 0..n {
+        joined[i] = b[i];
+        joined[i * n] = b[i * n];
+    }
+    let cut = seam_ratio(&joined, n);
+    eprintln!("seam / inside: periodic {periodic:.3}, unrelated edge {cut:.3}");
+    assert!(periodic < 1.1, "periodic patch shows a seam: {periodic}");
     assert!(
         cut > periodic * 1.2,
-        "the non-periodic patch should show its cut edges ({cut} vs {periodic})"
+        "an unrelated edge should show ({cut} vs {periodic})"
     );
 }
 
@@ -262,26 +260,34 @@ fn every_patch_kind_authors_something_plausible() {
 
 #[test]
 fn shadows_darken_the_fur() {
-    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
-    r.counts = Counts::new(24, 24, 3, 3);
-    // Views near the normal, where the fur's depth (and its shadow) shows most.
-    r.height = 1.0;
-    let lit = author(&r, None).unwrap();
-    r.lighting.shadows = false;
-    let unshadowed = author(&r, None).unwrap();
-    let sum = |lf: &LightField| {
-        lf.slabs[0]
-            .samples()
-            .iter()
-            .map(|p| p[0] as u64 + p[1] as u64 + p[2] as u64)
-            .sum::<u64>()
-    };
-    assert!(
-        sum(&lit) < sum(&unshadowed) * 95 / 100,
-        "self-shadowing should darken the fur: {} vs {}",
-        sum(&lit),
-        sum(&unshadowed)
-    );
+    use lumitex::author::request::ViewParam;
+    // Views near the normal, where the fur's depth (and its shadow) shows most: the thesis's
+    // plane high above the patch, and the hemisphere's pole.
+    for (st, counts) in [
+        (ViewParam::Plane, Counts::new(24, 24, 3, 3)),
+        (ViewParam::Hemisphere, Counts::new(24, 24, 1, 1)),
+    ] {
+        let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+        r.counts = counts;
+        r.st = st;
+        r.height = 1.0;
+        let lit = author(&r, None).unwrap();
+        r.lighting.shadows = false;
+        let unshadowed = author(&r, None).unwrap();
+        let sum = |lf: &LightField| {
+            lf.slabs[0]
+                .samples()
+                .iter()
+                .map(|p| p[0] as u64 + p[1] as u64 + p[2] as u64)
+                .sum::<u64>()
+        };
+        assert!(
+            sum(&lit) < sum(&unshadowed) * 95 / 100,
+            "{st:?}: self-shadowing should darken the fur: {} vs {}",
+            sum(&lit),
+            sum(&unshadowed)
+        );
+    }
 }
 
 #[test]

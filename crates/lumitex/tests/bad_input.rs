@@ -132,7 +132,7 @@ fn lying_lfz_headers_name_the_field_and_limit() {
     assert!(e.contains("chunk[0].offset"), "{e}");
     let mut v = b.clone();
     v[8] = 2;
-    assert!(lfz_err(&v).contains("version 2.0 is not supported"));
+    assert!(lfz_err(&v).contains("version 2.1 is not supported"));
     let e = lfz_err(&patch_header(b.clone(), H_NS, &3u32.to_le_bytes()));
     assert!(e.contains("n_chunks"), "{e}");
     // Same checks through the file-based reader, which reads only the header.

@@ -45,7 +45,7 @@ pub fn render_dynamic(
         if let Some(v) = motion.vortex {
             let uv = &field.slabs[x.slab].geometry.uv;
             let angle = v.angle(x.u, x.v, time);
-            if angle != 0.0 && !uv.at_infinity {
+            if angle != 0.0 && !uv.at_infinity() {
                 let p = uv.point(x.u, x.v);
                 let d = rotate_about(ray.dir, uv.normal().normalize(), angle);
                 if let Some((s, t)) = viewer.st_of(x.slab, &Ray::new(p, d)) {

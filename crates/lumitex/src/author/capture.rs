@@ -22,7 +22,7 @@ pub fn sample_ray(g: &SlabGeometry, c: Counts, u: u32, v: u32, s: u32, t: u32) -
 /// an ST plane at infinity is an orthographic camera looking along −p_st (its rays start
 /// 100 units out, beyond any patch geometry).
 fn ray_between(g: &SlabGeometry, p_st: glam::Vec3, p_uv: glam::Vec3) -> Ray {
-    match (g.st.at_infinity, g.uv.at_infinity) {
+    match (g.st.at_infinity(), g.uv.at_infinity()) {
         (false, false) => Ray::new(p_st, p_uv - p_st),
         (true, false) => Ray::new(p_uv + p_st.normalize_or_zero() * 100.0, -p_st),
         (false, true) => Ray::new(p_st, p_uv),
@@ -175,6 +175,31 @@ pub fn texture_geometry(height: f32, spread: f32) -> SlabGeometry {
             Vec3::Y * (1.0 + 2.0 * spread),
         ),
     }
+}
+
+/// The light texture slab of a patch with every view direction (thesis 4.1, with the ST
+/// plane replaced by the hemisphere of directions above the patch,
+/// [`crate::lightfield::PlaneKind::Hemisphere`]): UV = the patch, [0, 1]² at z = 0; the
+/// hemisphere's vectors name the ST plane [`texture_geometry`] would place (at `height`,
+/// 1 + 2·`spread` wide) as the plane warps displace.
+pub fn hemisphere_texture_geometry(height: f32, spread: f32) -> SlabGeometry {
+    use crate::lightfield::Plane;
+    use glam::Vec3;
+    SlabGeometry {
+        uv: Plane::new(Vec3::ZERO, Vec3::X, Vec3::Y),
+        st: Plane::hemisphere(
+            Vec3::Z * height,
+            Vec3::X * (1.0 + 2.0 * spread),
+            Vec3::Y * (1.0 + 2.0 * spread),
+        ),
+    }
+}
+
+/// The steepest slope (tan θ) among a hemisphere slab's ST sample directions: its outer
+/// ring of cameras sits at θ = (1 − 1/n)·90° for n = min(ns, nt).
+pub fn hemisphere_slope(counts: Counts) -> f32 {
+    let n = counts.ns.min(counts.nt).max(1) as f32;
+    ((1.0 - 1.0 / n) * std::f32::consts::FRAC_PI_2).tan()
 }
 
 /// The edge light field's slab (thesis 4.4, Fig 4.10): the UV plane stands on the patch

@@ -288,8 +288,10 @@ pub fn fur_hairs(p: &FurParams) -> Vec<Hair> {
 /// unit square is present (periodic wrap): `at` gives an item's reach (min, max) in x, y.
 fn wrap_offsets(lo: Vec2, hi: Vec2, margin: f32) -> Vec<Vec2> {
     let mut out = Vec::new();
-    for dy in -2..=2 {
-        for dx in -2..=2 {
+    // An item reaches at most one period out of its cell by itself.
+    let k = margin.ceil() as i32 + 1;
+    for dy in -k..=k {
+        for dx in -k..=k {
             let o = Vec2::new(dx as f32, dy as f32);
             let (a, b) = (lo + o, hi + o);
             if b.x >= -margin && a.x <= 1.0 + margin && b.y >= -margin && a.y <= 1.0 + margin {

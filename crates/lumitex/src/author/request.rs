@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 
 use glam::{Vec2, Vec3};
 
-use super::capture::{capture_slab_aa, edge_geometry, texture_geometry};
+use super::capture::{
+    capture_slab_aa, edge_geometry, hemisphere_slope, hemisphere_texture_geometry, texture_geometry,
+};
 use super::noise::{octaves_for_width, LatticeNoise};
 use super::patch::{self, FurParams, GrassParams, Lighting, WickerParams};
 use crate::error::{Error, Limits, Result};
@@ -119,14 +121,56 @@ impl PatchKind {
     }
 }
 
+/// How a light texture parameterises its views: the ST part of its slab.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ViewParam {
+    /// Every direction of the hemisphere above the patch, to grazing, evenly in angle
+    /// ([`crate::lightfield::PlaneKind::Hemisphere`]): the same directions for every UV
+    /// point, so tiles meet without seams at any view angle. The default (chosen by the
+    /// seam measure and the reference comparison: ARCHITECTURE.md).
+    #[default]
+    Hemisphere,
+    /// The thesis's camera plane at `height` above the patch, spreading
+    /// [`ST_SPREAD`] beyond it (4.1): views steeper than the plane covers clamp at its
+    /// border, at a different angle for each UV point.
+    Plane,
+}
+
+impl std::str::FromStr for ViewParam {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "hemisphere" => Ok(ViewParam::Hemisphere),
+            "plane" => Ok(ViewParam::Plane),
+            _ => Err(Error::param(
+                "st",
+                format!("'{s}' is not hemisphere or plane"),
+            )),
+        }
+    }
+}
+
+impl ViewParam {
+    /// The name `FromStr` reads.
+    pub fn name(self) -> &'static str {
+        match self {
+            ViewParam::Hemisphere => "hemisphere",
+            ViewParam::Plane => "plane",
+        }
+    }
+}
+
 /// A patch capture.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AuthorRequest {
     pub patch: PatchKind,
     pub counts: Counts,
-    /// Height of the ST plane above the patch (light textures) or distance of the ST plane
+    /// Height of the ST plane above the patch (light textures; with the hemisphere
+    /// parameterisation, of the plane that warps displace) or distance of the ST plane
     /// from the edge (edge fields).
     pub height: f32,
+    /// The light texture's view parameterisation (not used by edge fields).
+    pub st: ViewParam,
     /// Stratified samples per axis per light field sample (n×n rays).
     pub spp: u32,
     pub seed: u64,
@@ -146,6 +190,7 @@ impl AuthorRequest {
             patch,
             counts: Counts::new(128, 128, 16, 16),
             height: DEFAULT_HEIGHT,
+            st: ViewParam::default(),
             spp: 2,
             seed: 1,
             lighting: Lighting::default(),
@@ -208,18 +253,29 @@ pub fn author(
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<LightField> {
     req.check()?;
-    let slope = (1.0 + ST_SPREAD) / req.height;
+    // The texture's slab, and the steepest slope (sideways per unit of height) of its
+    // capture rays: how far around the patch its wrapped copies must reach.
+    let (texture, slope) = match req.st {
+        ViewParam::Plane => (
+            texture_geometry(req.height, ST_SPREAD),
+            (1.0 + ST_SPREAD) / req.height,
+        ),
+        ViewParam::Hemisphere => (
+            hemisphere_texture_geometry(req.height, ST_SPREAD),
+            hemisphere_slope(req.counts),
+        ),
+    };
     let (geometry, builder) = match &req.patch {
         PatchKind::Fur(p) => (
-            texture_geometry(req.height, ST_SPREAD),
+            texture,
             patch::fur_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
         ),
         PatchKind::Wicker(p) => (
-            texture_geometry(req.height, ST_SPREAD),
+            texture,
             patch::wicker_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
         ),
         PatchKind::Grass(p) => (
-            texture_geometry(req.height, ST_SPREAD),
+            texture,
             patch::grass_scene(p, &req.lighting, patch::wrap_margin(p.top(), slope)),
         ),
         PatchKind::FurEdge {
@@ -304,8 +360,18 @@ pub fn author(
     lf.metadata.push((
         "capture".into(),
         format!(
-            "res {} spp {}x{} seed {} height {} shadows {}",
-            req.counts, req.spp, req.spp, req.seed, req.height, req.lighting.shadows
+            "res {} spp {}x{} seed {} height {} st {} shadows {}",
+            req.counts,
+            req.spp,
+            req.spp,
+            req.seed,
+            req.height,
+            if matches!(req.patch, PatchKind::FurEdge { .. }) {
+                "plane"
+            } else {
+                req.st.name()
+            },
+            req.lighting.shadows
         ),
     ));
     if let Some(set) = &set {
@@ -1005,5 +1071,38 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("t.glb"));
+    }
+}
+#[cfg(test)]
+mod far_rays {
+    use super::*;
+
+    /// Cameras at infinity start their rays 100 units out; the fur they see must be the
+    /// fur a ray started just above it sees (it was 30 % brighter: hairs missed for the
+    /// precision of a far origin).
+    #[test]
+    fn a_ray_from_far_away_sees_the_fur_a_near_one_sees() {
+        let PatchKind::Fur(p) = PatchKind::named("fur").unwrap() else {
+            unreachable!()
+        };
+        let light = Lighting::default();
+        let scene = patch::fur_scene(&p, &light, 2.0).build();
+        let d = -Vec3::new(1.0, 0.2, 1.0).normalize();
+        let mean = |distance: f32| {
+            (0..400)
+                .map(|k| {
+                    let at = Vec3::new(
+                        0.3 + (k % 20) as f32 * 0.02,
+                        0.3 + (k / 20) as f32 * 0.02,
+                        0.0,
+                    );
+                    scene.radiance(&crate::lightfield::Ray::new(at - d * distance, d))
+                })
+                .sum::<glam::Vec4>()
+                / 400.0
+        };
+        let (near, far) = (mean(0.5), mean(100.0));
+        assert!(near.w > 0.99, "{near}");
+        assert!((near - far).abs().max_element() < 1e-4, "{near} vs {far}");
     }
 }

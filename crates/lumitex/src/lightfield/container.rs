@@ -4,13 +4,14 @@
 //! Layout (all integers little-endian; full reference in `docs/lfz-format.md`):
 //! ```text
 //! 0   magic       8 bytes  89 'L' 'F' 'Z' 0D 0A 1A 0A
-//! 8   version     u16 major (1), u16 minor (0)
+//! 8   version     u16 major (1), u16 minor (1: adds the hemisphere plane kind)
 //! 12  header_len  u32
 //! 16  header      header_len bytes (below)
 //! ..  header_crc  u32 CRC-32 of the header bytes
 //! ..  chunks      at the absolute offsets the header lists
 //! header: str creator; u32 n_meta, n_meta × (str key, str value); u32 n_slabs;
-//!   per slab: plane uv, plane st (9 × f32 origin/edge_a/edge_b, u8 at_infinity),
+//!   per slab: plane uv, plane st (9 × f32 origin/edge_a/edge_b, u8 kind: 0 finite,
+//!   1 at infinity, 2 hemisphere),
 //!   u32 nu nv ns nt, u8 sample_format (1 = RGBA8 sRGB straight alpha), u8 codec
 //!   (0 raw, 1 zstd; others reserved, e.g. VQ), bytes codec_params (u32 len + data),
 //!   u32 n_chunks (= ns·nt, chunk k = ST image k in [t][s] order),
@@ -24,7 +25,7 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::slab::{Counts, LightField, Plane, Slab, SlabGeometry};
+use super::slab::{Counts, LightField, Plane, PlaneKind, Slab, SlabGeometry};
 use crate::error::{Error, Limits, Result};
 use crate::output::write_atomic;
 
@@ -33,7 +34,7 @@ pub const MAGIC: [u8; 8] = [0x89, b'L', b'F', b'Z', 0x0D, 0x0A, 0x1A, 0x0A];
 /// Major version this build writes and reads.
 pub const VERSION_MAJOR: u16 = 1;
 /// Minor version this build writes (readers accept any minor of their major).
-pub const VERSION_MINOR: u16 = 0;
+pub const VERSION_MINOR: u16 = 1;
 /// Largest header accepted.
 pub const MAX_HEADER_LEN: u32 = 64 << 20;
 
@@ -190,19 +191,19 @@ impl<'a> Cursor<'a> {
         let origin = self.vec3(&format!("{field}.origin"))?;
         let edge_a = self.vec3(&format!("{field}.edge_a"))?;
         let edge_b = self.vec3(&format!("{field}.edge_b"))?;
-        let inf = self.u8(&format!("{field}.at_infinity"))?;
-        if inf > 1 {
-            return Err(Error::format(
+        let code = self.u8(&format!("{field}.kind"))?;
+        let kind = PlaneKind::from_code(code).ok_or_else(|| {
+            Error::format(
                 self.file,
-                format!("{field}.at_infinity"),
-                format!("{inf} is not 0 or 1"),
-            ));
-        }
+                format!("{field}.kind"),
+                format!("{code} is not 0 (finite), 1 (at infinity) or 2 (hemisphere)"),
+            )
+        })?;
         let p = Plane {
             origin,
             edge_a,
             edge_b,
-            at_infinity: inf == 1,
+            kind,
         };
         p.validate(self.file, field)?;
         Ok(p)
@@ -222,7 +223,7 @@ fn put_plane(out: &mut Vec<u8>, p: &Plane) {
             out.extend_from_slice(&c.to_le_bytes());
         }
     }
-    out.push(p.at_infinity as u8);
+    out.push(p.kind.code());
 }
 
 /// Parses the fixed prefix and the header from the start of a file.
@@ -798,7 +799,7 @@ mod tests {
                 origin: Vec3::new(-1.0, -1.0, 2.0),
                 edge_a: Vec3::X * 3.0,
                 edge_b: Vec3::Y * 3.0,
-                at_infinity: true,
+                kind: PlaneKind::AtInfinity,
             },
         };
         let c = Counts::new(5, 4, 3, 2);

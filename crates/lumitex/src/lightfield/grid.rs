@@ -453,7 +453,7 @@ fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
 
 fn fmt_plane(p: &Plane) -> String {
     let v = [p.origin, p.edge_a, p.edge_b].map(|v| format!("{:?} {:?} {:?}", v.x, v.y, v.z));
-    format!("{} {} {} {}", v[0], v[1], v[2], p.at_infinity as u8)
+    format!("{} {} {} {}", v[0], v[1], v[2], p.kind.code())
 }
 
 fn parse_plane(file: &Path, field: &str, words: &[&str]) -> Result<Plane> {
@@ -469,11 +469,25 @@ fn parse_plane(file: &Path, field: &str, words: &[&str]) -> Result<Plane> {
         .map(|w| w.parse::<f32>())
         .collect::<std::result::Result<_, _>>()
         .map_err(|_| Error::format(file, field, "not a number"))?;
+    let kind = [0.0, 1.0, 2.0]
+        .iter()
+        .position(|&c| c == n[9])
+        .and_then(|c| crate::lightfield::PlaneKind::from_code(c as u8))
+        .ok_or_else(|| {
+            Error::format(
+                file,
+                field,
+                format!(
+                    "plane kind {} is not 0 (finite), 1 (at infinity) or 2 (hemisphere)",
+                    n[9]
+                ),
+            )
+        })?;
     let p = Plane {
         origin: Vec3::new(n[0], n[1], n[2]),
         edge_a: Vec3::new(n[3], n[4], n[5]),
         edge_b: Vec3::new(n[6], n[7], n[8]),
-        at_infinity: n[9] != 0.0,
+        kind,
     };
     p.validate(file, field)?;
     Ok(p)

@@ -148,7 +148,17 @@ impl fmt::Display for FileInfo {
         for (k, s) in self.slabs.iter().enumerate() {
             let g = &s.geometry;
             let plane = |p: &super::Plane| {
-                if p.at_infinity {
+                if p.kind == super::PlaneKind::Hemisphere {
+                    format!(
+                        "hemisphere of directions around {}, axes {} and {} (warps: an ST plane {} above, {}×{})",
+                        p.origin.normalize(),
+                        p.edge_a.normalize(),
+                        p.edge_b.normalize(),
+                        p.origin.length(),
+                        p.edge_a.length(),
+                        p.edge_b.length()
+                    )
+                } else if p.at_infinity() {
                     format!(
                         "at infinity, directions {} + a·{} + b·{}",
                         p.origin, p.edge_a, p.edge_b

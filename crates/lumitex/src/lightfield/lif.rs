@@ -178,7 +178,11 @@ fn plane_from_vertices(file: &Path, field: &str, g: &[f64; 24]) -> Result<Plane>
         origin: o,
         edge_a: a - o,
         edge_b: b - o,
-        at_infinity: at_inf,
+        kind: if at_inf {
+            crate::lightfield::PlaneKind::AtInfinity
+        } else {
+            crate::lightfield::PlaneKind::Finite
+        },
     };
     let scale = (a - o).length().max((b - o).length()).max(1e-30);
     if (plane.point(1.0, 1.0) - ab).length() > 1e-4 * scale {
@@ -575,7 +579,7 @@ fn decode_slab(
 }
 
 fn vertices(p: &Plane) -> String {
-    let w = if p.at_infinity { 0 } else { 1 };
+    let w = if p.at_infinity() { 0 } else { 1 };
     [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
         .iter()
         .map(|&(a, b)| {
@@ -630,6 +634,19 @@ pub fn load_lif(path: &Path) -> Result<LightField> {
 
 /// Writes a `.lif` file, atomically.
 pub fn save_lif(path: &Path, field: &LightField) -> Result<()> {
+    if let Some(k) = field
+        .slabs
+        .iter()
+        .position(|s| s.geometry.st.kind == crate::lightfield::PlaneKind::Hemisphere)
+    {
+        return Err(Error::format(
+            path,
+            format!("slab[{k}].st"),
+            "a hemisphere of directions (a light texture's default ST) has no .lif form: \
+             lightpack's planes are parallelograms or planes at infinity; write .lfz, or \
+             author with --st plane",
+        ));
+    }
     let bytes = encode_lif(field);
     write_atomic(path, |w| {
         w.write_all(&bytes)

@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 pub use container::{load_lfz, save_lfz, Codec, LfzFile, WriteOptions};
 pub use lif::{load_lif, save_lif};
 pub use sample::Filter;
-pub use slab::{sample_position, Counts, LightField, Plane, Ray, Slab, SlabGeometry};
+pub use slab::{sample_position, Counts, LightField, Plane, PlaneKind, Ray, Slab, SlabGeometry};
 pub use view::{render_view, Camera, Viewer};
 
 /// The storage formats, chosen by file extension.

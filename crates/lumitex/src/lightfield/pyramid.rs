@@ -83,7 +83,7 @@ pub fn coarsest(c: Counts) -> Level {
 /// textures, edge fields, Levoy's cube); 0 for an ST plane at infinity (ST is the
 /// direction) and for planes that are not parallel (the plain kernel is used there).
 pub fn direction_shear(g: &SlabGeometry) -> Vec2 {
-    if g.st.at_infinity || g.uv.at_infinity {
+    if g.st.at_infinity() || g.uv.at_infinity() {
         return Vec2::ZERO;
     }
     let axis = |a: glam::Vec3, b: glam::Vec3| {
@@ -556,7 +556,7 @@ mod tests {
         // fixed ray's ST point by 0.1 world = 0.05 normalised.
         assert_eq!(direction_shear(&geometry()), Vec2::splat(0.5));
         let mut g = geometry();
-        g.st.at_infinity = true;
+        g.st.kind = crate::lightfield::PlaneKind::AtInfinity;
         assert_eq!(direction_shear(&g), Vec2::ZERO);
         let mut g = geometry();
         g.st.edge_b = Vec3::new(0.0, 2.0, 1.0);

@@ -24,9 +24,49 @@ impl Ray {
     }
 }
 
-/// A parallelogram `origin + a·edge_a + b·edge_b`, (a, b) ∈ [0, 1]², or — when
-/// `at_infinity` — the same expression read as a set of *directions* (homogeneous w = 0
-/// in `.lif` geometry): a ray meets such a plane at the point at infinity of its direction.
+/// What a [`Plane`]'s coordinates (a, b) ∈ [0, 1]² stand for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlaneKind {
+    /// The points of the parallelogram `origin + a·edge_a + b·edge_b`.
+    Finite,
+    /// The same expression read as a set of *directions* (homogeneous w = 0 in `.lif`
+    /// geometry): a ray meets such a plane at the point at infinity of its direction.
+    /// Directions within 90° of the plane's normal only, and grazing ones never.
+    AtInfinity,
+    /// Every direction of the hemisphere around `origin` (the pole), to grazing: (a, b)
+    /// → the square [−1, 1]² → Shirley & Chiu's concentric disk (radius r, angle φ from
+    /// `edge_a` towards `edge_b`) → the polar angle θ = r·90° ([`hemisphere_direction`]).
+    /// Angles are spaced evenly, so grazing views are sampled as finely as near-normal
+    /// ones. The three vectors must be mutually orthogonal; their lengths do not change
+    /// the directions but name the finite ST plane a light texture's warps displace:
+    /// at height |origin|, |edge_a| × |edge_b| in size (thesis 4.1, 3.2).
+    Hemisphere,
+}
+
+impl PlaneKind {
+    /// The kind's number in `.lfz` and image-grid geometry: 0 finite, 1 at infinity,
+    /// 2 hemisphere.
+    pub fn code(self) -> u8 {
+        match self {
+            PlaneKind::Finite => 0,
+            PlaneKind::AtInfinity => 1,
+            PlaneKind::Hemisphere => 2,
+        }
+    }
+    /// The kind of a [`PlaneKind::code`], `None` for an unknown number.
+    pub fn from_code(c: u8) -> Option<Self> {
+        [
+            PlaneKind::Finite,
+            PlaneKind::AtInfinity,
+            PlaneKind::Hemisphere,
+        ]
+        .into_iter()
+        .find(|k| k.code() == c)
+    }
+}
+
+/// A parallelogram `origin + a·edge_a + b·edge_b`, (a, b) ∈ [0, 1]², or a set of
+/// directions ([`PlaneKind`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plane {
     pub origin: Vec3,
@@ -34,7 +74,7 @@ pub struct Plane {
     pub edge_a: Vec3,
     /// Direction of increasing second coordinate (v or t).
     pub edge_b: Vec3,
-    pub at_infinity: bool,
+    pub kind: PlaneKind,
 }
 
 /// What a ray meets on a plane: the plane coordinates and the ray parameter
@@ -53,13 +93,37 @@ impl Plane {
             origin,
             edge_a,
             edge_b,
-            at_infinity: false,
+            kind: PlaneKind::Finite,
         }
+    }
+
+    /// The hemisphere of directions around `pole` ([`PlaneKind::Hemisphere`]), with the
+    /// tangent axes `edge_a` and `edge_b` (all three mutually orthogonal).
+    pub fn hemisphere(pole: Vec3, edge_a: Vec3, edge_b: Vec3) -> Self {
+        Plane {
+            origin: pole,
+            edge_a,
+            edge_b,
+            kind: PlaneKind::Hemisphere,
+        }
+    }
+
+    /// Whether the plane holds directions rather than points.
+    pub fn at_infinity(&self) -> bool {
+        self.kind != PlaneKind::Finite
     }
 
     /// The point (or direction) at plane coordinates (a, b).
     pub fn point(&self, a: f32, b: f32) -> Vec3 {
-        self.origin + self.edge_a * a + self.edge_b * b
+        match self.kind {
+            PlaneKind::Hemisphere => {
+                let d = hemisphere_direction(a, b);
+                self.edge_a.normalize() * d.x
+                    + self.edge_b.normalize() * d.y
+                    + self.origin.normalize() * d.z
+            }
+            _ => self.origin + self.edge_a * a + self.edge_b * b,
+        }
     }
 
     /// Unnormalised normal `edge_a × edge_b`.
@@ -91,7 +155,27 @@ impl Plane {
                 "edges are zero or parallel: the parallelogram has no area",
             ));
         }
-        if self.at_infinity && self.origin.dot(n).abs() <= 1e-9 * scale * self.origin.length() {
+        if self.kind == PlaneKind::Hemisphere {
+            let (a, b, o) = (
+                self.edge_a.normalize(),
+                self.edge_b.normalize(),
+                self.origin.normalize_or_zero(),
+            );
+            if o == Vec3::ZERO
+                || a.dot(b).abs() > 1e-4
+                || a.dot(o).abs() > 1e-4
+                || b.dot(o).abs() > 1e-4
+            {
+                return Err(Error::format(
+                    file,
+                    field,
+                    "hemisphere of directions: its pole and axes must be non-zero and mutually orthogonal",
+                ));
+            }
+        }
+        if self.kind == PlaneKind::AtInfinity
+            && self.origin.dot(n).abs() <= 1e-9 * scale * self.origin.length()
+        {
             return Err(Error::format(
                 file,
                 field,
@@ -111,7 +195,7 @@ pub(crate) struct PlaneFrame {
     unit_normal: Vec3,
     da: Vec3,
     db: Vec3,
-    at_infinity: bool,
+    kind: PlaneKind,
 }
 
 impl PlaneFrame {
@@ -125,19 +209,37 @@ impl PlaneFrame {
             unit_normal: n.normalize_or_zero(),
             da: bn / p.edge_a.dot(bn),
             db: na / p.edge_b.dot(na),
-            at_infinity: p.at_infinity,
+            kind: p.kind,
         }
     }
 
     /// Intersects a ray. A finite plane: solve n·(o_r + λd − o) = 0. A plane at infinity:
-    /// find μ with μd = o + a·edge_a + b·edge_b (projective, either sign of μ).
+    /// find μ with μd = o + a·edge_a + b·edge_b (projective, either sign of μ). A
+    /// hemisphere: the ray's direction (or its opposite, whichever lies on the pole's
+    /// side) in [`hemisphere_coords`].
     #[inline]
     pub(crate) fn hit(&self, ray: &Ray) -> Option<PlaneHit> {
+        if self.kind == PlaneKind::Hemisphere {
+            // The axes are orthogonal: each dual is its axis over the squared length, so
+            // d·dual·|axis| is the component along the unit axis.
+            let d = Vec3::new(
+                ray.dir.dot(self.da) * self.da.length_recip(),
+                ray.dir.dot(self.db) * self.db.length_recip(),
+                ray.dir.dot(self.origin.normalize()),
+            );
+            let d = if d.z < 0.0 { -d } else { d };
+            let c = hemisphere_coords(d)?;
+            return Some(PlaneHit {
+                a: c.x,
+                b: c.y,
+                t: f32::INFINITY,
+            });
+        }
         let nd = self.normal.dot(ray.dir);
         if nd == 0.0 {
             return None;
         }
-        let (x, t) = if self.at_infinity {
+        let (x, t) = if self.kind == PlaneKind::AtInfinity {
             let mu = self.normal.dot(self.origin) / nd;
             (ray.dir * mu, f32::INFINITY)
         } else {
@@ -182,7 +284,14 @@ impl SlabGeometry {
         };
         self.uv.validate(file, &name("uv"))?;
         self.st.validate(file, &name("st"))?;
-        if self.uv.at_infinity || self.st.at_infinity {
+        if self.uv.kind == PlaneKind::Hemisphere {
+            return Err(Error::format(
+                file,
+                name("uv"),
+                "a hemisphere of directions can only be the ST plane",
+            ));
+        }
+        if self.uv.at_infinity() || self.st.at_infinity() {
             return Ok(());
         }
         let (nu, ns) = (self.uv.normal().normalize(), self.st.normal().normalize());
@@ -205,6 +314,67 @@ impl SlabGeometry {
         }
         Ok(())
     }
+}
+
+/// The direction of hemisphere coordinates (a, b) ∈ [0, 1]² in the hemisphere's own
+/// frame (x along `edge_a`, y along `edge_b`, z the pole; [`PlaneKind::Hemisphere`]):
+/// Shirley & Chiu's concentric map of the square onto the unit disk (radius r, angle φ),
+/// then the polar angle θ = r·π/2. Coordinates outside [0, 1]² are clamped to it.
+///
+/// ```
+/// use lumitex::lightfield::slab::{hemisphere_coords, hemisphere_direction};
+/// let d = hemisphere_direction(0.5, 0.5);
+/// assert!((d - glam::Vec3::Z).length() < 1e-6); // the centre is the pole
+/// let g = hemisphere_direction(1.0, 0.5); // the edge's middle: grazing along +x
+/// assert!((g - glam::Vec3::X).length() < 1e-6);
+/// let c = hemisphere_coords(hemisphere_direction(0.2, 0.7)).unwrap();
+/// assert!((c - glam::Vec2::new(0.2, 0.7)).length() < 1e-5);
+/// ```
+pub fn hemisphere_direction(a: f32, b: f32) -> Vec3 {
+    use std::f32::consts::FRAC_PI_4;
+    let (x, y) = (2.0 * a.clamp(0.0, 1.0) - 1.0, 2.0 * b.clamp(0.0, 1.0) - 1.0);
+    let (r, phi) = if x == 0.0 && y == 0.0 {
+        (0.0, 0.0)
+    } else if x.abs() > y.abs() {
+        (x, FRAC_PI_4 * (y / x))
+    } else {
+        (y, 2.0 * FRAC_PI_4 - FRAC_PI_4 * (x / y))
+    };
+    let theta = r * 2.0 * FRAC_PI_4;
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    // r < 0 takes the opposite point of the disk, and sin(rπ/2) carries the sign.
+    Vec3::new(st * cp, st * sp, ct.abs())
+}
+
+/// The hemisphere coordinates (a, b) ∈ [0, 1]² of direction `d` (any length, z ≥ 0,
+/// in the hemisphere's frame): the inverse of [`hemisphere_direction`]. Directions below
+/// the horizon (z < 0) are taken as grazing; `None` for a zero or non-finite `d`.
+#[inline]
+pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
+    use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let rho = (d.x * d.x + d.y * d.y).sqrt();
+    if !(rho.is_finite() && d.z.is_finite()) || (rho == 0.0 && d.z <= 0.0) {
+        return None;
+    }
+    let r = rho.atan2(d.z.max(0.0)) / FRAC_PI_2;
+    let mut phi = d.y.atan2(d.x);
+    if phi < -FRAC_PI_4 {
+        phi += 2.0 * PI;
+    }
+    let (x, y) = if phi < FRAC_PI_4 {
+        (r, r * phi / FRAC_PI_4)
+    } else if phi < 3.0 * FRAC_PI_4 {
+        (-r * (phi - FRAC_PI_2) / FRAC_PI_4, r)
+    } else if phi < 5.0 * FRAC_PI_4 {
+        (-r, -r * (phi - PI) / FRAC_PI_4)
+    } else {
+        (r * (phi - 3.0 * FRAC_PI_2) / FRAC_PI_4, -r)
+    };
+    Some(glam::Vec2::new(
+        ((x + 1.0) * 0.5).clamp(0.0, 1.0),
+        ((y + 1.0) * 0.5).clamp(0.0, 1.0),
+    ))
 }
 
 /// Sample counts of a slab: nu × nv samples on the UV plane (pixels of each camera image),
@@ -461,7 +631,7 @@ mod tests {
             origin: Vec3::new(-1.0, -1.0, -1.0),
             edge_a: Vec3::X * 2.0,
             edge_b: Vec3::Y * 2.0,
-            at_infinity: true,
+            kind: PlaneKind::AtInfinity,
         };
         let f = PlaneFrame::new(&p);
         for origin in [Vec3::ZERO, Vec3::new(5.0, -3.0, 2.0)] {

@@ -555,6 +555,7 @@ struct FieldSpec {
     res: Option<String>,
     spp: Option<u32>,
     height: Option<f32>,
+    st: Option<String>,
     shadows: Option<bool>,
     crop: Option<f32>,
     seed: Option<u64>,
@@ -1247,7 +1248,8 @@ fn field(
         &what,
         t,
         &[
-            "patch", "file", "res", "spp", "height", "shadows", "crop", "seed", "lights", "set",
+            "patch", "file", "res", "spp", "height", "st", "shadows", "crop", "seed", "lights",
+            "set",
         ],
     )?;
     let sp = t.span();
@@ -1261,11 +1263,16 @@ fn field(
             None
         }
         (None, Some(file)) => {
-            if f.res.is_some() || f.spp.is_some() || f.height.is_some() || !f.set.is_empty() {
+            if f.res.is_some()
+                || f.spp.is_some()
+                || f.height.is_some()
+                || f.st.is_some()
+                || !f.set.is_empty()
+            {
                 errs.at(
                     sp,
                     &what,
-                    "res, spp, height and set are for authored patches, not files",
+                    "res, spp, height, st and set are for authored patches, not files",
                 );
                 return None;
             }
@@ -1303,6 +1310,15 @@ fn field(
             }
             if let Some(c) = f.crop {
                 req.crop = c;
+            }
+            if let Some(st) = &f.st {
+                match st.parse() {
+                    Ok(v) => req.st = v,
+                    Err(e) => {
+                        errs.at(sp.clone(), &format!("{what}.st"), e);
+                        ok = false;
+                    }
+                }
             }
             if let Some(k) = f.lights {
                 req.lights = k;

@@ -243,7 +243,7 @@ impl EdgeTexture {
     pub fn new(slab: &Slab) -> Result<EdgeTexture> {
         let g = slab.geometry;
         let ok = |p: &Plane| {
-            !p.at_infinity
+            !p.at_infinity()
                 && p.edge_a.y == 0.0
                 && p.edge_a.z == 0.0
                 && p.edge_a.x > 0.0

@@ -454,9 +454,7 @@ impl TextureRender<'_> {
                         return (Lookup::Plain(base), None);
                     };
                     if let Some(gr) = &grid {
-                        let ds = gr.at(g.x, g.y);
-                        r.s += ds.x;
-                        r.t += ds.y;
+                        self.texture.displace(&mut r, gr.at(g.x, g.y));
                     }
                     // The UV footprint now; the ST one (Full) from the neighbours' views in
                     // pass 3.

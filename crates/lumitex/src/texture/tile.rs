@@ -7,6 +7,14 @@
 //! 3. intersect the ST plane (at height h above the patch) with w′ from (L_u, L_v):
 //!    (L_s, L_t) = (L_u, L_v) + w′_xy·h / w′_z (back towards the eye: w′_z < 0), then
 //!    into the ST plane's [0, 1].
+//!
+//! A light texture may instead carry every view direction of the hemisphere above the
+//! patch ([`crate::lightfield::PlaneKind::Hemisphere`], the default of `lumitex author`):
+//! step 3 then reads the direction −w′ itself, (L_s, L_t) = hemisphere coordinates of
+//! −w′/|w′|, the same for every UV point and defined to grazing, so nothing clamps and
+//! neighbouring tiles see the same views. Warps still displace the thesis's ST plane:
+//! [`LightTexture::displace`] turns the displacement into the change of slope it makes
+//! on that plane.
 
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
@@ -21,9 +29,12 @@ pub struct LightTexture {
     /// UV plane rectangle in tangent space: origin and size (x, y).
     uv_origin: Vec2,
     uv_size: Vec2,
+    /// The ST plane (for a hemisphere texture: the plane its warps displace).
     st_origin: Vec2,
     st_size: Vec2,
     height: f32,
+    /// Views are directions over the hemisphere, not points on the ST plane.
+    hemisphere: bool,
     pub tiles: Vec2,
 }
 
@@ -41,34 +52,57 @@ pub struct TexelRay {
 impl LightTexture {
     /// Checks that `slab` has light-texture geometry and prepares it.
     pub fn new(slab: &Slab, tiles: Vec2) -> Result<Self> {
+        use crate::lightfield::PlaneKind;
         let g = slab.geometry;
         let axis_aligned = |p: &crate::lightfield::Plane| {
-            !p.at_infinity
-                && p.edge_a.y == 0.0
+            p.edge_a.y == 0.0
                 && p.edge_a.z == 0.0
                 && p.edge_b.x == 0.0
                 && p.edge_b.z == 0.0
                 && p.edge_a.x > 0.0
                 && p.edge_b.y > 0.0
         };
-        if !axis_aligned(&g.uv)
+        let hemisphere = g.st.kind == PlaneKind::Hemisphere;
+        let st_ok = match g.st.kind {
+            PlaneKind::Finite => g.st.origin.z > 0.0,
+            // The pole straight up; its length is the warp plane's height.
+            PlaneKind::Hemisphere => {
+                g.st.origin.x == 0.0 && g.st.origin.y == 0.0 && g.st.origin.z > 0.0
+            }
+            PlaneKind::AtInfinity => false,
+        };
+        if g.uv.kind != PlaneKind::Finite
+            || !axis_aligned(&g.uv)
             || !axis_aligned(&g.st)
             || g.uv.origin.z != 0.0
-            || g.st.origin.z <= 0.0
+            || !st_ok
         {
-            return Err(Error::param("light texture", "the slab is not a light texture slab (UV plane axis-aligned at z = 0, ST plane parallel above it)"));
+            return Err(Error::param("light texture", "the slab is not a light texture slab (UV plane axis-aligned at z = 0, ST plane parallel above it or the hemisphere of directions above it)"));
         }
         if !(tiles.is_finite() && tiles.min_element() > 0.0) {
             return Err(Error::param("tiles", format!("{tiles} must be positive")));
         }
+        let st_size = Vec2::new(g.st.edge_a.x, g.st.edge_b.y);
         Ok(LightTexture {
             uv_origin: g.uv.origin.truncate(),
             uv_size: Vec2::new(g.uv.edge_a.x, g.uv.edge_b.y),
-            st_origin: g.st.origin.truncate(),
-            st_size: Vec2::new(g.st.edge_a.x, g.st.edge_b.y),
+            st_origin: if hemisphere {
+                // The warp plane centred over the patch, as `texture_geometry` places it.
+                Vec2::splat(0.5) - st_size * 0.5
+            } else {
+                g.st.origin.truncate()
+            },
+            st_size,
             height: g.st.origin.z,
+            hemisphere,
             tiles,
         })
+    }
+
+    /// Whether the texture's views are the hemisphere of directions
+    /// ([`crate::lightfield::PlaneKind::Hemisphere`]).
+    pub fn is_hemisphere(&self) -> bool {
+        self.hemisphere
     }
 
     /// The light field coordinates seen along view direction `w` (eye → surface, world)
@@ -78,7 +112,9 @@ impl LightTexture {
     /// `sigma` is the local silhouette scale (4.4, Fig 4.12; 1 elsewhere): the frame's
     /// normal becomes σ·N, so the texture's depth looks σ times as deep as the shell does.
     /// Grazing views (w′_z → 0) are clamped to the most oblique captured view: (s, t) stop
-    /// at the ST plane's border. Degenerate frames (u′, v′, N not independent) give `None`.
+    /// at the ST plane's border (a hemisphere texture has every view: views from below
+    /// the surface read the grazing ones). Degenerate frames (u′, v′, N not independent)
+    /// give `None`.
     #[inline]
     pub fn map(
         &self,
@@ -99,6 +135,17 @@ impl LightTexture {
             return None;
         }
         let wl = m.inverse() * w;
+        if self.hemisphere {
+            // Step 3 (hemisphere): the direction back towards the eye.
+            let c = crate::lightfield::slab::hemisphere_coords(-wl)?;
+            return Some(TexelRay {
+                u: l.x,
+                v: l.y,
+                s: c.x,
+                t: c.y,
+                w: wl,
+            });
+        }
         // Step 3: back along w′ from (p, 0) towards the eye to z = h: p + λ·w′ with
         // λ·w′_z = h, λ < 0 for a view into the surface (w′_z < 0).
         let wz = wl.z.min(-1e-6);
@@ -120,6 +167,10 @@ impl LightTexture {
     /// (u and s jump together there).
     #[inline]
     pub fn offset_of(&self, r: &TexelRay) -> Vec2 {
+        if self.hemisphere {
+            // Directions do not depend on the UV point.
+            return Vec2::new(r.s, r.t).clamp(Vec2::ZERO, Vec2::ONE);
+        }
         let p = self.uv_origin + Vec2::new(r.u, r.v) * self.uv_size;
         Vec2::new(r.s, r.t).clamp(Vec2::ZERO, Vec2::ONE) - (p - self.st_origin) / self.st_size
     }
@@ -144,9 +195,38 @@ impl LightTexture {
     }
 
     /// UV plane size ÷ ST plane size: how far (in normalised s, t) the ST point moves when
-    /// the UV point moves by one normalised unit at a fixed view.
+    /// the UV point moves by one normalised unit at a fixed view (0 for a hemisphere
+    /// texture: its (s, t) is the view direction itself).
     pub fn uv_per_st(&self) -> Vec2 {
-        self.uv_size / self.st_size
+        if self.hemisphere {
+            Vec2::ZERO
+        } else {
+            self.uv_size / self.st_size
+        }
+    }
+
+    /// Displaces the ray's view by a warp's `ds` (thesis 3.2: normalised units of the ST
+    /// plane). On the thesis's plane that is (s, t) + ds. A hemisphere texture moves its
+    /// view as the same displacement of the plane would: the view's slope (sideways per
+    /// unit of height) changes by ds·size/height — exactly what shearing the fur by the
+    /// warp does — written homogeneously so grazing views (slope → ∞) stay put.
+    #[inline]
+    pub fn displace(&self, r: &mut TexelRay, ds: Vec2) {
+        if !self.hemisphere {
+            r.s += ds.x;
+            r.t += ds.y;
+            return;
+        }
+        if ds == Vec2::ZERO {
+            return;
+        }
+        let d = -r.w;
+        let z = d.z.max(0.0);
+        let moved = (d.truncate() + ds * self.st_size * (z / self.height)).extend(z);
+        if let Some(c) = crate::lightfield::slab::hemisphere_coords(moved) {
+            r.s = c.x;
+            r.t = c.y;
+        }
     }
 
     /// Looks the texel up: linear premultiplied RGBA (quadrilinear by default).
@@ -241,5 +321,55 @@ mod tests {
         assert!(t
             .map(Vec3::Z, Vec3::X, Vec3::X, Vec3::Z, Vec2::ZERO, 1.0)
             .is_none());
+    }
+}
+
+#[cfg(test)]
+mod hemisphere_tests {
+    use super::*;
+    use crate::author::capture::{capture_slab, hemisphere_texture_geometry};
+    use crate::lightfield::Counts;
+
+    /// A radiance that is a smooth function of the direction towards the camera only.
+    fn colour(d: Vec3) -> Vec4 {
+        let d = d.normalize();
+        Vec4::new(0.5 + 0.4 * d.x, 0.5 + 0.4 * d.y, d.z, 1.0)
+    }
+
+    #[test]
+    fn hemisphere_texture_reads_the_direction_it_was_captured_from() {
+        let slab = capture_slab(
+            hemisphere_texture_geometry(0.4, 0.5),
+            Counts::new(4, 4, 32, 32),
+            |ray| colour(-ray.dir),
+        )
+        .unwrap();
+        let t = LightTexture::new(&slab, Vec2::splat(2.0)).unwrap();
+        assert!(t.is_hemisphere());
+        for w in [
+            Vec3::new(0.0, 0.0, -1.0),
+            Vec3::new(0.3, -0.2, -1.0),
+            Vec3::new(-2.0, 1.0, -1.0),
+            Vec3::new(1.0, 3.0, -0.4),
+        ] {
+            // Two tiles over a surface two units wide: a tile is one unit, as the patch.
+            let r = t
+                .map(
+                    w,
+                    Vec3::X * 2.0,
+                    Vec3::Y * 2.0,
+                    Vec3::Z,
+                    Vec2::new(0.3, 0.8),
+                    1.0,
+                )
+                .unwrap();
+            let got = slab.sample(r.u, r.v, r.s, r.t, Filter::Quadrilinear);
+            let want = colour(-w);
+            // 8-bit samples, bilinear between cameras ~3° apart.
+            assert!(
+                (got - want).abs().max_element() < 0.03,
+                "{w}: {got} vs {want}"
+            );
+        }
     }
 }

@@ -77,6 +77,12 @@ impl SceneBuilder {
             }
         }
         let boxes: Vec<B> = self.prims.iter().map(|p| B(p, &self.meshes)).collect();
+        let bounds = boxes
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), b| {
+                let a = obvhs::Boundable::aabb(b);
+                (lo.min(Vec3::from(a.min)), hi.max(Vec3::from(a.max)))
+            });
         let bvh = if boxes.is_empty() {
             None
         } else {
@@ -103,6 +109,7 @@ impl SceneBuilder {
             lights: self.lights,
             ambient: self.ambient,
             bvh,
+            bounds,
             shadows: true,
             max_layers: 64,
         }
@@ -117,6 +124,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub ambient: Vec3,
     bvh: Option<CwBvh>,
+    /// The box around every primitive (empty: lo > hi).
+    bounds: (Vec3, Vec3),
     /// Trace shadow rays (attenuated by opacity) towards every light.
     pub shadows: bool,
     /// Most surfaces composited along one ray.
@@ -254,6 +263,25 @@ impl Scene {
         }
     }
 
+    /// The ray moved forward along itself to where it enters the scene's box: a ray from
+    /// far away (a camera at infinity starts 100 units out) meets thin hairs with the
+    /// precision of its own origin — from 100 units, cone hits lost enough of it that
+    /// hairs were missed (a fur patch seen from a plane at infinity came out 30 % too
+    /// bright). The same ray otherwise: directions and hits are unchanged.
+    fn started_at_the_bounds(&self, ray: &Ray) -> Ray {
+        let (lo, hi) = self.bounds;
+        let inv = ray.dir.recip();
+        let (a, b) = ((lo - ray.origin) * inv, (hi - ray.origin) * inv);
+        let enter = a.min(b).max_element();
+        // Step back a little so a surface on the box's face is still met in front.
+        let t0 = enter - 1e-3 * (hi - lo).max_element();
+        if t0.is_finite() && t0 > 0.0 {
+            Ray::new(ray.origin + ray.dir * t0, ray.dir)
+        } else {
+            *ray
+        }
+    }
+
     /// Every primitive seen by camera rays that the ray meets in (tmin, tmax), nearest
     /// first, as (t, primitive): each primitive once (its nearest crossing), so a hair's
     /// opacity counts once; shadow casters ([`SceneBuilder::add_shadow_caster`]) are left
@@ -288,6 +316,7 @@ impl Scene {
     /// (alpha = 1 − T). The one loop under [`Scene::radiance`] and
     /// [`Scene::radiance_relit`].
     fn composite(&self, ray: &Ray, mut layer: impl FnMut(&Layer, f32)) -> f32 {
+        let ray = &self.started_at_the_bounds(ray);
         let mut tr = 1.0f32;
         let v = -ray.dir.normalize_or_zero();
         let mut hits = Vec::with_capacity(32);
