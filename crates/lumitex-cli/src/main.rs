@@ -404,10 +404,11 @@ enum Command {
     },
     /// Time whole frames: new views of the demo light field with every filter, as ratios to nearest.
     Bench {
-        /// Light field resolution UxVxSxT.
-        #[arg(long, value_parser = parse_res, default_value = "256x256x32x32")]
-        res: Counts,
-        /// Frame size WxH.
+        /// Light field resolution UxVxSxT [default: 256x256x32x32; --seams: 128x128x16x16,
+        /// the authoring default].
+        #[arg(long, value_parser = parse_res)]
+        res: Option<Counts>,
+        /// Frame size WxH (--seams: the width, square frames).
         #[arg(long, value_parser = parse_size, default_value = "500x500")]
         size: (u32, u32),
         /// Frames per filter.
@@ -425,7 +426,13 @@ enum Command {
         /// wicker teapot; side-by-side pictures into --output.
         #[arg(long)]
         fidelity: bool,
-        /// Reference samples for --fidelity: N for N×N per pixel.
+        /// Seams at oblique and grazing views: a 3×3 fur light texture on the plane at 0°,
+        /// 45°, 60° and 75° from its normal, with the thesis's ST plane and with the
+        /// hemisphere of directions — the seam measure and the PSNR against the reference;
+        /// seams.png into --output.
+        #[arg(long)]
+        seams: bool,
+        /// Reference samples for --fidelity and --seams: N for N×N per pixel.
         #[arg(long, default_value_t = 8)]
         spp: u32,
         /// Mip-maps: the furry teapot near, 3× and 10× as far, with and without mip-mapped
@@ -953,11 +960,18 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             texture,
             relight,
             fidelity,
+            seams,
             spp,
             lod,
             output,
         } => {
-            if lod {
+            if seams {
+                let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
+                let r = lumitex::bench::seam_bench(res, size.0, spp, &output, &mut |m| {
+                    eprintln!("lumitex: {m}")
+                })?;
+                print!("{r}");
+            } else if lod {
                 let r = lumitex::bench::lod_bench(size.0, size.1, frames, &output, &mut |m| {
                     eprintln!("lumitex: {m}")
                 })?;
@@ -974,7 +988,12 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             } else {
                 print!(
                     "{}",
-                    lumitex::bench::view_bench(res, size.0, size.1, frames)?
+                    lumitex::bench::view_bench(
+                        res.unwrap_or(Counts::new(256, 256, 32, 32)),
+                        size.0,
+                        size.1,
+                        frames
+                    )?
                 )
             }
         }

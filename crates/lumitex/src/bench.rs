@@ -996,3 +996,190 @@ impl fmt::Display for LodBench {
         Ok(())
     }
 }
+
+/// The view angles (degrees from the normal) of [`seam_bench`].
+pub const SEAM_ANGLES: [f32; 4] = [0.0, 45.0, 60.0, 75.0];
+
+/// The scene of [`seam_bench`]: a 3×3 light texture of periodic fur on the plane, seen
+/// from `angle` degrees off its normal (30° round from the tiles' axes, so both U and V
+/// edges face the view), the fur authored at `res` with views parameterised by `st`.
+pub fn seam_scene(
+    res: Counts,
+    st: crate::author::request::ViewParam,
+    angle: f32,
+    size: u32,
+) -> Result<crate::scene::Scene> {
+    let (t, p) = (angle.to_radians(), 30f32.to_radians());
+    let d = 3.2;
+    let eye = Vec3::new(d * t.sin() * p.sin(), d * t.cos(), d * t.sin() * p.cos());
+    let up = if angle == 0.0 {
+        "[0, 0, -1]"
+    } else {
+        "[0, 1, 0]"
+    };
+    crate::scene::parse(
+        std::path::Path::new("<seam bench>"),
+        std::path::Path::new("."),
+        &format!(
+            r#"
+[output]
+size = [{size}, {size}]
+[camera]
+eye = [{}, {}, {}]
+look_at = [0, 0, 0]
+up = {up}
+fov = 40
+[light]
+background = [0.05, 0.05, 0.07]
+[field.fur]
+patch = "fur"
+res = "{res}"
+st = "{}"
+[[object]]
+surface = "plane"
+texture = "fur"
+tiles = [3, 3]
+"#,
+            eye.x,
+            eye.y,
+            eye.z,
+            st.name()
+        ),
+    )
+}
+
+/// One row of [`seam_bench`]: a view parameterisation at every angle.
+#[derive(Clone, Debug)]
+pub struct SeamRow {
+    pub st: crate::author::request::ViewParam,
+    /// The seam measure (`--stats`' seam_ratio: mean step across tile edges ÷ within
+    /// tiles) at each of [`SEAM_ANGLES`].
+    pub ratios: Vec<f64>,
+    /// PSNR over the object against the reference renderer at each angle.
+    pub psnr: Vec<f64>,
+}
+
+/// The report of [`seam_bench`].
+#[derive(Clone, Debug)]
+pub struct SeamBench {
+    pub res: Counts,
+    pub size: u32,
+    pub spp: u32,
+    pub rows: Vec<SeamRow>,
+    /// Plane row over hemisphere row over reference row, one column per angle.
+    pub picture: std::path::PathBuf,
+}
+
+/// Seams at oblique and grazing views (issue 11): [`seam_scene`] at each of
+/// [`SEAM_ANGLES`] with the thesis's ST plane and with the hemisphere of directions, the
+/// seam measure of each frame and its PSNR against the reference renderer (`spp`×`spp`
+/// samples per pixel); writes `seams.png` into `out`.
+pub fn seam_bench(
+    res: Counts,
+    size: u32,
+    spp: u32,
+    out: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<SeamBench> {
+    use crate::author::request::ViewParam;
+    use crate::compare::Rgb8;
+    use crate::reference::{ReferenceLight, ReferenceOptions};
+    use crate::scene::render::{prepare, prepare_reference, RenderOptions};
+    crate::output::create_dir(out)?;
+    let opts = RenderOptions {
+        output: Some(out.to_path_buf()),
+        cache: Some(out.join("cache")),
+        ..Default::default()
+    };
+    let ropts = ReferenceOptions {
+        spp,
+        light: ReferenceLight::World,
+    };
+    ropts.check()?;
+    let mut references = Vec::new();
+    for &a in &SEAM_ANGLES {
+        progress(&format!("reference at {a}°"));
+        let scene = seam_scene(res, ViewParam::Plane, a, size)?;
+        let (frame, coverage, _) =
+            prepare_reference(&scene, &opts, ropts)?.render_frame(0, None)?;
+        references.push((Rgb8::from_frame(&frame), coverage));
+    }
+    let mut rows = Vec::new();
+    let mut pictures = Vec::new();
+    for st in [ViewParam::Plane, ViewParam::Hemisphere] {
+        progress(&format!("light texture, st = {}", st.name()));
+        let mut row = SeamRow {
+            st,
+            ratios: Vec::new(),
+            psnr: Vec::new(),
+        };
+        for (k, &a) in SEAM_ANGLES.iter().enumerate() {
+            let scene = seam_scene(res, st, a, size)?;
+            let (frame, stats) = prepare(&scene, &opts, &mut |_| {})?.render_frame(0)?;
+            let img = Rgb8::from_frame(&frame);
+            let c = crate::compare::compare(&img, &references[k].0, Some(&references[k].1))?;
+            row.ratios.push(stats.seam_ratio.unwrap_or(f64::NAN));
+            row.psnr.push(c.object.map_or(f64::NAN, |m| m.psnr));
+            pictures.push(img);
+        }
+        rows.push(row);
+    }
+    pictures.extend(references.into_iter().map(|r| r.0));
+    let n = SEAM_ANGLES.len();
+    let lines = pictures
+        .chunks(n)
+        .map(|c| Rgb8::side_by_side(&c.iter().collect::<Vec<_>>()))
+        .collect::<Result<Vec<_>>>()?;
+    let picture = out.join("seams.png");
+    let (w, h) = (lines[0].width, lines[0].height);
+    let mut rgba = Vec::with_capacity((w * h) as usize * 4 * lines.len());
+    for l in &lines {
+        rgba.extend_from_slice(&l.to_rgba8());
+    }
+    crate::output::save_png_rgba8(&picture, w, h * lines.len() as u32, &rgba)?;
+    Ok(SeamBench {
+        res,
+        size,
+        spp,
+        rows,
+        picture,
+    })
+}
+
+impl fmt::Display for SeamBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "seams: a 3x3 fur light texture ({}) on the plane, {}x{}, against the reference ({}x{} samples per pixel)",
+            self.res, self.size, self.size, self.spp, self.spp
+        )?;
+        let angles: Vec<String> = SEAM_ANGLES.iter().map(|a| format!("{a}°")).collect();
+        writeln!(
+            f,
+            "| st | seam ratio {} | PSNR object {} |",
+            angles.join(" / "),
+            angles.join(" / ")
+        )?;
+        writeln!(f, "|---|---|---|")?;
+        for r in &self.rows {
+            let j = |v: &[f64], p: usize| {
+                v.iter()
+                    .map(|x| format!("{x:.p$}"))
+                    .collect::<Vec<_>>()
+                    .join(" / ")
+            };
+            writeln!(
+                f,
+                "| {} | {} | {} |",
+                r.st.name(),
+                j(&r.ratios, 3),
+                j(&r.psnr, 2)
+            )?;
+        }
+        writeln!(
+            f,
+            "wrote {} (rows: plane, hemisphere, reference)",
+            self.picture.display()
+        )
+    }
+}

@@ -787,3 +787,158 @@ fn samples_per_pixel_antialias_the_surface_edge() {
         area(&aa)
     );
 }
+
+/// How much the colour steps across the boundary between sphere tiles `a` and `b` (of
+/// `tiles` around) more than beside it: on each row near the equator, the step between
+/// the two pixels that straddle the boundary ÷ the mean step of the pairs 2–4 pixels to
+/// either side (the same tiles, the same wind, the same foreshortening), over all rows.
+/// About 1 where the boundary does not show. Each pixel's tile comes from the analytic
+/// ray–sphere hit (O_u = (π − φ)/2π).
+fn boundary_step(
+    frame: &lumitex::frame::Frame,
+    camera: &Camera,
+    tiles: u32,
+    a: i32,
+    b: i32,
+) -> f64 {
+    let rays = camera.rays().unwrap();
+    let (w, h) = (camera.width, camera.height);
+    let tile_of = |x: u32, y: u32| -> Option<(i32, f32)> {
+        let r = rays.ray(x, y);
+        let d = r.dir.normalize();
+        let bq = d.dot(r.origin);
+        let disc = bq * bq - (r.origin.length_squared() - 1.0);
+        if disc <= 0.0 {
+            return None;
+        }
+        let p = r.origin + d * (-bq - disc.sqrt());
+        let ou = ((std::f32::consts::PI - p.z.atan2(p.x)) / std::f32::consts::TAU).rem_euclid(1.0);
+        Some(((ou * tiles as f32).floor() as i32, p.y))
+    };
+    let px = frame.pixels();
+    let step = |x: u32, y: u32| {
+        let i = (y * w + x) as usize;
+        let d = (px[i] - px[i + 1]).truncate().abs();
+        f64::from(d.x + d.y + d.z)
+    };
+    let (mut across, mut beside, mut rows) = (0f64, 0f64, 0);
+    for y in 0..h {
+        for x in 5..w - 6 {
+            let (Some((ta, ya)), Some((tb, _))) = (tile_of(x, y), tile_of(x + 1, y)) else {
+                continue;
+            };
+            if ya.abs() > 0.6 || !((ta, tb) == (a, b) || (ta, tb) == (b, a)) {
+                continue;
+            }
+            across += step(x, y);
+            beside += (2..=4)
+                .map(|k| step(x - k, y) + step(x + k, y))
+                .sum::<f64>()
+                / 6.0;
+            rows += 1;
+        }
+    }
+    assert!(rows > 50, "{rows} rows cross the boundary");
+    across / beside
+}
+
+/// A UV sphere as an OBJ with the built-in sphere's (O_u, O_v) (φ = π − 2π·O_u, θ =
+/// π·(1 − O_v)), its O_u = 0 ≡ 1 seam column duplicated: a mesh, whose wraps lumitex
+/// cannot know.
+fn sphere_obj(path: &std::path::Path) {
+    use std::f32::consts::{PI, TAU};
+    let (nu, nv) = (96, 48);
+    let mut s = String::new();
+    for j in 0..=nv {
+        for i in 0..=nu {
+            let (u, v) = (i as f32 / nu as f32, j as f32 / nv as f32);
+            let (phi, theta) = (PI - TAU * u, PI * (1.0 - v));
+            let p = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            s += &format!(
+                "v {} {} {}\nvt {u} {v}\nvn {} {} {}\n",
+                p.x, p.y, p.z, p.x, p.y, p.z
+            );
+        }
+    }
+    let id = |i: usize, j: usize| j * (nu + 1) + i + 1;
+    for j in 0..nv {
+        for i in 0..nu {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            s += &format!(
+                "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\nf {a}/{a}/{a} {c}/{c}/{c} {d}/{d}/{d}\n"
+            );
+        }
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn a_warp_over_a_sphere_shows_no_seam_where_its_longitude_wraps() {
+    use lumitex::animate::fields::{over_surface, Wind};
+    use lumitex::animate::DisplacementField;
+    use lumitex::author::capture::{capture_slab, hemisphere_texture_geometry};
+    // Issue 11.2: the wind is made periodic over the sphere's wrap (O_u = 0 ≡ 1)
+    // automatically. The premise: unwrapped, the wind jumps across it.
+    let tiles = Vec2::new(8.0, 4.0);
+    let wind = Wind::new(0.1, 0.8, 0.5, 1);
+    let (t, ys) = (1.3, [0.6f32, 1.4, 2.2, 3.1]);
+    let jump: f32 = ys
+        .iter()
+        .map(|&y| (wind.displace(0.0, y, t) - wind.displace(tiles.x, y, t)).length())
+        .sum::<f32>()
+        / ys.len() as f32;
+    assert!(
+        jump > 0.2 * wind.bound(),
+        "the raw wind barely jumps: {jump}"
+    );
+    let sphere = Surface::named("sphere").unwrap();
+    assert_eq!(sphere.wraps(), [true, false]);
+    let wrapped = over_surface(&wind, sphere.wraps(), tiles);
+    for &y in &ys {
+        let d = wrapped.displace(0.0, y, t) - wrapped.displace(tiles.x, y, t);
+        assert!(d.length() < 1e-5, "{y}: {d}");
+    }
+    // Rendered: a light texture whose colour is a smooth function of the view direction
+    // alone, so that the warp's tilt of the views is all that varies across a tile edge.
+    let slab = capture_slab(
+        hemisphere_texture_geometry(0.4, 0.5),
+        Counts::new(4, 4, 32, 32),
+        |ray| {
+            let d = -ray.dir.normalize();
+            lumitex::glam::Vec4::new(0.5 + 0.45 * d.x, 0.5 + 0.45 * d.y, 0.3 + 0.6 * d.z, 1.0)
+        },
+    )
+    .unwrap();
+    slab.prepare();
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("sphere.obj");
+    sphere_obj(&obj);
+    let mesh = Surface::named(obj.to_str().unwrap()).unwrap();
+    assert_eq!(mesh.wraps(), [false, false]);
+    // The wrap (tiles 7 | 0) faces a camera on −x.
+    let c = Camera {
+        eye: Vec3::new(-3.0, 0.3, 0.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 200,
+        height: 200,
+    };
+    let step = |surface: &Surface, a: i32, b: i32| {
+        let mut r = render(&slab, surface, tiles, None);
+        r.field = Some(&wind);
+        r.time = t;
+        boundary_step(&r.render(&c).unwrap(), &c, 8, a, b)
+    };
+    let (wrap, interior, unwrapped) = (step(&sphere, 7, 0), step(&sphere, 0, 1), step(&mesh, 7, 0));
+    eprintln!("step ÷ beside: across the wrap {wrap:.3}, across tiles 0 | 1 {interior:.3}, the mesh sphere's unwrapped warp {unwrapped:.3}");
+    assert!(wrap < 1.5 && interior < 1.5, "{wrap}, {interior}");
+    assert!(
+        unwrapped > 3.0 * wrap,
+        "the control shows no seam: {unwrapped} vs {wrap}"
+    );
+}

@@ -356,6 +356,34 @@ impl<F: DisplacementField> DisplacementField for Periodic<F> {
     }
 }
 
+impl<T: DisplacementField + ?Sized> DisplacementField for &T {
+    fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
+        (**self).displace(x, y, time)
+    }
+    fn bound(&self) -> f32 {
+        (**self).bound()
+    }
+    fn feature_size(&self) -> f32 {
+        (**self).feature_size()
+    }
+}
+
+/// `field` made periodic over a surface's wraps ([`crate::surface::Parametric::wraps`]):
+/// a light texture tiled `tiles` times samples the field at O·tiles, so a surface that
+/// closes across O_u = 0 ≡ 1 needs the period tiles_u in x (and likewise in y). A field
+/// that already repeats with that period is unchanged.
+pub fn over_surface(
+    field: &dyn DisplacementField,
+    wraps: [bool; 2],
+    tiles: Vec2,
+) -> Periodic<&dyn DisplacementField> {
+    Periodic {
+        inner: field,
+        period_x: wraps[0].then_some(tiles.x),
+        period_y: wraps[1].then_some(tiles.y),
+    }
+}
+
 impl DisplacementField for Box<dyn DisplacementField> {
     fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
         (**self).displace(x, y, time)

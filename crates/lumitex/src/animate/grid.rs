@@ -9,11 +9,14 @@ use rayon::prelude::*;
 
 use super::fields::DisplacementField;
 
-/// Displacements at (x0 + (i + 0.5)·dx, y0 + (j + 0.5)·dy).
+/// Displacements at the grid's nodes (x0 + i·dx, y0 + j·dy), the first and last on the
+/// border: a field periodic over [min, max] (a warp over a closed surface) reads back
+/// equal at both ends (cell-centred samples clamped there read f(½dx) and f(max − ½dx),
+/// a seam where a sphere's longitude wraps).
 #[derive(Clone, Debug)]
 pub struct FieldGrid {
     origin: Vec2,
-    /// Samples per unit along x and y.
+    /// Grid intervals per unit along x and y.
     density: Vec2,
     nx: usize,
     ny: usize,
@@ -29,15 +32,15 @@ impl FieldGrid {
         let (nx, ny) = (n(size.x), n(size.y));
         let mut values = vec![Vec2::ZERO; nx * ny];
         values.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-            let y = min.y + (j as f32 + 0.5) / ny as f32 * size.y;
+            let y = min.y + j as f32 / (ny - 1) as f32 * size.y;
             for (i, v) in row.iter_mut().enumerate() {
-                let x = min.x + (i as f32 + 0.5) / nx as f32 * size.x;
+                let x = min.x + i as f32 / (nx - 1) as f32 * size.x;
                 *v = field.displace(x, y, time);
             }
         });
         FieldGrid {
             origin: min,
-            density: Vec2::new(nx as f32, ny as f32) / size,
+            density: Vec2::new((nx - 1) as f32, (ny - 1) as f32) / size,
             nx,
             ny,
             values,
@@ -53,7 +56,7 @@ impl FieldGrid {
     #[inline]
     pub fn at(&self, x: f32, y: f32) -> Vec2 {
         let axis = |v: f32, o: f32, density: f32, n: usize| {
-            let p = ((v - o) * density - 0.5).max(0.0).min((n - 1) as f32);
+            let p = ((v - o) * density).max(0.0).min((n - 1) as f32);
             let i = p as usize;
             (i, (i + 1).min(n - 1), p - i as f32)
         };

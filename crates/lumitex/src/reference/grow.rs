@@ -96,6 +96,8 @@ impl Binding<'_> {
         if let Some(f) = self.field {
             // The warp as a shear (docs/reference.md): a point at height z moves by
             // −(z/h)·d, d the ST displacement at its global tile coordinates.
+            // Periodic over the surface's wraps, as the light texture renderer reads it.
+            let f = crate::animate::fields::over_surface(f, self.surface.wraps(), self.tiles);
             let g = tile + l;
             let d = f.displace(g.x, g.y, self.time) * self.st_size;
             l -= d * (q.z / self.st_height) / self.uv_size;

@@ -54,6 +54,12 @@ pub trait Parametric: Send + Sync {
     fn layout(&self, k: usize) -> (Vec2, Vec2, Vec2);
     /// Tessellation of one patch (steps in s, steps in t).
     fn resolution(&self) -> (u32, u32);
+    /// Whether the surface closes on itself across O_u = 0 ≡ 1 and across O_v = 0 ≡ 1
+    /// (a sphere around, a torus both ways): displacement fields are then made periodic
+    /// over those wraps, so an animated warp shows no seam where the coordinates wrap.
+    fn wraps(&self) -> [bool; 2] {
+        [false, false]
+    }
 }
 
 /// The surface point of a parametric surface at patch `k`, (s, t).
@@ -316,6 +322,14 @@ impl Surface {
     }
 
     /// What the surface is made of: parameterised patches or a UV mesh.
+    /// [`Parametric::wraps`] of the surface; a mesh's UV layout does not say (no wraps).
+    pub fn wraps(&self) -> [bool; 2] {
+        match &self.geometry {
+            Geometry::Param(g) => g.wraps(),
+            Geometry::Mesh(_) => [false, false],
+        }
+    }
+
     pub fn geometry(&self) -> GeometryRef<'_> {
         match &self.geometry {
             Geometry::Param(g) => GeometryRef::Param(g.as_ref()),

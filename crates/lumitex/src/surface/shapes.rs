@@ -95,6 +95,9 @@ impl Parametric for Sphere {
     fn resolution(&self) -> (u32, u32) {
         (96, 48)
     }
+    fn wraps(&self) -> [bool; 2] {
+        [true, false]
+    }
 }
 
 pub struct Torus {
@@ -130,6 +133,9 @@ impl Parametric for Torus {
     }
     fn resolution(&self) -> (u32, u32) {
         (96, 48)
+    }
+    fn wraps(&self) -> [bool; 2] {
+        [true, true]
     }
 }
 
@@ -244,6 +250,9 @@ impl Parametric for Revolution {
     fn resolution(&self) -> (u32, u32) {
         (96, 96)
     }
+    fn wraps(&self) -> [bool; 2] {
+        [true, false]
+    }
 }
 
 /// The Newell teapot's patches with lumitex's layout (see the module comment).
@@ -324,6 +333,9 @@ impl Parametric for Teapot {
     }
     fn resolution(&self) -> (u32, u32) {
         (10, 10)
+    }
+    fn wraps(&self) -> [bool; 2] {
+        [true, false]
     }
 }
 

@@ -245,6 +245,9 @@ pub struct FrameStats {
     pub background: u64,
     /// Across-seam ÷ inside-tile mean colour difference (with `measure_seams`).
     pub seam_ratio: Option<f64>,
+    /// The same across the surface's wrap alone (the last tile around next to the first;
+    /// [`seams::wrap_visibility`]), where the frame shows it.
+    pub wrap_seam_ratio: Option<f64>,
 }
 
 impl FrameStats {
@@ -269,6 +272,9 @@ impl FrameStats {
         );
         if let Some(r) = self.seam_ratio.filter(|r| r.is_finite()) {
             s += &format!(",\"seam_ratio\":{r:.4}");
+        }
+        if let Some(r) = self.wrap_seam_ratio.filter(|r| r.is_finite()) {
+            s += &format!(",\"wrap_seam_ratio\":{r:.4}");
         }
         s + "}"
     }
@@ -397,7 +403,11 @@ impl TextureRender<'_> {
         // Pass 2: transform.
         let tiles = self.texture.tiles;
         let grid = match (self.field, self.untextured) {
-            (Some(f), false) => Some(FieldGrid::sample(f, Vec2::ZERO, tiles, self.time)),
+            (Some(f), false) => {
+                // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
+                let f = crate::animate::fields::over_surface(f, self.surface.wraps(), tiles);
+                Some(FieldGrid::sample(&f, Vec2::ZERO, tiles, self.time))
+            }
             _ => None,
         };
         let edges = graft.map(|g| {
@@ -669,6 +679,7 @@ impl TextureRender<'_> {
                 })
                 .collect();
             stats.seam_ratio = seams::seam_visibility(frame.pixels(), &tile, w).map(|s| s.2);
+            stats.wrap_seam_ratio = seams::wrap_visibility(frame.pixels(), &tile, w);
         }
         let depth = traced
             .par_iter()
@@ -1392,6 +1403,7 @@ mod tests {
         let s = FrameStats {
             regular: 3,
             seam_ratio: Some(1.5),
+            wrap_seam_ratio: Some(1.25),
             ..FrameStats::default()
         };
         let j = s.to_json(Some(7));
@@ -1405,6 +1417,7 @@ mod tests {
             "\"silhouette\":0",
             "\"background\":0",
             "\"seam_ratio\":1.5",
+            "\"wrap_seam_ratio\":1.25",
         ] {
             assert!(j.contains(k), "{j} lacks {k}");
         }

@@ -187,15 +187,12 @@ pub fn filtered<S: Source + ?Sized>(
     c
 }
 
-/// Seam visibility of a frame: `tile` holds each pixel's tile index (`None` where no light
-/// texture was looked up). Returns (across-seam mean |ΔC|, inside-tile mean |ΔC|, ratio);
-/// |ΔC| is the mean over R, G, B of neighbouring (right and below) pixels' difference.
-pub fn seam_visibility(
-    pixels: &[Vec4],
-    tile: &[Option<(i32, i32)>],
-    width: usize,
-) -> Option<(f64, f64, f64)> {
-    let (mut seam, mut ns, mut inside, mut ni) = (0f64, 0u64, 0f64, 0u64);
+/// Mean absolute colour step between 4-neighbouring pixels that are both textured
+/// (`tile` = the tile a pixel reads, `None` elsewhere), by kind of pair: [same tile,
+/// neighbouring tiles, tiles across the surface's wrap (indices that jump by more than
+/// one: the last tile around next to the first)], each as (sum, count).
+fn steps(pixels: &[Vec4], tile: &[Option<(i32, i32)>], width: usize) -> [(f64, u64); 3] {
+    let mut acc = [(0f64, 0u64); 3];
     let h = pixels.len() / width.max(1);
     for y in 0..h {
         for x in 0..width {
@@ -211,21 +208,43 @@ pub fn seam_visibility(
                 let Some(b) = tile[j] else { continue };
                 let d = (pixels[i] - pixels[j]).truncate().abs();
                 let d = f64::from(d.x + d.y + d.z) / 3.0;
-                if a == b {
-                    inside += d;
-                    ni += 1;
+                let k = if a == b {
+                    0
+                } else if (a.0 - b.0).abs() > 1 || (a.1 - b.1).abs() > 1 {
+                    2
                 } else {
-                    seam += d;
-                    ns += 1;
-                }
+                    1
+                };
+                acc[k].0 += d;
+                acc[k].1 += 1;
             }
         }
     }
+    acc
+}
+
+/// The seam measure: (mean step across tile edges, mean step within tiles, their ratio);
+/// `None` without both kinds of pairs. 1 means the tile edges are invisible.
+pub fn seam_visibility(
+    pixels: &[Vec4],
+    tile: &[Option<(i32, i32)>],
+    width: usize,
+) -> Option<(f64, f64, f64)> {
+    let [(inside, ni), (edge, ne), (wrap, nw)] = steps(pixels, tile, width);
+    let (seam, ns) = (edge + wrap, ne + nw);
     if ns == 0 || ni == 0 {
         return None;
     }
     let (s, i) = (seam / ns as f64, inside / ni as f64);
     Some((s, i, if i > 0.0 { s / i } else { f64::INFINITY }))
+}
+
+/// The seam measure across the surface's wrap alone (the last tile around against the
+/// first): mean step there ÷ mean step within tiles; `None` where no pixel pair crosses it.
+/// Equal to the interior edges' ratio when the wrap shows no more than any tile edge.
+pub fn wrap_visibility(pixels: &[Vec4], tile: &[Option<(i32, i32)>], width: usize) -> Option<f64> {
+    let [(inside, ni), _, (wrap, nw)] = steps(pixels, tile, width);
+    (nw > 0 && ni > 0 && inside > 0.0).then(|| (wrap / nw as f64) / (inside / ni as f64))
 }
 
 #[cfg(test)]
