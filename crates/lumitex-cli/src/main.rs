@@ -36,7 +36,7 @@ struct CameraArgs {
     #[arg(long, value_parser = parse_vec3, default_value = "0,1,0", allow_hyphen_values = true)]
     up: Vec3,
     /// Vertical field of view in degrees.
-    #[arg(long, default_value_t = 40.0)]
+    #[arg(long, default_value_t = 40.0, allow_hyphen_values = true)]
     fov: f32,
     /// Image size WxH.
     #[arg(long, value_parser = parse_size, default_value = "512x512")]
@@ -118,7 +118,7 @@ enum Command {
         #[arg(long, default_value = "quadrilinear")]
         filter: Filter,
         /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
-        #[arg(long, value_parser = parse_vec3)]
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
         background: Option<Vec3>,
         /// Light direction X,Y,Z in the field's frame (relightable fields only; default the
         /// authoring light 0.35,0.45,1).
@@ -142,13 +142,13 @@ enum Command {
         #[arg(long, value_parser = parse_size)]
         grid: Option<(u32, u32)>,
         /// Distance from the camera plane to the focal plane.
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         focus: Option<f32>,
         /// Camera (ST) plane size WxH.
-        #[arg(long = "st-size", value_parser = parse_fsize)]
+        #[arg(long = "st-size", value_parser = parse_fsize, allow_hyphen_values = true)]
         st_size: Option<(f32, f32)>,
         /// Focal (UV) plane size WxH.
-        #[arg(long = "uv-size", value_parser = parse_fsize)]
+        #[arg(long = "uv-size", value_parser = parse_fsize, allow_hyphen_values = true)]
         uv_size: Option<(f32, f32)>,
         /// Output .lfz or .lif.
         #[arg(short, long)]
@@ -193,7 +193,7 @@ enum Command {
         frames: FrameRange,
         /// Frames per second: frame N shows time N / fps (GIF delays are whole
         /// hundredths of a second, so a GIF plays at the nearest such rate).
-        #[arg(long, default_value_t = 24.0)]
+        #[arg(long, default_value_t = 24.0, allow_hyphen_values = true)]
         fps: f32,
         #[command(flatten)]
         camera: CameraArgs,
@@ -201,7 +201,7 @@ enum Command {
         #[arg(long, default_value = "quadrilinear")]
         filter: Filter,
         /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
-        #[arg(long, value_parser = parse_vec3)]
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
         background: Option<Vec3>,
         /// Evaluate the field at every pixel (default: on a per-frame grid, bilinearly).
         #[arg(long)]
@@ -253,7 +253,7 @@ enum Command {
         /// With `--st plane` lower heights capture steeper views (see
         /// `lumitex::author::request::DEFAULT_HEIGHT`); with `--st hemisphere` it only
         /// scales how far warps tilt the views.
-        #[arg(long, default_value_t = lumitex::author::request::DEFAULT_HEIGHT)]
+        #[arg(long, default_value_t = lumitex::author::request::DEFAULT_HEIGHT, allow_hyphen_values = true)]
         height: f32,
         /// How a light texture's views are parameterised: hemisphere (every direction to
         /// grazing, evenly in angle; no seams at oblique views) or plane (the thesis's
@@ -274,7 +274,7 @@ enum Command {
         #[arg(long = "no-shadows")]
         no_shadows: bool,
         /// Crop margin: capture only [C, 1-C]² of the patch (thesis 4.2), e.g. with --set periodic=false.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         crop: f32,
         /// Relightable: capture under K key light directions over the whole sphere (K = 4m²+2:
         /// 6, 18, 38, 66, …) plus ambient only, K+1 slabs; renders then follow the scene's
@@ -317,7 +317,7 @@ enum Command {
         #[arg(long, value_parser = parse_size, default_value = "256x256")]
         size: (u32, u32),
         /// Lattice cells across the picture.
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(long, default_value_t = 8.0, allow_hyphen_values = true)]
         scale: f32,
         /// Random seed of the lattice.
         #[arg(long, default_value_t = 1)]
@@ -334,27 +334,27 @@ enum Command {
         #[arg(long, default_value = "teapot")]
         surface: String,
         /// Tiles along O_u, O_v.
-        #[arg(long, value_parser = parse_tiles, default_value = "8,6")]
+        #[arg(long, value_parser = parse_tiles, default_value = "8,6", allow_hyphen_values = true)]
         tiles: (f32, f32),
         /// Colour R,G,B (sRGB 0..1) of the surface under the fur, seen where it is sparse.
-        #[arg(long, value_parser = parse_vec3, default_value = "0.24,0.14,0.07")]
+        #[arg(long, value_parser = parse_vec3, default_value = "0.24,0.14,0.07", allow_hyphen_values = true)]
         base: Vec3,
         /// Opaque background R,G,B in 0..1 (sRGB); transparent when absent.
-        #[arg(long, value_parser = parse_vec3)]
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
         background: Option<Vec3>,
         /// Reconstruction filter: nearest, uv, st or quadrilinear.
         #[arg(long, default_value = "quadrilinear")]
         filter: Filter,
         /// Time in seconds for --warp/--warps.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         time: f32,
         #[command(flatten)]
         warp: WarpArgs,
         /// Direction towards the light X,Y,Z.
-        #[arg(long, value_parser = parse_vec3, default_value = "0.4,0.8,0.5")]
+        #[arg(long, value_parser = parse_vec3, default_value = "0.4,0.8,0.5", allow_hyphen_values = true)]
         light: Vec3,
         /// Silhouette grafting (thesis 4.4): outer shell depth d in world units (needs --edge).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         shell: Option<f32>,
         /// Edge light field (`lumitex author fur-edge`), front-lit.
         #[arg(long)]
@@ -375,7 +375,7 @@ enum Command {
         #[arg(long)]
         scale: Option<String>,
         /// Seam filter width, a fraction of a tile (thesis 4.2; 0 = off).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         seam_width: f32,
         /// Plain shading of the same surface (no light texture, no silhouettes).
         #[arg(long)]

@@ -1409,3 +1409,62 @@ fn texture_takes_lod_and_spp_and_refuses_bad_values() {
     fails(d.path(), &a, 2, &["spp", "0"]);
     assert!(!d.path().join("x.png").exists());
 }
+
+#[test]
+fn every_vector_flag_takes_negative_numbers() {
+    // Issue 11.7: `--light -1,…` was refused as an unknown flag while `--eye -3,…` worked.
+    let d = tempfile::tempdir().unwrap();
+    ok(
+        d.path(),
+        &[
+            "author",
+            "fur",
+            "--res",
+            "8x8x2x2",
+            "--spp",
+            "1",
+            "--set",
+            "density=8",
+            "-o",
+            "f.lfz",
+        ],
+    );
+    let texture = |extra: &[&str]| {
+        let mut a = vec![
+            "texture",
+            "f.lfz",
+            "--surface",
+            "sphere",
+            "--eye",
+            "-3,0.3,0",
+            "--look-at",
+            "0,0,0",
+            "--size",
+            "16x16",
+            "-o",
+            "t.png",
+        ];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let args = texture(&["--light", "-1,0.5,-0.2", "--up", "0,1,-0.1"]);
+    ok(
+        d.path(),
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+    );
+    // A negative colour reaches the range check, which names the flag.
+    let args = texture(&["--base", "-0.1,0,0"]);
+    fails(
+        d.path(),
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        2,
+        &["base", "must be in [0, 1]"],
+    );
+    let args = texture(&["--background", "0,-1,0"]);
+    fails(
+        d.path(),
+        &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        2,
+        &["background", "must be in [0, 1]"],
+    );
+}

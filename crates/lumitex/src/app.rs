@@ -144,9 +144,14 @@ pub struct AnimateRequest {
 }
 
 fn check_background(c: Option<Vec3>) -> Result<Option<Vec3>> {
+    check_colour("background", c)
+}
+
+/// An sRGB colour flag (`field` names it in the error) checked and made linear.
+fn check_colour(field: &str, c: Option<Vec3>) -> Result<Option<Vec3>> {
     match c {
         Some(c) if !c.is_finite() || c.min_element() < 0.0 || c.max_element() > 1.0 => {
-            Err(Error::param("background", format!("{c} must be in [0, 1]")))
+            Err(Error::param(field, format!("{c} must be in [0, 1]")))
         }
         Some(c) => Ok(Some(c.map(crate::color::srgb_to_linear))),
         None => Ok(None),
@@ -315,7 +320,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         return Err(Error::param("light", "must be a non-zero direction"));
     }
     crate::texture::render::check_spp(req.spp, req.camera.width, req.camera.height)?;
-    let base = check_background(Some(req.base))?.unwrap_or(Vec3::ONE);
+    let base = check_colour("base", Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
     let surface = Surface::named(&req.surface)?;
     let lf = lightfield::load(&req.input)?;

@@ -182,6 +182,27 @@ fn vq_lif_decodes_to_the_chosen_codebook_entries() {
 }
 
 #[test]
+fn info_of_a_vq_lif_names_its_codec() {
+    // Issue 11.7: `lumitex info` said `codec none` for a VQ .lif.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("vq.lif");
+    std::fs::write(&p, vq_lif(None)).unwrap();
+    let info = lumitex::lightfield::info::file_info(&p).unwrap();
+    assert_eq!(
+        info.slabs[0].codec,
+        "vq (lightpack: 2 codebook entries of 2x2x2x2)"
+    );
+    assert!(info.to_string().contains("vq (lightpack"), "{info}");
+    // An uncompressed one says none.
+    let raw = dir.path().join("raw.lif");
+    lumitex::lightfield::save_lif(&raw, &decode_lif(&p, &vq_lif(None)).unwrap()).unwrap();
+    assert_eq!(
+        lumitex::lightfield::info::file_info(&raw).unwrap().slabs[0].codec,
+        "none"
+    );
+}
+
+#[test]
 fn vq_index_past_the_codebook_is_an_error() {
     let e = decode_lif(Path::new("vq.lif"), &vq_lif(Some(5)))
         .unwrap_err()

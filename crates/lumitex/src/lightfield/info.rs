@@ -35,7 +35,7 @@ pub struct FileInfo {
 pub fn file_info(path: &Path) -> Result<FileInfo> {
     if path.is_dir() {
         let lf = super::load(path)?;
-        return Ok(summarise("image grid", lf, folder_bytes(path, 3)));
+        return Ok(summarise("image grid", lf, folder_bytes(path, 3), None));
     }
     let file_bytes = crate::input::regular_file(path)?.len();
     match FileKind::of(path)? {
@@ -62,11 +62,15 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
                 bad_chunks: Some(bad),
             })
         }
-        FileKind::Lif => Ok(summarise(
-            "lif (Stanford lightpack)",
-            super::load_lif(path)?,
-            file_bytes,
-        )),
+        FileKind::Lif => {
+            let (lf, codecs) = super::lif::load_lif_codecs(path)?;
+            Ok(summarise(
+                "lif (Stanford lightpack)",
+                lf,
+                file_bytes,
+                Some(codecs),
+            ))
+        }
     }
 }
 
@@ -85,7 +89,14 @@ fn folder_bytes(dir: &Path, depth: u32) -> u64 {
         .sum()
 }
 
-fn summarise(format: &str, lf: super::LightField, file_bytes: u64) -> FileInfo {
+/// A field read in full: `codecs` names each slab's compression (else `none`); the bytes
+/// on disk are shared out among the slabs evenly.
+fn summarise(
+    format: &str,
+    lf: super::LightField,
+    file_bytes: u64,
+    codecs: Option<Vec<String>>,
+) -> FileInfo {
     let n = lf.slabs.len().max(1) as u64;
     FileInfo {
         format: format.to_string(),
@@ -95,10 +106,14 @@ fn summarise(format: &str, lf: super::LightField, file_bytes: u64) -> FileInfo {
         slabs: lf
             .slabs
             .iter()
-            .map(|s| SlabInfo {
+            .enumerate()
+            .map(|(k, s)| SlabInfo {
                 counts: s.counts(),
                 geometry: s.geometry,
-                codec: "none".into(),
+                codec: codecs
+                    .as_ref()
+                    .and_then(|c| c.get(k).cloned())
+                    .unwrap_or_else(|| "none".into()),
                 raw_bytes: s.bytes().len() as u64,
                 stored_bytes: file_bytes / n,
             })

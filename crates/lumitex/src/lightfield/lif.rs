@@ -211,6 +211,16 @@ pub fn decode_lif(file: &Path, data: &[u8]) -> Result<LightField> {
 }
 
 pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<LightField> {
+    decode_lif_codecs(file, data, limits).map(|(lf, _)| lf)
+}
+
+/// [`decode_lif_with`], also naming each slab's compression as stored: `none`, or
+/// `vq (lightpack: N codebook entries of UxVxSxT)` (what `lumitex info` reports).
+pub fn decode_lif_codecs(
+    file: &Path,
+    data: &[u8],
+    limits: &Limits,
+) -> Result<(LightField, Vec<String>)> {
     let nul = data
         .iter()
         .take(MAX_HEADER + 1)
@@ -367,10 +377,21 @@ pub fn decode_lif_with(file: &Path, data: &[u8], limits: &Limits) -> Result<Ligh
         ));
     }
     let mut out = Vec::new();
+    let mut codecs = Vec::new();
     for seg in &slabs {
         out.push(decode_slab(file, seg, &vqs, body, limits)?);
+        codecs.push(match seg.vq.as_ref().and_then(|id| vqs.get(id)) {
+            None => "none".to_string(),
+            Some(v) => {
+                let [a, b, c, d] = v.tilesize.unwrap_or([0; 4]);
+                format!(
+                    "vq (lightpack: {} codebook entries of {a}x{b}x{c}x{d})",
+                    v.tiles.unwrap_or(0)
+                )
+            }
+        });
     }
-    Ok(LightField::new(out))
+    Ok((LightField::new(out), codecs))
 }
 
 fn region<'a>(
@@ -625,11 +646,16 @@ pub fn encode_lif(field: &LightField) -> Vec<u8> {
 
 /// Reads a `.lif` file.
 pub fn load_lif(path: &Path) -> Result<LightField> {
+    load_lif_codecs(path).map(|(lf, _)| lf)
+}
+
+/// [`load_lif`] with each slab's compression ([`decode_lif_codecs`]).
+pub fn load_lif_codecs(path: &Path) -> Result<(LightField, Vec<String>)> {
     // A .lif holds its samples (raw or vector-quantised) in one read: no file larger
     // than a field's whole memory budget can be a field lumitex would load.
     let limit = Limits::default().max_field_bytes;
     let data = crate::input::read(path, "file size", limit)?;
-    decode_lif(path, &data)
+    decode_lif_codecs(path, &data, &Limits::default())
 }
 
 /// Writes a `.lif` file, atomically.
