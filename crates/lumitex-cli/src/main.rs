@@ -141,13 +141,18 @@ enum Command {
         /// Camera grid SxT for --format pattern.
         #[arg(long, value_parser = parse_size)]
         grid: Option<(u32, u32)>,
-        /// Distance from the camera plane to the focal plane.
+        /// Distance from the camera plane to the focal plane (stanford, pattern; HCI and
+        /// lumitex grids carry their own and refuse it). Default: the ST plane's larger
+        /// side.
         #[arg(long, allow_hyphen_values = true)]
         focus: Option<f32>,
-        /// Camera (ST) plane size WxH.
+        /// Camera (ST) plane size WxH (stanford, pattern). Default: stanford, the camera
+        /// positions in the file names spread half a spacing beyond the outer cameras;
+        /// pattern, one unit per camera (S x T).
         #[arg(long = "st-size", value_parser = parse_fsize, allow_hyphen_values = true)]
         st_size: Option<(f32, f32)>,
-        /// Focal (UV) plane size WxH.
+        /// Focal (UV) plane size WxH: the region the images cover there (stanford,
+        /// pattern). Default: the ST plane's size.
         #[arg(long = "uv-size", value_parser = parse_fsize, allow_hyphen_values = true)]
         uv_size: Option<(f32, f32)>,
         /// Output .lfz or .lif.
@@ -663,12 +668,19 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 &output,
             )?;
             let c = lf.slabs[0].counts();
+            let g = lf.slabs[0].geometry;
             println!(
-                "imported {} ST images of {}x{} (UxVxSxT {c}) -> {}",
+                "imported {} ST images of {}x{} (UxVxSxT {c}) -> {}\n\
+                 geometry: focal plane {} from the cameras, ST plane {}x{}, UV plane {}x{}",
                 c.st_len(),
                 c.nu,
                 c.nv,
-                output.display()
+                output.display(),
+                (g.st.origin.z - g.uv.origin.z).abs(),
+                g.st.edge_a.length(),
+                g.st.edge_b.length(),
+                g.uv.edge_a.length(),
+                g.uv.edge_b.length()
             );
         }
         Command::Export { file, dir } => {

@@ -293,6 +293,62 @@ fn hci_parameters_give_the_focal_plane() {
     assert!((s.geometry.uv.edge_b.length() - 0.35).abs() < 1e-5);
     assert!((s.geometry.st.edge_a.length() - 0.27).abs() < 1e-5); // 3 × 90 mm
     assert!((s.geometry.st.origin.z - 2.0).abs() < 1e-6);
+    // parameters.cfg sets the geometry: overrides are refused, not ignored (issue 11.6).
+    for (geom, flag) in [
+        (
+            GridGeometry {
+                focus: Some(3.0),
+                ..Default::default()
+            },
+            "--focus",
+        ),
+        (
+            GridGeometry {
+                uv_size: Some((2.0, 2.0)),
+                st_size: Some((1.0, 1.0)),
+                ..Default::default()
+            },
+            "--st-size, --uv-size",
+        ),
+    ] {
+        let e = import_grid(dir.path(), None, geom).unwrap_err().to_string();
+        assert!(
+            e.contains(flag) && e.contains("parameters.cfg") && e.contains("HCI"),
+            "{e}"
+        );
+    }
+    // What identifies the data, not the folder: the same images from another folder give
+    // the same metadata.
+    let copy = tempfile::tempdir().unwrap();
+    for e in std::fs::read_dir(dir.path()).unwrap().flatten() {
+        std::fs::copy(e.path(), copy.path().join(e.file_name())).unwrap();
+    }
+    let again = import_grid(copy.path(), None, GridGeometry::default()).unwrap();
+    assert_eq!(lf.metadata, again.metadata);
+    let source = lf.meta("source").unwrap();
+    assert!(
+        source.contains("HCI") && source.contains("fnv1a") && !source.contains('/'),
+        "{source}"
+    );
+    // A portrait grid: the sensor spans the larger side, the height (HCI's generator).
+    let tall = tempfile::tempdir().unwrap();
+    std::fs::write(
+        tall.path().join("parameters.cfg"),
+        "image_resolution_x_px = 4\nimage_resolution_y_px = 8\nfocal_length_mm = 100\nsensor_size_mm = 35\nnum_cams_x = 2\nnum_cams_y = 2\nbaseline_mm = 90.0\nfocus_distance_m = 2.0\n",
+    )
+    .unwrap();
+    for i in 0..4u32 {
+        write_png(
+            &tall.path().join(format!("input_Cam{i:03}.png")),
+            4,
+            8,
+            |_, _| [9, 9, 9, 255],
+        );
+    }
+    let t = import_grid(tall.path(), None, GridGeometry::default()).unwrap();
+    let g = t.slabs[0].geometry;
+    assert!((g.uv.edge_b.length() - 0.7).abs() < 1e-5, "{g:?}");
+    assert!((g.uv.edge_a.length() - 0.35).abs() < 1e-5, "{g:?}");
     // A camera of the wrong size is named in the error.
     write_png(&dir.path().join("input_Cam004.png"), 7, 4, |_, _| [0; 4]);
     let e = import_grid(dir.path(), None, GridGeometry::default())

@@ -232,6 +232,32 @@ pub fn import_grid_with(
         Some(f) => f,
         None => detect_format(dir)?,
     };
+    // Formats that carry their own geometry take no overrides: refused rather than
+    // silently ignored.
+    if matches!(format, GridFormat::Lumitex | GridFormat::Hci) {
+        let given: Vec<&str> = [
+            ("focus", geom.focus.is_some()),
+            ("st-size", geom.st_size.is_some()),
+            ("uv-size", geom.uv_size.is_some()),
+        ]
+        .iter()
+        .filter(|f| f.1)
+        .map(|f| f.0)
+        .collect();
+        if let Some(first) = given.first() {
+            let (what, from) = match format {
+                GridFormat::Hci => ("an HCI grid", "parameters.cfg"),
+                _ => ("a lumitex grid", SIDECAR),
+            };
+            return Err(Error::param(
+                *first,
+                format!(
+                    "--{} cannot be given for {what}: its {from} sets the focal plane and both plane sizes",
+                    given.join(", --")
+                ),
+            ));
+        }
+    }
     let mut lf = match &format {
         GridFormat::Lumitex => return import_lumitex(dir, limits),
         GridFormat::Stanford => import_stanford(dir, geom, limits)?,
@@ -256,8 +282,25 @@ pub fn import_grid_with(
             LightField::new(vec![Slab::from_samples(g, counts, samples)?])
         }
     };
-    lf.metadata
-        .push(("source".into(), format!("{} ({:?})", dir.display(), format)));
+    // What identifies the data, not where it sat: the layout, the grid and a hash of
+    // the samples (the same images imported from two folders give the same file, and no
+    // local path leaks into files people share).
+    let s = &lf.slabs[0];
+    let source = format!(
+        "{} grid of {}x{} cameras, {}x{} pixels, samples fnv1a {:016x}",
+        match format {
+            GridFormat::Stanford => "Stanford light field archive",
+            GridFormat::Hci => "HCI 4D benchmark",
+            GridFormat::Pattern { .. } => "pattern-named",
+            GridFormat::Lumitex => "lumitex",
+        },
+        s.counts().ns,
+        s.counts().nt,
+        s.counts().nu,
+        s.counts().nv,
+        crate::scene::fnv1a(s.bytes())
+    );
+    lf.metadata.push(("source".into(), source));
     Ok(lf)
 }
 
@@ -437,12 +480,18 @@ fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
             ),
         ));
     }
-    // Shifted-sensor cameras converge on the focus plane: sensor width / focal length
-    // times the focus distance is its width there.
-    let uv_w = sensor / focal * focus;
+    // Shifted-sensor cameras converge on the focus plane: sensor size / focal length
+    // times the focus distance is its size there. HCI's generator fits the sensor to the
+    // image's larger side (a portrait grid's sensor spans its height).
+    let uv_long = sensor / focal * focus;
+    let uv = if ry > rx {
+        (uv_long * rx / ry, uv_long)
+    } else {
+        (uv_long, uv_long * ry / rx)
+    };
     let g = frame_geometry(
         (baseline * ns as f32, baseline * nt as f32),
-        (uv_w, uv_w * ry / rx),
+        uv,
         focus,
         Vec3::ZERO,
     )?;
