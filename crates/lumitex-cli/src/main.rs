@@ -76,14 +76,26 @@ struct WarpArgs {
 }
 
 impl WarpArgs {
+    /// The warps of a command that renders one time.
     fn load(&self) -> lumitex::Result<lumitex::animate::config::Warps> {
+        self.load_looped(None)
+    }
+
+    /// The warps of an animation `length` seconds long (what `loop = true` loops over).
+    fn load_looped(&self, length: Option<f32>) -> lumitex::Result<lumitex::animate::config::Warps> {
         use lumitex::animate::config;
         let mut w = match &self.warps {
-            Some(p) => config::load_warps(p)?,
+            Some(p) => config::load_warps_looped(p, length)?,
             None => config::parse_warps(std::path::Path::new("<none>"), "")?,
         };
         if let Some(kind) = &self.warp {
-            let f = config::warp_from_flags(kind, self.amplitude, self.speed, &self.set)?;
+            let f = config::warp_from_flags_looped(
+                kind,
+                self.amplitude,
+                self.speed,
+                &self.set,
+                length,
+            )?;
             w.field.0.extend(f.field.0);
         } else if self.amplitude.is_some() || self.speed.is_some() || !self.set.is_empty() {
             return Err(lumitex::Error::Param {
@@ -713,9 +725,10 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             gif,
             apng,
         } => {
+            let length = (frames.end - frames.start) as f32 / fps;
             let req = app::AnimateRequest {
                 input: file,
-                warps: warp.load()?,
+                warps: warp.load_looped((length.is_finite() && length > 0.0).then_some(length))?,
                 camera: camera.camera(),
                 filter,
                 background,

@@ -467,3 +467,90 @@ fn example_warp_files_parse_and_move() {
     }
     assert!(n >= 6, "only {n} example warp files");
 }
+
+#[test]
+fn every_kind_loops_exactly_when_asked() {
+    use lumitex::animate::config::{parse_warps_looped, warp_from_flags_looped};
+    // Issue 11.4: `loop = SECONDS` (or `loop = true`: the animation's length) makes any
+    // warp periodic in time, exactly, so an animation of one period loops seamlessly.
+    for kind in ["turbulence", "wind", "spline", "slider", "repulse"] {
+        let set = ["loop=1.5".to_string(), "speed=0.7".to_string()];
+        let set: &[String] = if matches!(kind, "turbulence" | "wind") {
+            &set
+        } else {
+            &set[..1]
+        };
+        let looped = warp_from_flags_looped(kind, Some(0.2), None, set, None).unwrap();
+        let plain = warp_from_flags(kind, Some(0.2), None, &set[1..]).unwrap();
+        for &(x, y) in &[(0.3f32, 0.7f32), (2.5, 1.25), (-0.4, 3.0)] {
+            for &t in &[0.0f32, 0.4, 1.1, 1.49] {
+                let a = looped.field.displace(x, y, t);
+                let b = looped.field.displace(x, y, t + 1.5);
+                let c = looped.field.displace(x, y, t + 3.0);
+                assert!(
+                    (a - b).length() < 1e-5 && (a - c).length() < 1e-5,
+                    "{kind} at {t}"
+                );
+            }
+            // At the loop's start it is the field itself.
+            let d = looped.field.displace(x, y, 0.0) - plain.field.displace(x, y, 0.0);
+            assert!(d.length() < 1e-6, "{kind}: {d}");
+        }
+    }
+    // The wind as asked for in time, looped over a 2 s animation: its loop point is as
+    // smooth as a step of one frame (1/24 s), and the unlooped wind's is not.
+    let text = "[[warp]]\nkind = \"wind\"\namplitude = 0.5\nspeed = 0.5\nfrequency = 0.8\nrise = 1.2\nloop = true\n";
+    let looped = parse_warps_looped(Path::new("w.toml"), text, Some(2.0)).unwrap();
+    let plain = parse_warps(Path::new("w.toml"), &text.replace("loop = true\n", "")).unwrap();
+    let step = |f: &dyn DisplacementField, t0: f32, t1: f32| {
+        (0..64)
+            .map(|i| {
+                let (x, y) = ((i % 8) as f32 * 0.9, (i / 8) as f32 * 0.7);
+                (f.displace(x, y, t0) - f.displace(x, y, t1)).length()
+            })
+            .sum::<f32>()
+    };
+    let dt = 1.0 / 24.0;
+    let frame = step(&looped.field, 1.0, 1.0 + dt);
+    assert!(step(&looped.field, 2.0 - dt, 0.0) < 2.0 * frame);
+    assert!(step(&plain.field, 2.0 - dt, 0.0) > 5.0 * step(&plain.field, 1.0, 1.0 + dt));
+    // loop = true needs a length; a bad value is named.
+    let e = parse_warps(Path::new("w.toml"), text)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("warp[0].loop") && e.contains("loop = SECONDS"),
+        "{e}"
+    );
+    for bad in ["loop = -1", "loop = 0", "loop = \"yes\""] {
+        let e = parse_warps(
+            Path::new("w.toml"),
+            &format!("[[warp]]\nkind = \"wind\"\n{bad}\n"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("warp[0].loop") && e.contains("positive period"),
+            "{bad}: {e}"
+        );
+    }
+}
+
+#[test]
+fn the_demo_wind_loops_over_its_48_frames() {
+    // `lumitex demo`'s scene asks for loop = true: its wind at frame 48 (= 0 of the next
+    // loop) is the wind at frame 0, so demo.gif loops without a jump.
+    let s = lumitex::demo::builtin("teapot").unwrap().scene().unwrap();
+    let length = (s.output.frames.end - s.output.frames.start) as f32 / s.output.fps;
+    assert!((length - 2.0).abs() < 1e-6);
+    let f = &s.warps.field;
+    assert!(!f.0.is_empty());
+    let mut moved = 0.0;
+    for i in 0..32 {
+        let (x, y) = ((i % 8) as f32, (i / 8) as f32 * 1.5);
+        assert!((f.displace(x, y, 0.0) - f.displace(x, y, length)).length() < 1e-5);
+        moved += (f.displace(x, y, 0.0) - f.displace(x, y, 0.5 * length)).length();
+    }
+    // And it moves: half a loop apart the tilt differs by a good part of its bound.
+    assert!(moved / 32.0 > 0.2 * f.bound(), "{}", moved / 32.0);
+}

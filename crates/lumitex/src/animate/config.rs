@@ -10,7 +10,7 @@ use serde::Deserialize;
 
 use super::fields::{
     Axis, Bezier, DisplacementField, Periodic, Repulse, RepulsePoint, Slider, SplineDistortion,
-    Stack, TurbulentWarp, Wind,
+    Stack, TimeLoop, TurbulentWarp, Wind,
 };
 use super::keyframe::{Interp, Keyed};
 use super::vortex::{Vortex, VortexField};
@@ -521,8 +521,14 @@ pub(crate) fn typed_table<T: serde::de::DeserializeOwned>(
     })
 }
 
-/// Parses warp TOML text (`name` is used in errors).
+/// Parses warp TOML text (`name` is used in errors); `loop = true` is refused (no
+/// animation length is known: [`parse_warps_looped`]).
 pub fn parse_warps(name: &Path, text: &str) -> Result<Warps> {
+    parse_warps_looped(name, text, None)
+}
+
+/// [`parse_warps`] for an animation `length` seconds long: what `loop = true` loops over.
+pub fn parse_warps_looped(name: &Path, text: &str, length: Option<f32>) -> Result<Warps> {
     let raw: RawFile = toml::from_str(text).map_err(|e| {
         let (line, col) = e
             .span()
@@ -534,16 +540,19 @@ pub fn parse_warps(name: &Path, text: &str) -> Result<Warps> {
             e.message().to_string(),
         )
     })?;
-    warps_from_tables(name, text, &raw.warp, &raw.vortex)
+    warps_from_tables(name, text, &raw.warp, &raw.vortex, length)
 }
 
 /// Builds warps from `[[warp]]` and `[[vortex]]` tables of a larger TOML document (scene
-/// files), with errors located in `text`.
+/// files), with errors located in `text`. Every kind takes `loop = SECONDS` (periodic in
+/// time with that period, exactly: [`TimeLoop`]) or `loop = true` (over the animation's
+/// `length`).
 pub fn warps_from_tables(
     name: &Path,
     text: &str,
     warps: &[toml::Spanned<toml::Table>],
     vortices: &[toml::Spanned<toml::Table>],
+    length: Option<f32>,
 ) -> Result<Warps> {
     let mut field = Stack::default();
     for (i, t) in warps.iter().enumerate() {
@@ -568,6 +577,29 @@ pub fn warps_from_tables(
                 ))
             }
         };
+        let looping = match table.remove("loop") {
+            None | Some(toml::Value::Boolean(false)) => None,
+            Some(toml::Value::Boolean(true)) => Some(length.ok_or_else(|| {
+                Error::format(
+                    name,
+                    format!("line {line}, column {col}: {what}.loop"),
+                    "loop = true loops over the animation, and this one has no length (one time is rendered): give loop = SECONDS",
+                )
+            })?),
+            Some(v) => {
+                let p = v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+                match p {
+                    Some(p) if p.is_finite() && p > 0.0 => Some(p as f32),
+                    _ => {
+                        return Err(Error::format(
+                            name,
+                            format!("line {line}, column {col}: {what}.loop"),
+                            format!("{v} is not true, false or a positive period in seconds"),
+                        ))
+                    }
+                }
+            }
+        };
         let sp = t.span();
         let spec = match kind.as_str() {
             "turbulence" => WarpSpec::Turbulence(typed_table(name, text, &what, sp, table)?),
@@ -580,10 +612,16 @@ pub fn warps_from_tables(
             }
         };
         let (line, _) = line_col(text, t.span().start);
-        field.0.push(
-            spec.build()
-                .map_err(|e| Error::format(name, format!("line {line}: {what}"), e.to_string()))?,
-        );
+        let built = spec
+            .build()
+            .map_err(|e| Error::format(name, format!("line {line}: {what}"), e.to_string()))?;
+        field.0.push(match looping {
+            Some(period) => Box::new(TimeLoop {
+                inner: built,
+                period,
+            }),
+            None => built,
+        });
     }
     let mut vortex = VortexField::default();
     for (i, t) in vortices.iter().enumerate() {
@@ -600,8 +638,13 @@ pub fn warps_from_tables(
 
 /// Reads a warp file.
 pub fn load_warps(path: &Path) -> Result<Warps> {
+    load_warps_looped(path, None)
+}
+
+/// Reads a warp file for an animation `length` seconds long ([`parse_warps_looped`]).
+pub fn load_warps_looped(path: &Path, length: Option<f32>) -> Result<Warps> {
     let text = crate::input::read_text(path)?;
-    parse_warps(path, &text)
+    parse_warps_looped(path, &text, length)
 }
 
 /// 1-based line and column of byte offset `at`.
@@ -619,6 +662,17 @@ pub fn warp_from_flags(
     amplitude: Option<f32>,
     speed: Option<f32>,
     set: &[String],
+) -> Result<Warps> {
+    warp_from_flags_looped(kind, amplitude, speed, set, None)
+}
+
+/// [`warp_from_flags`] for an animation `length` seconds long (`--set loop=true`).
+pub fn warp_from_flags_looped(
+    kind: &str,
+    amplitude: Option<f32>,
+    speed: Option<f32>,
+    set: &[String],
+    length: Option<f32>,
 ) -> Result<Warps> {
     let mut text = format!("[[warp]]\nkind = {}\n", toml_value(kind));
     if let Some(a) = amplitude {
@@ -640,7 +694,7 @@ pub fn warp_from_flags(
         }
         text += &format!("{k} = {}\n", toml_value(v.trim()));
     }
-    parse_warps(Path::new("--set"), &text)
+    parse_warps_looped(Path::new("--set"), &text, length)
 }
 
 fn toml_float(v: f32) -> String {

@@ -356,6 +356,37 @@ impl<F: DisplacementField> DisplacementField for Periodic<F> {
     }
 }
 
+/// A field made periodic in time with period `period` seconds, exactly: cross-faded
+/// with itself one period earlier, f_p(t) = (1 − a)·f(T) + a·f(T − P) with T = t mod P
+/// and a = T / P, so f_p(t + P) = f_p(t) and f_p is continuous across every loop point
+/// (an animation of one period then loops seamlessly). Mid-loop the two copies are mixed
+/// half and half, which calms a noise field there by up to 1/√2. Bound: the inner one's.
+#[derive(Debug)]
+pub struct TimeLoop<F> {
+    pub inner: F,
+    pub period: f32,
+}
+
+impl<F: DisplacementField> DisplacementField for TimeLoop<F> {
+    fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
+        let p = self.period;
+        let t = time.rem_euclid(p);
+        let a = t / p;
+        let now = self.inner.displace(x, y, t) * (1.0 - a);
+        if a > 0.0 {
+            now + self.inner.displace(x, y, t - p) * a
+        } else {
+            now
+        }
+    }
+    fn bound(&self) -> f32 {
+        self.inner.bound()
+    }
+    fn feature_size(&self) -> f32 {
+        self.inner.feature_size()
+    }
+}
+
 impl<T: DisplacementField + ?Sized> DisplacementField for &T {
     fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
         (**self).displace(x, y, time)

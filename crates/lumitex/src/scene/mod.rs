@@ -862,7 +862,12 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
             );
         }
     }
-    let warps = match warps_from_tables(path, text, &raw.warp, &raw.vortex) {
+    // `loop = true` loops a warp over the whole animation (frames end − start at fps).
+    let length = output
+        .as_ref()
+        .map(|o| (o.frames.end - o.frames.start) as f32 / o.fps)
+        .filter(|l| l.is_finite() && *l > 0.0);
+    let warps = match warps_from_tables(path, text, &raw.warp, &raw.vortex, length) {
         Ok(w) => w,
         Err(e) => {
             errs.err(e);
