@@ -309,6 +309,11 @@ enum Command {
         /// Slabs 1..=6: the faces of the bounding cube, +X, −X, +Y, −Y, +Z, −Z in turn.
         #[arg(long, default_value_t = 6)]
         slabs: usize,
+        /// How each slab's views are parameterised: hemisphere (every direction leaving
+        /// its face: every eye outside the cube is served) or plane (Levoy's ST plane,
+        /// 3× the face at twice its half-size out: oblique eyes see holes).
+        #[arg(long, default_value = "hemisphere")]
+        st: lumitex::author::request::ViewParam,
         /// Resolution of each slab UxVxSxT.
         #[arg(long, value_parser = parse_res, default_value = "64x64x16x16")]
         res: Counts,
@@ -849,6 +854,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         Command::Capture {
             mesh,
             slabs,
+            st,
             res,
             spp,
             seed,
@@ -868,12 +874,16 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 &format!("capturing {} ({tris} triangles)", mesh.display()),
             );
             let counter = std::sync::atomic::AtomicU64::new(0);
-            let lf = capture_mesh(
-                m,
+            let req = lumitex::author::request::ObjectCapture {
                 slabs,
-                res,
+                st,
+                counts: res,
                 spp,
                 seed,
+            };
+            let lf = capture_mesh(
+                m,
+                &req,
                 &lighting,
                 Some(&|_| {
                     pb.set_position(counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1)

@@ -20,11 +20,15 @@ pub fn sample_ray(g: &SlabGeometry, c: Counts, u: u32, v: u32, s: u32, t: u32) -
 
 /// The ray from ST point (or direction) `p_st` through UV point (or direction) `p_uv`:
 /// an ST plane at infinity is an orthographic camera looking along −p_st (its rays start
-/// 100 units out, beyond any patch geometry).
+/// 100 UV plane sizes out, beyond any patch or object geometry; the tracer moves them up
+/// to the scene before intersecting).
 fn ray_between(g: &SlabGeometry, p_st: glam::Vec3, p_uv: glam::Vec3) -> Ray {
     match (g.st.at_infinity(), g.uv.at_infinity()) {
         (false, false) => Ray::new(p_st, p_uv - p_st),
-        (true, false) => Ray::new(p_uv + p_st.normalize_or_zero() * 100.0, -p_st),
+        (true, false) => {
+            let size = g.uv.edge_a.length().max(g.uv.edge_b.length()).max(1.0);
+            Ray::new(p_uv + p_st.normalize_or_zero() * (100.0 * size), -p_st)
+        }
         (false, true) => Ray::new(p_st, p_uv),
         (true, true) => Ray::new(glam::Vec3::ZERO, p_uv),
     }

@@ -835,9 +835,12 @@ fn load_obj(path: &Path) -> Result<Mesh> {
 }
 
 /// The `k`-th of Levoy's 6 slabs around a bounding cube (centre `c`, half-size `r`): the
-/// UV plane is the cube face on side ±axis, the ST plane parallel at `distance` further
-/// out, 3× wider, both oriented so their normals point outwards.
-pub fn cube_slab(c: Vec3, r: f32, k: usize, distance: f32) -> SlabGeometry {
+/// UV plane is the cube face on side ±axis; with [`ViewParam::Plane`] the ST plane is
+/// parallel at `distance` further out, 3× wider (Levoy's: lines more than ~45° off the
+/// face's normal miss it, and oblique eyes see holes); with [`ViewParam::Hemisphere`] the
+/// ST is every direction leaving the face outwards, so every line that enters the cube
+/// is served by the face it enters through. Normals point outwards.
+pub fn cube_slab(c: Vec3, r: f32, k: usize, distance: f32, st: ViewParam) -> SlabGeometry {
     let axis = [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z][k % 6];
     let (a, b) = axis.any_orthonormal_pair();
     let (a, b) = if a.cross(b).dot(axis) > 0.0 {
@@ -846,33 +849,25 @@ pub fn cube_slab(c: Vec3, r: f32, k: usize, distance: f32) -> SlabGeometry {
         (b, a)
     };
     let face = c + axis * r;
-    let st = face + axis * distance;
-    SlabGeometry {
-        uv: Plane::new(face - (a + b) * r, a * 2.0 * r, b * 2.0 * r),
-        st: Plane::new(st - (a + b) * 3.0 * r, a * 6.0 * r, b * 6.0 * r),
+    let uv = Plane::new(face - (a + b) * r, a * 2.0 * r, b * 2.0 * r);
+    match st {
+        ViewParam::Plane => {
+            let st = face + axis * distance;
+            SlabGeometry {
+                uv,
+                st: Plane::new(st - (a + b) * 3.0 * r, a * 6.0 * r, b * 6.0 * r),
+            }
+        }
+        ViewParam::Hemisphere => SlabGeometry {
+            uv,
+            st: Plane::hemisphere(axis * distance, a * 6.0 * r, b * 6.0 * r),
+        },
     }
 }
 
-/// An object light field (Levoy's cube, thesis Fig 3.8): `slabs` (1..=6) slabs around a
-/// mesh, shaded plastic under a key light.
-pub fn capture_mesh(
-    mesh: Mesh,
-    slabs: usize,
-    counts: Counts,
-    spp: u32,
-    seed: u64,
-    lighting: &Lighting,
-    progress: Option<&(dyn Fn(usize) + Sync)>,
-) -> Result<LightField> {
-    if !(1..=6).contains(&slabs) {
-        return Err(Error::param("slabs", format!("{slabs} is outside 1..=6")));
-    }
-    let (lo, hi) = mesh.positions.iter().fold(
-        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
-        |(l, h), p| (l.min(*p), h.max(*p)),
-    );
-    let c = (lo + hi) * 0.5;
-    let r = ((hi - lo).max_element() * 0.5 * 1.05).max(1e-6);
+/// The scene [`capture_mesh`] captures: the mesh shaded plastic under `lighting`'s key
+/// light (a direct ray trace of it is the ground truth of its light field's views).
+pub fn object_scene(mesh: Mesh, lighting: &Lighting) -> crate::trace::Scene {
     let mut b = SceneBuilder::default();
     b.lights.push(crate::trace::Light::Distant {
         to_light: lighting.to_light,
@@ -883,9 +878,50 @@ pub fn capture_mesh(
     b.add_mesh(mesh, m);
     let mut scene = b.build();
     scene.shadows = lighting.shadows;
+    scene
+}
+
+/// What [`capture_mesh`] captures: `slabs` (1..=6) faces of the bounding cube, their
+/// views parameterised by `st` ([`cube_slab`]), `counts` samples each, `spp`×`spp`
+/// stratified rays per sample jittered by `seed`.
+#[derive(Clone, Copy, Debug)]
+pub struct ObjectCapture {
+    pub slabs: usize,
+    pub st: ViewParam,
+    pub counts: Counts,
+    pub spp: u32,
+    pub seed: u64,
+}
+
+/// An object light field (Levoy's cube, thesis Fig 3.8): `slabs` (1..=6) slabs around a
+/// mesh, shaded plastic under a key light, their views parameterised by `st`
+/// ([`cube_slab`]).
+pub fn capture_mesh(
+    mesh: Mesh,
+    req: &ObjectCapture,
+    lighting: &Lighting,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<LightField> {
+    let ObjectCapture {
+        slabs,
+        st,
+        counts,
+        spp,
+        seed,
+    } = *req;
+    if !(1..=6).contains(&slabs) {
+        return Err(Error::param("slabs", format!("{slabs} is outside 1..=6")));
+    }
+    let (lo, hi) = mesh.positions.iter().fold(
+        (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+        |(l, h), p| (l.min(*p), h.max(*p)),
+    );
+    let c = (lo + hi) * 0.5;
+    let r = ((hi - lo).max_element() * 0.5 * 1.05).max(1e-6);
+    let scene = object_scene(mesh, lighting);
     let mut lf = LightField::default();
     for k in 0..slabs {
-        let g = cube_slab(c, r, k, 2.0 * r);
+        let g = cube_slab(c, r, k, 2.0 * r, st);
         lf.slabs.push(capture_slab_aa(
             g,
             counts,

@@ -255,6 +255,14 @@ impl PlaneFrame {
         (h.a.is_finite() && h.b.is_finite()).then_some(h)
     }
 
+    /// Whether a ray along `dir` is light this plane's slab holds: for a hemisphere of
+    /// directions, light travelling against its pole (back towards the UV plane's outer
+    /// side); any ray for the other kinds (their slabs check the order of the hits).
+    #[inline]
+    pub(crate) fn serves(&self, dir: Vec3) -> bool {
+        self.kind != PlaneKind::Hemisphere || dir.dot(self.origin) < 0.0
+    }
+
     /// |cos| of the angle between the ray and the plane normal, times |dir|.
     #[inline]
     pub(crate) fn cos_incidence(&self, dir: Vec3) -> f32 {

@@ -191,6 +191,11 @@ impl<'a> Viewer<'a> {
             let Some(h_st) = st.hit(ray).filter(|h| inside(h.a) && inside(h.b)) else {
                 continue;
             };
+            // A hemisphere of directions holds light leaving the UV plane on its pole's
+            // side only: the ray must cross the UV plane travelling against the pole.
+            if !st.serves(ray.dir) {
+                continue;
+            }
             if h_uv.t.is_finite() && h_st.t.is_finite() && h_st.t >= h_uv.t {
                 continue;
             }
