@@ -302,3 +302,27 @@ fn crop_captures_only_the_inner_patch() {
     r.crop = 0.5;
     assert!(author(&r, None).unwrap_err().to_string().contains("crop"));
 }
+
+#[test]
+fn the_edge_fields_base_row_is_opaque() {
+    // Issue 11.7: cameras above the roots see below them, where the surface is; without
+    // the skin the base row was partly transparent (the white line under Fig 4.10).
+    let mut r = AuthorRequest::new(PatchKind::named("fur-edge").unwrap());
+    r.counts = Counts::new(32, 16, 4, 4);
+    r.spp = 1;
+    let lf = author(&r, None).unwrap();
+    let s = &lf.slabs[0];
+    let c = s.counts();
+    for t in 0..c.nt {
+        for st in 0..c.ns {
+            let mean = (0..c.nu).map(|u| s.get(u, 0, st, t)[3] as u32).sum::<u32>() / c.nu;
+            assert!(mean >= 250, "camera ({st}, {t}): base row alpha {mean}");
+        }
+    }
+    // The tips still thin out against the background.
+    let top = (0..c.nu)
+        .map(|u| s.get(u, c.nv - 1, 1, 1)[3] as u32)
+        .sum::<u32>()
+        / c.nu;
+    assert!(top < 128, "tips {top}");
+}

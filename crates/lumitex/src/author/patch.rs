@@ -17,8 +17,9 @@ use crate::trace::{
 /// Bumped whenever what a patch captures changes for the same parameters (it enters the
 /// scene cache's keys, so cached light fields of an older generation are re-authored).
 /// 2: the fur edge strip is shadowed by the fur around it, and its front-lit variant is
-/// lit by the texture's own light turned to the viewer's side.
-pub const GENERATION: u32 = 2;
+/// lit by the texture's own light turned to the viewer's side. 3: the strip stands on
+/// its skin.
+pub const GENERATION: u32 = 3;
 
 /// Parses a number for `key` and checks it lies in [lo, hi].
 fn num(key: &str, v: &str, lo: f32, hi: f32) -> Result<f32> {
@@ -444,13 +445,28 @@ pub fn fur_scene(p: &FurParams, light: &Lighting, margin: f32) -> SceneBuilder {
 }
 
 /// The hairs of a strip of the patch seen edge-on, for the edge light field (4.4):
-/// only hairs rooted within `depth` of the edge y = 0 are seen, no skin; the rest of the
-/// periodic patch around it casts shadows only, as the fur around a silhouette does in
+/// only hairs rooted within `depth` of the edge y = 0 are seen, over the skin under them;
+/// the rest of the periodic patch around it casts shadows only, as the fur around a silhouette does in
 /// the world (without them the strip was lit as if alone: measured against the reference
 /// renderer, its fringe was brighter than the fur it continues).
 pub fn fur_edge_scene(p: &FurParams, light: &Lighting, depth: f32, margin: f32) -> SceneBuilder {
     let mut b = SceneBuilder::default();
     light.apply(&mut b);
+    {
+        // The skin under the strip: rays to the roots from cameras above them pass below
+        // the roots, where the surface is in the world (without it the base row was
+        // partly transparent, 64–82 % opaque: the white line under Fig 4.10's strip).
+        let skin = b.material(Material::matte(p.skin));
+        b.add(
+            Shape::Quad {
+                origin: Vec3::new(-margin, 0.0, 0.0),
+                edge_a: Vec3::X * (1.0 + 2.0 * margin),
+                edge_b: Vec3::Y * depth,
+            },
+            skin,
+            u32::MAX,
+        );
+    }
     add_hairs_split(
         &mut b,
         p,
