@@ -500,6 +500,33 @@ pub fn fidelity_cases(width: u32, height: u32) -> Result<Vec<(String, crate::sce
     Ok(cases)
 }
 
+/// What the benchmarks against the reference render with: light fields cached in
+/// `out/cache`, pictures into `out` (created), the reference with `spp`×`spp` samples
+/// under the world's light.
+fn reference_options(
+    out: &std::path::Path,
+    spp: u32,
+) -> Result<(
+    crate::scene::render::RenderOptions,
+    crate::reference::ReferenceOptions,
+)> {
+    use crate::reference::{ReferenceLight, ReferenceOptions};
+    crate::output::create_dir(out)?;
+    let ropts = ReferenceOptions {
+        spp,
+        light: ReferenceLight::World,
+    };
+    ropts.check()?;
+    Ok((
+        crate::scene::render::RenderOptions {
+            output: Some(out.to_path_buf()),
+            cache: Some(out.join("cache")),
+            ..Default::default()
+        },
+        ropts,
+    ))
+}
+
 /// One row of [`fidelity_bench`].
 #[derive(Clone, Debug)]
 pub struct FidelityRow {
@@ -536,19 +563,8 @@ pub fn fidelity_bench(
     out: &std::path::Path,
     progress: &mut dyn FnMut(&str),
 ) -> Result<FidelityBench> {
-    use crate::reference::{ReferenceLight, ReferenceOptions};
-    use crate::scene::render::{prepare, prepare_reference, RenderOptions};
-    crate::output::create_dir(out)?;
-    let opts = RenderOptions {
-        output: Some(out.to_path_buf()),
-        cache: Some(out.join("cache")),
-        ..Default::default()
-    };
-    let ropts = ReferenceOptions {
-        spp,
-        light: ReferenceLight::World,
-    };
-    ropts.check()?;
+    use crate::scene::render::{prepare, prepare_reference};
+    let (opts, ropts) = reference_options(out, spp)?;
     let mut rows = Vec::new();
     let mut pictures = Vec::new();
     for (name, scene, frame) in fidelity_cases(width, height)? {
@@ -1083,19 +1099,8 @@ pub fn seam_bench(
 ) -> Result<SeamBench> {
     use crate::author::request::ViewParam;
     use crate::compare::Rgb8;
-    use crate::reference::{ReferenceLight, ReferenceOptions};
-    use crate::scene::render::{prepare, prepare_reference, RenderOptions};
-    crate::output::create_dir(out)?;
-    let opts = RenderOptions {
-        output: Some(out.to_path_buf()),
-        cache: Some(out.join("cache")),
-        ..Default::default()
-    };
-    let ropts = ReferenceOptions {
-        spp,
-        light: ReferenceLight::World,
-    };
-    ropts.check()?;
+    use crate::scene::render::{prepare, prepare_reference};
+    let (opts, ropts) = reference_options(out, spp)?;
     let mut references = Vec::new();
     for &a in &SEAM_ANGLES {
         progress(&format!("reference at {a}°"));
