@@ -420,3 +420,49 @@ fn absurd_camera_grids_are_refused_before_allocation() {
         .to_string();
     assert!(e.contains("exceeds the limit"), "{e}");
 }
+
+#[test]
+fn hemisphere_slabs_round_trip_through_lfz_and_grids_and_lif_refuses_them() {
+    use lumitex::author::capture::hemisphere_texture_geometry;
+    let c = Counts::new(4, 3, 4, 4);
+    let samples = (0..c.len())
+        .map(|i| [(i * 7) as u8, (i * 3) as u8, i as u8, 255])
+        .collect();
+    let lf = LightField::new(vec![Slab::from_samples(
+        hemisphere_texture_geometry(0.4, 0.5),
+        c,
+        samples,
+    )
+    .unwrap()]);
+    let z = encode_lfz(&lf, &WriteOptions::default()).unwrap();
+    let back = decode_lfz(Path::new("h.lfz"), &z).unwrap();
+    assert_eq!(back.slabs[0].geometry, lf.slabs[0].geometry);
+    assert_eq!(back.slabs[0].samples(), lf.slabs[0].samples());
+    let dir = tempfile::tempdir().unwrap();
+    let g = dir.path().join("grid");
+    export_grid(&lf, &g).unwrap();
+    let again = import_grid(&g, None, GridGeometry::default()).unwrap();
+    assert_eq!(again.slabs[0].geometry, lf.slabs[0].geometry);
+    let e = lightfield::save(&dir.path().join("h.lif"), &lf)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("h.lif") && e.contains("slab[0].st") && e.contains("hemisphere"),
+        "{e}"
+    );
+    assert!(!dir.path().join("h.lif").exists());
+    // An unknown plane kind in a file is named.
+    let side = g.join("lumitex-grid.txt");
+    let text = std::fs::read_to_string(&side).unwrap();
+    let st_line = text.lines().find(|l| l.starts_with("st ")).unwrap();
+    assert!(st_line.ends_with(" 2"), "{st_line}");
+    let bad = text.replace(st_line, &format!("{} 7", &st_line[..st_line.len() - 2]));
+    std::fs::write(&side, bad).unwrap();
+    let e = import_grid(&g, None, GridGeometry::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("plane kind 7") && e.contains("hemisphere"),
+        "{e}"
+    );
+}

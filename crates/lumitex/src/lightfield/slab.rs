@@ -206,7 +206,12 @@ impl PlaneFrame {
         PlaneFrame {
             origin: p.origin,
             normal: n,
-            unit_normal: n.normalize_or_zero(),
+            // A hemisphere's normal is its pole (whatever the handedness of its axes).
+            unit_normal: if p.kind == PlaneKind::Hemisphere {
+                p.origin.normalize_or_zero()
+            } else {
+                n.normalize_or_zero()
+            },
             da: bn / p.edge_a.dot(bn),
             db: na / p.edge_b.dot(na),
             kind: p.kind,
@@ -225,7 +230,7 @@ impl PlaneFrame {
             let d = Vec3::new(
                 ray.dir.dot(self.da) * self.da.length_recip(),
                 ray.dir.dot(self.db) * self.db.length_recip(),
-                ray.dir.dot(self.origin.normalize()),
+                ray.dir.dot(self.unit_normal),
             );
             let d = if d.z < 0.0 { -d } else { d };
             let c = hemisphere_coords(d)?;
@@ -650,6 +655,58 @@ mod tests {
             );
             assert_eq!(h.t, f32::INFINITY);
         }
+    }
+
+    #[test]
+    fn a_hemisphere_is_hit_by_every_direction_to_grazing() {
+        // Pole +y, axes +z and +x (right-handed about the pole's side or not: the pole
+        // decides).
+        let p = Plane::hemisphere(Vec3::Y * 0.4, Vec3::Z * 2.0, Vec3::X * 2.0);
+        p.validate(Path::new("h"), "st").unwrap();
+        let f = PlaneFrame::new(&p);
+        for (a, b) in [(0.5, 0.5), (0.1, 0.8), (0.97, 0.3), (1.0, 0.5), (0.0, 0.0)] {
+            let d = p.point(a, b);
+            assert!((d.length() - 1.0).abs() < 1e-5 && d.y >= -1e-6, "{d}");
+            // Either sign of the ray's direction, from anywhere: the same coordinates.
+            for ray in [
+                Ray::new(Vec3::ZERO, d * 3.0),
+                Ray::new(Vec3::splat(5.0), -d),
+            ] {
+                let h = f.hit(&ray).unwrap();
+                assert!(
+                    (h.a - a).abs() < 1e-4 && (h.b - b).abs() < 1e-4,
+                    "{a},{b}: {h:?}"
+                );
+                assert_eq!(h.t, f32::INFINITY);
+            }
+        }
+        // A grazing ray is a direction like any other (a finite plane misses it).
+        let h = f.hit(&Ray::new(Vec3::ZERO, Vec3::X)).unwrap();
+        assert!(
+            (h.a - 0.5).abs() < 1e-5 && (h.b - 1.0).abs() < 1e-5,
+            "{h:?}"
+        );
+        assert!(f.serves(-Vec3::Y) && !f.serves(Vec3::Y));
+        // Axes that are not orthogonal are refused by name.
+        let bad = Plane::hemisphere(Vec3::Y, Vec3::Z, Vec3::new(1.0, 0.0, 1.0));
+        let e = bad
+            .validate(Path::new("h.lfz"), "slab[0].st")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("h.lfz") && e.contains("slab[0].st") && e.contains("orthogonal"),
+            "{e}"
+        );
+        // And a hemisphere is no UV plane.
+        let g = SlabGeometry {
+            uv: p,
+            st: Plane::new(Vec3::Z, Vec3::X, Vec3::Y),
+        };
+        assert!(g
+            .validate(Path::new("h"), "")
+            .unwrap_err()
+            .to_string()
+            .contains("ST plane"));
     }
 
     #[test]
