@@ -13,6 +13,7 @@
 //! grafting (4.4) from the same tessellation.
 
 pub mod bezier;
+pub mod layout;
 pub mod mesh;
 pub mod raster;
 pub mod shapes;
