@@ -327,15 +327,8 @@ pub struct Periodic<F> {
 
 impl<F: DisplacementField> DisplacementField for Periodic<F> {
     fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
-        let split = |v: f32, p: Option<f32>| match p {
-            Some(p) if p > 0.0 => {
-                let m = v.rem_euclid(p);
-                (m, m / p, p)
-            }
-            _ => (v, 0.0, 0.0),
-        };
-        let (mx, ax, px) = split(x, self.period_x);
-        let (my, ay, py) = split(y, self.period_y);
+        let (mx, ax, px) = cross_fade(x, self.period_x);
+        let (my, ay, py) = cross_fade(y, self.period_y);
         let mut sum = self.inner.displace(mx, my, time) * ((1.0 - ax) * (1.0 - ay));
         if ax > 0.0 {
             sum += self.inner.displace(mx - px, my, time) * (ax * (1.0 - ay));
@@ -356,6 +349,19 @@ impl<F: DisplacementField> DisplacementField for Periodic<F> {
     }
 }
 
+/// Where `v` falls in its period `p` for [`Periodic`] and [`TimeLoop`]'s cross-fade:
+/// (V = v mod p, the weight a = V / p of the copy one period back, p); without a
+/// (positive) period, (v, 0, 0): the field itself.
+fn cross_fade(v: f32, p: Option<f32>) -> (f32, f32, f32) {
+    match p {
+        Some(p) if p > 0.0 => {
+            let m = v.rem_euclid(p);
+            (m, m / p, p)
+        }
+        _ => (v, 0.0, 0.0),
+    }
+}
+
 /// A field made periodic in time with period `period` seconds, exactly: cross-faded
 /// with itself one period earlier, f_p(t) = (1 − a)·f(T) + a·f(T − P) with T = t mod P
 /// and a = T / P, so f_p(t + P) = f_p(t) and f_p is continuous across every loop point
@@ -369,9 +375,7 @@ pub struct TimeLoop<F> {
 
 impl<F: DisplacementField> DisplacementField for TimeLoop<F> {
     fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
-        let p = self.period;
-        let t = time.rem_euclid(p);
-        let a = t / p;
+        let (t, a, p) = cross_fade(time, Some(self.period));
         let now = self.inner.displace(x, y, t) * (1.0 - a);
         if a > 0.0 {
             now + self.inner.displace(x, y, t - p) * a

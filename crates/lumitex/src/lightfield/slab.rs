@@ -203,17 +203,27 @@ impl PlaneFrame {
         let n = p.normal();
         let bn = p.edge_b.cross(n);
         let na = n.cross(p.edge_a);
+        let hemisphere = p.kind == PlaneKind::Hemisphere;
         PlaneFrame {
             origin: p.origin,
             normal: n,
-            // A hemisphere's normal is its pole (whatever the handedness of its axes).
-            unit_normal: if p.kind == PlaneKind::Hemisphere {
+            // A hemisphere's normal is its pole (whatever the handedness of its axes), and
+            // its duals are its unit axes (they are orthogonal): the hemisphere's frame.
+            unit_normal: if hemisphere {
                 p.origin.normalize_or_zero()
             } else {
                 n.normalize_or_zero()
             },
-            da: bn / p.edge_a.dot(bn),
-            db: na / p.edge_b.dot(na),
+            da: if hemisphere {
+                p.edge_a.normalize_or_zero()
+            } else {
+                bn / p.edge_a.dot(bn)
+            },
+            db: if hemisphere {
+                p.edge_b.normalize_or_zero()
+            } else {
+                na / p.edge_b.dot(na)
+            },
             kind: p.kind,
         }
     }
@@ -225,11 +235,10 @@ impl PlaneFrame {
     #[inline]
     pub(crate) fn hit(&self, ray: &Ray) -> Option<PlaneHit> {
         if self.kind == PlaneKind::Hemisphere {
-            // The axes are orthogonal: each dual is its axis over the squared length, so
-            // d·dual·|axis| is the component along the unit axis.
+            // The direction in the hemisphere's frame (unit axes, kept in da and db).
             let d = Vec3::new(
-                ray.dir.dot(self.da) * self.da.length_recip(),
-                ray.dir.dot(self.db) * self.db.length_recip(),
+                ray.dir.dot(self.da),
+                ray.dir.dot(self.db),
                 ray.dir.dot(self.unit_normal),
             );
             let d = if d.z < 0.0 { -d } else { d };

@@ -679,7 +679,14 @@ impl TextureRender<'_> {
                 })
                 .collect();
             stats.seam_ratio = seams::seam_visibility(frame.pixels(), &tile, w).map(|s| s.2);
-            stats.wrap_seam_ratio = seams::wrap_visibility(frame.pixels(), &tile, w);
+            let around = |closes: bool, n: f32| closes.then_some(n.ceil() as i32);
+            let [wu, wv] = self.surface.wraps();
+            stats.wrap_seam_ratio = seams::wrap_visibility(
+                frame.pixels(),
+                &tile,
+                w,
+                [around(wu, tiles.x), around(wv, tiles.y)],
+            );
         }
         let depth = traced
             .par_iter()

@@ -189,9 +189,19 @@ pub fn filtered<S: Source + ?Sized>(
 
 /// Mean absolute colour step between 4-neighbouring pixels that are both textured
 /// (`tile` = the tile a pixel reads, `None` elsewhere), by kind of pair: [same tile,
-/// neighbouring tiles, tiles across the surface's wrap (indices that jump by more than
-/// one: the last tile around next to the first)], each as (sum, count).
-fn steps(pixels: &[Vec4], tile: &[Option<(i32, i32)>], width: usize) -> [(f64, u64); 3] {
+/// different tiles, tiles across the surface's wrap], each as (sum, count). `wrap` gives
+/// the tiles around per axis where the surface closes: a wrap pair is the last tile next
+/// to the first along that axis (index n − 1 beside 0, the other index equal) — other
+/// jumps, such as a handle seen in front of the body, are ordinary tile edges.
+fn steps(
+    pixels: &[Vec4],
+    tile: &[Option<(i32, i32)>],
+    width: usize,
+    wrap: [Option<i32>; 2],
+) -> [(f64, u64); 3] {
+    let across = |n: Option<i32>, d: i32, other: i32| {
+        n.is_some_and(|n| n > 2 && d.abs() == n - 1 && other == 0)
+    };
     let mut acc = [(0f64, 0u64); 3];
     let h = pixels.len() / width.max(1);
     for y in 0..h {
@@ -208,9 +218,10 @@ fn steps(pixels: &[Vec4], tile: &[Option<(i32, i32)>], width: usize) -> [(f64, u
                 let Some(b) = tile[j] else { continue };
                 let d = (pixels[i] - pixels[j]).truncate().abs();
                 let d = f64::from(d.x + d.y + d.z) / 3.0;
+                let (dx, dy) = (a.0 - b.0, a.1 - b.1);
                 let k = if a == b {
                     0
-                } else if (a.0 - b.0).abs() > 1 || (a.1 - b.1).abs() > 1 {
+                } else if across(wrap[0], dx, dy) || across(wrap[1], dy, dx) {
                     2
                 } else {
                     1
@@ -230,8 +241,7 @@ pub fn seam_visibility(
     tile: &[Option<(i32, i32)>],
     width: usize,
 ) -> Option<(f64, f64, f64)> {
-    let [(inside, ni), (edge, ne), (wrap, nw)] = steps(pixels, tile, width);
-    let (seam, ns) = (edge + wrap, ne + nw);
+    let [(inside, ni), (seam, ns), _] = steps(pixels, tile, width, [None, None]);
     if ns == 0 || ni == 0 {
         return None;
     }
@@ -240,10 +250,16 @@ pub fn seam_visibility(
 }
 
 /// The seam measure across the surface's wrap alone (the last tile around against the
-/// first): mean step there ÷ mean step within tiles; `None` where no pixel pair crosses it.
-/// Equal to the interior edges' ratio when the wrap shows no more than any tile edge.
-pub fn wrap_visibility(pixels: &[Vec4], tile: &[Option<(i32, i32)>], width: usize) -> Option<f64> {
-    let [(inside, ni), _, (wrap, nw)] = steps(pixels, tile, width);
+/// first, `wrap` tiles around per axis that closes, three or more): mean step there ÷ mean
+/// step within tiles; `None` where no pixel pair crosses it. Equal to the interior edges'
+/// ratio when the wrap shows no more than any tile edge.
+pub fn wrap_visibility(
+    pixels: &[Vec4],
+    tile: &[Option<(i32, i32)>],
+    width: usize,
+    wrap: [Option<i32>; 2],
+) -> Option<f64> {
+    let [(inside, ni), _, (wrap, nw)] = steps(pixels, tile, width, wrap);
     (nw > 0 && ni > 0 && inside > 0.0).then(|| (wrap / nw as f64) / (inside / ni as f64))
 }
 
@@ -297,5 +313,31 @@ mod tests {
         let tile: Vec<_> = (0..8).map(|i| Some((i / 4, 0))).collect();
         let (s, i, r) = seam_visibility(&px, &tile, 8).unwrap();
         assert!((s - 1.0).abs() < 1e-6 && (i - 0.1).abs() < 1e-6 && (r - 10.0).abs() < 1e-4);
+    }
+    #[test]
+    fn only_the_last_tile_beside_the_first_is_the_wrap() {
+        // One row of pixels: tiles 6 6 7 7 | 0 0 1 1 (the wrap of 8 around, a step of 1),
+        // then | 5 5 (a jump such as a handle in front of the body, a step of 3). Within
+        // tiles the colour steps by 0.1.
+        let tile: Vec<_> = [6, 6, 7, 7, 0, 0, 1, 1, 5, 5]
+            .iter()
+            .map(|&t| Some((t, 0)))
+            .collect();
+        let mut v = 0.0;
+        let px: Vec<Vec4> = (0..tile.len())
+            .map(|x| {
+                v += match x {
+                    4 => 1.0,
+                    8 => 3.0,
+                    _ => 0.1,
+                };
+                Vec4::new(v, v, v, 1.0)
+            })
+            .collect();
+        let w = tile.len();
+        let r = wrap_visibility(&px, &tile, w, [Some(8), None]).unwrap();
+        assert!((r - 10.0).abs() < 1e-4, "{r}");
+        // Without a wrap along u there is none to measure.
+        assert!(wrap_visibility(&px, &tile, w, [None, Some(8)]).is_none());
     }
 }
