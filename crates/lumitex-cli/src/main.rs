@@ -352,7 +352,7 @@ enum Command {
     Texture {
         /// The light texture (a light field authored with `lumitex author`).
         file: PathBuf,
-        /// plane, sheet, sphere, torus, hat, teapot, or a mesh file with UVs (.obj, .gltf, .glb).
+        /// plane, sheet, sphere, torus, hat, teapot (even tiles), teapot-bands (the first, banded layout), or a mesh file with UVs (.obj, .gltf, .glb).
         #[arg(long, default_value = "teapot")]
         surface: String,
         /// Tiles along O_u, O_v.

@@ -322,7 +322,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     crate::texture::render::check_spp(req.spp, req.camera.width, req.camera.height)?;
     let base = check_colour("base", Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
-    let surface = Surface::named(&req.surface)?;
+    let surface = Surface::named_for(&req.surface, req.tiles)?;
     let lf = lightfield::load(&req.input)?;
     let slab = &lf.slabs[0];
     let set = crate::relight::light_set(&lf)

@@ -451,8 +451,9 @@ fn a_uv_mesh_grows_the_same_fur_as_its_parametric_surface() {
 }
 
 /// Every tile grows every hair of the patch exactly once: on the sphere (one chart, closed
-/// in O_u) tiles × hairs; on the teapot three layers of charts share O (body, handle,
-/// spout), so three times that — none lost at tile or chart edges, none doubled.
+/// in O_u) tiles × hairs; on the banded teapot three layers of charts share O (body,
+/// handle, spout), so three times that; on the even teapot every row's own count of tiles —
+/// none lost at tile, row or chart edges, none doubled.
 #[test]
 fn every_tile_grows_each_hair_once() {
     let kind = PatchKind::named("fur").unwrap();
@@ -463,9 +464,18 @@ fn every_tile_grows_each_hair_once() {
         hairs, 1600,
         "the default fur patch has 40×40 hairs, each one cone"
     );
-    for (name, tiles, layers) in [
-        ("sphere", Vec2::new(8.0, 4.0), 1u64),
-        ("teapot", Vec2::new(8.0, 6.0), 3),
+    // The even teapot's tiles: each row of the pot, handle and spout has its own count.
+    let pot = Vec2::new(8.0, 6.0);
+    let pot_tiles: i32 = lumitex::surface::shapes::EvenTeapot::new(pot)
+        .rows()
+        .iter()
+        .flat_map(|r| r.around.iter())
+        .sum();
+    assert!(pot_tiles > 30, "{pot_tiles}");
+    for (name, tiles, count) in [
+        ("sphere", Vec2::new(8.0, 4.0), 32u64),
+        ("teapot-bands", pot, 8 * 6 * 3),
+        ("teapot", pot, pot_tiles as u64),
     ] {
         let surface = Surface::named(name).unwrap();
         let input = ObjectInput {
@@ -487,7 +497,7 @@ fn every_tile_grows_each_hair_once() {
             base: Vec3::splat(0.3),
         };
         let r = Reference::build(vec![input], Vec3::Y, Vec3::ZERO, ReferenceLight::World).unwrap();
-        let want = (tiles.x * tiles.y) as u64 * hairs * layers;
+        let want = count * hairs;
         assert_eq!(r.stats.strands, want, "{name}");
         // Strands bend with the surface: at least one segment each, more where it curves.
         assert!(

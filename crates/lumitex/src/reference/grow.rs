@@ -95,11 +95,13 @@ impl Binding<'_> {
         let mut l = (q.truncate() - self.uv_origin) / self.uv_size;
         if let Some(f) = self.field {
             // The warp as a shear (docs/reference.md): a point at height z moves by
-            // −(z/h)·d, d the ST displacement at its global tile coordinates.
-            // Periodic over the surface's wraps, as the light texture renderer reads it.
+            // −(z/h)·d, d the ST displacement at the surface's field coordinates there
+            // (× tiles), carried into the tile's axes — as the light texture renderer
+            // reads it, periodic over the surface's wraps.
             let f = crate::animate::fields::over_surface(f, self.surface.wraps(), self.tiles);
-            let g = tile + l;
-            let d = f.displace(g.x, g.y, self.time) * self.st_size;
+            let under = charts.point(home, (tile + l) / self.tiles);
+            let g = under.f * self.tiles;
+            let d = under.f_axes * f.displace(g.x, g.y, self.time) * self.st_size;
             l -= d * (q.z / self.st_height) / self.uv_size;
         }
         let o = (tile + l) / self.tiles;

@@ -1398,7 +1398,15 @@ fn object(
     )?;
     let sp = t.span();
     let mut ok = true;
-    let builtin = ["teapot", "hat", "sphere", "torus", "plane", "sheet"];
+    let builtin = [
+        "teapot",
+        "teapot-bands",
+        "hat",
+        "sphere",
+        "torus",
+        "plane",
+        "sheet",
+    ];
     let surface = if builtin.contains(&o.surface.as_str()) {
         o.surface.clone()
     } else if o.surface.contains('.') {

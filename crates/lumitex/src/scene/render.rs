@@ -231,7 +231,7 @@ fn object_parts(
     fields: &BTreeMap<String, LightField>,
     sets: &BTreeMap<String, crate::relight::LightSet>,
 ) -> Result<(Surface, Option<Shell>)> {
-    let s = Surface::named(&o.surface)?;
+    let s = Surface::named_for(&o.surface, o.tiles)?;
     let sh = match &o.silhouette {
         Some(g) => Some(s.shell(g.shell, g.scale)?),
         None => None,
@@ -642,7 +642,7 @@ pub fn prepare_reference<'s>(
             }
         };
         prims.push(crate::author::patch::one_period(&req.patch, &req.lighting));
-        surfaces.push(Surface::named(&o.surface)?);
+        surfaces.push(Surface::named_for(&o.surface, o.tiles)?);
         requests.push(req);
     }
     let folder = opts.output.clone().unwrap_or(scene.output.folder.clone());

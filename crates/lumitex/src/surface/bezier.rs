@@ -41,6 +41,41 @@ impl BicubicPatch {
         (p, ds, dt)
     }
 
+    /// The same surface over s ∈ [s0, s1] only, reparameterised to [0, 1] (exact: de
+    /// Casteljau's split of each column of control points).
+    pub fn restricted_s(&self, s0: f32, s1: f32) -> BicubicPatch {
+        let mut cp = self.cp;
+        for j in 0..4 {
+            let col = [cp[0][j], cp[1][j], cp[2][j], cp[3][j]];
+            let left = split(col, s1).0;
+            let piece = if s1 > 0.0 {
+                split(left, s0 / s1).1
+            } else {
+                left
+            };
+            for (row, c) in cp.iter_mut().zip(piece) {
+                row[j] = c;
+            }
+        }
+        BicubicPatch { cp }
+    }
+
+    /// The same surface with s running backwards (s → 1 − s).
+    pub fn reversed_s(&self) -> BicubicPatch {
+        let mut cp = self.cp;
+        cp.reverse();
+        BicubicPatch { cp }
+    }
+
+    /// The same surface with t running backwards (t → 1 − t).
+    pub fn reversed_t(&self) -> BicubicPatch {
+        let mut cp = self.cp;
+        for row in &mut cp {
+            row.reverse();
+        }
+        BicubicPatch { cp }
+    }
+
     /// Unit normal ds × dt at (s, t), nudged inwards along a degenerate edge (the
     /// teapot's lid top and bottom centre collapse a whole edge to one point).
     pub fn normal(&self, s: f32, t: f32) -> Vec3 {
@@ -56,6 +91,15 @@ impl BicubicPatch {
         );
         ds.cross(dt).normalize_or_zero()
     }
+}
+
+/// De Casteljau's split of a cubic at x: the control points of [0, x] and of [x, 1].
+fn split(c: [Vec3; 4], x: f32) -> ([Vec3; 4], [Vec3; 4]) {
+    let l = |a: Vec3, b: Vec3| a + (b - a) * x;
+    let (a, b, d) = (l(c[0], c[1]), l(c[1], c[2]), l(c[2], c[3]));
+    let (e, f) = (l(a, b), l(b, d));
+    let m = l(e, f);
+    ([c[0], a, e, m], [m, f, d, c[3]])
 }
 
 #[cfg(test)]
@@ -88,5 +132,20 @@ mod tests {
                 "{ds} {fs} {dt} {ft}"
             );
         }
+    }
+
+    #[test]
+    fn a_restricted_or_reversed_patch_is_the_same_surface() {
+        let p = patch();
+        let q = p.restricted_s(0.2, 0.7);
+        let r = p.reversed_s().reversed_t();
+        for (s, t) in [(0.0, 0.0), (0.3, 0.6), (1.0, 0.25), (0.5, 1.0)] {
+            let want = p.eval(0.2 + 0.5 * s, t).0;
+            assert!((q.eval(s, t).0 - want).length() < 1e-5, "{s} {t}");
+            assert!((r.eval(1.0 - s, 1.0 - t).0 - p.eval(s, t).0).length() < 1e-5);
+        }
+        // From 0: the split at s1 alone.
+        let z = p.restricted_s(0.0, 0.4);
+        assert!((z.eval(1.0, 0.3).0 - p.eval(0.4, 0.3).0).length() < 1e-5);
     }
 }

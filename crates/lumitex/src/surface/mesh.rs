@@ -130,12 +130,15 @@ impl UvMesh {
             |v: &[Vec3]| v[t[0] as usize] * b.x + v[t[1] as usize] * b.y + v[t[2] as usize] * b.z;
         let mix2 =
             |v: &[Vec2]| v[t[0] as usize] * b.x + v[t[1] as usize] * b.y + v[t[2] as usize] * b.z;
+        let o = mix2(&self.mesh.uvs);
         SurfacePoint {
             p: mix3(&self.mesh.positions),
             n: mix3(&self.normals).normalize_or(Vec3::Y),
             dpdu: mix3(&self.dpdu),
             dpdv: mix3(&self.dpdv),
-            o: mix2(&self.mesh.uvs),
+            o,
+            f: o,
+            f_axes: glam::Mat2::IDENTITY,
         }
     }
 

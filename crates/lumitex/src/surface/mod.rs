@@ -13,6 +13,7 @@
 //! grafting (4.4) from the same tessellation.
 
 pub mod bezier;
+pub mod even;
 pub mod layout;
 pub mod mesh;
 pub mod raster;
@@ -40,8 +41,16 @@ pub struct SurfacePoint {
     /// dP/dO_u and dP/dO_v (not normalised: their lengths are the UV stretch).
     pub dpdu: Vec3,
     pub dpdv: Vec3,
-    /// Surface coordinates (O_u, O_v) (in [0, 1]² on the built-in surfaces; a mesh's UVs).
+    /// Surface coordinates (O_u, O_v) (in [0, 1]² on most built-in surfaces; a mesh's
+    /// UVs): where the light texture's tiles lie, O·tiles.
     pub o: Vec2,
+    /// Field coordinates F, where displacement fields (warps, wind, vortices) are sampled
+    /// (at F·tiles): O itself on most surfaces; on the teapot, whose even tiles jump in
+    /// O_u between rows, coordinates continuous over the whole pot ([`Parametric::field_point`]).
+    pub f: Vec2,
+    /// A field's displacement along F's axes → the displacement in this point's tile (its
+    /// ST plane's axes): the identity where F and O run the same way.
+    pub f_axes: Mat2,
 }
 
 /// A surface made of patches with parameters (s, t) ∈ [0, 1]², each laid out affinely in
@@ -60,6 +69,25 @@ pub trait Parametric: Send + Sync {
     /// over those wraps, so an animated warp shows no seam where the coordinates wrap.
     fn wraps(&self) -> [bool; 2] {
         [false, false]
+    }
+    /// Tessellation of patch `k` (default: [`Parametric::resolution`]).
+    fn resolution_of(&self, _k: usize) -> (u32, u32) {
+        self.resolution()
+    }
+    /// Field coordinates F and axes ([`SurfacePoint::f`], [`SurfacePoint::f_axes`]) of
+    /// the point `sp` of patch `k` at (s, t); default: O and the identity.
+    fn field_point(&self, _k: usize, _s: f32, _t: f32, sp: &SurfacePoint) -> (Vec2, Mat2) {
+        (sp.o, Mat2::IDENTITY)
+    }
+    /// How many tiles close the ring of tile `tile` (= ⌊O·tiles⌋) around O_u, and its
+    /// column around O_v, where the surface closes on itself (the wrap seam measure);
+    /// default: `tiles` rounded up along each axis that [`Parametric::wraps`].
+    fn tiles_around(&self, _tile: (i32, i32), tiles: Vec2) -> [Option<i32>; 2] {
+        let [u, v] = self.wraps();
+        [
+            u.then_some(tiles.x.ceil() as i32),
+            v.then_some(tiles.y.ceil() as i32),
+        ]
     }
 }
 
@@ -94,14 +122,21 @@ fn point_from(
             dpdu = u2;
         }
     }
-    SurfacePoint {
+    let mut sp = SurfacePoint {
         p,
         n: n.normalize_or(Vec3::Y),
         dpdu,
         dpdv,
         o: o0 + a_s * s + a_t * t,
-    }
+        f: Vec2::ZERO,
+        f_axes: Mat2::IDENTITY,
+    };
+    (sp.f, sp.f_axes) = g.field_point(k, s, t, &sp);
+    sp
 }
+
+/// The tile count a surface is laid out for when none is given ([`Surface::named`]).
+pub const DEFAULT_TILES: Vec2 = Vec2::new(8.0, 6.0);
 
 enum Geometry {
     Param(Box<dyn Parametric>),
@@ -129,15 +164,29 @@ pub struct Surface {
 }
 
 impl Surface {
-    /// A built-in surface by name, or a mesh file (`.obj`, `.gltf`, `.glb`) with UVs.
+    /// A built-in surface by name, or a mesh file (`.obj`, `.gltf`, `.glb`) with UVs,
+    /// laid out for the default tile count 8 × 6 where its layout depends on it (the
+    /// teapot's even tiles): [`Surface::named_for`] with the tiles it will carry.
     pub fn named(name: &str) -> Result<Surface> {
+        Surface::named_for(name, DEFAULT_TILES)
+    }
+
+    /// [`Surface::named`] laid out for a light texture tiled `tiles` times over it.
+    ///
+    /// ```
+    /// # use lumitex::surface::Surface;
+    /// let pot = Surface::named_for("teapot", glam::Vec2::new(8.0, 6.0)).unwrap();
+    /// assert_eq!(pot.wraps(), [true, false]);
+    /// ```
+    pub fn named_for(name: &str, tiles: Vec2) -> Result<Surface> {
         let g: Box<dyn Parametric> = match name {
             "plane" => Box::new(shapes::Plane),
             "sheet" => Box::new(shapes::Sheet),
             "sphere" => Box::new(shapes::Sphere),
             "torus" => Box::new(shapes::Torus::default()),
             "hat" => Box::new(shapes::Revolution::hat()),
-            "teapot" => Box::new(shapes::Teapot::new()),
+            "teapot" => Box::new(shapes::EvenTeapot::new(tiles)),
+            "teapot-bands" => Box::new(shapes::Teapot::new()),
             _ if name.contains('.') => {
                 return Surface::from_mesh(Path::new(name));
             }
@@ -145,7 +194,7 @@ impl Surface {
                 return Err(Error::param(
                     "surface",
                     format!(
-                        "unknown surface '{name}' (plane, sheet, sphere, torus, hat, teapot, or a mesh file .obj/.gltf/.glb)"
+                        "unknown surface '{name}' (plane, sheet, sphere, torus, hat, teapot, teapot-bands, or a mesh file .obj/.gltf/.glb)"
                     ),
                 ))
             }
@@ -154,23 +203,27 @@ impl Surface {
             "plane" | "sheet" => 1.0,
             "torus" => shapes::Torus::default().minor,
             "hat" => 0.5,
-            "teapot" => 1.5,
+            "teapot" | "teapot-bands" => 1.5,
             _ => 1.0,
         };
         Ok(Surface::parametric(name, g, radius))
     }
 
-    /// The Newell teapot.
+    /// The Newell teapot with even tiles for the default 8 × 6.
     pub fn teapot() -> Surface {
-        Surface::parametric("teapot", Box::new(shapes::Teapot::new()), 1.5)
+        Surface::parametric(
+            "teapot",
+            Box::new(shapes::EvenTeapot::new(DEFAULT_TILES)),
+            1.5,
+        )
     }
 
     /// Tessellates a parametric surface for the BVH.
     pub fn parametric(name: &str, g: Box<dyn Parametric>, radius: f32) -> Surface {
-        let (ns, nt) = g.resolution();
         let mut tess = Mesh::default();
         let (mut patch_of, mut vertex_n, mut vertex_o) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..g.patch_count() {
+            let (ns, nt) = g.resolution_of(k);
             let base = tess.positions.len() as u32;
             for i in 0..=ns {
                 for j in 0..=nt {
@@ -242,6 +295,19 @@ impl Surface {
     }
 
     /// Triangles in the BVH.
+    /// The tessellation's area (world units², object space).
+    pub fn area(&self) -> f32 {
+        let p = &self.tess.positions;
+        self.tess
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| p[i as usize]);
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
+
     pub fn triangle_count(&self) -> usize {
         self.tess.triangles.len()
     }
@@ -322,8 +388,8 @@ impl Surface {
         })
     }
 
-    /// What the surface is made of: parameterised patches or a UV mesh.
-    /// [`Parametric::wraps`] of the surface; a mesh's UV layout does not say (no wraps).
+    /// [`Parametric::wraps`] of the surface (where its field coordinates close on
+    /// themselves); a mesh's UV layout does not say (no wraps).
     pub fn wraps(&self) -> [bool; 2] {
         match &self.geometry {
             Geometry::Param(g) => g.wraps(),
@@ -331,6 +397,15 @@ impl Surface {
         }
     }
 
+    /// [`Parametric::tiles_around`] of the surface; a mesh: none.
+    pub fn tiles_around(&self, tile: (i32, i32), tiles: Vec2) -> [Option<i32>; 2] {
+        match &self.geometry {
+            Geometry::Param(g) => g.tiles_around(tile, tiles),
+            Geometry::Mesh(_) => [None, None],
+        }
+    }
+
+    /// What the surface is made of: parameterised patches or a UV mesh.
     pub fn geometry(&self) -> GeometryRef<'_> {
         match &self.geometry {
             Geometry::Param(g) => GeometryRef::Param(g.as_ref()),

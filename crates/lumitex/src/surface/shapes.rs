@@ -8,16 +8,23 @@
 //!   the tube;
 //! - `hat`: a surface of revolution (crown and brim, 1 in radius) with arc-length O_v from
 //!   the crown's centre (0) over the brim to the underside (1) — Fig 5.3;
-//! - `teapot`: the Newell teapot's 32 patches; O_u around the pot (4 patches), O_v down its
-//!   profile from the knob (0) to the bottom (1) in six bands (knob, lid, rim, upper body,
+//! - `teapot`: the Newell teapot's 32 patches with even tiles ([`EvenTeapot`], issue
+//!   11.3): laid out by arc length for the tile count it is tiled with, O_v down the
+//!   profile from the knob's pole to the bottom's centre in `tiles_v` rows of equal
+//!   length, each row with as many tiles around as keep them closest to the width of the
+//!   widest ring's `tiles_u`; the handle (O_u from 2) and the spout (from 3) likewise
+//!   along their tubes. Warps are sampled in field coordinates continuous over it all;
+//! - `teapot-bands`: the same patches in lumitex's first layout ([`Teapot`]): O_u around
+//!   the pot (4 patches), O_v down its profile in six bands (knob, lid, rim, upper body,
 //!   lower body, bottom); the handle and the spout each take the whole [0, 1]² over their
 //!   2×2 patches.
 
 use std::f32::consts::{PI, TAU};
 
-use glam::{Vec2, Vec3};
+use glam::{Mat2, Vec2, Vec3};
 
 use super::bezier::BicubicPatch;
+use super::even::{Piece, Tube, TubeRows};
 use super::teapot::teapot_patches;
 use super::Parametric;
 
@@ -339,6 +346,265 @@ impl Parametric for Teapot {
     }
 }
 
+/// The teapot with even tiles (see the module comment and [`super::even`]).
+///
+/// Field coordinates ([`Parametric::field_point`]): on the pot, F_u = the angle around the
+/// pot's axis (0 where the banded layout's O_u is 0, growing the same way) and F_v = the
+/// arc length down the profile ÷ its length (oriented as O_v) — continuous across rows,
+/// periodic around. On the handle and the spout, F is that of the body point at the same
+/// angle and height (the body's field carried out along the pot's radius), so at their
+/// joins with the body the field runs on unbroken, and a field's displacement along F's
+/// axes (around, down the body) is projected onto the handle's or spout's own tile axes.
+pub struct EvenTeapot {
+    pieces: Vec<Piece>,
+    rows: Vec<TubeRows>,
+    /// The angle around y where F_u = 0, and its sign (+1: F_u grows with atan2(z, x)).
+    angle0: f32,
+    sign: f32,
+    /// The body's profile by height: (y, F_v, d(r, y)/d(arc) oriented as F_v), y falling.
+    body: Vec<(f32, f32, Vec2)>,
+}
+
+impl EvenTeapot {
+    /// The teapot laid out for a light texture tiled `tiles` times: square tiles with the
+    /// area of one cell of a tiles_u × tiles_v grid over the widest ring's circumference
+    /// × the profile's length (so 8 × 6 gives about as many tiles as the banded layout's
+    /// 8 × 6 on the body, but square: 5 rows, 10 around the widest ring); counts below
+    /// 0.5 or not finite are taken as the default 8 × 6.
+    pub fn new(tiles: Vec2) -> EvenTeapot {
+        let tiles = if tiles.is_finite() && tiles.min_element() >= 0.5 {
+            tiles
+        } else {
+            Vec2::new(8.0, 6.0)
+        };
+        let p = teapot_patches();
+        let ring = |r: std::ops::Range<usize>| p[r].to_vec();
+        // The profile from the knob's pole: knob, lid, rim, upper and lower body, and the
+        // bottom run backwards (its patches go from the centre out and clockwise).
+        let pot = Tube {
+            rings: vec![
+                ring(20..24),
+                ring(24..28),
+                ring(0..4),
+                ring(4..8),
+                ring(8..12),
+                (28..32)
+                    .rev()
+                    .map(|k| p[k].reversed_s().reversed_t())
+                    .collect(),
+            ],
+        };
+        let handle = Tube {
+            rings: vec![ring(12..14), ring(14..16)],
+        };
+        let spout = Tube {
+            rings: vec![ring(16..18), ring(18..20)],
+        };
+        // The tile: square, with the area of one of tiles_u × tiles_v over the widest
+        // ring's circumference × the profile's length; whole rows of that length.
+        let widest = (0..=32)
+            .map(|i| {
+                let s = i as f32 / 32.0;
+                [3usize, 4]
+                    .map(|k| pot.rings[k].iter().map(|q| ring_circ(q, s)).sum::<f32>())
+                    .into_iter()
+                    .fold(0f32, f32::max)
+            })
+            .fold(0f32, f32::max);
+        let size = (widest / tiles.x * pot.length() / tiles.y).sqrt();
+        let rows = ((pot.length() / size).round() as usize).max(1);
+        let h = pot.length() / rows as f32;
+        let width = h;
+        // Orientation: (dP/dO_u, dP/dO_v, N) right-handed with N out of the body decides
+        // whether O_v runs down the profile or up it.
+        let flip = {
+            let (pieces, _) = pot.lay_out(0, rows, width, tiles, 0, false);
+            let q = pieces
+                .iter()
+                .find(|q| q.along.0 > 0.5)
+                .copied()
+                .unwrap_or(pieces[0]);
+            let sp = point_of(&q, 0.5, 0.5);
+            sp.n.dot(Vec3::new(sp.p.x, 0.0, sp.p.z)) < 0.0
+        };
+        let mut pieces = Vec::new();
+        let mut rows_of = Vec::new();
+        for (i, (tube, offset)) in [(&pot, 0), (&handle, 2), (&spout, 3)]
+            .into_iter()
+            .enumerate()
+        {
+            // The pot in its rows; the handle and spout in the row count, near their
+            // length ÷ the pot's row, whose worst tile is closest to the pot's square.
+            let span = tiles.x.ceil() as i32;
+            let near = ((tube.length() / h).round() as usize).max(1);
+            let counts = if i == 0 {
+                vec![rows]
+            } else {
+                (near.saturating_sub(1).max(1)..=near + 1).collect()
+            };
+            let (ps, r) = counts
+                .into_iter()
+                .map(|n| tube.lay_out(i, n, width, tiles, offset * span, flip))
+                .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost))
+                .expect("one row count at least");
+            pieces.extend(ps);
+            rows_of.push(r);
+        }
+        // F_u's zero and direction: the banded layout's O_u = t/4 on the rim's patch 0.
+        let at = |t: f32| {
+            let q = p[0].eval(0.5, t).0;
+            q.z.atan2(q.x)
+        };
+        let angle0 = at(0.0);
+        let sign = if wrap_angle(at(0.05) - angle0) > 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        // The body's profile (upper and lower body, rings 3 and 4), F_v by height.
+        let length = rows_of[0].length;
+        let mut body = Vec::new();
+        for k in [3usize, 4] {
+            for i in 0..=32 {
+                let s = i as f32 / 32.0;
+                let (q, a) = pot.profile(k, s);
+                let (q2, a2) = pot.profile(k, (s + 1e-3).min(1.0));
+                let (q1, a1) = pot.profile(k, (s - 1e-3).max(0.0));
+                let d = Vec2::new(
+                    Vec2::new(q2.x, q2.z).length() - Vec2::new(q1.x, q1.z).length(),
+                    q2.y - q1.y,
+                ) / (a2 - a1).max(1e-9);
+                let fv = if flip { 1.0 - a / length } else { a / length };
+                body.push((q.y, fv, if flip { -d } else { d }));
+            }
+        }
+        body.sort_by(|a, b| b.0.total_cmp(&a.0));
+        body.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-6);
+        EvenTeapot {
+            pieces,
+            rows: rows_of,
+            angle0,
+            sign,
+            body,
+        }
+    }
+
+    /// F_u of a point: its angle around the pot's axis as a fraction of a turn.
+    fn angle_frac(&self, p: Vec3) -> f32 {
+        (self.sign * wrap_angle(p.z.atan2(p.x) - self.angle0) / TAU).rem_euclid(1.0)
+    }
+
+    /// The body's F_v and profile direction at height y (clamped to the body).
+    fn body_at(&self, y: f32) -> (f32, Vec2) {
+        let b = &self.body;
+        let i = b.partition_point(|e| e.0 > y);
+        if i == 0 {
+            return (b[0].1, b[0].2);
+        }
+        if i == b.len() {
+            let e = b[b.len() - 1];
+            return (e.1, e.2);
+        }
+        let (e0, e1) = (b[i - 1], b[i]);
+        let f = (e0.0 - y) / (e0.0 - e1.0).max(1e-9);
+        (e0.1 + (e1.1 - e0.1) * f, e0.2.lerp(e1.2, f))
+    }
+
+    /// The rows each tube was laid out in (pot, handle, spout).
+    pub fn rows(&self) -> &[TubeRows] {
+        &self.rows
+    }
+}
+
+/// An angle wrapped into (−π, π].
+fn wrap_angle(a: f32) -> f32 {
+    let a = (a + PI).rem_euclid(TAU) - PI;
+    if a <= -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
+/// One patch's circumference along t at s.
+fn ring_circ(p: &BicubicPatch, s: f32) -> f32 {
+    (0..16)
+        .map(|j| (p.eval(s, (j + 1) as f32 / 16.0).0 - p.eval(s, j as f32 / 16.0).0).length())
+        .sum()
+}
+
+/// A piece's surface point (outside any [`Parametric`], for orienting the layout).
+fn point_of(q: &Piece, s: f32, t: f32) -> super::SurfacePoint {
+    let (p, ps, pt) = q.patch.eval(s, t);
+    let inv = Mat2::from_cols(q.a_s, q.a_t).inverse();
+    let dpdu = ps * inv.x_axis.x + pt * inv.x_axis.y;
+    let dpdv = ps * inv.y_axis.x + pt * inv.y_axis.y;
+    super::SurfacePoint {
+        p,
+        n: dpdu.cross(dpdv).normalize_or(Vec3::Y),
+        dpdu,
+        dpdv,
+        ..Default::default()
+    }
+}
+
+impl Parametric for EvenTeapot {
+    fn patch_count(&self) -> usize {
+        self.pieces.len()
+    }
+    fn eval(&self, k: usize, s: f32, t: f32) -> (Vec3, Vec3, Vec3) {
+        self.pieces[k].patch.eval(s, t)
+    }
+    fn layout(&self, k: usize) -> (Vec2, Vec2, Vec2) {
+        let q = &self.pieces[k];
+        (q.o0, q.a_s, q.a_t)
+    }
+    fn resolution(&self) -> (u32, u32) {
+        (4, 10)
+    }
+    fn resolution_of(&self, k: usize) -> (u32, u32) {
+        self.pieces[k].res
+    }
+    fn wraps(&self) -> [bool; 2] {
+        // In field coordinates: F_u goes once around.
+        [true, false]
+    }
+    fn field_point(&self, k: usize, s: f32, _t: f32, sp: &super::SurfacePoint) -> (Vec2, Mat2) {
+        let q = &self.pieces[k];
+        let fu = self.angle_frac(sp.p);
+        if q.tube == 0 {
+            let fv = q.along.0 + (q.along.1 - q.along.0) * s;
+            return (Vec2::new(fu, fv), Mat2::IDENTITY);
+        }
+        // Handle and spout: the body's F at this angle and height, and the body's axes
+        // (around, down its profile) projected onto this tile's.
+        let (fv, d) = self.body_at(sp.p.y);
+        let radial = Vec3::new(sp.p.x, 0.0, sp.p.z).normalize_or(Vec3::X);
+        let around = Vec3::new(-radial.z, 0.0, radial.x) * self.sign;
+        let down = (radial * d.x + Vec3::Y * d.y).normalize_or(Vec3::NEG_Y);
+        let (u, v) = (sp.dpdu.normalize_or_zero(), sp.dpdv.normalize_or_zero());
+        let axes = Mat2::from_cols(
+            Vec2::new(around.dot(u), around.dot(v)),
+            Vec2::new(down.dot(u), down.dot(v)),
+        );
+        (Vec2::new(fu, fv), axes)
+    }
+    fn tiles_around(&self, tile: (i32, i32), tiles: Vec2) -> [Option<i32>; 2] {
+        let tube = tile
+            .0
+            .div_euclid(tiles.x.ceil().max(1.0) as i32)
+            .clamp(0, 3);
+        let r = match tube {
+            0 | 1 => &self.rows[0],
+            2 => &self.rows[1],
+            _ => &self.rows[2],
+        };
+        // A point on the last row's far edge (O_v·tiles_v = rows) belongs to that row.
+        let j = usize::try_from(tile.1.max(0)).unwrap_or(0);
+        [r.around.get(j.min(r.around.len() - 1)).copied(), None]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,6 +642,122 @@ mod tests {
                     pb.p
                 );
                 assert!(close(pa.o, pb.o), "{a}/{b}: {:?} vs {:?}", pa.o, pb.o);
+            }
+        }
+    }
+
+    /// The even teapot's pieces as surface points on an n×n grid each.
+    fn even_points(t: &EvenTeapot, n: usize) -> Vec<(usize, crate::surface::SurfacePoint)> {
+        (0..t.patch_count())
+            .flat_map(|k| {
+                (0..=n).flat_map(move |i| {
+                    (0..=n).map(move |j| (k, i as f32 / n as f32, j as f32 / n as f32))
+                })
+            })
+            .map(|(k, s, tt)| (k, param_point(t, k, s, tt)))
+            .collect()
+    }
+
+    #[test]
+    fn the_even_teapot_is_oriented_outwards_and_its_field_runs_on_unbroken() {
+        let t = EvenTeapot::new(Vec2::new(8.0, 6.0));
+        let pts = even_points(&t, 6);
+        // Step 1: N out of the pot on its body (away from the axis) and on its handle and
+        // spout (away from the tube's local centre: the mean of the piece's ring there).
+        for (k, sp) in &pts {
+            let q = &t.pieces[*k];
+            if q.tube == 0 && sp.p.y > 0.3 && sp.p.y < 2.3 {
+                assert!(sp.n.dot(Vec3::new(sp.p.x, 0.0, sp.p.z)) > 0.0, "piece {k}");
+            }
+        }
+        // Step 2: F is continuous wherever two points meet (same place, any pieces,
+        // any tubes — the handle and spout where they enter the body included): points
+        // within 0.02 of each other have F within 0.03 (mod 1 around), except at the
+        // two poles, where every angle meets.
+        let close_f = |a: Vec2, b: Vec2| {
+            let du = (a.x - b.x).abs();
+            du.min(1.0 - du) < 0.03 && (a.y - b.y).abs() < 0.03
+        };
+        let mut joins = [0usize; 2];
+        for (i, (ka, a)) in pts.iter().enumerate() {
+            if Vec2::new(a.p.x, a.p.z).length() < 0.1 {
+                continue;
+            }
+            for (kb, b) in &pts[i + 1..] {
+                if (a.p - b.p).length() < 0.02 && ka != kb {
+                    let (ta, tb) = (t.pieces[*ka].tube, t.pieces[*kb].tube);
+                    assert!(
+                        close_f(a.f, b.f),
+                        "pieces {ka} (tube {ta}) / {kb} (tube {tb}) at {}: F {} vs {}",
+                        a.p,
+                        a.f,
+                        b.f
+                    );
+                    joins[usize::from(ta != tb)] += 1;
+                }
+            }
+        }
+        assert!(joins[0] > 1000, "{joins:?}");
+        // Step 3: the handle and spout join the body; where they do, their F is the
+        // body's F at the nearest body point.
+        let body: Vec<_> = pts
+            .iter()
+            .filter(|(k, sp)| t.pieces[*k].tube == 0 && sp.p.y < 2.4)
+            .map(|(_, sp)| *sp)
+            .collect();
+        let mut met = 0;
+        for (k, sp) in &pts {
+            if t.pieces[*k].tube == 0 {
+                continue;
+            }
+            let near = body
+                .iter()
+                .min_by(|a, b| (a.p - sp.p).length().total_cmp(&(b.p - sp.p).length()))
+                .unwrap();
+            if (near.p - sp.p).length() < 0.05 {
+                met += 1;
+                assert!(close_f(near.f, sp.f), "{} vs {}", near.f, sp.f);
+            }
+        }
+        assert!(met > 10, "{met} handle/spout points on the body");
+        // Step 4: the field's axes on the body are the tile's; on the handle's outer
+        // side (facing −x), the body's "around" (±z) is the handle's own around.
+        for (k, sp) in &pts {
+            if t.pieces[*k].tube == 0 {
+                assert_eq!(sp.f_axes, Mat2::IDENTITY);
+            } else {
+                let det = sp.f_axes.determinant().abs();
+                assert!(det <= 1.0 + 1e-3, "{k}: {}", sp.f_axes);
+            }
+        }
+    }
+
+    #[test]
+    fn the_even_teapot_closes_each_row_with_its_own_tile_count() {
+        let tiles = Vec2::new(8.0, 6.0);
+        let t = EvenTeapot::new(tiles);
+        // The pot's rows: 5 (square tiles the size of 8 × 6's), a fan of tiles at each
+        // pole, the most around the body's widest ring.
+        let pot = &t.rows()[0].around;
+        assert_eq!(pot.len(), 5, "{pot:?}");
+        let widest = *pot.iter().max().unwrap();
+        assert!((9..=11).contains(&widest), "{pot:?}");
+        // Every row's O_u·tiles_u reaches exactly its count, and the wrap measure is told
+        // it (at points inside pieces: a row's edge is also the next row's).
+        for k in 0..t.patch_count() {
+            let sp = param_point(&t, k, 0.5, 0.999);
+            let q = &t.pieces[k];
+            let cell = (sp.o * tiles).floor();
+            let row = cell.y.clamp(0.0, 1e6) as usize;
+            let rows = &t.rows()[q.tube];
+            let n = rows.around[row.min(rows.around.len() - 1)];
+            let u = sp.o.x * tiles.x - rows.offset as f32;
+            assert!(u > -1e-3 && u < n as f32 + 1e-3, "piece {k}: {u} of {n}");
+            if u < n as f32 - 1e-3 {
+                assert_eq!(
+                    t.tiles_around((cell.x as i32, cell.y as i32), tiles)[0],
+                    Some(n)
+                );
             }
         }
     }

@@ -83,12 +83,25 @@ mod tests {
 
     #[test]
     fn tessellation_counts_and_normals_are_sound() {
-        // 32 patches × 10 × 10 quads × 2 triangles, less those collapsed at the lid's and
-        // the bottom's centres; every vertex normal unit length.
-        let s = crate::surface::Surface::teapot();
+        // The banded layout: 32 patches × 10 × 10 quads × 2 triangles, less those
+        // collapsed at the lid's and the bottom's centres; every vertex normal unit length.
+        let s = crate::surface::Surface::named("teapot-bands").unwrap();
         let n = s.triangle_count();
         assert!(n > 32 * 200 - 8 * 10 * 2 && n <= 32 * 200, "{n}");
         assert!(s
+            .vertex_normals()
+            .iter()
+            .all(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-3));
+        // The even layout: the same surface in pieces, the same area within 0.5 %.
+        let e = crate::surface::Surface::teapot();
+        let area = |s: &crate::surface::Surface| s.area();
+        assert!(
+            (area(&e) / area(&s) - 1.0).abs() < 5e-3,
+            "{} vs {}",
+            area(&e),
+            area(&s)
+        );
+        assert!(e
             .vertex_normals()
             .iter()
             .all(|n| n.is_finite() && (n.length() - 1.0).abs() < 1e-3));

@@ -191,7 +191,7 @@ impl Placement {
             n: self.rotate(sp.n),
             dpdu: self.vector_to_world(sp.dpdu),
             dpdv: self.vector_to_world(sp.dpdv),
-            o: sp.o,
+            ..*sp
         }
     }
 }
@@ -451,7 +451,8 @@ impl TextureRender<'_> {
                     if self.untextured {
                         return (Lookup::Plain(base), None);
                     }
-                    let g = sp.o * tiles;
+                    // Fields are sampled in the surface's field coordinates (O on most).
+                    let g = sp.f * tiles;
                     let mut d = dir;
                     if let Some(v) = self.vortex {
                         let a = v.angle(g.x, g.y, self.time);
@@ -464,7 +465,7 @@ impl TextureRender<'_> {
                         return (Lookup::Plain(base), None);
                     };
                     if let Some(gr) = &grid {
-                        self.texture.displace(&mut r, gr.at(g.x, g.y));
+                        self.texture.displace(&mut r, sp.f_axes * gr.at(g.x, g.y));
                     }
                     // The UV footprint now; the ST one (Full) from the neighbours' views in
                     // pass 3.
@@ -679,14 +680,9 @@ impl TextureRender<'_> {
                 })
                 .collect();
             stats.seam_ratio = seams::seam_visibility(frame.pixels(), &tile, w).map(|s| s.2);
-            let around = |closes: bool, n: f32| closes.then_some(n.ceil() as i32);
-            let [wu, wv] = self.surface.wraps();
-            stats.wrap_seam_ratio = seams::wrap_visibility(
-                frame.pixels(),
-                &tile,
-                w,
-                [around(wu, tiles.x), around(wv, tiles.y)],
-            );
+            stats.wrap_seam_ratio = seams::wrap_visibility(frame.pixels(), &tile, w, &|t| {
+                self.surface.tiles_around(t, tiles)
+            });
         }
         let depth = traced
             .par_iter()

@@ -197,7 +197,7 @@ fn steps(
     pixels: &[Vec4],
     tile: &[Option<(i32, i32)>],
     width: usize,
-    wrap: [Option<i32>; 2],
+    wrap: &dyn Fn((i32, i32)) -> [Option<i32>; 2],
 ) -> [(f64, u64); 3] {
     let across = |n: Option<i32>, d: i32, other: i32| {
         n.is_some_and(|n| n > 2 && d.abs() == n - 1 && other == 0)
@@ -219,9 +219,10 @@ fn steps(
                 let d = (pixels[i] - pixels[j]).truncate().abs();
                 let d = f64::from(d.x + d.y + d.z) / 3.0;
                 let (dx, dy) = (a.0 - b.0, a.1 - b.1);
+                let w = wrap(a);
                 let k = if a == b {
                     0
-                } else if across(wrap[0], dx, dy) || across(wrap[1], dy, dx) {
+                } else if across(w[0], dx, dy) || across(w[1], dy, dx) {
                     2
                 } else {
                     1
@@ -241,7 +242,7 @@ pub fn seam_visibility(
     tile: &[Option<(i32, i32)>],
     width: usize,
 ) -> Option<(f64, f64, f64)> {
-    let [(inside, ni), (seam, ns), _] = steps(pixels, tile, width, [None, None]);
+    let [(inside, ni), (seam, ns), _] = steps(pixels, tile, width, &|_| [None, None]);
     if ns == 0 || ni == 0 {
         return None;
     }
@@ -250,14 +251,15 @@ pub fn seam_visibility(
 }
 
 /// The seam measure across the surface's wrap alone (the last tile around against the
-/// first, `wrap` tiles around per axis that closes, three or more): mean step there ÷ mean
+/// first; `wrap(tile)` says how many tiles close the ring of that tile around O_u and its
+/// column around O_v, where they close, three or more): mean step there ÷ mean
 /// step within tiles; `None` where no pixel pair crosses it. Equal to the interior edges'
 /// ratio when the wrap shows no more than any tile edge.
 pub fn wrap_visibility(
     pixels: &[Vec4],
     tile: &[Option<(i32, i32)>],
     width: usize,
-    wrap: [Option<i32>; 2],
+    wrap: &dyn Fn((i32, i32)) -> [Option<i32>; 2],
 ) -> Option<f64> {
     let [(inside, ni), _, (wrap, nw)] = steps(pixels, tile, width, wrap);
     (nw > 0 && ni > 0 && inside > 0.0).then(|| (wrap / nw as f64) / (inside / ni as f64))
@@ -335,9 +337,9 @@ mod tests {
             })
             .collect();
         let w = tile.len();
-        let r = wrap_visibility(&px, &tile, w, [Some(8), None]).unwrap();
+        let r = wrap_visibility(&px, &tile, w, &|_| [Some(8), None]).unwrap();
         assert!((r - 10.0).abs() < 1e-4, "{r}");
         // Without a wrap along u there is none to measure.
-        assert!(wrap_visibility(&px, &tile, w, [None, Some(8)]).is_none());
+        assert!(wrap_visibility(&px, &tile, w, &|_| [None, Some(8)]).is_none());
     }
 }
