@@ -221,8 +221,11 @@ pub struct SilhouetteHit {
     /// Entry into and exit from the shell.
     pub p: Vec3,
     pub q: Vec3,
-    /// Surface coordinates and derivatives of the inner surface under P.
+    /// Surface coordinates and derivatives of the inner surface under P, and its field
+    /// coordinates and axes ([`crate::surface::SurfacePoint::f`]).
     pub o: Vec2,
+    pub f: Vec2,
+    pub f_axes: glam::Mat2,
     pub dpdu: Vec3,
     pub dpdv: Vec3,
     /// Outward normal at the ray's closest approach.
@@ -421,6 +424,8 @@ mod tests {
             p: Vec3::new(1.0, -0.3, 0.0),
             q: Vec3::new(1.0, 0.3, 0.0),
             o: Vec2::new(0.3, 0.6),
+            f: Vec2::new(0.3, 0.6),
+            f_axes: glam::Mat2::IDENTITY,
             dpdu: Vec3::new(0.0, 0.0, 6.0),
             dpdv: Vec3::new(0.0, 3.0, 0.0),
             n: Vec3::X,

@@ -513,9 +513,12 @@ impl TextureRender<'_> {
                     } else {
                         front
                     };
-                    // The wind moves the silhouette's fur with the surface's.
+                    // The wind moves the silhouette's fur with the surface's (sampled at
+                    // the same field coordinates, carried into the same tile axes).
                     let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
-                        let ds = g.at(sh.o.x * tiles.x, sh.o.y * tiles.y) * self.texture.st_size();
+                        let ds = sh.f_axes
+                            * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y)
+                            * self.texture.st_size();
                         sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
                     });
                     let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
@@ -865,6 +868,8 @@ impl TextureRender<'_> {
             p: entry.p,
             q,
             o: under.o,
+            f: under.f,
+            f_axes: under.f_axes,
             dpdu: under.dpdu,
             dpdv: under.dpdv,
             n,
