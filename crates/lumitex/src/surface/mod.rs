@@ -79,6 +79,12 @@ pub trait Parametric: Send + Sync {
     fn field_point(&self, _k: usize, _s: f32, _t: f32, sp: &SurfacePoint) -> (Vec2, Mat2) {
         (sp.o, Mat2::IDENTITY)
     }
+    /// Where `o` lies near a junction of two rows of tiles with different counts around
+    /// (the even teapot's rows): the same point in the neighbouring row's layout, to
+    /// cross-fade the two look-ups ([`Junction`]); default: none.
+    fn junction(&self, _o: Vec2, _tiles: Vec2) -> Option<Junction> {
+        None
+    }
     /// How many tiles close the ring of tile `tile` (= ⌊O·tiles⌋) around O_u, and its
     /// column around O_v, where the surface closes on itself (the wrap seam measure);
     /// default: `tiles` rounded up along each axis that [`Parametric::wraps`].
@@ -133,6 +139,18 @@ fn point_from(
     };
     (sp.f, sp.f_axes) = g.field_point(k, s, t, &sp);
     sp
+}
+
+/// A point near a junction of rows of tiles ([`Parametric::junction`]): `o` is its
+/// surface coordinates in the neighbouring row's layout (continued past that row's edge),
+/// where dP/dO_u is `scale` times this row's; the neighbour's look-up takes `weight` (½ at
+/// the junction, falling to 0 a quarter row away), this row's the rest, so the two rows'
+/// textures meet without a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Junction {
+    pub o: Vec2,
+    pub scale: f32,
+    pub weight: f32,
 }
 
 /// The tile count a surface is laid out for when none is given ([`Surface::named`]).
@@ -394,6 +412,14 @@ impl Surface {
         match &self.geometry {
             Geometry::Param(g) => g.wraps(),
             Geometry::Mesh(_) => [false, false],
+        }
+    }
+
+    /// [`Parametric::junction`] of the surface; a mesh: none.
+    pub fn junction(&self, o: Vec2, tiles: Vec2) -> Option<Junction> {
+        match &self.geometry {
+            Geometry::Param(g) => g.junction(o, tiles),
+            Geometry::Mesh(_) => None,
         }
     }
 

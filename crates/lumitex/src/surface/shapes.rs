@@ -514,7 +514,19 @@ impl EvenTeapot {
     pub fn rows(&self) -> &[TubeRows] {
         &self.rows
     }
+
+    /// The rows of the tube whose tiles column `u` (= ⌊O_u·tiles_u⌋) belongs to.
+    fn rows_at(&self, u: i32, tiles: Vec2) -> &TubeRows {
+        match u.div_euclid(tiles.x.ceil().max(1.0) as i32) {
+            ..=1 => &self.rows[0],
+            2 => &self.rows[1],
+            _ => &self.rows[2],
+        }
+    }
 }
+
+/// How far either side of a row junction (in rows) the two rows' look-ups cross-fade.
+const JUNCTION_BAND: f32 = 0.25;
 
 /// An angle wrapped into (−π, π].
 fn wrap_angle(a: f32) -> f32 {
@@ -589,16 +601,35 @@ impl Parametric for EvenTeapot {
         );
         (Vec2::new(fu, fv), axes)
     }
-    fn tiles_around(&self, tile: (i32, i32), tiles: Vec2) -> [Option<i32>; 2] {
-        let tube = tile
-            .0
-            .div_euclid(tiles.x.ceil().max(1.0) as i32)
-            .clamp(0, 3);
-        let r = match tube {
-            0 | 1 => &self.rows[0],
-            2 => &self.rows[1],
-            _ => &self.rows[2],
+    fn junction(&self, o: Vec2, tiles: Vec2) -> Option<super::Junction> {
+        let r = self.rows_at((o.x * tiles.x).floor() as i32, tiles);
+        let v = o.y * tiles.y;
+        let last = r.around.len() as i32 - 1;
+        let j = (v.floor() as i32).clamp(0, last);
+        let frac = v - j as f32;
+        // The nearer row edge, and the row beyond it.
+        let (d, other) = if frac < 0.5 {
+            (frac, j - 1)
+        } else {
+            (1.0 - frac, j + 1)
         };
+        if d >= JUNCTION_BAND || other < 0 || other > last {
+            return None;
+        }
+        let (n, m) = (r.around[j as usize] as f32, r.around[other as usize] as f32);
+        if n == m {
+            return None;
+        }
+        // O_u·tiles_u − offset = n·(fraction around): the same fraction in the other row.
+        let u = o.x * tiles.x - r.offset as f32;
+        Some(super::Junction {
+            o: Vec2::new((r.offset as f32 + u * m / n) / tiles.x, o.y),
+            scale: n / m,
+            weight: 0.5 * (1.0 - d.max(0.0) / JUNCTION_BAND),
+        })
+    }
+    fn tiles_around(&self, tile: (i32, i32), tiles: Vec2) -> [Option<i32>; 2] {
+        let r = self.rows_at(tile.0, tiles);
         // A point on the last row's far edge (O_v·tiles_v = rows) belongs to that row.
         let j = usize::try_from(tile.1.max(0)).unwrap_or(0);
         [r.around.get(j.min(r.around.len() - 1)).copied(), None]
@@ -760,5 +791,60 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn row_junctions_hand_each_side_the_others_layout() {
+        // Where two rows of different counts meet, a point just inside either row gets,
+        // from `junction`, the other row's coordinates at the same place with weight ≈ ½:
+        // the cross-faded look-ups agree from both sides. A quarter row in, no junction.
+        let tiles = Vec2::new(8.0, 6.0);
+        let t = EvenTeapot::new(tiles);
+        let e = 1e-3;
+        let mut pairs = 0;
+        for a in &t.pieces {
+            for b in &t.pieces {
+                let end_a = a.o0.y + a.a_s.y;
+                if a.tube != b.tube || (end_a - b.o0.y).abs() > 1e-6 {
+                    continue;
+                }
+                let (pa, pb) = (a.patch.eval(1.0, 0.5).0, b.patch.eval(0.0, 0.5).0);
+                if (pa - pb).length() > 1e-4 {
+                    continue;
+                }
+                let oa = a.o0 + a.a_s * (1.0 - e) + a.a_t * 0.5;
+                let ob = b.o0 + b.a_s * e + b.a_t * 0.5;
+                let v = end_a * tiles.y;
+                if (v - v.round()).abs() > 1e-4 {
+                    // Two pieces inside one row: one layout.
+                    assert!((oa.x - ob.x).abs() < 1e-6);
+                    continue;
+                }
+                match (t.junction(oa, tiles), t.junction(ob, tiles)) {
+                    (Some(ja), Some(jb)) => {
+                        pairs += 1;
+                        assert!(
+                            (ja.weight - 0.5).abs() < 0.01 && (jb.weight - 0.5).abs() < 0.01,
+                            "{ja:?} {jb:?} at {oa} / {ob}"
+                        );
+                        assert!((ja.o.x - ob.x).abs() < 1e-3, "{} vs {}", ja.o, ob);
+                        assert!((jb.o.x - oa.x).abs() < 1e-3, "{} vs {}", jb.o, oa);
+                        assert!((ja.scale * jb.scale - 1.0).abs() < 1e-5);
+                    }
+                    (None, None) => {
+                        // Rows with the same count: O runs on unbroken.
+                        assert!((oa.x - ob.x).abs() < 1e-3, "{oa} vs {ob}");
+                    }
+                    other => panic!("one-sided junction {other:?} at {oa} / {ob}"),
+                }
+                // A quarter row or more from any row edge: no cross-fade.
+                let mid = a.o0 + a.a_s * 0.5 + a.a_t * 0.5;
+                let f = (mid.y * tiles.y).fract();
+                if (0.26..0.74).contains(&f) {
+                    assert!(t.junction(mid, tiles).is_none());
+                }
+            }
+        }
+        assert!(pairs >= 8, "{pairs} junction pairs");
     }
 }

@@ -312,6 +312,8 @@ enum Lookup {
         base: Vec3,
         lod: Vec2,
         probes: Probes,
+        /// The neighbouring row's look-up and its weight, near a row junction.
+        junction: Option<(TexelRay, f32)>,
     },
     Edge {
         r: EdgeRay,
@@ -464,9 +466,21 @@ impl TextureRender<'_> {
                     else {
                         return (Lookup::Plain(base), None);
                     };
-                    if let Some(gr) = &grid {
-                        self.texture.displace(&mut r, sp.f_axes * gr.at(g.x, g.y));
+                    let ds = grid.as_ref().map(|gr| sp.f_axes * gr.at(g.x, g.y));
+                    if let Some(ds) = ds {
+                        self.texture.displace(&mut r, ds);
                     }
+                    // Near a junction of rows with different tile counts, the neighbouring
+                    // row's look-up too, to cross-fade in pass 3.
+                    let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
+                        let mut r2 =
+                            self.texture
+                                .map(d, sp.dpdu * j.scale, sp.dpdv, sp.n, j.o, sigma)?;
+                        if let Some(ds) = ds {
+                            self.texture.displace(&mut r2, ds);
+                        }
+                        Some((r2, j.weight))
+                    });
                     // The UV footprint now; the ST one (Full) from the neighbours' views in
                     // pass 3.
                     let mut probes = Probes::ONE;
@@ -493,6 +507,7 @@ impl TextureRender<'_> {
                             base,
                             lod,
                             probes,
+                            junction,
                         },
                         light,
                     )
@@ -580,8 +595,9 @@ impl TextureRender<'_> {
                         base,
                         lod,
                         probes,
+                        junction,
                     } => {
-                        let fur = match (light, &self.relit) {
+                        let shade = |r: &TexelRay| match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
                                 let lod_st = if self.lod == Lod::Full {
                                     self.st_lod(&footprint, i, &lookups, &traced)
@@ -611,6 +627,10 @@ impl TextureRender<'_> {
                                 };
                                 self.texel(levels, lod, *probes, r, wrap, uv_per_st)
                             }
+                        };
+                        let fur = match junction {
+                            Some((r2, w)) => shade(r) * (1.0 - w) + shade(r2) * *w,
+                            None => shade(r),
                         };
                         fur + base.extend(1.0) * (1.0 - fur.w)
                     }
