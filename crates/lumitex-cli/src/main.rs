@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use lumitex::frames::FrameRange;
 use lumitex::glam::Vec3;
-use lumitex::lightfield::grid::{GridFormat, GridGeometry};
+use lumitex::lightfield::grid::{Align as GridAlign, GridFormat, GridGeometry};
 use lumitex::lightfield::{Camera, Counts, Filter};
 
 #[derive(Parser)]
@@ -167,6 +167,13 @@ enum Command {
         /// pattern). Default: the ST plane's size.
         #[arg(long = "uv-size", value_parser = parse_fsize, allow_hyphen_values = true)]
         uv_size: Option<(f32, f32)>,
+        /// Re-align the views (stanford, pattern): `auto` finds the disparity (px per
+        /// camera) that best aligns them — the scene's dominant depth — and shifts each view
+        /// to put that depth on the focal plane; a number uses that disparity. Default: the
+        /// images as they are (their zero-disparity plane is the focal plane). The chosen
+        /// disparity is printed and recorded in the file.
+        #[arg(long, value_parser = parse_align, allow_hyphen_values = true)]
+        align: Option<GridAlign>,
         /// Output .lfz or .lif.
         #[arg(short, long)]
         output: PathBuf,
@@ -601,6 +608,18 @@ fn parse_res(s: &str) -> Result<Counts, String> {
     Ok(Counts::new(v[0], v[1], v[2], v[3]))
 }
 
+fn parse_align(v: &str) -> Result<GridAlign, String> {
+    if v == "auto" {
+        return Ok(GridAlign::Auto);
+    }
+    match v.parse::<f32>() {
+        Ok(d) if d.is_finite() => Ok(GridAlign::Shift(d)),
+        _ => Err(format!(
+            "'{v}' is not auto or a disparity in pixels per camera"
+        )),
+    }
+}
+
 fn parse_fsize(s: &str) -> Result<(f32, f32), String> {
     let v = parse_nums(s, 'x', 2, "WxH with positive numbers", |x: f32| {
         x.is_finite() && x > 0.0
@@ -649,6 +668,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             focus,
             st_size,
             uv_size,
+            align,
             output,
         } => {
             let format = match format.as_deref() {
@@ -681,6 +701,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                     focus,
                     st_size,
                     uv_size,
+                    align,
                 },
                 &output,
             )?;
@@ -699,6 +720,9 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 g.uv.edge_a.length(),
                 g.uv.edge_b.length()
             );
+            if let Some((_, a)) = lf.metadata.iter().find(|(k, _)| k == "aligned") {
+                println!("aligned: {a}");
+            }
         }
         Command::Export { file, dir } => {
             let files = app::export(&file, &dir)?;

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use lumitex::glam::{Vec3, Vec4};
 use lumitex::lightfield::container::{decode_lfz, encode_lfz};
-use lumitex::lightfield::grid::{export_grid, import_grid, GridFormat, GridGeometry};
+use lumitex::lightfield::grid::{export_grid, import_grid, Align, GridFormat, GridGeometry};
 use lumitex::lightfield::lif::{decode_lif, encode_lif};
 use lumitex::lightfield::{
     self, Camera, Codec, Counts, Filter, LightField, Plane, Slab, SlabGeometry, Viewer,
@@ -221,6 +221,83 @@ fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 4]) {
     img.save(path).unwrap();
 }
 
+/// A 5×5 grid of views of one textured plane whose image moves `d` px per camera (a
+/// plane off the images' zero-disparity depth), written as a pattern grid.
+fn moving_plane_grid(dir: &Path, d: f32) {
+    // A smooth texture (a few sinusoids, periods 9–23 px) so that bilinear shifts are exact
+    // to a level or two.
+    let tex = |x: f32, y: f32| {
+        let v = 0.5
+            + 0.2 * (x / 9.1 + 0.3).sin() * (y / 13.7).cos()
+            + 0.15 * ((x + y) / 17.3 + 1.1).sin()
+            + 0.1 * (y / 11.9 - x / 23.0).cos();
+        (v.clamp(0.0, 1.0) * 255.0).round() as u8
+    };
+    for t in 0..5u32 {
+        for s in 0..5u32 {
+            let (ds, dt) = (s as f32 - 2.0, t as f32 - 2.0);
+            write_png(&dir.join(format!("v{t}{s}.png")), 96, 96, |x, y| {
+                let g = tex(x as f32 - d * ds, y as f32 - d * dt);
+                [g, 255 - g, g / 2, 255]
+            });
+        }
+    }
+}
+
+#[test]
+fn align_auto_finds_the_disparity_that_aligns_the_views() {
+    // Issue 11.6: the focal plane estimated from the data. A plane moving 1.5 px per
+    // camera: --align auto finds 1.5 and shifts the views so that they agree (within two
+    // levels in their middle); without it they differ by about eight.
+    let dir = tempfile::tempdir().unwrap();
+    moving_plane_grid(dir.path(), 1.5);
+    let fmt = GridFormat::Pattern {
+        pattern: "v{t}{s}.png".into(),
+        ns: 5,
+        nt: 5,
+    };
+    let spread = |lf: &LightField| {
+        let s = &lf.slabs[0];
+        let mut worst = 0f64;
+        for (ss, tt) in [(0u32, 0u32), (4, 0), (0, 4), (4, 4), (1, 3)] {
+            let mut sum = 0f64;
+            let mut n = 0;
+            for v in 20..76 {
+                for u in 20..76 {
+                    let a = s.get(u, v, ss, tt)[0] as f64;
+                    let b = s.get(u, v, 2, 2)[0] as f64;
+                    sum += (a - b).abs();
+                    n += 1;
+                }
+            }
+            worst = worst.max(sum / n as f64);
+        }
+        worst
+    };
+    let plain = import_grid(dir.path(), Some(fmt.clone()), GridGeometry::default()).unwrap();
+    assert!(spread(&plain) > 5.0, "{}", spread(&plain));
+    assert!(plain.metadata.iter().all(|(k, _)| k != "aligned"));
+    let auto = GridGeometry {
+        align: Some(Align::Auto),
+        ..Default::default()
+    };
+    let lf = import_grid(dir.path(), Some(fmt.clone()), auto).unwrap();
+    let note = &lf.metadata.iter().find(|(k, _)| k == "aligned").unwrap().1;
+    let d: f32 = note
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap();
+    assert!((d - 1.5).abs() < 0.1, "{note}");
+    assert!(spread(&lf) < 2.0, "{} ({note})", spread(&lf));
+    // A given disparity is used as given; 0 changes nothing.
+    let zero = GridGeometry {
+        align: Some(Align::Shift(0.0)),
+        ..Default::default()
+    };
+    let z = import_grid(dir.path(), Some(fmt), zero).unwrap();
+    assert_eq!(z.slabs[0].samples(), plain.slabs[0].samples());
+}
+
 #[test]
 fn stanford_archive_names_give_grid_and_camera_extent() {
     let dir = tempfile::tempdir().unwrap();
@@ -379,6 +456,7 @@ fn pattern_import_with_flags() {
         focus: Some(3.0),
         st_size: Some((4.0, 2.0)),
         uv_size: Some((1.0, 1.0)),
+        align: None,
     };
     let lf = import_grid(dir.path(), Some(fmt.clone()), geom).unwrap();
     assert_eq!(lf.slabs[0].get(1, 1, 3, 1), [3, 1, 3, 200]);

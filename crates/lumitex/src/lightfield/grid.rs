@@ -69,6 +69,23 @@ pub struct GridGeometry {
     pub st_size: Option<(f32, f32)>,
     /// Width × height of the focal (UV) plane region the images cover.
     pub uv_size: Option<(f32, f32)>,
+    /// Re-align the views so that a chosen depth lands on the focal plane ([`Align`]).
+    pub align: Option<Align>,
+}
+
+/// How `lumitex import --align` places the focal plane of a camera grid whose images do
+/// not say (Stanford, pattern grids). Views on a grid see a point at one depth move by the
+/// same number of pixels from one camera to the next (its disparity, d px per camera);
+/// the two-plane parameterisation puts zero disparity on the UV plane, so each view is
+/// shifted by −d·(its offset from the grid's centre, in cameras) — bilinear, clamped at
+/// the image edges — to bring that depth onto it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Align {
+    /// The disparity that best aligns the views: the least variance across views after
+    /// shifting, searched coarse to fine over ± a quarter of the image across the grid.
+    Auto,
+    /// A given disparity (px per camera).
+    Shift(f32),
 }
 
 fn check_positive(field: &str, v: f32) -> Result<f32> {
@@ -239,6 +256,7 @@ pub fn import_grid_with(
             ("focus", geom.focus.is_some()),
             ("st-size", geom.st_size.is_some()),
             ("uv-size", geom.uv_size.is_some()),
+            ("align", geom.align.is_some()),
         ]
         .iter()
         .filter(|f| f.1)
@@ -258,9 +276,14 @@ pub fn import_grid_with(
             ));
         }
     }
+    let mut aligned = None;
     let mut lf = match &format {
         GridFormat::Lumitex => return import_lumitex(dir, limits),
-        GridFormat::Stanford => import_stanford(dir, geom, limits)?,
+        GridFormat::Stanford => {
+            let (lf, a) = import_stanford(dir, geom, limits)?;
+            aligned = a;
+            lf
+        }
         GridFormat::Hci => import_hci(dir, limits)?,
         GridFormat::Pattern { pattern, ns, nt } => {
             check_cameras(dir, "grid", *ns as u64, *nt as u64)?;
@@ -271,7 +294,8 @@ pub fn import_grid_with(
                 }
             }
             require_files(&paths)?;
-            let (counts, samples) = load_images(&paths, *ns, *nt, limits, dir)?;
+            let (counts, mut samples) = load_images(&paths, *ns, *nt, limits, dir)?;
+            aligned = align_views(geom.align, counts, &mut samples);
             let st = geom.st_size.unwrap_or((*ns as f32, *nt as f32));
             let g = frame_geometry(
                 st,
@@ -301,7 +325,157 @@ pub fn import_grid_with(
         crate::scene::fnv1a(s.bytes())
     );
     lf.metadata.push(("source".into(), source));
+    if let Some(d) = aligned {
+        lf.metadata.push((
+            "aligned".into(),
+            format!(
+                "views shifted to align a disparity of {d:.3} px per camera on the focal plane"
+            ),
+        ));
+    }
     Ok(lf)
+}
+
+/// Applies `align` to a grid's samples; the disparity used, if any.
+fn align_views(align: Option<Align>, counts: Counts, samples: &mut [[u8; 4]]) -> Option<f32> {
+    let d = match align? {
+        Align::Auto => estimate_disparity(counts, samples),
+        Align::Shift(d) => d,
+    };
+    shift_views(counts, samples, d);
+    Some(d)
+}
+
+/// A view's offset from the grid's centre, in cameras.
+fn offset(counts: Counts, s: u32, t: u32) -> (f32, f32) {
+    (
+        s as f32 - (counts.ns as f32 - 1.0) / 2.0,
+        t as f32 - (counts.nt as f32 - 1.0) / 2.0,
+    )
+}
+
+/// Bilinear sample of a `w`×`h` single-channel image at (x, y), clamped to its edges.
+fn bilinear(img: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+    let x = x.clamp(0.0, (w - 1) as f32);
+    let y = y.clamp(0.0, (h - 1) as f32);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let a = img[y0 * w + x0] * (1.0 - fx) + img[y0 * w + x1] * fx;
+    let b = img[y1 * w + x0] * (1.0 - fx) + img[y1 * w + x1] * fx;
+    a * (1.0 - fy) + b * fy
+}
+
+/// The disparity (px per camera) whose shift best aligns the views ([`Align::Auto`]): on
+/// luminance box-filtered to at most 128 px a side, the mean over pixels (those every
+/// shifted view covers) of the variance across views, minimised over a coarse sweep and
+/// then a fine one around the best.
+pub fn estimate_disparity(counts: Counts, samples: &[[u8; 4]]) -> f32 {
+    let (nu, nv) = (counts.nu as usize, counts.nv as usize);
+    let k = nu.max(nv).div_ceil(128).max(1);
+    let (w, h) = ((nu / k).max(1), (nv / k).max(1));
+    // Step 1: the views' luminance, reduced (all views, or the centre row and column of
+    // a grid larger than 9×9).
+    let mut views = Vec::new();
+    for t in 0..counts.nt {
+        for s in 0..counts.ns {
+            let big = counts.ns * counts.nt > 81;
+            if big && s != counts.ns / 2 && t != counts.nt / 2 {
+                continue;
+            }
+            let base = ((t * counts.ns + s) as usize) * counts.uv_len();
+            let mut img = vec![0f32; w * h];
+            for (y, row) in img.chunks_mut(w).enumerate() {
+                for (x, px) in row.iter_mut().enumerate() {
+                    let mut acc = 0.0;
+                    for dy in 0..k {
+                        for dx in 0..k {
+                            let c = samples[base + (y * k + dy) * nu + x * k + dx];
+                            acc +=
+                                0.2126 * c[0] as f32 + 0.7152 * c[1] as f32 + 0.0722 * c[2] as f32;
+                        }
+                    }
+                    *px = acc / (k * k) as f32;
+                }
+            }
+            views.push((offset(counts, s, t), img));
+        }
+    }
+    let reach = views
+        .iter()
+        .map(|((a, b), _)| a.abs().max(b.abs()))
+        .fold(0f32, f32::max);
+    if reach == 0.0 {
+        return 0.0;
+    }
+    // Step 2: the alignment cost of a disparity d (full-resolution px per camera).
+    let cost = |d: f32| -> f32 {
+        let shift = d / k as f32;
+        let m = (shift.abs() * reach).ceil() as usize + 1;
+        if 2 * m >= w || 2 * m >= h {
+            return f32::INFINITY;
+        }
+        let mut total = 0f64;
+        let mut n = 0u64;
+        for y in m..h - m {
+            for x in m..w - m {
+                let (mut s1, mut s2) = (0f32, 0f32);
+                for ((a, b), img) in &views {
+                    let v = bilinear(img, w, h, x as f32 + shift * a, y as f32 + shift * b);
+                    s1 += v;
+                    s2 += v * v;
+                }
+                let c = views.len() as f32;
+                total += f64::from((s2 / c - (s1 / c).powi(2)).max(0.0));
+                n += 1;
+            }
+        }
+        (total / n.max(1) as f64) as f32
+    };
+    // Step 3: coarse (half a reduced pixel at the outer camera) then fine.
+    let range = 0.25 * w.min(h) as f32 * k as f32 / reach;
+    let step = 0.5 * k as f32 / reach;
+    let sweep = |lo: f32, hi: f32, step: f32| {
+        let n = ((hi - lo) / step).round().max(1.0) as i32;
+        (0..=n)
+            .into_par_iter()
+            .map(|i| {
+                let d = lo + (hi - lo) * i as f32 / n as f32;
+                (d, cost(d))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.abs().total_cmp(&b.0.abs())))
+            .map_or(0.0, |x| x.0)
+    };
+    let coarse = sweep(-range, range, step);
+    sweep(coarse - step, coarse + step, step / 16.0)
+}
+
+/// Shifts every view by d·(its offset from the grid's centre) px: view (s, t) reads
+/// itself at (x + d·Δs, y + d·Δt), bilinear, clamped at the edges.
+pub fn shift_views(counts: Counts, samples: &mut [[u8; 4]], d: f32) {
+    if d == 0.0 {
+        return;
+    }
+    let (nu, nv) = (counts.nu as usize, counts.nv as usize);
+    samples
+        .par_chunks_mut(counts.uv_len())
+        .enumerate()
+        .for_each(|(i, view)| {
+            let (s, t) = (i as u32 % counts.ns, i as u32 / counts.ns);
+            let (a, b) = offset(counts, s, t);
+            let src = view.to_vec();
+            let channel = |c: usize| src.iter().map(|p| f32::from(p[c])).collect::<Vec<_>>();
+            let planes: Vec<Vec<f32>> = (0..4).map(channel).collect();
+            for y in 0..nv {
+                for x in 0..nu {
+                    let (sx, sy) = (x as f32 + d * a, y as f32 + d * b);
+                    let px = &mut view[y * nu + x];
+                    for (c, plane) in planes.iter().enumerate() {
+                        px[c] = bilinear(plane, nu, nv, sx, sy).round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+        });
 }
 
 /// Expands `{s}`, `{t}`, `{i}` and zero-padded `{s:03}` forms.
@@ -350,7 +524,11 @@ pub fn expand_pattern(pattern: &str, s: u32, t: u32, i: u32) -> Result<String> {
     Ok(out)
 }
 
-fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<LightField> {
+fn import_stanford(
+    dir: &Path,
+    geom: GridGeometry,
+    limits: &Limits,
+) -> Result<(LightField, Option<f32>)> {
     let mut cams = Vec::new();
     for n in list_dir(dir)? {
         if let Some(c) = parse_stanford_name(&n) {
@@ -387,7 +565,8 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
             }
         }
     }
-    let (counts, samples) = load_images(&paths, ns, nt, limits, dir)?;
+    let (counts, mut samples) = load_images(&paths, ns, nt, limits, dir)?;
+    let aligned = align_views(geom.align, counts, &mut samples);
     // Camera extent from the positions in the names, extended half a spacing each side.
     let pos = |i: usize| {
         let g = grid[i].as_ref().map(|g| (g.0, g.1)).unwrap_or((0.0, 0.0));
@@ -419,9 +598,10 @@ fn import_stanford(dir: &Path, geom: GridGeometry, limits: &Limits) -> Result<Li
         geom.focus.unwrap_or(st.0.max(st.1)),
         centre,
     )?;
-    Ok(LightField::new(vec![Slab::from_samples(
-        g, counts, samples,
-    )?]))
+    Ok((
+        LightField::new(vec![Slab::from_samples(g, counts, samples)?]),
+        aligned,
+    ))
 }
 
 fn import_hci(dir: &Path, limits: &Limits) -> Result<LightField> {
