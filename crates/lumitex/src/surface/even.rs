@@ -77,7 +77,7 @@ fn ring_arc(ring: &[BicubicPatch]) -> Vec<f32> {
 }
 
 /// The ring's circumference at s.
-fn circumference(ring: &[BicubicPatch], s: f32) -> f32 {
+pub fn circumference(ring: &[BicubicPatch], s: f32) -> f32 {
     ring.iter()
         .map(|p| {
             (0..AROUND)

@@ -102,6 +102,16 @@ pub fn param_point(g: &dyn Parametric, k: usize, s: f32, t: f32) -> SurfacePoint
     point_from(g, k, s, t, g.eval(k, s, t))
 }
 
+/// dP/dO_u and dP/dO_v from ∂P/∂s, ∂P/∂t and a patch's layout O = o₀ + s·a_s + t·a_t:
+/// dP/dO = [∂P/∂s ∂P/∂t]·(∂(s,t)/∂O), and ∂(s,t)/∂O is the inverse of the layout.
+pub(crate) fn tangents(ps: Vec3, pt: Vec3, a_s: Vec2, a_t: Vec2) -> (Vec3, Vec3) {
+    let inv = Mat2::from_cols(a_s, a_t).inverse();
+    (
+        ps * inv.x_axis.x + pt * inv.x_axis.y,
+        ps * inv.y_axis.x + pt * inv.y_axis.y,
+    )
+}
+
 /// [`param_point`] from an evaluation `(P, ∂P/∂s, ∂P/∂t)` already made at (s, t).
 fn point_from(
     g: &dyn Parametric,
@@ -111,18 +121,14 @@ fn point_from(
     (p, ps, pt): (Vec3, Vec3, Vec3),
 ) -> SurfacePoint {
     let (o0, a_s, a_t) = g.layout(k);
-    // dP/dO = [∂P/∂s ∂P/∂t]·(∂(s,t)/∂O), and ∂(s,t)/∂O is the inverse of the layout.
-    let inv = Mat2::from_cols(a_s, a_t).inverse();
-    let mut dpdu = ps * inv.x_axis.x + pt * inv.x_axis.y;
-    let dpdv = ps * inv.y_axis.x + pt * inv.y_axis.y;
+    let (mut dpdu, dpdv) = tangents(ps, pt, a_s, a_t);
     let mut n = dpdu.cross(dpdv);
     if n.length_squared() < 1e-14 * (dpdu.length_squared() + dpdv.length_squared()).max(1e-20) {
         // A pole (sphere, the teapot's lid and bottom centres, the hat's crown): take the
         // normal from a point nudged into the patch and keep dP/dO_u non-zero.
         let (s2, t2) = (s + (0.5 - s) * 2e-3, t + (0.5 - t) * 2e-3);
         let (_, ps2, pt2) = g.eval(k, s2, t2);
-        let u2 = ps2 * inv.x_axis.x + pt2 * inv.x_axis.y;
-        let v2 = ps2 * inv.y_axis.x + pt2 * inv.y_axis.y;
+        let (u2, v2) = tangents(ps2, pt2, a_s, a_t);
         n = u2.cross(v2);
         if dpdu.length_squared() < 1e-14 {
             dpdu = u2;

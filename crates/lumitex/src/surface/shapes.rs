@@ -406,7 +406,7 @@ impl EvenTeapot {
             .map(|i| {
                 let s = i as f32 / 32.0;
                 [3usize, 4]
-                    .map(|k| pot.rings[k].iter().map(|q| ring_circ(q, s)).sum::<f32>())
+                    .map(|k| super::even::circumference(&pot.rings[k], s))
                     .into_iter()
                     .fold(0f32, f32::max)
             })
@@ -538,19 +538,10 @@ fn wrap_angle(a: f32) -> f32 {
     }
 }
 
-/// One patch's circumference along t at s.
-fn ring_circ(p: &BicubicPatch, s: f32) -> f32 {
-    (0..16)
-        .map(|j| (p.eval(s, (j + 1) as f32 / 16.0).0 - p.eval(s, j as f32 / 16.0).0).length())
-        .sum()
-}
-
 /// A piece's surface point (outside any [`Parametric`], for orienting the layout).
 fn point_of(q: &Piece, s: f32, t: f32) -> super::SurfacePoint {
     let (p, ps, pt) = q.patch.eval(s, t);
-    let inv = Mat2::from_cols(q.a_s, q.a_t).inverse();
-    let dpdu = ps * inv.x_axis.x + pt * inv.x_axis.y;
-    let dpdv = ps * inv.y_axis.x + pt * inv.y_axis.y;
+    let (dpdu, dpdv) = super::tangents(ps, pt, q.a_s, q.a_t);
     super::SurfacePoint {
         p,
         n: dpdu.cross(dpdv).normalize_or(Vec3::Y),
