@@ -369,7 +369,7 @@ impl EvenTeapot {
     /// The teapot laid out for a light texture tiled `tiles` times: square tiles with the
     /// area of one cell of a tiles_u × tiles_v grid over the widest ring's circumference
     /// × the profile's length (so 8 × 6 gives about as many tiles as the banded layout's
-    /// 8 × 6 on the body, but square: 5 rows, 10 around the widest ring); counts below
+    /// 8 × 6 on the body, but square: 5 rows, 2, 6, 9, 9 and 4 tiles around); counts below
     /// 0.5 or not finite are taken as the default 8 × 6.
     pub fn new(tiles: Vec2) -> EvenTeapot {
         let tiles = if tiles.is_finite() && tiles.min_element() >= 0.5 {
@@ -761,6 +761,11 @@ mod tests {
         // The pot's rows: 5 (square tiles the size of 8 × 6's), a fan of tiles at each
         // pole, the most around the body's widest ring.
         let pot = &t.rows()[0].around;
+        eprintln!(
+            "8×6: tiles around, row by row: pot {pot:?}, handle {:?}, spout {:?}",
+            t.rows()[1].around,
+            t.rows()[2].around
+        );
         assert_eq!(pot.len(), 5, "{pot:?}");
         let widest = *pot.iter().max().unwrap();
         assert!((9..=11).contains(&widest), "{pot:?}");
