@@ -542,6 +542,26 @@ enum Command {
         #[command(flatten)]
         progress: ProgressArgs,
     },
+    /// Synthesise a new, tileable texture from an image by De Bonet's multi-resolution
+    /// sampling (thesis 4.3): coarse to fine, each pixel drawn from the input's pixels
+    /// whose coarser-level features (Gaussian and derivative pyramids) match its own
+    /// within the threshold.
+    Synthesize {
+        /// The sample texture (PNG).
+        input: PathBuf,
+        /// Output size WxH (each a multiple of 2^levels of the input's pyramid).
+        #[arg(long, value_parser = parse_size)]
+        size: (u32, u32),
+        /// Swap threshold in standard deviations of each feature: 0 gives the input
+        /// (shifted, repeated); larger values rearrange more (3 and up scramble a weave).
+        #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+        threshold: f32,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output PNG.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Compare an image with a reference: PSNR and SSIM for the whole image and, with the
     /// reference's coverage mask (frame_NNNN.mask.png beside it, or --mask), for the
     /// object, its interior, the silhouette band and the background.
@@ -1158,6 +1178,29 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 reference,
             };
             render_scene(&sc, &opts, &progress, assemble)?;
+        }
+        Command::Synthesize {
+            input,
+            size,
+            threshold,
+            seed,
+            output,
+        } => {
+            let t0 = std::time::Instant::now();
+            let req = lumitex::synth::Synthesis {
+                width: size.0 as usize,
+                height: size.1 as usize,
+                threshold,
+                seed,
+            };
+            app::synthesize_image(&input, &req, &output)?;
+            println!(
+                "wrote {} ({}x{}, threshold {threshold}, seed {seed}) in {:.2} s",
+                output.display(),
+                size.0,
+                size.1,
+                t0.elapsed().as_secs_f64()
+            );
         }
         Command::Compare {
             test,

@@ -97,6 +97,42 @@ pub fn export(input: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     grid::export_grid(&lf, dir)
 }
 
+/// `lumitex synthesize IN.png --size WxH -o OUT.png`: a new tileable texture from an
+/// image ([`crate::synth`]), on its stored (sRGB) values; alpha is dropped.
+pub fn synthesize_image(
+    input: &Path,
+    req: &crate::synth::Synthesis,
+    output: &Path,
+) -> Result<crate::synth::Image> {
+    crate::output::check_extension(output, &["png"])?;
+    let rgb = crate::compare::Rgb8::open(input)?;
+    let img = crate::synth::Image {
+        width: rgb.width as usize,
+        height: rgb.height as usize,
+        pixels: rgb
+            .data
+            .chunks_exact(3)
+            .map(|c| Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) / 255.0)
+            .collect(),
+    };
+    let out = crate::synth::synthesize(&img, req).map_err(|e| match e {
+        Error::Param { field, message } if field == "input" => {
+            Error::format(input, "image", message)
+        }
+        e => e,
+    })?;
+    let rgba: Vec<u8> = out
+        .pixels
+        .iter()
+        .flat_map(|p| {
+            let c = (*p * 255.0).round();
+            [c.x as u8, c.y as u8, c.z as u8, 255]
+        })
+        .collect();
+    crate::output::save_png_rgba8(output, out.width as u32, out.height as u32, &rgba)?;
+    Ok(out)
+}
+
 /// `lumitex sheet FILE -o OUT.png`.
 pub fn sheet(input: &Path, slab: usize, max_side: u32, output: &Path) -> Result<(u32, u32)> {
     crate::output::check_extension(output, &["png"])?;

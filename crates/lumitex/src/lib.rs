@@ -27,6 +27,7 @@ pub mod relight;
 pub mod rng;
 pub mod scene;
 pub mod surface;
+pub mod synth;
 pub mod texture;
 pub mod trace;
 

@@ -429,3 +429,37 @@ fn regenerate_corpus() {
         std::fs::write(dir.join("expected.txt"), manifest).unwrap();
     }
 }
+
+#[test]
+fn synthesize_names_a_bad_image_and_writes_whole_pngs() {
+    use lumitex::synth::Synthesis;
+    let dir = tempfile::tempdir().unwrap();
+    let req = Synthesis {
+        width: 64,
+        height: 64,
+        threshold: 2.0,
+        seed: 1,
+    };
+    // Not an image: the error names the file; nothing is written.
+    let bad = dir.path().join("bad.png");
+    std::fs::write(&bad, b"not a png").unwrap();
+    let out = dir.path().join("out.png");
+    let e = lumitex::app::synthesize_image(&bad, &req, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.png"), "{e}");
+    assert!(!out.exists());
+    // A 32×32 input (5 levels): 64×64 works and is a whole PNG of that size; 48×64 is
+    // refused naming the size and the multiple.
+    let input = dir.path().join("in.png");
+    let img = image::RgbImage::from_fn(32, 32, |x, y| {
+        image::Rgb([(x * 8) as u8, (y * 8) as u8, ((x * y) % 256) as u8])
+    });
+    img.save(&input).unwrap();
+    lumitex::app::synthesize_image(&input, &req, &out).unwrap();
+    assert_eq!(image::image_dimensions(&out).unwrap(), (64, 64));
+    let e = lumitex::app::synthesize_image(&input, &Synthesis { width: 48, ..req }, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("size") && e.contains("multiple of 32"), "{e}");
+}

@@ -1,0 +1,606 @@
+//! Multi-resolution texture synthesis in 2D (thesis 4.3, after De Bonet 1997): a new,
+//! tileable texture sampled from an input image, coarse to fine.
+//!
+//! 1. *Analysis*: a Gaussian pyramid of the input (5-tap binomial filter, halving each
+//!    level, toroidal borders) and its Laplacian pyramid (each level minus the next one
+//!    expanded); at every level the *features* of Fig 4.3 — the Gaussian level and its
+//!    first and second derivatives (x, y, xx, yy, xy: p = n² + n + 1 − C(n, 2) = 6 filters
+//!    for n = 2) — per colour channel, 18 numbers per pixel.
+//! 2. *Synthesis*: the coarsest level (a pixel or a few: halving while both sides stay
+//!    even) draws each pixel from
+//!    anywhere in the input's coarsest level (at threshold 0: the input's, shifted
+//!    toroidally by a seeded offset and repeated). Then level by level to the finest, each
+//!    synthesised pixel draws its *source* uniformly at random from the analysis pixels
+//!    whose *parent feature vector* — the features of their ancestors at every coarser
+//!    level — lies within the threshold of the synthesised pixel's own (the thesis's
+//!    "swappable" set): each feature within t_k × its standard deviation over the input at
+//!    that level, t_k = threshold·(k + 1)/levels at level k (0 the finest), since each
+//!    finer level offers four times the candidates. A candidate keeps its offset among its parent's four children,
+//!    so at threshold 0 the only candidate is the pixel of the consistent shift and the
+//!    output is the input, shifted. The output is the synthesised Laplacian pyramid (each
+//!    pixel's source coefficient) collapsed.
+//! 3. Everything wraps around (toroidal), so the output tiles; every draw is keyed by
+//!    (seed, level, pixel), so the output is the same on any thread count.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::rng::Rng;
+
+/// An RGB image in linear [0, 1] floats, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub pixels: Vec<Vec3>,
+}
+
+impl Image {
+    pub fn new(width: usize, height: usize) -> Image {
+        Image {
+            width,
+            height,
+            pixels: vec![Vec3::ZERO; width * height],
+        }
+    }
+
+    /// The pixel at (x, y), wrapping around both axes.
+    #[inline]
+    pub fn at(&self, x: isize, y: isize) -> Vec3 {
+        let (w, h) = (self.width as isize, self.height as isize);
+        self.pixels[(y.rem_euclid(h) * w + x.rem_euclid(w)) as usize]
+    }
+}
+
+/// What [`synthesize`] is asked for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Synthesis {
+    /// Output width and height (each a multiple of 2^levels).
+    pub width: usize,
+    pub height: usize,
+    /// The swap threshold, in standard deviations of each feature (0: the input, shifted).
+    pub threshold: f32,
+    pub seed: u64,
+}
+
+/// Features per pixel and level: 6 filters × 3 channels.
+const FEATURES: usize = 18;
+/// The coarsest level keeps at least this many pixels on its shorter side (1: down to a
+/// single row or column, as De Bonet's pyramids; with 4 the coarsest level's independent
+/// draws showed as block seams on turbulence).
+const TOP_SIDE: usize = 1;
+/// Purpose keys of the random draws.
+const TOP: u64 = 0x57A_0001;
+const DRAW: u64 = 0x57A_0002;
+
+/// Levels of a pyramid over a `w`×`h` image: halvings while both sides stay even and the
+/// shorter side keeps at least [`TOP_SIDE`] pixels.
+pub fn levels_for(w: usize, h: usize) -> usize {
+    let mut n = 0;
+    let (mut w, mut h) = (w, h);
+    while w % 2 == 0 && h % 2 == 0 && w.min(h) / 2 >= TOP_SIDE {
+        w /= 2;
+        h /= 2;
+        n += 1;
+    }
+    n
+}
+
+/// The 5-tap binomial filter [1 4 6 4 1]/16 along x then y, toroidal.
+fn blur(img: &Image) -> Image {
+    const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
+    let pass = |src: &Image, dx: isize, dy: isize| {
+        let mut out = Image::new(src.width, src.height);
+        out.pixels
+            .par_chunks_mut(src.width)
+            .enumerate()
+            .for_each(|(y, row)| {
+                for (x, px) in row.iter_mut().enumerate() {
+                    *px = (-2..=2isize)
+                        .map(|k| {
+                            src.at(x as isize + k * dx, y as isize + k * dy) * K[(k + 2) as usize]
+                        })
+                        .sum();
+                }
+            });
+        out
+    };
+    pass(&pass(img, 1, 0), 0, 1)
+}
+
+/// REDUCE: blur, then keep every other pixel.
+fn reduce(img: &Image) -> Image {
+    let b = blur(img);
+    let (w, h) = (img.width / 2, img.height / 2);
+    let mut out = Image::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            out.pixels[y * w + x] = b.pixels[2 * y * img.width + 2 * x];
+        }
+    }
+    out
+}
+
+/// EXPAND: twice the size, zeros between samples, blurred with 4× the filter (Burt and
+/// Adelson), toroidal.
+fn expand(img: &Image) -> Image {
+    let (w, h) = (img.width * 2, img.height * 2);
+    let mut up = Image::new(w, h);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            up.pixels[2 * y * w + 2 * x] = img.pixels[y * img.width + x] * 4.0;
+        }
+    }
+    blur(&up)
+}
+
+/// One level's analysis: its Laplacian coefficients and its Gaussian image's features.
+struct Level {
+    width: usize,
+    height: usize,
+    laplace: Image,
+    features: Vec<[f32; FEATURES]>,
+    /// Each feature's standard deviation over the level (≥ a small floor).
+    sigma: [f32; FEATURES],
+}
+
+/// Fig 4.3's filters on a Gaussian level: G, ∂x, ∂y, ∂xx, ∂yy, ∂xy per channel (central
+/// differences of the blurred level: the derivatives of the Gaussian it was filtered by).
+fn features_of(g: &Image) -> Vec<[f32; FEATURES]> {
+    (0..g.width * g.height)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = ((i % g.width) as isize, (i / g.width) as isize);
+            let c = g.at(x, y);
+            let (l, r, u, d) = (
+                g.at(x - 1, y),
+                g.at(x + 1, y),
+                g.at(x, y - 1),
+                g.at(x, y + 1),
+            );
+            let gx = (r - l) * 0.5;
+            let gy = (d - u) * 0.5;
+            let gxx = r - c * 2.0 + l;
+            let gyy = d - c * 2.0 + u;
+            let gxy = (g.at(x + 1, y + 1) - g.at(x + 1, y - 1) - g.at(x - 1, y + 1)
+                + g.at(x - 1, y - 1))
+                * 0.25;
+            let mut f = [0f32; FEATURES];
+            for (k, v) in [c, gx, gy, gxx, gyy, gxy].into_iter().enumerate() {
+                f[3 * k..3 * k + 3].copy_from_slice(&v.to_array());
+            }
+            f
+        })
+        .collect()
+}
+
+/// The analysis pyramid, finest level first.
+fn analyse(img: &Image, levels: usize) -> Vec<Level> {
+    let mut gauss = vec![img.clone()];
+    for _ in 0..levels {
+        let next = reduce(gauss.last().expect("a level"));
+        gauss.push(next);
+    }
+    (0..=levels)
+        .map(|k| {
+            let g = &gauss[k];
+            let laplace = if k < levels {
+                let e = expand(&gauss[k + 1]);
+                Image {
+                    pixels: g
+                        .pixels
+                        .iter()
+                        .zip(&e.pixels)
+                        .map(|(a, b)| *a - *b)
+                        .collect(),
+                    ..g.clone()
+                }
+            } else {
+                g.clone()
+            };
+            let features = features_of(g);
+            let n = features.len() as f64;
+            let mut sigma = [0f32; FEATURES];
+            for (j, s) in sigma.iter_mut().enumerate() {
+                let mean = features.iter().map(|f| f64::from(f[j])).sum::<f64>() / n;
+                let var = features
+                    .iter()
+                    .map(|f| (f64::from(f[j]) - mean).powi(2))
+                    .sum::<f64>()
+                    / n;
+                *s = (var.sqrt() as f32).max(1e-4);
+            }
+            Level {
+                width: g.width,
+                height: g.height,
+                laplace,
+                features,
+                sigma,
+            }
+        })
+        .collect()
+}
+
+/// Checks a request against its input; the pyramid's level count.
+fn check(input: &Image, req: &Synthesis) -> Result<usize> {
+    if input.width == 0 || input.height == 0 {
+        return Err(Error::param("input", "the image is empty"));
+    }
+    if !(req.threshold.is_finite() && req.threshold >= 0.0) {
+        return Err(Error::param(
+            "threshold",
+            format!("{} must be a finite number ≥ 0", req.threshold),
+        ));
+    }
+    let levels = levels_for(input.width, input.height);
+    let m = 1usize << levels;
+    if req.width == 0 || req.height == 0 || req.width % m != 0 || req.height % m != 0 {
+        return Err(Error::param(
+            "size",
+            format!(
+                "{}x{} must be a positive multiple of {m} on both sides (the input {}x{} has {levels} pyramid levels)",
+                req.width, req.height, input.width, input.height
+            ),
+        ));
+    }
+    const MAX_PIXELS: usize = 1 << 26;
+    if req.width.saturating_mul(req.height) > MAX_PIXELS {
+        return Err(Error::param(
+            "size",
+            format!(
+                "{}x{} is more than {MAX_PIXELS} pixels",
+                req.width, req.height
+            ),
+        ));
+    }
+    Ok(levels)
+}
+
+/// A source map: for each synthesised pixel, its analysis pixel (x, y) at the same level.
+type Sources = Vec<(u32, u32)>;
+
+/// Synthesises a new texture from `input` (see the module comment).
+///
+/// ```
+/// use lumitex::synth::{synthesize, Image, Synthesis};
+/// let mut img = Image::new(32, 32);
+/// for (i, p) in img.pixels.iter_mut().enumerate() {
+///     *p = glam::Vec3::splat(((i * 7919) % 256) as f32 / 255.0);
+/// }
+/// let req = Synthesis { width: 64, height: 64, threshold: 0.5, seed: 1 };
+/// let out = synthesize(&img, &req).unwrap();
+/// assert_eq!((out.width, out.height), (64, 64));
+/// ```
+pub fn synthesize(input: &Image, req: &Synthesis) -> Result<Image> {
+    let levels = check(input, req)?;
+    let a = analyse(input, levels);
+    // Step 1: the coarsest level: at threshold 0 the input's, shifted by a seeded offset
+    // (repeated); above it, each pixel drawn from anywhere in the input's coarsest level.
+    let top = &a[levels];
+    let (tw, th) = (req.width >> levels, req.height >> levels);
+    let mut rng = Rng::keyed(req.seed, TOP, 0);
+    let (ox, oy) = (
+        rng.below(top.width as u64) as u32,
+        rng.below(top.height as u64) as u32,
+    );
+    let mut src: Sources = (0..tw * th)
+        .map(|i| {
+            let (x, y) = ((i % tw) as u32, (i / tw) as u32);
+            if req.threshold > 0.0 {
+                let mut r = Rng::keyed(req.seed, TOP, 1 + i as u64);
+                (
+                    r.below(top.width as u64) as u32,
+                    r.below(top.height as u64) as u32,
+                )
+            } else {
+                ((x + ox) % top.width as u32, (y + oy) % top.height as u32)
+            }
+        })
+        .collect();
+    // The synthesised pixels' ancestors' sources, coarsest first, per level below.
+    let mut chain: Vec<Sources> = vec![src.clone()];
+    let mut out = Image {
+        width: tw,
+        height: th,
+        pixels: src
+            .iter()
+            .map(|&(x, y)| top.laplace.pixels[y as usize * top.width + x as usize])
+            .collect(),
+    };
+    // Step 2: level by level to the finest.
+    for k in (0..levels).rev() {
+        let (w, h) = (req.width >> k, req.height >> k);
+        src = synthesize_level(&a, k, &chain, (w, h), req);
+        // Step 3: collapse as we go: expand the coarser result, add the sources'
+        // Laplacian coefficients.
+        let lap = &a[k].laplace;
+        let e = expand(&out);
+        out = Image {
+            width: w,
+            height: h,
+            pixels: e
+                .pixels
+                .iter()
+                .zip(&src)
+                .map(|(c, &(x, y))| *c + lap.pixels[y as usize * a[k].width + x as usize])
+                .collect(),
+        };
+        chain.push(src.clone());
+    }
+    for p in &mut out.pixels {
+        *p = p.clamp(Vec3::ZERO, Vec3::ONE);
+    }
+    Ok(out)
+}
+
+/// The sources of level `k` (`w`×`h` synthesised pixels), given the sources of every
+/// coarser level in `chain` (coarsest first).
+fn synthesize_level(
+    a: &[Level],
+    k: usize,
+    chain: &[Sources],
+    (w, h): (usize, usize),
+    req: &Synthesis,
+) -> Sources {
+    let levels = a.len() - 1;
+    let parent = &a[k + 1];
+    let (pw, ph) = (w / 2, h / 2);
+    // Finer levels offer ever more candidates (4× per level), so their threshold
+    // tightens: T·(k + 1)/levels, the full T just below the coarsest level.
+    let t = req.threshold * (k + 1) as f32 / levels as f32;
+    // The parent feature vector of synthesised parent (px, py) at level k + 1 … levels:
+    // the features of its own and its ancestors' sources; an analysis parent candidate's:
+    // its own and its ancestors' features.
+    let matches = |px: usize, py: usize, cand: (usize, usize)| -> bool {
+        for (depth, j) in (k + 1..=levels).enumerate() {
+            let lv = &a[j];
+            let s = &chain[levels - j];
+            let sw = pw >> depth;
+            let (sx, sy) = (px >> depth, py >> depth);
+            let (ax, ay) = s[sy * sw + sx];
+            let fs = &lv.features[ay as usize * lv.width + ax as usize];
+            let (cx, cy) = (cand.0 >> depth, cand.1 >> depth);
+            let fa = &lv.features[cy * lv.width + cx];
+            for f in 0..FEATURES {
+                if (fs[f] - fa[f]).abs() > t * lv.sigma[f] {
+                    return false;
+                }
+            }
+        }
+        true
+    };
+    // Each synthesised parent's four children draw, uniformly among the analysis
+    // parents that match it (reservoir sampling, one draw stream per child), that
+    // parent's child at their own offset; where none matches (possible above threshold 0:
+    // the parent's own source need not match its ancestors' sources), the parent's own
+    // source continues.
+    let picked: Vec<[(u32, u32); 4]> = (0..pw * ph)
+        .into_par_iter()
+        .map(|i| {
+            let (px, py) = (i % pw, i / pw);
+            let mut rng: [Rng; 4] = std::array::from_fn(|c| {
+                let child = (2 * py + c / 2) * w + 2 * px + c % 2;
+                Rng::keyed(req.seed, DRAW, ((k as u64) << 40) | child as u64)
+            });
+            let mut chosen = [chain[levels - k - 1][i]; 4];
+            let mut n = 0u64;
+            for cy in 0..parent.height {
+                for cx in 0..parent.width {
+                    if matches(px, py, (cx, cy)) {
+                        n += 1;
+                        for c in 0..4 {
+                            if rng[c].below(n) == 0 {
+                                chosen[c] = (cx as u32, cy as u32);
+                            }
+                        }
+                    }
+                }
+            }
+            chosen
+        })
+        .collect();
+    let mut out = vec![(0u32, 0u32); w * h];
+    for (i, ch) in picked.iter().enumerate() {
+        let (px, py) = (i % pw, i / pw);
+        for (c, &(cx, cy)) in ch.iter().enumerate() {
+            let (dx, dy) = (c % 2, c / 2);
+            out[(2 * py + dy) * w + 2 * px + dx] = (2 * cx + dx as u32, 2 * cy + dy as u32);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn noise(w: usize, h: usize, seed: u64) -> Image {
+        let mut img = Image::new(w, h);
+        let mut r = Rng::keyed(seed, 1, 2);
+        for p in &mut img.pixels {
+            *p = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
+        }
+        // Smooth a little so that it has structure at several scales.
+        blur(&img)
+    }
+
+    #[test]
+    fn reduce_then_expand_keeps_a_constant_and_levels_halve() {
+        let mut img = Image::new(16, 8);
+        img.pixels.iter_mut().for_each(|p| *p = Vec3::splat(0.3));
+        let r = reduce(&img);
+        assert_eq!((r.width, r.height), (8, 4));
+        assert!(r
+            .pixels
+            .iter()
+            .all(|p| (*p - Vec3::splat(0.3)).abs().max_element() < 1e-6));
+        let e = expand(&r);
+        assert!(e
+            .pixels
+            .iter()
+            .all(|p| (*p - Vec3::splat(0.3)).abs().max_element() < 1e-6));
+        assert_eq!(levels_for(64, 32), 5);
+        assert_eq!(levels_for(100, 100), 2);
+        assert_eq!(levels_for(7, 9), 0);
+    }
+
+    #[test]
+    fn threshold_zero_at_the_inputs_size_is_the_input_shifted() {
+        let img = noise(32, 32, 5);
+        let req = Synthesis {
+            width: 32,
+            height: 32,
+            threshold: 0.0,
+            seed: 9,
+        };
+        let out = synthesize(&img, &req).unwrap();
+        // Find the shift from one pixel, then check every pixel.
+        let shift = (0..32 * 32)
+            .find(|&i| {
+                let (dx, dy) = ((i % 32) as isize, (i / 32) as isize);
+                (0..32 * 32).all(|j| {
+                    let (x, y) = ((j % 32) as isize, (j / 32) as isize);
+                    (out.at(x, y) - img.at(x + dx, y + dy)).abs().max_element() < 1e-4
+                })
+            })
+            .expect("the output is a toroidal shift of the input");
+        eprintln!("shift {shift}");
+    }
+
+    fn req(w: usize, h: usize, threshold: f32, seed: u64) -> Synthesis {
+        Synthesis {
+            width: w,
+            height: h,
+            threshold,
+            seed,
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_texture_on_any_thread_count() {
+        let img = noise(32, 32, 7);
+        let r = req(64, 64, 3.0, 3);
+        let a = synthesize(&img, &r).unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let b = one.install(|| synthesize(&img, &r).unwrap());
+        assert!(a == b, "one thread and many differ");
+        let c = synthesize(&img, &req(64, 64, 3.0, 4)).unwrap();
+        assert!(a != c, "another seed rearranges");
+    }
+
+    /// Mean and variance of each channel of a level's Laplacian coefficients.
+    fn subband_stats(img: &Image) -> Vec<(Vec3, Vec3)> {
+        let levels = levels_for(img.width, img.height).min(3);
+        analyse(img, levels)
+            .iter()
+            .map(|l| {
+                let n = l.laplace.pixels.len() as f32;
+                let mean = l.laplace.pixels.iter().copied().sum::<Vec3>() / n;
+                let var = l
+                    .laplace
+                    .pixels
+                    .iter()
+                    .map(|p| (*p - mean) * (*p - mean))
+                    .sum::<Vec3>()
+                    / n;
+                (mean, var)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_synthesised_texture_keeps_the_inputs_subband_statistics_and_tiles() {
+        // Its coefficients are the input's, redrawn: per band-pass level and channel the variance
+        // stays within 35 % (the draw is uniform among matches, not among all pixels, so
+        // not exactly equal) and the mean within 0.02; the histogram of the finest level
+        // (16 bins over the input's range) within 0.25 in L1.
+        // The low-pass residual (the last level, 8×8 pixels of the input) is a draw of a
+        // few dozen pixels: its mean within 0.05, its variance not compared.
+        let img = noise(64, 64, 11);
+        let out = synthesize(&img, &req(128, 128, 0.8, 5)).unwrap();
+        let (sa, sb) = (subband_stats(&img), subband_stats(&out));
+        let last = sa.len() - 1;
+        assert!((sa[last].0 - sb[last].0).abs().max_element() < 0.05);
+        for (k, ((ma, va), (mb, vb))) in sa.into_iter().zip(sb).enumerate().take(last) {
+            assert!(
+                (ma - mb).abs().max_element() < 0.02,
+                "level {k}: {ma} vs {mb}"
+            );
+            let ratio = vb / va.max(Vec3::splat(1e-9));
+            assert!(
+                ratio.min_element() > 0.65 && ratio.max_element() < 1.35,
+                "level {k}: variance ratio {ratio}"
+            );
+        }
+        let hist = |img: &Image, lo: f32, hi: f32| {
+            let mut h = [0f32; 16];
+            for p in &img.pixels {
+                for c in p.to_array() {
+                    let b = (((c - lo) / (hi - lo)) * 16.0).clamp(0.0, 15.0) as usize;
+                    h[b] += 1.0;
+                }
+            }
+            let n = (img.pixels.len() * 3) as f32;
+            h.map(|x| x / n)
+        };
+        let lo = img
+            .pixels
+            .iter()
+            .map(|p| p.min_element())
+            .fold(1.0, f32::min);
+        let hi = img
+            .pixels
+            .iter()
+            .map(|p| p.max_element())
+            .fold(0.0, f32::max);
+        let (ha, hb) = (hist(&img, lo, hi), hist(&out, lo, hi));
+        let l1: f32 = ha.iter().zip(&hb).map(|(a, b)| (a - b).abs()).sum();
+        assert!(l1 < 0.25, "histogram L1 {l1}");
+        // It tiles: steps across its wrap (last column → first, last row → first) are no
+        // larger than steps across the interior lines that meet the same way — those on
+        // the coarsest level's pixel boundaries (every 2^levels pixels), where pixels of
+        // different draws meet — within 20 %.
+        let step = |a: Vec3, b: Vec3| (a - b).abs().element_sum() / 3.0;
+        let (w, h) = (out.width as isize, out.height as isize);
+        let m = 1isize << levels_for(64, 64);
+        let (mut inside, mut ni, mut wrap, mut nw) = (0f32, 0, 0f32, 0);
+        for y in 0..h {
+            for x in 0..w {
+                for (dx, dy) in [(1, 0), (0, 1)] {
+                    let (ex, ey) = (x + dx, y + dy);
+                    let on_line = (dx == 1 && ex % m == 0) || (dy == 1 && ey % m == 0);
+                    if !on_line {
+                        continue;
+                    }
+                    let d = step(out.at(x, y), out.at(ex, ey));
+                    if ex == w || ey == h {
+                        wrap += d;
+                        nw += 1;
+                    } else {
+                        inside += d;
+                        ni += 1;
+                    }
+                }
+            }
+        }
+        let ratio = (wrap / nw as f32) / (inside / ni as f32);
+        assert!(ratio < 1.2, "wrap step ÷ interior step {ratio}");
+    }
+
+    #[test]
+    fn bad_requests_are_refused_by_name() {
+        let img = noise(32, 32, 1);
+        let e = synthesize(&img, &req(64, 64, f32::NAN, 1)).unwrap_err();
+        assert!(e.to_string().contains("threshold"), "{e}");
+        let e = synthesize(&img, &req(60, 64, 0.5, 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("size") && e.contains("multiple of 32"), "{e}");
+        let e = synthesize(&Image::new(0, 0), &req(8, 8, 0.5, 1)).unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+    }
+}
