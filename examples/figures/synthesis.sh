@@ -34,4 +34,19 @@ for r, n in enumerate(["wicker", "fur", "turbulence"]):
         sheet.paste(Image.open(f"{out}/{n}_t{t}.png").convert("RGB"), (138 + k * 260, r * 262))
 sheet.resize((sheet.width * 2 // 3, sheet.height * 2 // 3), Image.LANCZOS).save(f"{out}/synthesis.png")
 print(f"wrote {out}/synthesis.png")
+
+# The repeat at the input's period: the normalised autocorrelation of luminance at a
+# toroidal lag of 128 px (the larger of x and y), as lumitex::synth::autocorrelation.
+def repeat(path):
+    img = Image.open(path).convert("RGB")
+    w, h = img.size
+    px = img.load()
+    lum = [[0.2126 * px[x, y][0] + 0.7152 * px[x, y][1] + 0.0722 * px[x, y][2] for x in range(w)] for y in range(h)]
+    mean = sum(map(sum, lum)) / (w * h)
+    den = sum((v - mean) ** 2 for row in lum for v in row)
+    def r(dx, dy):
+        return sum((lum[y][x] - mean) * (lum[(y + dy) % h][(x + dx) % w] - mean) for y in range(h) for x in range(w)) / den
+    return max(r(128, 0), r(0, 128))
+for n in ["wicker", "fur", "turbulence"]:
+    print(n, " ".join(f"t{t} {repeat(f'{out}/{n}_t{t}.png'):.3f}" for t in ts))
 PY

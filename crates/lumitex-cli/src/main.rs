@@ -556,6 +556,8 @@ enum Command {
         /// (shifted, repeated); larger values rearrange more (3 and up scramble a weave).
         #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
         threshold: f32,
+        /// Random seed of the draws (the same seed gives the same texture on any thread
+        /// count).
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Output PNG.

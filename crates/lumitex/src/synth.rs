@@ -411,6 +411,35 @@ fn synthesize_level(
     out
 }
 
+/// The normalised autocorrelation of an image's luminance at a toroidal lag: 1 where the
+/// image repeats with that period, near 0 where it does not (the repetition measure of
+/// issue 15: a tiled texture's peak at the tile period).
+pub fn autocorrelation(img: &Image, lag: (isize, isize)) -> f32 {
+    let lum: Vec<f32> = img
+        .pixels
+        .iter()
+        .map(|p| p.dot(Vec3::new(0.2126, 0.7152, 0.0722)))
+        .collect();
+    let n = lum.len() as f64;
+    let mean = lum.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+    let (w, h) = (img.width as isize, img.height as isize);
+    let (mut num, mut den) = (0f64, 0f64);
+    for y in 0..h {
+        for x in 0..w {
+            let a = f64::from(lum[(y * w + x) as usize]) - mean;
+            let (bx, by) = ((x + lag.0).rem_euclid(w), (y + lag.1).rem_euclid(h));
+            let b = f64::from(lum[(by * w + bx) as usize]) - mean;
+            num += a * b;
+            den += a * a;
+        }
+    }
+    if den > 0.0 {
+        (num / den) as f32
+    } else {
+        1.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -602,5 +631,20 @@ mod tests {
         assert!(e.contains("size") && e.contains("multiple of 32"), "{e}");
         let e = synthesize(&Image::new(0, 0), &req(8, 8, 0.5, 1)).unwrap_err();
         assert!(e.to_string().contains("empty"), "{e}");
+    }
+
+    #[test]
+    fn synthesis_lowers_the_repeat_of_a_tiled_input() {
+        // The input repeated twice each way (threshold 0) correlates perfectly with itself
+        // at the input's period; a synthesis at threshold 3 much less.
+        let img = noise(64, 64, 21);
+        let tiled = synthesize(&img, &req(128, 128, 0.0, 1)).unwrap();
+        let r0 = autocorrelation(&tiled, (64, 0));
+        assert!(r0 > 0.999, "{r0}");
+        let out = synthesize(&img, &req(128, 128, 3.0, 1)).unwrap();
+        let r = autocorrelation(&out, (64, 0)).max(autocorrelation(&out, (0, 64)));
+        assert!(r < 0.5, "{r}");
+        // And an unrelated lag of the input itself is near zero (the measure's floor).
+        assert!(autocorrelation(&img, (17, 9)).abs() < 0.2);
     }
 }
