@@ -387,6 +387,13 @@ fn hci_parameters_give_the_focal_plane() {
             },
             "--st-size, --uv-size",
         ),
+        (
+            GridGeometry {
+                align: Some(Align::Auto),
+                ..Default::default()
+            },
+            "--align",
+        ),
     ] {
         let e = import_grid(dir.path(), None, geom).unwrap_err().to_string();
         assert!(
