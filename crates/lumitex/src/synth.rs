@@ -244,6 +244,19 @@ fn check(input: &Image, req: &Synthesis) -> Result<usize> {
             ),
         ));
     }
+    // The finest level compares every synthesised parent with every analysis parent.
+    const MAX_COMPARISONS: u64 = 1 << 37;
+    let work = (req.width as u64 * req.height as u64 / 4)
+        .saturating_mul(input.width as u64 * input.height as u64 / 4);
+    if work > MAX_COMPARISONS {
+        return Err(Error::param(
+            "size",
+            format!(
+                "{}x{} from a {}x{} input needs {work} candidate comparisons at the finest level, more than {MAX_COMPARISONS} (hours on 2 cores): use a smaller input or output",
+                req.width, req.height, input.width, input.height
+            ),
+        ));
+    }
     const MAX_PIXELS: usize = 1 << 26;
     if req.width.saturating_mul(req.height) > MAX_PIXELS {
         return Err(Error::param(
@@ -631,6 +644,11 @@ mod tests {
         assert!(e.contains("size") && e.contains("multiple of 32"), "{e}");
         let e = synthesize(&Image::new(0, 0), &req(8, 8, 0.5, 1)).unwrap_err();
         assert!(e.to_string().contains("empty"), "{e}");
+        // Refused before any work: 2048² from 1024² is 2.7·10¹¹ comparisons.
+        let e = synthesize(&Image::new(1024, 1024), &req(2048, 2048, 0.5, 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("size") && e.contains("comparisons"), "{e}");
     }
 
     #[test]
