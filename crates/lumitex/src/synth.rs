@@ -362,17 +362,23 @@ fn synthesize_level(
     // Finer levels offer ever more candidates (4× per level), so their threshold
     // tightens: T·(k + 1)/levels, the full T just below the coarsest level.
     let t = req.threshold * (k + 1) as f32 / levels as f32;
-    // The parent feature vector of synthesised parent (px, py) at level k + 1 … levels:
-    // the features of its own and its ancestors' sources; an analysis parent candidate's:
-    // its own and its ancestors' features.
-    let matches = |px: usize, py: usize, cand: (usize, usize)| -> bool {
-        for (depth, j) in (k + 1..=levels).enumerate() {
-            let lv = &a[j];
-            let s = &chain[levels - j];
-            let sw = pw >> depth;
-            let (sx, sy) = (px >> depth, py >> depth);
-            let (ax, ay) = s[sy * sw + sx];
-            let fs = &lv.features[ay as usize * lv.width + ax as usize];
+    // The parent feature vector of synthesised parent (px, py) at level k + 1 … levels —
+    // the features of its own and its ancestors' sources, gathered once per parent — and
+    // whether an analysis parent candidate's own and ancestors' features lie within it.
+    let parent_vector = |px: usize, py: usize| -> Vec<&[f32; FEATURES]> {
+        (k + 1..=levels)
+            .enumerate()
+            .map(|(depth, j)| {
+                let lv = &a[j];
+                let sw = pw >> depth;
+                let (ax, ay) = chain[levels - j][(py >> depth) * sw + (px >> depth)];
+                &lv.features[ay as usize * lv.width + ax as usize]
+            })
+            .collect()
+    };
+    let matches = |own: &[&[f32; FEATURES]], cand: (usize, usize)| -> bool {
+        for (depth, fs) in own.iter().enumerate() {
+            let lv = &a[k + 1 + depth];
             let (cx, cy) = (cand.0 >> depth, cand.1 >> depth);
             let fa = &lv.features[cy * lv.width + cx];
             for f in 0..FEATURES {
@@ -397,10 +403,11 @@ fn synthesize_level(
                 Rng::keyed(req.seed, DRAW, ((k as u64) << 40) | child as u64)
             });
             let mut chosen = [chain[levels - k - 1][i]; 4];
+            let own = parent_vector(px, py);
             let mut n = 0u64;
             for cy in 0..parent.height {
                 for cx in 0..parent.width {
-                    if matches(px, py, (cx, cy)) {
+                    if matches(&own, (cx, cy)) {
                         n += 1;
                         for c in 0..4 {
                             if rng[c].below(n) == 0 {

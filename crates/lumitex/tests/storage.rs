@@ -296,6 +296,11 @@ fn align_auto_finds_the_disparity_that_aligns_the_views() {
     };
     let z = import_grid(dir.path(), Some(fmt), zero).unwrap();
     assert_eq!(z.slabs[0].samples(), plain.slabs[0].samples());
+    // A grid of views one pixel wide and 300 tall (thinner than the reduction's box):
+    // no out-of-bounds read; nothing to align along a single column, so a finite answer.
+    let counts = Counts::new(1, 300, 3, 1);
+    let thin = vec![[128u8, 64, 32, 255]; counts.len()];
+    assert!(lumitex::lightfield::grid::estimate_disparity(counts, &thin).is_finite());
 }
 
 #[test]

@@ -390,7 +390,10 @@ pub fn estimate_disparity(counts: Counts, samples: &[[u8; 4]]) -> f32 {
                     let mut acc = 0.0;
                     for dy in 0..k {
                         for dx in 0..k {
-                            let c = samples[base + (y * k + dy) * nu + x * k + dx];
+                            // Clamped: a side shorter than k (a 1-pixel-wide grid)
+                            // still reads inside its view.
+                            let (sx, sy) = ((x * k + dx).min(nu - 1), (y * k + dy).min(nv - 1));
+                            let c = samples[base + sy * nu + sx];
                             acc +=
                                 0.2126 * c[0] as f32 + 0.7152 * c[1] as f32 + 0.0722 * c[2] as f32;
                         }

@@ -99,9 +99,13 @@ impl Binding<'_> {
             // (× tiles), carried into the tile's axes — as the light texture renderer
             // reads it, periodic over the surface's wraps.
             let f = crate::animate::fields::over_surface(f, self.surface.wraps(), self.tiles);
-            let under = charts.point(home, (tile + l) / self.tiles);
-            let g = under.f * self.tiles;
-            let d = under.f_axes * f.displace(g.x, g.y, self.time) * self.st_size;
+            let (g, axes) = if self.surface.field_is_o() {
+                (tile + l, glam::Mat2::IDENTITY)
+            } else {
+                let under = charts.point(home, (tile + l) / self.tiles);
+                (under.f * self.tiles, under.f_axes)
+            };
+            let d = axes * f.displace(g.x, g.y, self.time) * self.st_size;
             l -= d * (q.z / self.st_height) / self.uv_size;
         }
         let o = (tile + l) / self.tiles;

@@ -26,6 +26,8 @@ use super::bezier::BicubicPatch;
 /// s = 1 → s = 0 and the columns of a ring at t = 1 → t = 0 (in order around).
 pub struct Tube {
     pub rings: Vec<Vec<BicubicPatch>>,
+    /// Each ring's arc length along at s = i/ALONG (measured once, [`Tube::new`]).
+    arcs: Vec<Vec<f32>>,
 }
 
 /// A piece of a patch laid out affinely: O = o0 + s·a_s + t·a_t.
@@ -108,7 +110,7 @@ fn arc_at(arc: &[f32], s: f32) -> f32 {
 /// The count n ≥ 1 of tiles around a row `h` long, of area-weighted mean circumference
 /// `circ` and area `area`, that keeps its tiles closest to a square `width` on a side (the
 /// smallest [`tile_cost`]).
-pub fn tiles_around(circ: f32, h: f32, area: f32, width: f32) -> i32 {
+pub fn count_around(circ: f32, h: f32, area: f32, width: f32) -> i32 {
     let cost = |n: i32| tile_cost(circ / n as f32, h, area / n as f32, width);
     let lo = ((circ / width).max(0.0).floor() as i32).max(1);
     (lo.saturating_sub(1).max(1)..=lo + 2)
@@ -123,12 +125,15 @@ pub fn tile_cost(w: f32, h: f32, area: f32, width: f32) -> f32 {
 }
 
 impl Tube {
+    /// A tube of `rings` (see [`Tube`]).
+    pub fn new(rings: Vec<Vec<BicubicPatch>>) -> Tube {
+        let arcs = rings.iter().map(|r| ring_arc(r)).collect();
+        Tube { rings, arcs }
+    }
+
     /// Its length along (the rings' mean arc lengths summed).
     pub fn length(&self) -> f32 {
-        self.rings
-            .iter()
-            .map(|r| *ring_arc(r).last().unwrap())
-            .sum()
+        self.arcs.iter().map(|a| a[ALONG]).sum()
     }
 
     /// Lays the tube out in `rows` rows of tiles about `width` wide, with the layout's
@@ -143,8 +148,8 @@ impl Tube {
         offset: i32,
         flip_v: bool,
     ) -> (Vec<Piece>, TubeRows) {
-        let arcs: Vec<Vec<f32>> = self.rings.iter().map(|r| ring_arc(r)).collect();
-        let length: f32 = arcs.iter().map(|a| a[ALONG]).sum();
+        let arcs = &self.arcs;
+        let length = self.length();
         let rows = rows.max(1);
         let h = length / rows as f32;
         // Step 1: every ring's pieces as (ring, s0, s1, arc at s0, arc at s1), cut at row
@@ -188,7 +193,7 @@ impl Tube {
         }
         let circ = |r: usize| c2[r] / c1[r].max(1e-12);
         let mut around: Vec<i32> = (0..rows)
-            .map(|r| tiles_around(circ(r), h, c1[r], width))
+            .map(|r| count_around(circ(r), h, c1[r], width))
             .collect();
         let cost = (0..rows)
             .map(|r| {
@@ -241,12 +246,11 @@ impl Tube {
     /// A point of ring `k` at s on its first column's t = 0 line, and the arc length
     /// there from the tube's start (for profiles sampled along the tube).
     pub fn profile(&self, k: usize, s: f32) -> (Vec3, f32) {
-        let before: f32 = self.rings[..k]
-            .iter()
-            .map(|r| *ring_arc(r).last().unwrap())
-            .sum();
-        let arc = ring_arc(&self.rings[k]);
-        (self.rings[k][0].eval(s, 0.0).0, before + arc_at(&arc, s))
+        let before: f32 = self.arcs[..k].iter().map(|a| a[ALONG]).sum();
+        (
+            self.rings[k][0].eval(s, 0.0).0,
+            before + arc_at(&self.arcs[k], s),
+        )
     }
 }
 
@@ -281,8 +285,8 @@ mod tests {
                 BicubicPatch { cp }
             }
         };
-        Tube {
-            rings: (0..rings)
+        Tube::new(
+            (0..rings)
                 .map(|i| {
                     let (y0, y1) = (
                         len * i as f32 / rings as f32,
@@ -291,7 +295,7 @@ mod tests {
                     (0..4).map(|q| quarter(q)(y0, y1)).collect()
                 })
                 .collect(),
-        }
+        )
     }
 
     #[test]
@@ -323,13 +327,13 @@ mod tests {
     fn tile_counts_follow_the_circumference_in_ratio() {
         // A cylinder's rows as tall as the target: the ratio decides (√2 between 1 and
         // 2 tiles).
-        let ring = |c: f32| tiles_around(c, 1.0, c, 1.0);
+        let ring = |c: f32| count_around(c, 1.0, c, 1.0);
         assert_eq!(ring(0.1), 1);
         assert_eq!(ring(1.4), 1);
         assert_eq!(ring(1.42), 2);
         assert_eq!(ring(6.2), 6);
         assert_eq!(ring(6.6), 7);
         // A row twice as tall as the target: the area counts as much as the shape.
-        assert_eq!(tiles_around(4.0, 2.0, 8.0, 1.0), 4);
+        assert_eq!(count_around(4.0, 2.0, 8.0, 1.0), 4);
     }
 }

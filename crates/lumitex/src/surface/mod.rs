@@ -79,6 +79,11 @@ pub trait Parametric: Send + Sync {
     fn field_point(&self, _k: usize, _s: f32, _t: f32, sp: &SurfacePoint) -> (Vec2, Mat2) {
         (sp.o, Mat2::IDENTITY)
     }
+    /// Whether [`Parametric::field_point`] is the default (F = O, identity axes), so
+    /// callers holding O need not evaluate the surface to know F.
+    fn field_is_o(&self) -> bool {
+        true
+    }
     /// Where `o` lies near a junction of two rows of tiles with different counts around
     /// (the even teapot's rows): the same point in the neighbouring row's layout, to
     /// cross-fade the two look-ups ([`Junction`]); default: none.
@@ -418,6 +423,14 @@ impl Surface {
         match &self.geometry {
             Geometry::Param(g) => g.wraps(),
             Geometry::Mesh(_) => [false, false],
+        }
+    }
+
+    /// [`Parametric::field_is_o`] of the surface; a mesh: yes.
+    pub fn field_is_o(&self) -> bool {
+        match &self.geometry {
+            Geometry::Param(g) => g.field_is_o(),
+            Geometry::Mesh(_) => true,
         }
     }
 

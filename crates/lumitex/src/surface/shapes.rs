@@ -381,25 +381,19 @@ impl EvenTeapot {
         let ring = |r: std::ops::Range<usize>| p[r].to_vec();
         // The profile from the knob's pole: knob, lid, rim, upper and lower body, and the
         // bottom run backwards (its patches go from the centre out and clockwise).
-        let pot = Tube {
-            rings: vec![
-                ring(20..24),
-                ring(24..28),
-                ring(0..4),
-                ring(4..8),
-                ring(8..12),
-                (28..32)
-                    .rev()
-                    .map(|k| p[k].reversed_s().reversed_t())
-                    .collect(),
-            ],
-        };
-        let handle = Tube {
-            rings: vec![ring(12..14), ring(14..16)],
-        };
-        let spout = Tube {
-            rings: vec![ring(16..18), ring(18..20)],
-        };
+        let pot = Tube::new(vec![
+            ring(20..24),
+            ring(24..28),
+            ring(0..4),
+            ring(4..8),
+            ring(8..12),
+            (28..32)
+                .rev()
+                .map(|k| p[k].reversed_s().reversed_t())
+                .collect(),
+        ]);
+        let handle = Tube::new(vec![ring(12..14), ring(14..16)]);
+        let spout = Tube::new(vec![ring(16..18), ring(18..20)]);
         // The tile: square, with the area of one of tiles_u × tiles_v over the widest
         // ring's circumference × the profile's length; whole rows of that length.
         let widest = (0..=32)
@@ -416,16 +410,11 @@ impl EvenTeapot {
         let h = pot.length() / rows as f32;
         let width = h;
         // Orientation: (dP/dO_u, dP/dO_v, N) right-handed with N out of the body decides
-        // whether O_v runs down the profile or up it.
+        // whether O_v runs down the profile or up it. Unflipped, O_u grows with t and O_v
+        // with s, so N ∝ ∂P/∂t × ∂P/∂s; test it on the upper body.
         let flip = {
-            let (pieces, _) = pot.lay_out(0, rows, width, tiles, 0, false);
-            let q = pieces
-                .iter()
-                .find(|q| q.along.0 > 0.5)
-                .copied()
-                .unwrap_or(pieces[0]);
-            let sp = point_of(&q, 0.5, 0.5);
-            sp.n.dot(Vec3::new(sp.p.x, 0.0, sp.p.z)) < 0.0
+            let (q, ps, pt) = pot.rings[3][0].eval(0.5, 0.5);
+            pt.cross(ps).dot(Vec3::new(q.x, 0.0, q.z)) < 0.0
         };
         let mut pieces = Vec::new();
         let mut rows_of = Vec::new();
@@ -538,19 +527,6 @@ fn wrap_angle(a: f32) -> f32 {
     }
 }
 
-/// A piece's surface point (outside any [`Parametric`], for orienting the layout).
-fn point_of(q: &Piece, s: f32, t: f32) -> super::SurfacePoint {
-    let (p, ps, pt) = q.patch.eval(s, t);
-    let (dpdu, dpdv) = super::tangents(ps, pt, q.a_s, q.a_t);
-    super::SurfacePoint {
-        p,
-        n: dpdu.cross(dpdv).normalize_or(Vec3::Y),
-        dpdu,
-        dpdv,
-        ..Default::default()
-    }
-}
-
 impl Parametric for EvenTeapot {
     fn patch_count(&self) -> usize {
         self.pieces.len()
@@ -571,6 +547,9 @@ impl Parametric for EvenTeapot {
     fn wraps(&self) -> [bool; 2] {
         // In field coordinates: F_u goes once around.
         [true, false]
+    }
+    fn field_is_o(&self) -> bool {
+        false
     }
     fn field_point(&self, k: usize, s: f32, _t: f32, sp: &super::SurfacePoint) -> (Vec2, Mat2) {
         let q = &self.pieces[k];

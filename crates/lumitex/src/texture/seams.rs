@@ -219,13 +219,16 @@ fn steps(
                 let d = (pixels[i] - pixels[j]).truncate().abs();
                 let d = f64::from(d.x + d.y + d.z) / 3.0;
                 let (dx, dy) = (a.0 - b.0, a.1 - b.1);
-                let w = wrap(a);
+                // Only pairs across a tile edge ask the surface about its wraps.
                 let k = if a == b {
                     0
-                } else if across(w[0], dx, dy) || across(w[1], dy, dx) {
-                    2
                 } else {
-                    1
+                    let w = wrap(a);
+                    if across(w[0], dx, dy) || across(w[1], dy, dx) {
+                        2
+                    } else {
+                        1
+                    }
                 };
                 acc[k].0 += d;
                 acc[k].1 += 1;
