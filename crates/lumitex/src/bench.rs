@@ -1136,12 +1136,8 @@ pub fn seam_bench(
         .map(|c| Rgb8::side_by_side(&c.iter().collect::<Vec<_>>()))
         .collect::<Result<Vec<_>>>()?;
     let picture = out.join("seams.png");
-    let (w, h) = (lines[0].width, lines[0].height);
-    let mut rgba = Vec::with_capacity((w * h) as usize * 4 * lines.len());
-    for l in &lines {
-        rgba.extend_from_slice(&l.to_rgba8());
-    }
-    crate::output::save_png_rgba8(&picture, w, h * lines.len() as u32, &rgba)?;
+    let sheet = stack(&lines);
+    crate::output::save_png_rgba8(&picture, sheet.width, sheet.height, &sheet.to_rgba8())?;
     Ok(SeamBench {
         res,
         size,
