@@ -461,6 +461,11 @@ enum Command {
         /// seams.png into --output.
         #[arg(long)]
         seams: bool,
+        /// Repetition (thesis 4.3): a large plane of fur (12×12 tiles) from 45°, tiled
+        /// with the patch and with 4×4 syntheses of it at thresholds 1, 2 and 3 — the
+        /// correlation at one tile and at four; repetition.png into --output.
+        #[arg(long)]
+        repetition: bool,
         /// Reference samples for --fidelity and --seams: N for N×N per pixel.
         #[arg(long, default_value_t = 8)]
         spp: u32,
@@ -547,20 +552,26 @@ enum Command {
     /// whose coarser-level features (Gaussian and derivative pyramids) match its own
     /// within the threshold.
     Synthesize {
-        /// The sample texture (PNG).
+        /// The sample: a texture (PNG), or a light texture (.lfz, .lif, image grid).
         input: PathBuf,
-        /// Output size WxH (each a multiple of 2^levels of the input's pyramid).
-        #[arg(long, value_parser = parse_size)]
-        size: (u32, u32),
-        /// Swap threshold in standard deviations of each feature: 0 gives the input
-        /// (shifted, repeated); larger values rearrange more (3 and up scramble a weave).
+        /// Output size WxH of an image synthesis (each a multiple of 2^levels of the
+        /// input's pyramid).
+        #[arg(long, value_parser = parse_size, conflicts_with = "tiles")]
+        size: Option<(u32, u32)>,
+        /// Output extent AxB of a light texture synthesis, in input patches: one
+        /// periodic light texture A×B times the input's UV (same views).
+        #[arg(long, value_parser = parse_block)]
+        tiles: Option<(u32, u32)>,
+        /// Swap threshold in standard deviations (of each feature in 2D, the RMS over
+        /// a light field's features in 4D): 0 gives the input (shifted, repeated);
+        /// larger values rearrange more (3 and up scramble a weave).
         #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
         threshold: f32,
         /// Random seed of the draws (the same seed gives the same texture on any thread
         /// count).
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Output PNG.
+        /// Output PNG (images) or light field (.lfz, .lif).
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -615,6 +626,11 @@ fn parse_vec3(s: &str) -> Result<Vec3, String> {
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let v = parse_nums(s, 'x', 2, "WxH with positive integers", |x: u32| x > 0)?;
+    Ok((v[0], v[1]))
+}
+
+fn parse_block(s: &str) -> Result<(u32, u32), String> {
+    let v = parse_nums(s, 'x', 2, "AxB with positive integers", |x: u32| x > 0)?;
     Ok((v[0], v[1]))
 }
 
@@ -1042,11 +1058,18 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             relight,
             fidelity,
             seams,
+            repetition,
             spp,
             lod,
             output,
         } => {
-            if seams {
+            if repetition {
+                let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
+                let r = lumitex::bench::repetition_bench(res, size.0, &output, &mut |m| {
+                    eprintln!("lumitex: {m}")
+                })?;
+                print!("{r}");
+            } else if seams {
                 let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
                 let r = lumitex::bench::seam_bench(res, size.0, spp, &output, &mut |m| {
                     eprintln!("lumitex: {m}")
@@ -1184,25 +1207,68 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         Command::Synthesize {
             input,
             size,
+            tiles,
             threshold,
             seed,
             output,
         } => {
             let t0 = std::time::Instant::now();
-            let req = lumitex::synth::Synthesis {
-                width: size.0 as usize,
-                height: size.1 as usize,
-                threshold,
-                seed,
-            };
-            app::synthesize_image(&input, &req, &output)?;
-            println!(
-                "wrote {} ({}x{}, threshold {threshold}, seed {seed}) in {:.2} s",
-                output.display(),
-                size.0,
-                size.1,
-                t0.elapsed().as_secs_f64()
-            );
+            let image = input
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+            if image {
+                let Some(size) = size else {
+                    return Err(lumitex::Error::Param {
+                        field: "size".into(),
+                        message:
+                            "an image synthesis needs --size WxH (--tiles is for light fields)"
+                                .into(),
+                    });
+                };
+                let req = lumitex::synth::Synthesis {
+                    width: size.0 as usize,
+                    height: size.1 as usize,
+                    threshold,
+                    seed,
+                };
+                app::synthesize_image(&input, &req, &output)?;
+                println!(
+                    "wrote {} ({}x{}, threshold {threshold}, seed {seed}) in {:.2} s",
+                    output.display(),
+                    size.0,
+                    size.1,
+                    t0.elapsed().as_secs_f64()
+                );
+            } else {
+                let Some(tiles) = tiles else {
+                    return Err(lumitex::Error::Param {
+                        field: "tiles".into(),
+                        message: "a light field synthesis needs --tiles AxB (--size is for images)"
+                            .into(),
+                    });
+                };
+                let req = lumitex::synth::LightSynthesis {
+                    tiles: [tiles.0, tiles.1],
+                    threshold,
+                    seed,
+                };
+                let (lf, memory) = app::synthesize_field(&input, &req, &output)?;
+                let mb = |b: u64| b as f64 / 1e6;
+                println!(
+                    "wrote {} ({}, {}x{} patches, threshold {threshold}, seed {seed}) in {:.2} s; held {:.1} MB at most (input {:.1}, pyramid {:.1}, features {:.1}, output {:.1}; Table 2's formula for the input: {:.1} MB)",
+                    output.display(),
+                    lf.slabs[0].counts(),
+                    tiles.0,
+                    tiles.1,
+                    t0.elapsed().as_secs_f64(),
+                    mb(memory.peak()),
+                    mb(memory.input),
+                    mb(memory.gaussian),
+                    mb(memory.features),
+                    mb(memory.output),
+                    mb(memory.table2),
+                );
+            }
         }
         Command::Compare {
             test,

@@ -133,6 +133,25 @@ pub fn synthesize_image(
     Ok(out)
 }
 
+/// `lumitex synthesize IN.lfz --tiles AxB -o OUT.lfz`: a new periodic light texture A×B
+/// times the input's UV extent ([`crate::synth::light`]); returns it and the memory held.
+pub fn synthesize_field(
+    input: &Path,
+    req: &crate::synth::LightSynthesis,
+    output: &Path,
+) -> Result<(lightfield::LightField, crate::synth::Memory)> {
+    crate::output::check_extension(output, &["lfz", "lif"])?;
+    let lf = lightfield::load(input)?;
+    let (out, memory) = crate::synth::synthesize_field(&lf, req).map_err(|e| match e {
+        Error::Param { field, message } if field == "input" => {
+            Error::format(input, "light field", message)
+        }
+        e => e,
+    })?;
+    lightfield::save(output, &out)?;
+    Ok((out, memory))
+}
+
 /// `lumitex sheet FILE -o OUT.png`.
 pub fn sheet(input: &Path, slab: usize, max_side: u32, output: &Path) -> Result<(u32, u32)> {
     crate::output::check_extension(output, &["png"])?;

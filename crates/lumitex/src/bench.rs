@@ -1184,3 +1184,288 @@ impl fmt::Display for SeamBench {
         )
     }
 }
+
+/// Tiles across the plane of [`repetition_bench`] (a large plane: 12 × 12 patches).
+pub const REPETITION_TILES: u32 = 12;
+
+/// The scene of [`repetition_bench`]: fur (`res`) tiled 12 × 12 over the plane, seen
+/// from 45° off its normal at `size`², the field synthesised first when `synthesize`
+/// gives (tiles, threshold).
+pub fn repetition_scene(
+    res: Counts,
+    size: u32,
+    synthesize: Option<(u32, f32)>,
+) -> Result<crate::scene::Scene> {
+    // A long lens (far, narrow): every point is seen from nearly the same direction, so
+    // what repeats on the plane repeats in the picture.
+    let t = 45f32.to_radians();
+    let d = 12.0;
+    let synth = synthesize.map_or(String::new(), |(n, th)| {
+        format!("synthesize = {{ tiles = [{n}, {n}], threshold = {th} }}")
+    });
+    crate::scene::parse(
+        std::path::Path::new("<repetition bench>"),
+        std::path::Path::new("."),
+        &format!(
+            r#"
+[output]
+size = [{size}, {size}]
+[camera]
+eye = [0, {}, {}]
+look_at = [0, 0, 0.05]
+fov = 9
+[light]
+background = [0.05, 0.05, 0.07]
+[field.fur]
+patch = "fur"
+res = "{res}"
+{synth}
+[[object]]
+surface = "plane"
+texture = "fur"
+tiles = [{REPETITION_TILES}, {REPETITION_TILES}]
+base = [0.53, 0.41, 0.29]
+"#,
+            d * t.cos(),
+            d * t.sin(),
+        ),
+    )
+}
+
+/// Half the side of the box [`plane_correlation`] subtracts the mean of (pixels).
+pub const HIGH_PASS_RADIUS: usize = 6;
+
+/// Luminance (0–255) minus its mean over the (2r + 1)² box around each pixel (clamped at
+/// the frame's edges): the texture's detail without the shading's slow gradients.
+fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f64> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let lum: Vec<f64> = img
+        .data
+        .chunks_exact(3)
+        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .collect();
+    // Summed-area table, one row and column of zeros in front.
+    let mut sat = vec![0f64; (w + 1) * (h + 1)];
+    for y in 0..h {
+        let mut row = 0f64;
+        for x in 0..w {
+            row += lum[y * w + x];
+            sat[(y + 1) * (w + 1) + x + 1] = sat[y * (w + 1) + x + 1] + row;
+        }
+    }
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+            let sum = sat[y1 * (w + 1) + x1] - sat[y0 * (w + 1) + x1] - sat[y1 * (w + 1) + x0]
+                + sat[y0 * (w + 1) + x0];
+            lum[i] - sum / ((x1 - x0) * (y1 - y0)) as f64
+        })
+        .collect()
+}
+
+/// The repetition measure of issue 15 on a frame of the plane y = 0 (`surface =
+/// "plane"`, [−1, 1]² in x and z): the correlation coefficient of the frame's detail
+/// ([`high_pass`]: luminance less its local mean, so that shading does not correlate)
+/// with itself `lag` away on the plane (world units) — every pixel whose point P on the
+/// plane and P + lag both lie on it (0.1 in from its border), the second read bilinearly where P + lag appears.
+/// 1 where the picture repeats with that period, near 0 where it does not.
+pub fn plane_correlation(img: &crate::compare::Rgb8, camera: &Camera, lag: Vec3) -> Result<f64> {
+    let rays = camera.rays()?;
+    let (w, h) = (img.width as usize, img.height as usize);
+    let detail = high_pass(img, HIGH_PASS_RADIUS);
+    let lum = |x: usize, y: usize| -> f64 { detail[y * w + x] };
+    // Away from the plane's border, where the high pass would see the background.
+    let on_plane = |p: Vec3| p.x.abs() <= 0.9 && p.z.abs() <= 0.9;
+    let mut pairs = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let r = rays.ray(x as u32, y as u32);
+            if r.dir.y >= 0.0 {
+                continue;
+            }
+            let p = r.at(-r.origin.y / r.dir.y);
+            let q = p + lag;
+            if !(on_plane(p) && on_plane(q)) {
+                continue;
+            }
+            let Some((qx, qy)) = rays.project(q) else {
+                continue;
+            };
+            if !(qx >= 0.0 && qy >= 0.0 && qx < (w - 1) as f32 && qy < (h - 1) as f32) {
+                continue;
+            }
+            let (x0, y0) = (qx.floor() as usize, qy.floor() as usize);
+            let (fx, fy) = ((qx - x0 as f32) as f64, (qy - y0 as f32) as f64);
+            let b = lum(x0, y0) * (1.0 - fx) * (1.0 - fy)
+                + lum(x0 + 1, y0) * fx * (1.0 - fy)
+                + lum(x0, y0 + 1) * (1.0 - fx) * fy
+                + lum(x0 + 1, y0 + 1) * fx * fy;
+            pairs.push((lum(x, y), b));
+        }
+    }
+    if pairs.len() < 16 {
+        return Err(Error::param(
+            "lag",
+            format!("{lag}: fewer than 16 pixels of the plane have a partner that far on it"),
+        ));
+    }
+    let n = pairs.len() as f64;
+    let (ma, mb) = (
+        pairs.iter().map(|p| p.0).sum::<f64>() / n,
+        pairs.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let (mut sab, mut saa, mut sbb) = (0f64, 0f64, 0f64);
+    for &(a, b) in &pairs {
+        sab += (a - ma) * (b - mb);
+        saa += (a - ma) * (a - ma);
+        sbb += (b - mb) * (b - mb);
+    }
+    Ok(if saa > 0.0 && sbb > 0.0 {
+        sab / (saa * sbb).sqrt()
+    } else {
+        1.0
+    })
+}
+
+/// One row of [`repetition_bench`].
+#[derive(Clone, Debug)]
+pub struct RepetitionRow {
+    /// `None`: the authored patch tiled; else the synthesis threshold.
+    pub threshold: Option<f32>,
+    /// [`plane_correlation`] one tile along O_u (across the picture: points at the same
+    /// distance, seen at the same angle — a lag in depth would compare different views
+    /// of the fur and different mip levels), and four (the synthesis's own period).
+    pub one_tile: f64,
+    pub four_tiles: f64,
+    /// The same at half a tile: the measure's floor where nothing repeats.
+    pub half_tile: f64,
+    /// The field's [`crate::synth::light::neighbour_steps`]: sharpness (UV) and
+    /// view-to-view step (ST).
+    pub steps: (f64, f64),
+    /// Seconds to synthesise (0 for the patch; from the cache: not timed, NaN).
+    pub seconds: f64,
+}
+
+/// The report of [`repetition_bench`].
+#[derive(Clone, Debug)]
+pub struct RepetitionBench {
+    pub res: Counts,
+    pub size: u32,
+    pub rows: Vec<RepetitionRow>,
+    /// The frames side by side, patch first.
+    pub picture: std::path::PathBuf,
+}
+
+/// The thresholds [`repetition_bench`] synthesises at.
+pub const REPETITION_THRESHOLDS: [f32; 3] = [1.0, 2.0, 3.0];
+
+/// Repetition (issue 15): [`repetition_scene`] with the authored fur patch tiled, and
+/// with 4 × 4 syntheses of it at each of [`REPETITION_THRESHOLDS`]; the correlation at
+/// the tile period and at four tiles, the fields' sharpness and view coherence; writes
+/// `repetition.png` into `out`.
+pub fn repetition_bench(
+    res: Counts,
+    size: u32,
+    out: &std::path::Path,
+    progress: &mut dyn FnMut(&str),
+) -> Result<RepetitionBench> {
+    use crate::compare::Rgb8;
+    use crate::scene::render::prepare;
+    let opts = crate::scene::render::RenderOptions {
+        output: Some(out.to_path_buf()),
+        cache: Some(out.join("cache")),
+        ..Default::default()
+    };
+    crate::output::create_dir(out)?;
+    let tile = 2.0 / REPETITION_TILES as f32;
+    let mut rows = Vec::new();
+    let mut pictures = Vec::new();
+    let cases = std::iter::once(None).chain(REPETITION_THRESHOLDS.iter().map(|&t| Some(t)));
+    for threshold in cases {
+        progress(&match threshold {
+            None => "the patch tiled".to_string(),
+            Some(t) => format!("a 4x4 synthesis at threshold {t}"),
+        });
+        let scene = repetition_scene(res, size, threshold.map(|t| (4, t)))?;
+        let t0 = Instant::now();
+        let mut synthesised = false;
+        let p = prepare(&scene, &opts, &mut |e| {
+            if let crate::scene::render::Event::Field { how, .. } = e {
+                synthesised |= how == crate::scene::render::FieldLoad::Synthesizing;
+            }
+        })?;
+        let seconds = match threshold {
+            None => 0.0,
+            Some(_) if synthesised => t0.elapsed().as_secs_f64(),
+            Some(_) => f64::NAN,
+        };
+        let (frame, _) = p.render_frame(0)?;
+        let img = Rgb8::from_frame(&frame);
+        let camera = scene.camera_at(0.0);
+        let corr = |k: f32| -> Result<f64> { plane_correlation(&img, &camera, Vec3::X * tile * k) };
+        rows.push(RepetitionRow {
+            threshold,
+            one_tile: corr(1.0)?,
+            four_tiles: corr(4.0)?,
+            half_tile: corr(0.5)?,
+            steps: crate::synth::light::neighbour_steps(
+                &p.field("fur").expect("the scene's field").slabs[0],
+            ),
+            seconds,
+        });
+        pictures.push(img);
+    }
+    let picture = out.join("repetition.png");
+    let sheet = Rgb8::side_by_side(&pictures.iter().collect::<Vec<_>>())?;
+    crate::output::save_png_rgba8(&picture, sheet.width, sheet.height, &sheet.to_rgba8())?;
+    Ok(RepetitionBench {
+        res,
+        size,
+        rows,
+        picture,
+    })
+}
+
+impl fmt::Display for RepetitionBench {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "repetition: fur ({}) tiled {t}x{t} over the plane, {s}x{s} from 45°",
+            self.res,
+            t = REPETITION_TILES,
+            s = self.size
+        )?;
+        writeln!(
+            f,
+            "| texture | correlation at 1 tile | at 4 tiles | at ½ tile | UV step | view step | synthesis s |"
+        )?;
+        writeln!(f, "|---|---|---|---|---|---|---|")?;
+        for r in &self.rows {
+            let name = match r.threshold {
+                None => "the patch".to_string(),
+                Some(t) => format!("4x4 synthesis, threshold {t}"),
+            };
+            writeln!(
+                f,
+                "| {name} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {} |",
+                r.one_tile,
+                r.four_tiles,
+                r.half_tile,
+                r.steps.0,
+                r.steps.1,
+                if r.seconds.is_nan() {
+                    "cached".to_string()
+                } else {
+                    format!("{:.1}", r.seconds)
+                }
+            )?;
+        }
+        writeln!(
+            f,
+            "wrote {} (the patch, then each synthesis)",
+            self.picture.display()
+        )
+    }
+}

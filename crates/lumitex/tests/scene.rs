@@ -115,3 +115,77 @@ fn bad_spp_and_lod_are_named() {
         assert!(e.to_string().contains(want), "{set}: {e}");
     }
 }
+
+#[test]
+fn a_field_can_be_replaced_by_its_synthesis_and_the_synthesis_is_cached() {
+    use lumitex::scene::render::{Event, FieldLoad};
+    let d = tempfile::tempdir().unwrap();
+    let plane = &TWO[..TWO.rfind("[[object]]").unwrap()];
+    let text = plane.replace(
+        "shadows = false",
+        "shadows = false\nsynthesize = { tiles = [2, 2], threshold = 1.5 }",
+    );
+    let scene = lumitex::scene::parse(Path::new("s.toml"), d.path(), &text).unwrap();
+    assert_eq!(scene.synthesis["fur"].tiles, [2, 2]);
+    assert_eq!(
+        scene.synthesis["fur"].seed, 1,
+        "the scene's seed by default"
+    );
+    let opts = RenderOptions {
+        output: Some(d.path().join("out")),
+        ..Default::default()
+    };
+    let mut how = Vec::new();
+    let prep = prepare(&scene, &opts, &mut |e| {
+        if let Event::Field { how: h, .. } = e {
+            how.push(h)
+        }
+    })
+    .unwrap();
+    assert_eq!(how, [FieldLoad::Authoring, FieldLoad::Synthesizing]);
+    let f = prep.field("fur").unwrap();
+    assert_eq!(
+        f.slabs[0].counts(),
+        lumitex::lightfield::Counts::new(32, 32, 3, 3)
+    );
+    assert!(f
+        .meta("synthesis")
+        .unwrap()
+        .contains("2x2 patches of 16x16x3x3"));
+    let a = prep.render_frame(0).unwrap().0;
+    // Again: both from the cache, the same picture.
+    let mut how = Vec::new();
+    let prep = prepare(&scene, &opts, &mut |e| {
+        if let Event::Field { how: h, .. } = e {
+            how.push(h)
+        }
+    })
+    .unwrap();
+    assert_eq!(how, [FieldLoad::Cached, FieldLoad::CachedSynthesis]);
+    assert_eq!(prep.render_frame(0).unwrap().0, a);
+    // The synthesis changes the picture; without it the patch repeats.
+    let b = render(plane, d.path());
+    assert_ne!(a, b);
+}
+
+#[test]
+fn bad_syntheses_are_named_with_their_line() {
+    let d = tempfile::tempdir().unwrap();
+    for (set, want) in [
+        (
+            "synthesize = { tiles = [0, 2] }",
+            "field.fur.synthesize.tiles",
+        ),
+        (
+            "synthesize = { tiles = [2, 2], threshold = -1 }",
+            "field.fur.synthesize.threshold",
+        ),
+        ("synthesize = { tile = [2, 2] }", "tile"),
+    ] {
+        let text = TWO.replace("shadows = false", &format!("shadows = false\n{set}"));
+        let e = lumitex::scene::parse(Path::new("s.toml"), d.path(), &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want) && e.contains("line"), "{set}: {e}");
+    }
+}

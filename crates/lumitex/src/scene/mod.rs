@@ -41,6 +41,8 @@ pub struct Scene {
     pub background: Vec3,
     /// Light fields by name.
     pub fields: BTreeMap<String, FieldSource>,
+    /// The fields replaced by a synthesis of themselves (`synthesize = { … }`, thesis 4.3).
+    pub synthesis: BTreeMap<String, crate::synth::LightSynthesis>,
     pub objects: Vec<Object>,
     pub warps: Warps,
 }
@@ -560,8 +562,18 @@ struct FieldSpec {
     crop: Option<f32>,
     seed: Option<u64>,
     lights: Option<u32>,
+    synthesize: Option<SynthesizeSpec>,
     #[serde(default)]
     set: toml::Table,
+}
+
+/// `synthesize = { tiles = [A, B], threshold = T, seed = N }` on a `[field.*]`.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+struct SynthesizeSpec {
+    tiles: [u32; 2],
+    threshold: Option<f32>,
+    seed: Option<u64>,
 }
 
 #[derive(Deserialize, Debug)]
@@ -829,9 +841,13 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
         }
     };
     let mut fields = BTreeMap::new();
+    let mut synthesis = BTreeMap::new();
     for (name, t) in &raw.field {
-        if let Some(f) = field(&mut errs, dir, name, t, seed) {
+        if let Some((f, synth)) = field(&mut errs, dir, name, t, seed) {
             fields.insert(name.clone(), f);
+            if let Some(s) = synth {
+                synthesis.insert(name.clone(), s);
+            }
         }
     }
     if raw.object.is_empty() {
@@ -894,6 +910,7 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
         shadows,
         background,
         fields,
+        synthesis,
         objects,
         warps,
     });
@@ -1239,24 +1256,81 @@ fn set_text(v: &toml::Value) -> Option<String> {
     }
 }
 
-/// A `[field.NAME]` table; `seed` is the scene's default seed.
+/// The default swap threshold of a light field synthesis (`synthesize = { … }` and
+/// `lumitex synthesize --tiles`).
+pub const SYNTHESIS_THRESHOLD: f32 = 2.0;
+
+/// A `[field.NAME]` table and its synthesis, if any; `seed` is the scene's default seed.
 fn field(
     errs: &mut Errors,
     dir: &Path,
     name: &str,
     t: &toml::Spanned<toml::Table>,
     seed: u64,
-) -> Option<FieldSource> {
+) -> Option<(FieldSource, Option<crate::synth::LightSynthesis>)> {
     let what = format!("field.{name}");
     let f: FieldSpec = typed(
         errs,
         &what,
         t,
         &[
-            "patch", "file", "res", "spp", "height", "st", "shadows", "crop", "seed", "lights",
+            "patch",
+            "file",
+            "res",
+            "spp",
+            "height",
+            "st",
+            "shadows",
+            "crop",
+            "seed",
+            "lights",
+            "synthesize",
             "set",
         ],
     )?;
+    let synth = f.synthesize.as_ref().and_then(|s| {
+        let key = format!("{what}.synthesize");
+        let req = crate::synth::LightSynthesis {
+            tiles: s.tiles,
+            threshold: s.threshold.unwrap_or(SYNTHESIS_THRESHOLD),
+            seed: s.seed.unwrap_or(seed),
+        };
+        let max = crate::synth::light::MAX_TILES;
+        if s.tiles.iter().any(|&t| t == 0 || t > max) {
+            errs.at(
+                t.span(),
+                &format!("{key}.tiles"),
+                format!("{:?} must be 1 … {max} on each axis", s.tiles),
+            );
+            return None;
+        }
+        if !(req.threshold.is_finite() && req.threshold >= 0.0) {
+            errs.at(
+                t.span(),
+                &format!("{key}.threshold"),
+                format!("{} must be a finite number ≥ 0", req.threshold),
+            );
+            return None;
+        }
+        Some(req)
+    });
+    if f.synthesize.is_some() && synth.is_none() {
+        return None;
+    }
+    let source = field_source(errs, dir, &what, t, f, seed)?;
+    Some((source, synth))
+}
+
+/// The source of a `[field.NAME]` table (`what`): a file or an authoring request.
+fn field_source(
+    errs: &mut Errors,
+    dir: &Path,
+    what: &str,
+    t: &toml::Spanned<toml::Table>,
+    f: FieldSpec,
+    seed: u64,
+) -> Option<FieldSource> {
+    let what = what.to_string();
     let sp = t.span();
     match (&f.patch, &f.file) {
         (Some(_), Some(_)) | (None, None) => {

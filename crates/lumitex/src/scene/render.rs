@@ -52,6 +52,10 @@ pub enum FieldLoad {
     Cached,
     /// An authored field not in the cache: authored now.
     Authoring,
+    /// A field's synthesis (`synthesize = { … }`) found in the cache.
+    CachedSynthesis,
+    /// A field's synthesis not in the cache: synthesised now.
+    Synthesizing,
 }
 
 impl FieldLoad {
@@ -61,6 +65,8 @@ impl FieldLoad {
             FieldLoad::File => "reading",
             FieldLoad::Cached => "cached",
             FieldLoad::Authoring => "authoring",
+            FieldLoad::CachedSynthesis => "cached synthesis",
+            FieldLoad::Synthesizing => "synthesising",
         }
     }
 }
@@ -176,6 +182,19 @@ pub fn prepare<'s>(
                 }
             }
         };
+        let lf = match scene.synthesis.get(name) {
+            None => lf,
+            Some(req) => {
+                synthesized(name, src, lf, req, &cache, opts, report).map_err(|e| match src {
+                    FieldSource::File(p) => {
+                        Error::format(p, format!("field '{name}'"), e.to_string())
+                    }
+                    FieldSource::Author(_) => {
+                        Error::param(format!("field '{name}'"), e.to_string())
+                    }
+                })?
+            }
+        };
         if let Some(set) = field_set(name, src, &lf)? {
             sets.insert(name.clone(), set);
         }
@@ -201,6 +220,53 @@ pub fn prepare<'s>(
         spp,
         lod: opts.lod.unwrap_or(scene.output.lod),
     })
+}
+
+/// Field `name`'s synthesis `req` (thesis 4.3, [`crate::synth::light`]) from its loaded
+/// light field `lf`, cached under `cache` by the source's description (an authored
+/// field's request; a file's path, size and modification time) and the request.
+fn synthesized(
+    name: &str,
+    src: &FieldSource,
+    lf: LightField,
+    req: &crate::synth::LightSynthesis,
+    cache: &Path,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+) -> Result<LightField> {
+    let source = match src {
+        FieldSource::Author(r) => format!("authored {:016x}", cache_key(r)),
+        FieldSource::File(p) => {
+            let m = std::fs::metadata(p).map_err(|e| Error::io(p, "reading", e))?;
+            format!("{} {} {:?}", p.display(), m.len(), m.modified().ok())
+        }
+    };
+    let key = crate::scene::fnv1a(
+        format!(
+            "lumitex-synthesis v{} {source} {:?} {req:?}",
+            env!("CARGO_PKG_VERSION"),
+            lf.slabs.iter().map(|s| s.counts()).collect::<Vec<_>>(),
+        )
+        .as_bytes(),
+    );
+    let path = cache.join(format!("{name}-synth-{key:016x}.lfz"));
+    if !opts.no_cache && path.is_file() {
+        report(Event::Field {
+            name,
+            how: FieldLoad::CachedSynthesis,
+            path: &path,
+        });
+        return lightfield::load(&path);
+    }
+    report(Event::Field {
+        name,
+        how: FieldLoad::Synthesizing,
+        path: &path,
+    });
+    let (out, _) = crate::synth::synthesize_field(&lf, req)?;
+    crate::output::create_dir(cache)?;
+    lightfield::save(&path, &out)?;
+    Ok(out)
 }
 
 /// Checks a loaded field as a scene uses it: at least one slab, and well-formed light-set
@@ -307,6 +373,11 @@ pub fn check(scene: &Scene) -> Result<CheckReport> {
 }
 
 impl Prepared<'_> {
+    /// Field `name` as loaded (authored, read, or synthesised).
+    pub fn field(&self, name: &str) -> Option<&LightField> {
+        self.fields.get(name)
+    }
+
     /// The relightable slabs of field `name`, if it is one.
     pub fn relit(&self, name: &str) -> Option<crate::relight::Relit<'_>> {
         let set = self.sets.get(name)?;

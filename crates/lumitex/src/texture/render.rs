@@ -968,7 +968,7 @@ impl<'a> Footprint<'a> {
 /// Most look-ups along a stretched footprint ([`Probes`]).
 pub const MAX_PROBES: u8 = 4;
 
-/// Anisotropic filtering: `n` look-ups spaced `step` (in tiles) apart along a pixel's
+/// Anisotropic filtering: `n` look-ups spaced `step` (in normalised slab UV) apart along a pixel's
 /// longest footprint axis, centred on its ray, each at a fixed view direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Probes {
@@ -1079,7 +1079,7 @@ impl TextureRender<'_> {
     }
 
     /// Regular pixel `i`'s footprint in UV (point `sp`): the neighbouring pixels' rays (ray
-    /// differentials) met on the tangent plane at P, into dO by least squares, in tiles —
+    /// differentials) met on the tangent plane at P, into dO by least squares, in normalised slab UV —
     /// two vectors, one per screen axis. The longer one spans `major` texels, the shorter
     /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
     /// the base once, as without mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes
@@ -1090,8 +1090,9 @@ impl TextureRender<'_> {
     #[inline]
     fn uv_footprint(&self, f: &Footprint, i: usize, sp: &SurfacePoint) -> (f32, Probes) {
         let texels = Vec2::new(f.counts.nu as f32, f.counts.nv as f32);
-        let tiles = self.texture.tiles;
-        let [a, b] = f.steps(i, sp).map(|dp| surface_delta(sp, dp) * tiles);
+        // In normalised slab UV (a synthesised block of patches spans several tiles).
+        let scale = self.texture.uv_scale();
+        let [a, b] = f.steps(i, sp).map(|dp| surface_delta(sp, dp) * scale);
         let (la, lb) = ((a * texels).length(), (b * texels).length());
         let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
         if !major.is_finite() {

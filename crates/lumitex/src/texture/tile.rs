@@ -15,6 +15,11 @@
 //! neighbouring tiles see the same views. Warps still displace the thesis's ST plane:
 //! [`LightTexture::displace`] turns the displacement into the change of slope it makes
 //! on that plane.
+//!
+//! A synthesised light texture ([`crate::synth::light`]) covers A×B patches: its UV
+//! plane is [0, A]×[0, B] in the tangent units of one patch. It is tiled by blocks of
+//! A×B tiles — (L_u, L_v) = fract(O_u·tiles_u/A, O_v·tiles_v/B) — so a tile keeps the
+//! size of one patch and the fur its scale ([`LightTexture::cells`]).
 
 use glam::{Mat3, Vec2, Vec3, Vec4};
 
@@ -36,6 +41,8 @@ pub struct LightTexture {
     /// Views are directions over the hemisphere, not points on the ST plane.
     hemisphere: bool,
     pub tiles: Vec2,
+    /// Patches the slab's UV plane covers per axis (1, or a synthesised texture's A×B).
+    cells: Vec2,
 }
 
 /// Where a viewing ray reads the light texture.
@@ -83,9 +90,20 @@ impl LightTexture {
             return Err(Error::param("tiles", format!("{tiles} must be positive")));
         }
         let st_size = Vec2::new(g.st.edge_a.x, g.st.edge_b.y);
+        let uv_size = Vec2::new(g.uv.edge_a.x, g.uv.edge_b.y);
+        // A UV plane [0, A]×[0, B] (whole numbers) is a block of A×B whole patches.
+        let cells = if g.uv.origin == Vec3::ZERO
+            && uv_size.min_element() >= 1.0
+            && (uv_size - uv_size.round()).abs().max_element() < 1e-6
+        {
+            uv_size.round()
+        } else {
+            Vec2::ONE
+        };
         Ok(LightTexture {
             uv_origin: g.uv.origin.truncate(),
-            uv_size: Vec2::new(g.uv.edge_a.x, g.uv.edge_b.y),
+            uv_size,
+            cells,
             st_origin: if hemisphere {
                 // The warp plane centred over the patch, as `texture_geometry` places it.
                 Vec2::splat(0.5) - st_size * 0.5
@@ -125,9 +143,10 @@ impl LightTexture {
         o: Vec2,
         sigma: f32,
     ) -> Option<TexelRay> {
-        // Step 1: tile the surface coordinates into the patch [0, 1)², then into the
-        // slab's UV rectangle (a cropped patch uses its inner rectangle).
-        let l = (o * self.tiles).fract_gl();
+        // Step 1: tile the surface coordinates into the patch [0, 1)² (a block of
+        // patches: the block), then into the slab's UV rectangle (a cropped patch uses
+        // its inner rectangle).
+        let l = (o * self.uv_scale()).fract_gl();
         let p = self.uv_origin + l * self.uv_size;
         // Step 2: w = w′_x·u′ + w′_y·v′ + w′_z·N.
         let m = Mat3::from_cols(dpdu / self.tiles.x, dpdv / self.tiles.y, n * sigma);
@@ -183,10 +202,23 @@ impl LightTexture {
         (m.determinant().abs() >= 1e-20).then(|| m.inverse())
     }
 
-    /// Whether the UV plane is the whole patch [0, 1]² (not cropped): lumitex's authored
-    /// patches are then periodic and reconstruction wraps at tile edges.
+    /// Whether the UV plane is the whole patch [0, 1]² (not cropped), or a block of
+    /// whole patches (a synthesised texture): lumitex's authored patches are then
+    /// periodic and reconstruction wraps at tile edges.
     pub fn is_whole_patch(&self) -> bool {
-        self.uv_origin == Vec2::ZERO && (self.uv_size - Vec2::ONE).abs().max_element() < 1e-6
+        self.uv_origin == Vec2::ZERO && (self.uv_size - self.cells).abs().max_element() < 1e-6
+    }
+
+    /// Patches the slab covers per axis: (1, 1), or a synthesised texture's (A, B). The
+    /// texture repeats every `cells` tiles.
+    pub fn cells(&self) -> Vec2 {
+        self.cells
+    }
+
+    /// Normalised slab UV per unit of surface coordinate O: tiles ÷ cells.
+    #[inline]
+    pub fn uv_scale(&self) -> Vec2 {
+        self.tiles / self.cells
     }
 
     /// Size of the ST plane (light field units).
@@ -371,5 +403,51 @@ mod hemisphere_tests {
                 "{w}: {got} vs {want}"
             );
         }
+    }
+
+    #[test]
+    fn a_synthesised_block_spans_its_cells_with_tiles_of_one_patch() {
+        use crate::author::capture::hemisphere_texture_geometry;
+        let one = Slab::new(
+            hemisphere_texture_geometry(0.5, 0.5),
+            Counts::new(2, 2, 2, 2),
+        )
+        .unwrap();
+        let mut g = hemisphere_texture_geometry(0.5, 0.5);
+        g.uv.edge_a *= 2.0;
+        g.uv.edge_b *= 3.0;
+        let block = Slab::new(g, Counts::new(4, 6, 2, 2)).unwrap();
+        let tiles = Vec2::new(4.0, 6.0);
+        let (a, b) = (
+            LightTexture::new(&one, tiles).unwrap(),
+            LightTexture::new(&block, tiles).unwrap(),
+        );
+        assert_eq!((a.cells(), b.cells()), (Vec2::ONE, Vec2::new(2.0, 3.0)));
+        assert!(a.is_whole_patch() && b.is_whole_patch());
+        let w = Vec3::new(0.3, -0.2, -1.0);
+        // Tile (1, 2) of the surface, 0.25 and 0.5 into it: the block reads its cell
+        // (1, 2) there; the next block starts again at cell 0.
+        for (o, want) in [
+            (
+                Vec2::new(1.25 / 4.0, 2.5 / 6.0),
+                Vec2::new(1.25 / 2.0, 2.5 / 3.0),
+            ),
+            (
+                Vec2::new(2.25 / 4.0, 3.5 / 6.0),
+                Vec2::new(0.25 / 2.0, 0.5 / 3.0),
+            ),
+        ] {
+            let (ra, rb) = (
+                a.map(w, Vec3::X, Vec3::Y, Vec3::Z, o, 1.0).unwrap(),
+                b.map(w, Vec3::X, Vec3::Y, Vec3::Z, o, 1.0).unwrap(),
+            );
+            assert!(
+                (Vec2::new(rb.u, rb.v) - want).length() < 1e-5,
+                "{rb:?} vs {want}"
+            );
+            // The same view: a tile is one patch in both.
+            assert!((ra.w - rb.w).length() < 1e-6 && ra.s == rb.s && ra.t == rb.t);
+        }
+        assert_eq!(b.uv_scale(), Vec2::new(2.0, 2.0));
     }
 }
