@@ -462,8 +462,9 @@ enum Command {
         #[arg(long)]
         seams: bool,
         /// Repetition (thesis 4.3): a large plane of fur (12×12 tiles) from 45°, tiled
-        /// with the patch and with 4×4 syntheses of it at thresholds 1, 2 and 3 — the
-        /// correlation at one tile and at four; repetition.png into --output.
+        /// with the patch and with 4×4 syntheses of it (De Bonet at thresholds 1, 2 and
+        /// 3, quilting) — the correlation at one tile and at four; repetition.png into
+        /// --output.
         #[arg(long)]
         repetition: bool,
         /// Reference samples for --fidelity and --seams: N for N×N per pixel.
@@ -562,11 +563,16 @@ enum Command {
         /// periodic light texture A×B times the input's UV (same views).
         #[arg(long, value_parser = parse_block)]
         tiles: Option<(u32, u32)>,
-        /// Swap threshold in standard deviations (of each feature in 2D, the RMS over
-        /// a light field's features in 4D): 0 gives the input (shifted, repeated);
-        /// larger values rearrange more (3 and up scramble a weave).
-        #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
-        threshold: f32,
+        /// How a light texture is synthesised: debonet (thesis 4.3's multi-resolution
+        /// sampling in 4D) or quilt (blocks of whole view sets with minimum-error cuts).
+        #[arg(long, default_value = "debonet")]
+        method: lumitex::synth::Method,
+        /// De Bonet's swap threshold in standard deviations (of each feature in 2D, the
+        /// RMS over a light field's features in 4D; default 2): 0 gives the input
+        /// (shifted, repeated); larger values rearrange more (3 and up scramble a
+        /// weave). Quilting's tolerance (default 0.1): blocks within 1 + it of the best.
+        #[arg(long, allow_hyphen_values = true)]
+        threshold: Option<f32>,
         /// Random seed of the draws (the same seed gives the same texture on any thread
         /// count).
         #[arg(long, default_value_t = 1)]
@@ -1208,15 +1214,23 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             input,
             size,
             tiles,
+            method,
             threshold,
             seed,
             output,
         } => {
             let t0 = std::time::Instant::now();
+            let threshold = threshold.unwrap_or(method.default_threshold());
             let image = input
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("png"));
             if image {
+                if method != lumitex::synth::Method::DeBonet {
+                    return Err(lumitex::Error::Param {
+                        field: "method".into(),
+                        message: "images are synthesised by De Bonet's method only (quilt is for light fields)".into(),
+                    });
+                }
                 let Some(size) = size else {
                     return Err(lumitex::Error::Param {
                         field: "size".into(),
@@ -1251,15 +1265,17 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                     tiles: [tiles.0, tiles.1],
                     threshold,
                     seed,
+                    method,
                 };
                 let (lf, memory) = app::synthesize_field(&input, &req, &output)?;
                 let mb = |b: u64| b as f64 / 1e6;
                 println!(
-                    "wrote {} ({}, {}x{} patches, threshold {threshold}, seed {seed}) in {:.2} s; held {:.1} MB at most (input {:.1}, pyramid {:.1}, features {:.1}, output {:.1}; Table 2's formula for the input: {:.1} MB)",
+                    "wrote {} ({}, {}x{} patches, {}, threshold {threshold}, seed {seed}) in {:.2} s; held {:.1} MB at most (input {:.1}, pyramid {:.1}, features {:.1}, output {:.1}; Table 2's formula for the input: {:.1} MB)",
                     output.display(),
                     lf.slabs[0].counts(),
                     tiles.0,
                     tiles.1,
+                    method.name(),
                     t0.elapsed().as_secs_f64(),
                     mb(memory.peak()),
                     mb(memory.input),

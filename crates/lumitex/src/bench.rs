@@ -1190,18 +1190,21 @@ pub const REPETITION_TILES: u32 = 12;
 
 /// The scene of [`repetition_bench`]: fur (`res`) tiled 12 × 12 over the plane, seen
 /// from 45° off its normal at `size`², the field synthesised first when `synthesize`
-/// gives (tiles, threshold).
+/// gives (tiles, method, threshold).
 pub fn repetition_scene(
     res: Counts,
     size: u32,
-    synthesize: Option<(u32, f32)>,
+    synthesize: Option<(u32, crate::synth::Method, f32)>,
 ) -> Result<crate::scene::Scene> {
     // A long lens (far, narrow): every point is seen from nearly the same direction, so
     // what repeats on the plane repeats in the picture.
     let t = 45f32.to_radians();
     let d = 12.0;
-    let synth = synthesize.map_or(String::new(), |(n, th)| {
-        format!("synthesize = {{ tiles = [{n}, {n}], threshold = {th} }}")
+    let synth = synthesize.map_or(String::new(), |(n, m, th)| {
+        format!(
+            "synthesize = {{ tiles = [{n}, {n}], method = \"{}\", threshold = {th} }}",
+            m.name()
+        )
     });
     crate::scene::parse(
         std::path::Path::new("<repetition bench>"),
@@ -1332,8 +1335,8 @@ pub fn plane_correlation(img: &crate::compare::Rgb8, camera: &Camera, lag: Vec3)
 /// One row of [`repetition_bench`].
 #[derive(Clone, Debug)]
 pub struct RepetitionRow {
-    /// `None`: the authored patch tiled; else the synthesis threshold.
-    pub threshold: Option<f32>,
+    /// `None`: the authored patch tiled; else the synthesis method and threshold.
+    pub synthesis: Option<(crate::synth::Method, f32)>,
     /// [`plane_correlation`] one tile along O_u (across the picture: points at the same
     /// distance, seen at the same angle — a lag in depth would compare different views
     /// of the fur and different mip levels), and four (the synthesis's own period).
@@ -1358,12 +1361,18 @@ pub struct RepetitionBench {
     pub picture: std::path::PathBuf,
 }
 
-/// The thresholds [`repetition_bench`] synthesises at.
-pub const REPETITION_THRESHOLDS: [f32; 3] = [1.0, 2.0, 3.0];
+/// The syntheses [`repetition_bench`] compares: De Bonet's at thresholds 1, 2 and 3 and
+/// quilting at its default tolerance.
+pub const REPETITION_SYNTHESES: [(crate::synth::Method, f32); 4] = [
+    (crate::synth::Method::DeBonet, 1.0),
+    (crate::synth::Method::DeBonet, 2.0),
+    (crate::synth::Method::DeBonet, 3.0),
+    (crate::synth::Method::Quilt, 0.1),
+];
 
 /// Repetition (issue 15): [`repetition_scene`] with the authored fur patch tiled, and
-/// with 4 × 4 syntheses of it at each of [`REPETITION_THRESHOLDS`]; the correlation at
-/// the tile period and at four tiles, the fields' sharpness and view coherence; writes
+/// with each of the 4 × 4 [`REPETITION_SYNTHESES`] of it; the correlation at the tile
+/// period and at four tiles, the fields' sharpness and view coherence; writes
 /// `repetition.png` into `out`.
 pub fn repetition_bench(
     res: Counts,
@@ -1382,13 +1391,13 @@ pub fn repetition_bench(
     let tile = 2.0 / REPETITION_TILES as f32;
     let mut rows = Vec::new();
     let mut pictures = Vec::new();
-    let cases = std::iter::once(None).chain(REPETITION_THRESHOLDS.iter().map(|&t| Some(t)));
-    for threshold in cases {
-        progress(&match threshold {
+    let cases = std::iter::once(None).chain(REPETITION_SYNTHESES.iter().map(|&c| Some(c)));
+    for synthesis in cases {
+        progress(&match synthesis {
             None => "the patch tiled".to_string(),
-            Some(t) => format!("a 4x4 synthesis at threshold {t}"),
+            Some((m, t)) => format!("a 4x4 synthesis, {} at {t}", m.name()),
         });
-        let scene = repetition_scene(res, size, threshold.map(|t| (4, t)))?;
+        let scene = repetition_scene(res, size, synthesis.map(|(m, t)| (4, m, t)))?;
         let t0 = Instant::now();
         let mut synthesised = false;
         let p = prepare(&scene, &opts, &mut |e| {
@@ -1396,7 +1405,7 @@ pub fn repetition_bench(
                 synthesised |= how == crate::scene::render::FieldLoad::Synthesizing;
             }
         })?;
-        let seconds = match threshold {
+        let seconds = match synthesis {
             None => 0.0,
             Some(_) if synthesised => t0.elapsed().as_secs_f64(),
             Some(_) => f64::NAN,
@@ -1406,7 +1415,7 @@ pub fn repetition_bench(
         let camera = scene.camera_at(0.0);
         let corr = |k: f32| -> Result<f64> { plane_correlation(&img, &camera, Vec3::X * tile * k) };
         rows.push(RepetitionRow {
-            threshold,
+            synthesis,
             one_tile: corr(1.0)?,
             four_tiles: corr(4.0)?,
             half_tile: corr(0.5)?,
@@ -1443,9 +1452,9 @@ impl fmt::Display for RepetitionBench {
         )?;
         writeln!(f, "|---|---|---|---|---|---|---|")?;
         for r in &self.rows {
-            let name = match r.threshold {
+            let name = match r.synthesis {
                 None => "the patch".to_string(),
-                Some(t) => format!("4x4 synthesis, threshold {t}"),
+                Some((m, t)) => format!("4x4 {}, threshold {t}", m.name()),
             };
             writeln!(
                 f,

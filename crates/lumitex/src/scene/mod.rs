@@ -567,11 +567,13 @@ struct FieldSpec {
     set: toml::Table,
 }
 
-/// `synthesize = { tiles = [A, B], threshold = T, seed = N }` on a `[field.*]`.
+/// `synthesize = { tiles = [A, B], method = "debonet", threshold = T, seed = N }` on a
+/// `[field.*]`.
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 struct SynthesizeSpec {
     tiles: [u32; 2],
+    method: Option<String>,
     threshold: Option<f32>,
     seed: Option<u64>,
 }
@@ -1256,10 +1258,6 @@ fn set_text(v: &toml::Value) -> Option<String> {
     }
 }
 
-/// The default swap threshold of a light field synthesis (`synthesize = { … }` and
-/// `lumitex synthesize --tiles`).
-pub const SYNTHESIS_THRESHOLD: f32 = 2.0;
-
 /// A `[field.NAME]` table and its synthesis, if any; `seed` is the scene's default seed.
 fn field(
     errs: &mut Errors,
@@ -1290,10 +1288,19 @@ fn field(
     )?;
     let synth = f.synthesize.as_ref().and_then(|s| {
         let key = format!("{what}.synthesize");
+        let method = match s.method.as_deref().map(str::parse::<crate::synth::Method>) {
+            None => crate::synth::Method::default(),
+            Some(Ok(m)) => m,
+            Some(Err(e)) => {
+                errs.at(t.span(), &format!("{key}.method"), e);
+                return None;
+            }
+        };
         let req = crate::synth::LightSynthesis {
             tiles: s.tiles,
-            threshold: s.threshold.unwrap_or(SYNTHESIS_THRESHOLD),
+            threshold: s.threshold.unwrap_or(method.default_threshold()),
             seed: s.seed.unwrap_or(seed),
+            method,
         };
         let max = crate::synth::light::MAX_TILES;
         if s.tiles.iter().any(|&t| t == 0 || t > max) {

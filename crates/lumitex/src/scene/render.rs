@@ -243,8 +243,9 @@ fn synthesized(
     };
     let key = crate::scene::fnv1a(
         format!(
-            "lumitex-synthesis v{} {source} {:?} {req:?}",
+            "lumitex-synthesis v{} generation {} {source} {:?} {req:?}",
             env!("CARGO_PKG_VERSION"),
+            crate::synth::light::GENERATION,
             lf.slabs.iter().map(|s| s.counts()).collect::<Vec<_>>(),
         )
         .as_bytes(),

@@ -34,16 +34,61 @@ use super::{
 use crate::error::{Error, Result};
 use crate::lightfield::{Counts, LightField, PlaneKind, Slab};
 
+/// How a light texture is synthesised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Method {
+    /// De Bonet's multi-resolution sampling in 4D (thesis 4.3; this module).
+    #[default]
+    DeBonet,
+    /// Image quilting over whole view sets ([`super::quilt`]).
+    Quilt,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::DeBonet => "debonet",
+            Method::Quilt => "quilt",
+        }
+    }
+
+    /// The default threshold: De Bonet's swap threshold 2; quilting's tolerance 0.1
+    /// (Efros and Freeman's).
+    pub fn default_threshold(self) -> f32 {
+        match self {
+            Method::DeBonet => 2.0,
+            Method::Quilt => 0.1,
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "debonet" => Ok(Method::DeBonet),
+            "quilt" => Ok(Method::Quilt),
+            _ => Err(format!("unknown synthesis method '{s}' (debonet or quilt)")),
+        }
+    }
+}
+
 /// What [`synthesize_field`] is asked for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LightSynthesis {
     /// The output's UV extent in input patches (A, B), each 1 … [`MAX_TILES`].
     pub tiles: [u32; 2],
-    /// The swap threshold: root-mean-square feature distance in deviations (0: the input,
-    /// shifted toroidally in UV and repeated).
+    /// De Bonet: the swap threshold, root-mean-square feature distance in deviations
+    /// (0: the input, shifted toroidally in UV and repeated). Quilting: the tolerance,
+    /// blocks within (1 + threshold) × the best overlap error are drawn.
     pub threshold: f32,
     pub seed: u64,
+    pub method: Method,
 }
+
+/// The synthesis code's generation: part of the scene cache's keys, raised whenever a
+/// change would synthesise a different field from the same request.
+pub const GENERATION: u32 = 1;
 
 /// Most tiles per axis.
 pub const MAX_TILES: u32 = 64;
@@ -107,11 +152,28 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
         table2: table2_bytes(counts),
         ..Memory::default()
     };
-    // Step 1: the 4D analysis of slab 0.
-    let features = analyse(&lf.slabs[0], levels, &mut memory);
-    // Step 2: the sources over UV, coarse to fine.
-    let sources = draw_sources(&features, out_uv, req.threshold, req.seed, Distance::Rms);
-    drop(features);
+    let sources = match req.method {
+        Method::DeBonet => {
+            // Step 1: the 4D analysis of slab 0.
+            let features = analyse(&lf.slabs[0], levels, &mut memory);
+            // Step 2: the sources over UV, coarse to fine.
+            draw_sources(&features, out_uv, req.threshold, req.seed, Distance::Rms)
+        }
+        Method::Quilt => {
+            let blocks = super::quilt::Blocks::for_patch(counts);
+            memory.features = match_volume(&lf.slabs[0]).bytes();
+            // The finest level's sources only: an exact copy of the input's samples.
+            vec![super::quilt::quilt(
+                &lf.slabs[0],
+                out_uv,
+                blocks,
+                req.threshold,
+                req.seed,
+            )]
+        }
+    };
+    // With quilting, one level: the "collapse" copies the source texels.
+    let levels = sources.len() - 1;
     // Step 3: every slab's views collapsed from the shared sources.
     let out_counts = Counts::new(out_uv.0 as u32, out_uv.1 as u32, counts.ns, counts.nt);
     let slabs = lf
@@ -123,10 +185,20 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
             g.uv.edge_b *= b as f32;
             let mut out = Slab::new(g, out_counts)?;
             let uv_in = counts.uv_len();
-            out.samples_mut()
+            let chunks = out
+                .samples_mut()
                 .par_chunks_mut(out_counts.uv_len())
-                .zip(slab.samples().par_chunks(uv_in))
-                .for_each(|(dst, src)| {
+                .zip(slab.samples().par_chunks(uv_in));
+            if req.method == Method::Quilt {
+                // Every output texel is an input texel with its whole set of views.
+                let nu = counts.nu as usize;
+                chunks.for_each(|(dst, src)| {
+                    for (d, &(x, y)) in dst.iter_mut().zip(&sources[0]) {
+                        *d = src[y as usize * nu + x as usize];
+                    }
+                });
+            } else {
+                chunks.for_each(|(dst, src)| {
                     let view = Image {
                         width: counts.nu as usize,
                         height: counts.nv as usize,
@@ -143,6 +215,7 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
                         *d = crate::color::linear_premul_to_rgba8(rgb.extend(a));
                     }
                 });
+            }
             memory.output += out.bytes().len() as u64;
             Ok(out)
         })
@@ -153,8 +226,13 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
     field.metadata.push((
         "synthesis".into(),
         format!(
-            "De Bonet 4D (thesis 4.3): {a}x{b} patches of {counts}, threshold {}, seed {}",
-            req.threshold, req.seed
+            "{} (thesis 4.3): {a}x{b} patches of {counts}, threshold {}, seed {}",
+            match req.method {
+                Method::DeBonet => "De Bonet 4D",
+                Method::Quilt => "quilting over view sets",
+            },
+            req.threshold,
+            req.seed
         ),
     ));
     Ok((field, memory))
@@ -225,9 +303,24 @@ fn check(lf: &LightField, req: &LightSynthesis) -> Result<(Counts, usize)> {
 }
 
 /// A 4D array of linear RGB, `[t][s][v][u]` as a slab.
-struct Volume {
-    dims: [usize; 4],
-    data: Vec<Vec3>,
+pub(crate) struct Volume {
+    pub dims: [usize; 4],
+    pub data: Vec<Vec3>,
+}
+
+/// The slab at full UV resolution with its views reduced (in ST) to at most
+/// [`FEATURE_SIDE`]² — what quilting compares.
+pub(crate) fn match_volume(slab: &Slab) -> Volume {
+    let mut f = Volume::of(slab);
+    while f.dims[2] > FEATURE_SIDE || f.dims[3] > FEATURE_SIDE {
+        f = f.reduce([
+            false,
+            false,
+            f.dims[2] > FEATURE_SIDE,
+            f.dims[3] > FEATURE_SIDE,
+        ]);
+    }
+    f
 }
 
 impl Volume {
@@ -326,7 +419,7 @@ impl Volume {
         Volume { dims, data }
     }
 
-    fn bytes(&self) -> u64 {
+    pub(crate) fn bytes(&self) -> u64 {
         (self.data.len() * std::mem::size_of::<Vec3>()) as u64
     }
 
@@ -442,7 +535,7 @@ pub fn neighbour_steps(slab: &Slab) -> (f64, f64) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::author::capture::{hemisphere_texture_geometry, texture_geometry};
     use crate::rng::Rng;
@@ -450,28 +543,27 @@ mod tests {
     /// A light texture of a periodic coloured texture on a plane at height `depth` above
     /// the UV plane, seen from every direction: view (s, t) is the texture shifted by
     /// depth · (its direction's slope), so views are consistent by construction.
-    fn plane_field(n: u32, views: u32, depth: f32, seed: u64) -> LightField {
+    pub(crate) fn plane_field(n: u32, views: u32, depth: f32, seed: u64) -> LightField {
         let g = hemisphere_texture_geometry(0.5, 0.5);
         let counts = Counts::new(n, n, views, views);
         let mut slab = Slab::new(g, counts).unwrap();
-        // A periodic texture: a sum of a few random waves with integer frequencies.
+        // A periodic texture with structure at several scales (as the 2D tests' input):
+        // white noise blurred once, toroidally; read bilinearly, wrapping.
         let mut r = Rng::keyed(seed, 3, 4);
-        let waves: Vec<(f32, f32, f32, Vec3)> = (0..6)
-            .map(|_| {
-                (
-                    (r.below(4) + 1) as f32,
-                    r.below(5) as f32 - 2.0,
-                    r.next_f32() * std::f32::consts::TAU,
-                    Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()),
-                )
-            })
-            .collect();
+        let mut noise = Image::<Vec3>::new(n as usize, n as usize);
+        for p in &mut noise.pixels {
+            *p = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
+        }
+        let noise = super::super::blur(&noise);
         let tex = |x: f32, y: f32| {
-            let mut c = Vec3::splat(0.5);
-            for &(fx, fy, ph, col) in &waves {
-                c += (col - 0.5) * 0.15 * (std::f32::consts::TAU * (fx * x + fy * y) + ph).sin();
-            }
-            c.clamp(Vec3::ZERO, Vec3::ONE)
+            let (fx, fy) = (x * n as f32 - 0.5, y * n as f32 - 0.5);
+            let (x0, y0) = (fx.floor(), fy.floor());
+            let (ax, ay) = (fx - x0, fy - y0);
+            let (x0, y0) = (x0 as isize, y0 as isize);
+            noise.at(x0, y0) * (1.0 - ax) * (1.0 - ay)
+                + noise.at(x0 + 1, y0) * ax * (1.0 - ay)
+                + noise.at(x0, y0 + 1) * (1.0 - ax) * ay
+                + noise.at(x0 + 1, y0 + 1) * ax * ay
         };
         for t in 0..views {
             for s in 0..views {
@@ -500,6 +592,7 @@ mod tests {
             tiles,
             threshold,
             seed,
+            method: Method::DeBonet,
         }
     }
 
@@ -673,5 +766,72 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("no slab"), "{e}");
+    }
+
+    /// Per UV level of each view's Laplacian pyramid: the mean and the variance of its
+    /// coefficients (R, G, B), averaged over the views.
+    fn subband_stats(slab: &Slab, levels: usize) -> Vec<(Vec3, Vec3)> {
+        let c = slab.counts();
+        let mut acc = vec![(Vec3::ZERO, Vec3::ZERO); levels + 1];
+        for t in 0..c.nt {
+            for s in 0..c.ns {
+                let view = Image {
+                    width: c.nu as usize,
+                    height: c.nv as usize,
+                    pixels: slab
+                        .st_image(s, t)
+                        .iter()
+                        .map(|&p| crate::color::rgba8_to_linear_premul(p).truncate())
+                        .collect::<Vec<Vec3>>(),
+                };
+                for (k, l) in laplacians(&gaussian_pyramid(&view, levels))
+                    .iter()
+                    .enumerate()
+                {
+                    let n = l.pixels.len() as f32;
+                    let mean = l.pixels.iter().copied().sum::<Vec3>() / n;
+                    let var = l
+                        .pixels
+                        .iter()
+                        .map(|p| (*p - mean) * (*p - mean))
+                        .sum::<Vec3>()
+                        / n;
+                    acc[k].0 += mean / c.st_len() as f32;
+                    acc[k].1 += var / c.st_len() as f32;
+                }
+            }
+        }
+        acc
+    }
+
+    #[test]
+    fn a_synthesis_keeps_the_inputs_subband_statistics() {
+        // Its coefficients are the input's, redrawn (De Bonet) or copied (quilting): per
+        // band-pass level the variance within 35 % and the mean within 0.01 (the same
+        // tolerances as the 2D test, whose argument holds per view); quilting, a copy of
+        // whole texels with cuts, within 20 %.
+        let lf = plane_field(64, 4, 0.05, 9);
+        for (method, threshold, tol) in [(Method::DeBonet, 1.5, 0.35), (Method::Quilt, 0.1, 0.2)] {
+            let r = LightSynthesis {
+                method,
+                ..req([2, 2], threshold, 2)
+            };
+            let (out, _) = synthesize_field(&lf, &r).unwrap();
+            let (a, b) = (
+                subband_stats(&lf.slabs[0], 3),
+                subband_stats(&out.slabs[0], 3),
+            );
+            for (k, ((ma, va), (mb, vb))) in a.into_iter().zip(b).enumerate().take(3) {
+                assert!(
+                    (ma - mb).abs().max_element() < 0.01,
+                    "{method:?} level {k}: {ma} vs {mb}"
+                );
+                let ratio = vb / va.max(Vec3::splat(1e-9));
+                assert!(
+                    ratio.min_element() > 1.0 - tol && ratio.max_element() < 1.0 + tol,
+                    "{method:?} level {k}: variance ratio {ratio}"
+                );
+            }
+        }
     }
 }

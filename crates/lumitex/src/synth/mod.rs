@@ -24,6 +24,7 @@
 //!    (seed, level, pixel), so the output is the same on any thread count.
 
 pub mod light;
+pub mod quilt;
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -32,7 +33,7 @@ use std::ops::{Add, Mul, Sub};
 use crate::error::{Error, Result};
 use crate::rng::Rng;
 
-pub use light::{synthesize_field, LightSynthesis, Memory};
+pub use light::{synthesize_field, LightSynthesis, Memory, Method};
 
 /// What an [`Image`] holds per pixel: RGB (`Vec3`) in 2D, premultiplied RGBA (`Vec4`) in
 /// the views of a light texture.
