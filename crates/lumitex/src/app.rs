@@ -377,7 +377,6 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     crate::texture::render::check_spp(req.spp, req.camera.width, req.camera.height)?;
     let base = check_colour("base", Some(req.base))?.unwrap_or(Vec3::ONE);
     let background = check_background(req.background)?.map_or(Vec4::ZERO, |c| c.extend(1.0));
-    let surface = Surface::named_for(&req.surface, req.tiles)?;
     let lf = lightfield::load(&req.input)?;
     let slab = &lf.slabs[0];
     let set = crate::relight::light_set(&lf)
@@ -385,6 +384,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
     crate::relight::prepare(&lf, set.is_some());
     let texture = LightTexture::new(slab, req.tiles)
         .map_err(|e| Error::format(&req.input, "slab 0", e.to_string()))?;
+    let surface = Surface::named_for_texture(&req.surface, req.tiles, texture.cells())?;
     let mut edges = Vec::new();
     let shell = match &req.silhouette {
         Some(s) => {

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use glam::Vec4;
+use glam::{Vec2, Vec4};
 use rayon::prelude::*;
 
 use super::{cache_key, FieldSource, Format, Mode, Scene};
@@ -298,7 +298,20 @@ fn object_parts(
     fields: &BTreeMap<String, LightField>,
     sets: &BTreeMap<String, crate::relight::LightSet>,
 ) -> Result<(Surface, Option<Shell>)> {
-    let s = Surface::named_for(&o.surface, o.tiles)?;
+    // A synthesised texture repeats every `cells` tiles; the layout closes on them.
+    let cells = match (fields.get(&o.texture), scene.synthesis.get(&o.texture)) {
+        (Some(lf), _) => LightTexture::new(&lf.slabs[0], o.tiles)
+            .map(|t| t.cells())
+            .unwrap_or(Vec2::ONE),
+        (None, Some(s)) => Vec2::new(s.tiles[0] as f32, s.tiles[1] as f32),
+        (None, None) => Vec2::ONE,
+    };
+    let s = Surface::named_for_texture(&o.surface, o.tiles, cells).map_err(|e| {
+        Error::param(
+            format!("object with texture '{}'", o.texture),
+            e.to_string(),
+        )
+    })?;
     let sh = match &o.silhouette {
         Some(g) => Some(s.shell(g.shell, g.scale)?),
         None => None,

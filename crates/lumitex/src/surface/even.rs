@@ -109,13 +109,28 @@ fn arc_at(arc: &[f32], s: f32) -> f32 {
 
 /// The count n ≥ 1 of tiles around a row `h` long, of area-weighted mean circumference
 /// `circ` and area `area`, that keeps its tiles closest to a square `width` on a side (the
-/// smallest [`tile_cost`]).
-pub fn count_around(circ: f32, h: f32, area: f32, width: f32) -> i32 {
+/// smallest [`tile_cost`]), among the multiples of `multiple` (≥ 1: a texture that
+/// repeats every `multiple` tiles then closes round the row without a seam) — unless the
+/// row's own best count is below `multiple`, which it keeps.
+pub fn count_around(circ: f32, h: f32, area: f32, width: f32, multiple: i32) -> i32 {
     let cost = |n: i32| tile_cost(circ / n as f32, h, area / n as f32, width);
     let lo = ((circ / width).max(0.0).floor() as i32).max(1);
-    (lo.saturating_sub(1).max(1)..=lo + 2)
+    if multiple > 1 {
+        // A ring too small for one block keeps its own count (and one seam where it
+        // closes) rather than tiles `multiple` times too thin.
+        let own = count_around(circ, h, area, width, 1);
+        if own < multiple {
+            return own;
+        }
+    }
+    let m = multiple.max(1);
+    // Multiples k·m from below lo − 1 to above lo + 2 (m = 1: lo − 1 … lo + 2).
+    let first = ((lo - 1).max(1) / m).max(1);
+    let last = ((lo + 2 + m - 1) / m).max(first);
+    (first..=last)
+        .map(|k| k * m)
         .min_by(|&a, &b| cost(a).total_cmp(&cost(b)))
-        .unwrap_or(1)
+        .unwrap_or(m)
 }
 
 /// How far a tile of mean width `w` (area-weighted), height `h` and area `area` is from
@@ -138,7 +153,9 @@ impl Tube {
 
     /// Lays the tube out in `rows` rows of tiles about `width` wide, with the layout's
     /// tile counts `tiles` (O·tiles = tile coordinates), its tiles around starting at
-    /// `offset` (tiles) in O_u; `flip_v` runs O_v from the tube's end to its start.
+    /// `offset` (tiles) in O_u, each row's count a multiple of `around` ([`count_around`]);
+    /// `flip_v` runs O_v from the tube's end to its start.
+    #[allow(clippy::too_many_arguments)]
     pub fn lay_out(
         &self,
         tube: usize,
@@ -146,6 +163,7 @@ impl Tube {
         width: f32,
         tiles: Vec2,
         offset: i32,
+        around: i32,
         flip_v: bool,
     ) -> (Vec<Piece>, TubeRows) {
         let arcs = &self.arcs;
@@ -193,7 +211,7 @@ impl Tube {
         }
         let circ = |r: usize| c2[r] / c1[r].max(1e-12);
         let mut around: Vec<i32> = (0..rows)
-            .map(|r| count_around(circ(r), h, c1[r], width))
+            .map(|r| count_around(circ(r), h, c1[r], width, around))
             .collect();
         let cost = (0..rows)
             .map(|r| {
@@ -304,7 +322,7 @@ mod tests {
         let tube = cylinder(1.0, 6.0, 2);
         assert!((tube.length() - 6.0).abs() < 1e-3);
         let tiles = Vec2::new(6.0, 6.0);
-        let (pieces, rows) = tube.lay_out(0, 6, 1.0, tiles, 0, false);
+        let (pieces, rows) = tube.lay_out(0, 6, 1.0, tiles, 0, 1, false);
         assert_eq!(rows.around, vec![6; 6]);
         // Every piece lies in one row, the rows' O_v ranges tile [0, 1] without gaps,
         // and the pieces' ends are exactly the arc length (y on a cylinder).
@@ -318,7 +336,7 @@ mod tests {
             }
         }
         // Flipped: O_v runs from the top.
-        let (pieces, _) = tube.lay_out(0, 6, 1.0, tiles, 0, true);
+        let (pieces, _) = tube.lay_out(0, 6, 1.0, tiles, 0, 1, true);
         let p = &pieces[0];
         assert!((p.o0.y * 6.0 - 6.0).abs() < 1e-4 && p.a_s.y < 0.0);
     }
@@ -327,13 +345,19 @@ mod tests {
     fn tile_counts_follow_the_circumference_in_ratio() {
         // A cylinder's rows as tall as the target: the ratio decides (√2 between 1 and
         // 2 tiles).
-        let ring = |c: f32| count_around(c, 1.0, c, 1.0);
+        let ring = |c: f32| count_around(c, 1.0, c, 1.0, 1);
         assert_eq!(ring(0.1), 1);
         assert_eq!(ring(1.4), 1);
         assert_eq!(ring(1.42), 2);
         assert_eq!(ring(6.2), 6);
         assert_eq!(ring(6.6), 7);
         // A row twice as tall as the target: the area counts as much as the shape.
-        assert_eq!(count_around(4.0, 2.0, 8.0, 1.0), 4);
+        assert_eq!(count_around(4.0, 2.0, 8.0, 1.0, 1), 4);
+        // Multiples only: 9 around becomes 8 (or 12), never 9; 2 around stays 2.
+        for m in [2, 3, 4] {
+            let n = count_around(9.0, 1.0, 9.0, 1.0, m);
+            assert!(n % m == 0 && (n - 9).abs() <= m, "{m}: {n}");
+        }
+        assert_eq!(count_around(2.0, 1.0, 2.0, 1.0, 4), 2);
     }
 }

@@ -166,6 +166,50 @@ mod tests {
     }
 
     #[test]
+    fn the_even_teapot_closes_its_rings_on_a_synthesised_block() {
+        // For a texture that repeats every 4 tiles, every ring of the pot with 4 or more
+        // tiles around has a multiple of 4 (the pole rows, the handle and the spout, a
+        // tile or two round, keep theirs: no block of 4 fits them); rounding the counts
+        // makes the tiles less even (measured, asserted loosely so that a change shows).
+        for tiles in [Vec2::new(8.0, 6.0), Vec2::new(16.0, 10.0)] {
+            let t = shapes::EvenTeapot::for_block(tiles, 4);
+            let pot = &t.rows()[0].around;
+            let plain = shapes::EvenTeapot::new(tiles);
+            let own = &plain.rows()[0].around;
+            for (n, o) in pot.iter().zip(own) {
+                assert!(
+                    if *o < 4 { n == o } else { n % 4 == 0 },
+                    "{pot:?} (own {own:?})"
+                );
+            }
+            assert_eq!(
+                t.rows()[1..]
+                    .iter()
+                    .map(|r| r.around.clone())
+                    .collect::<Vec<_>>(),
+                shapes::EvenTeapot::new(tiles).rows()[1..]
+                    .iter()
+                    .map(|r| r.around.clone())
+                    .collect::<Vec<_>>()
+            );
+            let s = layout_stats(&t, tiles, 32);
+            eprintln!(
+                "even teapot {}×{} on 4-tile blocks: rows {:?}, {} tiles, area ratio {:.2}, worst aspect {:.2}",
+                tiles.x,
+                tiles.y,
+                t.rows().iter().map(|r| r.around.clone()).collect::<Vec<_>>(),
+                s.tiles,
+                s.area_ratio(),
+                s.worst_aspect
+            );
+            assert!(
+                s.area_ratio() <= 2.5 && s.worst_aspect <= 1.6,
+                "{tiles}: {s:?}"
+            );
+        }
+    }
+
+    #[test]
     fn the_teapots_knob_tiles_are_far_smaller_than_its_body_tiles() {
         // Today's layout (issue 11.3 asks for ≤ 2 and ≤ 1.5): one band of eight tiles
         // around from the knob's pole to the body's widest ring, and the handle and spout

@@ -208,6 +208,38 @@ impl Surface {
     /// assert_eq!(pot.wraps(), [true, false]);
     /// ```
     pub fn named_for(name: &str, tiles: Vec2) -> Result<Surface> {
+        Surface::named_for_texture(name, tiles, Vec2::ONE)
+    }
+
+    /// [`Surface::named_for`] for a light texture that repeats every `cells` tiles (a
+    /// synthesised block, [`crate::texture::LightTexture::cells`]): the even teapot makes
+    /// every ring's count of tiles a multiple of cells_u; on the other surfaces, where
+    /// the surface closes on itself (a sphere round O_u) the tiles there must be a
+    /// multiple of the cells, or the block would break where it closes: refused, naming
+    /// both.
+    pub fn named_for_texture(name: &str, tiles: Vec2, cells: Vec2) -> Result<Surface> {
+        if name == "teapot" {
+            let around = cells.x.round().max(1.0) as i32;
+            let g = shapes::EvenTeapot::for_block(tiles, around);
+            return Ok(Surface::parametric(name, Box::new(g), 1.5));
+        }
+        let s = Surface::named_for_plain(name, tiles)?;
+        for (axis, wraps) in s.wraps().into_iter().enumerate() {
+            let (t, c) = (tiles[axis], cells[axis]);
+            if wraps && c > 1.0 && ((t / c) - (t / c).round()).abs() > 1e-4 {
+                return Err(Error::param(
+                    "tiles",
+                    format!(
+                        "the surface '{name}' closes round O_{}: its {t} tiles there must be a multiple of the light texture's {c} cells (a synthesised block repeats every {c} tiles)",
+                        ["u", "v"][axis]
+                    ),
+                ));
+            }
+        }
+        Ok(s)
+    }
+
+    fn named_for_plain(name: &str, tiles: Vec2) -> Result<Surface> {
         let g: Box<dyn Parametric> = match name {
             "plane" => Box::new(shapes::Plane),
             "sheet" => Box::new(shapes::Sheet),
@@ -852,6 +884,21 @@ fn refine(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_block_texture_must_close_where_the_surface_does() {
+        let (t, c) = (Vec2::new(6.0, 4.0), Vec2::new(4.0, 4.0));
+        let e = Surface::named_for_texture("sphere", t, c)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("multiple") && e.contains("O_u"), "{e}");
+        assert!(Surface::named_for_texture("sphere", Vec2::new(8.0, 4.0), c).is_ok());
+        // The plane does not close: any count.
+        assert!(Surface::named_for_texture("plane", t, c).is_ok());
+        // The teapot lays its rings out on the block.
+        assert!(Surface::named_for_texture("teapot", t, c).is_ok());
+    }
 
     #[test]
     fn newton_refinement_lands_on_the_exact_sphere() {

@@ -372,6 +372,13 @@ impl EvenTeapot {
     /// 8 × 6 on the body, but square: 5 rows, 2, 6, 9, 9 and 4 tiles around); counts below
     /// 0.5 or not finite are taken as the default 8 × 6.
     pub fn new(tiles: Vec2) -> EvenTeapot {
+        EvenTeapot::for_block(tiles, 1)
+    }
+
+    /// [`EvenTeapot::new`] with every ring's count of tiles around a multiple of
+    /// `around`: for a light texture that repeats every `around` tiles (a synthesised
+    /// block, [`crate::synth::light`]), which then closes round each ring seamlessly.
+    pub fn for_block(tiles: Vec2, around: i32) -> EvenTeapot {
         let tiles = if tiles.is_finite() && tiles.min_element() >= 0.5 {
             tiles
         } else {
@@ -431,9 +438,12 @@ impl EvenTeapot {
             } else {
                 (near.saturating_sub(1).max(1)..=near + 1).collect()
             };
+            // Only the pot's rings close on the block: the handle's and spout's are a
+            // tile or two round, which no block of several tiles fits.
+            let around = if i == 0 { around } else { 1 };
             let (ps, r) = counts
                 .into_iter()
-                .map(|n| tube.lay_out(i, n, width, tiles, offset * span, flip))
+                .map(|n| tube.lay_out(i, n, width, tiles, offset * span, around, flip))
                 .min_by(|a, b| a.1.cost.total_cmp(&b.1.cost))
                 .expect("one row count at least");
             pieces.extend(ps);
