@@ -1468,3 +1468,116 @@ fn every_vector_flag_takes_negative_numbers() {
         &["background", "must be in [0, 1]"],
     );
 }
+
+#[test]
+fn synthesize_makes_a_light_texture_block_or_says_why_not() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let author = |st: &str, out: &str| {
+        succeeds(
+            dir,
+            &[
+                "author",
+                "fur",
+                "--res",
+                "16x16x2x2",
+                "--spp",
+                "1",
+                "--st",
+                st,
+                "-o",
+                out,
+            ],
+        )
+    };
+    author("hemisphere", "fur.lfz");
+    for method in ["debonet", "quilt"] {
+        let out = ok(
+            dir,
+            &[
+                "synthesize",
+                "fur.lfz",
+                "--tiles",
+                "2x3",
+                "--method",
+                method,
+                "-o",
+                "s.lfz",
+            ],
+        );
+        assert!(out.contains("32x48x2x2") && out.contains(method), "{out}");
+        let lf = lightfield::load(&dir.join("s.lfz")).unwrap();
+        assert_eq!(lf.slabs[0].counts(), Counts::new(32, 48, 2, 2));
+        assert!(lf.meta("synthesis").unwrap().contains("2x3 patches"));
+        // It tiles a surface like any light texture (6 × 6 tiles: three blocks by two).
+        succeeds(
+            dir,
+            &[
+                "texture",
+                "s.lfz",
+                "--surface",
+                "plane",
+                "--tiles",
+                "6,6",
+                "--eye",
+                "0,3,0.01",
+                "--look-at",
+                "0,0,0",
+                "--size",
+                "32x32",
+                "-o",
+                "t.png",
+            ],
+        );
+    }
+    // On a sphere (closed round O_u) the tiles must be a multiple of the block.
+    fails(
+        dir,
+        &[
+            "texture",
+            "s.lfz",
+            "--surface",
+            "sphere",
+            "--tiles",
+            "5,4",
+            "--eye",
+            "0,0,3",
+            "--look-at",
+            "0,0,0",
+            "--size",
+            "16x16",
+            "-o",
+            "t.png",
+        ],
+        2,
+        &["multiple"],
+    );
+    // The thesis's ST plane cannot be synthesised: refused naming the file.
+    author("plane", "plane.lfz");
+    fails(
+        dir,
+        &["synthesize", "plane.lfz", "--tiles", "2x2", "-o", "x.lfz"],
+        2,
+        &["plane.lfz", "hemisphere"],
+    );
+    fails(
+        dir,
+        &["synthesize", "fur.lfz", "--size", "64x64", "-o", "x.lfz"],
+        2,
+        &["--tiles"],
+    );
+    fails(
+        dir,
+        &["synthesize", "fur.lfz", "--tiles", "2x2", "-o", "x.png"],
+        2,
+        &["x.png"],
+    );
+    std::fs::write(dir.join("broken.lfz"), b"LFZ not really").unwrap();
+    fails(
+        dir,
+        &["synthesize", "broken.lfz", "--tiles", "2x2", "-o", "x.lfz"],
+        2,
+        &["broken.lfz"],
+    );
+    assert!(!dir.join("x.lfz").exists() && !dir.join("x.png").exists());
+}

@@ -294,6 +294,21 @@ fn check(lf: &LightField, req: &LightSynthesis) -> Result<(Counts, usize)> {
         req.tiles[0] as usize * counts.nu as usize,
         req.tiles[1] as usize * counts.nv as usize,
     );
+    // The output must fit this machine's budget of one field (every slab of it), before
+    // any work.
+    let slabs = lf.slabs.len() as u64;
+    crate::error::Limits::default()
+        .check_counts(
+            std::path::Path::new("<synthesis>"),
+            "output",
+            [
+                out.0 as u64 * slabs,
+                out.1 as u64,
+                counts.ns as u64,
+                counts.nt as u64,
+            ],
+        )
+        .map_err(|e| Error::param("tiles", e.to_string()))?;
     check_work(
         out,
         (counts.nu as usize, counts.nv as usize),
@@ -762,6 +777,17 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("even"), "{e}");
+        // An output beyond the field budget is refused before any work (64 × 64 patches
+        // of 512 × 512 × 8 × 8: 275 GB).
+        let big = LightField::new(vec![Slab::new(
+            hemisphere_texture_geometry(0.5, 0.5),
+            Counts::new(512, 512, 8, 8),
+        )
+        .unwrap()]);
+        let e = synthesize_field(&big, &req([64, 64], 1.0, 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tiles") && e.contains("bytes"), "{e}");
         let e = synthesize_field(&LightField::default(), &req([2, 2], 1.0, 1))
             .unwrap_err()
             .to_string();
