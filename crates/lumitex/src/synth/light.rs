@@ -744,53 +744,31 @@ pub(crate) mod tests {
 
     #[test]
     fn unsuitable_fields_and_requests_are_refused_by_name() {
+        let refused =
+            |lf: &LightField, r: LightSynthesis| synthesize_field(lf, &r).unwrap_err().to_string();
+        let slab = |g, c| LightField::new(vec![Slab::new(g, c).unwrap()]);
         let lf = plane_field(16, 2, 0.0, 1);
-        let e = synthesize_field(&lf, &req([0, 2], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let e = refused(&lf, req([0, 2], 1.0, 1));
         assert!(e.contains("tiles"), "{e}");
-        let e = synthesize_field(&lf, &req([2, 2], f32::NAN, 1))
-            .unwrap_err()
-            .to_string();
+        let e = refused(&lf, req([2, 2], f32::NAN, 1));
         assert!(e.contains("threshold"), "{e}");
-        let plane = LightField::new(vec![Slab::new(
-            texture_geometry(0.5, 0.5),
-            Counts::new(16, 16, 2, 2),
-        )
-        .unwrap()]);
-        let e = synthesize_field(&plane, &req([2, 2], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let plane = slab(texture_geometry(0.5, 0.5), Counts::new(16, 16, 2, 2));
+        let e = refused(&plane, req([2, 2], 1.0, 1));
         assert!(e.contains("hemisphere"), "{e}");
         let mut cropped = lf.clone();
         cropped.slabs[0].geometry.uv.origin = Vec3::new(0.1, 0.1, 0.0);
-        let e = synthesize_field(&cropped, &req([2, 2], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let e = refused(&cropped, req([2, 2], 1.0, 1));
         assert!(e.contains("whole patch"), "{e}");
-        let odd = LightField::new(vec![Slab::new(
-            hemisphere_texture_geometry(0.5, 0.5),
-            Counts::new(15, 15, 2, 2),
-        )
-        .unwrap()]);
-        let e = synthesize_field(&odd, &req([2, 2], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let hemi = hemisphere_texture_geometry(0.5, 0.5);
+        let odd = slab(hemi, Counts::new(15, 15, 2, 2));
+        let e = refused(&odd, req([2, 2], 1.0, 1));
         assert!(e.contains("even"), "{e}");
         // An output beyond the field budget is refused before any work (64 × 64 patches
         // of 512 × 512 × 8 × 8: 275 GB).
-        let big = LightField::new(vec![Slab::new(
-            hemisphere_texture_geometry(0.5, 0.5),
-            Counts::new(512, 512, 8, 8),
-        )
-        .unwrap()]);
-        let e = synthesize_field(&big, &req([64, 64], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let big = slab(hemi, Counts::new(512, 512, 8, 8));
+        let e = refused(&big, req([64, 64], 1.0, 1));
         assert!(e.contains("tiles") && e.contains("bytes"), "{e}");
-        let e = synthesize_field(&LightField::default(), &req([2, 2], 1.0, 1))
-            .unwrap_err()
-            .to_string();
+        let e = refused(&LightField::default(), req([2, 2], 1.0, 1));
         assert!(e.contains("no slab"), "{e}");
     }
 
@@ -810,20 +788,13 @@ pub(crate) mod tests {
                         .map(|&p| crate::color::rgba8_to_linear_premul(p).truncate())
                         .collect::<Vec<Vec3>>(),
                 };
-                for (k, l) in laplacians(&gaussian_pyramid(&view, levels))
-                    .iter()
-                    .enumerate()
+                let n = c.st_len() as f32;
+                for (a, (mean, var)) in acc
+                    .iter_mut()
+                    .zip(super::super::tests::laplacian_stats(&view, levels))
                 {
-                    let n = l.pixels.len() as f32;
-                    let mean = l.pixels.iter().copied().sum::<Vec3>() / n;
-                    let var = l
-                        .pixels
-                        .iter()
-                        .map(|p| (*p - mean) * (*p - mean))
-                        .sum::<Vec3>()
-                        / n;
-                    acc[k].0 += mean / c.st_len() as f32;
-                    acc[k].1 += var / c.st_len() as f32;
+                    a.0 += mean / n;
+                    a.1 += var / n;
                 }
             }
         }

@@ -658,7 +658,7 @@ pub fn autocorrelation(img: &Image, lag: (isize, isize)) -> f32 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn noise(w: usize, h: usize, seed: u64) -> Image {
@@ -740,7 +740,12 @@ mod tests {
 
     /// Mean and variance of each channel of a level's Laplacian coefficients.
     fn subband_stats(img: &Image) -> Vec<(Vec3, Vec3)> {
-        let levels = levels_for(img.width, img.height).min(3);
+        laplacian_stats(img, levels_for(img.width, img.height).min(3))
+    }
+
+    /// Mean and variance of each channel of the coefficients of each level of `img`'s
+    /// Laplacian pyramid of `levels` levels (the last: the low-pass residual).
+    pub(crate) fn laplacian_stats(img: &Image, levels: usize) -> Vec<(Vec3, Vec3)> {
         laplacians(&gaussian_pyramid(img, levels))
             .iter()
             .map(|l| {

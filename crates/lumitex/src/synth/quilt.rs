@@ -3,8 +3,9 @@
 //! a pixel's neighbourhood — fur's strands, which De Bonet's per-pixel draws cut into
 //! grain (issue 15, `lumitex bench --repetition`).
 //!
-//! 1. The output's UV plane is covered by square blocks on a grid of stride S (half the
-//!    patch), each block reaching O = S/4 back over its left and upper neighbours; all
+//! 1. The output's UV plane is covered by blocks on a grid of stride S (half the patch
+//!    along each axis), each block reaching O = S/4 back over its left and upper
+//!    neighbours; all
 //!    toroidal, so the last block of a row or column also overlaps the first.
 //! 2. Blocks are placed in raster order. A block's source is an offset into the input
 //!    patch (every [`OFFSET_STEP`] texels, toroidal): the one whose samples best agree
@@ -30,20 +31,22 @@ pub const OFFSET_STEP: usize = 4;
 /// Purpose key of the block draws.
 const QUILT: u64 = 0x57A_0003;
 
-/// The block grid of a quilt: stride `s`, overlap `o` (texels).
+/// The block grid of a quilt: stride and overlap along u and v (texels).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Blocks {
-    pub stride: usize,
-    pub overlap: usize,
+    pub stride: (usize, usize),
+    pub overlap: (usize, usize),
 }
 
 impl Blocks {
-    /// Half the patch, a quarter of that overlapping (at least 2 texels each).
+    /// Half the patch along each axis (its counts are even), a quarter of that
+    /// overlapping (at least 1 texel); the output, whole patches, holds whole strides.
     pub fn for_patch(c: Counts) -> Blocks {
-        let stride = (c.nu.min(c.nv) as usize / 2).max(2);
+        let half = |n: u32| (n as usize / 2).max(1);
+        let (su, sv) = (half(c.nu), half(c.nv));
         Blocks {
-            stride,
-            overlap: (stride / 4).max(1),
+            stride: (su, sv),
+            overlap: ((su / 4).max(1), (sv / 4).max(1)),
         }
     }
 }
@@ -62,11 +65,11 @@ pub(crate) fn quilt(
     let (nu, nv) = (c.nu as usize, c.nv as usize);
     let (w, h) = out;
     let Blocks {
-        stride: s,
-        overlap: o,
+        stride: (su, sv),
+        overlap: (ou, ov),
     } = blocks;
-    let side = s + o;
-    let (nx, ny) = (w / s, h / s);
+    let (side_u, side_v) = (su + ou, sv + ov);
+    let (nx, ny) = (w / su, h / sv);
     let mut src: Vec<Option<(u32, u32)>> = vec![None; w * h];
     // Each block's offset into the input, once placed.
     let mut chosen: Vec<Option<(usize, usize)>> = vec![None; nx * ny];
@@ -76,12 +79,12 @@ pub(crate) fn quilt(
         .collect();
     for j in 0..ny {
         for i in 0..nx {
-            // The block's region: side × side texels from (x0, y0), toroidal.
-            let (x0, y0) = ((i * s + w - o) % w, (j * s + h - o) % h);
+            // The block's region: side_u × side_v texels from (x0, y0), toroidal.
+            let (x0, y0) = ((i * su + w - ou) % w, (j * sv + h - ov) % h);
             let at = |dx: usize, dy: usize| ((y0 + dy) % h) * w + (x0 + dx) % w;
             // Step 2: the offset whose samples agree best with what is placed.
-            let placed: Vec<(usize, usize, (u32, u32))> = (0..side)
-                .flat_map(|dy| (0..side).map(move |dx| (dx, dy)))
+            let placed: Vec<(usize, usize, (u32, u32))> = (0..side_v)
+                .flat_map(|dy| (0..side_u).map(move |dx| (dx, dy)))
                 .filter_map(|(dx, dy)| src[at(dx, dy)].map(|p| (dx, dy, p)))
                 .collect();
             let errors: Vec<f64> = offsets
@@ -108,20 +111,20 @@ pub(crate) fn quilt(
                     ));
                 }
             };
-            let (si, ss) = (s as isize, nx);
-            cont((i > 0).then(|| chosen[j * ss + i - 1]).flatten(), (si, 0));
-            cont((j > 0).then(|| chosen[(j - 1) * ss + i]).flatten(), (0, si));
-            cont((i == nx - 1).then(|| chosen[j * ss]).flatten(), (-si, 0));
-            cont((j == ny - 1).then(|| chosen[i]).flatten(), (0, -si));
-            let near = |a: usize, b: usize, n: usize| {
+            let (du, dv) = (su as isize, sv as isize);
+            cont((i > 0).then(|| chosen[j * nx + i - 1]).flatten(), (du, 0));
+            cont((j > 0).then(|| chosen[(j - 1) * nx + i]).flatten(), (0, dv));
+            cont((i == nx - 1).then(|| chosen[j * nx]).flatten(), (-du, 0));
+            cont((j == ny - 1).then(|| chosen[i]).flatten(), (0, -dv));
+            let near = |a: usize, b: usize, n: usize, stride: usize| {
                 let d = a.abs_diff(b);
-                d.min(n - d) < (s / 4).max(1)
+                d.min(n - d) < (stride / 4).max(1)
             };
             let fresh = |k: usize| {
                 let (ox, oy) = offsets[k];
                 !continuations
                     .iter()
-                    .any(|&(cx, cy)| near(ox, cx, nu) && near(oy, cy, nv))
+                    .any(|&(cx, cy)| near(ox, cx, nu, su) && near(oy, cy, nv, sv))
             };
             let mut pool: Vec<usize> = (0..offsets.len()).filter(|&k| fresh(k)).collect();
             if pool.is_empty() {
@@ -141,7 +144,7 @@ pub(crate) fn quilt(
             // and where the grid wraps, right (the last column) and bottom (the last row).
             let err =
                 |dx: usize, dy: usize| src[at(dx, dy)].map_or(0.0, |p| m.distance2(p, new(dx, dy)));
-            let mut keep = vec![false; side * side];
+            let mut keep = vec![false; side_u * side_v];
             // (The grid has at least two blocks each way: the output is at least a patch.)
             let bands = [
                 (Band::Left, i > 0),
@@ -151,13 +154,13 @@ pub(crate) fn quilt(
             ];
             for (band, on) in bands {
                 if on {
-                    band.cut(side, o, &err, &mut keep);
+                    band.cut((side_u, side_v), (ou, ov), &err, &mut keep);
                 }
             }
-            for dy in 0..side {
-                for dx in 0..side {
+            for dy in 0..side_v {
+                for dx in 0..side_u {
                     let k = at(dx, dy);
-                    if src[k].is_none() || !keep[dy * side + dx] {
+                    if src[k].is_none() || !keep[dy * side_u + dx] {
                         src[k] = Some(new(dx, dy));
                     }
                 }
@@ -179,16 +182,27 @@ enum Band {
 }
 
 impl Band {
-    /// Marks in `keep` (side × side, row-major) the texels on the old side of the
-    /// minimum-error path through this band (`o` texels wide) of errors `err(dx, dy)`.
-    fn cut(self, side: usize, o: usize, err: &dyn Fn(usize, usize) -> f64, keep: &mut [bool]) {
+    /// Marks in `keep` (side_u × side_v, row-major) the texels on the old side of the
+    /// minimum-error path through this band (overlap_u or overlap_v texels wide) of
+    /// errors `err(dx, dy)`.
+    fn cut(
+        self,
+        (side_u, side_v): (usize, usize),
+        (ou, ov): (usize, usize),
+        err: &dyn Fn(usize, usize) -> f64,
+        keep: &mut [bool],
+    ) {
         // In band coordinates: `a` across the band (0 … o, 0 at the old side's edge),
         // `b` along it (0 … side).
+        let (o, side) = match self {
+            Band::Left | Band::Right => (ou, side_v),
+            Band::Top | Band::Bottom => (ov, side_u),
+        };
         let texel = |a: usize, b: usize| match self {
             Band::Left => (a, b),
-            Band::Right => (side - 1 - a, b),
+            Band::Right => (side_u - 1 - a, b),
             Band::Top => (b, a),
-            Band::Bottom => (b, side - 1 - a),
+            Band::Bottom => (b, side_v - 1 - a),
         };
         // Dynamic programming: cost[b][a] = err + the least of the three above.
         let mut cost = vec![0f64; side * o];
@@ -212,7 +226,7 @@ impl Band {
         for b in (0..side).rev() {
             for k in 0..a {
                 let (x, y) = texel(k, b);
-                keep[y * side + x] = true;
+                keep[y * side_u + x] = true;
             }
             if b > 0 {
                 a = (a.saturating_sub(1)..=(a + 1).min(o - 1))
@@ -322,5 +336,33 @@ mod tests {
             wrap < interior * 1.35,
             "wrap band {wrap} vs interior {interior}"
         );
+    }
+
+    #[test]
+    fn a_patch_that_is_not_square_quilts_too() {
+        // 24 × 16 texels: strides 12 and 8, every output texel covered by some block.
+        let g = crate::author::capture::hemisphere_texture_geometry(0.5, 0.5);
+        let c = Counts::new(24, 16, 2, 2);
+        let mut r = Rng::keyed(1, 2, 3);
+        let samples = (0..c.len())
+            .map(|_| {
+                [
+                    r.below(256) as u8,
+                    r.below(256) as u8,
+                    r.below(256) as u8,
+                    255,
+                ]
+            })
+            .collect();
+        let lf = LightField::new(vec![Slab::from_samples(g, c, samples).unwrap()]);
+        assert_eq!(
+            Blocks::for_patch(c),
+            Blocks {
+                stride: (12, 8),
+                overlap: (3, 2)
+            }
+        );
+        let out = quilt_of(&lf, [3, 2], 1);
+        assert_eq!(out.slabs[0].counts(), Counts::new(72, 32, 2, 2));
     }
 }
