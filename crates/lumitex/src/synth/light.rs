@@ -326,16 +326,7 @@ pub(crate) struct Volume {
 /// The slab at full UV resolution with its views reduced (in ST) to at most
 /// [`FEATURE_SIDE`]² — what quilting compares.
 pub(crate) fn match_volume(slab: &Slab) -> Volume {
-    let mut f = Volume::of(slab);
-    while f.dims[2] > FEATURE_SIDE || f.dims[3] > FEATURE_SIDE {
-        f = f.reduce([
-            false,
-            false,
-            f.dims[2] > FEATURE_SIDE,
-            f.dims[3] > FEATURE_SIDE,
-        ]);
-    }
-    f
+    Volume::of(slab).with_few_views()
 }
 
 impl Volume {
@@ -434,6 +425,16 @@ impl Volume {
         Volume { dims, data }
     }
 
+    /// The volume with its views reduced (in ST only) to at most [`FEATURE_SIDE`] per
+    /// axis.
+    fn with_few_views(mut self) -> Volume {
+        while self.dims[2] > FEATURE_SIDE || self.dims[3] > FEATURE_SIDE {
+            let [.., ns, nt] = self.dims;
+            self = self.reduce([false, false, ns > FEATURE_SIDE, nt > FEATURE_SIDE]);
+        }
+        self
+    }
+
     pub(crate) fn bytes(&self) -> u64 {
         (self.data.len() * std::mem::size_of::<Vec3>()) as u64
     }
@@ -490,15 +491,7 @@ fn analyse(slab: &Slab, levels: usize, memory: &mut Memory) -> Vec<Features> {
     for _ in 1..=levels {
         // Each level halves UV and ST.
         g = g.reduce([true; 4]);
-        let mut f = g.reduce([false; 4]);
-        while f.dims[2] > FEATURE_SIDE || f.dims[3] > FEATURE_SIDE {
-            f = f.reduce([
-                false,
-                false,
-                f.dims[2] > FEATURE_SIDE,
-                f.dims[3] > FEATURE_SIDE,
-            ]);
-        }
+        let f = g.reduce([false; 4]).with_few_views();
         let stride = FILTERS_4D * 3 * f.dims[2] * f.dims[3];
         let features = Features::new(f.dims[0], f.dims[1], stride, f.features());
         held = held.max(g.bytes() * 2 + f.bytes());
