@@ -548,10 +548,11 @@ enum Command {
         #[command(flatten)]
         progress: ProgressArgs,
     },
-    /// Synthesise a new, tileable texture from an image by De Bonet's multi-resolution
-    /// sampling (thesis 4.3): coarse to fine, each pixel drawn from the input's pixels
-    /// whose coarser-level features (Gaussian and derivative pyramids) match its own
-    /// within the threshold.
+    /// Synthesise a new, tileable texture from an image (--size), or a new periodic light
+    /// texture of several patches from a light texture (--tiles), by De Bonet's
+    /// multi-resolution sampling (thesis 4.3: each pixel drawn from the input's pixels
+    /// whose coarser-level features match its own within the threshold) or, for light
+    /// textures, by quilting whole view sets.
     Synthesize {
         /// The sample: a texture (PNG), or a light texture (.lfz, .lif, image grid).
         input: PathBuf,
@@ -1220,70 +1221,32 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             output,
         } => {
             let t0 = std::time::Instant::now();
+            let done = app::synthesize(&input, size, tiles, method, threshold, seed, &output)?;
+            let secs = t0.elapsed().as_secs_f64();
             let threshold = threshold.unwrap_or(method.default_threshold());
-            let image = input
-                .extension()
-                .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-            if image {
-                if method != lumitex::synth::Method::DeBonet {
-                    return Err(lumitex::Error::Param {
-                        field: "method".into(),
-                        message: "images are synthesised by De Bonet's method only (quilt is for light fields)".into(),
-                    });
+            match done {
+                app::Synthesized::Image(img) => println!(
+                    "wrote {} ({}x{}, threshold {threshold}, seed {seed}) in {secs:.2} s",
+                    output.display(),
+                    img.width,
+                    img.height,
+                ),
+                app::Synthesized::Field(lf, memory) => {
+                    let mb = |b: u64| b as f64 / 1e6;
+                    println!(
+                        "wrote {} ({}, {} patches, {}, threshold {threshold}, seed {seed}) in {secs:.2} s; held {:.1} MB at most (input {:.1}, pyramid {:.1}, features {:.1}, output {:.1}; Table 2's formula for the input: {:.1} MB)",
+                        output.display(),
+                        lf.slabs[0].counts(),
+                        tiles.map_or(String::new(), |t| format!("{}x{}", t.0, t.1)),
+                        method.name(),
+                        mb(memory.peak()),
+                        mb(memory.input),
+                        mb(memory.gaussian),
+                        mb(memory.features),
+                        mb(memory.output),
+                        mb(memory.table2),
+                    );
                 }
-                let Some(size) = size else {
-                    return Err(lumitex::Error::Param {
-                        field: "size".into(),
-                        message:
-                            "an image synthesis needs --size WxH (--tiles is for light fields)"
-                                .into(),
-                    });
-                };
-                let req = lumitex::synth::Synthesis {
-                    width: size.0 as usize,
-                    height: size.1 as usize,
-                    threshold,
-                    seed,
-                };
-                app::synthesize_image(&input, &req, &output)?;
-                println!(
-                    "wrote {} ({}x{}, threshold {threshold}, seed {seed}) in {:.2} s",
-                    output.display(),
-                    size.0,
-                    size.1,
-                    t0.elapsed().as_secs_f64()
-                );
-            } else {
-                let Some(tiles) = tiles else {
-                    return Err(lumitex::Error::Param {
-                        field: "tiles".into(),
-                        message: "a light field synthesis needs --tiles AxB (--size is for images)"
-                            .into(),
-                    });
-                };
-                let req = lumitex::synth::LightSynthesis {
-                    tiles: [tiles.0, tiles.1],
-                    threshold,
-                    seed,
-                    method,
-                };
-                let (lf, memory) = app::synthesize_field(&input, &req, &output)?;
-                let mb = |b: u64| b as f64 / 1e6;
-                println!(
-                    "wrote {} ({}, {}x{} patches, {}, threshold {threshold}, seed {seed}) in {:.2} s; held {:.1} MB at most (input {:.1}, pyramid {:.1}, features {:.1}, output {:.1}; Table 2's formula for the input: {:.1} MB)",
-                    output.display(),
-                    lf.slabs[0].counts(),
-                    tiles.0,
-                    tiles.1,
-                    method.name(),
-                    t0.elapsed().as_secs_f64(),
-                    mb(memory.peak()),
-                    mb(memory.input),
-                    mb(memory.gaussian),
-                    mb(memory.features),
-                    mb(memory.output),
-                    mb(memory.table2),
-                );
             }
         }
         Command::Compare {

@@ -97,6 +97,64 @@ pub fn export(input: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
     grid::export_grid(&lf, dir)
 }
 
+/// What `lumitex synthesize` made.
+pub enum Synthesized {
+    Image(crate::synth::Image),
+    Field(lightfield::LightField, crate::synth::Memory),
+}
+
+/// `lumitex synthesize IN -o OUT`: an image (`.png`, by `--size`) or a light texture (by
+/// `--tiles`), by `method` at `threshold` (the method's default when `None`).
+pub fn synthesize(
+    input: &Path,
+    size: Option<(u32, u32)>,
+    tiles: Option<(u32, u32)>,
+    method: crate::synth::Method,
+    threshold: Option<f32>,
+    seed: u64,
+    output: &Path,
+) -> Result<Synthesized> {
+    let threshold = threshold.unwrap_or(method.default_threshold());
+    let image = input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !image {
+        let tiles = tiles.ok_or_else(|| {
+            Error::param(
+                "tiles",
+                "a light field synthesis needs --tiles AxB (--size is for images)",
+            )
+        })?;
+        let req = crate::synth::LightSynthesis {
+            tiles: [tiles.0, tiles.1],
+            threshold,
+            seed,
+            method,
+        };
+        let (lf, memory) = synthesize_field(input, &req, output)?;
+        return Ok(Synthesized::Field(lf, memory));
+    }
+    if method != crate::synth::Method::DeBonet {
+        return Err(Error::param(
+            "method",
+            "images are synthesised by De Bonet's method only (quilt is for light fields)",
+        ));
+    }
+    let size = size.ok_or_else(|| {
+        Error::param(
+            "size",
+            "an image synthesis needs --size WxH (--tiles is for light fields)",
+        )
+    })?;
+    let req = crate::synth::Synthesis {
+        width: size.0 as usize,
+        height: size.1 as usize,
+        threshold,
+        seed,
+    };
+    Ok(Synthesized::Image(synthesize_image(input, &req, output)?))
+}
+
 /// `lumitex synthesize IN.png --size WxH -o OUT.png`: a new tileable texture from an
 /// image ([`crate::synth`]), on its stored (sRGB) values; alpha is dropped.
 pub fn synthesize_image(

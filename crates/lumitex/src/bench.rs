@@ -1033,34 +1033,15 @@ pub fn seam_scene(
     } else {
         "[0, 1, 0]"
     };
-    crate::scene::parse(
-        std::path::Path::new("<seam bench>"),
-        std::path::Path::new("."),
+    fur_plane_scene(
+        "<seam bench>",
+        size,
         &format!(
-            r#"
-[output]
-size = [{size}, {size}]
-[camera]
-eye = [{}, {}, {}]
-look_at = [0, 0, 0]
-up = {up}
-fov = 40
-[light]
-background = [0.05, 0.05, 0.07]
-[field.fur]
-patch = "fur"
-res = "{res}"
-st = "{}"
-[[object]]
-surface = "plane"
-texture = "fur"
-tiles = [3, 3]
-"#,
-            eye.x,
-            eye.y,
-            eye.z,
-            st.name()
+            "eye = [{}, {}, {}]\nlook_at = [0, 0, 0]\nup = {up}\nfov = 40",
+            eye.x, eye.y, eye.z
         ),
+        &format!("res = \"{res}\"\nst = \"{}\"", st.name()),
+        "tiles = [3, 3]",
     )
 }
 
@@ -1206,31 +1187,48 @@ pub fn repetition_scene(
             m.name()
         )
     });
+    fur_plane_scene(
+        "<repetition bench>",
+        size,
+        &format!(
+            "eye = [0, {}, {}]\nlook_at = [0, 0, 0.05]\nfov = 9",
+            d * t.cos(),
+            d * t.sin()
+        ),
+        &format!("res = \"{res}\"\n{synth}"),
+        &format!("tiles = [{REPETITION_TILES}, {REPETITION_TILES}]\nbase = [0.53, 0.41, 0.29]"),
+    )
+}
+
+/// A benchmark scene: the fur patch (`field`: its further keys) tiled over the plane
+/// (`object`: its further keys), `size`² pixels, the camera table's keys `camera`, a dark
+/// background.
+fn fur_plane_scene(
+    name: &str,
+    size: u32,
+    camera: &str,
+    field: &str,
+    object: &str,
+) -> Result<crate::scene::Scene> {
     crate::scene::parse(
-        std::path::Path::new("<repetition bench>"),
+        std::path::Path::new(name),
         std::path::Path::new("."),
         &format!(
             r#"
 [output]
 size = [{size}, {size}]
 [camera]
-eye = [0, {}, {}]
-look_at = [0, 0, 0.05]
-fov = 9
+{camera}
 [light]
 background = [0.05, 0.05, 0.07]
 [field.fur]
 patch = "fur"
-res = "{res}"
-{synth}
+{field}
 [[object]]
 surface = "plane"
 texture = "fur"
-tiles = [{REPETITION_TILES}, {REPETITION_TILES}]
-base = [0.53, 0.41, 0.29]
-"#,
-            d * t.cos(),
-            d * t.sin(),
+{object}
+"#
         ),
     )
 }
@@ -1240,12 +1238,18 @@ pub const HIGH_PASS_RADIUS: usize = 6;
 
 /// Luminance (0–255) minus its mean over the (2r + 1)² box around each pixel (clamped at
 /// the frame's edges): the texture's detail without the shading's slow gradients.
-fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f64> {
+fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f32> {
     let (w, h) = (img.width as usize, img.height as usize);
     let lum: Vec<f64> = img
         .data
         .chunks_exact(3)
-        .map(|p| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64)
+        .map(|p| {
+            f64::from(crate::color::luminance(
+                p[0] as f32,
+                p[1] as f32,
+                p[2] as f32,
+            ))
+        })
         .collect();
     // Summed-area table, one row and column of zeros in front.
     let mut sat = vec![0f64; (w + 1) * (h + 1)];
@@ -1263,7 +1267,7 @@ fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f64> {
             let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
             let sum = sat[y1 * (w + 1) + x1] - sat[y0 * (w + 1) + x1] - sat[y1 * (w + 1) + x0]
                 + sat[y0 * (w + 1) + x0];
-            lum[i] - sum / ((x1 - x0) * (y1 - y0)) as f64
+            (lum[i] - sum / ((x1 - x0) * (y1 - y0)) as f64) as f32
         })
         .collect()
 }
@@ -1271,48 +1275,61 @@ fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f64> {
 /// The repetition measure of issue 15 on a frame of the plane y = 0 (`surface =
 /// "plane"`, [−1, 1]² in x and z): the correlation coefficient of the frame's detail
 /// ([`high_pass`]: luminance less its local mean, so that shading does not correlate)
-/// with itself `lag` away on the plane (world units) — every pixel whose point P on the
-/// plane and P + lag both lie on it (0.1 in from its border), the second read bilinearly where P + lag appears.
-/// 1 where the picture repeats with that period, near 0 where it does not.
-pub fn plane_correlation(img: &crate::compare::Rgb8, camera: &Camera, lag: Vec3) -> Result<f64> {
+/// with itself each of `lags` away on the plane (world units) — every pixel whose point P
+/// on the plane and P + lag both lie on it (0.1 in from its border), the second read
+/// bilinearly where P + lag appears. 1 where the picture repeats with that period, near 0
+/// where it does not. The detail is computed once for all lags.
+pub fn plane_correlation(
+    img: &crate::compare::Rgb8,
+    camera: &Camera,
+    lags: &[Vec3],
+) -> Result<Vec<f64>> {
     let rays = camera.rays()?;
     let (w, h) = (img.width as usize, img.height as usize);
     let detail = high_pass(img, HIGH_PASS_RADIUS);
-    let lum = |x: usize, y: usize| -> f64 { detail[y * w + x] };
     // Away from the plane's border, where the high pass would see the background.
     let on_plane = |p: Vec3| p.x.abs() <= 0.9 && p.z.abs() <= 0.9;
-    let mut pairs = Vec::new();
-    for y in 0..h {
-        for x in 0..w {
-            let r = rays.ray(x as u32, y as u32);
-            if r.dir.y >= 0.0 {
-                continue;
+    lags.iter()
+        .map(|&lag| {
+            let mut pairs = Vec::new();
+            for y in 0..h {
+                for x in 0..w {
+                    let r = rays.ray(x as u32, y as u32);
+                    if r.dir.y >= 0.0 {
+                        continue;
+                    }
+                    let p = r.at(-r.origin.y / r.dir.y);
+                    let q = p + lag;
+                    if !(on_plane(p) && on_plane(q)) {
+                        continue;
+                    }
+                    let Some((qx, qy)) = rays.project(q) else {
+                        continue;
+                    };
+                    if !(qx >= 0.0 && qy >= 0.0 && qx < (w - 1) as f32 && qy < (h - 1) as f32) {
+                        continue;
+                    }
+                    let b = crate::lightfield::grid::bilinear(&detail, w, h, qx, qy);
+                    pairs.push((f64::from(detail[y * w + x]), f64::from(b)));
+                }
             }
-            let p = r.at(-r.origin.y / r.dir.y);
-            let q = p + lag;
-            if !(on_plane(p) && on_plane(q)) {
-                continue;
-            }
-            let Some((qx, qy)) = rays.project(q) else {
-                continue;
-            };
-            if !(qx >= 0.0 && qy >= 0.0 && qx < (w - 1) as f32 && qy < (h - 1) as f32) {
-                continue;
-            }
-            let (x0, y0) = (qx.floor() as usize, qy.floor() as usize);
-            let (fx, fy) = ((qx - x0 as f32) as f64, (qy - y0 as f32) as f64);
-            let b = lum(x0, y0) * (1.0 - fx) * (1.0 - fy)
-                + lum(x0 + 1, y0) * fx * (1.0 - fy)
-                + lum(x0, y0 + 1) * (1.0 - fx) * fy
-                + lum(x0 + 1, y0 + 1) * fx * fy;
-            pairs.push((lum(x, y), b));
-        }
-    }
+            correlation(&pairs).ok_or_else(|| {
+                Error::param(
+                    "lag",
+                    format!(
+                        "{lag}: fewer than 16 pixels of the plane have a partner that far on it"
+                    ),
+                )
+            })
+        })
+        .collect()
+}
+
+/// The correlation coefficient of `pairs` (1 where either side is constant); `None` for
+/// fewer than 16 pairs.
+fn correlation(pairs: &[(f64, f64)]) -> Option<f64> {
     if pairs.len() < 16 {
-        return Err(Error::param(
-            "lag",
-            format!("{lag}: fewer than 16 pixels of the plane have a partner that far on it"),
-        ));
+        return None;
     }
     let n = pairs.len() as f64;
     let (ma, mb) = (
@@ -1320,12 +1337,12 @@ pub fn plane_correlation(img: &crate::compare::Rgb8, camera: &Camera, lag: Vec3)
         pairs.iter().map(|p| p.1).sum::<f64>() / n,
     );
     let (mut sab, mut saa, mut sbb) = (0f64, 0f64, 0f64);
-    for &(a, b) in &pairs {
+    for &(a, b) in pairs {
         sab += (a - ma) * (b - mb);
         saa += (a - ma) * (a - ma);
         sbb += (b - mb) * (b - mb);
     }
-    Ok(if saa > 0.0 && sbb > 0.0 {
+    Some(if saa > 0.0 && sbb > 0.0 {
         sab / (saa * sbb).sqrt()
     } else {
         1.0
@@ -1413,12 +1430,12 @@ pub fn repetition_bench(
         let (frame, _) = p.render_frame(0)?;
         let img = Rgb8::from_frame(&frame);
         let camera = scene.camera_at(0.0);
-        let corr = |k: f32| -> Result<f64> { plane_correlation(&img, &camera, Vec3::X * tile * k) };
+        let corr = plane_correlation(&img, &camera, &[0.5, 1.0, 4.0].map(|k| Vec3::X * tile * k))?;
         rows.push(RepetitionRow {
             synthesis,
-            one_tile: corr(1.0)?,
-            four_tiles: corr(4.0)?,
-            half_tile: corr(0.5)?,
+            one_tile: corr[1],
+            four_tiles: corr[2],
+            half_tile: corr[0],
             steps: crate::synth::light::neighbour_steps(
                 &p.field("fur").expect("the scene's field").slabs[0],
             ),

@@ -63,6 +63,13 @@ pub fn decode_srgb8(c: u8) -> f32 {
     decode_lut()[c as usize]
 }
 
+/// Luminance of an RGB triple (Rec. 709 / sRGB weights), in the triple's own units:
+/// what lumitex's measures (alignment, repetition, autocorrelation) compare.
+#[inline]
+pub fn luminance(r: f32, g: f32, b: f32) -> f32 {
+    0.2126 * r + 0.7152 * g + 0.0722 * b
+}
+
 /// Straight-alpha sRGB RGBA8 → linear premultiplied RGBA.
 #[inline]
 pub fn rgba8_to_linear_premul(p: [u8; 4]) -> Vec4 {

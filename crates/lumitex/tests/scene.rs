@@ -116,9 +116,27 @@ fn bad_spp_and_lod_are_named() {
     }
 }
 
+/// Prepares `scene`, noting how each field was loaded.
+fn prepare_noting<'s>(
+    scene: &'s lumitex::scene::Scene,
+    opts: &RenderOptions,
+) -> (
+    lumitex::scene::render::Prepared<'s>,
+    Vec<lumitex::scene::render::FieldLoad>,
+) {
+    let mut how = Vec::new();
+    let prep = prepare(scene, opts, &mut |e| {
+        if let lumitex::scene::render::Event::Field { how: h, .. } = e {
+            how.push(h)
+        }
+    })
+    .unwrap();
+    (prep, how)
+}
+
 #[test]
 fn a_field_can_be_replaced_by_its_synthesis_and_the_synthesis_is_cached() {
-    use lumitex::scene::render::{Event, FieldLoad};
+    use lumitex::scene::render::FieldLoad;
     let d = tempfile::tempdir().unwrap();
     let plane = &TWO[..TWO.rfind("[[object]]").unwrap()];
     let text = plane.replace(
@@ -135,13 +153,7 @@ fn a_field_can_be_replaced_by_its_synthesis_and_the_synthesis_is_cached() {
         output: Some(d.path().join("out")),
         ..Default::default()
     };
-    let mut how = Vec::new();
-    let prep = prepare(&scene, &opts, &mut |e| {
-        if let Event::Field { how: h, .. } = e {
-            how.push(h)
-        }
-    })
-    .unwrap();
+    let (prep, how) = prepare_noting(&scene, &opts);
     assert_eq!(how, [FieldLoad::Authoring, FieldLoad::Synthesizing]);
     let f = prep.field("fur").unwrap();
     assert_eq!(
@@ -153,15 +165,9 @@ fn a_field_can_be_replaced_by_its_synthesis_and_the_synthesis_is_cached() {
         .unwrap()
         .contains("2x2 patches of 16x16x3x3"));
     let a = prep.render_frame(0).unwrap().0;
-    // Again: both from the cache, the same picture.
-    let mut how = Vec::new();
-    let prep = prepare(&scene, &opts, &mut |e| {
-        if let Event::Field { how: h, .. } = e {
-            how.push(h)
-        }
-    })
-    .unwrap();
-    assert_eq!(how, [FieldLoad::Cached, FieldLoad::CachedSynthesis]);
+    // Again: the synthesis from the cache, its source not even read; the same picture.
+    let (prep, how) = prepare_noting(&scene, &opts);
+    assert_eq!(how, [FieldLoad::CachedSynthesis]);
     assert_eq!(prep.render_frame(0).unwrap().0, a);
     // The synthesis changes the picture; without it the patch repeats.
     let b = render(plane, d.path());

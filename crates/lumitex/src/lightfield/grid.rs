@@ -355,7 +355,7 @@ fn offset(counts: Counts, s: u32, t: u32) -> (f32, f32) {
 }
 
 /// Bilinear sample of a `w`×`h` single-channel image at (x, y), clamped to its edges.
-fn bilinear(img: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
+pub(crate) fn bilinear(img: &[f32], w: usize, h: usize, x: f32, y: f32) -> f32 {
     let x = x.clamp(0.0, (w - 1) as f32);
     let y = y.clamp(0.0, (h - 1) as f32);
     let (x0, y0) = (x.floor() as usize, y.floor() as usize);
@@ -394,8 +394,7 @@ pub fn estimate_disparity(counts: Counts, samples: &[[u8; 4]]) -> f32 {
                             // still reads inside its view.
                             let (sx, sy) = ((x * k + dx).min(nu - 1), (y * k + dy).min(nv - 1));
                             let c = samples[base + sy * nu + sx];
-                            acc +=
-                                0.2126 * c[0] as f32 + 0.7152 * c[1] as f32 + 0.0722 * c[2] as f32;
+                            acc += crate::color::luminance(c[0] as f32, c[1] as f32, c[2] as f32);
                         }
                     }
                     *px = acc / (k * k) as f32;

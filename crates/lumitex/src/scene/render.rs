@@ -140,60 +140,10 @@ pub fn prepare<'s>(
     let mut fields = BTreeMap::new();
     let mut sets = BTreeMap::new();
     for (name, src) in &scene.fields {
-        let lf = match src {
-            FieldSource::File(p) => {
-                report(Event::Field {
-                    name,
-                    how: FieldLoad::File,
-                    path: p,
-                });
-                lightfield::load(p)?
-            }
-            FieldSource::Author(req) => {
-                let mut req = req.clone();
-                if opts.preview {
-                    let c = req.counts;
-                    req.counts = crate::lightfield::Counts::new(
-                        c.nu.min(32),
-                        c.nv.min(32),
-                        c.ns.min(4),
-                        c.nt.min(4),
-                    );
-                    req.spp = 1;
-                }
-                let path = cache.join(format!("{name}-{:016x}.lfz", cache_key(&req)));
-                if !opts.no_cache && path.is_file() {
-                    report(Event::Field {
-                        name,
-                        how: FieldLoad::Cached,
-                        path: &path,
-                    });
-                    lightfield::load(&path)?
-                } else {
-                    report(Event::Field {
-                        name,
-                        how: FieldLoad::Authoring,
-                        path: &path,
-                    });
-                    let lf = crate::author::request::author(&req, None)?;
-                    crate::output::create_dir(&cache)?;
-                    lightfield::save(&path, &lf)?;
-                    lf
-                }
-            }
-        };
         let lf = match scene.synthesis.get(name) {
-            None => lf,
-            Some(req) => {
-                synthesized(name, src, lf, req, &cache, opts, report).map_err(|e| match src {
-                    FieldSource::File(p) => {
-                        Error::format(p, format!("field '{name}'"), e.to_string())
-                    }
-                    FieldSource::Author(_) => {
-                        Error::param(format!("field '{name}'"), e.to_string())
-                    }
-                })?
-            }
+            None => load_source(name, src, &cache, opts, report)?,
+            Some(req) => synthesized(name, src, req, &cache, opts, report)
+                .map_err(|e| field_error(name, src, "", e))?,
         };
         if let Some(set) = field_set(name, src, &lf)? {
             sets.insert(name.clone(), set);
@@ -222,20 +172,89 @@ pub fn prepare<'s>(
     })
 }
 
-/// Field `name`'s synthesis `req` (thesis 4.3, [`crate::synth::light`]) from its loaded
-/// light field `lf`, cached under `cache` by the source's description (an authored
-/// field's request; a file's path, size and modification time) and the request.
+/// An error about field `name`, naming its file if it has one (`what` after the field's
+/// name, e.g. ", slab 0").
+fn field_error(name: &str, src: &FieldSource, what: &str, e: Error) -> Error {
+    match src {
+        FieldSource::File(p) => Error::format(p, format!("field '{name}'{what}"), e.to_string()),
+        FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
+    }
+}
+
+/// The authoring request of an authored field as this run makes it (`--preview` shrinks
+/// it).
+fn effective_request(
+    req: &crate::author::request::AuthorRequest,
+    opts: &RenderOptions,
+) -> crate::author::request::AuthorRequest {
+    let mut req = req.clone();
+    if opts.preview {
+        let c = req.counts;
+        req.counts =
+            crate::lightfield::Counts::new(c.nu.min(32), c.nv.min(32), c.ns.min(4), c.nt.min(4));
+        req.spp = 1;
+    }
+    req
+}
+
+/// Field `name` from its source: read from its file, or authored (cached under `cache`
+/// by the hash of its request).
+fn load_source(
+    name: &str,
+    src: &FieldSource,
+    cache: &Path,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+) -> Result<LightField> {
+    match src {
+        FieldSource::File(p) => {
+            report(Event::Field {
+                name,
+                how: FieldLoad::File,
+                path: p,
+            });
+            lightfield::load(p)
+        }
+        FieldSource::Author(req) => {
+            let req = effective_request(req, opts);
+            let path = cache.join(format!("{name}-{:016x}.lfz", cache_key(&req)));
+            if !opts.no_cache && path.is_file() {
+                report(Event::Field {
+                    name,
+                    how: FieldLoad::Cached,
+                    path: &path,
+                });
+                return lightfield::load(&path);
+            }
+            report(Event::Field {
+                name,
+                how: FieldLoad::Authoring,
+                path: &path,
+            });
+            let lf = crate::author::request::author(&req, None)?;
+            crate::output::create_dir(cache)?;
+            lightfield::save(&path, &lf)?;
+            Ok(lf)
+        }
+    }
+}
+
+/// Field `name`'s synthesis `req` (thesis 4.3, [`crate::synth::light`]), cached under
+/// `cache` by the source's description (an authored field's request as this run makes
+/// it; a file's path, size and modification time) and the request: a cached synthesis
+/// neither reads nor authors its source.
 fn synthesized(
     name: &str,
     src: &FieldSource,
-    lf: LightField,
     req: &crate::synth::LightSynthesis,
     cache: &Path,
     opts: &RenderOptions,
     report: &mut dyn FnMut(Event),
 ) -> Result<LightField> {
     let source = match src {
-        FieldSource::Author(r) => format!("authored {:016x}", cache_key(r)),
+        FieldSource::Author(r) => {
+            format!("authored {:016x}", cache_key(&effective_request(r, opts)))
+        }
         FieldSource::File(p) => {
             let m = std::fs::metadata(p).map_err(|e| Error::io(p, "reading", e))?;
             format!("{} {} {:?}", p.display(), m.len(), m.modified().ok())
@@ -243,10 +262,9 @@ fn synthesized(
     };
     let key = crate::scene::fnv1a(
         format!(
-            "lumitex-synthesis v{} generation {} {source} {:?} {req:?}",
+            "lumitex-synthesis v{} generation {} {source} {req:?}",
             env!("CARGO_PKG_VERSION"),
             crate::synth::light::GENERATION,
-            lf.slabs.iter().map(|s| s.counts()).collect::<Vec<_>>(),
         )
         .as_bytes(),
     );
@@ -259,6 +277,7 @@ fn synthesized(
         });
         return lightfield::load(&path);
     }
+    let lf = load_source(name, src, cache, opts, report)?;
     report(Event::Field {
         name,
         how: FieldLoad::Synthesizing,
@@ -277,10 +296,7 @@ fn field_set(
     src: &FieldSource,
     lf: &LightField,
 ) -> Result<Option<crate::relight::LightSet>> {
-    let named_file = |e: Error| match src {
-        FieldSource::File(p) => Error::format(p, format!("field '{name}'"), e.to_string()),
-        FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
-    };
+    let named_file = |e: Error| field_error(name, src, "", e);
     if lf.slabs.is_empty() {
         return Err(named_file(Error::param(
             "slabs",
@@ -298,11 +314,17 @@ fn object_parts(
     fields: &BTreeMap<String, LightField>,
     sets: &BTreeMap<String, crate::relight::LightSet>,
 ) -> Result<(Surface, Option<Shell>)> {
+    // Fail now, naming the field (and its file), if a binding does not fit its slab.
+    let named = |name: &str, e: Error| field_error(name, &scene.fields[name], ", slab 0", e);
+    let texture = match fields.get(&o.texture) {
+        Some(lf) => {
+            Some(LightTexture::new(&lf.slabs[0], o.tiles).map_err(|e| named(&o.texture, e))?)
+        }
+        None => None,
+    };
     // A synthesised texture repeats every `cells` tiles; the layout closes on them.
-    let cells = match (fields.get(&o.texture), scene.synthesis.get(&o.texture)) {
-        (Some(lf), _) => LightTexture::new(&lf.slabs[0], o.tiles)
-            .map(|t| t.cells())
-            .unwrap_or(Vec2::ONE),
+    let cells = match (texture, scene.synthesis.get(&o.texture)) {
+        (Some(t), _) => t.cells(),
         (None, Some(s)) => Vec2::new(s.tiles[0] as f32, s.tiles[1] as f32),
         (None, None) => Vec2::ONE,
     };
@@ -316,14 +338,6 @@ fn object_parts(
         Some(g) => Some(s.shell(g.shell, g.scale)?),
         None => None,
     };
-    // Fail now, naming the field (and its file), if a binding does not fit its slab.
-    let named = |name: &str, e: Error| match &scene.fields[name] {
-        FieldSource::File(p) => Error::format(p, format!("field '{name}', slab 0"), e.to_string()),
-        FieldSource::Author(_) => Error::param(format!("field '{name}'"), e.to_string()),
-    };
-    if let Some(lf) = fields.get(&o.texture) {
-        LightTexture::new(&lf.slabs[0], o.tiles).map_err(|e| named(&o.texture, e))?;
-    }
     if let Some(g) = &o.silhouette {
         for e in std::iter::once(&g.edge).chain(g.edge_back.as_ref()) {
             if let Some(lf) = fields.get(e) {

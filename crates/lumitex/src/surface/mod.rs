@@ -218,13 +218,12 @@ impl Surface {
     /// multiple of the cells, or the block would break where it closes: refused, naming
     /// both.
     pub fn named_for_texture(name: &str, tiles: Vec2, cells: Vec2) -> Result<Surface> {
-        if name == "teapot" {
-            let around = cells.x.round().max(1.0) as i32;
-            let g = shapes::EvenTeapot::for_block(tiles, around);
-            return Ok(Surface::parametric(name, Box::new(g), 1.5));
-        }
-        let s = Surface::named_for_plain(name, tiles)?;
-        for (axis, wraps) in s.wraps().into_iter().enumerate() {
+        let around = cells.x.round().max(1.0) as i32;
+        let s = Surface::build(name, tiles, around)?;
+        // The even teapot closes each ring on its own count (made a multiple of the
+        // block's where the ring is wide enough).
+        let own_rings = name == "teapot";
+        for (axis, wraps) in s.wraps().into_iter().enumerate().filter(|_| !own_rings) {
             let (t, c) = (tiles[axis], cells[axis]);
             if wraps && c > 1.0 && ((t / c) - (t / c).round()).abs() > 1e-4 {
                 return Err(Error::param(
@@ -239,14 +238,16 @@ impl Surface {
         Ok(s)
     }
 
-    fn named_for_plain(name: &str, tiles: Vec2) -> Result<Surface> {
+    /// Surface `name`, laid out for `tiles` with rings of multiples of `around` tiles
+    /// where it lays out its own rings (the even teapot).
+    fn build(name: &str, tiles: Vec2, around: i32) -> Result<Surface> {
         let g: Box<dyn Parametric> = match name {
             "plane" => Box::new(shapes::Plane),
             "sheet" => Box::new(shapes::Sheet),
             "sphere" => Box::new(shapes::Sphere),
             "torus" => Box::new(shapes::Torus::default()),
             "hat" => Box::new(shapes::Revolution::hat()),
-            "teapot" => Box::new(shapes::EvenTeapot::new(tiles)),
+            "teapot" => Box::new(shapes::EvenTeapot::for_block(tiles, around)),
             "teapot-bands" => Box::new(shapes::Teapot::new()),
             _ if name.contains('.') => {
                 return Surface::from_mesh(Path::new(name));

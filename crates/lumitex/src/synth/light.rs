@@ -161,10 +161,11 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
         }
         Method::Quilt => {
             let blocks = super::quilt::Blocks::for_patch(counts);
-            memory.features = match_volume(&lf.slabs[0]).bytes();
+            let m = match_volume(&lf.slabs[0]);
+            memory.features = m.bytes();
             // The finest level's sources only: an exact copy of the input's samples.
             vec![super::quilt::quilt(
-                &lf.slabs[0],
+                &m,
                 out_uv,
                 blocks,
                 req.threshold,
@@ -172,8 +173,6 @@ pub fn synthesize_field(lf: &LightField, req: &LightSynthesis) -> Result<(LightF
             )]
         }
     };
-    // With quilting, one level: the "collapse" copies the source texels.
-    let levels = sources.len() - 1;
     // Step 3: every slab's views collapsed from the shared sources.
     let out_counts = Counts::new(out_uv.0 as u32, out_uv.1 as u32, counts.ns, counts.nt);
     let slabs = lf
@@ -318,6 +317,7 @@ fn check(lf: &LightField, req: &LightSynthesis) -> Result<(Counts, usize)> {
 }
 
 /// A 4D array of linear RGB, `[t][s][v][u]` as a slab.
+#[derive(Clone)]
 pub(crate) struct Volume {
     pub dims: [usize; 4],
     pub data: Vec<Vec3>,
@@ -491,7 +491,7 @@ fn analyse(slab: &Slab, levels: usize, memory: &mut Memory) -> Vec<Features> {
     for _ in 1..=levels {
         // Each level halves UV and ST.
         g = g.reduce([true; 4]);
-        let f = g.reduce([false; 4]).with_few_views();
+        let f = g.clone().with_few_views();
         let stride = FILTERS_4D * 3 * f.dims[2] * f.dims[3];
         let features = Features::new(f.dims[0], f.dims[1], stride, f.features());
         held = held.max(g.bytes() * 2 + f.bytes());

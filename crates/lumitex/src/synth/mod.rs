@@ -635,7 +635,7 @@ pub fn autocorrelation(img: &Image, lag: (isize, isize)) -> f32 {
     let lum: Vec<f32> = img
         .pixels
         .iter()
-        .map(|p| p.dot(Vec3::new(0.2126, 0.7152, 0.0722)))
+        .map(|p| crate::color::luminance(p.x, p.y, p.z))
         .collect();
     let n = lum.len() as f64;
     let mean = lum.iter().map(|&x| f64::from(x)).sum::<f64>() / n;

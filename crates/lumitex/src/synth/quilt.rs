@@ -21,9 +21,9 @@
 
 use rayon::prelude::*;
 
-use super::light::{match_volume, Volume};
+use super::light::Volume;
 use super::Sources;
-use crate::lightfield::{Counts, Slab};
+use crate::lightfield::Counts;
 use crate::rng::Rng;
 
 /// Candidate block offsets are every this many texels of the input patch.
@@ -51,18 +51,17 @@ impl Blocks {
     }
 }
 
-/// The source map of a quilt of `out` UV texels from `slab` (see the module comment):
-/// for each output UV texel, its input UV texel.
+/// The source map of a quilt of `out` UV texels from a slab's
+/// [`super::light::match_volume`] `m` (see
+/// the module comment): for each output UV texel, its input UV texel.
 pub(crate) fn quilt(
-    slab: &Slab,
+    m: &Volume,
     out: (usize, usize),
     blocks: Blocks,
     tolerance: f32,
     seed: u64,
 ) -> Sources {
-    let c = slab.counts();
-    let m = match_volume(slab);
-    let (nu, nv) = (c.nu as usize, c.nv as usize);
+    let [nu, nv, ..] = m.dims;
     let (w, h) = out;
     let Blocks {
         stride: (su, sv),
@@ -259,7 +258,7 @@ impl Volume {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lightfield::LightField;
+    use crate::lightfield::{LightField, Slab};
     use crate::synth::light::tests::plane_field;
     use crate::synth::{synthesize_field, LightSynthesis, Method};
 

@@ -968,8 +968,8 @@ impl<'a> Footprint<'a> {
 /// Most look-ups along a stretched footprint ([`Probes`]).
 pub const MAX_PROBES: u8 = 4;
 
-/// Anisotropic filtering: `n` look-ups spaced `step` (in normalised slab UV) apart along a pixel's
-/// longest footprint axis, centred on its ray, each at a fixed view direction.
+/// Anisotropic filtering: `n` look-ups spaced `step` (in normalised slab UV) apart along
+/// a pixel's longest footprint axis, centred on its ray, each at a fixed view direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Probes {
     step: Vec2,
@@ -1079,8 +1079,8 @@ impl TextureRender<'_> {
     }
 
     /// Regular pixel `i`'s footprint in UV (point `sp`): the neighbouring pixels' rays (ray
-    /// differentials) met on the tangent plane at P, into dO by least squares, in normalised slab UV —
-    /// two vectors, one per screen axis. The longer one spans `major` texels, the shorter
+    /// differentials) met on the tangent plane at P, into dO by least squares, in
+    /// normalised slab UV — two vectors, one per screen axis. The longer one spans `major` texels, the shorter
     /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
     /// the base once, as without mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes
     /// (at most [`MAX_PROBES`]) spaced along the major axis each read level
