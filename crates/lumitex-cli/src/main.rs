@@ -8,6 +8,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+mod viewer;
 use lumitex::frames::FrameRange;
 use lumitex::glam::Vec3;
 use lumitex::lightfield::grid::{Align as GridAlign, GridFormat, GridGeometry};
@@ -600,6 +602,36 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Fly around a scene (or a bare light field) in a window, rendered live by the same
+    /// renderer as `render`: mouse orbits, pans and zooms; keys play, scrub, change the
+    /// wind and toggle silhouettes, ray classes, texture, filter and mip-maps; P writes a
+    /// screenshot (the offline render at that camera and time), C prints the camera (`?`
+    /// in the window lists the keys). Needs a display (DISPLAY or WAYLAND_DISPLAY).
+    Viewer {
+        /// A scene file (.toml) or a light field (.lfz, .lif, image-grid folder). Default:
+        /// the built-in demo, the furry teapot in wind.
+        input: Option<PathBuf>,
+        /// A built-in demo instead of a file (see lumitex demo --list).
+        #[arg(long, conflicts_with = "input")]
+        demo: Option<String>,
+        /// Window size WxH [default: the scene's frame size, doubled while under 640
+        /// pixels wide; 512x512 for a light field].
+        #[arg(long, value_parser = parse_size)]
+        size: Option<(u32, u32)>,
+        /// Frame time in ms to stay within while moving: frames are rendered smaller and
+        /// upscaled to keep it, at full size once still.
+        #[arg(long, default_value_t = 33.0, value_parser = parse_budget)]
+        budget: f64,
+        /// Run the actions in FILE, one per shown frame (orbit, zoom, frame, toggle,
+        /// screenshot, grab, camera, wait, quit; docs/viewer.md), then go on interactively
+        /// unless it quits.
+        #[arg(long)]
+        script: Option<PathBuf>,
+        /// Folder for screenshots and the light field cache [default: the scene's output
+        /// folder; the current folder for a light field].
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
     /// Validate a scene file without rendering (every error, with line and column).
     Check {
         /// The scene file (TOML, docs/scene-format.md).
@@ -662,6 +694,13 @@ fn parse_align(v: &str) -> Result<GridAlign, String> {
         _ => Err(format!(
             "'{v}' is not auto or a disparity in pixels per camera"
         )),
+    }
+}
+
+fn parse_budget(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("'{s}' is not a positive number of milliseconds")),
     }
 }
 
@@ -1268,6 +1307,21 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 print!("{}", c.table());
             }
         }
+        Command::Viewer {
+            input,
+            demo,
+            size,
+            budget,
+            script,
+            output,
+        } => viewer::run(viewer::Request {
+            input,
+            demo,
+            size,
+            budget_ms: budget,
+            script,
+            output,
+        })?,
         Command::Check { scene } => {
             let sc = lumitex::scene::load(&scene)?;
             let r = lumitex::scene::render::check(&sc)?;

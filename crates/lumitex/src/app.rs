@@ -53,29 +53,39 @@ pub fn view(req: &ViewRequest) -> Result<()> {
     }
     // One frame: the linear copy would cost more than it saves (Viewer::exact).
     let viewer = lightfield::Viewer::exact(&lf);
-    let frame = match &set {
-        None => viewer.render(&req.camera, req.filter, Vec4::ZERO)?,
-        Some(set) => {
-            // Every slab has slab 0's geometry, so rays locate in slab 0.
-            let light = req
-                .light
-                .unwrap_or(crate::author::patch::Lighting::default().to_light);
-            let mut mix = crate::relight::Mix::default();
-            mix.add(&set.weights(light), Vec3::ONE);
-            let rays = req.camera.rays()?;
-            crate::lightfield::view::render_rays(&rays, |ray| {
-                viewer.locate(ray).map_or(Vec4::ZERO, |x| {
-                    let at = |k: usize| lf.slabs[k].sample(x.u, x.v, x.s, x.t, req.filter);
-                    mix.combine(|i| at(1 + i), || at(0))
-                })
-            })?
-        }
-    };
+    let frame = field_view(&viewer, set.as_ref(), &req.camera, req.filter, req.light)?;
     let frame = match check_background(req.background)? {
         Some(c) => frame.over(c),
         None => frame,
     };
     save_png(&req.output, &frame)
+}
+
+/// A new view of a light field (transparent where no slab is met): slab 0 for a field lit
+/// once, the captures blended for `light` (default: the authoring light) for a
+/// relightable one, whose every slab has slab 0's geometry. What `lumitex view` and the
+/// viewer's bare light fields draw.
+pub fn field_view(
+    viewer: &lightfield::Viewer,
+    set: Option<&crate::relight::LightSet>,
+    camera: &Camera,
+    filter: Filter,
+    light: Option<Vec3>,
+) -> Result<crate::frame::Frame> {
+    let Some(set) = set else {
+        return viewer.render(camera, filter, Vec4::ZERO);
+    };
+    let lf = viewer.field();
+    let light = light.unwrap_or(crate::author::patch::Lighting::default().to_light);
+    let mut mix = crate::relight::Mix::default();
+    mix.add(&set.weights(light), Vec3::ONE);
+    let rays = camera.rays()?;
+    crate::lightfield::view::render_rays(&rays, |ray| {
+        viewer.locate(ray).map_or(Vec4::ZERO, |x| {
+            let at = |k: usize| lf.slabs[k].sample(x.u, x.v, x.s, x.t, filter);
+            mix.combine(|i| at(1 + i), || at(0))
+        })
+    })
 }
 
 /// `lumitex import DIR -o OUT`.

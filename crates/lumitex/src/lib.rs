@@ -30,6 +30,7 @@ pub mod surface;
 pub mod synth;
 pub mod texture;
 pub mod trace;
+pub mod viewer;
 
 pub use error::{Error, Limits, Result};
 pub use glam;

@@ -106,6 +106,107 @@ pub enum Event<'a> {
     Warning(&'a str),
 }
 
+/// Changes to a scene's look for one frame ([`Prepared::render_view_with`]): what the
+/// interactive viewer's toggles set. The default is the scene as written.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewSettings {
+    /// Textured, untextured or ray classes (Fig 4.9); `None`: the scene's `mode`.
+    pub mode: Option<Mode>,
+    /// Grafted silhouettes (4.4) where the scene has them; `false` draws the inner
+    /// surface's regular pixels only.
+    pub silhouettes: bool,
+    /// Every object's reconstruction filter; `None`: each object's own.
+    pub filter: Option<crate::lightfield::Filter>,
+    /// Mip-mapped look-ups; `None`: the scene's (or the render options').
+    pub lod: Option<crate::texture::Lod>,
+    /// Factor on every displacement field's and vortex's amplitude (0: no wind).
+    pub wind_amplitude: f32,
+    /// Factor on the warps' clock: the wind at `time` is the scene's at `speed · time`.
+    pub wind_speed: f32,
+    /// Rotation applied to every light's direction (or position), about the origin.
+    pub light_turn: glam::Quat,
+    /// Frame size before N×N sampling; `None`: the scene's.
+    pub size: Option<(u32, u32)>,
+    /// N for N×N samples per pixel; `None`: the scene's.
+    pub spp: Option<u32>,
+}
+
+impl Default for ViewSettings {
+    fn default() -> Self {
+        ViewSettings {
+            mode: None,
+            silhouettes: true,
+            filter: None,
+            lod: None,
+            wind_amplitude: 1.0,
+            wind_speed: 1.0,
+            light_turn: glam::Quat::IDENTITY,
+            size: None,
+            spp: None,
+        }
+    }
+}
+
+impl ViewSettings {
+    /// Whether the look (all but size and sampling) is the scene's own.
+    pub fn is_scene_look(&self) -> bool {
+        let d = ViewSettings::default();
+        ViewSettings {
+            size: None,
+            spp: None,
+            ..*self
+        } == d
+    }
+
+    fn turn_light(&self, l: crate::trace::Light) -> crate::trace::Light {
+        use crate::trace::Light;
+        if self.light_turn == glam::Quat::IDENTITY {
+            return l;
+        }
+        match l {
+            Light::Distant { to_light, colour } => Light::Distant {
+                to_light: self.light_turn * to_light,
+                colour,
+            },
+            Light::Point { position, colour } => Light::Point {
+                position: self.light_turn * position,
+                colour,
+            },
+        }
+    }
+}
+
+/// A warp seen through the viewer's wind controls: `amplitude` times the field at
+/// `speed · time`.
+#[derive(Debug)]
+struct Scaled<'a, F: ?Sized> {
+    field: &'a F,
+    amplitude: f32,
+    speed: f32,
+}
+
+impl<F: crate::animate::DisplacementField + ?Sized> crate::animate::DisplacementField
+    for Scaled<'_, F>
+{
+    fn displace(&self, x: f32, y: f32, time: f32) -> Vec2 {
+        self.field.displace(x, y, time * self.speed) * self.amplitude
+    }
+    fn bound(&self) -> f32 {
+        self.field.bound() * self.amplitude.abs()
+    }
+    fn feature_size(&self) -> f32 {
+        self.field.feature_size()
+    }
+}
+
+impl<F: crate::animate::vortex::ViewRotation + ?Sized> crate::animate::vortex::ViewRotation
+    for Scaled<'_, F>
+{
+    fn angle(&self, x: f32, y: f32, time: f32) -> f32 {
+        self.field.angle(x, y, time * self.speed) * self.amplitude
+    }
+}
+
 /// A scene with its fields, surfaces and shells ready.
 pub struct Prepared<'s> {
     pub scene: &'s Scene,
@@ -435,14 +536,49 @@ impl Prepared<'_> {
     /// [`Prepared::render_frame`] does with the scene's own camera.
     pub fn render_view(
         &self,
+        camera: crate::lightfield::Camera,
+        time: f32,
+    ) -> Result<(Frame, FrameStats)> {
+        self.render_view_with(camera, time, &ViewSettings::default())
+    }
+
+    /// The frame size (before N×N sampling) and N this scene renders at.
+    pub fn size(&self) -> (u32, u32, u32) {
+        (self.width, self.height, self.spp)
+    }
+
+    /// [`Prepared::render_view`] with the scene's look changed by `view` (the viewer's
+    /// toggles); `ViewSettings::default()` changes nothing.
+    pub fn render_view_with(
+        &self,
         mut camera: crate::lightfield::Camera,
         time: f32,
+        view: &ViewSettings,
     ) -> Result<(Frame, FrameStats)> {
         let s = self.scene;
         // N×N samples per pixel: the frame at N× its size, filtered down at the end.
-        let spp = self.spp;
-        camera.width = self.width * spp;
-        camera.height = self.height * spp;
+        let spp = view.spp.unwrap_or(self.spp);
+        let (width, height) = view.size.unwrap_or((self.width, self.height));
+        crate::texture::render::check_spp(spp, width, height)?;
+        camera.width = width * spp;
+        camera.height = height * spp;
+        let mode = view.mode.unwrap_or(s.output.mode);
+        let lod = view.lod.unwrap_or(self.lod);
+        let wind = Scaled {
+            field: &s.warps.field,
+            amplitude: view.wind_amplitude,
+            speed: view.wind_speed,
+        };
+        let swirl = Scaled {
+            field: &s.warps.vortex,
+            amplitude: view.wind_amplitude,
+            speed: view.wind_speed,
+        };
+        let lights: Vec<crate::trace::Light> = s
+            .lights_at(time)
+            .into_iter()
+            .map(|l| view.turn_light(l))
+            .collect();
         let down = |f: Frame| if spp == 1 { Ok(f) } else { f.downsample(spp) };
         let mut layers = Vec::new();
         let mut total = FrameStats::default();
@@ -451,7 +587,7 @@ impl Prepared<'_> {
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];
             let graft = match (&o.silhouette, &self.shells[k]) {
-                (Some(g), Some(shell)) => Some(Graft {
+                (Some(g), Some(shell)) if view.silhouettes => Some(Graft {
                     shell,
                     front: &self.fields[&g.edge].slabs[0],
                     back: g.edge_back.as_ref().map(|b| &self.fields[b].slabs[0]),
@@ -465,29 +601,29 @@ impl Prepared<'_> {
                 slab,
                 texture: LightTexture::new(slab, o.tiles)?,
                 surface: &self.surfaces[k],
-                filter: o.filter,
+                filter: view.filter.unwrap_or(o.filter),
                 base: o.base,
                 relit: self.relit(&o.texture),
-                lights: s.lights_at(time),
+                lights: lights.clone(),
                 ambient: s.ambient,
                 shadows: s.shadows,
                 // One object composites over the background itself (the same formula as
                 // the layering below); several are layered by distance.
                 background: if single { bg } else { Vec4::ZERO },
-                field: (!s.warps.field.0.is_empty())
-                    .then_some(&s.warps.field as &dyn crate::animate::DisplacementField),
-                vortex: (!s.warps.vortex.vortices.is_empty())
-                    .then_some(&s.warps.vortex as &dyn crate::animate::vortex::ViewRotation),
+                field: (!s.warps.field.0.is_empty() && wind.amplitude != 0.0)
+                    .then_some(&wind as &dyn crate::animate::DisplacementField),
+                vortex: (!s.warps.vortex.vortices.is_empty() && swirl.amplitude != 0.0)
+                    .then_some(&swirl as &dyn crate::animate::vortex::ViewRotation),
                 time,
                 graft,
                 seam_width: o.seam_width,
-                untextured: s.output.mode == Mode::Untextured,
+                untextured: mode == Mode::Untextured,
                 // The seam measure (`--stats`' seam_ratio) is one pass over the layer.
                 measure_seams: true,
-                show_classes: s.output.mode == Mode::Classes,
+                show_classes: mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
-                lod: self.lod,
+                lod,
             };
             let (frame, depth, st) = r.render_layer(&camera)?;
             total.trace_ms += st.trace_ms;
@@ -503,7 +639,7 @@ impl Prepared<'_> {
             };
             if single {
                 total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
-                return Ok((down(frame)?, finish(total, self.width, self.height)));
+                return Ok((down(frame)?, finish(total, width, height)));
             }
             layers.push((frame, depth));
         }
@@ -528,7 +664,7 @@ impl Prepared<'_> {
         let out = down(out)?;
         total.lookup_ms += t.elapsed().as_secs_f64() * 1e3;
         total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
-        Ok((out, finish(total, self.width, self.height)))
+        Ok((out, finish(total, width, height)))
     }
 
     /// The files frame `f` is written to.

@@ -1,0 +1,236 @@
+//! `lumitex viewer` in a real window on a virtual X display (Xvfb, which `.ci/run`
+//! installs): a scripted camera path, the frame the window shows and the screenshot,
+//! both compared with `lumitex render` / `lumitex view` of the printed camera. Without a
+//! display it refuses with exit status 2.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+
+const TEAPOT: &str = include_str!("../../lumitex/tests/data/viewer_teapot.toml");
+
+fn lumitex(dir: &Path, args: &[&str], display: Option<&str>) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_lumitex"));
+    c.args(args)
+        .current_dir(dir)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY");
+    if let Some(d) = display {
+        c.env("DISPLAY", d);
+    }
+    c.output().expect("run lumitex")
+}
+
+fn ok(o: &Output, what: &str) -> String {
+    assert!(
+        o.status.success(),
+        "{what} failed ({:?}): {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn rgba(path: &Path) -> Vec<u8> {
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgba8()
+        .into_raw()
+}
+
+/// A virtual X server on a display number it picks itself, stopped on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn xvfb() -> Option<Xvfb> {
+    let mut child = Command::new("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "800x600x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .ok()?;
+    let mut line = String::new();
+    BufReader::new(child.stdout.take()?)
+        .read_line(&mut line)
+        .ok()?;
+    let n: u32 = line.trim().parse().ok()?;
+    Some(Xvfb {
+        child,
+        display: format!(":{n}"),
+    })
+}
+
+/// The virtual display, or `None` (with a note) where Xvfb is not installed — never in
+/// CI, whose `.ci/run` installs it.
+fn display() -> Option<Xvfb> {
+    match xvfb() {
+        Some(x) => Some(x),
+        None if std::env::var_os("CI").is_some() => {
+            panic!("Xvfb did not start; .ci/run installs it (apt-get install xvfb)")
+        }
+        None => {
+            eprintln!("note: Xvfb not installed; the windowed viewer test did not run");
+            None
+        }
+    }
+}
+
+#[test]
+fn without_a_display_the_viewer_exits_2_naming_the_variables() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("s.toml"), TEAPOT).unwrap();
+    let o = lumitex(d.path(), &["viewer", "s.toml"], None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("DISPLAY") && err.contains("WAYLAND_DISPLAY"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    // Refused before anything was authored.
+    assert!(!d.path().join("out").exists());
+
+    // A display that is not there: the window cannot open, still exit 2, no panic.
+    std::fs::write(d.path().join("quit.txt"), "quit\n").unwrap();
+    let o = lumitex(
+        d.path(),
+        &["viewer", "s.toml", "--script", "quit.txt"],
+        Some(":9876"),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("cannot open a window (DISPLAY=\":9876\""),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let o = lumitex(d.path(), &["viewer", "--demo", "nope"], Some(":9876"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("unknown demo 'nope'"), "{err}");
+    std::fs::remove_dir_all(d.path().join("out")).unwrap();
+    // A bad script is refused with its line before any field is authored.
+    std::fs::write(d.path().join("bad.txt"), "orbit 10 10\nzoom -2\n").unwrap();
+    let o = lumitex(
+        d.path(),
+        &["viewer", "s.toml", "--script", "bad.txt"],
+        Some(":9876"),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("bad.txt: line 2: zoom must be positive"),
+        "{err}"
+    );
+    assert!(!d.path().join("out").exists());
+}
+
+#[test]
+fn scripted_viewer_shows_and_screenshots_the_offline_render_of_its_camera() {
+    let Some(x) = display() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
+    std::fs::write(
+        dir.join("path.txt"),
+        "frame 5\norbit 40 -12\nzoom 0.8\nwait 0.1\ngrab grab.png\nscreenshot shot.png\ncamera\nquit\n",
+    )
+    .unwrap();
+    let out = ok(
+        &lumitex(
+            dir,
+            &[
+                "viewer",
+                "teapot.toml",
+                "--size",
+                "96x72",
+                "--script",
+                "path.txt",
+            ],
+            Some(&x.display),
+        ),
+        "viewer",
+    );
+    assert!(
+        out.contains("wrote grab.png") && out.contains("wrote shot.png"),
+        "{out}"
+    );
+    let table = &out[out.find("[camera]").expect("a [camera] table")..];
+
+    // The printed camera pasted into the scene, rendered offline at the same frame.
+    let i = TEAPOT.find("[camera]").unwrap();
+    let j = TEAPOT.find("[light]").unwrap();
+    let pasted = format!("{}{table}\n{}", &TEAPOT[..i], &TEAPOT[j..]);
+    std::fs::write(dir.join("pasted.toml"), pasted).unwrap();
+    ok(
+        &lumitex(
+            dir,
+            &["render", "pasted.toml", "--frames", "5..6", "--quiet"],
+            None,
+        ),
+        "render",
+    );
+    let offline = rgba(&dir.join("out/frame_0005.png"));
+    assert_eq!(rgba(&dir.join("shot.png")), offline, "screenshot ≠ render");
+    // The window showed the same pixels (at the scene's size here, the HUD left out).
+    assert_eq!(rgba(&dir.join("grab.png")), offline, "window ≠ render");
+}
+
+#[test]
+fn scripted_viewer_of_a_bare_light_field_matches_lumitex_view() {
+    let Some(x) = display() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let lf = lumitex::demo::demo_field(lumitex::lightfield::Counts::new(32, 32, 6, 6)).unwrap();
+    lumitex::lightfield::save(&dir.join("small.lfz"), &lf).unwrap();
+    std::fs::write(
+        dir.join("path.txt"),
+        "orbit 25 10\nfilter nearest\nscreenshot shot.png\ncamera\nquit\n",
+    )
+    .unwrap();
+    let out = ok(
+        &lumitex(
+            dir,
+            &[
+                "viewer",
+                "small.lfz",
+                "--size",
+                "80x60",
+                "--script",
+                "path.txt",
+            ],
+            Some(&x.display),
+        ),
+        "viewer",
+    );
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("# lumitex view FILE "))
+        .unwrap_or_else(|| panic!("no view command in {out}"));
+    let mut args: Vec<&str> = line["# lumitex ".len()..].split_whitespace().collect();
+    args[1] = "small.lfz";
+    args.extend(["--filter", "nearest", "-o", "view.png"]);
+    ok(&lumitex(dir, &args, None), "view");
+    let shot = rgba(&dir.join("shot.png"));
+    assert_eq!(shot, rgba(&dir.join("view.png")));
+    // The field is in view: some pixels opaque, some not.
+    let opaque = shot.chunks(4).filter(|p| p[3] == 255).count();
+    assert!(opaque > 80 * 60 / 10 && opaque < 80 * 60, "{opaque}");
+}

@@ -1,0 +1,629 @@
+//! The interactive viewer (`lumitex viewer`): a scene, or a bare light field, rendered
+//! live by the same renderer as `lumitex render`, flown around with an [`Orbit`] camera.
+//! This module is the viewer's model — what is shown and how each [`Action`] changes it,
+//! the adaptive resolution, the HUD and the scripts — with no window in it: the binary
+//! owns the window, turns mouse and keys into actions and blits [`hud::pack`]ed frames.
+//!
+//! A screenshot is the offline render at the viewer's camera and time, at the scene's
+//! own size and sampling: with the scene's look (no toggles changed) it is the frame
+//! `lumitex render` writes once the printed [`Viewer::camera_table`] replaces the
+//! scene's `[camera]`, byte for byte (tested under a virtual display).
+
+pub mod hud;
+pub mod orbit;
+pub mod script;
+
+use std::path::{Path, PathBuf};
+
+use glam::{Quat, Vec3};
+
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::lightfield::{Camera, Filter, LightField};
+use crate::scene::render::{Prepared, ViewSettings};
+use crate::scene::Mode;
+use crate::texture::{FrameStats, Lod};
+
+pub use orbit::Orbit;
+
+/// Something the user (or a script) does.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// Orbit by (yaw, pitch) degrees.
+    Orbit(f32, f32),
+    /// Pan by (right, up) view heights.
+    Pan(f32, f32),
+    /// Distance × factor.
+    Zoom(f32),
+    /// Turn the lights by (yaw, pitch) degrees about the up axis and the view's right.
+    TurnLight(f32, f32),
+    /// Back to the scene's own camera (which follows its path over time).
+    ResetCamera,
+    Play(bool),
+    TogglePlay,
+    /// Seconds.
+    SetTime(f32),
+    /// Time = frame / fps: the time `lumitex render` gives that frame.
+    SetFrame(u32),
+    /// By whole frames from the nearest frame.
+    Step(i32),
+    /// Wind amplitude and speed factors (1, 1: the scene's).
+    SetWind(f32, f32),
+    /// Multiply the wind's amplitude by the factor.
+    WindAmplitude(f32),
+    /// Multiply the wind's speed by the factor.
+    WindSpeed(f32),
+    Toggle(Toggle),
+    SetFilter(Filter),
+    CycleFilter,
+    SetLod(Lod),
+    CycleLod,
+    /// Write a screenshot (to the given file, or the next free `screenshot_NNNN.png`).
+    Screenshot(Option<PathBuf>),
+    /// Write the frame the window shows (handled by the window's owner).
+    Grab(PathBuf),
+    PrintCamera,
+    /// Keep showing frames for this many seconds (scripts).
+    Wait(f32),
+    Quit,
+}
+
+/// On/off switches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Toggle {
+    /// Grafted silhouettes (4.4).
+    Silhouettes,
+    /// Ray classes (Fig 4.9) instead of the texture.
+    Classes,
+    /// The surface without its light texture.
+    Untextured,
+    /// The text over the picture.
+    Hud,
+}
+
+/// What an action asks of the window's owner.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Effect {
+    /// The view changed: render a new frame.
+    Redraw,
+    /// Nothing to show differently.
+    None,
+    Quit,
+    Wait(f32),
+    /// A screenshot was written there.
+    Wrote(PathBuf),
+    /// Write the shown frame there.
+    Grab(PathBuf),
+    /// Print this (the camera as a scene-file table).
+    Print(String),
+}
+
+/// What the viewer shows.
+pub enum Source<'a> {
+    /// A prepared scene (fields loaded, surfaces built).
+    Scene(&'a Prepared<'a>),
+    /// A bare light field, viewed as `lumitex view` does (transparent where no slab is
+    /// met; the window shows that as black).
+    Field {
+        field: &'a LightField,
+        viewer: crate::lightfield::Viewer<'a>,
+        set: Option<crate::relight::LightSet>,
+        /// The camera the view starts from.
+        home: Camera,
+    },
+}
+
+impl<'a> Source<'a> {
+    /// A bare light field, looked at from above its focal (UV) plane's centre, on the side
+    /// of its camera (ST) plane, far enough to see the whole plane in a 40° view.
+    pub fn field(path: &Path, field: &'a LightField) -> Result<Source<'a>> {
+        let set = crate::relight::light_set(field)
+            .map_err(|e| Error::format(path, "relight", e.to_string()))?;
+        let slab = field
+            .slabs
+            .first()
+            .ok_or_else(|| Error::format(path, "slabs", "the light field has no slab"))?;
+        let uv = &slab.geometry.uv;
+        let centre = uv.centre();
+        let mut n = uv.normal().normalize_or(Vec3::Z);
+        let st = slab.geometry.st.centre();
+        if !slab.geometry.st.at_infinity() && n.dot(st - centre) < 0.0 {
+            n = -n;
+        }
+        let size = uv.edge_a.length().max(uv.edge_b.length()).max(1e-6);
+        let up = uv.edge_b.normalize_or(Vec3::Y);
+        let home = Camera {
+            eye: centre + n * (size * 1.6),
+            look_at: centre,
+            up: if up.cross(n).length() > 1e-3 {
+                up
+            } else {
+                Vec3::Y
+            },
+            fov_deg: 40.0,
+            width: 512,
+            height: 512,
+        };
+        Ok(Source::Field {
+            field,
+            // Many frames: the linear sample copies pay for themselves.
+            viewer: crate::lightfield::Viewer::new(field),
+            set,
+            home,
+        })
+    }
+}
+
+/// Chooses the resolution of frames while the view moves: the largest (the smallest
+/// divisor of the window's size) whose predicted render time fits the budget, from the
+/// measured cost per pixel; the full resolution once still.
+#[derive(Clone, Copy, Debug)]
+pub struct Adaptive {
+    /// Frame time to stay within while moving, ms.
+    pub budget_ms: f64,
+    /// Running estimate of the cost of one pixel, ms.
+    ms_per_pixel: Option<f64>,
+}
+
+/// The coarsest adaptive resolution: 1/8 of the window along each side.
+pub const MAX_DIVISOR: u32 = 8;
+
+impl Adaptive {
+    pub fn new(budget_ms: f64) -> Adaptive {
+        Adaptive {
+            budget_ms,
+            ms_per_pixel: None,
+        }
+    }
+
+    /// The divisor for the next frame of a `width` × `height` view.
+    pub fn divisor(&self, moving: bool, width: u32, height: u32) -> u32 {
+        let Some(c) = self.ms_per_pixel.filter(|_| moving) else {
+            return 1;
+        };
+        (1..=MAX_DIVISOR)
+            .find(|&d| {
+                let px = (width.div_ceil(d) * height.div_ceil(d)) as f64;
+                px * c <= self.budget_ms
+            })
+            .unwrap_or(MAX_DIVISOR)
+    }
+
+    /// Records that `pixels` took `ms` (a running mean that follows changes quickly).
+    pub fn record(&mut self, pixels: u64, ms: f64) {
+        if pixels == 0 || !ms.is_finite() {
+            return;
+        }
+        let c = ms / pixels as f64;
+        self.ms_per_pixel = Some(match self.ms_per_pixel {
+            Some(old) => 0.5 * old + 0.5 * c,
+            None => c,
+        });
+    }
+}
+
+/// The viewer's state over a [`Source`].
+pub struct Viewer<'a> {
+    source: Source<'a>,
+    /// The full-resolution frame size the window shows.
+    pub size: (u32, u32),
+    pub time: f32,
+    pub playing: bool,
+    pub settings: ViewSettings,
+    pub hud: bool,
+    /// `None`: the scene's own camera at the current time.
+    orbit: Option<Orbit>,
+    /// Where screenshots without a name go.
+    screenshots: PathBuf,
+    /// Frame rate and range of the scene (24 and 0..1 for a bare field).
+    fps: f32,
+    frames: crate::frames::FrameRange,
+}
+
+const FILTERS: [Filter; 4] = [
+    Filter::Quadrilinear,
+    Filter::Nearest,
+    Filter::Uv,
+    Filter::St,
+];
+
+fn filter_name(f: Filter) -> &'static str {
+    match f {
+        Filter::Nearest => "nearest",
+        Filter::Uv => "uv",
+        Filter::St => "st",
+        Filter::Quadrilinear => "quadrilinear",
+    }
+}
+
+fn lod_name(l: Lod) -> &'static str {
+    match l {
+        Lod::Off => "off",
+        Lod::On => "on",
+        Lod::Full => "full",
+    }
+}
+
+impl<'a> Viewer<'a> {
+    /// A viewer of `source` showing `size` frames, writing unnamed screenshots into
+    /// `screenshots`.
+    pub fn new(source: Source<'a>, size: (u32, u32), screenshots: PathBuf) -> Result<Self> {
+        crate::texture::render::check_frame_size(size.0, size.1)?;
+        let (fps, frames) = match &source {
+            Source::Scene(p) => (p.scene.output.fps, p.scene.output.frames),
+            Source::Field { .. } => (24.0, crate::frames::FrameRange { start: 0, end: 1 }),
+        };
+        let time = frames.start as f32 / fps;
+        Ok(Viewer {
+            source,
+            size,
+            time,
+            playing: false,
+            settings: ViewSettings::default(),
+            hud: true,
+            orbit: None,
+            screenshots,
+            fps,
+            frames,
+        })
+    }
+
+    /// The camera at `width` × `height`: the orbit's once the user moved it, else the
+    /// scene's at the current time (the bare field's starting view).
+    pub fn camera(&self, width: u32, height: u32) -> Camera {
+        if let Some(o) = &self.orbit {
+            return o.camera(width, height);
+        }
+        let mut c = match &self.source {
+            Source::Scene(p) => p.scene.camera_at(self.time),
+            Source::Field { home, .. } => *home,
+        };
+        c.width = width;
+        c.height = height;
+        c
+    }
+
+    /// The size a screenshot is rendered at (before N×N sampling): the scene's, or the
+    /// window's for a bare field.
+    pub fn screenshot_size(&self) -> (u32, u32) {
+        match &self.source {
+            Source::Scene(p) => {
+                let (w, h, _) = p.size();
+                (w, h)
+            }
+            Source::Field { .. } => self.size,
+        }
+    }
+
+    fn orbit_mut(&mut self) -> &mut Orbit {
+        let start = Orbit::from_camera(&self.camera(self.size.0, self.size.1));
+        self.orbit.get_or_insert(start)
+    }
+
+    /// The nearest whole frame to the current time.
+    pub fn frame_number(&self) -> f32 {
+        self.time * self.fps
+    }
+
+    /// Advances time by `dt` seconds while playing, looping over the scene's frames.
+    /// Returns whether the view changed.
+    pub fn advance(&mut self, dt: f32) -> bool {
+        if !self.playing || !dt.is_finite() || dt <= 0.0 {
+            return false;
+        }
+        let (a, b) = (
+            self.frames.start as f32 / self.fps,
+            self.frames.end as f32 / self.fps,
+        );
+        self.time += dt;
+        if self.time >= b || self.time < a {
+            self.time = a + (self.time - a).rem_euclid((b - a).max(1e-6));
+        }
+        true
+    }
+
+    /// Applies an action.
+    pub fn apply(&mut self, action: &Action) -> Result<Effect> {
+        let scene_lod = self.scene_lod();
+        let s = &mut self.settings;
+        match action {
+            Action::Orbit(y, p) => self.orbit_mut().rotate(*y, *p),
+            Action::Pan(r, u) => self.orbit_mut().pan(*r, *u),
+            Action::Zoom(f) => self.orbit_mut().zoom(*f),
+            Action::TurnLight(y, p) => {
+                let cam = self.camera(self.size.0, self.size.1);
+                let fwd = (cam.look_at - cam.eye).normalize_or(-Vec3::Z);
+                let right = fwd.cross(cam.up).normalize_or(Vec3::X);
+                let up = cam.up.normalize_or(Vec3::Y);
+                let turn = Quat::from_axis_angle(up, y.to_radians())
+                    * Quat::from_axis_angle(right, -p.to_radians());
+                self.settings.light_turn = (turn * self.settings.light_turn).normalize();
+            }
+            Action::ResetCamera => self.orbit = None,
+            Action::Play(on) => self.playing = *on,
+            Action::TogglePlay => self.playing = !self.playing,
+            Action::SetTime(t) => {
+                self.time = *t;
+                self.playing = false;
+            }
+            Action::SetFrame(f) => {
+                // The formula of `Prepared::render_frame`, for identical times.
+                self.time = *f as f32 / self.fps;
+                self.playing = false;
+            }
+            Action::Step(k) => {
+                let f = (self.frame_number().round() as i64 + *k as i64)
+                    .clamp(self.frames.start as i64, self.frames.end as i64 - 1)
+                    .max(0);
+                self.time = f as f32 / self.fps;
+                self.playing = false;
+            }
+            Action::SetWind(a, v) => {
+                s.wind_amplitude = *a;
+                s.wind_speed = *v;
+            }
+            Action::WindAmplitude(f) => s.wind_amplitude = (s.wind_amplitude * f).clamp(0.0, 64.0),
+            Action::WindSpeed(f) => s.wind_speed = (s.wind_speed * f).clamp(1.0 / 64.0, 64.0),
+            Action::Toggle(t) => match t {
+                Toggle::Silhouettes => s.silhouettes = !s.silhouettes,
+                Toggle::Classes => s.mode = toggled(s.mode, Mode::Classes),
+                Toggle::Untextured => s.mode = toggled(s.mode, Mode::Untextured),
+                Toggle::Hud => self.hud = !self.hud,
+            },
+            Action::SetFilter(f) => s.filter = Some(*f),
+            Action::CycleFilter => {
+                let now = s.filter.unwrap_or(Filter::Quadrilinear);
+                let i = FILTERS.iter().position(|&f| f == now).unwrap_or(0);
+                s.filter = Some(FILTERS[(i + 1) % FILTERS.len()]);
+            }
+            Action::SetLod(l) => s.lod = Some(*l),
+            Action::CycleLod => {
+                s.lod = Some(match s.lod.unwrap_or(scene_lod) {
+                    Lod::Off => Lod::On,
+                    Lod::On => Lod::Full,
+                    Lod::Full => Lod::Off,
+                })
+            }
+            Action::Screenshot(path) => return self.screenshot(path.clone()).map(Effect::Wrote),
+            Action::Grab(p) => return Ok(Effect::Grab(p.clone())),
+            Action::PrintCamera => return Ok(Effect::Print(self.camera_table())),
+            Action::Wait(t) => return Ok(Effect::Wait(*t)),
+            Action::Quit => return Ok(Effect::Quit),
+        }
+        Ok(Effect::Redraw)
+    }
+
+    fn scene_lod(&self) -> Lod {
+        match &self.source {
+            Source::Scene(p) => p.scene.output.lod,
+            Source::Field { .. } => Lod::Off,
+        }
+    }
+
+    /// Renders the view at 1/`divisor` of the window's size (one sample per pixel).
+    pub fn render(&self, divisor: u32) -> Result<(Frame, FrameStats)> {
+        let d = divisor.max(1);
+        let (w, h) = (self.size.0.div_ceil(d), self.size.1.div_ceil(d));
+        self.render_at(w, h, Some(1))
+    }
+
+    fn render_at(&self, w: u32, h: u32, spp: Option<u32>) -> Result<(Frame, FrameStats)> {
+        let camera = self.camera(w, h);
+        match &self.source {
+            Source::Scene(p) => p.render_view_with(
+                camera,
+                self.time,
+                &ViewSettings {
+                    size: Some((w, h)),
+                    spp,
+                    ..self.settings
+                },
+            ),
+            Source::Field { viewer, set, .. } => {
+                let t = std::time::Instant::now();
+                let light = (self.settings.light_turn != Quat::IDENTITY).then(|| {
+                    self.settings.light_turn * crate::author::patch::Lighting::default().to_light
+                });
+                let filter = self.settings.filter.unwrap_or_default();
+                let frame = crate::app::field_view(viewer, set.as_ref(), &camera, filter, light)?;
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                let stats = FrameStats {
+                    width: w,
+                    height: h,
+                    threads: rayon::current_num_threads(),
+                    lookup_ms: ms,
+                    total_ms: ms,
+                    ..FrameStats::default()
+                };
+                Ok((frame, stats))
+            }
+        }
+    }
+
+    /// Writes the offline render at this camera and time (the scene's size and
+    /// sampling; the current toggles) to `path`, or to the next free
+    /// `screenshot_NNNN.png` in the screenshot folder. Returns the file written.
+    pub fn screenshot(&self, path: Option<PathBuf>) -> Result<PathBuf> {
+        let path = match path {
+            Some(p) => p,
+            None => next_free(&self.screenshots)?,
+        };
+        crate::output::check_extension(&path, &["png"])?;
+        let (w, h) = self.screenshot_size();
+        let frame = match &self.source {
+            Source::Scene(p) => {
+                p.render_view_with(self.camera(w, h), self.time, &self.settings)?
+                    .0
+            }
+            Source::Field { .. } => self.render_at(w, h, None)?.0,
+        };
+        crate::output::save_png(&path, &frame)?;
+        Ok(path)
+    }
+
+    /// The camera as a scene file's `[camera]` table (a bare field's as `lumitex view`
+    /// flags), with the time and any changed look as comments.
+    pub fn camera_table(&self) -> String {
+        let (w, h) = self.screenshot_size();
+        let c = self.camera(w, h);
+        let v = |x: Vec3| format!("[{}, {}, {}]", x.x, x.y, x.z);
+        let mut out = match &self.source {
+            Source::Scene(_) => format!(
+                "[camera]\neye = {}\nlook_at = {}\nup = {}\nfov = {}\n",
+                v(c.eye),
+                v(c.look_at),
+                v(c.up),
+                c.fov_deg
+            ),
+            Source::Field { .. } => format!(
+                "# lumitex view FILE --eye {},{},{} --look-at {},{},{} --up {},{},{} --fov {} --size {w}x{h}\n",
+                c.eye.x, c.eye.y, c.eye.z, c.look_at.x, c.look_at.y, c.look_at.z, c.up.x,
+                c.up.y, c.up.z, c.fov_deg
+            ),
+        };
+        out += &format!(
+            "# time {} s (frame {})\n",
+            self.time,
+            fmt_frame(self.frame_number())
+        );
+        if !self.settings.is_scene_look() {
+            out += &format!("# look changed from the scene's: {}\n", self.look());
+        }
+        out
+    }
+
+    /// The toggles in a few words.
+    pub fn look(&self) -> String {
+        let s = &self.settings;
+        let mode = match s.mode {
+            Some(Mode::Classes) => "classes",
+            Some(Mode::Untextured) => "untextured",
+            _ => "textured",
+        };
+        format!(
+            "{mode}, silhouettes {}, filter {}, mip {}, wind x{:.2} speed x{:.2}{}",
+            if s.silhouettes { "on" } else { "off" },
+            s.filter.map_or("scene", filter_name),
+            s.lod.map_or("scene", lod_name),
+            s.wind_amplitude,
+            s.wind_speed,
+            if s.light_turn == Quat::IDENTITY {
+                ""
+            } else {
+                ", light turned"
+            }
+        )
+    }
+
+    /// The HUD's lines for a shown frame.
+    pub fn status(&self, stats: &FrameStats, shown_ms: f64, divisor: u32) -> Vec<String> {
+        let fps = if shown_ms > 0.0 { 1e3 / shown_ms } else { 0.0 };
+        vec![
+            format!(
+                "{:.1} ms  {:.0} fps  {}x{}{}  t {:.2} s (frame {}){}",
+                stats.total_ms,
+                fps,
+                self.size.0.div_ceil(divisor),
+                self.size.1.div_ceil(divisor),
+                if divisor > 1 {
+                    format!(" (1/{divisor})")
+                } else {
+                    String::new()
+                },
+                self.time,
+                fmt_frame(self.frame_number()),
+                if self.playing { "  playing" } else { "" }
+            ),
+            format!(
+                "trace {:.1}  transform {:.1}  look-up {:.1} ms",
+                stats.trace_ms, stats.transform_ms, stats.lookup_ms
+            ),
+            self.look(),
+            "? help".into(),
+        ]
+    }
+}
+
+fn toggled(mode: Option<Mode>, m: Mode) -> Option<Mode> {
+    if mode == Some(m) {
+        None
+    } else {
+        Some(m)
+    }
+}
+
+fn fmt_frame(f: f32) -> String {
+    if (f - f.round()).abs() < 1e-3 {
+        format!("{}", f.round())
+    } else {
+        format!("{f:.2}")
+    }
+}
+
+/// The first `screenshot_NNNN.png` in `dir` that does not exist yet.
+fn next_free(dir: &Path) -> Result<PathBuf> {
+    crate::output::create_dir(dir)?;
+    (1..10_000)
+        .map(|i| dir.join(format!("screenshot_{i:04}.png")))
+        .find(|p| !p.exists())
+        .ok_or_else(|| {
+            Error::param(
+                "screenshot",
+                format!("{} holds 9999 screenshots already", dir.display()),
+            )
+        })
+}
+
+/// The keys and mouse of the window (the binary maps them; `?` shows this).
+pub const HELP: &[&str] = &[
+    "left drag: orbit   right drag / shift+drag: pan   wheel or +/-: zoom",
+    "ctrl+drag: turn the light   R: scene camera",
+    "space: play/pause   left/right: frame -/+1 (shift: 10)   home: first frame",
+    "W/S: wind amplitude x/÷1.25   D/A: wind speed x/÷1.25   0: scene wind",
+    "G: silhouettes  K: ray classes  U: untextured  F: filter  M: mip-maps",
+    "P: screenshot   C: print [camera]   H: HUD   Q/esc: quit",
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adaptive_resolution_fits_the_budget_while_moving_and_is_full_when_still() {
+        let mut a = Adaptive::new(20.0);
+        // Nothing measured yet: full resolution.
+        assert_eq!(a.divisor(true, 640, 480), 1);
+        // 80 ms for a full 640×480 frame: a quarter of the pixels takes 20 ms.
+        a.record(640 * 480, 80.0);
+        assert_eq!(a.divisor(true, 640, 480), 2);
+        assert_eq!(a.divisor(false, 640, 480), 1);
+        // Twice as slow: 1/3 (213×160 = 34k px, 17.7 ms) fits, 1/2 does not.
+        a.record(320 * 240, 60.0);
+        let c = (80.0 / (640.0 * 480.0) + 60.0 / (320.0 * 240.0)) / 2.0;
+        let d = a.divisor(true, 640, 480);
+        let px = |d: u32| (640u32.div_ceil(d) * 480u32.div_ceil(d)) as f64;
+        assert!(px(d) * c <= 20.0 && px(d - 1) * c > 20.0, "divisor {d}");
+        // Hopelessly slow: the coarsest.
+        a.record(100, 1e6);
+        assert_eq!(a.divisor(true, 640, 480), MAX_DIVISOR);
+        // Nonsense is ignored.
+        let before = a.ms_per_pixel;
+        a.record(0, 5.0);
+        a.record(10, f64::NAN);
+        assert_eq!(a.ms_per_pixel, before);
+    }
+
+    #[test]
+    fn screenshot_names_count_up_past_existing_files() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(
+            next_free(dir.path()).unwrap(),
+            dir.path().join("screenshot_0001.png")
+        );
+        std::fs::write(dir.path().join("screenshot_0001.png"), b"x").unwrap();
+        assert_eq!(
+            next_free(dir.path()).unwrap(),
+            dir.path().join("screenshot_0002.png")
+        );
+    }
+}
