@@ -194,7 +194,8 @@ pub struct TextureBench {
     pub frames: usize,
     pub threads: usize,
     pub author_ms: f64,
-    /// (label, median total ms, median stats) per variant.
+    /// (label, median wall-clock ms of a whole frame, the stats of the frame with the
+    /// median sum of passes) per variant.
     pub variants: Vec<(String, f64, crate::texture::FrameStats)>,
     /// Lines printed under the table.
     pub notes: Vec<String>,
@@ -350,23 +351,25 @@ fn interleaved(
     }
     let author_ms = t0.elapsed().as_secs_f64() * 1e3;
     let notes = notes(&prepared);
-    let mut runs: Vec<Vec<crate::texture::FrameStats>> = vec![Vec::new(); prepared.len()];
+    let mut runs: Vec<Vec<(f64, crate::texture::FrameStats)>> = vec![Vec::new(); prepared.len()];
     // One warm-up frame (thread pool, caches).
     prepared[0].render_frame(0)?;
     for f in 0..frames as u32 {
         for (p, run) in prepared.iter().zip(runs.iter_mut()) {
+            let t = Instant::now();
             let (frame, stats) = p.render_frame(f)?;
             std::hint::black_box(frame);
-            run.push(stats);
+            run.push((t.elapsed().as_secs_f64() * 1e3, stats));
         }
     }
     let variants = labels
         .into_iter()
         .zip(runs)
         .map(|(l, mut v)| {
-            v.sort_by(|a, b| a.total_ms.total_cmp(&b.total_ms));
-            let m = v[v.len() / 2].clone();
-            (l, m.total_ms, m)
+            let mut wall: Vec<f64> = v.iter().map(|x| x.0).collect();
+            wall.sort_by(f64::total_cmp);
+            v.sort_by(|a, b| a.1.total_ms.total_cmp(&b.1.total_ms));
+            (l, wall[wall.len() / 2], v[v.len() / 2].1.clone())
         })
         .collect();
     Ok(TextureBench {
@@ -391,9 +394,11 @@ impl fmt::Display for TextureBench {
         let last = self.variants.last().map_or("", |v| v.0.as_str());
         writeln!(
             f,
-            "{:<20} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
+            "{:<20} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
             "variant",
-            "total ms",
+            "frame ms",
+            "fps",
+            "passes",
             "trace",
             "transform",
             "lookup",
@@ -405,9 +410,11 @@ impl fmt::Display for TextureBench {
         for (l, ms, s) in &self.variants {
             writeln!(
                 f,
-                "{:<20} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
+                "{:<20} {:>9.2} {:>6.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
                 l,
                 ms,
+                1e3 / ms.max(1e-9),
+                s.total_ms,
                 s.trace_ms,
                 s.transform_ms,
                 s.lookup_ms,

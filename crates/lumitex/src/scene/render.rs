@@ -129,6 +129,8 @@ pub struct ViewSettings {
     pub size: Option<(u32, u32)>,
     /// N for N×N samples per pixel; `None`: the scene's.
     pub spp: Option<u32>,
+    /// Measure the seams (`--stats`' seam_ratio; one more pass over the frame).
+    pub measure_seams: bool,
 }
 
 impl Default for ViewSettings {
@@ -143,6 +145,7 @@ impl Default for ViewSettings {
             light_turn: glam::Quat::IDENTITY,
             size: None,
             spp: None,
+            measure_seams: true,
         }
     }
 }
@@ -154,6 +157,7 @@ impl ViewSettings {
         ViewSettings {
             size: None,
             spp: None,
+            measure_seams: true,
             ..*self
         } == d
     }
@@ -619,13 +623,13 @@ impl Prepared<'_> {
                 seam_width: o.seam_width,
                 untextured: mode == Mode::Untextured,
                 // The seam measure (`--stats`' seam_ratio) is one pass over the layer.
-                measure_seams: true,
+                measure_seams: view.measure_seams,
                 show_classes: mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
                 lod,
             };
-            let (frame, depth, st) = r.render_layer(&camera)?;
+            let (frame, depth, st) = r.render_layer(&camera, !single)?;
             total.trace_ms += st.trace_ms;
             total.transform_ms += st.transform_ms;
             total.lookup_ms += st.lookup_ms;

@@ -340,14 +340,18 @@ impl TextureRender<'_> {
 
     /// Renders a frame and times its passes.
     pub fn render_with_stats(&self, camera: &Camera) -> Result<(Frame, FrameStats)> {
-        let (frame, _, stats) = self.render_layer(camera)?;
+        let (frame, _, stats) = self.render_layer(camera, false)?;
         Ok((frame, stats))
     }
 
     /// Renders a frame, its per-pixel distance from the eye to the nearest surface met
-    /// (inner hit or shell entry; ∞ for background) for compositing several objects, and
-    /// its statistics.
-    pub fn render_layer(&self, camera: &Camera) -> Result<(Frame, Vec<f32>, FrameStats)> {
+    /// (inner hit or shell entry; ∞ for background) for compositing several objects when
+    /// `depth` (else empty), and its statistics.
+    pub fn render_layer(
+        &self,
+        camera: &Camera,
+        depth: bool,
+    ) -> Result<(Frame, Vec<f32>, FrameStats)> {
         check_frame_size(camera.width, camera.height)?;
         let start = Instant::now();
         let rays = camera.rays()?;
@@ -707,14 +711,18 @@ impl TextureRender<'_> {
                 self.surface.tiles_around(t, tiles)
             });
         }
-        let depth = traced
-            .par_iter()
-            .map(|t| match t {
-                Traced::Background => f32::INFINITY,
-                Traced::Regular(sp, _) => (sp.p - camera.eye).length(),
-                Traced::Silhouette(h) => (h.p - camera.eye).length(),
-            })
-            .collect();
+        let depth = if depth {
+            traced
+                .par_iter()
+                .map(|t| match t {
+                    Traced::Background => f32::INFINITY,
+                    Traced::Regular(sp, _) => (sp.p - camera.eye).length(),
+                    Traced::Silhouette(h) => (h.p - camera.eye).length(),
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
         SCRATCH.with(|c| *c.borrow_mut() = (traced, lookups));
         Ok((frame, depth, stats))

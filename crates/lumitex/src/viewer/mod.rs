@@ -416,6 +416,8 @@ impl<'a> Viewer<'a> {
                 &ViewSettings {
                     size: Some((w, h)),
                     spp,
+                    // Live frames skip the seam statistics, which nothing shows.
+                    measure_seams: false,
                     ..self.settings
                 },
             ),
@@ -500,11 +502,19 @@ impl<'a> Viewer<'a> {
             Some(Mode::Untextured) => "untextured",
             _ => "textured",
         };
+        let filter = s.filter.unwrap_or(match &self.source {
+            Source::Scene(p) => p
+                .scene
+                .objects
+                .first()
+                .map_or(Filter::default(), |o| o.filter),
+            Source::Field { .. } => Filter::default(),
+        });
         format!(
             "{mode}, silhouettes {}, filter {}, mip {}, wind x{:.2} speed x{:.2}{}",
             if s.silhouettes { "on" } else { "off" },
-            s.filter.map_or("scene", filter_name),
-            s.lod.map_or("scene", lod_name),
+            filter_name(filter),
+            lod_name(s.lod.unwrap_or(self.scene_lod())),
             s.wind_amplitude,
             s.wind_speed,
             if s.light_turn == Quat::IDENTITY {
@@ -515,13 +525,13 @@ impl<'a> Viewer<'a> {
         )
     }
 
-    /// The HUD's lines for a shown frame.
+    /// The HUD's lines for a shown frame that took `shown_ms` to render and show.
     pub fn status(&self, stats: &FrameStats, shown_ms: f64, divisor: u32) -> Vec<String> {
         let fps = if shown_ms > 0.0 { 1e3 / shown_ms } else { 0.0 };
         vec![
             format!(
                 "{:.1} ms  {:.0} fps  {}x{}{}  t {:.2} s (frame {}){}",
-                stats.total_ms,
+                shown_ms,
                 fps,
                 self.size.0.div_ceil(divisor),
                 self.size.1.div_ceil(divisor),
@@ -535,7 +545,7 @@ impl<'a> Viewer<'a> {
                 if self.playing { "  playing" } else { "" }
             ),
             format!(
-                "trace {:.1}  transform {:.1}  look-up {:.1} ms",
+                "passes: trace {:.1}  transform {:.1}  look-up {:.1} ms",
                 stats.trace_ms, stats.transform_ms, stats.lookup_ms
             ),
             self.look(),
