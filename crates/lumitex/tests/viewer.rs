@@ -236,3 +236,40 @@ fn a_bare_light_field_is_viewed_as_lumitex_view_draws_it() {
     };
     assert!(t.starts_with("# lumitex view FILE --eye "), "{t}");
 }
+
+#[test]
+fn turning_the_light_relights_a_relightable_texture_as_the_scene_light_would() {
+    // The fur relightable (6 directions), lit from +x; the viewer turns the light 90°
+    // about the camera's up (+y): the scene lit from −z renders the same frame.
+    let relit = TEAPOT
+        .replace(
+            "spp = 1\n\n[field.fur_edge]",
+            "spp = 1\nlights = 6\n\n[field.fur_edge]",
+        )
+        .replace("direction = [0.4, 0.8, 0.5]", "direction = [1, 0.5, 0]");
+    assert!(relit.contains("lights = 6"));
+    let d = tempfile::tempdir().unwrap();
+    let sc = scene(&relit, d.path());
+    let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
+    assert!(prep.relit("fur").is_some());
+    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let before = v.render(1).unwrap().0;
+    v.apply(&Action::TurnLight(90.0, 0.0)).unwrap();
+    let turned = v.render(1).unwrap().0;
+    let lit_from_back = scene(
+        &relit.replace("direction = [1, 0.5, 0]", "direction = [0, 0.5, -1]"),
+        d.path(),
+    );
+    let p2 = prepare(&lit_from_back, &opts(d.path()), &mut |_| {}).unwrap();
+    let want = p2.render_frame(0).unwrap().0;
+    let diff = |a: &lumitex::frame::Frame, b: &lumitex::frame::Frame| {
+        a.pixels()
+            .iter()
+            .zip(b.pixels())
+            .map(|(x, y)| (*x - *y).abs().max_element())
+            .fold(0.0f32, f32::max)
+    };
+    assert!(diff(&turned, &want) < 2e-3, "{}", diff(&turned, &want));
+    // And the turn changed the picture a lot: the lit side moved.
+    assert!(diff(&turned, &before) > 0.1, "{}", diff(&turned, &before));
+}

@@ -110,7 +110,7 @@ pub fn nearest_crossings<const K: usize>(
     Some(out)
 }
 
-/// A projected triangle: pixel bounds (inclusive, grown by a pixel) and its three edges
+/// A projected triangle: pixel bounds (inclusive, grown by [`MARGIN`]) and its three edges
 /// as lines a·x + b·y + c ≥ 0 inside, scaled to pixel distances.
 struct Footprint {
     bounds: [u32; 4],
@@ -119,8 +119,12 @@ struct Footprint {
 }
 
 /// How far outside a projected triangle a pixel centre may be and still be ray-tested (the
-/// exact test decides): covers rounding in the projection.
-const MARGIN: f32 = 1.0;
+/// exact test decides): covers rounding in the projection, which is ~1e-4 pixel at the
+/// frame sizes lumitex renders (f32 over a few thousand pixels). A pixel further than this
+/// from every edge line cannot be crossed by its ray. Was 1 pixel (and bounds grown by 1):
+/// 0.1 renders the example scenes byte for byte as before with fewer ray–triangle tests
+/// (the untextured teapot's trace pass 24.1 → 20.8 ms at 500², one interleaved run).
+const MARGIN: f32 = 0.1;
 
 impl Footprint {
     fn new(v: [(f32, f32); 3], w: u32, h: u32) -> Option<Footprint> {
@@ -138,10 +142,10 @@ impl Footprint {
         }
         let c = |v: f32, n: u32| (v.max(0.0) as u32).min(n - 1);
         let bounds = [
-            c(x0.floor() - 1.0, w),
-            c(y0.floor() - 1.0, h),
-            c(x1.ceil() + 1.0, w),
-            c(y1.ceil() + 1.0, h),
+            c((x0 - MARGIN).floor(), w),
+            c((y0 - MARGIN).floor(), h),
+            c((x1 + MARGIN).ceil(), w),
+            c((y1 + MARGIN).ceil(), h),
         ];
         let area = (v[1].0 - v[0].0) * (v[2].1 - v[0].1) - (v[1].1 - v[0].1) * (v[2].0 - v[0].0);
         let edges = (area.abs() > 1e-3).then(|| {
