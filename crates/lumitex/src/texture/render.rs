@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use super::edge::{EdgeRay, EdgeTexture, MuMode, MvMode, SilhouetteHit};
 use super::seams;
 use super::tile::{LightTexture, TexelRay};
-use crate::animate::grid::FieldGrid;
+use crate::animate::grid::LazyFieldGrid;
 use crate::animate::vortex::{rotate_about, ViewRotation};
 use crate::animate::DisplacementField;
 use crate::error::Result;
@@ -408,14 +408,19 @@ impl TextureRender<'_> {
 
         // Pass 2: transform.
         let tiles = self.texture.tiles;
-        let grid = match (self.field, self.untextured) {
-            (Some(f), false) => {
-                // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
-                let f = crate::animate::fields::over_surface(f, self.surface.wraps(), tiles);
-                Some(FieldGrid::sample(&f, Vec2::ZERO, tiles, self.time))
-            }
+        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
+        let periodic = match (self.field, self.untextured) {
+            (Some(f), false) => Some(crate::animate::fields::over_surface(
+                f,
+                self.surface.wraps(),
+                tiles,
+            )),
             _ => None,
         };
+        // Nodes evaluated as pixels need them: the part of the surface in view.
+        let grid = periodic
+            .as_ref()
+            .map(|f| LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time));
         let edges = graft.map(|g| {
             (
                 EdgeTexture::new(g.front),
