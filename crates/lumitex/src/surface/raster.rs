@@ -30,14 +30,19 @@ pub fn nearest_crossings<const K: usize>(
 ) -> Option<Vec<[(f32, u32); K]>> {
     let (w, h) = (rays.width(), rays.height());
     let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    // Every triangle's screen footprint: pixel bounds and inward edge lines (`None` when it
-    // is off screen); the whole result is `None` if a vertex is not in front of the eye.
+    // Every vertex projected once (a vertex is shared by about six triangles), then every
+    // triangle's screen footprint: pixel bounds and inward edge lines (`None` when it is
+    // off screen); the whole result is `None` if a vertex is not in front of the eye.
+    let projected: Vec<Option<(f32, f32)>> = positions
+        .par_iter()
+        .map(|&p| rays.project(to_world(p)))
+        .collect();
     let prints: Vec<Option<Footprint>> = triangles
         .par_iter()
         .map(|t| {
             let mut v = [(0.0f32, 0.0f32); 3];
             for (k, &i) in t.iter().enumerate() {
-                v[k] = rays.project(to_world(positions[i as usize]))?;
+                v[k] = projected[i as usize]?;
             }
             Some(Footprint::new(v, w, h))
         })
