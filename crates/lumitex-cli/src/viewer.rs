@@ -21,6 +21,8 @@ pub struct Request {
 
 /// How long after the last input the view counts as moving (adaptive resolution).
 const MOVING: Duration = Duration::from_millis(250);
+/// How often an idle window gets its frame again.
+const REBLIT: Duration = Duration::from_millis(500);
 /// Degrees of orbit per pixel dragged.
 const DEG_PER_PX: f32 = 0.4;
 
@@ -119,7 +121,7 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
             std::env::var("WAYLAND_DISPLAY").unwrap_or_default()
         ),
     })?;
-    window.set_target_fps(120);
+    window.set_target_fps(60);
     let mut script: std::collections::VecDeque<Action> = match &req.script {
         Some(s) => lumitex::viewer::script::load(s)?.into(),
         None => Default::default(),
@@ -135,6 +137,7 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
     let mut wait_until: Option<Instant> = None;
     let mut mouse: Option<(f32, f32)> = None;
     let mut buffer = vec![0u32; w * h];
+    let mut last_blit = Instant::now();
 
     while window.is_open() {
         // 1. Input: the window's, then the script's next action.
@@ -206,7 +209,8 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
         // 3. Render when the view changed, or at full resolution once it is still.
         let moving = v.playing || (!scripted && last_input.elapsed() < MOVING);
         let coarse = shown.as_ref().is_some_and(|s| s.divisor > 1);
-        if dirty || (coarse && !moving) || shown.is_none() {
+        let rendered = dirty || (coarse && !moving) || shown.is_none();
+        if rendered {
             let d = adaptive.divisor(moving, v.size.0, v.size.1);
             let t = Instant::now();
             shown = Some(show(&v, d, &mut adaptive)?);
@@ -214,6 +218,13 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
             dirty = false;
         }
         let Some(s) = &shown else { continue };
+        // Idle (nothing new to show, no input): poll the window only; the last frame is
+        // blitted again twice a second (windows that lost it).
+        if !rendered && actions.is_empty() && last_blit.elapsed() < REBLIT {
+            window.update();
+            continue;
+        }
+        last_blit = Instant::now();
         buffer.copy_from_slice(&s.words);
         if v.hud {
             let mut lines = v.status(&s.stats, shown_ms, s.divisor);
