@@ -188,7 +188,11 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
                 Effect::Redraw => dirty = true,
                 Effect::None => {}
                 Effect::Quit => return Ok(()),
-                Effect::Wait(s) => wait_until = Some(Instant::now() + Duration::from_secs_f32(s)),
+                Effect::Wait(s) => {
+                    // At most a day: a script's `wait 1e30` waits, it does not overflow.
+                    let d = Duration::try_from_secs_f32(s.min(86_400.0)).unwrap_or_default();
+                    wait_until = Some(Instant::now() + d)
+                }
                 Effect::Wrote(p) => println!("wrote {}", p.display()),
                 Effect::Print(text) => print!("{text}"),
                 Effect::Grab(p) => {

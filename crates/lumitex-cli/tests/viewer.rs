@@ -92,54 +92,66 @@ fn display() -> Option<Xvfb> {
     }
 }
 
+/// Runs the viewer expecting exit status 2 (an input error, never a panic) with each of
+/// `want` in its standard error.
+fn refused(dir: &Path, args: &[&str], display: Option<&str>, want: &[&str]) {
+    let o = lumitex(dir, args, display);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    for w in want {
+        assert!(err.contains(w), "{args:?}: stderr lacks '{w}': {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+/// Runs `lumitex viewer INPUT --size SIZE` on the virtual display with `script`; its
+/// standard output.
+fn scripted(dir: &Path, x: &Xvfb, input: &str, size: &str, script: &str) -> String {
+    std::fs::write(dir.join("path.txt"), script).unwrap();
+    let args = ["viewer", input, "--size", size, "--script", "path.txt"];
+    ok(&lumitex(dir, &args, Some(&x.display)), "viewer")
+}
+
 #[test]
 fn without_a_display_the_viewer_exits_2_naming_the_variables() {
     let d = tempfile::tempdir().unwrap();
-    std::fs::write(d.path().join("s.toml"), TEAPOT).unwrap();
-    let o = lumitex(d.path(), &["viewer", "s.toml"], None);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("DISPLAY") && err.contains("WAYLAND_DISPLAY"),
-        "{err}"
+    let dir = d.path();
+    std::fs::write(dir.join("s.toml"), TEAPOT).unwrap();
+    refused(
+        dir,
+        &["viewer", "s.toml"],
+        None,
+        &["DISPLAY", "WAYLAND_DISPLAY"],
     );
-    assert!(!err.contains("panicked"), "{err}");
     // Refused before anything was authored.
-    assert!(!d.path().join("out").exists());
+    assert!(!dir.join("out").exists());
 
-    // A display that is not there: the window cannot open, still exit 2, no panic.
-    std::fs::write(d.path().join("quit.txt"), "quit\n").unwrap();
-    let o = lumitex(
-        d.path(),
-        &["viewer", "s.toml", "--script", "quit.txt"],
+    // A display that is not there: the window cannot open, still exit 2.
+    std::fs::write(dir.join("quit.txt"), "quit\n").unwrap();
+    let args = ["viewer", "s.toml", "--script", "quit.txt"];
+    refused(
+        dir,
+        &args,
         Some(":9876"),
+        &["cannot open a window (DISPLAY=\":9876\""],
     );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("cannot open a window (DISPLAY=\":9876\""),
-        "{err}"
+    refused(
+        dir,
+        &["viewer", "--demo", "nope"],
+        Some(":9876"),
+        &["unknown demo 'nope'"],
     );
-    assert!(!err.contains("panicked"), "{err}");
-    let o = lumitex(d.path(), &["viewer", "--demo", "nope"], Some(":9876"));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("unknown demo 'nope'"), "{err}");
-    std::fs::remove_dir_all(d.path().join("out")).unwrap();
+    std::fs::remove_dir_all(dir.join("out")).unwrap();
     // A bad script is refused with its line before any field is authored.
-    std::fs::write(d.path().join("bad.txt"), "orbit 10 10\nzoom -2\n").unwrap();
-    let o = lumitex(
-        d.path(),
-        &["viewer", "s.toml", "--script", "bad.txt"],
+    std::fs::write(dir.join("bad.txt"), "orbit 10 10\nzoom -2\n").unwrap();
+    let args = ["viewer", "s.toml", "--script", "bad.txt"];
+    refused(
+        dir,
+        &args,
         Some(":9876"),
+        &["bad.txt: line 2: zoom must be positive"],
     );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("bad.txt: line 2: zoom must be positive"),
-        "{err}"
-    );
-    assert!(!d.path().join("out").exists());
+    assert!(!dir.join("out").exists());
 }
 
 #[test]
@@ -148,26 +160,8 @@ fn scripted_viewer_shows_and_screenshots_the_offline_render_of_its_camera() {
     let d = tempfile::tempdir().unwrap();
     let dir = d.path();
     std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
-    std::fs::write(
-        dir.join("path.txt"),
-        "frame 5\norbit 40 -12\nzoom 0.8\nwait 0.1\ngrab grab.png\nscreenshot shot.png\ncamera\nquit\n",
-    )
-    .unwrap();
-    let out = ok(
-        &lumitex(
-            dir,
-            &[
-                "viewer",
-                "teapot.toml",
-                "--size",
-                "96x72",
-                "--script",
-                "path.txt",
-            ],
-            Some(&x.display),
-        ),
-        "viewer",
-    );
+    let script = "frame 5\norbit 40 -12\nzoom 0.8\nwait 0.1\ngrab grab.png\nscreenshot shot.png\ncamera\nquit\n";
+    let out = scripted(dir, &x, "teapot.toml", "96x72", script);
     assert!(
         out.contains("wrote grab.png") && out.contains("wrote shot.png"),
         "{out}"
@@ -200,26 +194,8 @@ fn scripted_viewer_of_a_bare_light_field_matches_lumitex_view() {
     let dir = d.path();
     let lf = lumitex::demo::demo_field(lumitex::lightfield::Counts::new(32, 32, 6, 6)).unwrap();
     lumitex::lightfield::save(&dir.join("small.lfz"), &lf).unwrap();
-    std::fs::write(
-        dir.join("path.txt"),
-        "orbit 25 10\nfilter nearest\nscreenshot shot.png\ncamera\nquit\n",
-    )
-    .unwrap();
-    let out = ok(
-        &lumitex(
-            dir,
-            &[
-                "viewer",
-                "small.lfz",
-                "--size",
-                "80x60",
-                "--script",
-                "path.txt",
-            ],
-            Some(&x.display),
-        ),
-        "viewer",
-    );
+    let script = "orbit 25 10\nfilter nearest\nscreenshot shot.png\ncamera\nquit\n";
+    let out = scripted(dir, &x, "small.lfz", "80x60", script);
     let line = out
         .lines()
         .find(|l| l.starts_with("# lumitex view FILE "))

@@ -26,12 +26,17 @@ fn rgba(path: &Path) -> Vec<u8> {
     image::open(path).unwrap().to_rgba8().into_raw()
 }
 
+/// A viewer of `prep` at the scene's 96×72, screenshots into `dir/shots`.
+fn viewer<'a>(prep: &'a lumitex::scene::render::Prepared<'a>, dir: &Path) -> Viewer<'a> {
+    Viewer::new(Source::Scene(prep), (96, 72), dir.join("shots")).unwrap()
+}
+
 #[test]
 fn screenshots_are_the_offline_frames_and_the_camera_table_reproduces_them() {
     let d = tempfile::tempdir().unwrap();
     let sc = scene(TEAPOT, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
-    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let mut v = viewer(&prep, d.path());
 
     // Untouched, at frame 5: the scene's own camera and time, `render_frame(5)`.
     v.apply(&Action::SetFrame(5)).unwrap();
@@ -80,7 +85,7 @@ fn toggles_render_what_the_scene_file_would() {
     let d = tempfile::tempdir().unwrap();
     let sc = scene(TEAPOT, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
-    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let mut v = viewer(&prep, d.path());
     v.apply(&Action::SetFrame(3)).unwrap();
     let frame_of = |text: &str| {
         let s = scene(text, d.path());
@@ -140,7 +145,7 @@ fn adaptive_frames_are_smaller_and_light_turns_change_only_the_shading() {
     let d = tempfile::tempdir().unwrap();
     let sc = scene(TEAPOT, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
-    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let mut v = viewer(&prep, d.path());
     let (half, _) = v.render(2).unwrap();
     assert_eq!((half.width(), half.height()), (48, 36));
     let (third, _) = v.render(5).unwrap();
@@ -188,7 +193,7 @@ fn playing_loops_over_the_scene_frames_and_steps_stay_inside() {
     let d = tempfile::tempdir().unwrap();
     let sc = scene(TEAPOT, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
-    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let mut v = viewer(&prep, d.path());
     assert!(!v.advance(0.1), "paused: time stands still");
     v.apply(&Action::Play(true)).unwrap();
     assert!(v.advance(0.25));
@@ -252,7 +257,7 @@ fn turning_the_light_relights_a_relightable_texture_as_the_scene_light_would() {
     let sc = scene(&relit, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
     assert!(prep.relit("fur").is_some());
-    let mut v = Viewer::new(Source::Scene(&prep), (96, 72), d.path().join("shots")).unwrap();
+    let mut v = viewer(&prep, d.path());
     let before = v.render(1).unwrap().0;
     v.apply(&Action::TurnLight(90.0, 0.0)).unwrap();
     let turned = v.render(1).unwrap().0;

@@ -352,9 +352,9 @@ impl<'a> Viewer<'a> {
                 self.playing = false;
             }
             Action::Step(k) => {
-                let f = (self.frame_number().round() as i64 + *k as i64)
-                    .clamp(self.frames.start as i64, self.frames.end as i64 - 1)
-                    .max(0);
+                let first = self.frames.start as i64;
+                let last = (self.frames.end as i64 - 1).max(first);
+                let f = (self.frame_number().round() as i64 + *k as i64).clamp(first, last);
                 self.time = f as f32 / self.fps;
                 self.playing = false;
             }

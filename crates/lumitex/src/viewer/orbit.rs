@@ -22,8 +22,9 @@ pub struct Orbit {
 /// The pitch never reaches the pole, where yaw would be undefined.
 pub const MAX_PITCH: f32 = 89.0 * std::f32::consts::PI / 180.0;
 
-/// The closest the eye comes to the target, as a fraction of the starting distance.
+/// The closest and farthest the eye goes from the target (scene units).
 const MIN_DISTANCE: f32 = 1e-3;
+const MAX_DISTANCE: f32 = 1e6;
 
 impl Orbit {
     /// The orbit through `camera`'s eye about its look-at point.
@@ -91,22 +92,28 @@ impl Orbit {
         self.pitch = (self.pitch + pitch_deg.to_radians()).clamp(-MAX_PITCH, MAX_PITCH);
     }
 
-    /// Moves the eye towards the target by `factor` (< 1 closer, > 1 farther).
+    /// Moves the eye towards the target by `factor` (< 1 closer, > 1 farther), between
+    /// 10⁻³ and 10⁶ from it.
     pub fn zoom(&mut self, factor: f32) {
         if factor.is_finite() && factor > 0.0 {
-            self.distance = (self.distance * factor).max(MIN_DISTANCE);
+            self.distance = (self.distance * factor).clamp(MIN_DISTANCE, MAX_DISTANCE);
         }
     }
 
     /// Moves target and eye together in the view plane by `right` and `up` heights of
-    /// the view at the target's distance (1 moves the scene by the frame's height).
+    /// the view at the target's distance (1 moves the scene by the frame's height); a pan
+    /// that would take the target beyond 10⁶ is not taken.
     pub fn pan(&mut self, right: f32, up: f32) {
         let eye = self.eye();
         let fwd = (self.target - eye).normalize_or(-Vec3::Z);
         let r = fwd.cross(self.up).normalize_or(Vec3::X);
         let u = r.cross(fwd);
         let height = 2.0 * self.distance * (self.fov_deg.to_radians() * 0.5).tan();
-        self.target += (r * right + u * up) * height;
+        let target = self.target + (r * right + u * up) * height;
+        // The view stays where numbers are exact enough to render.
+        if target.is_finite() && target.abs().max_element() <= MAX_DISTANCE {
+            self.target = target;
+        }
     }
 }
 
@@ -174,6 +181,10 @@ mod tests {
         }
         o.zoom(1e-9);
         assert_eq!(o.distance, MIN_DISTANCE);
+        o.zoom(1e38);
+        o.zoom(1e38);
+        assert_eq!(o.distance, MAX_DISTANCE);
+        assert!(o.eye().is_finite());
     }
 
     #[test]
@@ -184,5 +195,9 @@ mod tests {
         assert!((o.target - Vec3::new(0.5 * h, 0.25 * h, 0.0)).length() < 1e-5);
         // The eye moved with it: same offset.
         assert!((o.eye() - o.target - Vec3::new(0.0, 0.0, 4.0)).length() < 1e-5);
+        // A pan off to infinity is not taken.
+        let before = o.target;
+        o.pan(1e38, 0.0);
+        assert_eq!(o.target, before);
     }
 }
