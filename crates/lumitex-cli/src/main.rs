@@ -1183,6 +1183,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             let opts = lumitex::scene::render::RenderOptions {
                 output: Some(output.clone()),
                 frames,
+                seam_stats: progress.stats,
                 ..Default::default()
             };
             let files = render_scene(&scene, &opts, &progress, false)?;
@@ -1247,6 +1248,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 spp: if reference.is_some() { None } else { spp },
                 lod,
                 reference,
+                seam_stats: progress.stats,
             };
             render_scene(&sc, &opts, &progress, assemble)?;
         }

@@ -866,9 +866,9 @@ fn render_shards_resume_cache_and_determinism() {
     // The whole range, with per-frame stats on stdout and a GIF.
     let out = ok(d.path(), &["render", "s.toml", "--stats", "--quiet"]);
     assert_eq!(out.lines().count(), 6, "{out}");
-    assert!(out
-        .lines()
-        .all(|l| l.contains("\"trace_ms\"") && l.contains("\"silhouette\"")));
+    assert!(out.lines().all(|l| l.contains("\"trace_ms\"")
+        && l.contains("\"silhouette\"")
+        && l.contains("\"seam_ratio\"")));
     let full = d.path().join("out");
     assert_eq!(frames_in(&full).len(), 6);
     assert!(full.join("s.gif").is_file());

@@ -528,6 +528,8 @@ fn reference_options(
         crate::scene::render::RenderOptions {
             output: Some(out.to_path_buf()),
             cache: Some(out.join("cache")),
+            // The seam bench reads every frame's seam measure.
+            seam_stats: true,
             ..Default::default()
         },
         ropts,

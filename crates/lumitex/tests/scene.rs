@@ -195,3 +195,25 @@ fn bad_syntheses_are_named_with_their_line() {
         assert!(e.contains(want) && e.contains("line"), "{set}: {e}");
     }
 }
+
+#[test]
+fn seam_statistics_are_measured_only_when_asked_and_change_no_pixel() {
+    let d = tempfile::tempdir().unwrap();
+    let scene = lumitex::scene::parse(Path::new("two.toml"), d.path(), TWO).unwrap();
+    let frame = |seam_stats: bool| {
+        let opts = RenderOptions {
+            output: Some(d.path().join("out")),
+            seam_stats,
+            ..Default::default()
+        };
+        prepare(&scene, &opts, &mut |_| {})
+            .unwrap()
+            .render_frame(0)
+            .unwrap()
+    };
+    let (plain, s0) = frame(false);
+    let (measured, s1) = frame(true);
+    assert_eq!(s0.seam_ratio, None);
+    assert!(s1.seam_ratio.is_some_and(f64::is_finite), "{s1:?}");
+    assert!(plain.pixels() == measured.pixels());
+}

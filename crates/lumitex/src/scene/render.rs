@@ -40,6 +40,9 @@ pub struct RenderOptions {
     pub spp: Option<u32>,
     /// Overrides the scene's mip-mapping switch (`[output] lod`).
     pub lod: Option<crate::texture::Lod>,
+    /// Measure the seams of every frame (`--stats`' `seam_ratio`): one more pass over
+    /// each frame (≈ 8 ms at 500²), so only when asked.
+    pub seam_stats: bool,
 }
 
 /// What happened, for progress displays and logs.
@@ -145,7 +148,7 @@ impl Default for ViewSettings {
             light_turn: glam::Quat::IDENTITY,
             size: None,
             spp: None,
-            measure_seams: true,
+            measure_seams: false,
         }
     }
 }
@@ -157,7 +160,7 @@ impl ViewSettings {
         ViewSettings {
             size: None,
             spp: None,
-            measure_seams: true,
+            measure_seams: false,
             ..*self
         } == d
     }
@@ -225,6 +228,8 @@ pub struct Prepared<'s> {
     /// N×N camera samples per pixel and mip-mapping, from the scene or the options.
     spp: u32,
     lod: crate::texture::Lod,
+    /// Frames measure their seams ([`RenderOptions::seam_stats`]).
+    seam_stats: bool,
 }
 
 /// Authors (or reads from the cache) and loads every field, builds surfaces and shells.
@@ -274,6 +279,7 @@ pub fn prepare<'s>(
         height,
         spp,
         lod: opts.lod.unwrap_or(scene.output.lod),
+        seam_stats: opts.seam_stats,
     })
 }
 
@@ -533,7 +539,11 @@ impl Prepared<'_> {
     /// Renders frame `f` (time f / fps): every object as a layer, composited by distance.
     pub fn render_frame(&self, f: u32) -> Result<(Frame, FrameStats)> {
         let time = f as f32 / self.scene.output.fps;
-        self.render_view(self.scene.camera_at(time), time)
+        let view = ViewSettings {
+            measure_seams: self.seam_stats,
+            ..ViewSettings::default()
+        };
+        self.render_view_with(self.scene.camera_at(time), time, &view)
     }
 
     /// Renders the scene at `time` from `camera` (its size replaced by the frame's): what

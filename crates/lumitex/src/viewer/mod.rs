@@ -416,8 +416,6 @@ impl<'a> Viewer<'a> {
                 &ViewSettings {
                     size: Some((w, h)),
                     spp,
-                    // Live frames skip the seam statistics, which nothing shows.
-                    measure_seams: false,
                     ..self.settings
                 },
             ),
