@@ -127,6 +127,10 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
         None => Default::default(),
     };
     let scripted = !script.is_empty();
+    if scripted {
+        // A script's frames come as fast as they render (no 60 Hz pacing).
+        window.limit_update_rate(None);
+    }
     let mut adaptive = Adaptive::new(req.budget_ms);
     let mut shown: Option<Shown> = None;
     let mut dirty = true;
