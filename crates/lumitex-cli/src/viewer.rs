@@ -121,16 +121,13 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
             std::env::var("WAYLAND_DISPLAY").unwrap_or_default()
         ),
     })?;
-    window.set_target_fps(60);
     let mut script: std::collections::VecDeque<Action> = match &req.script {
         Some(s) => lumitex::viewer::script::load(s)?.into(),
         None => Default::default(),
     };
     let scripted = !script.is_empty();
-    if scripted {
-        // A script's frames come as fast as they render (no 60 Hz pacing).
-        window.limit_update_rate(None);
-    }
+    // Input polled at 60 Hz; a script's frames come as fast as they render.
+    window.set_target_fps(if scripted { 0 } else { 60 });
     let mut adaptive = Adaptive::new(req.budget_ms);
     let mut shown: Option<Shown> = None;
     let mut dirty = true;
