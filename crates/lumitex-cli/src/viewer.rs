@@ -47,10 +47,11 @@ fn check_display() -> Result<()> {
 
 pub fn run(req: Request) -> Result<()> {
     check_display()?;
-    if let Some(s) = &req.script {
-        // Parsed before anything is prepared: a typo fails in a second, not after authoring.
-        lumitex::viewer::script::load(s)?;
-    }
+    // Parsed before anything is prepared: a typo fails in a second, not after authoring.
+    let script = match &req.script {
+        Some(s) => lumitex::viewer::script::load(s)?,
+        None => Vec::new(),
+    };
     let input = req.input.clone();
     match input {
         Some(p) if p.extension().is_none_or(|e| e != "toml") => {
@@ -59,7 +60,7 @@ pub fn run(req: Request) -> Result<()> {
             let size = req.size.unwrap_or((512, 512));
             let shots = req.output.clone().unwrap_or_else(|| PathBuf::from("."));
             let name = p.display().to_string();
-            window_loop(Viewer::new(source, size, shots)?, &name, &req)
+            window_loop(Viewer::new(source, size, shots)?, &name, &req, script)
         }
         scene_file => {
             let (scene, name) = match scene_file {
@@ -93,7 +94,7 @@ pub fn run(req: Request) -> Result<()> {
             }
             let size = req.size.unwrap_or((w * k, h * k));
             let viewer = Viewer::new(Source::Scene(&prep), size, prep.folder.clone())?;
-            window_loop(viewer, &name, &req)
+            window_loop(viewer, &name, &req, script)
         }
     }
 }
@@ -105,7 +106,7 @@ struct Shown {
     stats: lumitex::texture::FrameStats,
 }
 
-fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
+fn window_loop(mut v: Viewer, name: &str, req: &Request, script: Vec<Action>) -> Result<()> {
     let (w, h) = (v.size.0 as usize, v.size.1 as usize);
     let mut window = Window::new(
         &format!("lumitex viewer - {name}"),
@@ -121,10 +122,7 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request) -> Result<()> {
             std::env::var("WAYLAND_DISPLAY").unwrap_or_default()
         ),
     })?;
-    let mut script: std::collections::VecDeque<Action> = match &req.script {
-        Some(s) => lumitex::viewer::script::load(s)?.into(),
-        None => Default::default(),
-    };
+    let mut script: std::collections::VecDeque<Action> = script.into();
     let scripted = !script.is_empty();
     // Input polled at 60 Hz; a script's frames come as fast as they render.
     window.set_target_fps(if scripted { 0 } else { 60 });

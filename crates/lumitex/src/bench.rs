@@ -1445,9 +1445,7 @@ pub fn repetition_bench(
             one_tile: corr[1],
             four_tiles: corr[2],
             half_tile: corr[0],
-            steps: crate::synth::light::neighbour_steps(
-                &p.field("fur").expect("the scene's field").slabs[0],
-            ),
+            steps: crate::synth::light::neighbour_steps(p.field_slab("fur")?),
             seconds,
         });
         pictures.push(img);

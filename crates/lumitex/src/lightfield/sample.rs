@@ -21,6 +21,18 @@ pub enum Filter {
     Quadrilinear,
 }
 
+impl Filter {
+    /// The name flags and scene files give it (what [`str::parse`] reads back).
+    pub fn name(self) -> &'static str {
+        match self {
+            Filter::Nearest => "nearest",
+            Filter::Uv => "uv",
+            Filter::St => "st",
+            Filter::Quadrilinear => "quadrilinear",
+        }
+    }
+}
+
 impl std::str::FromStr for Filter {
     type Err = crate::Error;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -497,6 +509,19 @@ impl Slab {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn filter_names_parse_back() {
+        use super::Filter;
+        for f in [
+            Filter::Nearest,
+            Filter::Uv,
+            Filter::St,
+            Filter::Quadrilinear,
+        ] {
+            assert_eq!(f.name().parse::<Filter>().unwrap(), f);
+        }
+    }
+
     use super::*;
     use crate::color::rgba8_to_linear_premul;
     use crate::lightfield::slab::{sample_position, Counts, Plane, SlabGeometry};

@@ -329,25 +329,37 @@ fn load_source(
         FieldSource::Author(req) => {
             let req = effective_request(req, opts);
             let path = cache.join(format!("{name}-{:016x}.lfz", cache_key(&req)));
-            if !opts.no_cache && path.is_file() {
+            let cached = (name, path.as_path(), FieldLoad::Cached);
+            cached_or_made(cached, cache, opts, report, |report| {
                 report(Event::Field {
                     name,
-                    how: FieldLoad::Cached,
+                    how: FieldLoad::Authoring,
                     path: &path,
                 });
-                return lightfield::load(&path);
-            }
-            report(Event::Field {
-                name,
-                how: FieldLoad::Authoring,
-                path: &path,
-            });
-            let lf = crate::author::request::author(&req, None)?;
-            crate::output::create_dir(cache)?;
-            lightfield::save(&path, &lf)?;
-            Ok(lf)
+                crate::author::request::author(&req, None)
+            })
         }
     }
+}
+
+/// Field `name`'s cache file `path`: read (reported as `how`) when it is there and the
+/// cache is on, else made by `make` (which reports what it does), saved there under
+/// `cache` and returned.
+fn cached_or_made(
+    (name, path, how): (&str, &Path, FieldLoad),
+    cache: &Path,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+    make: impl FnOnce(&mut dyn FnMut(Event)) -> Result<LightField>,
+) -> Result<LightField> {
+    if !opts.no_cache && path.is_file() {
+        report(Event::Field { name, how, path });
+        return lightfield::load(path);
+    }
+    let lf = make(report)?;
+    crate::output::create_dir(cache)?;
+    lightfield::save(path, &lf)?;
+    Ok(lf)
 }
 
 /// Field `name`'s synthesis `req` (thesis 4.3, [`crate::synth::light`]), cached under
@@ -380,24 +392,16 @@ fn synthesized(
         .as_bytes(),
     );
     let path = cache.join(format!("{name}-synth-{key:016x}.lfz"));
-    if !opts.no_cache && path.is_file() {
+    let cached = (name, path.as_path(), FieldLoad::CachedSynthesis);
+    cached_or_made(cached, cache, opts, report, |report| {
+        let lf = load_source(name, src, cache, opts, report)?;
         report(Event::Field {
             name,
-            how: FieldLoad::CachedSynthesis,
+            how: FieldLoad::Synthesizing,
             path: &path,
         });
-        return lightfield::load(&path);
-    }
-    let lf = load_source(name, src, cache, opts, report)?;
-    report(Event::Field {
-        name,
-        how: FieldLoad::Synthesizing,
-        path: &path,
-    });
-    let (out, _) = crate::synth::synthesize_field(&lf, req)?;
-    crate::output::create_dir(cache)?;
-    lightfield::save(&path, &out)?;
-    Ok(out)
+        Ok(crate::synth::synthesize_field(&lf, req)?.0)
+    })
 }
 
 /// Checks a loaded field as a scene uses it: at least one slab, and well-formed light-set

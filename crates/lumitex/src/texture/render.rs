@@ -112,6 +112,17 @@ pub enum Lod {
     Full,
 }
 
+impl Lod {
+    /// The name flags and scene files give it (what [`str::parse`] reads back).
+    pub fn name(self) -> &'static str {
+        match self {
+            Lod::Off => "off",
+            Lod::On => "on",
+            Lod::Full => "full",
+        }
+    }
+}
+
 impl std::str::FromStr for Lod {
     type Err = crate::Error;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -1335,6 +1346,13 @@ fn ms(d: std::time::Duration) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn lod_names_parse_back() {
+        for l in [super::Lod::Off, super::Lod::On, super::Lod::Full] {
+            assert_eq!(l.name().parse::<super::Lod>().unwrap(), l);
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -227,23 +227,6 @@ const FILTERS: [Filter; 4] = [
     Filter::St,
 ];
 
-fn filter_name(f: Filter) -> &'static str {
-    match f {
-        Filter::Nearest => "nearest",
-        Filter::Uv => "uv",
-        Filter::St => "st",
-        Filter::Quadrilinear => "quadrilinear",
-    }
-}
-
-fn lod_name(l: Lod) -> &'static str {
-    match l {
-        Lod::Off => "off",
-        Lod::On => "on",
-        Lod::Full => "full",
-    }
-}
-
 impl<'a> Viewer<'a> {
     /// A viewer of `source` showing `size` frames, writing unnamed screenshots into
     /// `screenshots`.
@@ -511,8 +494,8 @@ impl<'a> Viewer<'a> {
         format!(
             "{mode}, silhouettes {}, filter {}, mip {}, wind x{:.2} speed x{:.2}{}",
             if s.silhouettes { "on" } else { "off" },
-            filter_name(filter),
-            lod_name(s.lod.unwrap_or(self.scene_lod())),
+            filter.name(),
+            s.lod.unwrap_or(self.scene_lod()).name(),
             s.wind_amplitude,
             s.wind_speed,
             if s.light_turn == Quat::IDENTITY {
