@@ -307,6 +307,11 @@ enum Command {
         /// lights. 0 = lit once (baked).
         #[arg(long, default_value_t = 0)]
         lights: u32,
+        /// How capture rays find the hairs: grid (a uniform grid marched front to back,
+        /// each ray stopping once opaque) or bvh (every hit through the BVH, then sorted:
+        /// the slower reference). The same camera-ray hits either way.
+        #[arg(long, default_value = "grid")]
+        traversal: lumitex::author::request::Traversal,
         /// The light field file to write (.lfz, .lif or an image-grid folder).
         #[arg(short, long)]
         output: PathBuf,
@@ -919,9 +924,10 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             no_shadows,
             crop,
             lights,
+            traversal,
             output,
         } => {
-            use lumitex::author::request::{author, AuthorRequest, PatchKind};
+            use lumitex::author::request::{author_with, AuthorRequest, PatchKind};
             lumitex::lightfield::FileKind::of(&output)?;
             let mut kind = PatchKind::named(&patch)?;
             for kv in &set {
@@ -943,7 +949,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             req.check()?;
             let pb = progress(res.st_len() as u64, &format!("authoring {patch} {res}"));
             let t = std::time::Instant::now();
-            let lf = author(&req, Some(&|d| pb.set_position(d as u64)))?;
+            let lf = author_with(&req, Some(&|d| pb.set_position(d as u64)), traversal)?;
             pb.finish_and_clear();
             lumitex::lightfield::save(&output, &lf)?;
             println!(

@@ -326,3 +326,33 @@ fn the_edge_fields_base_row_is_opaque() {
         / c.nu;
     assert!(top < 128, "tips {top}");
 }
+
+/// The grid's march (the default) against the BVH's any-hit traversal (the reference):
+/// camera rays composite the same hits in the same order, so the fields agree to the byte
+/// except where the BVH's box culling loses a grazing hit (measured: 2 samples in 10⁶ at
+/// 64×64×16×16; the grid then agrees with testing every primitive, see `trace::grid`),
+/// and shadow rays multiply the same factors in another order (a few ulps).
+#[test]
+fn the_grid_traversal_authors_the_bvh_s_field() {
+    use lumitex::author::request::{author_with, Traversal};
+    for shadows in [false, true] {
+        let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
+        req.counts = Counts::new(32, 32, 6, 6);
+        req.lighting.shadows = shadows;
+        let grid = author_with(&req, None, Traversal::Grid).unwrap();
+        let bvh = author_with(&req, None, Traversal::Bvh).unwrap();
+        let (a, b) = (grid.slabs[0].samples(), bvh.slabs[0].samples());
+        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+        let far = a
+            .iter()
+            .zip(b)
+            .filter(|(x, y)| x.iter().zip(y.iter()).any(|(p, q)| p.abs_diff(*q) > 1))
+            .count();
+        let n = a.len() as f64;
+        assert!(
+            (differ as f64) < n * 2e-3 && (far as f64) < n * 2e-4,
+            "shadows {shadows}: {differ} of {n} samples differ, {far} by more than one code"
+        );
+        assert_eq!(grid.metadata, bvh.metadata);
+    }
+}

@@ -247,10 +247,46 @@ impl AuthorRequest {
     }
 }
 
-/// Ray traces a patch into a one-slab light field.
+/// How capture rays find the patch's primitives: the same hits either way
+/// ([`crate::trace::Scene::with_grid`]); the BVH is the reference the grid is tested
+/// against.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Traversal {
+    /// A uniform grid marched front to back, each ray stopping where it is opaque.
+    #[default]
+    Grid,
+    /// The BVH's any-hit traversal: every hit along the ray, sorted, then composited.
+    Bvh,
+}
+
+impl std::str::FromStr for Traversal {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "grid" => Ok(Traversal::Grid),
+            "bvh" => Ok(Traversal::Bvh),
+            _ => Err(Error::param(
+                "traversal",
+                format!("'{s}' is not grid or bvh"),
+            )),
+        }
+    }
+}
+
+/// Ray traces a patch into a one-slab light field (K + 1 slabs when relightable), through
+/// the default [`Traversal`].
 pub fn author(
     req: &AuthorRequest,
     progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<LightField> {
+    author_with(req, progress, Traversal::default())
+}
+
+/// [`author`] through the given traversal.
+pub fn author_with(
+    req: &AuthorRequest,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    traversal: Traversal,
 ) -> Result<LightField> {
     req.check()?;
     // The texture's slab, and the steepest slope (sideways per unit of height) of its
@@ -322,7 +358,10 @@ pub fn author(
     } else {
         geometry
     };
-    let mut scene = builder.build();
+    let mut scene = match traversal {
+        Traversal::Grid => builder.build().with_grid(),
+        Traversal::Bvh => builder.build(),
+    };
     scene.shadows = req.lighting.shadows;
     let (slabs, set) = if req.lights == 0 {
         let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {

@@ -3,6 +3,7 @@
 //! with procedural opacity, RenderMan-like shaders, Kajiya-Kay hair, lights with shadow
 //! rays attenuated by opacity.
 
+mod grid;
 pub mod shade;
 pub mod shape;
 
@@ -112,6 +113,7 @@ impl SceneBuilder {
             bounds,
             shadows: true,
             max_layers: 64,
+            grid: None,
         }
     }
 }
@@ -130,6 +132,9 @@ pub struct Scene {
     pub shadows: bool,
     /// Most surfaces composited along one ray.
     pub max_layers: u32,
+    /// The uniform grid camera and shadow rays march instead of the BVH
+    /// ([`Scene::with_grid`]).
+    grid: Option<grid::Grid>,
 }
 
 /// Lights that shade a point (more are ignored).
@@ -139,6 +144,17 @@ pub const MAX_LIGHTS: usize = 8;
 const OPAQUE: f32 = 1e-3;
 
 impl Scene {
+    /// The scene with a uniform grid beside its BVH, which [`Scene::radiance`],
+    /// [`Scene::radiance_relit`] and the transmittance queries then march front to back,
+    /// stopping where the ray is opaque (`trace::grid`): the same primitives intersected
+    /// by the same code, the same hits in the same order, so camera rays give the same
+    /// radiance to the bit; a shadow ray multiplies the same factors in ray order instead
+    /// of the BVH's (within a few ulps). The fast path for authoring light textures.
+    pub fn with_grid(mut self) -> Self {
+        self.grid = grid::Grid::build(&self.prims, &self.meshes, self.bounds);
+        self
+    }
+
     pub fn primitives(&self) -> &[Primitive] {
         &self.prims
     }
@@ -229,33 +245,52 @@ impl Scene {
         opacity: impl Fn(&Primitive, &Hit) -> f32,
     ) -> f32 {
         // Transmittance is a product, so the order of the hits does not matter: one
-        // traversal visits every primitive on the segment once. The closure reports "no
-        // hit" (∞) so nothing is culled, until the light is blocked: then it reports a hit
-        // at tmin, which shrinks the ray to nothing and ends the traversal early.
-        let Some(bvh) = self.bvh.as_ref() else {
-            return 1.0;
-        };
-        let r = obvhs::ray::Ray::new(Vec3A::from(p), Vec3A::from(dir + Vec3::ZERO), 1e-4, dist);
+        // traversal visits every primitive on the segment once, until the light is
+        // blocked. `one` takes a primitive and says whether to go on.
         let mut tr = 1.0f32;
-        let mut hit = obvhs::ray::RayHit::none();
-        bvh.ray_traverse(r, &mut hit, |r, id| {
-            if tr < OPAQUE {
-                return r.tmin;
-            }
+        let mut one = |id: usize, tmin: f32, tmax: f32| {
             let prim = &self.prims[id];
             if ignore(prim) {
-                return f32::INFINITY;
+                return true;
             }
-            let t = prim.shape.intersect_t(&self.meshes, p, dir, r.tmin, r.tmax);
+            let t = prim.shape.intersect_t(&self.meshes, p, dir, tmin, tmax);
             if t.is_finite() {
                 let h = prim.shape.hit(&self.meshes, p, dir, t, id as u32);
                 tr *= 1.0 - opacity(prim, &h).clamp(0.0, 1.0);
-                if tr < OPAQUE {
+            }
+            tr >= OPAQUE
+        };
+        let marched = self.grid.as_ref().is_some_and(|g| {
+            grid::SHADOW.with(|m| {
+                let Ok(mut mb) = m.try_borrow_mut() else {
+                    return false;
+                };
+                mb.next_ray(self.prims.len());
+                g.march(p, dir, 1e-4, dist, |ids, _| {
+                    ids.iter()
+                        .all(|&id| !mb.first_visit(id) || one(id as usize, 1e-4, dist))
+                });
+                true
+            })
+        });
+        if !marched {
+            let Some(bvh) = self.bvh.as_ref() else {
+                return 1.0;
+            };
+            // The closure reports "no hit" (∞) so nothing is culled, until the light is
+            // blocked: then it reports a hit at tmin, which shrinks the ray to nothing and
+            // ends the traversal early.
+            let r = obvhs::ray::Ray::new(Vec3A::from(p), Vec3A::from(dir + Vec3::ZERO), 1e-4, dist);
+            let mut hit = obvhs::ray::RayHit::none();
+            let mut blocked = false;
+            bvh.ray_traverse(r, &mut hit, |r, id| {
+                if blocked || !one(id, r.tmin, r.tmax) {
+                    blocked = true;
                     return r.tmin;
                 }
-            }
-            f32::INFINITY
-        });
+                f32::INFINITY
+            });
+        }
         if tr < OPAQUE {
             0.0
         } else {
@@ -317,17 +352,20 @@ impl Scene {
     /// [`Scene::radiance_relit`].
     fn composite(&self, ray: &Ray, mut layer: impl FnMut(&Layer, f32)) -> f32 {
         let ray = &self.started_at_the_bounds(ray);
-        let mut tr = 1.0f32;
         let v = -ray.dir.normalize_or_zero();
-        let mut hits = Vec::with_capacity(32);
-        self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
-        for &(t, id) in hits.iter().take(self.max_layers as usize) {
+        let (mut tr, mut taken) = (1.0f32, 0u32);
+        // One hit, in order: composited unless the layers are used up; false when done.
+        let mut one = |t: f32, id: u32| {
+            if taken == self.max_layers {
+                return false;
+            }
+            taken += 1;
             let prim = &self.prims[id as usize];
             let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
             let m = &self.materials[prim.material as usize];
             let a = m.opacity_at(h.p, h.uv, prim.object);
             if a <= 0.0 {
-                continue;
+                return true;
             }
             let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
             let tangent = h.dpdv.normalize_or(n);
@@ -340,11 +378,75 @@ impl Scene {
             };
             layer(&l, tr * a);
             tr *= 1.0 - a;
-            if tr < OPAQUE {
-                return 0.0;
+            tr >= OPAQUE
+        };
+        if !self.march_hits(ray, &mut one) {
+            let mut hits = Vec::with_capacity(32);
+            self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
+            for &(t, id) in &hits {
+                if !one(t, id) {
+                    break;
+                }
             }
         }
-        tr
+        if tr < OPAQUE {
+            0.0
+        } else {
+            tr
+        }
+    }
+
+    /// The camera-visible hits of `ray` (t > 0) handed to `f` nearest first, as
+    /// [`Scene::hits_along`] lists them, through the grid's march: the hits of each cell are
+    /// handed out once every hit before the cell's exit is known, and the march stops when
+    /// `f` says so. `false` (nothing handed out) without a grid.
+    fn march_hits(&self, ray: &Ray, f: &mut impl FnMut(f32, u32) -> bool) -> bool {
+        let Some(g) = self.grid.as_ref() else {
+            return false;
+        };
+        grid::CAMERA.with(|cell| {
+            let Ok(mut guard) = cell.try_borrow_mut() else {
+                return false;
+            };
+            let (mb, pending) = &mut *guard;
+            mb.next_ray(self.prims.len());
+            pending.clear();
+            let (o, d) = (ray.origin, ray.dir);
+            let mut go = true;
+            g.march(o, d, 0.0, f32::INFINITY, |ids, exit| {
+                for &id in ids {
+                    let prim = &self.prims[id as usize];
+                    if prim.camera && mb.first_visit(id) {
+                        let t = prim
+                            .shape
+                            .intersect_t(&self.meshes, o, d, 0.0, f32::INFINITY);
+                        if t.is_finite() {
+                            pending.push((t, id));
+                        }
+                    }
+                }
+                // Nearest last, so the ready ones pop off in (t, id) order.
+                pending.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
+                while let Some(&(t, id)) = pending.last() {
+                    if t >= exit {
+                        break;
+                    }
+                    pending.pop();
+                    if !f(t, id) {
+                        go = false;
+                        return false;
+                    }
+                }
+                true
+            });
+            while go {
+                match pending.pop() {
+                    Some((t, id)) => go = f(t, id),
+                    None => break,
+                }
+            }
+            true
+        })
     }
 
     /// Light arriving at a layer from `l` after shadowing: (direction, intensity), or
