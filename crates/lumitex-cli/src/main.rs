@@ -201,6 +201,34 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Compress a light field into an .lfz: vq (Levoy & Hanrahan's vector quantisation, lossy, rendered without inflating), zstd or raw (lossless); prints the ratio against raw RGBA8 and the PSNR over all samples.
+    Compress {
+        /// The light field to read (.lfz, .lif or an image-grid folder).
+        input: PathBuf,
+        /// The .lfz to write.
+        output: PathBuf,
+        /// vq, zstd or raw.
+        #[arg(long, default_value = "vq")]
+        codec: lumitex::app::CompressCodec,
+        /// VQ codewords (1..=65536; 16384 as Levoy & Hanrahan).
+        #[arg(long, default_value_t = lumitex::lightfield::vq::DEFAULT_CODEBOOK)]
+        codebook: u32,
+        /// VQ block UxVxSxT, each side 1, 2, 4 or 8 (2x2x2x2 as Levoy & Hanrahan).
+        #[arg(long, value_parser = parse_res, default_value = "2x2x2x2")]
+        block: Counts,
+        /// Seed of the VQ training sample; same seed, same file.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// k-means iterations per codebook level.
+        #[arg(long, default_value_t = 8)]
+        iterations: u32,
+        /// zstd level of the chunks (1..=22).
+        #[arg(long, default_value_t = 9)]
+        level: i32,
+        /// Print {"ratio": …, "psnr": …, "seconds": …} (psnr null when exact) instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Convert between .lfz, .lif and image-grid folders (by extension; no extension = folder).
     Convert {
         /// The light field to read (.lfz, .lif or an image-grid folder).
@@ -825,6 +853,55 @@ fn run(cli: Cli) -> lumitex::Result<()> {
         } => {
             let (w, h) = app::sheet(&file, slab, max_size, &output)?;
             println!("wrote {} ({w}x{h})", output.display());
+        }
+        Command::Compress {
+            input,
+            output,
+            codec,
+            codebook,
+            block,
+            seed,
+            iterations,
+            level,
+            json,
+        } => {
+            let r = app::compress(&app::CompressRequest {
+                input,
+                output: output.clone(),
+                codec,
+                vq: lumitex::lightfield::vq::VqParams {
+                    codebook,
+                    block: block.as_array(),
+                    seed,
+                    iterations,
+                },
+                level,
+            })?;
+            let psnr = if r.psnr.is_finite() {
+                format!("{:.2}", r.psnr)
+            } else {
+                "null".into()
+            };
+            if json {
+                println!(
+                    "{{\"ratio\": {:.2}, \"psnr\": {psnr}, \"seconds\": {:.2}}}",
+                    r.ratio, r.seconds
+                );
+            } else {
+                println!(
+                    "wrote {}: {} bytes from {} raw RGBA8 ({:.1}:1), PSNR {} dB, {:.1} s",
+                    output.display(),
+                    r.file_bytes,
+                    r.raw_bytes,
+                    r.ratio,
+                    if r.psnr.is_finite() {
+                        psnr
+                    } else {
+                        "inf (exact)".into()
+                    },
+                    r.seconds
+                );
+            }
         }
         Command::Convert { input, output } => {
             app::convert(&input, &output)?;

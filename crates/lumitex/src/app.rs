@@ -249,6 +249,109 @@ pub fn convert(input: &Path, output: &Path) -> Result<()> {
     lightfield::save(output, &lf)
 }
 
+/// How `lumitex compress` stores a light field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CompressCodec {
+    /// Vector quantisation ([`lightfield::vq`]): lossy, rendered without inflating.
+    Vq,
+    /// Lossless zstd per ST image.
+    Zstd,
+    /// Uncompressed RGBA8.
+    Raw,
+}
+
+impl std::str::FromStr for CompressCodec {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "vq" => Ok(CompressCodec::Vq),
+            "zstd" => Ok(CompressCodec::Zstd),
+            "raw" => Ok(CompressCodec::Raw),
+            _ => Err(Error::param(
+                "codec",
+                format!("'{s}' is not vq, zstd or raw"),
+            )),
+        }
+    }
+}
+
+/// What `lumitex compress` does.
+#[derive(Clone, Debug)]
+pub struct CompressRequest {
+    pub input: PathBuf,
+    /// An `.lfz` file.
+    pub output: PathBuf,
+    pub codec: CompressCodec,
+    pub vq: lightfield::vq::VqParams,
+    /// zstd level of the chunks (1..=22).
+    pub level: i32,
+}
+
+/// What `lumitex compress` measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompressReport {
+    /// Raw RGBA8 bytes of every slab.
+    pub raw_bytes: u64,
+    /// Bytes of the written file.
+    pub file_bytes: u64,
+    /// `raw_bytes / file_bytes`.
+    pub ratio: f64,
+    /// PSNR (dB) of the written field against the input over every sample; `inf` when
+    /// exact.
+    pub psnr: f32,
+    /// Seconds spent compressing (quantising and coding, without reading the input).
+    pub seconds: f64,
+}
+
+/// Compresses a light field into an `.lfz` with the chosen codec. A VQ input written as
+/// zstd or raw is decoded (its PSNR against the input is then exact).
+pub fn compress(req: &CompressRequest) -> Result<CompressReport> {
+    if lightfield::FileKind::of(&req.output)? != lightfield::FileKind::Lfz {
+        return Err(Error::param(
+            "output",
+            format!(
+                "{}: compress writes .lfz (a VQ .lif: lumitex convert --vq)",
+                req.output.display()
+            ),
+        ));
+    }
+    req.vq.check()?;
+    let lf = lightfield::load(&req.input)?;
+    let t0 = std::time::Instant::now();
+    let (out, psnr) = match req.codec {
+        CompressCodec::Vq => {
+            let (out, report) = lightfield::vq::compress(&lf, &req.vq)?;
+            (out, report.psnr)
+        }
+        CompressCodec::Zstd | CompressCodec::Raw => {
+            (lightfield::vq::decompress(&lf)?, f32::INFINITY)
+        }
+    };
+    let opts = lightfield::WriteOptions {
+        codec: if req.codec == CompressCodec::Raw {
+            lightfield::Codec::Raw
+        } else {
+            lightfield::Codec::Zstd
+        },
+        level: req.level,
+        ..Default::default()
+    };
+    let bytes = lightfield::container::encode_lfz(&out, &opts)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    crate::output::write_atomic(&req.output, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(&req.output, "writing", e))
+    })?;
+    let raw_bytes = lf.raw_bytes();
+    Ok(CompressReport {
+        raw_bytes,
+        file_bytes: bytes.len() as u64,
+        ratio: raw_bytes as f64 / bytes.len().max(1) as f64,
+        psnr,
+        seconds,
+    })
+}
+
 /// What `lumitex animate` renders.
 #[derive(Debug)]
 pub struct AnimateRequest {

@@ -83,6 +83,14 @@ pub fn rgba8_to_linear_premul(p: [u8; 4]) -> Vec4 {
     )
 }
 
+/// Straight-alpha sRGB RGBA8 → linear premultiplied RGBA in 16 bits (×65535, rounded):
+/// the copy renderers keep for fast reconstruction ([`crate::lightfield::Slab::prepare`]).
+#[inline]
+pub fn rgba8_to_linear16(p: [u8; 4]) -> [u16; 4] {
+    let c = rgba8_to_linear_premul(p);
+    [c.x, c.y, c.z, c.w].map(|x| (x * 65535.0 + 0.5) as u16)
+}
+
 /// Linear premultiplied RGBA → straight-alpha sRGB RGBA8 (colour of a fully transparent
 /// pixel is black).
 #[inline]

@@ -13,9 +13,13 @@
 //!   per slab: plane uv, plane st (9 × f32 origin/edge_a/edge_b, u8 kind: 0 finite,
 //!   1 at infinity, 2 hemisphere),
 //!   u32 nu nv ns nt, u8 sample_format (1 = RGBA8 sRGB straight alpha), u8 codec
-//!   (0 raw, 1 zstd; others reserved, e.g. VQ), bytes codec_params (u32 len + data),
-//!   u32 n_chunks (= ns·nt, chunk k = ST image k in [t][s] order),
+//!   (0 raw, 1 zstd, 2 vq), bytes codec_params (u32 len + data; empty but for vq),
+//!   u32 n_chunks (= ns·nt, chunk k = ST image k in [t][s] order; vq: one per block of
+//!   ST cameras),
 //!   n_chunks × (u64 offset, u64 stored_len, u32 crc32 of stored bytes, u32 crc32 of raw)
+//! vq codec_params: u8 block u v s t, u32 codewords, f32 psnr, bytes codebook (zstd of
+//!   codewords × block samples × RGBA8); vq chunk k (ST block (k mod bs, k div bs)): zstd
+//!   of its u16 block indices, [bv][bu].
 //! str = u32 byte length + UTF-8.
 //! ```
 
@@ -49,6 +53,9 @@ pub enum Codec {
     Raw = 0,
     /// Chunks are zstd frames of the raw bytes.
     Zstd = 1,
+    /// Vector-quantised ([`super::vq`]): a codebook in the slab's parameters, chunks of
+    /// zstd-compressed block indices. Lossy; read without inflating.
+    Vq = 2,
 }
 
 impl Codec {
@@ -56,11 +63,12 @@ impl Codec {
         match id {
             0 => Ok(Codec::Raw),
             1 => Ok(Codec::Zstd),
+            2 => Ok(Codec::Vq),
             _ => Err(Error::format(
                 file,
                 field,
                 format!(
-                    "codec id {id} is not supported by this lumitex (known: 0 raw, 1 zstd); \
+                    "codec id {id} is not supported by this lumitex (known: 0 raw, 1 zstd, 2 vq); \
                      the file may come from a newer version"
                 ),
             )),
@@ -70,6 +78,7 @@ impl Codec {
         match self {
             Codec::Raw => "raw",
             Codec::Zstd => "zstd",
+            Codec::Vq => "vq",
         }
     }
 }
@@ -77,6 +86,8 @@ impl Codec {
 /// Options for writing.
 #[derive(Clone, Debug)]
 pub struct WriteOptions {
+    /// How plain slabs are stored (raw or zstd); vector-quantised slabs
+    /// ([`Slab::vq`]) are always written as VQ.
     pub codec: Codec,
     /// zstd level (1..=22); 3 is zstd's default.
     pub level: i32,
@@ -109,12 +120,56 @@ pub struct SlabHeader {
     pub counts: Counts,
     pub codec: Codec,
     pub chunks: Vec<ChunkEntry>,
+    /// A VQ slab's parameters and codebook.
+    pub vq: Option<VqHeader>,
+}
+
+/// The codec parameters of a VQ slab.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VqHeader {
+    pub block: [u32; 4],
+    pub codewords: u32,
+    /// PSNR (dB) recorded when the slab was compressed.
+    pub psnr: f32,
+    pub codebook: Vec<[u8; 4]>,
+    /// Bytes the codebook takes in the header.
+    pub codebook_stored: u64,
+}
+
+impl VqHeader {
+    /// Blocks per axis of a slab of `c`.
+    fn blocks(&self, c: Counts) -> [u32; 4] {
+        let n = c.as_array();
+        [0, 1, 2, 3].map(|i| n[i].div_ceil(self.block[i]))
+    }
 }
 
 impl SlabHeader {
-    /// Bytes stored on disk for this slab.
+    /// Bytes stored on disk for this slab (a VQ slab's codebook included).
     pub fn stored_bytes(&self) -> u64 {
-        self.chunks.iter().map(|c| c.stored_len).sum()
+        self.chunks.iter().map(|c| c.stored_len).sum::<u64>()
+            + self.vq.as_ref().map_or(0, |v| v.codebook_stored)
+    }
+    /// Bytes one chunk decodes to: an ST image, or a VQ slab's indices of one block of
+    /// ST cameras.
+    fn chunk_raw_len(&self) -> usize {
+        match &self.vq {
+            Some(v) => {
+                let b = v.blocks(self.counts);
+                b[0] as usize * b[1] as usize * 2
+            }
+            None => self.counts.uv_len() * 4,
+        }
+    }
+    /// Bytes the slab takes in memory once loaded: the samples, or a VQ slab's indices
+    /// and codebook.
+    fn resident_bytes(&self) -> u64 {
+        match &self.vq {
+            Some(v) => {
+                self.chunks.len() as u64 * self.chunk_raw_len() as u64 + v.codebook.len() as u64 * 4
+            }
+            None => self.raw_bytes(),
+        }
     }
     /// Decoded bytes of this slab.
     pub fn raw_bytes(&self) -> u64 {
@@ -337,7 +392,12 @@ fn parse_header(
         }
         let codec = Codec::from_id(c.u8(&f("codec"))?, file, &f("codec"))?;
         let params = c.bytes(&f("codec_params"))?;
-        if !params.is_empty() {
+        let vq = if codec == Codec::Vq {
+            Some(parse_vq_params(file, &f("codec_params"), params, counts)?)
+        } else {
+            None
+        };
+        if codec != Codec::Vq && !params.is_empty() {
             return Err(Error::format(
                 file,
                 f("codec_params"),
@@ -349,11 +409,21 @@ fn parse_header(
             ));
         }
         let n_chunks = c.u32(&f("n_chunks"))?;
-        if n_chunks as usize != counts.st_len() {
+        let want = match &vq {
+            Some(v) => {
+                let b = v.blocks(counts);
+                b[2] as usize * b[3] as usize
+            }
+            None => counts.st_len(),
+        };
+        if n_chunks as usize != want {
             return Err(Error::format(
                 file,
                 f("n_chunks"),
-                format!("{n_chunks} chunks, but ns·nt = {}", counts.st_len()),
+                match &vq {
+                    Some(_) => format!("{n_chunks} chunks, but the ST blocks are {want}"),
+                    None => format!("{n_chunks} chunks, but ns·nt = {want}"),
+                },
             ));
         }
         let raw_len = counts.uv_len() as u64 * 4;
@@ -394,6 +464,7 @@ fn parse_header(
             counts,
             codec,
             chunks,
+            vq,
         });
     }
     if c.pos != hbytes.len() {
@@ -406,7 +477,11 @@ fn parse_header(
             ),
         ));
     }
-    let raw: Vec<u128> = slabs.iter().map(|s| u128::from(s.raw_bytes())).collect();
+    // Memory and inflation are what loading costs: a VQ slab stays compressed.
+    let raw: Vec<u128> = slabs
+        .iter()
+        .map(|s| u128::from(s.resident_bytes()))
+        .collect();
     limits.check_field(file, &raw)?;
     check_chunk_layout(file, &slabs, end as u64)?;
     let stored: u128 = slabs.iter().map(|s| u128::from(s.stored_bytes())).sum();
@@ -420,6 +495,82 @@ fn parse_header(
         },
         end,
     ))
+}
+
+/// A VQ slab's codec parameters: block size, codeword count, recorded PSNR and the
+/// codebook (zstd), each checked against the slab (`field` names them in errors).
+fn parse_vq_params(file: &Path, field: &str, params: &[u8], counts: Counts) -> Result<VqHeader> {
+    let mut c = Cursor {
+        data: params,
+        pos: 0,
+        file,
+    };
+    let block = [0, 1, 2, 3]
+        .map(|_| c.u8(&format!("{field}.block")).map(u32::from))
+        .into_iter()
+        .collect::<Result<Vec<u32>>>()?;
+    let block = [block[0], block[1], block[2], block[3]];
+    let vq_params = super::vq::VqParams {
+        block,
+        ..Default::default()
+    };
+    if let Err(Error::Param { message, .. }) = vq_params.check() {
+        return Err(Error::format(file, format!("{field}.block"), message));
+    }
+    let codewords = c.u32(&format!("{field}.codewords"))?;
+    if !(1..=super::vq::MAX_CODEBOOK).contains(&codewords) {
+        return Err(Error::format(
+            file,
+            format!("{field}.codewords"),
+            format!(
+                "{codewords} codewords: must be 1..={}",
+                super::vq::MAX_CODEBOOK
+            ),
+        ));
+    }
+    let psnr = c.f32(&format!("{field}.psnr"))?;
+    let stored = c.bytes(&format!("{field}.codebook"))?;
+    if c.pos != params.len() {
+        return Err(Error::format(
+            file,
+            field.to_string(),
+            format!(
+                "{} unexpected bytes after the codebook",
+                params.len() - c.pos
+            ),
+        ));
+    }
+    let dim = block.iter().product::<u32>() as usize;
+    let want = codewords as usize * dim * 4;
+    let raw = zstd::bulk::decompress(stored, want)
+        .map_err(|e| Error::format(file, format!("{field}.codebook"), format!("zstd: {e}")))?;
+    if raw.len() != want {
+        return Err(Error::format(
+            file,
+            format!("{field}.codebook"),
+            format!(
+                "inflates to {} bytes, {codewords} codewords of {dim} samples need {want}",
+                raw.len()
+            ),
+        ));
+    }
+    if counts.len() as u64 >= u32::MAX as u64 {
+        return Err(Error::format(
+            file,
+            field.to_string(),
+            format!("{counts}: a VQ slab holds fewer than 2^32 samples"),
+        ));
+    }
+    Ok(VqHeader {
+        block,
+        codewords,
+        psnr,
+        codebook: raw
+            .chunks_exact(4)
+            .map(|p| [p[0], p[1], p[2], p[3]])
+            .collect(),
+        codebook_stored: stored.len() as u64,
+    })
 }
 
 /// Chunks lie after the header and never share bytes: a writer stores each ST image once,
@@ -479,7 +630,7 @@ fn decode_chunk(
     }
     match codec {
         Codec::Raw => dst.copy_from_slice(stored),
-        Codec::Zstd => {
+        Codec::Zstd | Codec::Vq => {
             let n = zstd::bulk::decompress_to_buffer(stored, dst)
                 .map_err(|err| Error::format(file, field, format!("zstd: {err}")))?;
             if n != dst.len() {
@@ -570,6 +721,25 @@ impl LfzFile {
                 ),
             ));
         }
+        if let Some(v) = &sh.vq {
+            // The chunk of the block of cameras holding (s, t), through the codebook.
+            let nb = v.blocks(sh.counts);
+            let i = ((t / v.block[3]) * nb[2] + s / v.block[2]) as usize;
+            let name = format!("slab[{k}].chunk[{i}]");
+            let e = sh.chunks[i];
+            let stored = self.read_stored(&e)?;
+            let mut raw = vec![0u8; sh.chunk_raw_len()];
+            decode_chunk(&self.path, &name, Codec::Vq, &e, &stored, &mut raw)?;
+            let indices = vq_indices(&self.path, &name, &raw, v.codewords)?;
+            return Ok(super::vq::camera_image(
+                sh.counts,
+                v.block,
+                &v.codebook,
+                &indices,
+                s,
+                t,
+            ));
+        }
         let i = (t * sh.counts.ns + s) as usize;
         let e = sh.chunks[i];
         let stored = self.read_stored(&e)?;
@@ -592,14 +762,18 @@ impl LfzFile {
         let mut bad = Vec::new();
         for k in 0..self.header.slabs.len() {
             let sh = &self.header.slabs[k];
-            let (codec, mut raw) = (sh.codec, vec![0u8; sh.counts.uv_len() * 4]);
+            let (codec, mut raw) = (sh.codec, vec![0u8; sh.chunk_raw_len()]);
+            let codewords = sh.vq.as_ref().map(|v| v.codewords);
             for i in 0..sh.chunks.len() {
                 let e = self.header.slabs[k].chunks[i];
                 let stored = self.read_stored(&e)?;
                 let name = format!("slab[{k}].chunk[{i}]");
-                if let Err(Error::Format { message, .. }) =
-                    decode_chunk(&self.path, &name, codec, &e, &stored, &mut raw)
-                {
+                let checked = decode_chunk(&self.path, &name, codec, &e, &stored, &mut raw)
+                    .and_then(|()| match codewords {
+                        Some(n) => vq_indices(&self.path, &name, &raw, n).map(|_| ()),
+                        None => Ok(()),
+                    });
+                if let Err(Error::Format { message, .. }) = checked {
                     bad.push(format!("{name} ({message})"));
                 }
             }
@@ -652,6 +826,37 @@ where
 {
     let mut slabs = Vec::new();
     for (k, sh) in header.slabs.iter().enumerate() {
+        if let Some(v) = &sh.vq {
+            // The indices, chunk by chunk; the slab stays quantised.
+            let per = sh.chunk_raw_len();
+            let mut raw = vec![0u8; per * sh.chunks.len()];
+            raw.par_chunks_mut(per)
+                .zip(sh.chunks.par_iter())
+                .enumerate()
+                .try_for_each(|(i, (dst, e))| {
+                    let stored = read(e)?;
+                    decode_chunk(
+                        path,
+                        &format!("slab[{k}].chunk[{i}]"),
+                        Codec::Vq,
+                        e,
+                        &stored,
+                        dst,
+                    )
+                })?;
+            let indices = vq_indices(path, &format!("slab[{k}]"), &raw, v.codewords)?;
+            let vq = super::vq::VqSlab::from_parts(
+                sh.counts,
+                v.block,
+                v.codebook.clone(),
+                indices,
+                v.psnr,
+                &format!("slab[{k}]"),
+            )
+            .map_err(|e| Error::format(path, format!("slab[{k}]"), e.to_string()))?;
+            slabs.push(Slab::from_vq(sh.geometry, vq)?);
+            continue;
+        }
         let mut samples = vec![[0u8; 4]; sh.counts.len()];
         let uv_bytes = sh.counts.uv_len() * 4;
         samples
@@ -681,6 +886,28 @@ where
     Ok(lf)
 }
 
+/// A VQ chunk's little-endian u16 indices, each checked against the codebook's size.
+fn vq_indices(file: &Path, field: &str, raw: &[u8], codewords: u32) -> Result<Vec<u16>> {
+    let indices: Vec<u16> = raw
+        .chunks_exact(2)
+        .map(|b| u16::from_le_bytes([b[0], b[1]]))
+        .collect();
+    if let Some((i, &x)) = indices
+        .iter()
+        .enumerate()
+        .find(|(_, &x)| u32::from(x) >= codewords)
+    {
+        return Err(Error::format(
+            file,
+            field,
+            format!(
+                "index {x} of block {i} is out of range: the codebook has {codewords} codewords"
+            ),
+        ));
+    }
+    Ok(indices)
+}
+
 /// Loads an `.lfz` file.
 pub fn load_lfz(path: &Path) -> Result<LightField> {
     LfzFile::open(path)?.load()
@@ -705,8 +932,16 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
         ));
     }
     // Compress every chunk (in parallel), then lay out header and payload.
-    let mut stored: Vec<Vec<(Vec<u8>, u32)>> = Vec::new();
+    let mut stored: Vec<Vec<StoredChunk>> = Vec::new();
+    let mut params: Vec<(Codec, Vec<u8>)> = Vec::new();
     for slab in &field.slabs {
+        if let Some(vq) = slab.vq() {
+            let (p, chunks) = encode_vq(vq, opts.level)?;
+            params.push((Codec::Vq, p));
+            stored.push(chunks);
+            continue;
+        }
+        params.push((opts.codec, Vec::new()));
         let uv_bytes = slab.counts().uv_len() * 4;
         let chunks = slab
             .bytes()
@@ -717,6 +952,12 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
                     Codec::Raw => raw.to_vec(),
                     Codec::Zstd => zstd::bulk::compress(raw, opts.level)
                         .map_err(|e| Error::param("zstd", e.to_string()))?,
+                    Codec::Vq => {
+                        return Err(Error::param(
+                            "codec",
+                            "a plain slab is quantised first (lightfield::vq::compress)",
+                        ))
+                    }
                 };
                 Ok((data, crc_raw))
             })
@@ -742,15 +983,15 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
         }
         put_u32(&mut h, field.slabs.len() as u32);
         let mut off = base;
-        for (slab, chunks) in field.slabs.iter().zip(&stored) {
+        for ((slab, chunks), (codec, p)) in field.slabs.iter().zip(&stored).zip(&params) {
             put_plane(&mut h, &slab.geometry.uv);
             put_plane(&mut h, &slab.geometry.st);
             for n in slab.counts().as_array() {
                 put_u32(&mut h, n);
             }
             h.push(FORMAT_RGBA8);
-            h.push(opts.codec as u8);
-            put_u32(&mut h, 0);
+            h.push(*codec as u8);
+            put_str(&mut h, p);
             put_u32(&mut h, chunks.len() as u32);
             for (data, crc_raw) in chunks {
                 h.extend_from_slice(&off.to_le_bytes());
@@ -777,6 +1018,31 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
         out.extend_from_slice(data);
     }
     Ok(out)
+}
+
+/// A chunk as stored, and the CRC-32 of its decoded bytes.
+type StoredChunk = (Vec<u8>, u32);
+
+/// A VQ slab's codec parameters and chunks (zstd at `level`).
+fn encode_vq(vq: &super::vq::VqSlab, level: i32) -> Result<(Vec<u8>, Vec<StoredChunk>)> {
+    let z = |raw: &[u8]| {
+        zstd::bulk::compress(raw, level).map_err(|e| Error::param("zstd", e.to_string()))
+    };
+    let mut p: Vec<u8> = vq.block().iter().map(|&b| b as u8).collect();
+    put_u32(&mut p, vq.codewords() as u32);
+    p.extend_from_slice(&vq.psnr.to_le_bytes());
+    put_str(&mut p, &z(vq.codebook().as_flattened())?);
+    let b = vq.blocks();
+    let per = b[0] as usize * b[1] as usize;
+    let chunks = vq
+        .indices()
+        .par_chunks(per)
+        .map(|ix| {
+            let raw: Vec<u8> = ix.iter().flat_map(|i| i.to_le_bytes()).collect();
+            Ok((z(&raw)?, crc32fast::hash(&raw)))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((p, chunks))
 }
 
 /// Writes a light field as `.lfz`, atomically.

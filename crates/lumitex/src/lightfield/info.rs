@@ -54,7 +54,23 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
                     .map(|s| SlabInfo {
                         counts: s.counts,
                         geometry: s.geometry,
-                        codec: s.codec.name().to_string(),
+                        codec: match &s.vq {
+                            Some(v) => format!(
+                                "vq ({} codewords of {}x{}x{}x{}, {:.1}:1 against RGBA8, PSNR {} at compression)",
+                                v.codewords,
+                                v.block[0],
+                                v.block[1],
+                                v.block[2],
+                                v.block[3],
+                                s.raw_bytes() as f64 / s.stored_bytes().max(1) as f64,
+                                if v.psnr.is_finite() {
+                                    format!("{:.2} dB", v.psnr)
+                                } else {
+                                    "inf (exact)".into()
+                                }
+                            ),
+                            None => s.codec.name().to_string(),
+                        },
                         raw_bytes: s.raw_bytes(),
                         stored_bytes: s.stored_bytes(),
                     })

@@ -8,6 +8,7 @@ pub mod pyramid;
 pub mod sample;
 pub mod slab;
 pub mod view;
+pub mod vq;
 
 use std::path::Path;
 

@@ -101,6 +101,29 @@ impl Taps for Linear16<'_> {
     }
 }
 
+/// A VQ slab's codebook read through its block indices, as RGBA8 through the sRGB table
+/// ([`Srgb8`]'s arithmetic on the same bytes).
+struct VqSrgb8<'a>(&'a super::vq::VqSlab, &'a [f32; 256]);
+
+impl Taps for VqSrgb8<'_> {
+    const SCALE: f32 = 1.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        Srgb8(self.0.codebook(), self.1).tap(self.0.entry(idx))
+    }
+}
+
+/// A VQ slab's codebook in 16-bit linear ([`Linear16`]'s arithmetic on the same values).
+struct VqLinear16<'a>(&'a super::vq::VqSlab, &'a [[u16; 4]]);
+
+impl Taps for VqLinear16<'_> {
+    const SCALE: f32 = 1.0 / 65535.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        Linear16(self.1).tap(self.0.entry(idx))
+    }
+}
+
 /// Bilinear over UV within the UV image starting at `base`.
 #[inline(always)]
 fn bilinear_uv<T: Taps>(
@@ -181,8 +204,18 @@ impl Slab {
     /// L(u, v, s, t) as linear premultiplied RGBA, with the given kernel. Reads the
     /// 16-bit linear copy when [`Slab::prepare`] has built it (within 1/65535 of the
     /// exact value), the RGBA8 samples through the sRGB table otherwise (exact).
+    /// A VQ slab is read through its codebook, never inflated: the same value as its
+    /// decoded copy gives, to the bit.
     #[inline]
     pub fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
+        if let Some(vq) = self.vq() {
+            let c = self.counts();
+            return if vq.has_linear() {
+                reconstruct(&VqLinear16(vq, vq.linear()), c, u, v, s, t, filter)
+            } else {
+                reconstruct(&VqSrgb8(vq, decode_lut()), c, u, v, s, t, filter)
+            };
+        }
         match self.linear.get() {
             Some(lin) => reconstruct(&Linear16(lin), self.counts(), u, v, s, t, filter),
             None => reconstruct(
@@ -484,6 +517,14 @@ impl Slab {
         filter: Filter,
     ) -> Vec4 {
         let c = self.counts();
+        if let Some(vq) = self.vq() {
+            let at = (u, v, s, t);
+            return if vq.has_linear() {
+                reconstruct_sheared(&VqLinear16(vq, vq.linear()), c, at, k, filter)
+            } else {
+                reconstruct_sheared(&VqSrgb8(vq, decode_lut()), c, at, k, filter)
+            };
+        }
         match self.linear.get() {
             Some(lin) => reconstruct_sheared(&Linear16(lin), c, (u, v, s, t), k, filter),
             None => reconstruct_sheared(
@@ -500,6 +541,12 @@ impl Slab {
     /// copy when built, else decoded.
     #[inline]
     pub(crate) fn linear_sample(&self, idx: usize) -> Vec4 {
+        if let Some(vq) = self.vq() {
+            return match vq.has_linear() {
+                true => VqLinear16(vq, vq.linear()).tap(idx) * Linear16::SCALE,
+                false => VqSrgb8(vq, decode_lut()).tap(idx),
+            };
+        }
         match self.linear.get() {
             Some(lin) => Linear16(lin).tap(idx) * Linear16::SCALE,
             None => Srgb8(self.samples(), decode_lut()).tap(idx),

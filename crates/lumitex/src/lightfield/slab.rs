@@ -470,7 +470,14 @@ fn check_slab(geometry: &SlabGeometry, counts: Counts) -> Result<usize> {
 pub struct Slab {
     pub geometry: SlabGeometry,
     counts: Counts,
+    /// The RGBA8 samples; empty while the slab is vector-quantised (`vq`).
     samples: Vec<[u8; 4]>,
+    /// The slab's samples as a VQ codebook and block indices ([`super::vq`]), read as they
+    /// are by reconstruction; `samples` then stays empty.
+    vq: Option<std::sync::Arc<super::vq::VqSlab>>,
+    /// A VQ slab's samples decoded, built the first time a caller needs them as a slice
+    /// ([`Slab::samples`]); not part of equality.
+    inflated: std::sync::OnceLock<Vec<[u8; 4]>>,
     /// Samples decoded to linear premultiplied RGBA, 16 bits per channel (×65535), built
     /// on demand by [`Slab::prepare`] for fast reconstruction; not part of equality.
     pub(crate) linear: std::sync::OnceLock<Vec<[u16; 4]>>,
@@ -482,7 +489,10 @@ impl PartialEq for Slab {
     fn eq(&self, other: &Self) -> bool {
         self.geometry == other.geometry
             && self.counts == other.counts
-            && self.samples == other.samples
+            && match (&self.vq, &other.vq) {
+                (Some(a), Some(b)) => a == b,
+                _ => self.samples() == other.samples(),
+            }
     }
 }
 
@@ -503,6 +513,8 @@ impl Slab {
             geometry,
             counts,
             samples: vec![[0; 4]; bytes / 4],
+            vq: None,
+            inflated: Default::default(),
             linear: Default::default(),
             levels: Default::default(),
         })
@@ -530,60 +542,115 @@ impl Slab {
             geometry,
             counts,
             samples,
+            vq: None,
+            inflated: Default::default(),
             linear: Default::default(),
             levels: Default::default(),
         })
     }
 
+    /// A slab stored vector-quantised: reconstruction reads the codebook through the
+    /// block indices, nothing is inflated ([`super::vq`]).
+    pub fn from_vq(geometry: SlabGeometry, vq: super::vq::VqSlab) -> Result<Self> {
+        let counts = vq.counts();
+        check_slab(&geometry, counts)?;
+        Ok(Slab {
+            geometry,
+            counts,
+            samples: Vec::new(),
+            vq: Some(std::sync::Arc::new(vq)),
+            inflated: Default::default(),
+            linear: Default::default(),
+            levels: Default::default(),
+        })
+    }
+
+    /// The slab's VQ storage, when it is vector-quantised.
+    pub fn vq(&self) -> Option<&super::vq::VqSlab> {
+        self.vq.as_deref()
+    }
+
+    /// Bytes the slab holds in memory: its RGBA8 samples, or a VQ slab's codebook and
+    /// indices (plus the samples once inflated); the 16-bit linear copy and mip levels
+    /// not included.
+    pub fn resident_bytes(&self) -> u64 {
+        match &self.vq {
+            Some(vq) => vq.resident_bytes() + self.inflated.get().map_or(0, |s| s.len() as u64 * 4),
+            None => self.samples.len() as u64 * 4,
+        }
+    }
+
     pub fn counts(&self) -> Counts {
         self.counts
     }
+    /// The RGBA8 samples, `[t][s][v][u]`. A VQ slab is decoded (inflated) the first time
+    /// and the copy kept; renderers read VQ slabs without it ([`Slab::sample`]).
     pub fn samples(&self) -> &[[u8; 4]] {
-        &self.samples
+        match &self.vq {
+            Some(vq) => self.inflated.get_or_init(|| vq.decode()),
+            None => &self.samples,
+        }
     }
-    /// Mutable samples (drops the decoded copy built by [`Slab::prepare`]).
+    /// Mutable samples (drops the decoded copy built by [`Slab::prepare`]; a VQ slab
+    /// becomes a plain one).
     pub fn samples_mut(&mut self) -> &mut [[u8; 4]] {
+        self.devq();
         self.linear.take();
         self.levels.clear();
         &mut self.samples
+    }
+
+    /// Turns a VQ slab into a plain one holding its decoded samples.
+    fn devq(&mut self) {
+        if let Some(vq) = self.vq.take() {
+            self.samples = self.inflated.take().unwrap_or_else(|| vq.decode());
+        }
     }
 
     /// Builds the 16-bit linear premultiplied copy of the samples that makes
     /// reconstruction ~2× faster (no sRGB decode per tap), if the slab is within
     /// [`linear_cache_limit`]. Idempotent and thread-safe; viewers call it.
     pub fn prepare(&self) {
-        if self.bytes().len() as u64 > linear_cache_limit() {
+        if let Some(vq) = &self.vq {
+            // The codebook's copy: reconstruction reads it through the indices.
+            vq.linear();
+            return;
+        }
+        if self.counts.len() as u64 * 4 > linear_cache_limit() {
             return;
         }
         self.linear.get_or_init(|| {
             use rayon::prelude::*;
             self.samples
                 .par_iter()
-                .map(|&p| {
-                    let c = crate::color::rgba8_to_linear_premul(p);
-                    [c.x, c.y, c.z, c.w].map(|x| (x * 65535.0 + 0.5) as u16)
-                })
+                .map(|&p| crate::color::rgba8_to_linear16(p))
                 .collect()
         });
     }
-    pub fn into_samples(self) -> Vec<[u8; 4]> {
+    pub fn into_samples(mut self) -> Vec<[u8; 4]> {
+        self.devq();
         self.samples
     }
 
     /// The sample at integer indices.
     #[inline]
     pub fn get(&self, u: u32, v: u32, s: u32, t: u32) -> [u8; 4] {
-        self.samples[self.counts.index(u, v, s, t)]
+        let i = self.counts.index(u, v, s, t);
+        match &self.vq {
+            Some(vq) => vq.get(i),
+            None => self.samples[i],
+        }
     }
 
     /// The UV image of ST camera (s, t): nu·nv samples, rows of u.
     pub fn st_image(&self, s: u32, t: u32) -> &[[u8; 4]] {
         let start = self.counts.index(0, 0, s, t);
-        &self.samples[start..start + self.counts.uv_len()]
+        &self.samples()[start..start + self.counts.uv_len()]
     }
 
     /// Mutable UV image of ST camera (s, t).
     pub fn st_image_mut(&mut self, s: u32, t: u32) -> &mut [[u8; 4]] {
+        self.devq();
         self.linear.take();
         self.levels.clear();
         let start = self.counts.index(0, 0, s, t);
@@ -594,7 +661,7 @@ impl Slab {
     /// Raw bytes of the samples (RGBA8, `[t][s][v][u]`).
     pub fn bytes(&self) -> &[u8] {
         // SAFETY-free reinterpretation: [u8; 4] has alignment 1 and no padding.
-        self.samples.as_flattened()
+        self.samples().as_flattened()
     }
 }
 
@@ -617,7 +684,7 @@ impl LightField {
 
     /// Total decoded sample bytes over all slabs.
     pub fn raw_bytes(&self) -> u64 {
-        self.slabs.iter().map(|s| s.bytes().len() as u64).sum()
+        self.slabs.iter().map(|s| s.counts().len() as u64 * 4).sum()
     }
 
     /// Value of a metadata key, if present.

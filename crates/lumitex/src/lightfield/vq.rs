@@ -62,7 +62,10 @@ impl VqParams {
                 format!("{} codewords: must be 1..={MAX_CODEBOOK}", self.codebook),
             ));
         }
-        if self.block.iter().any(|&b| !(1..=8).contains(&b) || !b.is_power_of_two())
+        if self
+            .block
+            .iter()
+            .any(|&b| !(1..=8).contains(&b) || !b.is_power_of_two())
             || self.block.iter().product::<u32>() > MAX_BLOCK_SAMPLES
         {
             return Err(Error::param(
@@ -184,7 +187,10 @@ impl VqSlab {
         let dim = block.iter().product::<u32>() as usize;
         let blocks = blocks(counts, block);
         let n_blocks = blocks.iter().map(|&b| b as usize).product::<usize>();
-        if codebook.is_empty() || codebook.len() % dim != 0 || codebook.len() / dim > MAX_CODEBOOK as usize {
+        if codebook.is_empty()
+            || codebook.len() % dim != 0
+            || codebook.len() / dim > MAX_CODEBOOK as usize
+        {
             return Err(Error::param(
                 field,
                 format!(
@@ -196,7 +202,10 @@ impl VqSlab {
         if indices.len() != n_blocks {
             return Err(Error::param(
                 field,
-                format!("{} indices, {counts} in blocks of {dim} needs {n_blocks}", indices.len()),
+                format!(
+                    "{} indices, {counts} in blocks of {dim} needs {n_blocks}",
+                    indices.len()
+                ),
             ));
         }
         let n = (codebook.len() / dim) as u32;
@@ -285,10 +294,7 @@ impl VqSlab {
         self.linear.get_or_init(|| {
             self.codebook
                 .iter()
-                .map(|&p| {
-                    let c = crate::color::rgba8_to_linear_premul(p);
-                    [c.x, c.y, c.z, c.w].map(|x| (x * 65535.0 + 0.5) as u16)
-                })
+                .map(|&p| crate::color::rgba8_to_linear16(p))
                 .collect()
         })
     }
@@ -307,7 +313,8 @@ impl VqSlab {
             for v in 0..c.nv {
                 for u in 0..c.nu {
                     let (b, o) = self.locate(u, v, s, t);
-                    img[(v * c.nu + u) as usize] = self.codebook[self.indices[b] as usize * self.dim() + o];
+                    img[(v * c.nu + u) as usize] =
+                        self.codebook[self.indices[b] as usize * self.dim() + o];
                 }
             }
         });
@@ -328,7 +335,10 @@ impl VqSlab {
         // Step 1: every block as a vector of dim × 4 bytes.
         let data = gather_blocks(counts, samples, p.block, nb);
         let n_blocks = data.len() / (dim * 4);
-        let vectors = Vectors { data: &data, len: dim * 4 };
+        let vectors = Vectors {
+            data: &data,
+            len: dim * 4,
+        };
         // Step 2: the codebook (exactly the distinct blocks when there are few enough).
         let codebook = train(&vectors, n_blocks, p);
         // Step 3: every block's codeword.
@@ -349,6 +359,90 @@ impl VqSlab {
     }
 }
 
+/// What [`compress`] measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Report {
+    /// PSNR (dB) over every sample and channel of every slab; `inf` when exact.
+    pub psnr: f32,
+    /// Seconds spent quantising.
+    pub seconds: f64,
+}
+
+/// Every slab of a light field vector-quantised with `p` (slabs already quantised are
+/// kept as they are); metadata kept.
+pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightField, Report)> {
+    p.check()?;
+    let t0 = std::time::Instant::now();
+    let mut slabs = Vec::with_capacity(lf.slabs.len());
+    let (mut se, mut n) = (0.0f64, 0.0f64);
+    for slab in &lf.slabs {
+        let vq = match slab.vq() {
+            Some(v) => v.clone(),
+            None => VqSlab::encode(slab.counts(), slab.samples(), p)?,
+        };
+        // Squared error back from the PSNR: 255² / 10^(psnr / 10) per channel.
+        let samples = slab.counts().len() as f64 * 4.0;
+        if vq.psnr.is_finite() {
+            se += samples * 255.0 * 255.0 / 10f64.powf(f64::from(vq.psnr) / 10.0);
+        }
+        n += samples;
+        slabs.push(super::Slab::from_vq(slab.geometry, vq)?);
+    }
+    let mut out = super::LightField::new(slabs);
+    out.metadata = lf.metadata.clone();
+    let psnr = if se == 0.0 {
+        f32::INFINITY
+    } else {
+        (10.0 * (255.0f64 * 255.0 / (se / n)).log10()) as f32
+    };
+    Ok((
+        out,
+        Report {
+            psnr,
+            seconds: t0.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+/// Every VQ slab of a light field decoded into a plain one (others kept).
+pub fn decompress(lf: &super::LightField) -> Result<super::LightField> {
+    let slabs = lf
+        .slabs
+        .iter()
+        .map(|s| match s.vq() {
+            Some(v) => super::Slab::from_samples(s.geometry, s.counts(), v.decode()),
+            None => Ok(s.clone()),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut out = super::LightField::new(slabs);
+    out.metadata = lf.metadata.clone();
+    Ok(out)
+}
+
+/// The UV image of camera (s, t) from the indices of its block of cameras
+/// (`[bv][bu]`, checked against the codebook) — how a file's one ST image is read.
+pub fn camera_image(
+    c: Counts,
+    block: [u32; 4],
+    codebook: &[[u8; 4]],
+    indices: &[u16],
+    s: u32,
+    t: u32,
+) -> Vec<[u8; 4]> {
+    let dim = block.iter().product::<u32>() as usize;
+    let nbu = c.nu.div_ceil(block[0]);
+    let [ku, kv, ks, kt] = block;
+    let mut out = Vec::with_capacity(c.uv_len());
+    for v in 0..c.nv {
+        for u in 0..c.nu {
+            let b = ((v / kv) * nbu + u / ku) as usize;
+            let o = (((t % kt) * ks + s % ks) * kv + v % kv) * ku + u % ku;
+            out.push(codebook[indices[b] as usize * dim + o as usize]);
+        }
+    }
+    out
+}
+
 /// Blocks per axis for `counts` in blocks of `block`.
 fn blocks(c: Counts, block: [u32; 4]) -> [u32; 4] {
     let n = c.as_array();
@@ -361,30 +455,34 @@ fn gather_blocks(c: Counts, samples: &[[u8; 4]], block: [u32; 4], nb: [u32; 4]) 
     let dim = block.iter().product::<u32>() as usize;
     let n_blocks = nb.iter().map(|&b| b as usize).product::<usize>();
     let mut out = vec![0u8; n_blocks * dim * 4];
-    out.par_chunks_mut(dim * 4).enumerate().for_each(|(i, dst)| {
-        let bu = i % nb[0] as usize;
-        let bv = i / nb[0] as usize % nb[1] as usize;
-        let bs = i / (nb[0] * nb[1]) as usize % nb[2] as usize;
-        let bt = i / (nb[0] * nb[1] * nb[2]) as usize;
-        let mut k = 0;
-        for dt in 0..block[3] {
-            for ds in 0..block[2] {
-                for dv in 0..block[1] {
-                    for du in 0..block[0] {
-                        let at = |b: usize, d: u32, side: u32, n: u32| (b as u32 * side + d).min(n - 1);
-                        let idx = c.index(
-                            at(bu, du, block[0], c.nu),
-                            at(bv, dv, block[1], c.nv),
-                            at(bs, ds, block[2], c.ns),
-                            at(bt, dt, block[3], c.nt),
-                        );
-                        dst[k..k + 4].copy_from_slice(&samples[idx]);
-                        k += 4;
+    out.par_chunks_mut(dim * 4)
+        .enumerate()
+        .for_each(|(i, dst)| {
+            let bu = i % nb[0] as usize;
+            let bv = i / nb[0] as usize % nb[1] as usize;
+            let bs = i / (nb[0] * nb[1]) as usize % nb[2] as usize;
+            let bt = i / (nb[0] * nb[1] * nb[2]) as usize;
+            let mut k = 0;
+            for dt in 0..block[3] {
+                for ds in 0..block[2] {
+                    for dv in 0..block[1] {
+                        for du in 0..block[0] {
+                            let at = |b: usize, d: u32, side: u32, n: u32| {
+                                (b as u32 * side + d).min(n - 1)
+                            };
+                            let idx = c.index(
+                                at(bu, du, block[0], c.nu),
+                                at(bv, dv, block[1], c.nv),
+                                at(bs, ds, block[2], c.ns),
+                                at(bt, dt, block[3], c.nt),
+                            );
+                            dst[k..k + 4].copy_from_slice(&samples[idx]);
+                            k += 4;
+                        }
                     }
                 }
             }
-        }
-    });
+        });
     out
 }
 
@@ -438,17 +536,19 @@ fn train(x: &Vectors, n_blocks: usize, p: &VqParams) -> Codebook {
     // Few distinct blocks (a constant field, a flat background): they are the codebook,
     // and the slab is coded exactly.
     if let Some(distinct) = distinct_blocks(x, n_blocks, p.codebook as usize) {
-        let n = distinct.len() / len;
         return Codebook {
             flat: distinct,
             coarse: Vec::new(),
-            cells: vec![0..n],
+            cells: Vec::new(),
         };
     }
     // Step 1: the training sample, drawn without replacement in a seeded order.
     let want = (p.codebook as usize * TRAIN_PER_CODEWORD).min(n_blocks);
     let sample = draw(n_blocks, want, p.seed);
-    let train: Vec<u8> = sample.iter().flat_map(|&i| x.get(i).iter().copied()).collect();
+    let train: Vec<u8> = sample
+        .iter()
+        .flat_map(|&i| x.get(i).iter().copied())
+        .collect();
     let tx = Vectors { data: &train, len };
     let all: Vec<u32> = (0..sample.len() as u32).collect();
     // Step 2: the coarse level, √N centroids over the whole sample.
@@ -468,7 +568,14 @@ fn train(x: &Vectors, n_blocks: usize, p: &VqParams) -> Codebook {
             if g.is_empty() {
                 return coarse[j * len..(j + 1) * len].to_vec();
             }
-            kmeans(&tx, g, k.min(g.len()), p.iterations, p.seed ^ (j as u64 + 1)).0
+            kmeans(
+                &tx,
+                g,
+                k.min(g.len()),
+                p.iterations,
+                p.seed ^ (j as u64 + 1),
+            )
+            .0
         })
         .collect();
     let mut flat = Vec::with_capacity(n * len);
@@ -478,7 +585,11 @@ fn train(x: &Vectors, n_blocks: usize, p: &VqParams) -> Codebook {
         flat.extend_from_slice(&f);
         cells.push(start..flat.len() / len);
     }
-    Codebook { flat, coarse, cells }
+    Codebook {
+        flat,
+        coarse,
+        cells,
+    }
 }
 
 /// The distinct blocks when there are at most `max` of them (sorted), else `None`.
@@ -512,7 +623,13 @@ fn draw(n: usize, k: usize, seed: u64) -> Vec<usize> {
 /// Lloyd's k-means over the vectors `members` of `x`: `k` centroids (bytes, rounded),
 /// started from distinct members drawn by `seed`, and each member's centroid. Sums are
 /// integers, so the result does not depend on how the work is split.
-fn kmeans(x: &Vectors, members: &[u32], k: usize, iterations: u32, seed: u64) -> (Vec<u8>, Vec<u32>) {
+fn kmeans(
+    x: &Vectors,
+    members: &[u32],
+    k: usize,
+    iterations: u32,
+    seed: u64,
+) -> (Vec<u8>, Vec<u32>) {
     let len = x.len;
     let k = k.min(members.len()).max(1);
     // Start from k members (distinct positions; equal bytes just split a cluster).
@@ -535,7 +652,10 @@ fn kmeans(x: &Vectors, members: &[u32], k: usize, iterations: u32, seed: u64) ->
         for (&a, &m) in assign.iter().zip(members) {
             let a = a as usize;
             count[a] += 1;
-            for (s, &b) in sum[a * len..(a + 1) * len].iter_mut().zip(x.get(m as usize)) {
+            for (s, &b) in sum[a * len..(a + 1) * len]
+                .iter_mut()
+                .zip(x.get(m as usize))
+            {
                 *s += u64::from(b);
             }
         }
@@ -603,7 +723,8 @@ impl<'a> Search<'a> {
         let xf: Vec<f32> = x.iter().map(|&b| f32::from(b)).collect();
         let (mut c0, mut c1) = ((f32::INFINITY, 0), (f32::INFINITY, 0));
         for j in 0..self.coarse_norm.len() {
-            let d = self.coarse_norm[j] - 2.0 * dot(&xf, &self.coarse[j * self.len..(j + 1) * self.len]);
+            let d = self.coarse_norm[j]
+                - 2.0 * dot(&xf, &self.coarse[j * self.len..(j + 1) * self.len]);
             if d < c0.0 {
                 c1 = c0;
                 c0 = (d, j);
@@ -683,10 +804,25 @@ mod tests {
 
     #[test]
     fn fast_division_is_exact() {
-        for d in [1u32, 2, 3, 7, 16, 100, 255, 4096, 65535, 1 << 20, 123_456_789] {
+        for d in [
+            1u32,
+            2,
+            3,
+            7,
+            16,
+            100,
+            255,
+            4096,
+            65535,
+            1 << 20,
+            123_456_789,
+        ] {
             let f = FastDiv::new(d);
             let mut rng = crate::rng::Rng::keyed(d as u64, 0, 0);
-            for n in (0..2000u32).chain((0..2000).map(|_| rng.next_u64() as u32)).chain([u32::MAX - 1]) {
+            for n in (0..2000u32)
+                .chain((0..2000).map(|_| rng.next_u64() as u32))
+                .chain([u32::MAX - 1])
+            {
                 assert_eq!(f.divmod(n), (n / d, n % d), "{n} / {d}");
             }
         }
@@ -708,7 +844,13 @@ mod tests {
         // Odd counts: the border blocks are padded.
         let c = Counts::new(11, 6, 5, 3);
         let samples: Vec<[u8; 4]> = (0..c.len())
-            .map(|i| if (i / 7) % 3 == 0 { [255, 0, 0, 255] } else { [0, 0, 255, 128] })
+            .map(|i| {
+                if (i / 7) % 3 == 0 {
+                    [255, 0, 0, 255]
+                } else {
+                    [0, 0, 255, 128]
+                }
+            })
             .collect();
         let p = VqParams {
             codebook: 4096,
@@ -734,22 +876,31 @@ mod tests {
             VqSlab::encode(c, &samples, &p).unwrap()
         };
         let (small, big) = (run(16), run(512));
-        assert!(small.psnr.is_finite() && big.psnr > small.psnr + 1.0, "{} {}", small.psnr, big.psnr);
+        assert!(
+            small.psnr.is_finite() && big.psnr > small.psnr + 1.0,
+            "{} {}",
+            small.psnr,
+            big.psnr
+        );
         assert_eq!(psnr(&samples, &big.decode()), big.psnr);
         // Uniform noise over 256 codes: PSNR of the mean ≈ 10 log10(255² / (255²/12)) ·
         // (plus what codewords explain) — at least that of coding every block by its mean.
         assert!(small.psnr > 10.0, "{}", small.psnr);
         // Deterministic on one thread and on two.
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| run(512));
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| run(512));
         assert_eq!(one, big);
     }
 
     #[test]
     fn the_two_level_search_finds_nearly_the_exhaustive_codeword() {
-        let c = Counts::new(32, 32, 4, 4);
+        let c = Counts::new(64, 64, 4, 4);
         let samples = noise_slab(c, 5);
         let p = VqParams {
-            codebook: 4096,
+            codebook: 1024,
             iterations: 4,
             ..Default::default()
         };
@@ -757,24 +908,43 @@ mod tests {
         assert!(vq.codewords() > FULL_SEARCH);
         // Exhaustive encoding over the same codebook is the bound the fast search nears.
         let data = gather_blocks(c, &samples, p.block, vq.blocks());
-        let x = Vectors { data: &data, len: vq.dim() * 4 };
+        let x = Vectors {
+            data: &data,
+            len: vq.dim() * 4,
+        };
         let cb: Vec<u8> = vq.codebook().iter().flatten().copied().collect();
         let search = Search::flat(&cb, x.len);
         let n = data.len() / x.len;
-        let exact: Vec<u16> = (0..n).map(|i| search.nearest_exhaustive(x.get(i)) as u16).collect();
+        let exact: Vec<u16> = (0..n)
+            .map(|i| search.nearest_exhaustive(x.get(i)) as u16)
+            .collect();
         let full = VqSlab::from_parts(c, p.block, vq.codebook().to_vec(), exact, 0.0, "t").unwrap();
         let best = psnr(&samples, &full.decode());
-        assert!(vq.psnr > best - 0.5, "two-level {} vs exhaustive {best}", vq.psnr);
+        assert!(
+            vq.psnr > best - 0.5,
+            "two-level {} vs exhaustive {best}",
+            vq.psnr
+        );
     }
 
     #[test]
     fn bad_parts_are_refused_by_name() {
         let c = Counts::new(4, 4, 2, 2);
         let cb = vec![[0u8; 4]; 16 * 2];
-        let e = VqSlab::from_parts(c, [2, 2, 2, 2], cb.clone(), vec![0, 1, 2, 0], 0.0, "slab[0]")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("slab[0]") && e.contains("index 2") && e.contains("out of range"), "{e}");
+        let e = VqSlab::from_parts(
+            c,
+            [2, 2, 2, 2],
+            cb.clone(),
+            vec![0, 1, 2, 0],
+            0.0,
+            "slab[0]",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("slab[0]") && e.contains("index 2") && e.contains("out of range"),
+            "{e}"
+        );
         let e = VqSlab::from_parts(c, [2, 2, 2, 2], cb.clone(), vec![0; 3], 0.0, "slab[0]")
             .unwrap_err()
             .to_string();
@@ -783,7 +953,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("block"), "{e}");
-        assert!(VqParams { codebook: 0, ..Default::default() }.check().is_err());
-        assert!(VqParams { codebook: 70000, ..Default::default() }.check().is_err());
+        assert!(VqParams {
+            codebook: 0,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
+        assert!(VqParams {
+            codebook: 70000,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
     }
 }
