@@ -217,3 +217,46 @@ fn seam_statistics_are_measured_only_when_asked_and_change_no_pixel() {
     assert!(s1.seam_ratio.is_some_and(f64::is_finite), "{s1:?}");
     assert!(plain.pixels() == measured.pixels());
 }
+
+#[test]
+fn a_field_kept_vector_quantised_is_cached_compressed_and_renders_as_its_decoded_copy() {
+    use lumitex::scene::render::FieldLoad;
+    let d = tempfile::tempdir().unwrap();
+    let text = TWO.replace(
+        "shadows = false",
+        "shadows = false\ncodec = \"vq\"\ncodebook = 64",
+    );
+    let scene = lumitex::scene::parse(Path::new("s.toml"), d.path(), &text).unwrap();
+    assert_eq!(scene.compression["fur"].codebook, 64);
+    let opts = RenderOptions {
+        output: Some(d.path().join("out")),
+        ..Default::default()
+    };
+    let (prep, how) = prepare_noting(&scene, &opts);
+    assert_eq!(how, [FieldLoad::Authoring]);
+    let f = prep.field("fur").unwrap();
+    let vq = f.slabs[0].vq().expect("kept quantised");
+    assert_eq!(vq.codewords(), 64);
+    let a = prep.render_frame(0).unwrap().0;
+    // Again: the compressed field from the cache, its raw source not authored.
+    let (prep, how) = prepare_noting(&scene, &opts);
+    assert_eq!(how, [FieldLoad::Cached]);
+    assert_eq!(prep.render_frame(0).unwrap().0, a);
+    // The same scene over the decoded copy as a file: the same picture, to the byte.
+    let raw = lumitex::lightfield::vq::decompress(prep.field("fur").unwrap()).unwrap();
+    lumitex::lightfield::save(&d.path().join("dec.lfz"), &raw).unwrap();
+    let file = TWO.replace(
+        "patch = \"fur\"\nres = \"16x16x3x3\"\nspp = 1\nshadows = false",
+        "file = \"dec.lfz\"",
+    );
+    assert_eq!(render(&file, d.path()), a);
+    // Unknown codecs are named.
+    let e = lumitex::scene::parse(
+        Path::new("s.toml"),
+        d.path(),
+        &TWO.replace("shadows = false", "shadows = false\ncodec = \"jpeg\""),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("field.fur.codec") && e.contains("jpeg"), "{e}");
+}

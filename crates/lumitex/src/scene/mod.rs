@@ -43,6 +43,9 @@ pub struct Scene {
     pub fields: BTreeMap<String, FieldSource>,
     /// The fields replaced by a synthesis of themselves (`synthesize = { … }`, thesis 4.3).
     pub synthesis: BTreeMap<String, crate::synth::LightSynthesis>,
+    /// The fields kept vector-quantised (`codec = "vq"`): cached compressed, rendered from
+    /// the codebook ([`crate::lightfield::vq`]).
+    pub compression: BTreeMap<String, crate::lightfield::vq::VqParams>,
     pub objects: Vec<Object>,
     pub warps: Warps,
 }
@@ -563,6 +566,8 @@ struct FieldSpec {
     seed: Option<u64>,
     lights: Option<u32>,
     synthesize: Option<SynthesizeSpec>,
+    codec: Option<String>,
+    codebook: Option<u32>,
     #[serde(default)]
     set: toml::Table,
 }
@@ -844,11 +849,15 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
     };
     let mut fields = BTreeMap::new();
     let mut synthesis = BTreeMap::new();
+    let mut compression = BTreeMap::new();
     for (name, t) in &raw.field {
-        if let Some((f, synth)) = field(&mut errs, dir, name, t, seed) {
+        if let Some((f, synth, vq)) = field(&mut errs, dir, name, t, seed) {
             fields.insert(name.clone(), f);
             if let Some(s) = synth {
                 synthesis.insert(name.clone(), s);
+            }
+            if let Some(p) = vq {
+                compression.insert(name.clone(), p);
             }
         }
     }
@@ -913,6 +922,7 @@ pub fn parse(path: &Path, dir: &Path, text: &str) -> Result<Scene> {
         background,
         fields,
         synthesis,
+        compression,
         objects,
         warps,
     });
@@ -1258,6 +1268,13 @@ fn set_text(v: &toml::Value) -> Option<String> {
     }
 }
 
+/// What a `[field.NAME]` table asks for: its source, its synthesis and its compression.
+type FieldParts = (
+    FieldSource,
+    Option<crate::synth::LightSynthesis>,
+    Option<crate::lightfield::vq::VqParams>,
+);
+
 /// A `[field.NAME]` table and its synthesis, if any; `seed` is the scene's default seed.
 fn field(
     errs: &mut Errors,
@@ -1265,7 +1282,7 @@ fn field(
     name: &str,
     t: &toml::Spanned<toml::Table>,
     seed: u64,
-) -> Option<(FieldSource, Option<crate::synth::LightSynthesis>)> {
+) -> Option<FieldParts> {
     let what = format!("field.{name}");
     let f: FieldSpec = typed(
         errs,
@@ -1283,9 +1300,42 @@ fn field(
             "seed",
             "lights",
             "synthesize",
+            "codec",
+            "codebook",
             "set",
         ],
     )?;
+    let vq = match (f.codec.as_deref(), f.codebook) {
+        (None | Some("zstd"), None) => None,
+        (Some("vq"), n) => {
+            let p = crate::lightfield::vq::VqParams {
+                codebook: n.unwrap_or(crate::lightfield::vq::DEFAULT_CODEBOOK),
+                seed,
+                ..Default::default()
+            };
+            if let Err(e) = p.check() {
+                errs.at(t.span(), &format!("{what}.codebook"), e);
+                return None;
+            }
+            Some(p)
+        }
+        (None | Some("zstd"), Some(_)) => {
+            errs.at(
+                t.span(),
+                &format!("{what}.codebook"),
+                "is for codec = \"vq\"",
+            );
+            return None;
+        }
+        (Some(c), _) => {
+            errs.at(
+                t.span(),
+                &format!("{what}.codec"),
+                format!("'{c}' is not vq or zstd"),
+            );
+            return None;
+        }
+    };
     let synth = f.synthesize.as_ref().and_then(|s| {
         let key = format!("{what}.synthesize");
         let method = match s.method.as_deref().map(str::parse::<crate::synth::Method>) {
@@ -1325,7 +1375,7 @@ fn field(
         return None;
     }
     let source = field_source(errs, dir, &what, t, f, seed)?;
-    Some((source, synth))
+    Some((source, synth, vq))
 }
 
 /// The source of a `[field.NAME]` table (`what`): a file or an authoring request.

@@ -250,9 +250,15 @@ pub fn prepare<'s>(
     let mut fields = BTreeMap::new();
     let mut sets = BTreeMap::new();
     for (name, src) in &scene.fields {
-        let lf = match scene.synthesis.get(name) {
-            None => load_source(name, src, &cache, opts, report)?,
+        let synthesis = scene.synthesis.get(name);
+        let base = |report: &mut dyn FnMut(Event)| match synthesis {
+            None => load_source(name, src, &cache, opts, report),
             Some(req) => synthesized(name, src, req, &cache, opts, report)
+                .map_err(|e| field_error(name, src, "", e)),
+        };
+        let lf = match scene.compression.get(name) {
+            None => base(report)?,
+            Some(p) => compressed(name, src, synthesis, p, &cache, opts, report, base)
                 .map_err(|e| field_error(name, src, "", e))?,
         };
         if let Some(set) = field_set(name, src, &lf)? {
@@ -362,6 +368,50 @@ fn cached_or_made(
     Ok(lf)
 }
 
+/// What a field's cache key says of its source: an authored field's request as this run
+/// makes it; a file's path, size and modification time.
+fn source_description(src: &FieldSource, opts: &RenderOptions) -> Result<String> {
+    Ok(match src {
+        FieldSource::Author(r) => {
+            format!("authored {:016x}", cache_key(&effective_request(r, opts)))
+        }
+        FieldSource::File(p) => {
+            let m = std::fs::metadata(p).map_err(|e| Error::io(p, "reading", e))?;
+            format!("{} {} {:?}", p.display(), m.len(), m.modified().ok())
+        }
+    })
+}
+
+/// Field `name` vector-quantised with `p` (`codec = "vq"`), cached under `cache` by its
+/// source's description, its synthesis and `p`: a cached compressed field is read as it
+/// is, its raw source neither authored nor read; else `base` makes the raw field.
+#[allow(clippy::too_many_arguments)]
+fn compressed(
+    name: &str,
+    src: &FieldSource,
+    synthesis: Option<&crate::synth::LightSynthesis>,
+    p: &crate::lightfield::vq::VqParams,
+    cache: &Path,
+    opts: &RenderOptions,
+    report: &mut dyn FnMut(Event),
+    base: impl FnOnce(&mut dyn FnMut(Event)) -> Result<LightField>,
+) -> Result<LightField> {
+    let key = crate::scene::fnv1a(
+        format!(
+            "lumitex-vq v{} {} {synthesis:?} {p:?}",
+            crate::lightfield::container::VERSION_MAJOR,
+            source_description(src, opts)?
+        )
+        .as_bytes(),
+    );
+    let path = cache.join(format!("{name}-vq-{key:016x}.lfz"));
+    let cached = (name, path.as_path(), FieldLoad::Cached);
+    cached_or_made(cached, cache, opts, report, |report| {
+        let raw = base(report)?;
+        Ok(crate::lightfield::vq::compress(&raw, p)?.0)
+    })
+}
+
 /// Field `name`'s synthesis `req` (thesis 4.3, [`crate::synth::light`]), cached under
 /// `cache` by the source's description (an authored field's request as this run makes
 /// it; a file's path, size and modification time) and the request: a cached synthesis
@@ -374,15 +424,7 @@ fn synthesized(
     opts: &RenderOptions,
     report: &mut dyn FnMut(Event),
 ) -> Result<LightField> {
-    let source = match src {
-        FieldSource::Author(r) => {
-            format!("authored {:016x}", cache_key(&effective_request(r, opts)))
-        }
-        FieldSource::File(p) => {
-            let m = std::fs::metadata(p).map_err(|e| Error::io(p, "reading", e))?;
-            format!("{} {} {:?}", p.display(), m.len(), m.modified().ok())
-        }
-    };
+    let source = source_description(src, opts)?;
     let key = crate::scene::fnv1a(
         format!(
             "lumitex-synthesis v{} generation {} {source} {req:?}",
