@@ -235,6 +235,13 @@ enum Command {
         input: PathBuf,
         /// The file to write: .lfz, .lif, or a path without extension for an image grid.
         output: PathBuf,
+        /// Vector-quantise the field (2x2x2x2 blocks) and write a VQ .lif (codebook and
+        /// indices, gzipped whole as lightpack stored them) or a VQ .lfz.
+        #[arg(long)]
+        vq: bool,
+        /// Codewords for --vq.
+        #[arg(long, default_value_t = lumitex::lightfield::vq::DEFAULT_CODEBOOK)]
+        codebook: u32,
     },
     /// Animate a light field by displacing its ST grid (thesis 3.2): a PNG per frame, GIF, APNG.
     Animate {
@@ -481,6 +488,18 @@ enum Command {
         /// Time the furry teapot instead (silhouettes + wind, texture only, untextured; Table 5).
         #[arg(long)]
         texture: bool,
+        /// Rendering from a compressed field: the furry teapot (silhouettes + wind) with its
+        /// fur field vector-quantised against the same field raw (--field FILE, else
+        /// authored at --res), frame times as a ratio, the codec's ratio and PSNR, memory
+        /// and look-ups per second from each.
+        #[arg(long)]
+        codec: bool,
+        /// The fur light field for --codec (e.g. one authored at 256x256x32x32).
+        #[arg(long)]
+        field: Option<PathBuf>,
+        /// VQ codewords for --codec.
+        #[arg(long, default_value_t = lumitex::lightfield::vq::DEFAULT_CODEBOOK)]
+        codebook: u32,
         /// Time relighting: the furry teapot with relightable fields (18 light directions)
         /// under one and two lights, as ratios to the same frame with baked fields.
         #[arg(long)]
@@ -903,8 +922,17 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 );
             }
         }
-        Command::Convert { input, output } => {
-            app::convert(&input, &output)?;
+        Command::Convert {
+            input,
+            output,
+            vq,
+            codebook,
+        } => {
+            let p = lumitex::lightfield::vq::VqParams {
+                codebook,
+                ..Default::default()
+            };
+            app::convert_with(&input, &output, vq.then_some(&p))?;
             println!("wrote {}", output.display());
         }
         Command::Animate {
@@ -1184,6 +1212,9 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             size,
             frames,
             texture,
+            codec,
+            field,
+            codebook,
             relight,
             fidelity,
             seams,
@@ -1192,7 +1223,17 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             lod,
             output,
         } => {
-            if repetition {
+            if codec {
+                let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
+                let p = lumitex::lightfield::vq::VqParams {
+                    codebook,
+                    ..Default::default()
+                };
+                print!(
+                    "{}",
+                    lumitex::bench::codec_bench(size.0, size.1, frames, field.as_deref(), res, p)?
+                );
+            } else if repetition {
                 let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
                 let r = lumitex::bench::repetition_bench(res, size.0, &output, &mut |m| {
                     eprintln!("lumitex: {m}")

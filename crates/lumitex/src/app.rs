@@ -241,12 +241,35 @@ pub fn sheet(input: &Path, slab: usize, max_side: u32, output: &Path) -> Result<
 
 /// `lumitex convert IN OUT` (format by extension, or a folder for an image grid).
 pub fn convert(input: &Path, output: &Path) -> Result<()> {
+    convert_with(input, output, None)
+}
+
+/// [`convert`]; with `vq`, the field vector-quantised (slabs already VQ kept) and written
+/// as a VQ `.lif` (gzipped, as lightpack stored them) or a VQ `.lfz`.
+pub fn convert_with(
+    input: &Path,
+    output: &Path,
+    vq: Option<&lightfield::vq::VqParams>,
+) -> Result<()> {
     let lf = lightfield::load(input)?;
     if output.extension().is_none() {
+        if vq.is_some() {
+            return Err(Error::param(
+                "vq",
+                "an image grid is a folder of PNGs: --vq writes .lif or .lfz",
+            ));
+        }
         grid::export_grid(&lf, output)?;
         return Ok(());
     }
-    lightfield::save(output, &lf)
+    let Some(p) = vq else {
+        return lightfield::save(output, &lf);
+    };
+    let (q, _) = lightfield::vq::compress(&lf, p)?;
+    match lightfield::FileKind::of(output)? {
+        lightfield::FileKind::Lif => lightfield::lif::save_lif_vq(output, &q),
+        lightfield::FileKind::Lfz => lightfield::save(output, &q),
+    }
 }
 
 /// How `lumitex compress` stores a light field.

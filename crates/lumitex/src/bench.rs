@@ -323,6 +323,99 @@ pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
     )
 }
 
+/// Rendering from a vector-quantised field ([`crate::lightfield::vq`]): the furry teapot
+/// with silhouettes and wind (variant 0 of [`teapot_variant`]) with its fur field kept
+/// compressed (`codec = "vq"`) against the same field raw (the last row, so "÷" is the
+/// compressed frame's cost over the raw one's). The fur field is `field` when given (a
+/// file, e.g. 256×256×32×32 authored once), else authored at `res`. Notes: the codec's
+/// ratio against RGBA8 (the `.lfz` bytes), its PSNR, the bytes each field keeps in
+/// memory, and quadrilinear look-ups per second from each (2M at random coordinates,
+/// every thread).
+pub fn codec_bench(
+    width: u32,
+    height: u32,
+    frames: usize,
+    field: Option<&std::path::Path>,
+    res: Counts,
+    params: crate::lightfield::vq::VqParams,
+) -> Result<TextureBench> {
+    use crate::scene::FieldSource;
+    let scene = || -> Result<crate::scene::Scene> {
+        let mut s = teapot_variant(0, width, height)?;
+        match field {
+            Some(f) => {
+                s.fields
+                    .insert("fur".into(), FieldSource::File(f.to_path_buf()));
+            }
+            None => {
+                if let Some(FieldSource::Author(r)) = s.fields.get_mut("fur") {
+                    r.counts = res;
+                }
+            }
+        }
+        Ok(s)
+    };
+    let raw = scene()?;
+    let mut vq = scene()?;
+    vq.compression.insert("fur".into(), params);
+    let labels = vec!["VQ fur field".into(), "raw fur field".into()];
+    let mut notes = |p: &[crate::scene::render::Prepared]| -> Vec<String> {
+        let (Some(q), Some(r)) = (p[0].field("fur"), p[1].field("fur")) else {
+            return Vec::new();
+        };
+        let bytes =
+            crate::lightfield::container::encode_lfz(q, &Default::default()).map_or(0, |b| b.len());
+        let mib = |b: u64| b as f64 / 1048576.0;
+        let (qs, rs) = (&q.slabs[0], &r.slabs[0]);
+        let psnr = qs.vq().map_or(f32::NAN, |v| v.psnr);
+        let (lq, lr) = (lookups_per_second(qs), lookups_per_second(rs));
+        vec![
+            format!(
+                "fur field {}: VQ {} bytes on disk ({:.1}:1 against RGBA8), PSNR {psnr:.2} dB; in memory {:.1} MiB VQ vs {:.1} MiB raw (+{:.1} MiB 16-bit copy)",
+                qs.counts(),
+                bytes,
+                r.raw_bytes() as f64 / bytes.max(1) as f64,
+                mib(qs.resident_bytes() + qs.vq().map_or(0, |v| v.codebook().len() as u64 * 8)),
+                mib(rs.resident_bytes()),
+                mib(rs.resident_bytes() * 2),
+            ),
+            format!(
+                "quadrilinear look-ups, {} threads: VQ {:.1} M/s, raw {:.1} M/s ({:.2}×)",
+                rayon::current_num_threads(),
+                lq / 1e6,
+                lr / 1e6,
+                lq / lr.max(1e-9)
+            ),
+        ]
+    };
+    interleaved(&[vq, raw], labels, width, height, frames, &mut notes)
+}
+
+/// Quadrilinear look-ups per second from `slab` (as prepared for rendering), 2M at
+/// random coordinates spread over every thread; the best of three runs.
+pub fn lookups_per_second(slab: &crate::lightfield::Slab) -> f64 {
+    use rayon::prelude::*;
+    let mut rng = crate::rng::Rng::keyed(11, 0, 0);
+    let coords: Vec<[f32; 4]> = (0..1 << 21)
+        .map(|_| [0; 4].map(|_| rng.next_f32()))
+        .collect();
+    (0..3)
+        .map(|_| {
+            let t = Instant::now();
+            let sum: f32 = coords
+                .par_chunks(4096)
+                .map(|c| {
+                    c.iter()
+                        .map(|x| slab.sample(x[0], x[1], x[2], x[3], Filter::Quadrilinear).w)
+                        .sum::<f32>()
+                })
+                .sum();
+            std::hint::black_box(sum);
+            coords.len() as f64 / t.elapsed().as_secs_f64()
+        })
+        .fold(0.0, f64::max)
+}
+
 /// Renders `frames` frames of each scene, interleaved frame by frame so that noise from
 /// other processes falls on all of them alike; the fields are authored once (into a
 /// temporary cache) and shared.

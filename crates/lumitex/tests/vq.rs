@@ -270,3 +270,50 @@ fn indices_beyond_the_codebook_are_refused_naming_the_slab() {
         "{e}"
     );
 }
+
+#[test]
+fn a_vq_lif_written_gzipped_reads_back_to_the_codebook_s_samples() {
+    use lumitex::author::request::ViewParam;
+    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    r.counts = Counts::new(16, 12, 4, 6);
+    r.spp = 1;
+    r.st = ViewParam::Plane;
+    let lf = author(&r, None).unwrap();
+    let (q, _) = vq::compress(&lf, &params(64)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.lif");
+    lumitex::lightfield::lif::save_lif_vq(&path, &q).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(bytes[..2], [0x1f, 0x8b], "gzipped whole");
+    let back = lumitex::lightfield::load(&path).unwrap();
+    assert_eq!(back.slabs[0].samples(), q.slabs[0].vq().unwrap().decode());
+    assert_eq!(back.slabs[0].geometry, q.slabs[0].geometry);
+    let info = lumitex::app::info(&path).unwrap().to_string();
+    assert!(
+        info.contains("vq (lightpack: 64 codebook entries of 2x2x2x2)"),
+        "{info}"
+    );
+    // Through the command's path too: convert --vq from the raw field.
+    let raw = dir.path().join("raw.lfz");
+    lumitex::lightfield::save(&raw, &lf).unwrap();
+    let out = dir.path().join("c.lif");
+    lumitex::app::convert_with(&raw, &out, Some(&params(64))).unwrap();
+    assert_eq!(
+        lumitex::lightfield::load(&out).unwrap().slabs[0].samples(),
+        back.slabs[0].samples()
+    );
+    // Blocks that do not tile the counts, and hemisphere slabs, have no .lif form.
+    r.counts = Counts::new(15, 12, 4, 6);
+    let (odd, _) = vq::compress(&author(&r, None).unwrap(), &params(64)).unwrap();
+    let e = lumitex::lightfield::lif::save_lif_vq(&path, &odd)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("slab[0].nu") && e.contains("15"), "{e}");
+    let (hemi, _) = vq::compress(&fur(Counts::new(8, 8, 2, 2)), &params(8)).unwrap();
+    let e = lumitex::lightfield::lif::save_lif_vq(&path, &hemi)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("hemisphere"), "{e}");
+    // The failed writes left the first file as it was.
+    assert_eq!(std::fs::read(&path).unwrap(), bytes);
+}

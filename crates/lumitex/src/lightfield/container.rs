@@ -39,6 +39,9 @@ pub const MAGIC: [u8; 8] = [0x89, b'L', b'F', b'Z', 0x0D, 0x0A, 0x1A, 0x0A];
 pub const VERSION_MAJOR: u16 = 1;
 /// Minor version this build writes (readers accept any minor of their major).
 pub const VERSION_MINOR: u16 = 1;
+/// Minor version of files holding a VQ slab (codec 2): older readers of major 1 refuse
+/// the codec by its id.
+pub const VERSION_MINOR_VQ: u16 = 2;
 /// Largest header accepted.
 pub const MAX_HEADER_LEN: u32 = 64 << 20;
 
@@ -1010,7 +1013,13 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(16 + header_len + 4 + payload);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&VERSION_MAJOR.to_le_bytes());
-    out.extend_from_slice(&VERSION_MINOR.to_le_bytes());
+    // Minor 2 when the file needs a reader that knows the VQ codec.
+    let minor = if field.slabs.iter().any(|s| s.vq().is_some()) {
+        VERSION_MINOR_VQ
+    } else {
+        VERSION_MINOR
+    };
+    out.extend_from_slice(&minor.to_le_bytes());
     put_u32(&mut out, header_len as u32);
     out.extend_from_slice(&header);
     put_u32(&mut out, crc32fast::hash(&header));

@@ -644,6 +644,125 @@ pub fn encode_lif(field: &LightField) -> Vec<u8> {
     out
 }
 
+/// Encodes a light field of VQ slabs ([`Slab::vq`]) as a VQ-compressed `.lif`: per slab a
+/// `vq` segment (the codebook, `int8x4` tiles) and a slab segment with an `int16` index
+/// channel, in the sample order `docs/lif-format.md` gives (the reader's). Each block side
+/// must divide its sample count (lightpack has no padded border tiles).
+pub fn encode_lif_vq(field: &LightField) -> Result<Vec<u8>> {
+    let mut h = String::from("LIF1.0\n# written by lumitex: lif uv = camera plane (lumitex ST), lif st = image plane (lumitex UV)\n");
+    let mut body: Vec<u8> = Vec::new();
+    let mut segs = String::new();
+    for (k, slab) in field.slabs.iter().enumerate() {
+        let vq = slab.vq().ok_or_else(|| {
+            Error::param(
+                format!("slab[{k}]"),
+                "is not vector-quantised (compress it first)",
+            )
+        })?;
+        let c = slab.counts();
+        let [ku, kv, ks, kt] = vq.block();
+        if let Some((name, n, b)) = [
+            ("nu", c.nu, ku),
+            ("nv", c.nv, kv),
+            ("ns", c.ns, ks),
+            ("nt", c.nt, kt),
+        ]
+        .into_iter()
+        .find(|&(_, n, b)| n % b != 0)
+        {
+            return Err(Error::param(
+                format!("slab[{k}].{name}"),
+                format!("{n} samples are not whole blocks of {b}: a .lif has no padded tiles"),
+            ));
+        }
+        // The codebook: each lumitex codeword ([t][s][v][u]) as a lif tile ([s][t][v][u]).
+        let dim = vq.dim();
+        let book_off = body.len();
+        for w in vq.codebook().chunks_exact(dim) {
+            for s in 0..ks {
+                for t in 0..kt {
+                    for v in 0..kv {
+                        for u in 0..ku {
+                            let o = ((t * ks + s) * kv + v) * ku + u;
+                            body.extend_from_slice(&w[o as usize]);
+                        }
+                    }
+                }
+            }
+        }
+        let book_size = body.len() - book_off;
+        // The indices: camera blocks s-outer, t-inner; pixel blocks rows of u.
+        let [bu, bv, bs, bt] = vq.blocks();
+        let idx_off = body.len();
+        for js in 0..bs {
+            for jt in 0..bt {
+                for iv in 0..bv {
+                    for iu in 0..bu {
+                        let b = ((jt * bs + js) * bv + iv) * bu + iu;
+                        body.extend_from_slice(&vq.indices()[b as usize].to_le_bytes());
+                    }
+                }
+            }
+        }
+        let idx_size = body.len() - idx_off;
+        segs += &format!(
+            "bgnsegment vq {k}\n  format rgba\n  bgnchannel rgba\n    type int8x4\n    offset {book_off}\n    size {book_size}\n  endchannel\n  tiles {}\n  tilesize {ks} {kt} {ku} {kv}\nendsegment\n",
+            vq.codewords()
+        );
+        segs += &format!(
+            "bgnsegment slab {k}\n  compression vq {k}\n  format rgba\n  bgnchannel index\n    type int16\n    offset {idx_off}\n    size {idx_size}\n  endchannel\n  samples_uv {} {}\n  samples_st {} {}\n  geometry_uv\n{}  geometry_st\n{}endsegment\n",
+            c.ns, c.nt, c.nu, c.nv,
+            vertices(&slab.geometry.st),
+            vertices(&slab.geometry.uv)
+        );
+    }
+    h += &format!(
+        "datasize {}\nbgnlightfield 1\nslabs {}\n{segs}endlightfield\nendheader\n",
+        body.len(),
+        field.slabs.len()
+    );
+    let mut out = h.into_bytes();
+    out.push(0);
+    out.extend_from_slice(&body);
+    Ok(out)
+}
+
+/// Writes a VQ-compressed `.lif` ([`encode_lif_vq`]), gzipped whole as lightpack stored
+/// its files, atomically.
+pub fn save_lif_vq(path: &Path, field: &LightField) -> Result<()> {
+    refuse_hemisphere(path, field)?;
+    let bytes = encode_lif_vq(field)?;
+    write_atomic(path, |w| {
+        let mut z = flate2::write::GzEncoder::new(w, flate2::Compression::best());
+        std::io::Write::write_all(&mut z, &bytes)
+            .and_then(|()| z.finish().map(|_| ()))
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
+/// `data` gunzipped when it is a gzip stream (a lightpack-style `.lif`), at most `limit`
+/// bytes; else as it is.
+fn gunzipped<'a>(path: &Path, data: &'a [u8], limit: u64) -> Result<std::borrow::Cow<'a, [u8]>> {
+    use std::io::Read;
+    if !data.starts_with(&[0x1f, 0x8b]) {
+        return Ok(std::borrow::Cow::Borrowed(data));
+    }
+    let mut out = Vec::new();
+    flate2::read::MultiGzDecoder::new(data)
+        .take(limit + 1)
+        .read_to_end(&mut out)
+        .map_err(|e| Error::format(path, "gzip", e.to_string()))?;
+    if out.len() as u64 > limit {
+        return Err(Error::limit(
+            path,
+            "gzip (inflated bytes)",
+            u128::from(limit) + 1,
+            limit.into(),
+        ));
+    }
+    Ok(std::borrow::Cow::Owned(out))
+}
+
 /// Reads a `.lif` file.
 pub fn load_lif(path: &Path) -> Result<LightField> {
     load_lif_codecs(path).map(|(lf, _)| lf)
@@ -655,11 +774,22 @@ pub fn load_lif_codecs(path: &Path) -> Result<(LightField, Vec<String>)> {
     // than a field's whole memory budget can be a field lumitex would load.
     let limit = Limits::default().max_field_bytes;
     let data = crate::input::read(path, "file size", limit)?;
+    let data = gunzipped(path, &data, limit)?;
     decode_lif_codecs(path, &data, &Limits::default())
 }
 
 /// Writes a `.lif` file, atomically.
 pub fn save_lif(path: &Path, field: &LightField) -> Result<()> {
+    refuse_hemisphere(path, field)?;
+    let bytes = encode_lif(field);
+    write_atomic(path, |w| {
+        w.write_all(&bytes)
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
+/// A slab whose ST is a hemisphere has no `.lif` form: refused naming it.
+fn refuse_hemisphere(path: &Path, field: &LightField) -> Result<()> {
     if let Some(k) = field
         .slabs
         .iter()
@@ -673,11 +803,7 @@ pub fn save_lif(path: &Path, field: &LightField) -> Result<()> {
              author with --st plane",
         ));
     }
-    let bytes = encode_lif(field);
-    write_atomic(path, |w| {
-        w.write_all(&bytes)
-            .map_err(|e| Error::io(path, "writing", e))
-    })
+    Ok(())
 }
 
 #[cfg(test)]
