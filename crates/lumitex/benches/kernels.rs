@@ -120,6 +120,34 @@ fn coherent_quadrilinear_srgb8(b: Bencher, threads: usize) {
     lookups_on(b, big_srgb8(), coherent(), Filter::Quadrilinear, threads);
 }
 
+/// The demo slab vector-quantised (16384 codewords of 2×2×2×2, as Levoy & Hanrahan),
+/// its codebook's 16-bit copy prepared: look-ups read the codebook through the indices.
+fn big_vq() -> &'static lumitex::lightfield::Slab {
+    static S: OnceLock<lumitex::lightfield::Slab> = OnceLock::new();
+    S.get_or_init(|| {
+        let s = &big().slabs[0];
+        let vq =
+            lumitex::lightfield::vq::VqSlab::encode(s.counts(), s.samples(), &Default::default())
+                .expect("vq");
+        let q = lumitex::lightfield::Slab::from_vq(s.geometry, vq).expect("slab");
+        q.prepare();
+        q
+    })
+}
+
+/// Coherent look-ups straight from the compressed slab (against `coherent_quadrilinear`).
+#[divan::bench(args = [1, 2])]
+fn coherent_quadrilinear_vq(b: Bencher, threads: usize) {
+    lookups_on(b, big_vq(), coherent(), Filter::Quadrilinear, threads);
+}
+
+/// Random look-ups from the compressed slab (against `random_quadrilinear`): the indices
+/// (8 MiB) and codebook (2 MiB 16-bit) stay nearer the caches than 512 MiB of samples.
+#[divan::bench(args = [1, 2])]
+fn random_quadrilinear_vq(b: Bencher, threads: usize) {
+    lookups_on(b, big_vq(), coords(), Filter::Quadrilinear, threads);
+}
+
 /// Uniformly random coordinates over the 256 MiB slab: every look-up misses the caches.
 #[divan::bench(args = [1, 2])]
 fn random_nearest(b: Bencher, threads: usize) {
