@@ -368,20 +368,24 @@ pub fn codec_bench(
         let mib = |b: u64| b as f64 / 1048576.0;
         let (qs, rs) = (&q.slabs[0], &r.slabs[0]);
         let psnr = qs.vq().map_or(f32::NAN, |v| v.psnr);
-        let (lq, lr) = (lookups_per_second(qs), lookups_per_second(rs));
+        let (cq, cr) = (lookups_per_second(qs, true), lookups_per_second(rs, true));
+        let (lq, lr) = (lookups_per_second(qs, false), lookups_per_second(rs, false));
         vec![
             format!(
                 "fur field {}: VQ {} bytes on disk ({:.1}:1 against RGBA8), PSNR {psnr:.2} dB; in memory {:.1} MiB VQ vs {:.1} MiB raw (+{:.1} MiB 16-bit copy)",
                 qs.counts(),
                 bytes,
                 r.raw_bytes() as f64 / bytes.max(1) as f64,
-                mib(qs.resident_bytes() + qs.vq().map_or(0, |v| v.codebook().len() as u64 * 8)),
+                mib(qs.resident_bytes()),
                 mib(rs.resident_bytes()),
                 mib(rs.resident_bytes() * 2),
             ),
             format!(
-                "quadrilinear look-ups, {} threads: VQ {:.1} M/s, raw {:.1} M/s ({:.2}×)",
+                "quadrilinear look-ups, {} threads: view-like (a raster sweeping u, v, s and t drifting) VQ {:.1} M/s, raw {:.1} M/s ({:.2}×); uniformly random VQ {:.1} M/s, raw {:.1} M/s ({:.2}×)",
                 rayon::current_num_threads(),
+                cq / 1e6,
+                cr / 1e6,
+                cq / cr.max(1e-9),
                 lq / 1e6,
                 lr / 1e6,
                 lq / lr.max(1e-9)
@@ -391,13 +395,22 @@ pub fn codec_bench(
     interleaved(&[vq, raw], labels, width, height, frames, &mut notes)
 }
 
-/// Quadrilinear look-ups per second from `slab` (as prepared for rendering), 2M at
-/// random coordinates spread over every thread; the best of three runs.
-pub fn lookups_per_second(slab: &crate::lightfield::Slab) -> f64 {
+/// Quadrilinear look-ups per second from `slab` (as prepared for rendering), 2M spread
+/// over every thread, the best of three runs: `coherent`, a 2048×1024 raster sweeping
+/// (u, v) over the focal plane while (s, t) drift across a few cameras (what a view
+/// reads); else uniformly random (every look-up a cache miss).
+pub fn lookups_per_second(slab: &crate::lightfield::Slab, coherent: bool) -> f64 {
     use rayon::prelude::*;
     let mut rng = crate::rng::Rng::keyed(11, 0, 0);
-    let coords: Vec<[f32; 4]> = (0..1 << 21)
-        .map(|_| [0; 4].map(|_| rng.next_f32()))
+    let coords: Vec<[f32; 4]> = (0..1u32 << 21)
+        .map(|i| {
+            if coherent {
+                let (x, y) = ((i % 2048) as f32 / 2048.0, (i / 2048) as f32 / 1024.0);
+                [x, y, 0.4 + 0.1 * x, 0.5 + 0.1 * y]
+            } else {
+                [0; 4].map(|_| rng.next_f32())
+            }
+        })
         .collect();
     (0..3)
         .map(|_| {

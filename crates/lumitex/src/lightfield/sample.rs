@@ -70,7 +70,19 @@ pub(crate) fn linear(x: f32, n: u32) -> (u32, u32, f32) {
 /// raw taps into linear premultiplied RGBA.
 trait Taps {
     const SCALE: f32;
+    /// The tap of sample `idx` (`[t][s][v][u]`, as [`Slab::samples`] numbers them).
     fn tap(&self, idx: usize) -> Vec4;
+    /// Camera (s, t)'s UV image, in the taps' own addressing: where it starts in the
+    /// samples (a VQ slab: its block row and the camera's place inside a codeword).
+    #[inline(always)]
+    fn cam(&self, c: &Counts, s: u32, t: u32) -> usize {
+        (t as usize * c.ns as usize + s as usize) * c.uv_len()
+    }
+    /// The tap of sample (u, v) of camera `cam` ([`Taps::cam`]).
+    #[inline(always)]
+    fn at(&self, c: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        self.tap(cam + v as usize * c.nu as usize + u as usize)
+    }
 }
 
 struct Srgb8<'a>(&'a [[u8; 4]], &'a [f32; 256]);
@@ -111,6 +123,14 @@ impl Taps for VqSrgb8<'_> {
     fn tap(&self, idx: usize) -> Vec4 {
         Srgb8(self.0.codebook(), self.1).tap(self.0.entry(idx))
     }
+    #[inline(always)]
+    fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
+        self.0.camera(s, t)
+    }
+    #[inline(always)]
+    fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        Srgb8(self.0.codebook(), self.1).tap(self.0.entry_at(cam, u, v))
+    }
 }
 
 /// A VQ slab's codebook in 16-bit linear ([`Linear16`]'s arithmetic on the same values).
@@ -122,42 +142,48 @@ impl Taps for VqLinear16<'_> {
     fn tap(&self, idx: usize) -> Vec4 {
         Linear16(self.1).tap(self.0.entry(idx))
     }
+    #[inline(always)]
+    fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
+        self.0.camera(s, t)
+    }
+    #[inline(always)]
+    fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        Linear16(self.1).tap(self.0.entry_at(cam, u, v))
+    }
 }
 
-/// Bilinear over UV within the UV image starting at `base`.
+/// Bilinear over UV within camera `cam`'s image ([`Taps::cam`]).
 #[inline(always)]
 fn bilinear_uv<T: Taps>(
     x: &T,
-    nu: usize,
-    base: usize,
+    c: &Counts,
+    cam: usize,
     u: (u32, u32, f32),
     v: (u32, u32, f32),
 ) -> Vec4 {
-    let r0 = base + v.0 as usize * nu;
-    let r1 = base + v.1 as usize * nu;
-    let a = x.tap(r0 + u.0 as usize);
-    let b = x.tap(r0 + u.1 as usize);
-    let c = x.tap(r1 + u.0 as usize);
-    let d = x.tap(r1 + u.1 as usize);
+    let a = x.at(c, cam, u.0, v.0);
+    let b = x.at(c, cam, u.1, v.0);
+    let cc = x.at(c, cam, u.0, v.1);
+    let d = x.at(c, cam, u.1, v.1);
     let top = a + (b - a) * u.2;
-    let bot = c + (d - c) * u.2;
+    let bot = cc + (d - cc) * u.2;
     top + (bot - top) * v.2
 }
 
-/// Bilinear over ST of UV sample `off` of each camera: the cameras' first samples at
-/// `st_base(s, t)`, the (index, index, weight) pairs of [`linear`].
+/// Bilinear over ST of UV sample (u, v) of each camera, the (index, index, weight) pairs
+/// of [`linear`].
 #[inline(always)]
 fn bilinear_st<T: Taps>(
     x: &T,
-    st_base: impl Fn(u32, u32) -> usize,
-    off: usize,
+    c: &Counts,
+    (u, v): (u32, u32),
     (s0, s1, fs): (u32, u32, f32),
     (t0, t1, ft): (u32, u32, f32),
 ) -> Vec4 {
-    let a = x.tap(st_base(s0, t0) + off);
-    let b = x.tap(st_base(s1, t0) + off);
-    let cc = x.tap(st_base(s0, t1) + off);
-    let d = x.tap(st_base(s1, t1) + off);
+    let a = x.at(c, x.cam(c, s0, t0), u, v);
+    let b = x.at(c, x.cam(c, s1, t0), u, v);
+    let cc = x.at(c, x.cam(c, s0, t1), u, v);
+    let d = x.at(c, x.cam(c, s1, t1), u, v);
     let top = a + (b - a) * fs;
     let bot = cc + (d - cc) * fs;
     top + (bot - top) * ft
@@ -165,33 +191,29 @@ fn bilinear_st<T: Taps>(
 
 #[inline(always)]
 fn reconstruct<T: Taps>(x: &T, c: Counts, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
-    let uv_len = c.uv_len();
-    let nu = c.nu as usize;
-    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+    let c = &c;
     let raw = match filter {
         Filter::Nearest => {
-            let idx = st_base(nearest(s, c.ns), nearest(t, c.nt))
-                + nearest(v, c.nv) as usize * nu
-                + nearest(u, c.nu) as usize;
-            x.tap(idx)
+            let cam = x.cam(c, nearest(s, c.ns), nearest(t, c.nt));
+            x.at(c, cam, nearest(u, c.nu), nearest(v, c.nv))
         }
         Filter::Uv => {
-            let base = st_base(nearest(s, c.ns), nearest(t, c.nt));
-            bilinear_uv(x, nu, base, linear(u, c.nu), linear(v, c.nv))
+            let cam = x.cam(c, nearest(s, c.ns), nearest(t, c.nt));
+            bilinear_uv(x, c, cam, linear(u, c.nu), linear(v, c.nv))
         }
         Filter::St => {
-            let off = nearest(v, c.nv) as usize * nu + nearest(u, c.nu) as usize;
-            bilinear_st(x, st_base, off, linear(s, c.ns), linear(t, c.nt))
+            let uv = (nearest(u, c.nu), nearest(v, c.nv));
+            bilinear_st(x, c, uv, linear(s, c.ns), linear(t, c.nt))
         }
         Filter::Quadrilinear => {
             let lu = linear(u, c.nu);
             let lv = linear(v, c.nv);
             let (s0, s1, fs) = linear(s, c.ns);
             let (t0, t1, ft) = linear(t, c.nt);
-            let a = bilinear_uv(x, nu, st_base(s0, t0), lu, lv);
-            let b = bilinear_uv(x, nu, st_base(s1, t0), lu, lv);
-            let cc = bilinear_uv(x, nu, st_base(s0, t1), lu, lv);
-            let d = bilinear_uv(x, nu, st_base(s1, t1), lu, lv);
+            let a = bilinear_uv(x, c, x.cam(c, s0, t0), lu, lv);
+            let b = bilinear_uv(x, c, x.cam(c, s1, t0), lu, lv);
+            let cc = bilinear_uv(x, c, x.cam(c, s0, t1), lu, lv);
+            let d = bilinear_uv(x, c, x.cam(c, s1, t1), lu, lv);
             let top = a + (b - a) * fs;
             let bot = cc + (d - cc) * fs;
             top + (bot - top) * ft
@@ -440,9 +462,7 @@ fn reconstruct_sheared<T: Taps>(
     k: glam::Vec2,
     filter: Filter,
 ) -> Vec4 {
-    let nu = c.nu as usize;
-    let uv_len = c.uv_len();
-    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+    let cs = &c;
     if filter == Filter::Quadrilinear {
         // The common case, unrolled: two ST columns (one per UV column) and two ST rows.
         let (u0, u1, fu) = linear(u, c.nu);
@@ -453,8 +473,7 @@ fn reconstruct_sheared<T: Taps>(
         let mut acc = Vec4::ZERO;
         for (r, (iv, wv)) in [(v0, 1.0 - fv), (v1, fv)].into_iter().enumerate() {
             for (q, (iu, wu)) in [(u0, 1.0 - fu), (u1, fu)].into_iter().enumerate() {
-                let off = iv as usize * nu + iu as usize;
-                acc += bilinear_st(x, st_base, off, su[q], tv[r]) * (wu * wv);
+                acc += bilinear_st(x, cs, (iu, iv), su[q], tv[r]) * (wu * wv);
             }
         }
         return acc * T::SCALE;
@@ -484,7 +503,6 @@ fn reconstruct_sheared<T: Taps>(
                 continue;
             }
             let ss = s + (super::slab::sample_position(iu, c.nu) - u) * k.x;
-            let off = iv as usize * nu + iu as usize;
             let mut val = Vec4::ZERO;
             for (it, wt) in axis(tt, c.nt, st_lin) {
                 if wt == 0.0 {
@@ -492,7 +510,7 @@ fn reconstruct_sheared<T: Taps>(
                 }
                 for (is, ws) in axis(ss, c.ns, st_lin) {
                     if ws != 0.0 {
-                        val += x.tap(st_base(is, it) + off) * (ws * wt);
+                        val += x.at(cs, x.cam(cs, is, it), iu, iv) * (ws * wt);
                     }
                 }
             }

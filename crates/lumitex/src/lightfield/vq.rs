@@ -146,8 +146,9 @@ struct Dividers {
     uv: FastDiv,
     nu: FastDiv,
     ns: FastDiv,
-    /// log2 of the block sides.
+    /// log2 of the block sides, and of the samples per codeword.
     shift: [u32; 4],
+    dim_shift: u32,
 }
 
 impl Dividers {
@@ -157,6 +158,7 @@ impl Dividers {
             nu: FastDiv::new(c.nu.max(1)),
             ns: FastDiv::new(c.ns.max(1)),
             shift: block.map(|b| b.trailing_zeros()),
+            dim_shift: block.iter().map(|b| b.trailing_zeros()).sum(),
         }
     }
 }
@@ -272,6 +274,28 @@ impl VqSlab {
         (b as usize, o as usize)
     }
 
+    /// Camera (s, t) as a tap address ([`VqSlab::entry_at`]): the first block of its
+    /// block row, shifted past 8 bits that hold the camera's place inside a codeword.
+    #[inline(always)]
+    pub(crate) fn camera(&self, s: u32, t: u32) -> usize {
+        let [su, sv, ss, st] = self.div.shift;
+        let [bu, bv, bs, _] = self.blocks;
+        let row = ((t >> st) * bs + (s >> ss)) as usize * (bu * bv) as usize;
+        let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
+        let sub = (m(t, st) << ss | m(s, ss)) << (sv + su);
+        (row << 8) | sub as usize
+    }
+
+    /// The codebook entry of sample (u, v) of camera `cam` ([`VqSlab::camera`]).
+    #[inline(always)]
+    pub(crate) fn entry_at(&self, cam: usize, u: u32, v: u32) -> usize {
+        let [su, sv, _, _] = self.div.shift;
+        let b = (cam >> 8) + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
+        let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
+        let o = (cam & 0xff) + ((m(v, sv) << su) | m(u, su)) as usize;
+        ((self.indices[b] as usize) << self.div.dim_shift) + o
+    }
+
     /// The codebook entry of the sample with linear index `idx` (`[t][s][v][u]`, as
     /// [`super::Slab::samples`] numbers them).
     #[inline(always)]
@@ -280,7 +304,7 @@ impl VqSlab {
         let (v, u) = self.div.nu.divmod(rem);
         let (t, s) = self.div.ns.divmod(cam);
         let (b, o) = self.locate(u, v, s, t);
-        self.indices[b] as usize * self.dim() + o
+        ((self.indices[b] as usize) << self.div.dim_shift) + o
     }
 
     /// Sample `idx` as stored (RGBA8).
