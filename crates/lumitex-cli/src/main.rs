@@ -1057,8 +1057,12 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             let lf = author_with(&req, Some(&|d| pb.set_position(d as u64)), traversal)?;
             pb.finish_and_clear();
             lumitex::lightfield::save(&output, &lf)?;
+            let secs = t.elapsed().as_secs_f64();
+            let samples = res.len() as f64;
+            let rays = samples * f64::from(spp * spp);
             println!(
-                "authored {patch} UxVxSxT {res} ({}x{} rays per sample{}) in {:.1} s -> {}",
+                "authored {patch} UxVxSxT {res} ({}x{} rays per sample{}) in {:.1} s -> {} \
+                 ({:.2} M camera rays/s, {:.2} M samples/s)",
                 spp,
                 spp,
                 if lights > 0 {
@@ -1066,8 +1070,10 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 } else {
                     String::new()
                 },
-                t.elapsed().as_secs_f64(),
-                output.display()
+                secs,
+                output.display(),
+                rays / secs.max(1e-9) / 1e6,
+                samples / secs.max(1e-9) / 1e6
             );
         }
         Command::Capture {

@@ -317,7 +317,7 @@ fn regenerate_corpus() {
                 c[8] = 9;
                 c
             },
-            "version 9.0",
+            "version 9.",
         ),
         (
             "huge-counts.lfz",
@@ -329,9 +329,15 @@ fn regenerate_corpus() {
             "exceeds the limit",
         ),
         (
+            // A VQ slab without its parameters (block, codewords, codebook).
             "codec-vq.lfz",
             patch_header(b.clone(), H_CODEC, &[2]),
-            "codec id 2",
+            "slab[0].codec_params.block: truncated",
+        ),
+        (
+            "codec-unknown.lfz",
+            patch_header(b.clone(), H_CODEC, &[9]),
+            "codec id 9",
         ),
         (
             "offset-past-end.lfz",

@@ -822,6 +822,28 @@ fn read_at(file: &std::fs::File, buf: &mut [u8], offset: u64) -> std::io::Result
     f.read_exact(buf)
 }
 
+/// Decodes slab `k`'s chunks in parallel into `dst`, chunk i at i · its decoded length
+/// (ST images for plain slabs, index rows for VQ), fetching each with `read`.
+fn decode_chunks<'a, R>(
+    path: &Path,
+    k: usize,
+    sh: &SlabHeader,
+    dst: &mut [u8],
+    read: &R,
+) -> Result<()>
+where
+    R: Fn(&ChunkEntry) -> Result<std::borrow::Cow<'a, [u8]>> + Sync,
+{
+    dst.par_chunks_mut(sh.chunk_raw_len())
+        .zip(sh.chunks.par_iter())
+        .enumerate()
+        .try_for_each(|(i, (dst, e))| {
+            let stored = read(e)?;
+            let name = format!("slab[{k}].chunk[{i}]");
+            decode_chunk(path, &name, sh.codec, e, &stored, dst)
+        })
+}
+
 /// Decodes every slab of `header`, fetching each chunk's stored bytes with `read`.
 fn decode_all<'a, R>(path: &Path, header: &Header, read: R) -> Result<LightField>
 where
@@ -831,22 +853,8 @@ where
     for (k, sh) in header.slabs.iter().enumerate() {
         if let Some(v) = &sh.vq {
             // The indices, chunk by chunk; the slab stays quantised.
-            let per = sh.chunk_raw_len();
-            let mut raw = vec![0u8; per * sh.chunks.len()];
-            raw.par_chunks_mut(per)
-                .zip(sh.chunks.par_iter())
-                .enumerate()
-                .try_for_each(|(i, (dst, e))| {
-                    let stored = read(e)?;
-                    decode_chunk(
-                        path,
-                        &format!("slab[{k}].chunk[{i}]"),
-                        Codec::Vq,
-                        e,
-                        &stored,
-                        dst,
-                    )
-                })?;
+            let mut raw = vec![0u8; sh.chunk_raw_len() * sh.chunks.len()];
+            decode_chunks(path, k, sh, &mut raw, &read)?;
             let indices = vq_indices(path, &format!("slab[{k}]"), &raw, v.codewords)?;
             let vq = super::vq::VqSlab::from_parts(
                 sh.counts,
@@ -861,23 +869,7 @@ where
             continue;
         }
         let mut samples = vec![[0u8; 4]; sh.counts.len()];
-        let uv_bytes = sh.counts.uv_len() * 4;
-        samples
-            .as_flattened_mut()
-            .par_chunks_mut(uv_bytes)
-            .zip(sh.chunks.par_iter())
-            .enumerate()
-            .try_for_each(|(i, (dst, e))| {
-                let stored = read(e)?;
-                decode_chunk(
-                    path,
-                    &format!("slab[{k}].chunk[{i}]"),
-                    sh.codec,
-                    e,
-                    &stored,
-                    dst,
-                )
-            })?;
+        decode_chunks(path, k, sh, samples.as_flattened_mut(), &read)?;
         slabs.push(Slab::from_samples(sh.geometry, sh.counts, samples)?);
     }
     let mut lf = LightField::new(slabs);
