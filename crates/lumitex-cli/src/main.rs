@@ -347,6 +347,11 @@ enum Command {
         /// the slower reference). The same camera-ray hits either way.
         #[arg(long, default_value = "grid")]
         traversal: lumitex::author::request::Traversal,
+        /// Self-shadowing: map (a deep opacity map of the periodic fur patch, read per
+        /// layer: faster, within 42 dB of traced) or traced (a shadow ray per layer, the
+        /// reference; other patches always trace).
+        #[arg(long, default_value = "map")]
+        shadows: lumitex::author::request::Shadows,
         /// The light field file to write (.lfz, .lif or an image-grid folder).
         #[arg(short, long)]
         output: PathBuf,
@@ -1030,9 +1035,10 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             crop,
             lights,
             traversal,
+            shadows,
             output,
         } => {
-            use lumitex::author::request::{author_with, AuthorRequest, PatchKind};
+            use lumitex::author::request::{author_with, AuthorOptions, AuthorRequest, PatchKind};
             lumitex::lightfield::FileKind::of(&output)?;
             let mut kind = PatchKind::named(&patch)?;
             for kv in &set {
@@ -1054,7 +1060,8 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             req.check()?;
             let pb = progress(res.st_len() as u64, &format!("authoring {patch} {res}"));
             let t = std::time::Instant::now();
-            let lf = author_with(&req, Some(&|d| pb.set_position(d as u64)), traversal)?;
+            let opts = AuthorOptions { traversal, shadows };
+            let lf = author_with(&req, Some(&|d| pb.set_position(d as u64)), opts)?;
             pb.finish_and_clear();
             lumitex::lightfield::save(&output, &lf)?;
             let secs = t.elapsed().as_secs_f64();

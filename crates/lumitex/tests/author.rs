@@ -334,13 +334,17 @@ fn the_edge_fields_base_row_is_opaque() {
 /// and shadow rays multiply the same factors in another order (a few ulps).
 #[test]
 fn the_grid_traversal_authors_the_bvh_s_field() {
-    use lumitex::author::request::{author_with, Traversal};
+    use lumitex::author::request::{author_with, AuthorOptions, Traversal};
+    let with = |traversal| AuthorOptions {
+        traversal,
+        ..Default::default()
+    };
     for shadows in [false, true] {
         let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
         req.counts = Counts::new(32, 32, 6, 6);
         req.lighting.shadows = shadows;
-        let grid = author_with(&req, None, Traversal::Grid).unwrap();
-        let bvh = author_with(&req, None, Traversal::Bvh).unwrap();
+        let grid = author_with(&req, None, with(Traversal::Grid)).unwrap();
+        let bvh = author_with(&req, None, with(Traversal::Bvh)).unwrap();
         let (a, b) = (grid.slabs[0].samples(), bvh.slabs[0].samples());
         let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
         let far = a
@@ -355,4 +359,48 @@ fn the_grid_traversal_authors_the_bvh_s_field() {
         );
         assert_eq!(grid.metadata, bvh.metadata);
     }
+}
+
+/// The deep opacity map (the default for periodic fur) against traced shadows: close to
+/// them, unbiased, and much closer than no shadows at all.
+#[test]
+fn fur_shadows_from_the_map_stay_close_to_traced_shadows() {
+    use lumitex::author::request::{author_with, AuthorOptions, Shadows};
+    let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    req.counts = Counts::new(48, 48, 6, 6);
+    let with = |shadows| AuthorOptions {
+        shadows,
+        ..Default::default()
+    };
+    let traced = author_with(&req, None, with(Shadows::Traced)).unwrap();
+    let map = author_with(&req, None, with(Shadows::Map)).unwrap();
+    assert_eq!(author(&req, None).unwrap(), map, "the map is the default");
+    req.lighting.shadows = false;
+    let none = author(&req, None).unwrap();
+    let (t, m, n) = (
+        traced.slabs[0].samples(),
+        map.slabs[0].samples(),
+        none.slabs[0].samples(),
+    );
+    let psnr = lumitex::lightfield::vq::psnr;
+    let bias: f64 = t
+        .iter()
+        .zip(m)
+        .map(|(a, b)| {
+            (0..3)
+                .map(|c| f64::from(b[c]) - f64::from(a[c]))
+                .sum::<f64>()
+        })
+        .sum::<f64>()
+        / (t.len() * 3) as f64;
+    // Measured: map 41.9 dB from traced, +0.09 codes; no shadows 35.4 dB.
+    assert!(psnr(t, m) > 39.0, "map {} dB", psnr(t, m));
+    assert!(
+        psnr(t, m) > psnr(t, n) + 4.0,
+        "map {} vs none {}",
+        psnr(t, m),
+        psnr(t, n)
+    );
+    assert!(bias.abs() < 1.0, "map brighter by {bias} codes");
+    assert_ne!(t, m);
 }

@@ -35,10 +35,16 @@ fn each_capture_is_the_baked_capture_under_its_light_and_the_file_keeps_them() {
     let relit = author(&fur_request(6), None).unwrap();
     let set = light_set(&relit).unwrap().expect("a relightable field");
     assert_eq!((set.len(), relit.slabs.len()), (6, 7));
+    // Relightable captures trace their shadows (one map per key light would cost more
+    // than it saves): each equals the baked capture with traced shadows.
+    let traced = lumitex::author::request::AuthorOptions {
+        shadows: lumitex::author::request::Shadows::Traced,
+        ..Default::default()
+    };
     for i in [0usize, 1, 5] {
         let mut baked = fur_request(0);
         baked.lighting.to_light = set.direction(i);
-        let b = author(&baked, None).unwrap();
+        let b = lumitex::author::request::author_with(&baked, None, traced).unwrap();
         assert!(
             b.slabs[0] == relit.slabs[1 + i],
             "capture {i} differs from the baked capture under light {}",

@@ -273,21 +273,60 @@ impl std::str::FromStr for Traversal {
     }
 }
 
-/// Ray traces a patch into a one-slab light field (K + 1 slabs when relightable), through
-/// the default [`Traversal`].
+/// How a patch's self-shadowing is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Shadows {
+    /// A shadow ray per shaded layer (the reference).
+    Traced,
+    /// A deep opacity map of the periodic fur patch (`trace::shadowmap`), read per layer:
+    /// 1.4–1.6× faster authoring, within 42 dB of the traced shadows (tested). Periodic fur
+    /// lit once; every other patch (wicker and grass: opaque strands, whose shadow rays
+    /// are cheap and whose maps measured 37 and 32 dB), edge fields, relightable and
+    /// cropped captures keep traced shadows.
+    #[default]
+    Map,
+}
+
+impl std::str::FromStr for Shadows {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "traced" => Ok(Shadows::Traced),
+            "map" => Ok(Shadows::Map),
+            _ => Err(Error::param(
+                "shadows",
+                format!("'{s}' is not traced or map"),
+            )),
+        }
+    }
+}
+
+/// How [`author_with`] traces (neither changes the request, nor its cache key).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AuthorOptions {
+    pub traversal: Traversal,
+    pub shadows: Shadows,
+}
+
+/// Ray traces a patch into a one-slab light field (K + 1 slabs when relightable), with the
+/// default [`AuthorOptions`].
 pub fn author(
     req: &AuthorRequest,
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<LightField> {
-    author_with(req, progress, Traversal::default())
+    author_with(req, progress, AuthorOptions::default())
 }
 
-/// [`author`] through the given traversal.
+/// Samples of the deep opacity map per unit of the patch (x, y) and along its height.
+const SHADOW_MAP_RES: [usize; 3] = [192, 192, 24];
+
+/// [`author`] with the given traversal and shadows.
 pub fn author_with(
     req: &AuthorRequest,
     progress: Option<&(dyn Fn(usize) + Sync)>,
-    traversal: Traversal,
+    opts: AuthorOptions,
 ) -> Result<LightField> {
+    let traversal = opts.traversal;
     req.check()?;
     // The texture's slab, and the steepest slope (sideways per unit of height) of its
     // capture rays: how far around the patch its wrapped copies must reach.
@@ -363,6 +402,27 @@ pub fn author_with(
         Traversal::Bvh => builder.build(),
     };
     scene.shadows = req.lighting.shadows;
+    // The deep opacity map: periodic patches lit once by their distant light; the map
+    // is read 1.5 of the thickest hair's radii towards the light (measured on the default
+    // fur at 64×64×16×16 against traced shadows: 0.5 radii 35.3 dB and 3.4 codes too dark,
+    // 1 radius 39.7 dB, 1.5 radii 41.8 dB and unbiased, 2 radii 41.3, 3 radii 39.1 dB and
+    // 1.5 codes too bright; no shadows at all: 35.3 dB).
+    let periodic_top = match &req.patch {
+        PatchKind::Fur(p) if p.periodic => Some((p.top(), 1.5 * p.radius * (1.0 + p.radius_var))),
+        _ => None,
+    };
+    if let (Shadows::Map, Some((top, bias)), 0, true) =
+        (opts.shadows, periodic_top, req.lights, scene.shadows)
+    {
+        let map = crate::trace::shadowmap::ShadowMap::build(
+            &scene,
+            req.lighting.to_light,
+            top * 1.05,
+            SHADOW_MAP_RES,
+            bias,
+        );
+        scene = scene.with_shadow_map(map);
+    }
     let (slabs, set) = if req.lights == 0 {
         let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {
             scene.radiance(ray)

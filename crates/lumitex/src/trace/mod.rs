@@ -5,6 +5,7 @@
 
 mod grid;
 pub mod shade;
+pub mod shadowmap;
 pub mod shape;
 
 use glam::{Vec3, Vec3A, Vec4};
@@ -114,6 +115,7 @@ impl SceneBuilder {
             shadows: true,
             max_layers: 64,
             grid: None,
+            shadow_map: None,
         }
     }
 }
@@ -135,6 +137,9 @@ pub struct Scene {
     /// The uniform grid camera and shadow rays march instead of the BVH
     /// ([`Scene::with_grid`]).
     grid: Option<grid::Grid>,
+    /// Shadows of the distant light it was made for, looked up instead of traced
+    /// ([`Scene::with_shadow_map`]).
+    shadow_map: Option<shadowmap::ShadowMap>,
 }
 
 /// Lights that shade a point (more are ignored).
@@ -152,6 +157,13 @@ impl Scene {
     /// of the BVH's (within a few ulps). The fast path for authoring light textures.
     pub fn with_grid(mut self) -> Self {
         self.grid = grid::Grid::build(&self.prims, &self.meshes, self.bounds);
+        self
+    }
+
+    /// The scene with shadows of `map`'s light read from the map (`trace::shadowmap`)
+    /// instead of traced; other lights' shadows are still traced.
+    pub fn with_shadow_map(mut self, map: shadowmap::ShadowMap) -> Self {
+        self.shadow_map = Some(map);
         self
     }
 
@@ -457,10 +469,20 @@ impl Scene {
         }
         let (dir, dist, c) = l.towards(layer.p);
         let own = matches!(layer.prim.shape, Shape::Cone(_)).then_some(layer.prim.object);
-        let shadow = if self.shadows {
-            self.transmittance_skipping(layer.p + layer.frame.n * 1e-4, dir, dist, own)
-        } else {
-            1.0
+        let mapped = match (&self.shadow_map, l) {
+            (Some(m), Light::Distant { to_light, .. })
+                if to_light.normalize().dot(m.to_light) > 1.0 - 1e-6 =>
+            {
+                Some(m)
+            }
+            _ => None,
+        };
+        let shadow = match (self.shadows, mapped) {
+            (false, _) => 1.0,
+            (true, Some(m)) => m.at(layer.p),
+            (true, None) => {
+                self.transmittance_skipping(layer.p + layer.frame.n * 1e-4, dir, dist, own)
+            }
         };
         (shadow > 0.0).then_some((dir, c * shadow))
     }

@@ -1,0 +1,121 @@
+//! A deep opacity map of a periodic patch (Kim & Neumann 2001, the hair renderer's form of
+//! Lokovic & Veach's deep shadow maps): the transmittance towards a distant light sampled
+//! on a grid over one period of the patch and its height, so a shadow costs one trilinear
+//! look-up instead of a ray through the fur (`lumitex author --shadows map`). Each grid
+//! value is an exact shadow ray ([`super::Scene::transmittance`]) from the grid point; a
+//! look-up reads the map `bias` towards the light from the shaded point, so the hair it
+//! lies on does not shadow itself (the traced path skips that hair outright).
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Transmittance towards one distant light over x, y ∈ [0, 1) (periodic) and
+/// z ∈ [0, top].
+#[derive(Clone, Debug)]
+pub struct ShadowMap {
+    /// Unit direction towards the light the map was made for.
+    pub to_light: Vec3,
+    n: [usize; 3],
+    top: f32,
+    bias: f32,
+    t: Vec<f32>,
+}
+
+impl ShadowMap {
+    /// The map of `scene` (a periodic patch of period 1 in x and y, its strands below
+    /// `top`) for the light towards `to_light`: `n` samples along x, y and z, read `bias`
+    /// towards the light.
+    pub fn build(scene: &super::Scene, to_light: Vec3, top: f32, n: [usize; 3], bias: f32) -> Self {
+        let l = to_light.normalize();
+        let [nx, ny, nz] = n.map(|k| k.max(2));
+        let t = (0..nx * ny * nz)
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|i| {
+                let (x, y, z) = (i % nx, i / nx % ny, i / (nx * ny));
+                let p = Vec3::new(
+                    x as f32 / nx as f32,
+                    y as f32 / ny as f32,
+                    top * z as f32 / (nz - 1) as f32,
+                );
+                scene.transmittance(p, l, f32::INFINITY)
+            })
+            .collect();
+        ShadowMap {
+            to_light: l,
+            n: [nx, ny, nz],
+            top,
+            bias,
+            t,
+        }
+    }
+
+    /// Transmittance towards the light from `p`: trilinear in the map at `p + bias·L`,
+    /// x and y wrapped, z clamped (above the strands: 1).
+    pub fn at(&self, p: Vec3) -> f32 {
+        let q = p + self.to_light * self.bias;
+        if q.z >= self.top {
+            return 1.0;
+        }
+        let [nx, ny, nz] = self.n;
+        let fx = q.x.rem_euclid(1.0) * nx as f32;
+        let fy = q.y.rem_euclid(1.0) * ny as f32;
+        let fz = (q.z.max(0.0) / self.top) * (nz - 1) as f32;
+        let (x0, y0, z0) = (
+            fx as usize % nx,
+            fy as usize % ny,
+            (fz as usize).min(nz - 2),
+        );
+        let (x1, y1, z1) = ((x0 + 1) % nx, (y0 + 1) % ny, z0 + 1);
+        let (wx, wy, wz) = (fx.fract(), fy.fract(), (fz - z0 as f32).clamp(0.0, 1.0));
+        let v = |x: usize, y: usize, z: usize| self.t[(z * ny + y) * nx + x];
+        let lerp = |a: f32, b: f32, w: f32| a + (b - a) * w;
+        let plane = |z: usize| {
+            lerp(
+                lerp(v(x0, y0, z), v(x1, y0, z), wx),
+                lerp(v(x0, y1, z), v(x1, y1, z), wx),
+                wy,
+            )
+        };
+        lerp(plane(z0), plane(z1), wz)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trace::{Material, SceneBuilder, Shape};
+
+    #[test]
+    fn a_half_opaque_sheet_shadows_what_lies_under_it_by_half() {
+        // A sheet of opacity ½ at z = 0.5 over the whole period (and its neighbours).
+        let mut b = SceneBuilder::default();
+        let mut m = Material::matte(Vec3::ONE);
+        m.opacity = crate::trace::Opacity::Constant(0.5);
+        let m = b.material(m);
+        b.add(
+            Shape::Quad {
+                origin: Vec3::new(-2.0, -2.0, 0.5),
+                edge_a: Vec3::X * 5.0,
+                edge_b: Vec3::Y * 5.0,
+            },
+            m,
+            0,
+        );
+        let scene = b.build().with_grid();
+        let l = Vec3::new(0.3, 0.2, 1.0).normalize();
+        let map = ShadowMap::build(&scene, l, 1.0, [8, 8, 11], 0.0);
+        for p in [
+            Vec3::new(0.1, 0.7, 0.2),
+            Vec3::new(0.95, 0.05, 0.0),
+            Vec3::new(3.3, -1.2, 0.3),
+        ] {
+            assert!((map.at(p) - 0.5).abs() < 1e-6, "{p}: {}", map.at(p));
+        }
+        assert_eq!(map.at(Vec3::new(0.5, 0.5, 0.7)), 1.0);
+        assert_eq!(map.at(Vec3::new(0.5, 0.5, 2.0)), 1.0);
+        // Between the grid's z samples around the sheet (0.4 and 0.5): a blend.
+        let mid = map.at(Vec3::new(0.5, 0.5, 0.45));
+        assert!(mid > 0.5 && mid < 1.0, "{mid}");
+    }
+}
