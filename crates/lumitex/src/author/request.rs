@@ -411,9 +411,11 @@ pub fn author_with(
         PatchKind::Fur(p) if p.periodic => Some((p.top(), 1.5 * p.radius * (1.0 + p.radius_var))),
         _ => None,
     };
-    if let (Shadows::Map, Some((top, bias)), 0, true) =
-        (opts.shadows, periodic_top, req.lights, scene.shadows)
-    {
+    let mapped = matches!(
+        (opts.shadows, periodic_top, req.lights, scene.shadows),
+        (Shadows::Map, Some(_), 0, true)
+    );
+    if let (true, Some((top, bias))) = (mapped, periodic_top) {
         let map = crate::trace::shadowmap::ShadowMap::build(
             &scene,
             req.lighting.to_light,
@@ -459,7 +461,7 @@ pub fn author_with(
     lf.metadata.push((
         "capture".into(),
         format!(
-            "res {} spp {}x{} seed {} height {} st {} shadows {}",
+            "res {} spp {}x{} seed {} height {} st {} shadows {}{}",
             req.counts,
             req.spp,
             req.spp,
@@ -470,7 +472,8 @@ pub fn author_with(
             } else {
                 req.st.name()
             },
-            req.lighting.shadows
+            req.lighting.shadows,
+            if mapped { " (map)" } else { "" }
         ),
     ));
     if let Some(set) = &set {
