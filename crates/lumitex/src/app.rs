@@ -322,7 +322,7 @@ pub struct CompressReport {
     /// PSNR (dB) of the written field against the input over every sample; `inf` when
     /// exact.
     pub psnr: f32,
-    /// Seconds spent compressing (quantising and coding, without reading the input).
+    /// Seconds spent compressing (quantising, coding and writing; not reading the input).
     pub seconds: f64,
 }
 
@@ -359,17 +359,14 @@ pub fn compress(req: &CompressRequest) -> Result<CompressReport> {
         level: req.level,
         ..Default::default()
     };
-    let bytes = lightfield::container::encode_lfz(&out, &opts)?;
+    lightfield::save_lfz(&req.output, &out, &opts)?;
     let seconds = t0.elapsed().as_secs_f64();
-    crate::output::write_atomic(&req.output, |w| {
-        w.write_all(&bytes)
-            .map_err(|e| Error::io(&req.output, "writing", e))
-    })?;
+    let file_bytes = crate::input::regular_file(&req.output)?.len();
     let raw_bytes = lf.raw_bytes();
     Ok(CompressReport {
         raw_bytes,
-        file_bytes: bytes.len() as u64,
-        ratio: raw_bytes as f64 / bytes.len().max(1) as f64,
+        file_bytes,
+        ratio: raw_bytes as f64 / file_bytes.max(1) as f64,
         psnr,
         seconds,
     })

@@ -407,15 +407,14 @@ pub fn author_with(
     // fur at 64×64×16×16 against traced shadows: 0.5 radii 35.3 dB and 3.4 codes too dark,
     // 1 radius 39.7 dB, 1.5 radii 41.8 dB and unbiased, 2 radii 41.3, 3 radii 39.1 dB and
     // 1.5 codes too bright; no shadows at all: 35.3 dB).
-    let periodic_top = match &req.patch {
-        PatchKind::Fur(p) if p.periodic => Some((p.top(), 1.5 * p.radius * (1.0 + p.radius_var))),
+    let map = match (&req.patch, opts.shadows, req.lights, scene.shadows) {
+        (PatchKind::Fur(p), Shadows::Map, 0, true) if p.periodic => {
+            Some((p.top(), 1.5 * p.radius * (1.0 + p.radius_var)))
+        }
         _ => None,
     };
-    let mapped = matches!(
-        (opts.shadows, periodic_top, req.lights, scene.shadows),
-        (Shadows::Map, Some(_), 0, true)
-    );
-    if let (true, Some((top, bias))) = (mapped, periodic_top) {
+    let mapped = map.is_some();
+    if let Some((top, bias)) = map {
         let map = crate::trace::shadowmap::ShadowMap::build(
             &scene,
             req.lighting.to_light,

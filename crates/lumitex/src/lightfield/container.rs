@@ -142,8 +142,7 @@ pub struct VqHeader {
 impl VqHeader {
     /// Blocks per axis of a slab of `c`.
     fn blocks(&self, c: Counts) -> [u32; 4] {
-        let n = c.as_array();
-        [0, 1, 2, 3].map(|i| n[i].div_ceil(self.block[i]))
+        super::vq::blocks(c, self.block)
     }
 }
 

@@ -113,15 +113,15 @@ impl Taps for Linear16<'_> {
     }
 }
 
-/// A VQ slab's codebook read through its block indices, as RGBA8 through the sRGB table
-/// ([`Srgb8`]'s arithmetic on the same bytes).
-struct VqSrgb8<'a>(&'a super::vq::VqSlab, &'a [f32; 256]);
+/// A VQ slab read through its block indices: `T` reads the codebook (RGBA8 through the
+/// sRGB table, or its 16-bit copy) with the same arithmetic as a plain slab's samples.
+struct Vq<'a, T>(&'a super::vq::VqSlab, T);
 
-impl Taps for VqSrgb8<'_> {
-    const SCALE: f32 = 1.0;
+impl<T: Taps> Taps for Vq<'_, T> {
+    const SCALE: f32 = T::SCALE;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
-        Srgb8(self.0.codebook(), self.1).tap(self.0.entry(idx))
+        self.1.tap(self.0.entry(idx))
     }
     #[inline(always)]
     fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
@@ -129,26 +129,7 @@ impl Taps for VqSrgb8<'_> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        Srgb8(self.0.codebook(), self.1).tap(self.0.entry_at(cam, u, v))
-    }
-}
-
-/// A VQ slab's codebook in 16-bit linear ([`Linear16`]'s arithmetic on the same values).
-struct VqLinear16<'a>(&'a super::vq::VqSlab, &'a [[u16; 4]]);
-
-impl Taps for VqLinear16<'_> {
-    const SCALE: f32 = 1.0 / 65535.0;
-    #[inline(always)]
-    fn tap(&self, idx: usize) -> Vec4 {
-        Linear16(self.1).tap(self.0.entry(idx))
-    }
-    #[inline(always)]
-    fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
-        self.0.camera(s, t)
-    }
-    #[inline(always)]
-    fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        Linear16(self.1).tap(self.0.entry_at(cam, u, v))
+        self.1.tap(self.0.entry_at(cam, u, v))
     }
 }
 
@@ -233,9 +214,17 @@ impl Slab {
         if let Some(vq) = self.vq() {
             let c = self.counts();
             return if vq.has_linear() {
-                reconstruct(&VqLinear16(vq, vq.linear()), c, u, v, s, t, filter)
+                reconstruct(&Vq(vq, Linear16(vq.linear())), c, u, v, s, t, filter)
             } else {
-                reconstruct(&VqSrgb8(vq, decode_lut()), c, u, v, s, t, filter)
+                reconstruct(
+                    &Vq(vq, Srgb8(vq.codebook(), decode_lut())),
+                    c,
+                    u,
+                    v,
+                    s,
+                    t,
+                    filter,
+                )
             };
         }
         match self.linear.get() {
@@ -538,9 +527,15 @@ impl Slab {
         if let Some(vq) = self.vq() {
             let at = (u, v, s, t);
             return if vq.has_linear() {
-                reconstruct_sheared(&VqLinear16(vq, vq.linear()), c, at, k, filter)
+                reconstruct_sheared(&Vq(vq, Linear16(vq.linear())), c, at, k, filter)
             } else {
-                reconstruct_sheared(&VqSrgb8(vq, decode_lut()), c, at, k, filter)
+                reconstruct_sheared(
+                    &Vq(vq, Srgb8(vq.codebook(), decode_lut())),
+                    c,
+                    at,
+                    k,
+                    filter,
+                )
             };
         }
         match self.linear.get() {
@@ -561,8 +556,8 @@ impl Slab {
     pub(crate) fn linear_sample(&self, idx: usize) -> Vec4 {
         if let Some(vq) = self.vq() {
             return match vq.has_linear() {
-                true => VqLinear16(vq, vq.linear()).tap(idx) * Linear16::SCALE,
-                false => VqSrgb8(vq, decode_lut()).tap(idx),
+                true => Vq(vq, Linear16(vq.linear())).tap(idx) * Linear16::SCALE,
+                false => Vq(vq, Srgb8(vq.codebook(), decode_lut())).tap(idx),
             };
         }
         match self.linear.get() {

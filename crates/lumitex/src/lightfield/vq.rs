@@ -262,18 +262,6 @@ impl VqSlab {
         (self.indices.len() * 2 + self.codebook.len() * 4 + lin) as u64
     }
 
-    /// Where sample (u, v, s, t) lies: (block number, offset inside the codeword).
-    #[inline(always)]
-    fn locate(&self, u: u32, v: u32, s: u32, t: u32) -> (usize, usize) {
-        let [su, sv, ss, st] = self.div.shift;
-        let [bu, bv, bs, _] = self.blocks;
-        let b = (((t >> st) * bs + (s >> ss)) * bv + (v >> sv)) * bu + (u >> su);
-        let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
-        let [ku, kv, ks, _] = self.block;
-        let o = ((m(t, st) * ks + m(s, ss)) * kv + m(v, sv)) * ku + m(u, su);
-        (b as usize, o as usize)
-    }
-
     /// Camera (s, t) as a tap address ([`VqSlab::entry_at`]): the first block of its
     /// block row, shifted past 8 bits that hold the camera's place inside a codeword.
     #[inline(always)]
@@ -303,8 +291,7 @@ impl VqSlab {
         let (cam, rem) = self.div.uv.divmod(idx as u32);
         let (v, u) = self.div.nu.divmod(rem);
         let (t, s) = self.div.ns.divmod(cam);
-        let (b, o) = self.locate(u, v, s, t);
-        ((self.indices[b] as usize) << self.div.dim_shift) + o
+        self.entry_at(self.camera(s, t), u, v)
     }
 
     /// Sample `idx` as stored (RGBA8).
@@ -334,11 +321,10 @@ impl VqSlab {
         let mut out = vec![[0u8; 4]; c.len()];
         out.par_chunks_mut(uv).enumerate().for_each(|(cam, img)| {
             let (s, t) = ((cam % c.ns as usize) as u32, (cam / c.ns as usize) as u32);
+            let at = self.camera(s, t);
             for v in 0..c.nv {
                 for u in 0..c.nu {
-                    let (b, o) = self.locate(u, v, s, t);
-                    img[(v * c.nu + u) as usize] =
-                        self.codebook[self.indices[b] as usize * self.dim() + o];
+                    img[(v * c.nu + u) as usize] = self.codebook[self.entry_at(at, u, v)];
                 }
             }
         });
@@ -388,15 +374,12 @@ impl VqSlab {
 pub struct Report {
     /// PSNR (dB) over every sample and channel of every slab; `inf` when exact.
     pub psnr: f32,
-    /// Seconds spent quantising.
-    pub seconds: f64,
 }
 
 /// Every slab of a light field vector-quantised with `p` (slabs already quantised are
 /// kept as they are); metadata kept.
 pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightField, Report)> {
     p.check()?;
-    let t0 = std::time::Instant::now();
     let mut slabs = Vec::with_capacity(lf.slabs.len());
     let (mut se, mut n) = (0.0f64, 0.0f64);
     for slab in &lf.slabs {
@@ -419,13 +402,7 @@ pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightFie
     } else {
         (10.0 * (255.0f64 * 255.0 / (se / n)).log10()) as f32
     };
-    Ok((
-        out,
-        Report {
-            psnr,
-            seconds: t0.elapsed().as_secs_f64(),
-        },
-    ))
+    Ok((out, Report { psnr }))
 }
 
 /// Every VQ slab of a light field decoded into a plain one (others kept).
@@ -467,8 +444,8 @@ pub fn camera_image(
     out
 }
 
-/// Blocks per axis for `counts` in blocks of `block`.
-fn blocks(c: Counts, block: [u32; 4]) -> [u32; 4] {
+/// Blocks per axis for `counts` in blocks of `block` (the last ones padded).
+pub(crate) fn blocks(c: Counts, block: [u32; 4]) -> [u32; 4] {
     let n = c.as_array();
     [0, 1, 2, 3].map(|i| n[i].div_ceil(block[i]))
 }
@@ -702,8 +679,7 @@ fn kmeans(
 }
 
 /// Nearest-codeword search over byte vectors, by squared distance (ties: lowest index).
-struct Search<'a> {
-    flat: &'a [u8],
+struct Search {
     len: usize,
     /// The codewords as f32 and their squared norms.
     f: Vec<f32>,
@@ -714,11 +690,10 @@ struct Search<'a> {
     cells: Vec<std::ops::Range<usize>>,
 }
 
-impl<'a> Search<'a> {
-    fn flat(flat: &'a [u8], len: usize) -> Self {
+impl Search {
+    fn flat(flat: &[u8], len: usize) -> Self {
         let (f, norm) = floats(flat, len);
         Search {
-            flat,
             len,
             f,
             norm,
@@ -727,7 +702,7 @@ impl<'a> Search<'a> {
             cells: Vec::new(),
         }
     }
-    fn new(cb: &'a Codebook, len: usize) -> Self {
+    fn new(cb: &Codebook, len: usize) -> Self {
         let mut s = Search::flat(&cb.flat, len);
         if !cb.coarse.is_empty() && cb.flat.len() / len > FULL_SEARCH {
             let (c, n) = floats(&cb.coarse, len);
@@ -783,7 +758,6 @@ impl<'a> Search<'a> {
                 best = (d, i);
             }
         }
-        debug_assert!(self.flat.len() >= (best.1 + 1) * self.len);
         best.1
     }
 }
