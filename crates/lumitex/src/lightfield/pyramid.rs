@@ -320,20 +320,34 @@ impl<'a> Pyramid<'a> {
     }
 }
 
-/// A slab from linear premultiplied values: RGBA8 samples and the 16-bit copy, both from
-/// the exact averages (so levels do not lose precision level after level).
-fn from_linear(g: SlabGeometry, c: Counts, lin: Vec<Vec4>) -> Slab {
-    let rgba: Vec<[u8; 4]> = lin
-        .par_iter()
-        .map(|&x| crate::color::linear_premul_to_rgba8(x))
-        .collect();
-    let u16s: Vec<[u16; 4]> = lin
-        .par_iter()
-        .map(|x| {
-            let x = x.clamp(Vec4::ZERO, Vec4::ONE);
-            [x.x, x.y, x.z, x.w].map(|y| (y * 65535.0 + 0.5) as u16)
-        })
-        .collect();
+/// A level built camera by camera: `camera(index, image)` fills one coarse camera's UV
+/// image with linear premultiplied values, which are stored at once as RGBA8 samples and
+/// the 16-bit copy, both from the exact averages (so levels do not lose precision level
+/// after level) — one camera's values held at a time, not the whole level's (a level of a
+/// 256×256×32×32 slab was a 268 MB transient of f32s).
+fn level_from_cameras(
+    g: SlabGeometry,
+    c: Counts,
+    camera: impl Fn(usize, &mut [Vec4]) + Sync,
+) -> Slab {
+    let uv_len = c.uv_len();
+    let mut rgba = vec![[0u8; 4]; c.len()];
+    let mut u16s = vec![[0u16; 4]; c.len()];
+    rgba.par_chunks_mut(uv_len)
+        .zip(u16s.par_chunks_mut(uv_len))
+        .enumerate()
+        .for_each_init(
+            || vec![Vec4::ZERO; uv_len],
+            |img, (cam, (r8, r16))| {
+                img.fill(Vec4::ZERO);
+                camera(cam, img);
+                for ((x, a), b) in img.iter().zip(r8.iter_mut()).zip(r16.iter_mut()) {
+                    *a = crate::color::linear_premul_to_rgba8(*x);
+                    let x = x.clamp(Vec4::ZERO, Vec4::ONE);
+                    *b = [x.x, x.y, x.z, x.w].map(|y| (y * 65535.0 + 0.5) as u16);
+                }
+            },
+        );
     let s = Slab::from_samples(g, c, rgba).expect("a level is smaller than its parent");
     let _ = s.linear.set(u16s);
     s
@@ -350,90 +364,90 @@ fn halve_uv(p: &Slab) -> Slab {
     let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
     p.prepare();
     let tap = Tap::of(p);
-    let mut out = vec![Vec4::ZERO; m.len()];
     if let (Tap::Linear(lin), true) = (&tap, c.nu % 2 == 0 && c.nv % 2 == 0) {
-        halve_uv_even(lin, c, m, k, &mut out);
-        return from_linear(p.geometry, m, out);
-    }
-    out.par_chunks_mut(m.uv_len())
-        .enumerate()
-        .for_each(|(cam, img)| {
-            let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
-            let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
-            for (jv, (v0, wvs)) in wv.iter().enumerate() {
-                let vc = sample_position(jv as u32, m.nv);
-                for (ju, (u0, wus)) in wu.iter().enumerate() {
-                    let uc = sample_position(ju as u32, m.nu);
-                    let mut acc = Vec4::ZERO;
-                    for (dv, &w_v) in wvs.iter().enumerate() {
-                        let iv = v0 + dv as u32;
-                        let tt = t + (sample_position(iv, c.nv) - vc) * k.y;
-                        let (t0, t1, ft) = lin(tt, c.nt);
-                        for (du, &w_u) in wus.iter().enumerate() {
-                            let iu = u0 + du as u32;
-                            let ss = s + (sample_position(iu, c.nu) - uc) * k.x;
-                            let (s0, s1, fs) = lin(ss, c.ns);
-                            let off = iv as usize * c.nu as usize + iu as usize;
-                            let a = tap.at(st_base(s0, t0) + off);
-                            let b = tap.at(st_base(s1, t0) + off);
-                            let cc = tap.at(st_base(s0, t1) + off);
-                            let d = tap.at(st_base(s1, t1) + off);
-                            let x = (a + (b - a) * fs) * (1.0 - ft) + (cc + (d - cc) * fs) * ft;
-                            acc += x * (w_u * w_v);
-                        }
-                    }
-                    img[jv * m.nu as usize + ju] = acc;
-                }
-            }
+        return level_from_cameras(p.geometry, m, |cam, img| {
+            halve_uv_even(lin, c, m, k, cam, img)
         });
-    from_linear(p.geometry, m, out)
+    }
+    level_from_cameras(p.geometry, m, |cam, img| {
+        let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
+        let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
+        for (jv, (v0, wvs)) in wv.iter().enumerate() {
+            let vc = sample_position(jv as u32, m.nv);
+            for (ju, (u0, wus)) in wu.iter().enumerate() {
+                let uc = sample_position(ju as u32, m.nu);
+                let mut acc = Vec4::ZERO;
+                for (dv, &w_v) in wvs.iter().enumerate() {
+                    let iv = v0 + dv as u32;
+                    let tt = t + (sample_position(iv, c.nv) - vc) * k.y;
+                    let (t0, t1, ft) = lin(tt, c.nt);
+                    for (du, &w_u) in wus.iter().enumerate() {
+                        let iu = u0 + du as u32;
+                        let ss = s + (sample_position(iu, c.nu) - uc) * k.x;
+                        let (s0, s1, fs) = lin(ss, c.ns);
+                        let off = iv as usize * c.nu as usize + iu as usize;
+                        let a = tap.at(st_base(s0, t0) + off);
+                        let b = tap.at(st_base(s1, t0) + off);
+                        let cc = tap.at(st_base(s0, t1) + off);
+                        let d = tap.at(st_base(s1, t1) + off);
+                        let x = (a + (b - a) * fs) * (1.0 - ft) + (cc + (d - cc) * fs) * ft;
+                        acc += x * (w_u * w_v);
+                    }
+                }
+                img[jv * m.nu as usize + ju] = acc;
+            }
+        }
+    })
 }
 
 /// [`halve_uv`] for even UV counts from a 16-bit copy: each coarse texel is the mean of
 /// exactly 2×2 finer ones, at ∓½ a fine texel from its centre, so the four ST reads (one
 /// per finer texel's parity) and their bilinear weights are the same for every coarse
-/// texel of a camera and are found once per camera.
-fn halve_uv_even(samples: &[[u16; 4]], c: Counts, m: Counts, k: Vec2, out: &mut [Vec4]) {
+/// texel of a camera and are found once per camera. Fills coarse camera `cam`'s image.
+fn halve_uv_even(
+    samples: &[[u16; 4]],
+    c: Counts,
+    m: Counts,
+    k: Vec2,
+    cam: usize,
+    img: &mut [Vec4],
+) {
     let uv_len = c.uv_len();
     let nu = c.nu as usize;
     let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
     let (du, dv) = (0.5 / c.nu as f32 * k.x, 0.5 / c.nv as f32 * k.y);
-    out.par_chunks_mut(m.uv_len())
-        .enumerate()
-        .for_each(|(cam, img)| {
-            let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
-            let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
-            // (index offset of the finer texel within its 2×2 block + camera base, weight).
-            let mut taps = [(0usize, 0.0f32); 16];
-            let mut n = 0;
-            for py in 0..2 {
-                let (t0, t1, ft) = lin(t + if py == 0 { -dv } else { dv }, c.nt);
-                for px in 0..2 {
-                    let (s0, s1, fs) = lin(s + if px == 0 { -du } else { du }, c.ns);
-                    let off = py * nu + px;
-                    for (base, w) in [
-                        (st_base(s0, t0), (1.0 - fs) * (1.0 - ft)),
-                        (st_base(s1, t0), fs * (1.0 - ft)),
-                        (st_base(s0, t1), (1.0 - fs) * ft),
-                        (st_base(s1, t1), fs * ft),
-                    ] {
-                        taps[n] = (base + off, 0.25 * w / 65535.0);
-                        n += 1;
-                    }
-                }
+    let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
+    let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
+    // (index offset of the finer texel within its 2×2 block + camera base, weight).
+    let mut taps = [(0usize, 0.0f32); 16];
+    let mut n = 0;
+    for py in 0..2 {
+        let (t0, t1, ft) = lin(t + if py == 0 { -dv } else { dv }, c.nt);
+        for px in 0..2 {
+            let (s0, s1, fs) = lin(s + if px == 0 { -du } else { du }, c.ns);
+            let off = py * nu + px;
+            for (base, w) in [
+                (st_base(s0, t0), (1.0 - fs) * (1.0 - ft)),
+                (st_base(s1, t0), fs * (1.0 - ft)),
+                (st_base(s0, t1), (1.0 - fs) * ft),
+                (st_base(s1, t1), fs * ft),
+            ] {
+                taps[n] = (base + off, 0.25 * w / 65535.0);
+                n += 1;
             }
-            for jv in 0..m.nv as usize {
-                for ju in 0..m.nu as usize {
-                    let fine = 2 * jv * nu + 2 * ju;
-                    let mut acc = Vec4::ZERO;
-                    for &(b, w) in &taps {
-                        let q = samples[b + fine];
-                        acc += Vec4::new(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32) * w;
-                    }
-                    img[jv * m.nu as usize + ju] = acc;
-                }
+        }
+    }
+    for jv in 0..m.nv as usize {
+        for ju in 0..m.nu as usize {
+            let fine = 2 * jv * nu + 2 * ju;
+            let mut acc = Vec4::ZERO;
+            for &(b, w) in &taps {
+                let q = samples[b + fine];
+                acc += Vec4::new(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32) * w;
             }
-        });
+            img[jv * m.nu as usize + ju] = acc;
+        }
+    }
 }
 
 /// One level up in ST: each coarse camera's UV image is the box average of the finer
@@ -445,24 +459,20 @@ fn halve_st(p: &Slab) -> Slab {
     let uv_len = c.uv_len();
     p.prepare();
     let tap = Tap::of(p);
-    let mut out = vec![Vec4::ZERO; m.len()];
-    out.par_chunks_mut(uv_len)
-        .enumerate()
-        .for_each(|(cam, img)| {
-            let (ks, kt) = (cam % m.ns as usize, cam / m.ns as usize);
-            let (s0, wss) = &ws[ks];
-            let (t0, wts) = &wt[kt];
-            for (dt, &w_t) in wts.iter().enumerate() {
-                for (ds, &w_s) in wss.iter().enumerate() {
-                    let base = ((*t0 as usize + dt) * c.ns as usize + *s0 as usize + ds) * uv_len;
-                    let w = w_s * w_t;
-                    for (i, o) in img.iter_mut().enumerate() {
-                        *o += tap.at(base + i) * w;
-                    }
+    level_from_cameras(p.geometry, m, |cam, img| {
+        let (ks, kt) = (cam % m.ns as usize, cam / m.ns as usize);
+        let (s0, wss) = &ws[ks];
+        let (t0, wts) = &wt[kt];
+        for (dt, &w_t) in wts.iter().enumerate() {
+            for (ds, &w_s) in wss.iter().enumerate() {
+                let base = ((*t0 as usize + dt) * c.ns as usize + *s0 as usize + ds) * uv_len;
+                let w = w_s * w_t;
+                for (i, o) in img.iter_mut().enumerate() {
+                    *o += tap.at(base + i) * w;
                 }
             }
-        });
-    from_linear(p.geometry, m, out)
+        }
+    })
 }
 
 /// A slab's samples as linear premultiplied values: the 16-bit copy when it has one
