@@ -36,6 +36,7 @@ use glam::{Vec2, Vec4};
 use rayon::prelude::*;
 
 use super::sample::linear as lin;
+use super::sample::{Linear16, Taps, Vq};
 use super::slab::{sample_position, Counts, Slab, SlabGeometry};
 
 /// A mip level: UV halved `uv` times, ST halved `st` times.
@@ -364,10 +365,21 @@ fn halve_uv(p: &Slab) -> Slab {
     let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
     p.prepare();
     let tap = Tap::of(p);
-    if let (Tap::Linear(lin), true) = (&tap, c.nu % 2 == 0 && c.nv % 2 == 0) {
-        return level_from_cameras(p.geometry, m, |cam, img| {
-            halve_uv_even(lin, c, m, k, cam, img)
-        });
+    if c.nu % 2 == 0 && c.nv % 2 == 0 {
+        // The even case reads 16-bit taps by camera and place: the slab's copy, or a VQ
+        // slab's codebook copy through its indices (no division per tap).
+        if let Tap::Linear(lin) = &tap {
+            let x = Linear16(lin);
+            return level_from_cameras(p.geometry, m, |cam, img| {
+                halve_uv_even(&x, c, m, k, cam, img)
+            });
+        }
+        if let Some(vq) = p.vq() {
+            let x = Vq(vq, Linear16(vq.linear()));
+            return level_from_cameras(p.geometry, m, |cam, img| {
+                halve_uv_even(&x, c, m, k, cam, img)
+            });
+        }
     }
     level_from_cameras(p.geometry, m, |cam, img| {
         let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
@@ -400,52 +412,40 @@ fn halve_uv(p: &Slab) -> Slab {
     })
 }
 
-/// [`halve_uv`] for even UV counts from a 16-bit copy: each coarse texel is the mean of
-/// exactly 2×2 finer ones, at ∓½ a fine texel from its centre, so the four ST reads (one
-/// per finer texel's parity) and their bilinear weights are the same for every coarse
-/// texel of a camera and are found once per camera. Fills coarse camera `cam`'s image.
-fn halve_uv_even(
-    samples: &[[u16; 4]],
-    c: Counts,
-    m: Counts,
-    k: Vec2,
-    cam: usize,
-    img: &mut [Vec4],
-) {
-    let uv_len = c.uv_len();
-    let nu = c.nu as usize;
-    let st_base = |si: u32, ti: u32| (ti as usize * c.ns as usize + si as usize) * uv_len;
+/// [`halve_uv`] for even UV counts from 16-bit taps (a slab's copy, or a VQ codebook's
+/// read through the indices): each coarse texel is the mean of exactly 2×2 finer ones, at
+/// ∓½ a fine texel from its centre, so the four ST reads (one per finer texel's parity)
+/// and their bilinear weights are the same for every coarse texel of a camera and are
+/// found once per camera. Fills coarse camera `cam`'s image.
+fn halve_uv_even<T: Taps>(x: &T, c: Counts, m: Counts, k: Vec2, cam: usize, img: &mut [Vec4]) {
     let (du, dv) = (0.5 / c.nu as f32 * k.x, 0.5 / c.nv as f32 * k.y);
     let (ks, kt) = (cam as u32 % m.ns, cam as u32 / m.ns);
     let (s, t) = (sample_position(ks, c.ns), sample_position(kt, c.nt));
-    // (index offset of the finer texel within its 2×2 block + camera base, weight).
-    let mut taps = [(0usize, 0.0f32); 16];
+    // (finer camera, the finer texel's place in its 2×2 block, weight).
+    let mut taps = [(0usize, 0u32, 0u32, 0.0f32); 16];
     let mut n = 0;
     for py in 0..2 {
         let (t0, t1, ft) = lin(t + if py == 0 { -dv } else { dv }, c.nt);
         for px in 0..2 {
             let (s0, s1, fs) = lin(s + if px == 0 { -du } else { du }, c.ns);
-            let off = py * nu + px;
-            for (base, w) in [
-                (st_base(s0, t0), (1.0 - fs) * (1.0 - ft)),
-                (st_base(s1, t0), fs * (1.0 - ft)),
-                (st_base(s0, t1), (1.0 - fs) * ft),
-                (st_base(s1, t1), fs * ft),
+            for (cam, w) in [
+                (x.cam(&c, s0, t0), (1.0 - fs) * (1.0 - ft)),
+                (x.cam(&c, s1, t0), fs * (1.0 - ft)),
+                (x.cam(&c, s0, t1), (1.0 - fs) * ft),
+                (x.cam(&c, s1, t1), fs * ft),
             ] {
-                taps[n] = (base + off, 0.25 * w / 65535.0);
+                taps[n] = (cam, px, py, 0.25 * w / 65535.0);
                 n += 1;
             }
         }
     }
-    for jv in 0..m.nv as usize {
-        for ju in 0..m.nu as usize {
-            let fine = 2 * jv * nu + 2 * ju;
+    for jv in 0..m.nv {
+        for ju in 0..m.nu {
             let mut acc = Vec4::ZERO;
-            for &(b, w) in &taps {
-                let q = samples[b + fine];
-                acc += Vec4::new(q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32) * w;
+            for &(cam, px, py, w) in &taps {
+                acc += x.at(&c, cam, 2 * ju + px, 2 * jv + py) * w;
             }
-            img[jv * m.nu as usize + ju] = acc;
+            img[(jv * m.nu + ju) as usize] = acc;
         }
     }
 }

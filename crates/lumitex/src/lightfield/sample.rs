@@ -68,7 +68,7 @@ pub(crate) fn linear(x: f32, n: u32) -> (u32, u32, f32) {
 /// Where reconstruction reads its taps from: the RGBA8 samples through the sRGB table,
 /// or the 16-bit linear copy of [`Slab::prepare`]. `SCALE` turns the weighted sum of
 /// raw taps into linear premultiplied RGBA.
-trait Taps {
+pub(crate) trait Taps {
     const SCALE: f32;
     /// The tap of sample `idx` (`[t][s][v][u]`, as [`Slab::samples`] numbers them).
     fn tap(&self, idx: usize) -> Vec4;
@@ -102,7 +102,7 @@ impl Taps for Srgb8<'_> {
     }
 }
 
-struct Linear16<'a>(&'a [[u16; 4]]);
+pub(crate) struct Linear16<'a>(pub(crate) &'a [[u16; 4]]);
 
 impl Taps for Linear16<'_> {
     const SCALE: f32 = 1.0 / 65535.0;
@@ -115,7 +115,7 @@ impl Taps for Linear16<'_> {
 
 /// A VQ slab read through its block indices: `T` reads the codebook (RGBA8 through the
 /// sRGB table, or its 16-bit copy) with the same arithmetic as a plain slab's samples.
-struct Vq<'a, T>(&'a super::vq::VqSlab, T);
+pub(crate) struct Vq<'a, T>(pub(crate) &'a super::vq::VqSlab, pub(crate) T);
 
 impl<T: Taps> Taps for Vq<'_, T> {
     const SCALE: f32 = T::SCALE;
