@@ -317,3 +317,66 @@ fn a_vq_lif_written_gzipped_reads_back_to_the_codebook_s_samples() {
     // The failed writes left the first file as it was.
     assert_eq!(std::fs::read(&path).unwrap(), bytes);
 }
+
+#[test]
+fn relit_mixes_of_compressed_captures_equal_mixes_of_their_decoded_copies() {
+    use lumitex::lightfield::sample::MixedSlabs;
+    // A relightable capture: ambient + 6 key lights, 7 slabs.
+    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    r.counts = Counts::new(16, 16, 4, 4);
+    r.spp = 1;
+    r.lights = 6;
+    let lf = author(&r, None).unwrap();
+    assert_eq!(lf.slabs.len(), 7);
+    let (q, _) = vq::compress(&lf, &params(256)).unwrap();
+    let plain = vq::decompress(&q).unwrap();
+    let coef = [
+        Vec3::ONE,
+        Vec3::new(0.6, 0.5, 0.4),
+        Vec3::new(0.1, 0.2, 0.3),
+        Vec3::splat(0.25),
+    ];
+    fn mix(lf: &LightField, coef: [Vec3; 4]) -> MixedSlabs<'_> {
+        MixedSlabs::new(lf.slabs[..4].iter().zip(coef))
+    }
+    let mut rng = lumitex::rng::Rng::keyed(12, 0, 0);
+    let points: Vec<[f32; 4]> = (0..2000)
+        .map(|_| [0; 4].map(|_| rng.next_f32() * 1.2 - 0.1))
+        .collect();
+    let check = |tag: &str| {
+        let (a, b) = (mix(&q, coef), mix(&plain, coef));
+        for filter in [
+            Filter::Nearest,
+            Filter::Uv,
+            Filter::St,
+            Filter::Quadrilinear,
+        ] {
+            for &[u, v, s, t] in &points {
+                let (x, y) = (a.sample(u, v, s, t, filter), b.sample(u, v, s, t, filter));
+                assert_eq!(x, y, "{tag} {filter:?} at ({u}, {v}, {s}, {t})");
+            }
+        }
+        // The mix is not the first capture alone: the coefficients are applied.
+        let single = MixedSlabs::new([(&q.slabs[0], Vec3::ONE)]);
+        assert_ne!(
+            a.sample(0.3, 0.6, 0.4, 0.5, Filter::Quadrilinear),
+            single.sample(0.3, 0.6, 0.4, 0.5, Filter::Quadrilinear)
+        );
+    };
+    // 8-bit samples through the sRGB table, then the 16-bit copies.
+    check("srgb8");
+    for (x, y) in q.slabs.iter().zip(&plain.slabs) {
+        x.prepare();
+        y.prepare();
+    }
+    check("linear16");
+    // Read through the codebooks: nothing inflated.
+    for x in &q.slabs {
+        let vq = x.vq().unwrap();
+        assert_eq!(
+            x.resident_bytes(),
+            vq.resident_bytes(),
+            "a slab was inflated"
+        );
+    }
+}

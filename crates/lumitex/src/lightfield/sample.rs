@@ -258,6 +258,10 @@ pub struct MixedSlabs<'a> {
     coef: [Vec3; MAX_MIXED],
     /// The slabs' 16-bit linear copies, when every slab has one.
     lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
+    /// The slabs' VQ storage, when every slab is quantised with the first one's block,
+    /// and their codebooks' 16-bit copies when every one has its copy.
+    vq: Option<[&'a super::vq::VqSlab; MAX_MIXED]>,
+    vq_lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
     /// Read at a fixed view direction ([`Slab::sample_sheared`]) when non-zero: mip levels.
     shear: glam::Vec2,
 }
@@ -271,6 +275,8 @@ impl<'a> MixedSlabs<'a> {
             slabs: [None; MAX_MIXED],
             coef: [Vec3::ZERO; MAX_MIXED],
             lin: Some([&[]; MAX_MIXED]),
+            vq: None,
+            vq_lin: None,
             shear: glam::Vec2::ZERO,
         };
         for (s, c) in entries.into_iter().take(MAX_MIXED) {
@@ -281,7 +287,17 @@ impl<'a> MixedSlabs<'a> {
                 (Some(l), Some(x)) => l[m.n] = x.as_slice(),
                 _ => m.lin = None,
             }
+            match (m.n, &mut m.vq, s.vq()) {
+                (0, _, Some(q)) => m.vq = Some([q; MAX_MIXED]),
+                (_, Some(a), Some(q)) if a[0].block() == q.block() => a[m.n] = q,
+                _ => m.vq = None,
+            }
             m.n += 1;
+        }
+        if let Some(q) = &m.vq {
+            if q[..m.n].iter().all(|x| x.has_linear()) {
+                m.vq_lin = Some(std::array::from_fn(|k| q[k].linear()));
+            }
         }
         m
     }
@@ -334,8 +350,8 @@ impl<'a> MixedSlabs<'a> {
                 }
             };
         }
-        match &self.lin {
-            Some(lin) => reconstruct(
+        match (&self.lin, &self.vq, &self.vq_lin) {
+            (Some(lin), _, _) => reconstruct(
                 &MixLinear16(&lin[..self.n], &self.coef[..self.n]),
                 first.counts(),
                 u,
@@ -344,32 +360,61 @@ impl<'a> MixedSlabs<'a> {
                 t,
                 filter,
             ),
-            None => {
+            (None, Some(q), Some(lin)) => reconstruct(
+                &MixVq16(&q[..self.n], &lin[..self.n], &self.coef[..self.n]),
+                first.counts(),
+                u,
+                v,
+                s,
+                t,
+                filter,
+            ),
+            _ => {
                 // The 8-bit samples through the sRGB table (exact), mixed per tap, with
                 // the loop over slabs unrolled for up to seven slabs (one light: three; two
                 // lights and the ambient: seven).
                 // Measured on the relit teapot at 500²: look-up pass 42–52 ms against
                 // 56–58 ms summing per slab after reconstruction.
-                let mut raw: [&[[u8; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
-                for (r, sl) in raw.iter_mut().zip(slabs) {
-                    *r = sl.map_or(&[][..], |sl| sl.samples());
-                }
+                // VQ slabs of one block shape are read through their codebooks, others
+                // as samples (a VQ slab among plain ones is inflated).
                 let c = first.counts();
+                let vqs = &self.vq;
+                let mut raw: [&[[u8; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
+                if vqs.is_none() {
+                    for (r, sl) in raw.iter_mut().zip(slabs) {
+                        *r = sl.map_or(&[][..], |sl| sl.samples());
+                    }
+                }
                 macro_rules! mixed {
                     ($n:literal) => {
-                        reconstruct(
-                            &MixSrgb8::<$n>(
-                                std::array::from_fn(|k| raw[k]),
-                                std::array::from_fn(|k| self.coef[k]),
-                                decode_lut(),
+                        match vqs {
+                            Some(q) => reconstruct(
+                                &MixVq8::<$n>(
+                                    std::array::from_fn(|k| q[k]),
+                                    std::array::from_fn(|k| self.coef[k]),
+                                    decode_lut(),
+                                ),
+                                c,
+                                u,
+                                v,
+                                s,
+                                t,
+                                filter,
                             ),
-                            c,
-                            u,
-                            v,
-                            s,
-                            t,
-                            filter,
-                        )
+                            None => reconstruct(
+                                &MixSrgb8::<$n>(
+                                    std::array::from_fn(|k| raw[k]),
+                                    std::array::from_fn(|k| self.coef[k]),
+                                    decode_lut(),
+                                ),
+                                c,
+                                u,
+                                v,
+                                s,
+                                t,
+                                filter,
+                            ),
+                        }
                     };
                 }
                 match self.n {
@@ -400,23 +445,54 @@ impl<'a> MixedSlabs<'a> {
 
 struct MixSrgb8<'a, const N: usize>([&'a [[u8; 4]]; N], [Vec3; N], &'a [f32; 256]);
 
+/// Σ coef_k ⊙ sample_k through the sRGB table, the first sample's alpha: the tap of the
+/// mixed 8-bit readers, `px(k)` giving slab k's RGBA8 sample.
+#[inline(always)]
+fn mix8<const N: usize>(px: impl Fn(usize) -> [u8; 4], coef: &[Vec3; N], lut: &[f32; 256]) -> Vec4 {
+    let alpha = px(0)[3] as f32 * (1.0 / 255.0);
+    let mut rgb = Vec3::ZERO;
+    for (k, c) in coef.iter().enumerate() {
+        let p = px(k);
+        let a = p[3] as f32 * (1.0 / 255.0);
+        rgb += Vec3::new(
+            lut[p[0] as usize] * a,
+            lut[p[1] as usize] * a,
+            lut[p[2] as usize] * a,
+        ) * *c;
+    }
+    rgb.extend(alpha)
+}
+
 impl<const N: usize> Taps for MixSrgb8<'_, N> {
     const SCALE: f32 = 1.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
-        let lut = self.2;
-        let alpha = self.0[0][idx][3] as f32 * (1.0 / 255.0);
-        let mut rgb = Vec3::ZERO;
-        for k in 0..N {
-            let p = self.0[k][idx];
-            let a = p[3] as f32 * (1.0 / 255.0);
-            rgb += Vec3::new(
-                lut[p[0] as usize] * a,
-                lut[p[1] as usize] * a,
-                lut[p[2] as usize] * a,
-            ) * self.1[k];
-        }
-        rgb.extend(alpha)
+        mix8(|k| self.0[k][idx], &self.1, self.2)
+    }
+}
+
+/// [`MixSrgb8`] over VQ slabs of one block shape, each tap read through every slab's
+/// indices and codebook (nothing inflated): the same samples, so the same sums.
+struct MixVq8<'a, const N: usize>([&'a super::vq::VqSlab; N], [Vec3; N], &'a [f32; 256]);
+
+impl<const N: usize> Taps for MixVq8<'_, N> {
+    const SCALE: f32 = 1.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        mix8(|k| self.0[k].get(idx), &self.1, self.2)
+    }
+    #[inline(always)]
+    fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
+        // Slabs of equal counts and block share their block addressing.
+        self.0[0].camera(s, t)
+    }
+    #[inline(always)]
+    fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        mix8(
+            |k| self.0[k].codebook()[self.0[k].entry_at(cam, u, v)],
+            &self.1,
+            self.2,
+        )
     }
 }
 
@@ -430,6 +506,44 @@ impl Taps for MixLinear16<'_, '_> {
         let mut rgb = Vec3::ZERO;
         for (lin, c) in self.0.iter().zip(self.1) {
             let p = lin[idx];
+            rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
+        }
+        rgb.extend(a)
+    }
+}
+
+/// [`MixLinear16`] over VQ slabs of one block shape, through their codebooks' 16-bit
+/// copies.
+struct MixVq16<'a, 'b>(
+    &'b [&'a super::vq::VqSlab],
+    &'b [&'a [[u16; 4]]],
+    &'b [Vec3],
+);
+
+impl Taps for MixVq16<'_, '_> {
+    const SCALE: f32 = 1.0 / 65535.0;
+    #[inline(always)]
+    fn tap(&self, idx: usize) -> Vec4 {
+        self.mix(|q| q.entry(idx))
+    }
+    #[inline(always)]
+    fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
+        self.0[0].camera(s, t)
+    }
+    #[inline(always)]
+    fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        self.mix(|q| q.entry_at(cam, u, v))
+    }
+}
+
+impl MixVq16<'_, '_> {
+    /// [`MixLinear16::tap`]'s sum, slab k's sample at codebook entry `entry(slab k)`.
+    #[inline(always)]
+    fn mix(&self, entry: impl Fn(&super::vq::VqSlab) -> usize) -> Vec4 {
+        let a = self.1[0][entry(self.0[0])][3] as f32;
+        let mut rgb = Vec3::ZERO;
+        for ((q, lin), c) in self.0.iter().zip(self.1).zip(self.2) {
+            let p = lin[entry(q)];
             rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
         }
         rgb.extend(a)
