@@ -240,6 +240,32 @@ fn pyramid_128x128x16x16(b: Bencher, which: &str) {
     .bench_refs(|c| Pyramid::new(c, upto).upto());
 }
 
+/// The same UV levels built from the slab vector-quantised (16384 codewords of 2×2×2×2):
+/// taps read the codebook's 16-bit copy through the indices (against the plain slab's
+/// `pyramid_128x128x16x16` "uv").
+#[divan::bench(sample_count = 10)]
+fn pyramid_128x128x16x16_vq(b: Bencher) {
+    use lumitex::lightfield::pyramid::{coarsest, Level, Pyramid};
+    static Q: OnceLock<lumitex::lightfield::Slab> = OnceLock::new();
+    let q = Q.get_or_init(|| {
+        let s = &medium().slabs[0];
+        let vq =
+            lumitex::lightfield::vq::VqSlab::encode(s.counts(), s.samples(), &Default::default())
+                .expect("vq");
+        lumitex::lightfield::Slab::from_vq(s.geometry, vq).expect("slab")
+    });
+    let upto = Level {
+        uv: coarsest(q.counts()).uv,
+        st: 0,
+    };
+    b.with_inputs(|| {
+        let c = q.clone();
+        c.prepare();
+        c
+    })
+    .bench_refs(|c| Pyramid::new(c, upto).upto());
+}
+
 #[divan::bench(sample_count = 10)]
 fn lfz_load_128x128x16x16(b: Bencher) {
     let dir = tempfile::tempdir().expect("tmp");
