@@ -368,17 +368,14 @@ fn halve_uv(p: &Slab) -> Slab {
     if c.nu % 2 == 0 && c.nv % 2 == 0 {
         // The even case reads 16-bit taps by camera and place: the slab's copy, or a VQ
         // slab's codebook copy through its indices (no division per tap).
+        fn even<T: Taps + Sync>(x: &T, g: SlabGeometry, c: Counts, m: Counts, k: Vec2) -> Slab {
+            level_from_cameras(g, m, |cam, img| halve_uv_even(x, c, m, k, cam, img))
+        }
         if let Tap::Linear(lin) = &tap {
-            let x = Linear16(lin);
-            return level_from_cameras(p.geometry, m, |cam, img| {
-                halve_uv_even(&x, c, m, k, cam, img)
-            });
+            return even(&Linear16(lin), p.geometry, c, m, k);
         }
         if let Some(vq) = p.vq() {
-            let x = Vq(vq, Linear16(vq.linear()));
-            return level_from_cameras(p.geometry, m, |cam, img| {
-                halve_uv_even(&x, c, m, k, cam, img)
-            });
+            return even(&Vq(vq, Linear16(vq.linear())), p.geometry, c, m, k);
         }
     }
     level_from_cameras(p.geometry, m, |cam, img| {
