@@ -296,7 +296,11 @@ impl<'a> MixedSlabs<'a> {
         }
         if let Some(q) = &m.vq {
             if q[..m.n].iter().all(|x| x.has_linear()) {
-                m.vq_lin = Some(std::array::from_fn(|k| q[k].linear()));
+                let mut lin: [&[[u16; 4]]; MAX_MIXED] = [&[]; MAX_MIXED];
+                for (l, x) in lin.iter_mut().zip(&q[..m.n]) {
+                    *l = x.linear();
+                }
+                m.vq_lin = Some(lin);
             }
         }
         m
@@ -488,8 +492,10 @@ impl<const N: usize> Taps for MixVq8<'_, N> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
+        // One place for every slab (equal counts and block), each slab's own codeword.
+        let at = self.0[0].place(cam, u, v);
         mix8(
-            |k| self.0[k].codebook()[self.0[k].entry_at(cam, u, v)],
+            |k| self.0[k].codebook()[self.0[k].entry_in(at)],
             &self.1,
             self.2,
         )
@@ -502,14 +508,21 @@ impl Taps for MixLinear16<'_, '_> {
     const SCALE: f32 = 1.0 / 65535.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
-        let a = self.0[0][idx][3] as f32;
-        let mut rgb = Vec3::ZERO;
-        for (lin, c) in self.0.iter().zip(self.1) {
-            let p = lin[idx];
-            rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
-        }
-        rgb.extend(a)
+        mix16(self.1, |k| self.0[k][idx])
     }
+}
+
+/// Σ coef_k · sample_k of 16-bit taps, the first sample's alpha: the tap of the mixed
+/// 16-bit readers, `px(k)` giving slab k's sample.
+#[inline(always)]
+fn mix16(coef: &[Vec3], px: impl Fn(usize) -> [u16; 4]) -> Vec4 {
+    let a = px(0)[3] as f32;
+    let mut rgb = Vec3::ZERO;
+    for (k, c) in coef.iter().enumerate() {
+        let p = px(k);
+        rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
+    }
+    rgb.extend(a)
 }
 
 /// [`MixLinear16`] over VQ slabs of one block shape, through their codebooks' 16-bit
@@ -524,7 +537,7 @@ impl Taps for MixVq16<'_, '_> {
     const SCALE: f32 = 1.0 / 65535.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
-        self.mix(|q| q.entry(idx))
+        mix16(self.2, |k| self.1[k][self.0[k].entry(idx)])
     }
     #[inline(always)]
     fn cam(&self, _: &Counts, s: u32, t: u32) -> usize {
@@ -532,21 +545,9 @@ impl Taps for MixVq16<'_, '_> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        self.mix(|q| q.entry_at(cam, u, v))
-    }
-}
-
-impl MixVq16<'_, '_> {
-    /// [`MixLinear16::tap`]'s sum, slab k's sample at codebook entry `entry(slab k)`.
-    #[inline(always)]
-    fn mix(&self, entry: impl Fn(&super::vq::VqSlab) -> usize) -> Vec4 {
-        let a = self.1[0][entry(self.0[0])][3] as f32;
-        let mut rgb = Vec3::ZERO;
-        for ((q, lin), c) in self.0.iter().zip(self.1).zip(self.2) {
-            let p = lin[entry(q)];
-            rgb += Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32) * *c;
-        }
-        rgb.extend(a)
+        // One place for every slab (equal counts and block), each slab's own codeword.
+        let at = self.0[0].place(cam, u, v);
+        mix16(self.2, |k| self.1[k][self.0[k].entry_in(at)])
     }
 }
 

@@ -277,10 +277,23 @@ impl VqSlab {
     /// The codebook entry of sample (u, v) of camera `cam` ([`VqSlab::camera`]).
     #[inline(always)]
     pub(crate) fn entry_at(&self, cam: usize, u: u32, v: u32) -> usize {
+        self.entry_in(self.place(cam, u, v))
+    }
+
+    /// Where sample (u, v) of camera `cam` lies: (its block, its place in a codeword) —
+    /// the same for every slab of these counts and block shape.
+    #[inline(always)]
+    pub(crate) fn place(&self, cam: usize, u: u32, v: u32) -> (usize, usize) {
         let [su, sv, _, _] = self.div.shift;
         let b = (cam >> 8) + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
         let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
         let o = (cam & 0xff) + ((m(v, sv) << su) | m(u, su)) as usize;
+        (b, o)
+    }
+
+    /// The codebook entry at a [`VqSlab::place`]: the block's codeword, the sample in it.
+    #[inline(always)]
+    pub(crate) fn entry_in(&self, (b, o): (usize, usize)) -> usize {
         ((self.indices[b] as usize) << self.div.dim_shift) + o
     }
 
