@@ -201,13 +201,13 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Compress a light field into an .lfz: vq (Levoy & Hanrahan's vector quantisation, lossy, rendered without inflating), zstd or raw (lossless); prints the ratio against raw RGBA8 and the PSNR over all samples.
+    /// Compress a light field into an .lfz: vq (Levoy & Hanrahan's vector quantisation, lossy, rendered without inflating), avq (aligned VQ: each ST camera shifted onto its block's first camera first; better on fur at the same ratio), zstd or raw (lossless); prints the ratio against raw RGBA8 and the PSNR over all samples.
     Compress {
         /// The light field to read (.lfz, .lif or an image-grid folder).
         input: PathBuf,
         /// The .lfz to write.
         output: PathBuf,
-        /// vq, zstd or raw.
+        /// vq, avq, zstd or raw.
         #[arg(long, default_value = "vq")]
         codec: lumitex::app::CompressCodec,
         /// VQ codewords (1..=65536; 16384 as Levoy & Hanrahan).
@@ -494,7 +494,7 @@ enum Command {
         #[arg(long)]
         texture: bool,
         /// Rendering from a compressed field: the furry teapot (silhouettes + wind) with its
-        /// fur field vector-quantised against the same field raw (--field FILE, else
+        /// fur field vector-quantised (plain VQ, then aligned VQ) against the same field raw (--field FILE, else
         /// authored at --res), frame times as a ratio, the codec's ratio and PSNR, memory
         /// and look-ups per second from each.
         #[arg(long)]
@@ -898,6 +898,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                     block: block.as_array(),
                     seed,
                     iterations,
+                    align: codec == lumitex::app::CompressCodec::Avq,
                 },
                 level,
             })?;

@@ -178,6 +178,54 @@ fn bad_flags_and_files_exit_2_naming_the_problem_and_write_nothing() {
 }
 
 #[test]
+fn compress_writes_each_codec_and_info_names_it() {
+    let d = tempfile::tempdir().unwrap();
+    small(d.path());
+    let mut psnr = Vec::new();
+    for codec in ["vq", "avq"] {
+        let out = format!("{codec}.lfz");
+        let json = ok(
+            d.path(),
+            &[
+                "compress",
+                "small.lfz",
+                &out,
+                "--codec",
+                codec,
+                "--codebook",
+                "64",
+                "--json",
+            ],
+        );
+        let (ratio, p) = (json_num(&json, "ratio"), json_num(&json, "psnr"));
+        assert!(ratio > 10.0 && p > 15.0 && p < 60.0, "{json}");
+        psnr.push(p);
+        let info = ok(d.path(), &["info", &out]);
+        assert!(
+            info.contains(&format!("codec {codec} (64 codewords of 2x2x2x2")),
+            "{info}"
+        );
+        // The field reads back to the PSNR the command printed.
+        let q = lightfield::load(&d.path().join(&out)).unwrap();
+        let raw = lightfield::load(&d.path().join("small.lfz")).unwrap();
+        let dec = lumitex::lightfield::vq::decompress(&q).unwrap();
+        let measured =
+            lumitex::lightfield::vq::psnr(raw.slabs[0].samples(), dec.slabs[0].samples());
+        assert!(
+            (f64::from(measured) - p).abs() < 0.01,
+            "{measured} vs {json}"
+        );
+    }
+    fails(
+        d.path(),
+        &["compress", "small.lfz", "x.lfz", "--codec", "jpeg"],
+        2,
+        &["jpeg", "avq"],
+    );
+    assert!(!d.path().join("x.lfz").exists());
+}
+
+#[test]
 fn convert_export_import_sheet_round_trip() {
     let d = tempfile::tempdir().unwrap();
     small(d.path());

@@ -141,6 +141,30 @@ fn coherent_quadrilinear_vq(b: Bencher, threads: usize) {
     lookups_on(b, big_vq(), coherent(), Filter::Quadrilinear, threads);
 }
 
+/// The demo slab as aligned VQ (the same codebook size and block; each camera shifted
+/// onto its block's first camera), prepared.
+fn big_avq() -> &'static lumitex::lightfield::Slab {
+    static S: OnceLock<lumitex::lightfield::Slab> = OnceLock::new();
+    S.get_or_init(|| {
+        let s = &big().slabs[0];
+        let p = lumitex::lightfield::vq::VqParams {
+            align: true,
+            ..Default::default()
+        };
+        let vq = lumitex::lightfield::vq::VqSlab::encode(s.counts(), s.samples(), &p).expect("avq");
+        let q = lumitex::lightfield::Slab::from_vq(s.geometry, vq).expect("slab");
+        q.prepare();
+        q
+    })
+}
+
+/// Coherent look-ups from the aligned VQ slab (against `coherent_quadrilinear_vq`): one
+/// shift added per tap.
+#[divan::bench(args = [1, 2])]
+fn coherent_quadrilinear_avq(b: Bencher, threads: usize) {
+    lookups_on(b, big_avq(), coherent(), Filter::Quadrilinear, threads);
+}
+
 /// Random look-ups from the compressed slab (against `random_quadrilinear`): the indices
 /// (8 MiB) and codebook (2 MiB 16-bit) stay nearer the caches than 512 MiB of samples.
 #[divan::bench(args = [1, 2])]

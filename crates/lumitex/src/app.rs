@@ -265,8 +265,14 @@ pub fn convert_with(
     let Some(p) = vq else {
         return lightfield::save(output, &lf);
     };
+    let kind = lightfield::FileKind::of(output)?;
+    // Lightpack's VQ has no camera shifts: aligned slabs are decoded and quantised again.
+    let lf = match kind {
+        lightfield::FileKind::Lif => lightfield::vq::decompress_aligned(&lf)?,
+        lightfield::FileKind::Lfz => lf,
+    };
     let (q, _) = lightfield::vq::compress(&lf, p)?;
-    match lightfield::FileKind::of(output)? {
+    match kind {
         lightfield::FileKind::Lif => lightfield::lif::save_lif_vq(output, &q),
         lightfield::FileKind::Lfz => lightfield::save(output, &q),
     }
@@ -277,6 +283,9 @@ pub fn convert_with(
 pub enum CompressCodec {
     /// Vector quantisation ([`lightfield::vq`]): lossy, rendered without inflating.
     Vq,
+    /// Aligned vector quantisation ([`lightfield::align`]): each camera shifted onto its
+    /// block's first camera, then VQ; better on fur at the same ratio.
+    Avq,
     /// Lossless zstd per ST image.
     Zstd,
     /// Uncompressed RGBA8.
@@ -288,11 +297,12 @@ impl std::str::FromStr for CompressCodec {
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "vq" => Ok(CompressCodec::Vq),
+            "avq" => Ok(CompressCodec::Avq),
             "zstd" => Ok(CompressCodec::Zstd),
             "raw" => Ok(CompressCodec::Raw),
             _ => Err(Error::param(
                 "codec",
-                format!("'{s}' is not vq, zstd or raw"),
+                format!("'{s}' is not vq, avq, zstd or raw"),
             )),
         }
     }
@@ -342,8 +352,12 @@ pub fn compress(req: &CompressRequest) -> Result<CompressReport> {
     let lf = lightfield::load(&req.input)?;
     let t0 = std::time::Instant::now();
     let (out, psnr) = match req.codec {
-        CompressCodec::Vq => {
-            let (out, report) = lightfield::vq::compress(&lf, &req.vq)?;
+        CompressCodec::Vq | CompressCodec::Avq => {
+            let p = lightfield::vq::VqParams {
+                align: req.vq.align || req.codec == CompressCodec::Avq,
+                ..req.vq
+            };
+            let (out, report) = lightfield::vq::compress(&lf, &p)?;
             (out, report.psnr)
         }
         CompressCodec::Zstd | CompressCodec::Raw => {

@@ -325,7 +325,8 @@ pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
 
 /// Rendering from a vector-quantised field ([`crate::lightfield::vq`]): the furry teapot
 /// with silhouettes and wind (variant 0 of [`teapot_variant`]) with its fur field kept
-/// compressed (`codec = "vq"`) against the same field raw (the last row, so "÷" is the
+/// compressed (`codec = "vq"`, then `"avq"`, aligned VQ with the same codebook and
+/// block) against the same field raw (the last row, so "÷" is the
 /// compressed frame's cost over the raw one's). The fur field is `field` when given (a
 /// file, e.g. 256×256×32×32 authored once), else authored at `res`. Notes: the codec's
 /// ratio against RGBA8 (the `.lfz` bytes), its PSNR, the bytes each field keeps in
@@ -356,32 +357,43 @@ pub fn codec_bench(
         Ok(s)
     };
     let raw = scene()?;
-    let mut vq = scene()?;
+    let (mut vq, mut avq) = (scene()?, scene()?);
     vq.compression.insert("fur".into(), params);
-    let labels = vec!["VQ fur field".into(), "raw fur field".into()];
+    let aligned = crate::lightfield::vq::VqParams {
+        align: true,
+        ..params
+    };
+    avq.compression.insert("fur".into(), aligned);
+    let labels = vec![
+        "VQ fur field".into(),
+        "aligned VQ fur field".into(),
+        "raw fur field".into(),
+    ];
     let mut notes = |p: &[crate::scene::render::Prepared]| -> Vec<String> {
-        let (Some(q), Some(r)) = (p[0].field("fur"), p[1].field("fur")) else {
+        let (Some(r), mib) = (p[2].field("fur"), |b: u64| b as f64 / 1048576.0) else {
             return Vec::new();
         };
-        let bytes =
-            crate::lightfield::container::encode_lfz(q, &Default::default()).map_or(0, |b| b.len());
-        let mib = |b: u64| b as f64 / 1048576.0;
-        let (qs, rs) = (&q.slabs[0], &r.slabs[0]);
-        let psnr = qs.vq().map_or(f32::NAN, |v| v.psnr);
-        let (cq, cr) = (lookups_per_second(qs, true), lookups_per_second(rs, true));
-        let (lq, lr) = (lookups_per_second(qs, false), lookups_per_second(rs, false));
-        vec![
-            format!(
-                "fur field {}: VQ {} bytes on disk ({:.1}:1 against RGBA8), PSNR {psnr:.2} dB; in memory {:.1} MiB VQ vs {:.1} MiB raw (+{:.1} MiB 16-bit copy)",
+        let rs = &r.slabs[0];
+        let (cr, lr) = (lookups_per_second(rs, true), lookups_per_second(rs, false));
+        let mut out = Vec::new();
+        for (name, q) in [("VQ", p[0].field("fur")), ("aligned VQ", p[1].field("fur"))] {
+            let Some(q) = q else { continue };
+            let bytes = crate::lightfield::container::encode_lfz(q, &Default::default())
+                .map_or(0, |b| b.len());
+            let qs = &q.slabs[0];
+            let psnr = qs.vq().map_or(f32::NAN, |v| v.psnr);
+            let (cq, lq) = (lookups_per_second(qs, true), lookups_per_second(qs, false));
+            out.push(format!(
+                "fur field {}: {name} {} bytes on disk ({:.1}:1 against RGBA8), PSNR {psnr:.2} dB; in memory {:.1} MiB {name} vs {:.1} MiB raw (+{:.1} MiB 16-bit copy)",
                 qs.counts(),
                 bytes,
                 r.raw_bytes() as f64 / bytes.max(1) as f64,
                 mib(qs.resident_bytes()),
                 mib(rs.resident_bytes()),
                 mib(rs.resident_bytes() * 2),
-            ),
-            format!(
-                "quadrilinear look-ups, {} threads: view-like (a raster sweeping u, v, s and t drifting) VQ {:.1} M/s, raw {:.1} M/s ({:.2}×); uniformly random VQ {:.1} M/s, raw {:.1} M/s ({:.2}×)",
+            ));
+            out.push(format!(
+                "quadrilinear look-ups, {} threads: view-like (a raster sweeping u, v, s and t drifting) {name} {:.1} M/s, raw {:.1} M/s ({:.2}×); uniformly random {name} {:.1} M/s, raw {:.1} M/s ({:.2}×)",
                 rayon::current_num_threads(),
                 cq / 1e6,
                 cr / 1e6,
@@ -389,10 +401,11 @@ pub fn codec_bench(
                 lq / 1e6,
                 lr / 1e6,
                 lq / lr.max(1e-9)
-            ),
-        ]
+            ));
+        }
+        out
     };
-    interleaved(&[vq, raw], labels, width, height, frames, &mut notes)
+    interleaved(&[vq, avq, raw], labels, width, height, frames, &mut notes)
 }
 
 /// Quadrilinear look-ups per second from `slab` (as prepared for rendering), 2M spread

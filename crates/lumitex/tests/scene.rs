@@ -220,14 +220,21 @@ fn seam_statistics_are_measured_only_when_asked_and_change_no_pixel() {
 
 #[test]
 fn a_field_kept_vector_quantised_is_cached_compressed_and_renders_as_its_decoded_copy() {
+    for codec in ["vq", "avq"] {
+        kept_quantised_renders_as_decoded(codec);
+    }
+}
+
+fn kept_quantised_renders_as_decoded(codec: &str) {
     use lumitex::scene::render::FieldLoad;
     let d = tempfile::tempdir().unwrap();
     let text = TWO.replace(
         "shadows = false",
-        "shadows = false\ncodec = \"vq\"\ncodebook = 64",
+        &format!("shadows = false\ncodec = \"{codec}\"\ncodebook = 64"),
     );
     let scene = lumitex::scene::parse(Path::new("s.toml"), d.path(), &text).unwrap();
     assert_eq!(scene.compression["fur"].codebook, 64);
+    assert_eq!(scene.compression["fur"].align, codec == "avq");
     let opts = RenderOptions {
         output: Some(d.path().join("out")),
         ..Default::default()
@@ -237,6 +244,7 @@ fn a_field_kept_vector_quantised_is_cached_compressed_and_renders_as_its_decoded
     let f = prep.field("fur").unwrap();
     let vq = f.slabs[0].vq().expect("kept quantised");
     assert_eq!(vq.codewords(), 64);
+    assert_eq!(vq.is_aligned(), codec == "avq");
     let a = prep.render_frame(0).unwrap().0;
     // Again: the compressed field from the cache, its raw source not authored.
     let (prep, how) = prepare_noting(&scene, &opts);

@@ -24,6 +24,13 @@ fn params(codebook: u32) -> VqParams {
     }
 }
 
+fn aligned(codebook: u32) -> VqParams {
+    VqParams {
+        align: true,
+        ..params(codebook)
+    }
+}
+
 #[test]
 fn fur_through_vq_and_lfz_keeps_its_psnr_and_reads_back_as_stored() {
     let lf = fur(Counts::new(32, 32, 8, 8));
@@ -106,7 +113,23 @@ fn a_constant_field_compresses_to_almost_nothing_and_decodes_exactly() {
 #[test]
 fn views_from_the_compressed_field_equal_views_from_its_decoded_copy() {
     let lf = fur(Counts::new(24, 24, 6, 6));
-    let (q, _) = vq::compress(&lf, &params(256)).unwrap();
+    for p in [params(256), aligned(256)] {
+        views_equal_decoded_views(&lf, &p);
+    }
+}
+
+fn views_equal_decoded_views(lf: &LightField, p: &VqParams) {
+    let (q, _) = vq::compress(lf, p).unwrap();
+    assert_eq!(q.slabs[0].vq().unwrap().is_aligned(), p.align);
+    if p.align {
+        // The cameras were moved (so the reads below go through the shifts).
+        assert!(q.slabs[0]
+            .vq()
+            .unwrap()
+            .shifts()
+            .iter()
+            .any(|&x| x != [0, 0]));
+    }
     let raw = vq::decompress(&q).unwrap();
     assert!(raw.slabs[0].vq().is_none());
     let cam = Camera {
@@ -125,7 +148,7 @@ fn views_from_the_compressed_field_equal_views_from_its_decoded_copy() {
     ] {
         let a = render_view(&q, &cam, filter).unwrap();
         let b = render_view(&raw, &cam, filter).unwrap();
-        assert_eq!(a.pixels(), b.pixels(), "{filter:?}, prepared");
+        assert_eq!(a.pixels(), b.pixels(), "{filter:?}, prepared, {p:?}");
         let a = Viewer::exact(&q).render(&cam, filter, Vec4::ZERO).unwrap();
         let b = Viewer::exact(&raw)
             .render(&cam, filter, Vec4::ZERO)
@@ -320,7 +343,6 @@ fn a_vq_lif_written_gzipped_reads_back_to_the_codebook_s_samples() {
 
 #[test]
 fn relit_mixes_of_compressed_captures_equal_mixes_of_their_decoded_copies() {
-    use lumitex::lightfield::sample::MixedSlabs;
     // A relightable capture: ambient + 6 key lights, 7 slabs.
     let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
     r.counts = Counts::new(16, 16, 4, 4);
@@ -328,7 +350,21 @@ fn relit_mixes_of_compressed_captures_equal_mixes_of_their_decoded_copies() {
     r.lights = 6;
     let lf = author(&r, None).unwrap();
     assert_eq!(lf.slabs.len(), 7);
-    let (q, _) = vq::compress(&lf, &params(256)).unwrap();
+    for p in [params(256), aligned(256)] {
+        relit_mixes_equal_decoded_mixes(&lf, &p);
+    }
+}
+
+fn relit_mixes_equal_decoded_mixes(lf: &LightField, p: &VqParams) {
+    use lumitex::lightfield::sample::MixedSlabs;
+    let (q, _) = vq::compress(lf, p).unwrap();
+    if p.align {
+        // The captures share one geometry: they share the first one's shifts, so the
+        // mixes read them through one block addressing.
+        let first = q.slabs[0].vq().unwrap().shifts();
+        assert!(first.iter().any(|&x| x != [0, 0]));
+        assert!(q.slabs.iter().all(|s| s.vq().unwrap().shifts() == first));
+    }
     let plain = vq::decompress(&q).unwrap();
     let coef = [
         Vec3::ONE,
@@ -379,4 +415,164 @@ fn relit_mixes_of_compressed_captures_equal_mixes_of_their_decoded_copies() {
             "a slab was inflated"
         );
     }
+}
+
+/// Aligned VQ (`avq`): fur's cameras shifted onto their blocks' first cameras code
+/// better with the same codebook and block, and the file keeps the shifts.
+#[test]
+fn aligned_vq_codes_fur_better_than_plain_vq_and_round_trips_through_lfz() {
+    // The default 2×2 samples per ray: aliasing noise does not move with parallax, so
+    // one ray per sample would hide most of the gain.
+    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    r.counts = Counts::new(64, 64, 8, 8);
+    let lf = author(&r, None).unwrap();
+    let (plain, rp) = vq::compress(&lf, &params(256)).unwrap();
+    let (q, ra) = vq::compress(&lf, &aligned(256)).unwrap();
+    let v = q.slabs[0].vq().unwrap();
+    assert!(v.is_aligned() && v.shifts().len() == 64);
+    // Same codebook size, block and index count: the file sizes differ only by the
+    // shifts and the entropy of the indices.
+    let (bp, ba) = (
+        encode_lfz(&plain, &WriteOptions::default()).unwrap(),
+        encode_lfz(&q, &WriteOptions::default()).unwrap(),
+    );
+    assert!(
+        (ba.len() as f64) < bp.len() as f64 * 1.03,
+        "{} vs {}",
+        ba.len(),
+        bp.len()
+    );
+    assert!(
+        ra.psnr > rp.psnr + MIN_ALIGNED_GAIN_DB,
+        "aligned {} dB vs plain {} dB",
+        ra.psnr,
+        rp.psnr
+    );
+    // The PSNR is of the decoded samples against the field, read sample by sample too.
+    let decoded = v.decode();
+    assert_eq!(vq::psnr(lf.slabs[0].samples(), &decoded), ra.psnr);
+    for i in (0..decoded.len()).step_by(97) {
+        assert_eq!(v.get(i), decoded[i]);
+    }
+    // Through the file: minor version 3, the same slab back, one ST image alone.
+    assert_eq!(u16::from_le_bytes([ba[10], ba[11]]), 3);
+    let back = decode_lfz(Path::new("mem.lfz"), &ba).unwrap();
+    assert_eq!(back.slabs[0].vq(), Some(v));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.lfz");
+    std::fs::write(&path, &ba).unwrap();
+    let mut f = LfzFile::open(&path).unwrap();
+    assert!(f.verify().unwrap().is_empty());
+    let c = lf.slabs[0].counts();
+    for (s, t) in [(0, 0), (1, 0), (3, 5), (7, 7)] {
+        let start = c.index(0, 0, s, t);
+        assert_eq!(
+            f.read_st_image(0, s, t).unwrap(),
+            decoded[start..start + c.uv_len()],
+            "camera ({s}, {t})"
+        );
+    }
+    let info = lumitex::app::info(&path).unwrap().to_string();
+    assert!(
+        info.contains("codec avq (256 codewords of 2x2x2x2") && info.contains("cameras aligned"),
+        "{info}"
+    );
+}
+
+/// Measured on the 64×64×8×8 fur above (2×2×2×2 blocks, 256 codewords): plain 27.43 dB,
+/// aligned 27.82 dB; the floor is set under that gain. (At 256×256×32×32 with 16384
+/// codewords the gain is 1.3 dB: it grows with the UV resolution.)
+const MIN_ALIGNED_GAIN_DB: f32 = 0.25;
+
+#[test]
+fn lying_avq_files_are_refused_by_name() {
+    let lf = fur(Counts::new(16, 16, 4, 4));
+    let (q, _) = vq::compress(&lf, &aligned(64)).unwrap();
+    let bytes = encode_lfz(&q, &WriteOptions::default()).unwrap();
+    let refuse = |b: &[u8]| decode_lfz(Path::new("bad.lfz"), b).unwrap_err().to_string();
+    // The shifts follow the codebook: u32 count, then (du, dv) per camera.
+    let shifts_at = |h: &[u8]| {
+        let p = avq_params_at(h) + 12;
+        p + 4 + u32::from_le_bytes(h[p..p + 4].try_into().unwrap()) as usize
+    };
+    let e = refuse(&patched(&bytes, |h| {
+        let p = shifts_at(h);
+        h[p..p + 4].copy_from_slice(&15u32.to_le_bytes());
+    }));
+    assert!(
+        e.contains("bad.lfz")
+            && e.contains("slab[0].codec_params.shifts.len")
+            && e.contains("16 cameras"),
+        "{e}"
+    );
+    let e = refuse(&patched(&bytes, |h| {
+        let p = shifts_at(h) + 4 + 5 * 4;
+        h[p..p + 2].copy_from_slice(&16u16.to_le_bytes());
+    }));
+    assert!(
+        e.contains("slab[0].codec_params.shifts[5]") && e.contains("outside the 16x16"),
+        "{e}"
+    );
+    // A count that runs past the parameters: truncated.
+    let e = refuse(&patched(&bytes, |h| {
+        let p = shifts_at(h);
+        h[p..p + 4].copy_from_slice(&1000u32.to_le_bytes());
+    }));
+    assert!(e.contains("shifts"), "{e}");
+    // A plain VQ codec id over aligned parameters: bytes left over, named.
+    let e = refuse(&patched(&bytes, |h| {
+        let p = avq_params_at(h) - 5;
+        h[p] = 2;
+    }));
+    assert!(e.contains("unexpected bytes after the codebook"), "{e}");
+    // The library's own guard, for slabs built in memory.
+    let v = q.slabs[0].vq().unwrap();
+    let e = v
+        .clone()
+        .with_shifts(vec![[0, 0]; 3], "slab[0]")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("slab[0]") && e.contains("3 shifts for 16 cameras"),
+        "{e}"
+    );
+}
+
+/// Offset of the aligned VQ parameters in the header (codec byte 3).
+fn avq_params_at(header: &[u8]) -> usize {
+    header
+        .windows(6)
+        .position(|w| w[0] == 1 && w[1] == 3 && w[2..6] != [0, 0, 0, 0])
+        .unwrap()
+        + 2
+        + 4
+}
+
+#[test]
+fn an_aligned_field_becomes_a_vq_lif_by_quantising_its_decoded_samples() {
+    use lumitex::author::request::ViewParam;
+    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    r.counts = Counts::new(16, 12, 4, 6);
+    r.spp = 1;
+    r.st = ViewParam::Plane;
+    let lf = author(&r, None).unwrap();
+    let (q, _) = vq::compress(&lf, &aligned(64)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.lif");
+    // The library refuses to write shifts a .lif cannot hold.
+    let e = lumitex::lightfield::lif::save_lif_vq(&path, &q)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("slab[0]") && e.contains("aligned VQ"), "{e}");
+    assert!(!path.exists());
+    // `convert --vq` decodes it and quantises again (plain VQ, lightpack's form).
+    let src = dir.path().join("a.lfz");
+    lumitex::lightfield::save(&src, &q).unwrap();
+    lumitex::app::convert_with(&src, &path, Some(&params(64))).unwrap();
+    let back = lumitex::lightfield::load(&path).unwrap();
+    let (again, _) = vq::compress(&vq::decompress(&q).unwrap(), &params(64)).unwrap();
+    assert_eq!(
+        back.slabs[0].samples(),
+        again.slabs[0].vq().unwrap().decode()
+    );
 }

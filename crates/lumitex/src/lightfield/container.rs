@@ -13,13 +13,15 @@
 //!   per slab: plane uv, plane st (9 × f32 origin/edge_a/edge_b, u8 kind: 0 finite,
 //!   1 at infinity, 2 hemisphere),
 //!   u32 nu nv ns nt, u8 sample_format (1 = RGBA8 sRGB straight alpha), u8 codec
-//!   (0 raw, 1 zstd, 2 vq), bytes codec_params (u32 len + data; empty but for vq),
-//!   u32 n_chunks (= ns·nt, chunk k = ST image k in [t][s] order; vq: one per block of
-//!   ST cameras),
+//!   (0 raw, 1 zstd, 2 vq, 3 avq), bytes codec_params (u32 len + data; empty but for vq
+//!   and avq), u32 n_chunks (= ns·nt, chunk k = ST image k in [t][s] order; vq, avq: one
+//!   per block of ST cameras),
 //!   n_chunks × (u64 offset, u64 stored_len, u32 crc32 of stored bytes, u32 crc32 of raw)
 //! vq codec_params: u8 block u v s t, u32 codewords, f32 psnr, bytes codebook (zstd of
 //!   codewords × block samples × RGBA8); vq chunk k (ST block (k mod bs, k div bs)): zstd
 //!   of its u16 block indices, [bv][bu].
+//! avq (aligned VQ) codec_params: vq's, then u32 n_shifts (= ns·nt) and n_shifts × (u16 du,
+//!   u16 dv), camera k's UV shift in [t][s] order; chunks as vq's.
 //! str = u32 byte length + UTF-8.
 //! ```
 
@@ -42,6 +44,8 @@ pub const VERSION_MINOR: u16 = 1;
 /// Minor version of files holding a VQ slab (codec 2): older readers of major 1 refuse
 /// the codec by its id.
 pub const VERSION_MINOR_VQ: u16 = 2;
+/// Minor version of files holding an aligned VQ slab (codec 3).
+pub const VERSION_MINOR_AVQ: u16 = 3;
 /// Largest header accepted.
 pub const MAX_HEADER_LEN: u32 = 64 << 20;
 
@@ -59,6 +63,9 @@ pub enum Codec {
     /// Vector-quantised ([`super::vq`]): a codebook in the slab's parameters, chunks of
     /// zstd-compressed block indices. Lossy; read without inflating.
     Vq = 2,
+    /// Aligned VQ ([`super::align`]): VQ's parameters plus each camera's UV shift, chunks
+    /// as VQ's.
+    Avq = 3,
 }
 
 impl Codec {
@@ -67,11 +74,12 @@ impl Codec {
             0 => Ok(Codec::Raw),
             1 => Ok(Codec::Zstd),
             2 => Ok(Codec::Vq),
+            3 => Ok(Codec::Avq),
             _ => Err(Error::format(
                 file,
                 field,
                 format!(
-                    "codec id {id} is not supported by this lumitex (known: 0 raw, 1 zstd, 2 vq); \
+                    "codec id {id} is not supported by this lumitex (known: 0 raw, 1 zstd, 2 vq, 3 avq); \
                      the file may come from a newer version"
                 ),
             )),
@@ -82,7 +90,12 @@ impl Codec {
             Codec::Raw => "raw",
             Codec::Zstd => "zstd",
             Codec::Vq => "vq",
+            Codec::Avq => "avq",
         }
+    }
+    /// Whether the codec is vector quantisation (plain or aligned).
+    pub fn is_vq(self) -> bool {
+        matches!(self, Codec::Vq | Codec::Avq)
     }
 }
 
@@ -137,6 +150,8 @@ pub struct VqHeader {
     pub codebook: Vec<[u8; 4]>,
     /// Bytes the codebook takes in the header.
     pub codebook_stored: u64,
+    /// Aligned VQ: each camera's UV shift (`[t][s]`); empty for plain VQ.
+    pub shifts: Vec<[u16; 2]>,
 }
 
 impl VqHeader {
@@ -214,6 +229,10 @@ impl<'a> Cursor<'a> {
     }
     fn u8(&mut self, field: &str) -> Result<u8> {
         Ok(self.take(1, field)?[0])
+    }
+    fn u16(&mut self, field: &str) -> Result<u16> {
+        let b = self.take(2, field)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
     }
     fn u32(&mut self, field: &str) -> Result<u32> {
         let b = self.take(4, field)?;
@@ -394,12 +413,18 @@ fn parse_header(
         }
         let codec = Codec::from_id(c.u8(&f("codec"))?, file, &f("codec"))?;
         let params = c.bytes(&f("codec_params"))?;
-        let vq = if codec == Codec::Vq {
-            Some(parse_vq_params(file, &f("codec_params"), params, counts)?)
+        let vq = if codec.is_vq() {
+            Some(parse_vq_params(
+                file,
+                &f("codec_params"),
+                params,
+                counts,
+                codec == Codec::Avq,
+            )?)
         } else {
             None
         };
-        if codec != Codec::Vq && !params.is_empty() {
+        if !codec.is_vq() && !params.is_empty() {
             return Err(Error::format(
                 file,
                 f("codec_params"),
@@ -500,8 +525,15 @@ fn parse_header(
 }
 
 /// A VQ slab's codec parameters: block size, codeword count, recorded PSNR and the
-/// codebook (zstd), each checked against the slab (`field` names them in errors).
-fn parse_vq_params(file: &Path, field: &str, params: &[u8], counts: Counts) -> Result<VqHeader> {
+/// codebook (zstd), and `aligned`, the cameras' shifts; each checked against the slab
+/// (`field` names them in errors).
+fn parse_vq_params(
+    file: &Path,
+    field: &str,
+    params: &[u8],
+    counts: Counts,
+    aligned: bool,
+) -> Result<VqHeader> {
     let mut c = Cursor {
         data: params,
         pos: 0,
@@ -532,13 +564,18 @@ fn parse_vq_params(file: &Path, field: &str, params: &[u8], counts: Counts) -> R
     }
     let psnr = c.f32(&format!("{field}.psnr"))?;
     let stored = c.bytes(&format!("{field}.codebook"))?;
+    let shifts = match aligned {
+        true => parse_shifts(&mut c, &format!("{field}.shifts"), counts)?,
+        false => Vec::new(),
+    };
     if c.pos != params.len() {
         return Err(Error::format(
             file,
             field.to_string(),
             format!(
-                "{} unexpected bytes after the codebook",
-                params.len() - c.pos
+                "{} unexpected bytes after the {}",
+                params.len() - c.pos,
+                if aligned { "shifts" } else { "codebook" }
             ),
         ));
     }
@@ -572,7 +609,51 @@ fn parse_vq_params(file: &Path, field: &str, params: &[u8], counts: Counts) -> R
             .map(|p| [p[0], p[1], p[2], p[3]])
             .collect(),
         codebook_stored: stored.len() as u64,
+        shifts,
     })
+}
+
+/// An aligned VQ slab's camera shifts: one per camera, each inside the UV image, sides
+/// within [`super::align::MAX_ALIGNED_SIDE`].
+fn parse_shifts(c: &mut Cursor, field: &str, counts: Counts) -> Result<Vec<[u16; 2]>> {
+    let max = super::align::MAX_ALIGNED_SIDE;
+    if counts.nu > max || counts.nv > max {
+        return Err(Error::format(
+            c.file,
+            field,
+            format!("{counts}: aligned VQ shifts UV images of at most {max}x{max} samples"),
+        ));
+    }
+    let n = c.u32(&format!("{field}.len"))?;
+    if n as usize != counts.st_len() {
+        return Err(Error::format(
+            c.file,
+            format!("{field}.len"),
+            format!(
+                "{n} shifts, the slab has {} cameras ({}x{})",
+                counts.st_len(),
+                counts.ns,
+                counts.nt
+            ),
+        ));
+    }
+    let mut shifts = Vec::with_capacity(n as usize);
+    for k in 0..n {
+        let name = format!("{field}[{k}]");
+        let x = [c.u16(&name)?, c.u16(&name)?];
+        if u32::from(x[0]) >= counts.nu || u32::from(x[1]) >= counts.nv {
+            return Err(Error::format(
+                c.file,
+                name,
+                format!(
+                    "shift ({}, {}) is outside the {}x{} UV image",
+                    x[0], x[1], counts.nu, counts.nv
+                ),
+            ));
+        }
+        shifts.push(x);
+    }
+    Ok(shifts)
 }
 
 /// Chunks lie after the header and never share bytes: a writer stores each ST image once,
@@ -632,7 +713,7 @@ fn decode_chunk(
     }
     match codec {
         Codec::Raw => dst.copy_from_slice(stored),
-        Codec::Zstd | Codec::Vq => {
+        Codec::Zstd | Codec::Vq | Codec::Avq => {
             let n = zstd::bulk::decompress_to_buffer(stored, dst)
                 .map_err(|err| Error::format(file, field, format!("zstd: {err}")))?;
             if n != dst.len() {
@@ -731,15 +812,20 @@ impl LfzFile {
             let e = sh.chunks[i];
             let stored = self.read_stored(&e)?;
             let mut raw = vec![0u8; sh.chunk_raw_len()];
-            decode_chunk(&self.path, &name, Codec::Vq, &e, &stored, &mut raw)?;
+            decode_chunk(&self.path, &name, sh.codec, &e, &stored, &mut raw)?;
             let indices = vq_indices(&self.path, &name, &raw, v.codewords)?;
+            let shift = v
+                .shifts
+                .get((t * sh.counts.ns + s) as usize)
+                .copied()
+                .unwrap_or([0, 0]);
             return Ok(super::vq::camera_image(
                 sh.counts,
                 v.block,
                 &v.codebook,
                 &indices,
-                s,
-                t,
+                (s, t),
+                shift,
             ));
         }
         let i = (t * sh.counts.ns + s) as usize;
@@ -855,15 +941,21 @@ where
             let mut raw = vec![0u8; sh.chunk_raw_len() * sh.chunks.len()];
             decode_chunks(path, k, sh, &mut raw, &read)?;
             let indices = vq_indices(path, &format!("slab[{k}]"), &raw, v.codewords)?;
-            let vq = super::vq::VqSlab::from_parts(
+            let name = format!("slab[{k}]");
+            let mut vq = super::vq::VqSlab::from_parts(
                 sh.counts,
                 v.block,
                 v.codebook.clone(),
                 indices,
                 v.psnr,
-                &format!("slab[{k}]"),
+                &name,
             )
-            .map_err(|e| Error::format(path, format!("slab[{k}]"), e.to_string()))?;
+            .map_err(|e| Error::format(path, &name, e.to_string()))?;
+            if !v.shifts.is_empty() {
+                vq = vq
+                    .with_shifts(v.shifts.clone(), &name)
+                    .map_err(|e| Error::format(path, &name, e.to_string()))?;
+            }
             slabs.push(Slab::from_vq(sh.geometry, vq)?);
             continue;
         }
@@ -931,7 +1023,14 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
     for slab in &field.slabs {
         if let Some(vq) = slab.vq() {
             let (p, chunks) = encode_vq(vq, opts.level)?;
-            params.push((Codec::Vq, p));
+            params.push((
+                if vq.is_aligned() {
+                    Codec::Avq
+                } else {
+                    Codec::Vq
+                },
+                p,
+            ));
             stored.push(chunks);
             continue;
         }
@@ -946,7 +1045,7 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
                     Codec::Raw => raw.to_vec(),
                     Codec::Zstd => zstd::bulk::compress(raw, opts.level)
                         .map_err(|e| Error::param("zstd", e.to_string()))?,
-                    Codec::Vq => {
+                    Codec::Vq | Codec::Avq => {
                         return Err(Error::param(
                             "codec",
                             "a plain slab is quantised first (lightfield::vq::compress)",
@@ -1004,12 +1103,17 @@ pub fn encode_lfz(field: &LightField, opts: &WriteOptions) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(16 + header_len + 4 + payload);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&VERSION_MAJOR.to_le_bytes());
-    // Minor 2 when the file needs a reader that knows the VQ codec.
-    let minor = if field.slabs.iter().any(|s| s.vq().is_some()) {
-        VERSION_MINOR_VQ
-    } else {
-        VERSION_MINOR
-    };
+    // Minor 2 (3) when the file needs a reader that knows the VQ (aligned VQ) codec.
+    let minor = field
+        .slabs
+        .iter()
+        .map(|s| match s.vq() {
+            Some(v) if v.is_aligned() => VERSION_MINOR_AVQ,
+            Some(_) => VERSION_MINOR_VQ,
+            None => VERSION_MINOR,
+        })
+        .max()
+        .unwrap_or(VERSION_MINOR);
     out.extend_from_slice(&minor.to_le_bytes());
     put_u32(&mut out, header_len as u32);
     out.extend_from_slice(&header);
@@ -1032,6 +1136,12 @@ fn encode_vq(vq: &super::vq::VqSlab, level: i32) -> Result<(Vec<u8>, Vec<StoredC
     put_u32(&mut p, vq.codewords() as u32);
     p.extend_from_slice(&vq.psnr.to_le_bytes());
     put_str(&mut p, &z(vq.codebook().as_flattened())?);
+    if vq.is_aligned() {
+        put_u32(&mut p, vq.shifts().len() as u32);
+        for x in vq.shifts().iter().flatten() {
+            p.extend_from_slice(&x.to_le_bytes());
+        }
+    }
     let b = vq.blocks();
     let per = b[0] as usize * b[1] as usize;
     let chunks = vq

@@ -56,7 +56,8 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
                         geometry: s.geometry,
                         codec: match &s.vq {
                             Some(v) => format!(
-                                "vq ({} codewords of {}x{}x{}x{}, {:.1}:1 against RGBA8, PSNR {} at compression)",
+                                "{} ({} codewords of {}x{}x{}x{}, {:.1}:1 against RGBA8, PSNR {} at compression{})",
+                                s.codec.name(),
                                 v.codewords,
                                 v.block[0],
                                 v.block[1],
@@ -67,7 +68,8 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
                                     format!("{:.2} dB", v.psnr)
                                 } else {
                                     "inf (exact)".into()
-                                }
+                                },
+                                mean_shift(&v.shifts, s.counts)
                             ),
                             None => s.codec.name().to_string(),
                         },
@@ -224,4 +226,21 @@ impl fmt::Display for FileInfo {
             None => writeln!(f, "checksums: none in this format (samples decoded fine)"),
         }
     }
+}
+
+/// Aligned VQ: ", cameras aligned by shifts of M samples on average" (a cyclic shift's
+/// length the shorter way round); empty for plain VQ.
+fn mean_shift(shifts: &[[u16; 2]], c: super::Counts) -> String {
+    if shifts.is_empty() {
+        return String::new();
+    }
+    let len = |d: u16, n: u32| f64::from(u32::from(d).min(n - u32::from(d)));
+    let sum: f64 = shifts
+        .iter()
+        .map(|&[du, dv]| len(du, c.nu).hypot(len(dv, c.nv)))
+        .sum();
+    format!(
+        ", cameras aligned by shifts of {:.1} samples on average",
+        sum / shifts.len() as f64
+    )
 }

@@ -659,6 +659,12 @@ pub fn encode_lif_vq(field: &LightField) -> Result<Vec<u8>> {
                 "is not vector-quantised (compress it first)",
             )
         })?;
+        if vq.is_aligned() {
+            return Err(Error::param(
+                format!("slab[{k}]"),
+                "is aligned VQ (avq), which a .lif cannot hold: lightpack's VQ has no camera shifts",
+            ));
+        }
         let c = slab.counts();
         let [ku, kv, ks, kt] = vq.block();
         if let Some((name, n, b)) = [

@@ -1,5 +1,6 @@
 //! The light field: slabs, reconstruction, new views and storage (thesis 2.2.1).
 
+pub mod align;
 pub mod container;
 pub mod grid;
 pub mod info;

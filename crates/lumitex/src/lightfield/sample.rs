@@ -258,7 +258,8 @@ pub struct MixedSlabs<'a> {
     coef: [Vec3; MAX_MIXED],
     /// The slabs' 16-bit linear copies, when every slab has one.
     lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
-    /// The slabs' VQ storage, when every slab is quantised with the first one's block,
+    /// The slabs' VQ storage, when every slab is quantised with the first one's block
+    /// (and shifts),
     /// and their codebooks' 16-bit copies when every one has its copy.
     vq: Option<[&'a super::vq::VqSlab; MAX_MIXED]>,
     vq_lin: Option<[&'a [[u16; 4]]; MAX_MIXED]>,
@@ -289,7 +290,11 @@ impl<'a> MixedSlabs<'a> {
             }
             match (m.n, &mut m.vq, s.vq()) {
                 (0, _, Some(q)) => m.vq = Some([q; MAX_MIXED]),
-                (_, Some(a), Some(q)) if a[0].block() == q.block() => a[m.n] = q,
+                (_, Some(a), Some(q))
+                    if a[0].block() == q.block() && a[0].shifts() == q.shifts() =>
+                {
+                    a[m.n] = q
+                }
                 _ => m.vq = None,
             }
             m.n += 1;

@@ -12,6 +12,12 @@
 //! nearest coarse centroids' codewords (the two nearest cells searched), not all N. Sums
 //! are integers and every step runs in a fixed order, so the codebook and indices do not
 //! depend on the thread count.
+//!
+//! **Aligned VQ** (`avq`, [`VqParams::align`]): each camera's UV image is first shifted
+//! cyclically onto the first camera of its block of cameras ([`super::align`]), so a
+//! block's samples along s and t repeat one image instead of a moving one; the shifts
+//! are kept per camera and added to (u, v) on every read. On fur, the same codebook and
+//! block codes 1.1–1.3 dB better (see ARCHITECTURE.md).
 
 use std::sync::OnceLock;
 
@@ -40,6 +46,9 @@ pub struct VqParams {
     pub seed: u64,
     /// k-means iterations per level.
     pub iterations: u32,
+    /// Aligned VQ: shift each camera's UV image onto its block's first camera before
+    /// quantising ([`super::align`]); useful when a block spans several cameras.
+    pub align: bool,
 }
 
 impl Default for VqParams {
@@ -49,6 +58,7 @@ impl Default for VqParams {
             block: DEFAULT_BLOCK,
             seed: 1,
             iterations: 8,
+            align: false,
         }
     }
 }
@@ -97,6 +107,9 @@ pub struct VqSlab {
     codebook: Vec<[u8; 4]>,
     /// Block indices, `[bt][bs][bv][bu]`.
     indices: Vec<u16>,
+    /// Aligned VQ: per camera (`[t][s]`), the cyclic shift `[du, dv]` its UV image was
+    /// quantised under ([`super::align::camera_shifts`]); empty for plain VQ.
+    shifts: Vec<[u16; 2]>,
     /// PSNR (dB, RGBA8 over every sample and channel) measured when encoding; `inf` when
     /// exact.
     pub psnr: f32,
@@ -111,6 +124,7 @@ impl PartialEq for VqSlab {
             && self.block == o.block
             && self.codebook == o.codebook
             && self.indices == o.indices
+            && self.shifts == o.shifts
     }
 }
 
@@ -223,14 +237,59 @@ impl VqSlab {
             blocks,
             codebook,
             indices,
+            shifts: Vec::new(),
             psnr,
             linear: OnceLock::new(),
             div: Dividers::new(counts, block),
         })
     }
 
+    /// The slab as aligned VQ: camera k's UV image quantised under the cyclic shift
+    /// `shifts[k]` (`[t][s]` order; [`super::align::camera_shifts`]). Checks one shift per
+    /// camera, each inside the image, and sides within
+    /// [`super::align::MAX_ALIGNED_SIDE`] (`field` prefixes the error).
+    pub fn with_shifts(mut self, shifts: Vec<[u16; 2]>, field: &str) -> Result<VqSlab> {
+        let c = self.counts;
+        check_alignable(c).map_err(|e| e.into_param(field))?;
+        if shifts.len() != c.st_len() {
+            return Err(Error::param(
+                field,
+                format!(
+                    "{} shifts for {} cameras ({}x{})",
+                    shifts.len(),
+                    c.st_len(),
+                    c.ns,
+                    c.nt
+                ),
+            ));
+        }
+        if let Some((k, x)) = shifts
+            .iter()
+            .enumerate()
+            .find(|(_, x)| u32::from(x[0]) >= c.nu || u32::from(x[1]) >= c.nv)
+        {
+            return Err(Error::param(
+                field,
+                format!(
+                    "shift ({}, {}) of camera {k} is outside its {}x{} image",
+                    x[0], x[1], c.nu, c.nv
+                ),
+            ));
+        }
+        self.shifts = shifts;
+        Ok(self)
+    }
+
     pub fn counts(&self) -> Counts {
         self.counts
+    }
+    /// Aligned VQ: the cameras' UV shifts (`[t][s]`), empty for plain VQ.
+    pub fn shifts(&self) -> &[[u16; 2]] {
+        &self.shifts
+    }
+    /// Whether the slab is aligned VQ (codec `avq`).
+    pub fn is_aligned(&self) -> bool {
+        !self.shifts.is_empty()
     }
     /// Block size u × v × s × t.
     pub fn block(&self) -> [u32; 4] {
@@ -256,22 +315,29 @@ impl VqSlab {
     pub fn indices(&self) -> &[u16] {
         &self.indices
     }
-    /// Bytes resident in memory: indices and codebook (and its 16-bit copy once built).
+    /// Bytes resident in memory: indices, codebook and shifts (and the codebook's 16-bit
+    /// copy once built).
     pub fn resident_bytes(&self) -> u64 {
         let lin = self.linear.get().map_or(0, |l| l.len() * 8);
-        (self.indices.len() * 2 + self.codebook.len() * 4 + lin) as u64
+        (self.indices.len() * 2 + self.codebook.len() * 4 + self.shifts.len() * 4 + lin) as u64
     }
 
-    /// Camera (s, t) as a tap address ([`VqSlab::entry_at`]): the first block of its
-    /// block row, shifted past 8 bits that hold the camera's place inside a codeword.
+    /// Camera (s, t) as a tap address ([`VqSlab::entry_at`]): bits 0–7 hold the
+    /// camera's place inside a codeword, bits 8–39 the first block of its block row
+    /// (fewer than 2^32 samples), bits 40–51 and 52–63 its UV shift (aligned VQ; sides
+    /// at most 4096).
     #[inline(always)]
     pub(crate) fn camera(&self, s: u32, t: u32) -> usize {
         let [su, sv, ss, st] = self.div.shift;
         let [bu, bv, bs, _] = self.blocks;
-        let row = ((t >> st) * bs + (s >> ss)) as usize * (bu * bv) as usize;
+        let row = ((t >> st) * bs + (s >> ss)) as u64 * u64::from(bu * bv);
         let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
         let sub = (m(t, st) << ss | m(s, ss)) << (sv + su);
-        (row << 8) | sub as usize
+        let shift = match self.shifts.get((t * self.counts.ns + s) as usize) {
+            Some(&[du, dv]) => u64::from(du) << 40 | u64::from(dv) << 52,
+            None => 0,
+        };
+        (shift | row << 8 | u64::from(sub)) as usize
     }
 
     /// The codebook entry of sample (u, v) of camera `cam` ([`VqSlab::camera`]).
@@ -281,13 +347,26 @@ impl VqSlab {
     }
 
     /// Where sample (u, v) of camera `cam` lies: (its block, its place in a codeword) —
-    /// the same for every slab of these counts and block shape.
+    /// the same for every slab of these counts, block shape and shifts.
     #[inline(always)]
     pub(crate) fn place(&self, cam: usize, u: u32, v: u32) -> (usize, usize) {
         let [su, sv, _, _] = self.div.shift;
-        let b = (cam >> 8) + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
+        // Aligned VQ: the sample was quantised at (u + du, v + dv), wrapped.
+        let cam = cam as u64;
+        let wrap = |x: u32, d: u64, n: u32| {
+            let x = x + d as u32;
+            if x >= n {
+                x - n
+            } else {
+                x
+            }
+        };
+        let u = wrap(u, cam >> 40 & 0xfff, self.counts.nu);
+        let v = wrap(v, cam >> 52, self.counts.nv);
+        let b =
+            (cam >> 8 & 0xffff_ffff) as usize + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
         let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
-        let o = (cam & 0xff) + ((m(v, sv) << su) | m(u, su)) as usize;
+        let o = (cam & 0xff) as usize + ((m(v, sv) << su) | m(u, su)) as usize;
         (b, o)
     }
 
@@ -344,8 +423,28 @@ impl VqSlab {
         out
     }
 
-    /// Quantises `samples` (a slab of `counts`, `[t][s][v][u]`).
+    /// Quantises `samples` (a slab of `counts`, `[t][s][v][u]`); with [`VqParams::align`],
+    /// under the cameras' shifts onto their blocks' first cameras.
     pub fn encode(counts: Counts, samples: &[[u8; 4]], p: &VqParams) -> Result<VqSlab> {
+        p.check()?;
+        let shifts = match p.align {
+            true => {
+                check_alignable(counts)?;
+                super::align::camera_shifts(counts, samples, p.block[2], p.block[3])
+            }
+            false => Vec::new(),
+        };
+        VqSlab::encode_shifted(counts, samples, p, shifts)
+    }
+
+    /// [`VqSlab::encode`] under given shifts (empty: plain VQ) — so that the captures of
+    /// one relightable field share theirs.
+    pub fn encode_shifted(
+        counts: Counts,
+        samples: &[[u8; 4]],
+        p: &VqParams,
+        shifts: Vec<[u16; 2]>,
+    ) -> Result<VqSlab> {
         p.check()?;
         if samples.len() != counts.len() {
             return Err(Error::param(
@@ -355,8 +454,8 @@ impl VqSlab {
         }
         let dim = p.block.iter().product::<u32>() as usize;
         let nb = blocks(counts, p.block);
-        // Step 1: every block as a vector of dim × 4 bytes.
-        let data = gather_blocks(counts, samples, p.block, nb);
+        // Step 1: every block as a vector of dim × 4 bytes (each camera shifted).
+        let data = gather_blocks(counts, samples, p.block, nb, &shifts);
         let n_blocks = data.len() / (dim * 4);
         let vectors = Vectors {
             data: &data,
@@ -377,9 +476,24 @@ impl VqSlab {
             .map(|c| [c[0], c[1], c[2], c[3]])
             .collect();
         let mut vq = VqSlab::from_parts(counts, p.block, codebook, indices, f32::INFINITY, "vq")?;
+        if !shifts.is_empty() {
+            vq = vq.with_shifts(shifts, "vq")?;
+        }
         vq.psnr = psnr(samples, &vq.decode());
         Ok(vq)
     }
+}
+
+/// Aligned VQ keeps shifts in 12 bits of a tap address ([`VqSlab::camera`]).
+fn check_alignable(c: Counts) -> Result<()> {
+    let max = super::align::MAX_ALIGNED_SIDE;
+    if c.nu > max || c.nv > max {
+        return Err(Error::param(
+            "align",
+            format!("{c}: aligned VQ shifts UV images of at most {max}x{max} samples"),
+        ));
+    }
+    Ok(())
 }
 
 /// What [`compress`] measured.
@@ -390,15 +504,32 @@ pub struct Report {
 }
 
 /// Every slab of a light field vector-quantised with `p` (slabs already quantised are
-/// kept as they are); metadata kept.
+/// kept as they are); metadata kept. Aligned, slabs of one geometry and counts (the
+/// captures of a relightable field) share the first one's shifts, so relit look-ups
+/// mix them through one block addressing.
 pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightField, Report)> {
     p.check()?;
     let mut slabs = Vec::with_capacity(lf.slabs.len());
     let (mut se, mut n) = (0.0f64, 0.0f64);
+    let mut aligned: Vec<(super::SlabGeometry, Counts, Vec<[u16; 2]>)> = Vec::new();
     for slab in &lf.slabs {
+        let (g, c) = (slab.geometry, slab.counts());
         let vq = match slab.vq() {
             Some(v) => v.clone(),
-            None => VqSlab::encode(slab.counts(), slab.samples(), p)?,
+            None if p.align => {
+                let shifts = match aligned.iter().find(|a| a.0 == g && a.1 == c) {
+                    Some(a) => a.2.clone(),
+                    None => {
+                        check_alignable(c)?;
+                        let s =
+                            super::align::camera_shifts(c, slab.samples(), p.block[2], p.block[3]);
+                        aligned.push((g, c, s.clone()));
+                        s
+                    }
+                };
+                VqSlab::encode_shifted(c, slab.samples(), p, shifts)?
+            }
+            None => VqSlab::encode(c, slab.samples(), p)?,
         };
         // Squared error back from the PSNR: 255² / 10^(psnr / 10) per channel.
         let samples = slab.counts().len() as f64 * 4.0;
@@ -420,12 +551,25 @@ pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightFie
 
 /// Every VQ slab of a light field decoded into a plain one (others kept).
 pub fn decompress(lf: &super::LightField) -> Result<super::LightField> {
+    decode_where(lf, |_| true)
+}
+
+/// Every aligned VQ slab decoded (plain VQ slabs kept quantised): what a `.lif`, whose
+/// VQ has no camera shifts, can then hold.
+pub fn decompress_aligned(lf: &super::LightField) -> Result<super::LightField> {
+    decode_where(lf, VqSlab::is_aligned)
+}
+
+fn decode_where(
+    lf: &super::LightField,
+    pick: impl Fn(&VqSlab) -> bool,
+) -> Result<super::LightField> {
     let slabs = lf
         .slabs
         .iter()
         .map(|s| match s.vq() {
-            Some(v) => super::Slab::from_samples(s.geometry, s.counts(), v.decode()),
-            None => Ok(s.clone()),
+            Some(v) if pick(v) => super::Slab::from_samples(s.geometry, s.counts(), v.decode()),
+            _ => Ok(s.clone()),
         })
         .collect::<Result<Vec<_>>>()?;
     let mut out = super::LightField::new(slabs);
@@ -434,21 +578,24 @@ pub fn decompress(lf: &super::LightField) -> Result<super::LightField> {
 }
 
 /// The UV image of camera (s, t) from the indices of its block of cameras
-/// (`[bv][bu]`, checked against the codebook) — how a file's one ST image is read.
+/// (`[bv][bu]`, checked against the codebook) and its shift (aligned VQ; `[0, 0]` for
+/// plain) — how a file's one ST image is read.
 pub fn camera_image(
     c: Counts,
     block: [u32; 4],
     codebook: &[[u8; 4]],
     indices: &[u16],
-    s: u32,
-    t: u32,
+    (s, t): (u32, u32),
+    [du, dv]: [u16; 2],
 ) -> Vec<[u8; 4]> {
     let dim = block.iter().product::<u32>() as usize;
     let nbu = c.nu.div_ceil(block[0]);
     let [ku, kv, ks, kt] = block;
     let mut out = Vec::with_capacity(c.uv_len());
     for v in 0..c.nv {
+        let v = (v + u32::from(dv)) % c.nv;
         for u in 0..c.nu {
+            let u = (u + u32::from(du)) % c.nu;
             let b = ((v / kv) * nbu + u / ku) as usize;
             let o = (((t % kt) * ks + s % ks) * kv + v % kv) * ku + u % ku;
             out.push(codebook[indices[b] as usize * dim + o as usize]);
@@ -464,8 +611,16 @@ pub(crate) fn blocks(c: Counts, block: [u32; 4]) -> [u32; 4] {
 }
 
 /// The blocks' bytes, block-major `[bt][bs][bv][bu]`, each `[t][s][v][u]` × RGBA,
-/// border blocks padded with the nearest sample.
-fn gather_blocks(c: Counts, samples: &[[u8; 4]], block: [u32; 4], nb: [u32; 4]) -> Vec<u8> {
+/// border blocks padded with the nearest sample; with `shifts` (aligned VQ, one per
+/// camera), block sample (u, v) of camera k is the slab's sample
+/// (u − du, v − dv) mod the image.
+fn gather_blocks(
+    c: Counts,
+    samples: &[[u8; 4]],
+    block: [u32; 4],
+    nb: [u32; 4],
+    shifts: &[[u16; 2]],
+) -> Vec<u8> {
     let dim = block.iter().product::<u32>() as usize;
     let n_blocks = nb.iter().map(|&b| b as usize).product::<usize>();
     let mut out = vec![0u8; n_blocks * dim * 4];
@@ -484,12 +639,14 @@ fn gather_blocks(c: Counts, samples: &[[u8; 4]], block: [u32; 4], nb: [u32; 4]) 
                             let at = |b: usize, d: u32, side: u32, n: u32| {
                                 (b as u32 * side + d).min(n - 1)
                             };
-                            let idx = c.index(
-                                at(bu, du, block[0], c.nu),
-                                at(bv, dv, block[1], c.nv),
-                                at(bs, ds, block[2], c.ns),
-                                at(bt, dt, block[3], c.nt),
-                            );
+                            let (s, t) = (at(bs, ds, block[2], c.ns), at(bt, dt, block[3], c.nt));
+                            let (mut u, mut v) =
+                                (at(bu, du, block[0], c.nu), at(bv, dv, block[1], c.nv));
+                            if let Some(&[su, sv]) = shifts.get((t * c.ns + s) as usize) {
+                                u = (u + c.nu - u32::from(su)) % c.nu;
+                                v = (v + c.nv - u32::from(sv)) % c.nv;
+                            }
+                            let idx = c.index(u, v, s, t);
                             dst[k..k + 4].copy_from_slice(&samples[idx]);
                             k += 4;
                         }
@@ -907,6 +1064,48 @@ mod tests {
     }
 
     #[test]
+    fn pure_parallax_is_coded_exactly_once_aligned() {
+        // Every camera sees one image of 40 grey levels moved by its own parallax: a
+        // block of 2×2 cameras at one (u, v) then holds 4 copies of one sample once the
+        // cameras are aligned (≤ 40 distinct blocks: exact), and 4 unrelated samples
+        // before (far more distinct blocks than 64 codewords).
+        let c = Counts::new(20, 12, 4, 6);
+        let grey = |u: u32, v: u32| ((u * 7 + v * 11 + (u * v) % 5) % 40 * 6) as u8;
+        let mut samples = Vec::with_capacity(c.len());
+        for t in 0..c.nt {
+            for s in 0..c.ns {
+                for v in 0..c.nv {
+                    for u in 0..c.nu {
+                        let g = grey((u + 3 * s + t) % c.nu, (v + 2 * t) % c.nv);
+                        samples.push([g, g / 2, 255 - g, 255]);
+                    }
+                }
+            }
+        }
+        let p = VqParams {
+            codebook: 64,
+            block: [1, 1, 2, 2],
+            ..Default::default()
+        };
+        let plain = VqSlab::encode(c, &samples, &p).unwrap();
+        let aligned = VqSlab::encode(c, &samples, &VqParams { align: true, ..p }).unwrap();
+        assert!(aligned.is_aligned() && !plain.is_aligned());
+        assert!(plain.psnr.is_finite(), "{}", plain.psnr);
+        assert_eq!(aligned.psnr, f32::INFINITY);
+        assert_eq!(aligned.decode(), samples);
+        for (i, x) in samples.iter().enumerate() {
+            assert_eq!(aligned.get(i), *x, "sample {i}");
+        }
+        // Deterministic on one thread and on two.
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| VqSlab::encode(c, &samples, &VqParams { align: true, ..p }).unwrap());
+        assert_eq!(one, aligned);
+    }
+
+    #[test]
     fn the_two_level_search_finds_nearly_the_exhaustive_codeword() {
         let c = Counts::new(64, 64, 4, 4);
         let samples = noise_slab(c, 5);
@@ -918,7 +1117,7 @@ mod tests {
         let vq = VqSlab::encode(c, &samples, &p).unwrap();
         assert!(vq.codewords() > FULL_SEARCH);
         // Exhaustive encoding over the same codebook is the bound the fast search nears.
-        let data = gather_blocks(c, &samples, p.block, vq.blocks());
+        let data = gather_blocks(c, &samples, p.block, vq.blocks(), &[]);
         let x = Vectors {
             data: &data,
             len: vq.dim() * 4,

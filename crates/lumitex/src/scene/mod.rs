@@ -43,7 +43,8 @@ pub struct Scene {
     pub fields: BTreeMap<String, FieldSource>,
     /// The fields replaced by a synthesis of themselves (`synthesize = { … }`, thesis 4.3).
     pub synthesis: BTreeMap<String, crate::synth::LightSynthesis>,
-    /// The fields kept vector-quantised (`codec = "vq"`): cached compressed, rendered from
+    /// The fields kept vector-quantised (`codec = "vq"`, or `"avq"` aligned): cached
+    /// compressed, rendered from
     /// the codebook ([`crate::lightfield::vq`]).
     pub compression: BTreeMap<String, crate::lightfield::vq::VqParams>,
     pub objects: Vec<Object>,
@@ -1307,10 +1308,11 @@ fn field(
     )?;
     let vq = match (f.codec.as_deref(), f.codebook) {
         (None | Some("zstd"), None) => None,
-        (Some("vq"), n) => {
+        (Some(c @ ("vq" | "avq")), n) => {
             let p = crate::lightfield::vq::VqParams {
                 codebook: n.unwrap_or(crate::lightfield::vq::DEFAULT_CODEBOOK),
                 seed,
+                align: c == "avq",
                 ..Default::default()
             };
             if let Err(e) = p.check() {
@@ -1323,7 +1325,7 @@ fn field(
             errs.at(
                 t.span(),
                 &format!("{what}.codebook"),
-                "is for codec = \"vq\"",
+                "is for codec = \"vq\" or \"avq\"",
             );
             return None;
         }
@@ -1331,7 +1333,7 @@ fn field(
             errs.at(
                 t.span(),
                 &format!("{what}.codec"),
-                format!("'{c}' is not vq or zstd"),
+                format!("'{c}' is not vq, avq or zstd"),
             );
             return None;
         }
