@@ -375,7 +375,11 @@ fn halve_uv(p: &Slab) -> Slab {
             return even(&Linear16(lin), p.geometry, c, m, k);
         }
         if let Some(vq) = p.vq() {
-            return even(&Vq(vq, Linear16(vq.linear())), p.geometry, c, m, k);
+            let lin = Linear16(vq.linear());
+            return match vq.is_aligned() {
+                true => even(&Vq::<_, true>(vq, lin), p.geometry, c, m, k),
+                false => even(&Vq::<_, false>(vq, lin), p.geometry, c, m, k),
+            };
         }
     }
     level_from_cameras(p.geometry, m, |cam, img| {

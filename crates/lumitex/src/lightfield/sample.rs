@@ -114,10 +114,43 @@ impl Taps for Linear16<'_> {
 }
 
 /// A VQ slab read through its block indices: `T` reads the codebook (RGBA8 through the
-/// sRGB table, or its 16-bit copy) with the same arithmetic as a plain slab's samples.
-pub(crate) struct Vq<'a, T>(pub(crate) &'a super::vq::VqSlab, pub(crate) T);
+/// sRGB table, or its 16-bit copy) with the same arithmetic as a plain slab's samples;
+/// `A`: the slab is aligned VQ (its taps add the camera's shift).
+pub(crate) struct Vq<'a, T, const A: bool>(pub(crate) &'a super::vq::VqSlab, pub(crate) T);
 
-impl<T: Taps> Taps for Vq<'_, T> {
+/// Evaluates `$body` with `$taps` bound to a VQ slab's reader ([`Vq`]): through its
+/// codebook's 16-bit copy when built, else RGBA8 through the sRGB table; aligned or
+/// plain addressing — the four monomorphic readers behind one branch per call.
+macro_rules! with_vq_taps {
+    ($vq:expr, |$taps:ident| $body:expr) => {{
+        let vq: &super::vq::VqSlab = $vq;
+        match (vq.has_linear(), vq.is_aligned()) {
+            (true, false) => {
+                let $taps = &Vq::<_, false>(vq, Linear16(vq.linear()));
+                $body
+            }
+            (true, true) => {
+                let $taps = &Vq::<_, true>(vq, Linear16(vq.linear()));
+                $body
+            }
+            (false, false) => {
+                let $taps = &Vq::<_, false>(vq, Srgb8(vq.codebook(), decode_lut()));
+                $body
+            }
+            (false, true) => {
+                let $taps = &Vq::<_, true>(vq, Srgb8(vq.codebook(), decode_lut()));
+                $body
+            }
+        }
+    }};
+}
+
+/// The scale of a reader's taps (to linear premultiplied RGBA in 0..=1).
+fn scale_of<T: Taps>(_: &T) -> f32 {
+    T::SCALE
+}
+
+impl<T: Taps, const A: bool> Taps for Vq<'_, T, A> {
     const SCALE: f32 = T::SCALE;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
@@ -129,7 +162,7 @@ impl<T: Taps> Taps for Vq<'_, T> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        self.1.tap(self.0.entry_at(cam, u, v))
+        self.1.tap(self.0.entry_at::<A>(cam, u, v))
     }
 }
 
@@ -213,19 +246,7 @@ impl Slab {
     pub fn sample(&self, u: f32, v: f32, s: f32, t: f32, filter: Filter) -> Vec4 {
         if let Some(vq) = self.vq() {
             let c = self.counts();
-            return if vq.has_linear() {
-                reconstruct(&Vq(vq, Linear16(vq.linear())), c, u, v, s, t, filter)
-            } else {
-                reconstruct(
-                    &Vq(vq, Srgb8(vq.codebook(), decode_lut())),
-                    c,
-                    u,
-                    v,
-                    s,
-                    t,
-                    filter,
-                )
-            };
+            return with_vq_taps!(vq, |x| reconstruct(x, c, u, v, s, t, filter));
         }
         match self.linear.get() {
             Some(lin) => reconstruct(&Linear16(lin), self.counts(), u, v, s, t, filter),
@@ -369,15 +390,14 @@ impl<'a> MixedSlabs<'a> {
                 t,
                 filter,
             ),
-            (None, Some(q), Some(lin)) => reconstruct(
-                &MixVq16(&q[..self.n], &lin[..self.n], &self.coef[..self.n]),
-                first.counts(),
-                u,
-                v,
-                s,
-                t,
-                filter,
-            ),
+            (None, Some(q), Some(lin)) => {
+                let (q, lin, coef) = (&q[..self.n], &lin[..self.n], &self.coef[..self.n]);
+                let c = first.counts();
+                match q[0].is_aligned() {
+                    true => reconstruct(&MixVq16::<true>(q, lin, coef), c, u, v, s, t, filter),
+                    false => reconstruct(&MixVq16::<false>(q, lin, coef), c, u, v, s, t, filter),
+                }
+            }
             _ => {
                 // The 8-bit samples through the sRGB table (exact), mixed per tap, with
                 // the loop over slabs unrolled for up to seven slabs (one light: three; two
@@ -397,8 +417,21 @@ impl<'a> MixedSlabs<'a> {
                 macro_rules! mixed {
                     ($n:literal) => {
                         match vqs {
+                            Some(q) if q[0].is_aligned() => reconstruct(
+                                &MixVq8::<$n, true>(
+                                    std::array::from_fn(|k| q[k]),
+                                    std::array::from_fn(|k| self.coef[k]),
+                                    decode_lut(),
+                                ),
+                                c,
+                                u,
+                                v,
+                                s,
+                                t,
+                                filter,
+                            ),
                             Some(q) => reconstruct(
-                                &MixVq8::<$n>(
+                                &MixVq8::<$n, false>(
                                     std::array::from_fn(|k| q[k]),
                                     std::array::from_fn(|k| self.coef[k]),
                                     decode_lut(),
@@ -482,9 +515,13 @@ impl<const N: usize> Taps for MixSrgb8<'_, N> {
 
 /// [`MixSrgb8`] over VQ slabs of one block shape, each tap read through every slab's
 /// indices and codebook (nothing inflated): the same samples, so the same sums.
-struct MixVq8<'a, const N: usize>([&'a super::vq::VqSlab; N], [Vec3; N], &'a [f32; 256]);
+struct MixVq8<'a, const N: usize, const A: bool>(
+    [&'a super::vq::VqSlab; N],
+    [Vec3; N],
+    &'a [f32; 256],
+);
 
-impl<const N: usize> Taps for MixVq8<'_, N> {
+impl<const N: usize, const A: bool> Taps for MixVq8<'_, N, A> {
     const SCALE: f32 = 1.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
@@ -497,8 +534,9 @@ impl<const N: usize> Taps for MixVq8<'_, N> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        // One place for every slab (equal counts and block), each slab's own codeword.
-        let at = self.0[0].place(cam, u, v);
+        // One place for every slab (equal counts, block and shifts), each slab's own
+        // codeword.
+        let at = self.0[0].place::<A>(cam, u, v);
         mix8(
             |k| self.0[k].codebook()[self.0[k].entry_in(at)],
             &self.1,
@@ -532,13 +570,13 @@ fn mix16(coef: &[Vec3], px: impl Fn(usize) -> [u16; 4]) -> Vec4 {
 
 /// [`MixLinear16`] over VQ slabs of one block shape, through their codebooks' 16-bit
 /// copies.
-struct MixVq16<'a, 'b>(
+struct MixVq16<'a, 'b, const A: bool>(
     &'b [&'a super::vq::VqSlab],
     &'b [&'a [[u16; 4]]],
     &'b [Vec3],
 );
 
-impl Taps for MixVq16<'_, '_> {
+impl<const A: bool> Taps for MixVq16<'_, '_, A> {
     const SCALE: f32 = 1.0 / 65535.0;
     #[inline(always)]
     fn tap(&self, idx: usize) -> Vec4 {
@@ -550,8 +588,9 @@ impl Taps for MixVq16<'_, '_> {
     }
     #[inline(always)]
     fn at(&self, _: &Counts, cam: usize, u: u32, v: u32) -> Vec4 {
-        // One place for every slab (equal counts and block), each slab's own codeword.
-        let at = self.0[0].place(cam, u, v);
+        // One place for every slab (equal counts, block and shifts), each slab's own
+        // codeword.
+        let at = self.0[0].place::<A>(cam, u, v);
         mix16(self.2, |k| self.1[k][self.0[k].entry_in(at)])
     }
 }
@@ -646,17 +685,7 @@ impl Slab {
         let c = self.counts();
         if let Some(vq) = self.vq() {
             let at = (u, v, s, t);
-            return if vq.has_linear() {
-                reconstruct_sheared(&Vq(vq, Linear16(vq.linear())), c, at, k, filter)
-            } else {
-                reconstruct_sheared(
-                    &Vq(vq, Srgb8(vq.codebook(), decode_lut())),
-                    c,
-                    at,
-                    k,
-                    filter,
-                )
-            };
+            return with_vq_taps!(vq, |x| reconstruct_sheared(x, c, at, k, filter));
         }
         match self.linear.get() {
             Some(lin) => reconstruct_sheared(&Linear16(lin), c, (u, v, s, t), k, filter),
@@ -675,10 +704,8 @@ impl Slab {
     #[inline]
     pub(crate) fn linear_sample(&self, idx: usize) -> Vec4 {
         if let Some(vq) = self.vq() {
-            return match vq.has_linear() {
-                true => Vq(vq, Linear16(vq.linear())).tap(idx) * Linear16::SCALE,
-                false => Vq(vq, Srgb8(vq.codebook(), decode_lut())).tap(idx),
-            };
+            // The 8-bit reader's taps are already in 0..=1 (SCALE 1).
+            return with_vq_taps!(vq, |x| x.tap(idx) * scale_of(x));
         }
         match self.linear.get() {
             Some(lin) => Linear16(lin).tap(idx) * Linear16::SCALE,

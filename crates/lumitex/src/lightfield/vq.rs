@@ -340,31 +340,48 @@ impl VqSlab {
         (shift | row << 8 | u64::from(sub)) as usize
     }
 
-    /// The codebook entry of sample (u, v) of camera `cam` ([`VqSlab::camera`]).
+    /// The codebook entry of sample (u, v) of camera `cam` ([`VqSlab::camera`]); `A`
+    /// says whether the slab is aligned ([`VqSlab::is_aligned`]), so plain VQ's taps
+    /// pay nothing for the shifts.
     #[inline(always)]
-    pub(crate) fn entry_at(&self, cam: usize, u: u32, v: u32) -> usize {
-        self.entry_in(self.place(cam, u, v))
+    pub(crate) fn entry_at<const A: bool>(&self, cam: usize, u: u32, v: u32) -> usize {
+        self.entry_in(self.place::<A>(cam, u, v))
+    }
+
+    /// [`VqSlab::entry_at`] for either kind of slab (one branch per call).
+    #[inline(always)]
+    fn entry_at_any(&self, cam: usize, u: u32, v: u32) -> usize {
+        match self.is_aligned() {
+            true => self.entry_at::<true>(cam, u, v),
+            false => self.entry_at::<false>(cam, u, v),
+        }
     }
 
     /// Where sample (u, v) of camera `cam` lies: (its block, its place in a codeword) —
-    /// the same for every slab of these counts, block shape and shifts.
+    /// the same for every slab of these counts, block shape and shifts. `A`: aligned,
+    /// as for [`VqSlab::entry_at`].
     #[inline(always)]
-    pub(crate) fn place(&self, cam: usize, u: u32, v: u32) -> (usize, usize) {
+    pub(crate) fn place<const A: bool>(&self, cam: usize, u: u32, v: u32) -> (usize, usize) {
+        debug_assert_eq!(A, self.is_aligned());
         let [su, sv, _, _] = self.div.shift;
-        // Aligned VQ: the sample was quantised at (u + du, v + dv), wrapped.
         let cam = cam as u64;
-        let wrap = |x: u32, d: u64, n: u32| {
-            let x = x + d as u32;
-            if x >= n {
-                x - n
-            } else {
-                x
-            }
+        let (u, v, row) = if A {
+            // Aligned VQ: the sample was quantised at (u + du, v + dv), wrapped.
+            let wrap = |x: u32, d: u64, n: u32| {
+                let x = x + d as u32;
+                if x >= n {
+                    x - n
+                } else {
+                    x
+                }
+            };
+            let u = wrap(u, cam >> 40 & 0xfff, self.counts.nu);
+            let v = wrap(v, cam >> 52, self.counts.nv);
+            (u, v, cam >> 8 & 0xffff_ffff)
+        } else {
+            (u, v, cam >> 8)
         };
-        let u = wrap(u, cam >> 40 & 0xfff, self.counts.nu);
-        let v = wrap(v, cam >> 52, self.counts.nv);
-        let b =
-            (cam >> 8 & 0xffff_ffff) as usize + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
+        let b = row as usize + ((v >> sv) * self.blocks[0] + (u >> su)) as usize;
         let m = |x: u32, sh: u32| x & ((1 << sh) - 1);
         let o = (cam & 0xff) as usize + ((m(v, sv) << su) | m(u, su)) as usize;
         (b, o)
@@ -383,7 +400,7 @@ impl VqSlab {
         let (cam, rem) = self.div.uv.divmod(idx as u32);
         let (v, u) = self.div.nu.divmod(rem);
         let (t, s) = self.div.ns.divmod(cam);
-        self.entry_at(self.camera(s, t), u, v)
+        self.entry_at_any(self.camera(s, t), u, v)
     }
 
     /// Sample `idx` as stored (RGBA8).
@@ -416,7 +433,7 @@ impl VqSlab {
             let at = self.camera(s, t);
             for v in 0..c.nv {
                 for u in 0..c.nu {
-                    img[(v * c.nu + u) as usize] = self.codebook[self.entry_at(at, u, v)];
+                    img[(v * c.nu + u) as usize] = self.codebook[self.entry_at_any(at, u, v)];
                 }
             }
         });
