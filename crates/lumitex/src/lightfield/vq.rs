@@ -369,11 +369,7 @@ impl VqSlab {
             // Aligned VQ: the sample was quantised at (u + du, v + dv), wrapped.
             let wrap = |x: u32, d: u64, n: u32| {
                 let x = x + d as u32;
-                if x >= n {
-                    x - n
-                } else {
-                    x
-                }
+                x - n * u32::from(x >= n)
             };
             let u = wrap(u, cam >> 40 & 0xfff, self.counts.nu);
             let v = wrap(v, cam >> 52, self.counts.nv);
