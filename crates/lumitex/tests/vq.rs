@@ -294,13 +294,18 @@ fn indices_beyond_the_codebook_are_refused_naming_the_slab() {
     );
 }
 
-#[test]
-fn a_vq_lif_written_gzipped_reads_back_to_the_codebook_s_samples() {
-    use lumitex::author::request::ViewParam;
+/// A small fur field over a finite ST plane (what a `.lif` can hold).
+fn plane_fur_request() -> AuthorRequest {
     let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
     r.counts = Counts::new(16, 12, 4, 6);
     r.spp = 1;
-    r.st = ViewParam::Plane;
+    r.st = lumitex::author::request::ViewParam::Plane;
+    r
+}
+
+#[test]
+fn a_vq_lif_written_gzipped_reads_back_to_the_codebook_s_samples() {
+    let mut r = plane_fur_request();
     let lf = author(&r, None).unwrap();
     let (q, _) = vq::compress(&lf, &params(64)).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -513,7 +518,7 @@ fn lying_avq_files_are_refused_by_name() {
         e.contains("slab[0].codec_params.shifts[5]") && e.contains("outside the 16x16"),
         "{e}"
     );
-    // A count that runs past the parameters: truncated.
+    // A count far past the cameras (and the parameters): refused by its count.
     let e = refuse(&patched(&bytes, |h| {
         let p = shifts_at(h);
         h[p..p + 4].copy_from_slice(&1000u32.to_le_bytes());
@@ -550,12 +555,7 @@ fn avq_params_at(header: &[u8]) -> usize {
 
 #[test]
 fn an_aligned_field_becomes_a_vq_lif_by_quantising_its_decoded_samples() {
-    use lumitex::author::request::ViewParam;
-    let mut r = AuthorRequest::new(PatchKind::named("fur").unwrap());
-    r.counts = Counts::new(16, 12, 4, 6);
-    r.spp = 1;
-    r.st = ViewParam::Plane;
-    let lf = author(&r, None).unwrap();
+    let lf = author(&plane_fur_request(), None).unwrap();
     let (q, _) = vq::compress(&lf, &aligned(64)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("f.lif");

@@ -249,33 +249,7 @@ impl VqSlab {
     /// camera, each inside the image, and sides within
     /// [`super::align::MAX_ALIGNED_SIDE`] (`field` prefixes the error).
     pub fn with_shifts(mut self, shifts: Vec<[u16; 2]>, field: &str) -> Result<VqSlab> {
-        let c = self.counts;
-        check_alignable(c).map_err(|e| e.into_param(field))?;
-        if shifts.len() != c.st_len() {
-            return Err(Error::param(
-                field,
-                format!(
-                    "{} shifts for {} cameras ({}x{})",
-                    shifts.len(),
-                    c.st_len(),
-                    c.ns,
-                    c.nt
-                ),
-            ));
-        }
-        if let Some((k, x)) = shifts
-            .iter()
-            .enumerate()
-            .find(|(_, x)| u32::from(x[0]) >= c.nu || u32::from(x[1]) >= c.nv)
-        {
-            return Err(Error::param(
-                field,
-                format!(
-                    "shift ({}, {}) of camera {k} is outside its {}x{} image",
-                    x[0], x[1], c.nu, c.nv
-                ),
-            ));
-        }
+        check_shifts(self.counts, &shifts, field)?;
         self.shifts = shifts;
         Ok(self)
     }
@@ -459,6 +433,9 @@ impl VqSlab {
         shifts: Vec<[u16; 2]>,
     ) -> Result<VqSlab> {
         p.check()?;
+        if !shifts.is_empty() {
+            check_shifts(counts, &shifts, "shifts")?;
+        }
         if samples.len() != counts.len() {
             return Err(Error::param(
                 "samples",
@@ -495,6 +472,38 @@ impl VqSlab {
         vq.psnr = psnr(samples, &vq.decode());
         Ok(vq)
     }
+}
+
+/// One shift per camera of `c`, each inside the UV image, and sides aligned VQ can
+/// address (`field` prefixes the error).
+fn check_shifts(c: Counts, shifts: &[[u16; 2]], field: &str) -> Result<()> {
+    check_alignable(c).map_err(|e| e.into_param(field))?;
+    if shifts.len() != c.st_len() {
+        return Err(Error::param(
+            field,
+            format!(
+                "{} shifts for {} cameras ({}x{})",
+                shifts.len(),
+                c.st_len(),
+                c.ns,
+                c.nt
+            ),
+        ));
+    }
+    if let Some((k, x)) = shifts
+        .iter()
+        .enumerate()
+        .find(|(_, x)| u32::from(x[0]) >= c.nu || u32::from(x[1]) >= c.nv)
+    {
+        return Err(Error::param(
+            field,
+            format!(
+                "shift ({}, {}) of camera {k} is outside its {}x{} image",
+                x[0], x[1], c.nu, c.nv
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Aligned VQ keeps shifts in 12 bits of a tap address ([`VqSlab::camera`]).
