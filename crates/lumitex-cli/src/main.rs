@@ -898,7 +898,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                     block: block.as_array(),
                     seed,
                     iterations,
-                    align: codec == lumitex::app::CompressCodec::Avq,
+                    ..Default::default()
                 },
                 level,
             })?;

@@ -315,6 +315,7 @@ pub struct CompressRequest {
     /// An `.lfz` file.
     pub output: PathBuf,
     pub codec: CompressCodec,
+    /// VQ parameters for `vq` and `avq` (the codec sets `align`).
     pub vq: lightfield::vq::VqParams,
     /// zstd level of the chunks (1..=22).
     pub level: i32,
@@ -353,8 +354,9 @@ pub fn compress(req: &CompressRequest) -> Result<CompressReport> {
     let t0 = std::time::Instant::now();
     let (out, psnr) = match req.codec {
         CompressCodec::Vq | CompressCodec::Avq => {
+            // The codec says whether to align (`req.vq.align` is not consulted).
             let p = lightfield::vq::VqParams {
-                align: req.vq.align || req.codec == CompressCodec::Avq,
+                align: req.codec == CompressCodec::Avq,
                 ..req.vq
             };
             let (out, report) = lightfield::vq::compress(&lf, &p)?;

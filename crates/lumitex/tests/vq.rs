@@ -64,19 +64,12 @@ fn fur_through_vq_and_lfz_keeps_its_psnr_and_reads_back_as_stored() {
         lf.slabs[0].resident_bytes()
     );
     // One ST image from the file, without the rest, equals the decoded slab's.
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("f.lfz");
-    std::fs::write(&path, &bytes).unwrap();
-    let mut f = LfzFile::open(&path).unwrap();
-    assert!(f.verify().unwrap().is_empty());
-    let c = lf.slabs[0].counts();
-    for (s, t) in [(0, 0), (3, 5), (7, 7)] {
-        let start = c.index(0, 0, s, t);
-        assert_eq!(
-            f.read_st_image(0, s, t).unwrap(),
-            decoded[start..start + c.uv_len()]
-        );
-    }
+    let (_dir, path) = st_images_read_alone(
+        &bytes,
+        &decoded,
+        lf.slabs[0].counts(),
+        &[(0, 0), (3, 5), (7, 7)],
+    );
     let info = lumitex::app::info(&path).unwrap().to_string();
     assert!(
         info.contains("codec vq (1024 codewords of 2x2x2x2"),
@@ -86,6 +79,30 @@ fn fur_through_vq_and_lfz_keeps_its_psnr_and_reads_back_as_stored() {
         info.contains(&format!("PSNR {:.2} dB at compression", report.psnr)),
         "{info}"
     );
+}
+
+/// `bytes` written to a file that verifies, whose ST images `cams`, each read alone,
+/// equal those of `decoded` (a slab of counts `c`); the folder and file, for more checks.
+fn st_images_read_alone(
+    bytes: &[u8],
+    decoded: &[[u8; 4]],
+    c: Counts,
+    cams: &[(u32, u32)],
+) -> (tempfile::TempDir, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.lfz");
+    std::fs::write(&path, bytes).unwrap();
+    let mut f = LfzFile::open(&path).unwrap();
+    assert!(f.verify().unwrap().is_empty());
+    for &(s, t) in cams {
+        let start = c.index(0, 0, s, t);
+        assert_eq!(
+            f.read_st_image(0, s, t).unwrap(),
+            decoded[start..start + c.uv_len()],
+            "camera ({s}, {t})"
+        );
+    }
+    (dir, path)
 }
 
 #[test]
@@ -463,20 +480,8 @@ fn aligned_vq_codes_fur_better_than_plain_vq_and_round_trips_through_lfz() {
     assert_eq!(u16::from_le_bytes([ba[10], ba[11]]), 3);
     let back = decode_lfz(Path::new("mem.lfz"), &ba).unwrap();
     assert_eq!(back.slabs[0].vq(), Some(v));
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("a.lfz");
-    std::fs::write(&path, &ba).unwrap();
-    let mut f = LfzFile::open(&path).unwrap();
-    assert!(f.verify().unwrap().is_empty());
-    let c = lf.slabs[0].counts();
-    for (s, t) in [(0, 0), (1, 0), (3, 5), (7, 7)] {
-        let start = c.index(0, 0, s, t);
-        assert_eq!(
-            f.read_st_image(0, s, t).unwrap(),
-            decoded[start..start + c.uv_len()],
-            "camera ({s}, {t})"
-        );
-    }
+    let cams = [(0, 0), (1, 0), (3, 5), (7, 7)];
+    let (_dir, path) = st_images_read_alone(&ba, &decoded, lf.slabs[0].counts(), &cams);
     let info = lumitex::app::info(&path).unwrap().to_string();
     assert!(
         info.contains("codec avq (256 codewords of 2x2x2x2") && info.contains("cameras aligned"),

@@ -414,35 +414,29 @@ impl<'a> MixedSlabs<'a> {
                         *r = sl.map_or(&[][..], |sl| sl.samples());
                     }
                 }
+                // The VQ mix of `$n` slabs, aligned (`$a`) or plain.
+                macro_rules! mixed_vq {
+                    ($q:expr, $n:literal, $a:literal) => {
+                        reconstruct(
+                            &MixVq8::<$n, $a>(
+                                std::array::from_fn(|k| $q[k]),
+                                std::array::from_fn(|k| self.coef[k]),
+                                decode_lut(),
+                            ),
+                            c,
+                            u,
+                            v,
+                            s,
+                            t,
+                            filter,
+                        )
+                    };
+                }
                 macro_rules! mixed {
                     ($n:literal) => {
                         match vqs {
-                            Some(q) if q[0].is_aligned() => reconstruct(
-                                &MixVq8::<$n, true>(
-                                    std::array::from_fn(|k| q[k]),
-                                    std::array::from_fn(|k| self.coef[k]),
-                                    decode_lut(),
-                                ),
-                                c,
-                                u,
-                                v,
-                                s,
-                                t,
-                                filter,
-                            ),
-                            Some(q) => reconstruct(
-                                &MixVq8::<$n, false>(
-                                    std::array::from_fn(|k| q[k]),
-                                    std::array::from_fn(|k| self.coef[k]),
-                                    decode_lut(),
-                                ),
-                                c,
-                                u,
-                                v,
-                                s,
-                                t,
-                                filter,
-                            ),
+                            Some(q) if q[0].is_aligned() => mixed_vq!(q, $n, true),
+                            Some(q) => mixed_vq!(q, $n, false),
                             None => reconstruct(
                                 &MixSrgb8::<$n>(
                                     std::array::from_fn(|k| raw[k]),

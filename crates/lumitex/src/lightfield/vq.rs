@@ -533,25 +533,20 @@ pub fn compress(lf: &super::LightField, p: &VqParams) -> Result<(super::LightFie
     p.check()?;
     let mut slabs = Vec::with_capacity(lf.slabs.len());
     let (mut se, mut n) = (0.0f64, 0.0f64);
-    let mut aligned: Vec<(super::SlabGeometry, Counts, Vec<[u16; 2]>)> = Vec::new();
     for slab in &lf.slabs {
         let (g, c) = (slab.geometry, slab.counts());
-        let vq = match slab.vq() {
-            Some(v) => v.clone(),
-            None if p.align => {
-                let shifts = match aligned.iter().find(|a| a.0 == g && a.1 == c) {
-                    Some(a) => a.2.clone(),
-                    None => {
-                        check_alignable(c)?;
-                        let s =
-                            super::align::camera_shifts(c, slab.samples(), p.block[2], p.block[3]);
-                        aligned.push((g, c, s.clone()));
-                        s
-                    }
-                };
-                VqSlab::encode_shifted(c, slab.samples(), p, shifts)?
-            }
-            None => VqSlab::encode(c, slab.samples(), p)?,
+        // An earlier aligned slab of this geometry, counts and block lends its shifts.
+        let shared = || {
+            slabs.iter().find_map(|s: &super::Slab| {
+                s.vq().filter(|v| {
+                    v.is_aligned() && v.block() == p.block && s.geometry == g && s.counts() == c
+                })
+            })
+        };
+        let vq = match (slab.vq(), p.align.then(shared).flatten()) {
+            (Some(v), _) => v.clone(),
+            (None, Some(v)) => VqSlab::encode_shifted(c, slab.samples(), p, v.shifts().to_vec())?,
+            (None, None) => VqSlab::encode(c, slab.samples(), p)?,
         };
         // Squared error back from the PSNR: 255² / 10^(psnr / 10) per channel.
         let samples = slab.counts().len() as f64 * 4.0;
