@@ -342,10 +342,12 @@ enum Command {
         /// lights. 0 = lit once (baked).
         #[arg(long, default_value_t = 0)]
         lights: u32,
-        /// How capture rays find the hairs: grid (a uniform grid marched front to back,
-        /// each ray stopping once opaque) or bvh (every hit through the BVH, then sorted:
-        /// the slower reference). The same camera-ray hits either way.
-        #[arg(long, default_value = "grid")]
+        /// How capture rays find the hairs: bins (each ST camera at infinity sorts the
+        /// patch's hairs along its direction once and bins them over the patch; its rays
+        /// walk their bin front to back, stopping once opaque; edge fields march the grid),
+        /// grid (a uniform grid marched front to back per ray) or bvh (every hit through
+        /// the BVH, then sorted: the slower reference). The same camera-ray hits each way.
+        #[arg(long, default_value = "bins")]
         traversal: lumitex::author::request::Traversal,
         /// Self-shadowing: map (a deep opacity map of the periodic fur patch, read per
         /// layer: faster, within 42 dB of traced) or traced (a shadow ray per layer, the

@@ -1,7 +1,9 @@
 //! Ray tracing and authoring benchmarks (divan): closest-hit rays per second through the
 //! fur patch and through a triangle mesh with lumitex's BVH (`obvhs` CWBVH) against the
-//! `bvh` crate (0.13) on the same primitives and intersection code, and authoring a small
-//! fur slab with and without shadow rays. Run: `cargo bench -p lumitex --bench trace`.
+//! `bvh` crate (0.13) on the same primitives and intersection code, authoring a small
+//! fur slab with and without shadow rays, and authoring at the default quality through
+//! each traversal (bins, the grid; samples/s as the counter, so the two read as a ratio
+//! from one run). Run: `cargo bench -p lumitex --bench trace`.
 
 use std::sync::OnceLock;
 
@@ -159,4 +161,19 @@ fn author_fur_64x64x8x8(b: Bencher, shadows: bool) {
     req.lighting.shadows = shadows;
     b.counter(ItemsCount::new(req.counts.len()))
         .bench(|| author(&req, None).expect("author"));
+}
+
+/// The default fur at 48×48×16×16, 2×2 samples, mapped shadows, through each traversal
+/// (the same field either way, tested in `tests/author.rs`).
+#[divan::bench(args = ["bins", "grid"], sample_count = 3)]
+fn author_fur_48x48x16x16_traversal(b: Bencher, traversal: &str) {
+    use lumitex::author::request::{author_with, AuthorOptions};
+    let mut req = AuthorRequest::new(PatchKind::named("fur").expect("fur"));
+    req.counts = Counts::new(48, 48, 16, 16);
+    let opts = AuthorOptions {
+        traversal: traversal.parse().expect("traversal"),
+        ..Default::default()
+    };
+    b.counter(ItemsCount::new(req.counts.len()))
+        .bench(|| author_with(&req, None, opts).expect("author"));
 }

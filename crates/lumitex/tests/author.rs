@@ -361,6 +361,66 @@ fn the_grid_traversal_authors_the_bvh_s_field() {
     }
 }
 
+/// Each ST camera's binned view (the default traversal) against the grid's march: the
+/// same hits in the same order for every ray, so the same field to the byte — for fur
+/// (shadows mapped, traced and off), a relightable capture, wicker, grass, the plane ST
+/// parameterisation and a cropped patch; the edge field's cameras sit at points and march
+/// the grid either way.
+#[test]
+fn the_binned_cameras_author_the_grid_s_field_to_the_byte() {
+    use lumitex::author::request::{author_with, AuthorOptions, Shadows, Traversal, ViewParam};
+    let run = |req: &AuthorRequest, traversal, shadows| {
+        let opts = AuthorOptions { traversal, shadows };
+        author_with(req, None, opts).unwrap()
+    };
+    let fur = || AuthorRequest::new(PatchKind::named("fur").unwrap());
+    let mut cases = Vec::new();
+    for shadows in [Shadows::Map, Shadows::Traced] {
+        let mut r = fur();
+        r.counts = Counts::new(24, 24, 6, 6);
+        cases.push((r, shadows));
+    }
+    let mut r = fur();
+    r.counts = Counts::new(16, 16, 6, 6);
+    r.lighting.shadows = false;
+    cases.push((r, Shadows::Map));
+    let mut r = fur();
+    r.counts = Counts::new(12, 12, 4, 4);
+    r.lights = 6;
+    cases.push((r, Shadows::Map));
+    for name in ["wicker", "grass", "fur-edge"] {
+        let mut r = AuthorRequest::new(PatchKind::named(name).unwrap());
+        r.counts = Counts::new(16, 16, 5, 5);
+        cases.push((r, Shadows::Map));
+    }
+    let mut r = fur();
+    r.counts = Counts::new(16, 16, 5, 5);
+    r.st = ViewParam::Plane;
+    cases.push((r, Shadows::Map));
+    let mut r = fur();
+    r.counts = Counts::new(16, 16, 5, 5);
+    r.crop = 0.2;
+    if let PatchKind::Fur(p) = &mut r.patch {
+        p.periodic = false;
+    }
+    cases.push((r, Shadows::Map));
+    for (req, shadows) in &cases {
+        let bins = run(req, Traversal::Bins, *shadows);
+        let grid = run(req, Traversal::Grid, *shadows);
+        assert!(
+            bins == grid,
+            "{} {:?} {shadows:?}: the binned field differs from the grid's",
+            req.patch.name(),
+            req.counts
+        );
+    }
+    assert_eq!(
+        author(&cases[0].0, None).unwrap(),
+        run(&cases[0].0, Traversal::Bins, Shadows::Map),
+        "bins are the default"
+    );
+}
+
 /// The deep opacity map (the default for periodic fur) against traced shadows: close to
 /// them, unbiased, and much closer than no shadows at all.
 #[test]

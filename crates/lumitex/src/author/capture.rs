@@ -97,6 +97,38 @@ pub fn capture_many<F>(
 where
     F: Fn(&Ray, &mut [Vec4]) + Sync,
 {
+    capture_cameras(
+        geometry,
+        counts,
+        n,
+        seed,
+        progress,
+        k,
+        |_| (),
+        |_, ray, out| radiance(ray, out),
+    )
+}
+
+/// [`capture_many`] with work shared by each ST camera's rays: `camera` is called once per
+/// ST camera with the direction all its rays run along when its ST point is at infinity
+/// (`None` for a camera at a point), and what it makes is handed to `radiance` with each
+/// of that camera's rays (the patch's primitives binned for the camera,
+/// [`crate::trace::Scene::parallel_view`]).
+#[allow(clippy::too_many_arguments)]
+pub fn capture_cameras<C, P, F>(
+    geometry: SlabGeometry,
+    counts: Counts,
+    n: u32,
+    seed: Option<u64>,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+    k: usize,
+    camera: P,
+    radiance: F,
+) -> Result<Vec<Slab>>
+where
+    P: Fn(Option<glam::Vec3>) -> C + Sync,
+    F: Fn(&C, &Ray, &mut [Vec4]) + Sync,
+{
     if !(1..=16).contains(&n) {
         return Err(crate::Error::param(
             "spp",
@@ -128,6 +160,9 @@ where
             let p_st = geometry
                 .st
                 .point(sample_position(s, counts.ns), sample_position(t, counts.nt));
+            let parallel =
+                (geometry.st.at_infinity() && !geometry.uv.at_infinity()).then_some(-p_st);
+            let cam = camera(parallel);
             let mut acc = vec![Vec4::ZERO; k];
             let mut one = vec![Vec4::ZERO; k];
             for v in 0..counts.nv {
@@ -143,6 +178,7 @@ where
                             let fv =
                                 (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
                             radiance(
+                                &cam,
                                 &ray_between(&geometry, p_st, geometry.uv.point(fu, fv)),
                                 &mut one,
                             );

@@ -252,8 +252,13 @@ impl AuthorRequest {
 /// against.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Traversal {
-    /// A uniform grid marched front to back, each ray stopping where it is opaque.
+    /// Each ST camera at infinity sorts the patch's primitives once along its direction
+    /// and bins them over the UV plane (`trace::parallel`); its rays walk their bin front
+    /// to back, stopping where opaque. Cameras at a point (an edge field's ST plane) march
+    /// the grid.
     #[default]
+    Bins,
+    /// A uniform grid marched front to back, each ray stopping where it is opaque.
     Grid,
     /// The BVH's any-hit traversal: every hit along the ray, sorted, then composited.
     Bvh,
@@ -263,11 +268,12 @@ impl std::str::FromStr for Traversal {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
         match s {
+            "bins" => Ok(Traversal::Bins),
             "grid" => Ok(Traversal::Grid),
             "bvh" => Ok(Traversal::Bvh),
             _ => Err(Error::param(
                 "traversal",
-                format!("'{s}' is not grid or bvh"),
+                format!("'{s}' is not bins, grid or bvh"),
             )),
         }
     }
@@ -316,6 +322,11 @@ pub fn author(
 ) -> Result<LightField> {
     author_with(req, progress, AuthorOptions::default())
 }
+
+/// UV samples per bin of a camera's view (`Traversal::Bins`), on average over the
+/// window. Measured at 96×96×16×16 (seconds, min of 3): 2 → 6.27, 4 → 6.37, 8 → 6.05,
+/// 16 → 5.96, 32 → 6.12; at 64×64×32×32, 4 → 13.1, 8 → 12.6, 16 → 12.7.
+const RAYS_PER_BIN: f32 = 8.0;
 
 /// Samples of the deep opacity map per unit of the patch (x, y) and along its height.
 const SHADOW_MAP_RES: [usize; 3] = [192, 192, 24];
@@ -398,7 +409,7 @@ pub fn author_with(
         geometry
     };
     let mut scene = match traversal {
-        Traversal::Grid => builder.build().with_grid(),
+        Traversal::Bins | Traversal::Grid => builder.build().with_grid(),
         Traversal::Bvh => builder.build(),
     };
     scene.shadows = req.lighting.shadows;
@@ -424,10 +435,29 @@ pub fn author_with(
         );
         scene = scene.with_shadow_map(map);
     }
+    // Each camera at infinity's view of the patch (`Traversal::Bins`): bins of about
+    // RAYS_PER_BIN UV samples' rays over the UV plane, a little wider than it so that
+    // rounding keeps every ray in.
+    let samples = [req.counts.nu, req.counts.nv];
+    let window = (glam::Vec2::splat(-1e-3), glam::Vec2::splat(1.0 + 1e-3));
+    let view_of = |dir: Option<Vec3>| match (traversal, dir) {
+        (Traversal::Bins, Some(d)) => {
+            scene.parallel_view(d, &geometry.uv, window, samples, RAYS_PER_BIN)
+        }
+        _ => None,
+    };
     let (slabs, set) = if req.lights == 0 {
-        let slab = capture_slab_aa(geometry, req.counts, req.spp, req.seed, progress, |ray| {
-            scene.radiance(ray)
-        })?;
+        let slab = crate::author::capture::capture_cameras(
+            geometry,
+            req.counts,
+            req.spp,
+            Some(req.seed),
+            progress,
+            1,
+            view_of,
+            |view, ray, out| out[0] = scene.radiance_in(view.as_ref(), ray),
+        )?
+        .remove(0);
         (vec![slab], None)
     } else {
         // Relightable (thesis ch. 6): the key light from every direction of the set, in the
@@ -442,14 +472,15 @@ pub fn author_with(
                 colour: Vec3::splat(req.lighting.intensity),
             })
             .collect();
-        let slabs = crate::author::capture::capture_many(
+        let slabs = crate::author::capture::capture_cameras(
             geometry,
             req.counts,
             req.spp,
             Some(req.seed),
             progress,
             keys.len() + 1,
-            |ray, out| scene.radiance_relit(ray, &keys, out),
+            view_of,
+            |view, ray, out| scene.radiance_relit_in(view.as_ref(), ray, &keys, out),
         )?;
         (slabs, Some(set))
     };

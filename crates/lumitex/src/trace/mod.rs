@@ -4,6 +4,7 @@
 //! rays attenuated by opacity.
 
 mod grid;
+pub mod parallel;
 pub mod shade;
 pub mod shadowmap;
 pub mod shape;
@@ -11,6 +12,7 @@ pub mod shape;
 use glam::{Vec3, Vec3A, Vec4};
 use obvhs::cwbvh::CwBvh;
 
+pub use parallel::ParallelView;
 pub use shade::{Colour, ColourSpline, Light, Material, Opacity, Shader};
 pub use shape::{Cone, Hit, Mesh, Shape};
 
@@ -362,7 +364,12 @@ impl Scene {
     /// with its weight T·α, then T *= 1 − α, until T is negligible. Returns the final T
     /// (alpha = 1 − T). The one loop under [`Scene::radiance`] and
     /// [`Scene::radiance_relit`].
-    fn composite(&self, ray: &Ray, mut layer: impl FnMut(&Layer, f32)) -> f32 {
+    fn composite(
+        &self,
+        ray: &Ray,
+        view: Option<&ParallelView>,
+        mut layer: impl FnMut(&Layer, f32),
+    ) -> f32 {
         let ray = &self.started_at_the_bounds(ray);
         let v = -ray.dir.normalize_or_zero();
         let (mut tr, mut taken) = (1.0f32, 0u32);
@@ -373,8 +380,10 @@ impl Scene {
             }
             taken += 1;
             let prim = &self.prims[id as usize];
-            let h = prim.shape.hit(&self.meshes, ray.origin, ray.dir, t, id);
             let m = &self.materials[prim.material as usize];
+            let h = prim
+                .shape
+                .hit_with(&self.meshes, ray.origin, ray.dir, t, id, m.reads_u());
             let a = m.opacity_at(h.p, h.uv, prim.object);
             if a <= 0.0 {
                 return true;
@@ -392,7 +401,15 @@ impl Scene {
             tr *= 1.0 - a;
             tr >= OPAQUE
         };
-        if !self.march_hits(ray, &mut one) {
+        let binned = view.is_some_and(|view| {
+            grid::CAMERA.with(|cell| {
+                let Ok(mut guard) = cell.try_borrow_mut() else {
+                    return false;
+                };
+                view.hits(&self.prims, &self.meshes, ray, &mut guard.1, &mut one)
+            })
+        });
+        if !binned && !self.march_hits(ray, &mut one) {
             let mut hits = Vec::with_capacity(32);
             self.hits_along(ray, 0.0, f32::INFINITY, &mut hits);
             for &(t, id) in &hits {
@@ -491,9 +508,43 @@ impl Scene {
     /// composited front to back, C += T·α·colour, T *= 1 − α, until T is negligible or
     /// `max_layers` surfaces (each primitive counted once); alpha = 1 − T.
     pub fn radiance(&self, ray: &Ray) -> Vec4 {
+        self.radiance_in(None, ray)
+    }
+
+    /// The primitives of `self` seen by rays along `dir` that cross the finite `plane`
+    /// within plane coordinates `window`, sorted nearest first and binned over the
+    /// window's image across the rays, about `per_bin` of the `samples[0]`×`samples[1]`
+    /// rays spread over the window to a bin (`trace::parallel`): an ST camera at
+    /// infinity's rays, traced through it by [`Scene::radiance_in`]. `None` where no view
+    /// can be made (rays parallel to the plane, a plane at infinity, lists beyond the size
+    /// limit).
+    pub fn parallel_view(
+        &self,
+        dir: Vec3,
+        plane: &crate::lightfield::Plane,
+        window: (glam::Vec2, glam::Vec2),
+        samples: [u32; 2],
+        per_bin: f32,
+    ) -> Option<ParallelView> {
+        ParallelView::build(
+            &self.prims,
+            &self.meshes,
+            dir,
+            plane,
+            window,
+            samples,
+            per_bin,
+        )
+    }
+
+    /// [`Scene::radiance`], finding the ray's surfaces through `view` when the ray is one
+    /// of the view's (its direction, inside its window; [`Scene::parallel_view`]): the
+    /// same hits in the same order, so the same radiance to the bit. Other rays, or no
+    /// view, go through the grid (or the BVH).
+    pub fn radiance_in(&self, view: Option<&ParallelView>, ray: &Ray) -> Vec4 {
         let mut colour = Vec3::ZERO;
         let mut lit = [(Vec3::ZERO, Vec3::ZERO); MAX_LIGHTS];
-        let tr = self.composite(ray, |layer, w| {
+        let tr = self.composite(ray, view, |layer, w| {
             let mut n_lit = 0;
             for l in self.lights.iter().take(MAX_LIGHTS) {
                 if let Some(x) = self.arriving(layer, l) {
@@ -512,9 +563,20 @@ impl Scene {
     /// light (the same arithmetic), from one traversal of the camera ray; shadow rays run
     /// per light. `self.lights` is not used.
     pub fn radiance_relit(&self, ray: &Ray, keys: &[Light], out: &mut [Vec4]) {
+        self.radiance_relit_in(None, ray, keys, out)
+    }
+
+    /// [`Scene::radiance_relit`] through `view` ([`Scene::radiance_in`]).
+    pub fn radiance_relit_in(
+        &self,
+        view: Option<&ParallelView>,
+        ray: &Ray,
+        keys: &[Light],
+        out: &mut [Vec4],
+    ) {
         debug_assert_eq!(out.len(), keys.len() + 1);
         out.fill(Vec4::ZERO);
-        let tr = self.composite(ray, |layer, w| {
+        let tr = self.composite(ray, view, |layer, w| {
             let unlit = layer.reflect(self.ambient, &[]);
             out[0] += (unlit * w).extend(0.0);
             for (k, l) in keys.iter().enumerate() {

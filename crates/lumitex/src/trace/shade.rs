@@ -224,6 +224,12 @@ impl Material {
         }
     }
 
+    /// Whether the colour or opacity reads the first surface coordinate (u, around a
+    /// cone); the others read only v and the point.
+    pub fn reads_u(&self) -> bool {
+        matches!(self.colour, Colour::Checker { .. } | Colour::Analytic)
+    }
+
     /// Colour at a hit; `object` offsets per-object procedural textures.
     pub fn colour_at(&self, p: Vec3, uv: Vec2, object: u32) -> Vec3 {
         match &self.colour {
@@ -349,16 +355,45 @@ pub fn reflect(
                 diffuse += c * (1.0 - tl * tl).max(0.0).sqrt();
                 let h = (l + v).normalize_or_zero();
                 let th = tangent.dot(h);
-                spec += c * (1.0 - th * th).max(0.0).sqrt().powf(exponent);
+                spec += c * power((1.0 - th * th).max(0.0).sqrt(), exponent);
             }
             cs * (ambient * ka + diffuse * kd) + specular * spec * ks
         }
     }
 }
 
+/// x^e; by squaring for a whole exponent up to 64 (Kajiya-Kay's 40: 7 multiplications
+/// instead of a `powf`).
+#[inline]
+fn power(x: f32, e: f32) -> f32 {
+    if e.fract() == 0.0 && (0.0..=64.0).contains(&e) {
+        let (mut n, mut base, mut acc) = (e as u32, x, 1.0f32);
+        while n > 0 {
+            if n & 1 == 1 {
+                acc *= base;
+            }
+            base *= base;
+            n >>= 1;
+        }
+        acc
+    } else {
+        x.powf(e)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn whole_powers_by_multiplication_agree_with_powf() {
+        for x in [0.0f32, 0.3, 0.77, 0.999, 1.0] {
+            for e in [1.0f32, 2.0, 40.0, 64.0, 2.5] {
+                let (a, b) = (power(x, e), x.powf(e));
+                assert!((a - b).abs() <= 1e-5 * b.max(1e-30), "{x}^{e}: {a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn colour_spline_passes_through_its_colours() {

@@ -18,7 +18,9 @@ pub struct ShadowMap {
     n: [usize; 3],
     top: f32,
     bias: f32,
-    t: Vec<f32>,
+    /// Transmittance in 1/65535ths (half the memory of f32s, and a look-up per shaded
+    /// layer misses the cache half as often; the step is 1.5e-5).
+    t: Vec<u16>,
 }
 
 impl ShadowMap {
@@ -38,7 +40,7 @@ impl ShadowMap {
                     y as f32 / ny as f32,
                     top * z as f32 / (nz - 1) as f32,
                 );
-                scene.transmittance(p, l, f32::INFINITY)
+                (scene.transmittance(p, l, f32::INFINITY).clamp(0.0, 1.0) * 65535.0).round() as u16
             })
             .collect();
         ShadowMap {
@@ -58,26 +60,30 @@ impl ShadowMap {
             return 1.0;
         }
         let [nx, ny, nz] = self.n;
-        let fx = q.x.rem_euclid(1.0) * nx as f32;
-        let fy = q.y.rem_euclid(1.0) * ny as f32;
+        // The cell's corners: x and y wrapped (a coordinate a hair below a whole period
+        // rounds onto it), z clamped.
+        let wrap = |c: f32, n: usize| {
+            let f = c.rem_euclid(1.0) * n as f32;
+            let i = f as usize;
+            let (i, w) = if i >= n { (0, 0.0) } else { (i, f - i as f32) };
+            (i, if i + 1 == n { 0 } else { i + 1 }, w)
+        };
+        let (x0, x1, wx) = wrap(q.x, nx);
+        let (y0, y1, wy) = wrap(q.y, ny);
         let fz = (q.z.max(0.0) / self.top) * (nz - 1) as f32;
-        let (x0, y0, z0) = (
-            fx as usize % nx,
-            fy as usize % ny,
-            (fz as usize).min(nz - 2),
-        );
-        let (x1, y1, z1) = ((x0 + 1) % nx, (y0 + 1) % ny, z0 + 1);
-        let (wx, wy, wz) = (fx.fract(), fy.fract(), (fz - z0 as f32).clamp(0.0, 1.0));
-        let v = |x: usize, y: usize, z: usize| self.t[(z * ny + y) * nx + x];
+        let z0 = (fz as usize).min(nz - 2);
+        let wz = (fz - z0 as f32).clamp(0.0, 1.0);
         let lerp = |a: f32, b: f32, w: f32| a + (b - a) * w;
         let plane = |z: usize| {
+            let (r0, r1) = ((z * ny + y0) * nx, (z * ny + y1) * nx);
+            let t = |i: usize| self.t[i] as f32;
             lerp(
-                lerp(v(x0, y0, z), v(x1, y0, z), wx),
-                lerp(v(x0, y1, z), v(x1, y1, z), wx),
+                lerp(t(r0 + x0), t(r0 + x1), wx),
+                lerp(t(r1 + x0), t(r1 + x1), wx),
                 wy,
             )
         };
-        lerp(plane(z0), plane(z1), wz)
+        lerp(plane(z0), plane(z0 + 1), wz) * (1.0 / 65535.0)
     }
 }
 
@@ -110,7 +116,8 @@ mod tests {
             Vec3::new(0.95, 0.05, 0.0),
             Vec3::new(3.3, -1.2, 0.3),
         ] {
-            assert!((map.at(p) - 0.5).abs() < 1e-6, "{p}: {}", map.at(p));
+            // 0.5 to the map's step.
+            assert!((map.at(p) - 0.5).abs() < 1e-5, "{p}: {}", map.at(p));
         }
         assert_eq!(map.at(Vec3::new(0.5, 0.5, 0.7)), 1.0);
         assert_eq!(map.at(Vec3::new(0.5, 0.5, 2.0)), 1.0);

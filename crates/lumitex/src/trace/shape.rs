@@ -184,6 +184,21 @@ impl Shape {
 
     /// The full hit record at ray parameter `t` (found by [`Shape::intersect_t`]).
     pub fn hit(&self, meshes: &[Mesh], o: Vec3, d: Vec3, t: f32, prim: u32) -> Hit {
+        self.hit_with(meshes, o, d, t, prim, true)
+    }
+
+    /// [`Shape::hit`]; without `around`, a cone's hit leaves out the coordinate around its
+    /// axis (`uv.x` = 0, an arc tangent per hit), which shading that reads only v (a
+    /// strand's baked ramps, [`crate::trace::Material::reads_u`]) does not need.
+    pub fn hit_with(
+        &self,
+        meshes: &[Mesh],
+        o: Vec3,
+        d: Vec3,
+        t: f32,
+        prim: u32,
+        around: bool,
+    ) -> Hit {
         let p = o + d * t;
         match *self {
             Shape::Triangle { mesh, index } => {
@@ -226,7 +241,7 @@ impl Shape {
                     prim,
                 }
             }
-            Shape::Cone(c) => cone_hit(&c, p, t, prim),
+            Shape::Cone(c) => cone_hit(&c, p, t, prim, around),
             Shape::Disc {
                 centre,
                 normal,
@@ -313,65 +328,129 @@ fn quad(o: Vec3, d: Vec3, origin: Vec3, ea: Vec3, eb: Vec3) -> Option<(f32, Vec2
 /// Nearest hit of a (truncated, optionally capped) cone in (tmin, tmax).
 #[inline]
 fn cone_t(c: &Cone, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
-    let rel = o - c.base;
-    let (ox, oy, oz) = (rel.dot(c.x), rel.dot(c.y), rel.dot(c.axis));
-    let (dx, dy, dz) = (d.dot(c.x), d.dot(c.y), d.dot(c.axis));
-    let k = (c.r1 - c.r0) / c.height;
-    let r_o = c.r0 + k * oz;
-    // x² + y² = (r0 + k·z)²
-    let a = dx * dx + dy * dy - k * k * dz * dz;
-    let b = 2.0 * (ox * dx + oy * dy - k * r_o * dz);
-    let cc = ox * ox + oy * oy - r_o * r_o;
-    let mut best = f32::INFINITY;
-    if a.abs() > 1e-20 {
-        let disc = b * b - 4.0 * a * cc;
-        if disc >= 0.0 {
-            let s = disc.sqrt();
-            let q = if b < 0.0 {
-                -0.5 * (b - s)
-            } else {
-                -0.5 * (b + s)
-            };
-            for t in [q / a, cc / q] {
+    c.t_along(&c.along(d), o, d, tmin, tmax)
+}
+
+/// The terms of a cone's ray intersection that depend only on the ray's direction
+/// ([`Cone::along`]): the same for every ray of a parallel camera.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ConeAlong {
+    /// 1 / |d|² (0 for d = 0) and 1 / a.
+    inv_dd: f32,
+    inv_a: f32,
+    dx: f32,
+    dy: f32,
+    dz: f32,
+    k: f32,
+    a: f32,
+}
+
+impl Cone {
+    /// The direction-only terms of [`Shape::intersect_t`] for rays along `d`.
+    #[inline]
+    pub(crate) fn along(&self, d: Vec3) -> ConeAlong {
+        let (dx, dy, dz) = (d.dot(self.x), d.dot(self.y), d.dot(self.axis));
+        let k = (self.r1 - self.r0) / self.height;
+        let dd = d.length_squared();
+        // x² + y² = (r0 + k·z)²: the quadratic's t² term.
+        let a = dx * dx + dy * dy - k * k * dz * dz;
+        ConeAlong {
+            inv_dd: if dd > 0.0 { 1.0 / dd } else { 0.0 },
+            inv_a: 1.0 / a,
+            dx,
+            dy,
+            dz,
+            k,
+            a,
+        }
+    }
+
+    /// The nearest t in (tmin, tmax) where the ray o + t·d meets the cone, ∞ if none,
+    /// with `along` = [`Cone::along`]`(d)`: [`Shape::intersect_t`] of a cone, to the bit.
+    #[inline]
+    pub(crate) fn t_along(&self, along: &ConeAlong, o: Vec3, d: Vec3, tmin: f32, tmax: f32) -> f32 {
+        let c = self;
+        let ConeAlong {
+            inv_dd,
+            inv_a,
+            dx,
+            dy,
+            dz,
+            k,
+            a,
+        } = *along;
+        // Solve about the ray's point nearest the cone's middle: from a far origin the
+        // quadratic's terms are |o − base|² while the radius enters as r², so a hair's
+        // thin tip drowned in rounding (from 3 units away, rays met tips twice as wide as
+        // they are); here both are of the cone's size. t = t0 + the local root.
+        let t0 = (c.base + c.axis * (0.5 * c.height) - o).dot(d) * inv_dd;
+        let rel = o + d * t0 - c.base;
+        let (ox, oy, oz) = (rel.dot(c.x), rel.dot(c.y), rel.dot(c.axis));
+        let r_o = c.r0 + k * oz;
+        let b = 2.0 * (ox * dx + oy * dy - k * r_o * dz);
+        let cc = ox * ox + oy * oy - r_o * r_o;
+        let mut best = f32::INFINITY;
+        if a.abs() > 1e-20 {
+            let disc = b * b - 4.0 * a * cc;
+            if disc >= 0.0 {
+                let s = disc.sqrt();
+                let q = if b < 0.0 {
+                    -0.5 * (b - s)
+                } else {
+                    -0.5 * (b + s)
+                };
+                for tl in [q * inv_a, cc / q] {
+                    let t = t0 + tl;
+                    if t > tmin && t < best && t < tmax {
+                        let z = oz + tl * dz;
+                        if (0.0..=c.height).contains(&z) && c.r0 + k * z >= 0.0 {
+                            best = t;
+                        }
+                    }
+                }
+            }
+        } else if b.abs() > 1e-20 {
+            let tl = -cc / b;
+            let (t, z) = (t0 + tl, oz + tl * dz);
+            if t > tmin && t < tmax && (0.0..=c.height).contains(&z) {
+                best = t;
+            }
+        }
+        if c.capped && dz != 0.0 {
+            for (z, r) in [(0.0, c.r0), (c.height, c.r1)] {
+                let tl = (z - oz) / dz;
+                let t = t0 + tl;
                 if t > tmin && t < best && t < tmax {
-                    let z = oz + t * dz;
-                    if (0.0..=c.height).contains(&z) && c.r0 + k * z >= 0.0 {
+                    let (x, y) = (ox + tl * dx, oy + tl * dy);
+                    if x * x + y * y <= r * r {
                         best = t;
                     }
                 }
             }
         }
-    } else if b.abs() > 1e-20 {
-        let t = -cc / b;
-        let z = oz + t * dz;
-        if t > tmin && t < tmax && (0.0..=c.height).contains(&z) {
-            best = t;
-        }
+        best
     }
-    if c.capped && dz != 0.0 {
-        for (z, r) in [(0.0, c.r0), (c.height, c.r1)] {
-            let t = (z - oz) / dz;
-            if t > tmin && t < best && t < tmax {
-                let (x, y) = (ox + t * dx, oy + t * dy);
-                if x * x + y * y <= r * r {
-                    best = t;
-                }
-            }
-        }
-    }
-    best
 }
 
-fn cone_hit(c: &Cone, p: Vec3, t: f32, prim: u32) -> Hit {
+fn cone_hit(c: &Cone, p: Vec3, t: f32, prim: u32, around: bool) -> Hit {
     let rel = p - c.base;
     let (x, y, z) = (rel.dot(c.x), rel.dot(c.y), rel.dot(c.axis));
     let k = (c.r1 - c.r0) / c.height;
     let r = (c.r0 + k * z).max(1e-12);
     let eps = 1e-4 * c.height.max(c.r0);
     let v = (z / c.height).clamp(0.0, 1.0);
-    let phi = y.atan2(x);
-    let u = (phi / std::f32::consts::TAU).rem_euclid(1.0);
-    let (sp, cp) = phi.sin_cos();
+    // The direction around the axis, (cos φ, sin φ), from the hit's own offset.
+    let rho = (x * x + y * y).sqrt();
+    let (cp, sp) = if rho > 0.0 {
+        (x / rho, y / rho)
+    } else {
+        (1.0, 0.0)
+    };
+    let u = if around {
+        (y.atan2(x) / std::f32::consts::TAU).rem_euclid(1.0)
+    } else {
+        0.0
+    };
     let dpdu = (c.y * cp - c.x * sp) * (std::f32::consts::TAU * r);
     let dpdv = (c.x * (k * cp) + c.y * (k * sp) + c.axis) * c.height;
     let on_cap = c.capped && (z <= eps || z >= c.height - eps) && (x * x + y * y) < (r * r) * 0.999;
@@ -419,6 +498,35 @@ mod tests {
                 .abs()
                 < 1e-5
         );
+    }
+
+    /// From 100 units away a ray meets a hair's thin tip where it is, not where rounding
+    /// puts it: at 90 % of its height the cone is 0.002 wide; a ray passing 1.5 radii from
+    /// the axis misses, one at half a radius hits at the analytic t. (Solved about the far
+    /// origin, the quadratic's |o|² = 10⁴ swallowed the tip's r² = 4·10⁻⁶.)
+    #[test]
+    fn a_thin_tip_is_met_exactly_from_far_away() {
+        let c = Shape::Cone(Cone::new(Vec3::ZERO, Vec3::Z, 0.02, 0.0, false));
+        let r = 0.002f32;
+        for far in [3.0f32, 100.0] {
+            let miss = c.intersect_t(
+                &[],
+                Vec3::new(-far, 1.5 * r, 0.9),
+                Vec3::X,
+                0.0,
+                f32::INFINITY,
+            );
+            assert_eq!(miss, f32::INFINITY, "from {far}");
+            let t = c.intersect_t(
+                &[],
+                Vec3::new(-far, 0.5 * r, 0.9),
+                Vec3::X,
+                0.0,
+                f32::INFINITY,
+            );
+            let want = far - (r * r - 0.25 * r * r).sqrt();
+            assert!((t - want).abs() < 2e-5 * far, "from {far}: {t} vs {want}");
+        }
     }
 
     #[test]
