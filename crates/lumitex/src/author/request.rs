@@ -253,8 +253,8 @@ impl AuthorRequest {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Traversal {
     /// Each ST camera at infinity sorts the patch's primitives once along its direction
-    /// and bins them over the UV plane (`trace::parallel`); its rays walk their bin front
-    /// to back, stopping where opaque. Cameras at a point (an edge field's ST plane) march
+    /// and bins them over the patch's image across it (`trace::parallel`); its rays walk
+    /// their bin front to back, stopping where opaque. Cameras at a point (an edge field's ST plane) march
     /// the grid.
     #[default]
     Bins,
@@ -326,7 +326,7 @@ pub fn author(
 /// UV samples per bin of a camera's view (`Traversal::Bins`), on average over the
 /// window. Measured at 96×96×16×16 (seconds, min of 3): 2 → 6.27, 4 → 6.37, 8 → 6.05,
 /// 16 → 5.96, 32 → 6.12; at 64×64×32×32, 4 → 13.1, 8 → 12.6, 16 → 12.7.
-const RAYS_PER_BIN: f32 = 8.0;
+const SAMPLES_PER_BIN: f32 = 8.0;
 
 /// Samples of the deep opacity map per unit of the patch (x, y) and along its height.
 const SHADOW_MAP_RES: [usize; 3] = [192, 192, 24];
@@ -436,13 +436,13 @@ pub fn author_with(
         scene = scene.with_shadow_map(map);
     }
     // Each camera at infinity's view of the patch (`Traversal::Bins`): bins of about
-    // RAYS_PER_BIN UV samples' rays over the UV plane, a little wider than it so that
-    // rounding keeps every ray in.
+    // SAMPLES_PER_BIN UV samples over the UV window, a little wider than the patch so
+    // that rounding keeps every ray in.
     let samples = [req.counts.nu, req.counts.nv];
     let window = (glam::Vec2::splat(-1e-3), glam::Vec2::splat(1.0 + 1e-3));
     let view_of = |dir: Option<Vec3>| match (traversal, dir) {
         (Traversal::Bins, Some(d)) => {
-            scene.parallel_view(d, &geometry.uv, window, samples, RAYS_PER_BIN)
+            scene.parallel_view(d, &geometry.uv, window, samples, SAMPLES_PER_BIN)
         }
         _ => None,
     };

@@ -513,8 +513,9 @@ impl Scene {
 
     /// The primitives of `self` seen by rays along `dir` that cross the finite `plane`
     /// within plane coordinates `window`, sorted nearest first and binned over the
-    /// window's image across the rays, about `per_bin` of the `samples[0]`×`samples[1]`
-    /// rays spread over the window to a bin (`trace::parallel`): an ST camera at
+    /// window's image across the rays, about `per_bin` of `samples[0]`×`samples[1]`
+    /// points spread evenly over the window (a capture's UV samples) to a bin
+    /// (`trace::parallel`): an ST camera at
     /// infinity's rays, traced through it by [`Scene::radiance_in`]. `None` where no view
     /// can be made (rays parallel to the plane, a plane at infinity, lists beyond the size
     /// limit).
