@@ -18,8 +18,9 @@ use crate::trace::{
 /// scene cache's keys, so cached light fields of an older generation are re-authored).
 /// 2: the fur edge strip is shadowed by the fur around it, and its front-lit variant is
 /// lit by the texture's own light turned to the viewer's side. 3: the strip stands on
-/// its skin.
-pub const GENERATION: u32 = 3;
+/// its skin. 4: cone hits are exact at thin tips from far ray origins (`trace::shape`;
+/// tips had been met up to twice as wide as they are).
+pub const GENERATION: u32 = 4;
 
 /// Parses a number for `key` and checks it lies in [lo, hi].
 fn num(key: &str, v: &str, lo: f32, hi: f32) -> Result<f32> {
