@@ -76,41 +76,23 @@ fn capture<F>(
 where
     F: Fn(&Ray) -> Vec4 + Sync,
 {
-    let mut slabs = capture_many(geometry, counts, n, seed, progress, 1, |ray, out| {
-        out[0] = radiance(ray)
-    })?;
-    Ok(slabs.remove(0))
-}
-
-/// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
-/// [`crate::relight`]): `radiance` fills the k values of each ray — the same rays, jitter and
-/// sample order as a single capture, so slab i equals the single capture of value i.
-pub fn capture_many<F>(
-    geometry: SlabGeometry,
-    counts: Counts,
-    n: u32,
-    seed: Option<u64>,
-    progress: Option<&(dyn Fn(usize) + Sync)>,
-    k: usize,
-    radiance: F,
-) -> Result<Vec<Slab>>
-where
-    F: Fn(&Ray, &mut [Vec4]) + Sync,
-{
-    capture_cameras(
+    let mut slabs = capture_cameras(
         geometry,
         counts,
         n,
         seed,
         progress,
-        k,
+        1,
         |_| (),
-        |_, ray, out| radiance(ray, out),
-    )
+        |_, ray, out| out[0] = radiance(ray),
+    )?;
+    Ok(slabs.remove(0))
 }
 
-/// [`capture_many`] with work shared by each ST camera's rays: `camera` is called once per
-/// ST camera with the direction all its rays run along when its ST point is at infinity
+/// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
+/// [`crate::relight`]), with work shared by each ST camera's rays. `radiance` fills the
+/// k values of each ray — the same rays, jitter and sample order as a single capture, so
+/// slab i equals the single capture of value i. `camera` is called once per ST camera with the direction all its rays run along when its ST point is at infinity
 /// (`None` for a camera at a point), and what it makes is handed to `radiance` with each
 /// of that camera's rays (the patch's primitives binned for the camera,
 /// [`crate::trace::Scene::parallel_view`]).

@@ -75,22 +75,10 @@ impl Grid {
             .map(|p| grid.ranges(&p.shape, meshes))
             .collect();
         let cells = (n[0] * n[1] * n[2]) as usize;
-        let mut count = vec![0u32; cells + 1];
-        grid.each_cell(&ranges, |c, _| count[c + 1] += 1);
-        for i in 1..count.len() {
-            count[i] += count[i - 1];
-        }
-        let mut ids = vec![0u32; count[cells] as usize];
-        let mut next = count.clone();
-        grid.each_cell(&ranges, |c, id| {
-            ids[next[c] as usize] = id;
-            next[c] += 1;
-        });
-        Some(Grid {
-            first: count,
-            ids,
-            ..grid
-        })
+        let (first, ids) = super::compressed_rows(cells, usize::MAX, |rows| {
+            grid.each_cell(&ranges, |c, id| rows.put(c, id))
+        })?;
+        Some(Grid { first, ids, ..grid })
     }
 
     /// The boxes of cells a shape can meet: its bounds, padded; a cone (a hair, a grass
@@ -336,13 +324,11 @@ mod tests {
 
     #[test]
     fn the_fur_patch_marched_gives_every_hit_in_order_as_testing_every_primitive_does() {
-        use crate::author::{capture, patch, request};
+        use crate::author::capture;
+        use crate::trace::testing::{every_hit, fur_patch};
         let c = crate::lightfield::Counts::new(16, 16, 8, 8);
-        let g = capture::hemisphere_texture_geometry(0.4, request::ST_SPREAD);
-        let fur = patch::FurParams::default();
-        let light = patch::Lighting::default();
-        let margin = patch::wrap_margin(fur.top(), capture::hemisphere_slope(c));
-        let scene = patch::fur_scene(&fur, &light, margin).build().with_grid();
+        let (g, patch) = fur_patch(c);
+        let scene = patch.build().with_grid();
         let mut rng = crate::rng::Rng::keyed(5, 0, 0);
         let mut hits = 0;
         for _ in 0..400 {
@@ -351,17 +337,7 @@ mod tests {
                 (rng.next_f32() * 16.0) as u32,
                 (rng.next_f32() * 16.0) as u32,
             );
-            let ray = scene.started_at_the_bounds(&capture::sample_ray(&g, c, u, v, s, t));
-            let mut every: Vec<(f32, u32)> = (0..scene.prims.len() as u32)
-                .filter_map(|id| {
-                    let p = &scene.prims[id as usize];
-                    let t =
-                        p.shape
-                            .intersect_t(&scene.meshes, ray.origin, ray.dir, 0.0, f32::INFINITY);
-                    (p.camera && t.is_finite()).then_some((t, id))
-                })
-                .collect();
-            every.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let (ray, every) = every_hit(&scene, &capture::sample_ray(&g, c, u, v, s, t));
             let mut marched = Vec::new();
             assert!(scene.march_hits(&ray, &mut |t, id| {
                 marched.push((t, id));

@@ -18,6 +18,60 @@ pub use shape::{Cone, Hit, Mesh, Shape};
 
 use crate::lightfield::Ray;
 
+/// Items grouped by bin in compressed rows, the layout of the grid's cells and of a
+/// parallel view's bins: bin k holds `items[first[k]..first[k + 1]]`, in the order
+/// `each` puts them. `each(rows)` must call [`Rows::put`] for the same (bin, item) pairs
+/// in the same order every time: once to count, once to fill. `None` (nothing filled)
+/// past `limit` pairs.
+fn compressed_rows(
+    bins: usize,
+    limit: usize,
+    each: impl Fn(&mut Rows),
+) -> Option<(Vec<u32>, Vec<u32>)> {
+    let mut rows = Rows {
+        counting: true,
+        next: vec![0u32; bins + 1],
+        items: Vec::new(),
+        total: 0,
+    };
+    each(&mut rows);
+    if rows.total > limit {
+        return None;
+    }
+    // Counts at k + 1 become each row's start at k.
+    for i in 1..rows.next.len() {
+        rows.next[i] += rows.next[i - 1];
+    }
+    let first = rows.next.clone();
+    rows.counting = false;
+    rows.items = vec![0u32; rows.total];
+    each(&mut rows);
+    Some((first, rows.items))
+}
+
+/// The pass [`compressed_rows`] hands its caller: counting, then filling.
+struct Rows {
+    counting: bool,
+    /// Counting: each bin's count, at k + 1; filling: where bin k's next item goes.
+    next: Vec<u32>,
+    items: Vec<u32>,
+    total: usize,
+}
+
+impl Rows {
+    /// Puts `item` in bin `k`.
+    #[inline]
+    fn put(&mut self, k: usize, item: u32) {
+        if self.counting {
+            self.next[k + 1] += 1;
+            self.total += 1;
+        } else {
+            self.items[self.next[k] as usize] = item;
+            self.next[k] += 1;
+        }
+    }
+}
+
 /// A primitive: its shape, material and object (per-object procedural texture offset).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Primitive {
@@ -614,6 +668,44 @@ impl Layer<'_> {
             &self.frame,
             lights,
         )
+    }
+}
+
+/// What the traversals' tests share: the fur patch they trace, and the reference they
+/// are held to.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::{Ray, Scene, SceneBuilder};
+    use crate::author::{capture, patch, request};
+    use crate::lightfield::{Counts, SlabGeometry};
+
+    /// The default fur patch as authored over the hemisphere of views at `c` (wrapped
+    /// copies as far as its most grazing camera needs), with the slab's geometry.
+    pub(crate) fn fur_patch(c: Counts) -> (SlabGeometry, SceneBuilder) {
+        let g = capture::hemisphere_texture_geometry(0.4, request::ST_SPREAD);
+        let fur = patch::FurParams::default();
+        let margin = patch::wrap_margin(fur.top(), capture::hemisphere_slope(c));
+        (
+            g,
+            patch::fur_scene(&fur, &patch::Lighting::default(), margin),
+        )
+    }
+
+    /// The ray moved up to the scene's box, as compositing traces it, and every
+    /// camera-visible hit of it by testing every primitive, sorted by (t, primitive).
+    pub(crate) fn every_hit(scene: &Scene, ray: &Ray) -> (Ray, Vec<(f32, u32)>) {
+        let ray = scene.started_at_the_bounds(ray);
+        let mut every: Vec<(f32, u32)> = (0..scene.prims.len() as u32)
+            .filter_map(|id| {
+                let p = &scene.prims[id as usize];
+                let t = p
+                    .shape
+                    .intersect_t(&scene.meshes, ray.origin, ray.dir, 0.0, f32::INFINITY);
+                (p.camera && t.is_finite()).then_some((t, id))
+            })
+            .collect();
+        every.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        (ray, every)
     }
 }
 

@@ -139,7 +139,8 @@ impl ParallelView {
             .filter(|(_, p)| p.camera)
             .filter_map(|(id, p)| {
                 let f = view.footprint(&p.shape, meshes);
-                let (a, b) = (f.p.min(f.q) - f.r, f.p.max(f.q) + f.r);
+                let r = f.r0.max(f.r1);
+                let (a, b) = (f.p.min(f.q) - r, f.p.max(f.q) + r);
                 let inside =
                     a.is_finite() && b.is_finite() && a.cmple(hi).all() && b.cmpge(lo).all();
                 inside.then(|| (view.least_depth(&p.shape, meshes) - SLACK, id as u32, f))
@@ -148,28 +149,11 @@ impl ParallelView {
         // Step 3: nearest first (ties by primitive), then count and fill the bins.
         seen.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let bins = (view.n[0] as usize) * (view.n[1] as usize);
-        let mut count = vec![0u32; bins + 1];
-        let mut total = 0usize;
-        for (_, _, f) in &seen {
-            view.each_bin(f, |k| {
-                count[k + 1] += 1;
-                total += 1;
-            });
-        }
-        if total > MAX_ENTRIES {
-            return None;
-        }
-        for i in 1..count.len() {
-            count[i] += count[i - 1];
-        }
-        let mut entries = vec![0u32; total];
-        let mut next = count.clone();
-        for (i, (_, _, f)) in seen.iter().enumerate() {
-            view.each_bin(f, |k| {
-                entries[next[k] as usize] = i as u32;
-                next[k] += 1;
-            });
-        }
+        let (first, entries) = super::compressed_rows(bins, MAX_ENTRIES, |rows| {
+            for (i, (_, _, f)) in seen.iter().enumerate() {
+                view.each_bin(f, |k| rows.put(k, i as u32));
+            }
+        })?;
         view.cands = seen
             .iter()
             .map(|&(key, id, f)| Candidate::new(key, id, &f))
@@ -181,19 +165,9 @@ impl ParallelView {
                 _ => Local::Scene,
             })
             .collect();
-        view.first = count;
+        view.first = first;
         view.entries = entries;
         Some(view)
-    }
-
-    /// The direction this view's rays run.
-    pub fn dir(&self) -> Vec3 {
-        self.dir
-    }
-
-    /// Bins, and entries (primitive per bin) in all.
-    pub fn size(&self) -> (usize, usize) {
-        (self.first.len().saturating_sub(1), self.entries.len())
     }
 
     fn coords(&self, x: Vec3) -> Vec2 {
@@ -215,14 +189,9 @@ impl ParallelView {
     /// corners), grown by [`SLACK`].
     fn footprint(&self, shape: &Shape, meshes: &[Mesh]) -> Footprint {
         match shape {
-            Shape::Cone(c) => Footprint {
-                p: self.coords(c.base),
-                q: self.coords(c.top()),
-                r: Vec2::splat(c.r0.max(c.r1) + SLACK),
-                round: true,
-                r0: c.r0 + SLACK,
-                r1: c.r1 + SLACK,
-            },
+            Shape::Cone(c) => {
+                Footprint::cone(self.coords(c.base), self.coords(c.top()), c.r0, c.r1)
+            }
             _ => {
                 let (lo, hi) = shape.bounds(meshes);
                 let (mut a, mut b) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
@@ -236,13 +205,13 @@ impl ParallelView {
                     a = a.min(c);
                     b = b.max(c);
                 }
+                let half = (b - a) * 0.5 + Vec2::splat(SLACK);
                 Footprint {
                     p: (a + b) * 0.5,
                     q: (a + b) * 0.5,
-                    r: (b - a) * 0.5 + Vec2::splat(SLACK),
+                    r0: half,
+                    r1: half,
                     round: false,
-                    r0: f32::INFINITY,
-                    r1: f32::INFINITY,
                 }
             }
         }
@@ -272,15 +241,9 @@ impl ParallelView {
             let g = ((x - self.lo[axis]) / cell).floor();
             g.clamp(0.0, (self.n[axis] - 1) as f32) as u32
         };
-        let (p, q, r) = (f.p, f.q, f.r);
+        let (p, q, r) = (f.p, f.q, f.r0.max(f.r1));
         // The radius at fraction s of the segment (a boxed shape: its box's half-size).
-        let radius = |s: f32| {
-            if f.round {
-                Vec2::splat(f.r0 + (f.r1 - f.r0) * s)
-            } else {
-                r
-            }
-        };
+        let radius = |s: f32| f.r0.lerp(f.r1, s);
         let (y0, y1) = (to_bin(p.y.min(q.y) - r.y, 1), to_bin(p.y.max(q.y) + r.y, 1));
         for y in y0..=y1 {
             let (b0, b1) = (
@@ -404,14 +367,14 @@ impl Candidate {
     fn new(key: f32, id: u32, f: &Footprint) -> Candidate {
         let e = f.q - f.p;
         let len2 = e.length_squared();
-        let dr = if f.round { f.r1 - f.r0 } else { 0.0 };
+        let dr = if f.round { f.r1.x - f.r0.x } else { 0.0 };
         let len = len2.sqrt();
         Candidate {
             key,
             p: f.p,
             e,
             inv: if len2 > 0.0 { 1.0 / len2 } else { 0.0 },
-            r0: if f.round { f.r0 } else { f32::INFINITY },
+            r0: if f.round { f.r0.x } else { f32::INFINITY },
             dr,
             slope: if len > 0.0 {
                 (1.0 - dr.abs() / len).max(0.0)
@@ -438,17 +401,29 @@ impl Candidate {
     }
 }
 
-/// A primitive's place in the window: the segment p–q grown by `r` along each axis.
+/// A primitive's place in the image plane: within r0 + (r1 − r0)·s, per axis, of the
+/// segment's point p + (q − p)·s — and, where `round` (a cone), within that distance of
+/// it (r0 and r1 then have equal components).
 #[derive(Clone, Copy, Debug)]
 struct Footprint {
     p: Vec2,
     q: Vec2,
-    r: Vec2,
-    /// Whether the shape lies within r0 + (r1 − r0)·s of the segment's point at s (a
-    /// cone), not only within `r` of the segment along each axis.
+    r0: Vec2,
+    r1: Vec2,
     round: bool,
-    r0: f32,
-    r1: f32,
+}
+
+impl Footprint {
+    /// A cone's: its axis from p to q, radii r0 to r1, grown by [`SLACK`].
+    fn cone(p: Vec2, q: Vec2, r0: f32, r1: f32) -> Footprint {
+        Footprint {
+            p,
+            q,
+            r0: Vec2::splat(r0 + SLACK),
+            r1: Vec2::splat(r1 + SLACK),
+            round: true,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -475,14 +450,7 @@ mod tests {
             let d = Vec3::new(r() - 0.5, r() - 0.5, -r()).normalize();
             let (e1, e2) = d.any_orthonormal_pair();
             let at = |x: Vec3| Vec2::new(e1.dot(x), e2.dot(x));
-            let f = Footprint {
-                p: at(cone.base),
-                q: at(cone.top()),
-                r: Vec2::splat(r0.max(r1) + SLACK),
-                round: true,
-                r0: r0 + SLACK,
-                r1: r1 + SLACK,
-            };
+            let f = Footprint::cone(at(cone.base), at(cone.top()), r0, r1);
             let c = Candidate::new(0.0, 0, &f);
             let far = if i % 2 == 0 { 3.0 } else { 60.0 };
             let o = base + Vec3::new(r() - 0.5, r() - 0.5, r()) * 0.4 - d * far;
@@ -501,13 +469,11 @@ mod tests {
     /// or outside the window is refused (and goes the grid's way).
     #[test]
     fn a_view_hands_out_every_hit_in_order_as_testing_every_primitive_does() {
-        use crate::author::{capture, patch, request};
+        use crate::author::capture;
+        use crate::trace::testing::{every_hit, fur_patch};
         let c = crate::lightfield::Counts::new(24, 24, 8, 8);
-        let g = capture::hemisphere_texture_geometry(0.4, request::ST_SPREAD);
-        let fur = patch::FurParams::default();
-        let light = patch::Lighting::default();
-        let margin = patch::wrap_margin(fur.top(), capture::hemisphere_slope(c));
-        let scene = patch::fur_scene(&fur, &light, margin).build();
+        let (g, patch) = fur_patch(c);
+        let scene = patch.build();
         let (prims, meshes) = (scene.primitives(), scene.meshes());
         let window = (Vec2::splat(-1e-3), Vec2::splat(1.0 + 1e-3));
         let mut rng = crate::rng::Rng::keyed(5, 0, 0);
@@ -522,17 +488,7 @@ mod tests {
                     (rng.next_f32() * 24.0) as u32,
                     (rng.next_f32() * 24.0) as u32,
                 );
-                let ray = scene.started_at_the_bounds(&capture::sample_ray(&g, c, u, v, s, t));
-                let mut every: Vec<(f32, u32)> = (0..prims.len() as u32)
-                    .filter_map(|id| {
-                        let p = &prims[id as usize];
-                        let t =
-                            p.shape
-                                .intersect_t(meshes, ray.origin, ray.dir, 0.0, f32::INFINITY);
-                        (p.camera && t.is_finite()).then_some((t, id))
-                    })
-                    .collect();
-                every.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let (ray, every) = every_hit(&scene, &capture::sample_ray(&g, c, u, v, s, t));
                 let mut got = Vec::new();
                 assert!(view.hits(prims, meshes, &ray, &mut pending, &mut |t, id| {
                     got.push((t, id));
