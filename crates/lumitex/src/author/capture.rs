@@ -84,15 +84,21 @@ where
         progress,
         1,
         |_| (),
-        |_, ray, out| out[0] = radiance(ray),
+        |_, rays, out| {
+            for (ray, o) in rays.iter().zip(out) {
+                *o = radiance(ray);
+            }
+        },
     )?;
     Ok(slabs.remove(0))
 }
 
 /// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
-/// [`crate::relight`]), with work shared by each ST camera's rays. `radiance` fills the
-/// k values of each ray — the same rays, jitter and sample order as a single capture, so
-/// slab i equals the single capture of value i. `camera` is called once per ST camera with the direction all its rays run along when its ST point is at infinity
+/// [`crate::relight`]), with work shared by each ST camera's rays. `radiance` is handed
+/// the rays of one row of UV samples at a time (each sample's n×n strata in turn) and
+/// fills the k values of each ray, ray by ray (`out[i * k..(i + 1) * k]` for ray i) —
+/// the same rays, jitter and sample order as a single capture, so slab i equals the
+/// single capture of value i. `camera` is called once per ST camera with the direction all its rays run along when its ST point is at infinity
 /// (`None` for a camera at a point), and what it makes is handed to `radiance` with each
 /// of that camera's rays (the patch's primitives binned for the camera,
 /// [`crate::trace::Scene::parallel_view`]).
@@ -109,7 +115,7 @@ pub fn capture_cameras<C, P, F>(
 ) -> Result<Vec<Slab>>
 where
     P: Fn(Option<glam::Vec3>) -> C + Sync,
-    F: Fn(&C, &Ray, &mut [Vec4]) + Sync,
+    F: Fn(&C, &[Ray], &mut [Vec4]) + Sync,
 {
     if !(1..=16).contains(&n) {
         return Err(crate::Error::param(
@@ -145,31 +151,38 @@ where
             let parallel =
                 (geometry.st.at_infinity() && !geometry.uv.at_infinity()).then_some(-p_st);
             let cam = camera(parallel);
+            let per_sample = (n * n) as usize;
+            let mut rays = Vec::with_capacity(counts.nu as usize * per_sample);
+            let mut out = vec![Vec4::ZERO; counts.nu as usize * per_sample * k];
             let mut acc = vec![Vec4::ZERO; k];
-            let mut one = vec![Vec4::ZERO; k];
             for v in 0..counts.nv {
+                // Step 1: the row's rays, sample by sample, stratum by stratum.
+                rays.clear();
                 for u in 0..counts.nu {
                     let index = counts.index(u, v, s, t) as u64;
                     let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
                     let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
-                    acc.fill(Vec4::ZERO);
                     for b in 0..n {
                         for a in 0..n {
                             let fu =
                                 (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
                             let fv =
                                 (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
-                            radiance(
-                                &cam,
-                                &ray_between(&geometry, p_st, geometry.uv.point(fu, fv)),
-                                &mut one,
-                            );
-                            for (a, o) in acc.iter_mut().zip(&one) {
-                                *a += *o;
-                            }
+                            rays.push(ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
                         }
                     }
-                    let at = (v * counts.nu + u) as usize;
+                }
+                // Step 2: their radiance, all at once.
+                radiance(&cam, &rays, &mut out);
+                // Step 3: each sample the mean of its strata, summed in stratum order.
+                for (u, strata) in out.chunks_exact(per_sample * k).enumerate() {
+                    acc.fill(Vec4::ZERO);
+                    for one in strata.chunks_exact(k) {
+                        for (a, o) in acc.iter_mut().zip(one) {
+                            *a += *o;
+                        }
+                    }
+                    let at = (v * counts.nu) as usize + u;
                     for (img, a) in imgs.iter_mut().zip(&acc) {
                         img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
                     }

@@ -455,7 +455,7 @@ pub fn author_with(
             progress,
             1,
             view_of,
-            |view, ray, out| out[0] = scene.radiance_in(view.as_ref(), ray),
+            |view, rays, out| scene.radiance_batch(view.as_ref(), rays, out),
         )?
         .remove(0);
         (vec![slab], None)
@@ -480,7 +480,11 @@ pub fn author_with(
             progress,
             keys.len() + 1,
             view_of,
-            |view, ray, out| scene.radiance_relit_in(view.as_ref(), ray, &keys, out),
+            |view, rays, out| {
+                for (ray, o) in rays.iter().zip(out.chunks_exact_mut(keys.len() + 1)) {
+                    scene.radiance_relit_in(view.as_ref(), ray, &keys, o);
+                }
+            },
         )?;
         (slabs, Some(set))
     };

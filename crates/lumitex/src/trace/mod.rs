@@ -371,7 +371,7 @@ impl Scene {
     /// precision of its own origin — from 100 units, cone hits lost enough of it that
     /// hairs were missed (a fur patch seen from a plane at infinity came out 30 % too
     /// bright). The same ray otherwise: directions and hits are unchanged.
-    fn started_at_the_bounds(&self, ray: &Ray) -> Ray {
+    pub(crate) fn started_at_the_bounds(&self, ray: &Ray) -> Ray {
         let (lo, hi) = self.bounds;
         let inv = ray.dir.recip();
         let (a, b) = ((lo - ray.origin) * inv, (hi - ray.origin) * inv);
@@ -426,35 +426,8 @@ impl Scene {
     ) -> f32 {
         let ray = &self.started_at_the_bounds(ray);
         let v = -ray.dir.normalize_or_zero();
-        let (mut tr, mut taken) = (1.0f32, 0u32);
-        // One hit, in order: composited unless the layers are used up; false when done.
-        let mut one = |t: f32, id: u32| {
-            if taken == self.max_layers {
-                return false;
-            }
-            taken += 1;
-            let prim = &self.prims[id as usize];
-            let m = &self.materials[prim.material as usize];
-            let h = prim
-                .shape
-                .hit_with(&self.meshes, ray.origin, ray.dir, t, id, m.reads_u());
-            let a = m.opacity_at(h.p, h.uv, prim.object);
-            if a <= 0.0 {
-                return true;
-            }
-            let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
-            let tangent = h.dpdv.normalize_or(n);
-            let l = Layer {
-                prim,
-                m,
-                p: h.p,
-                cs: m.colour_at(h.p, h.uv, prim.object),
-                frame: shade::ShadingFrame { n, tangent, v },
-            };
-            layer(&l, tr * a);
-            tr *= 1.0 - a;
-            tr >= OPAQUE
-        };
+        let mut state = Behind::default();
+        let mut one = |t: f32, id: u32| self.take_layer(ray, v, t, id, &mut state, &mut layer);
         let binned = view.is_some_and(|view| {
             grid::CAMERA.with(|cell| {
                 let Ok(mut guard) = cell.try_borrow_mut() else {
@@ -472,11 +445,69 @@ impl Scene {
                 }
             }
         }
-        if tr < OPAQUE {
-            0.0
-        } else {
-            tr
+        state.transmittance()
+    }
+
+    /// One hit of a ray (started at the bounds, `v` = −its unit direction) in
+    /// compositing order: handed to `layer` with its weight T·α unless the layers are
+    /// used up or it is transparent there, then T *= 1 − α. False once the ray is done
+    /// (no layers left, or opaque).
+    #[inline]
+    fn take_layer(
+        &self,
+        ray: &Ray,
+        v: Vec3,
+        t: f32,
+        id: u32,
+        state: &mut Behind,
+        layer: &mut impl FnMut(&Layer, f32),
+    ) -> bool {
+        if state.taken == self.max_layers {
+            return false;
         }
+        state.taken += 1;
+        let prim = &self.prims[id as usize];
+        let m = &self.materials[prim.material as usize];
+        let h = prim
+            .shape
+            .hit_with(&self.meshes, ray.origin, ray.dir, t, id, m.reads_u());
+        let a = m.opacity_at(h.p, h.uv, prim.object);
+        if a <= 0.0 {
+            return true;
+        }
+        let n = if h.n.dot(v) < 0.0 { -h.n } else { h.n };
+        let tangent = h.dpdv.normalize_or(n);
+        let l = Layer {
+            prim,
+            m,
+            p: h.p,
+            cs: m.colour_at(h.p, h.uv, prim.object),
+            frame: shade::ShadingFrame { n, tangent, v },
+        };
+        layer(&l, state.tr * a);
+        state.tr *= 1.0 - a;
+        state.tr >= OPAQUE
+    }
+
+    /// [`Scene::composite`] for up to [`parallel::LANES`] rays of bin `bin` of `view`,
+    /// already started at the bounds: the same layers handed to `layer` (with the ray's
+    /// lane) in the same order per ray, the bin walked once for all of them.
+    fn composite_packet(
+        &self,
+        view: &ParallelView,
+        bin: usize,
+        rays: &[Ray],
+        pending: &mut [Vec<(f32, u32)>; parallel::LANES],
+        mut layer: impl FnMut(usize, &Layer, f32),
+    ) -> [f32; parallel::LANES] {
+        let v = -rays[0].dir.normalize_or_zero();
+        let mut states = [Behind::default(); parallel::LANES];
+        let mut one = |lane: usize, t: f32, id: u32| {
+            let mut to_lane = |l: &Layer, w: f32| layer(lane, l, w);
+            self.take_layer(&rays[lane], v, t, id, &mut states[lane], &mut to_lane)
+        };
+        view.hits_packet(&self.prims, &self.meshes, bin, rays, pending, &mut one);
+        states.map(|s| s.transmittance())
     }
 
     /// The camera-visible hits of `ray` (t > 0) handed to `f` nearest first, as
@@ -532,30 +563,49 @@ impl Scene {
         })
     }
 
-    /// Light arriving at a layer from `l` after shadowing: (direction, intensity), or
-    /// `None` when none arrives (constant shaders take no light).
-    fn arriving(&self, layer: &Layer, l: &Light) -> Option<(Vec3, Vec3)> {
+    /// What a ray's layers share about light `l`: whether the shadow map serves it,
+    /// and for a distant light its half vector with the ray's `v` ([`shade::Lit`]).
+    fn towards_light(&self, l: &Light, v: Vec3) -> RayLight {
+        let mapped = match (&self.shadow_map, l) {
+            (Some(m), Light::Distant { to_light, .. }) => {
+                to_light.normalize().dot(m.to_light) > 1.0 - 1e-6
+            }
+            _ => false,
+        };
+        let half = match l {
+            Light::Distant { to_light, .. } => Some(shade::Lit::new(*to_light, Vec3::ZERO, v).half),
+            Light::Point { .. } => None,
+        };
+        RayLight { mapped, half }
+    }
+
+    /// Light arriving at a layer from `l` after shadowing, or `None` when none arrives
+    /// (constant shaders take no light); `at` is [`Scene::towards_light`] for the ray.
+    fn arriving(&self, layer: &Layer, l: &Light, at: &RayLight) -> Option<shade::Lit> {
         if matches!(layer.m.shader, Shader::Constant) {
             return None;
         }
         let (dir, dist, c) = l.towards(layer.p);
         let own = matches!(layer.prim.shape, Shape::Cone(_)).then_some(layer.prim.object);
-        let mapped = match (&self.shadow_map, l) {
-            (Some(m), Light::Distant { to_light, .. })
-                if to_light.normalize().dot(m.to_light) > 1.0 - 1e-6 =>
-            {
-                Some(m)
-            }
-            _ => None,
-        };
-        let shadow = match (self.shadows, mapped) {
+        let shadow = match (self.shadows, &self.shadow_map) {
             (false, _) => 1.0,
-            (true, Some(m)) => m.at(layer.p),
-            (true, None) => {
+            (true, Some(m)) if at.mapped => m.at(layer.p),
+            (true, _) => {
                 self.transmittance_skipping(layer.p + layer.frame.n * 1e-4, dir, dist, own)
             }
         };
-        (shadow > 0.0).then_some((dir, c * shadow))
+        (shadow > 0.0).then(|| {
+            let mut lit = match at.half {
+                Some(half) => shade::Lit {
+                    dir,
+                    intensity: c,
+                    half,
+                },
+                None => shade::Lit::new(dir, c, layer.frame.v),
+            };
+            lit.intensity = c * shadow;
+            lit
+        })
     }
 
     /// Radiance along a ray as linear premultiplied RGBA: surfaces are shaded and
@@ -598,18 +648,78 @@ impl Scene {
     /// view, go through the grid (or the BVH).
     pub fn radiance_in(&self, view: Option<&ParallelView>, ray: &Ray) -> Vec4 {
         let mut colour = Vec3::ZERO;
-        let mut lit = [(Vec3::ZERO, Vec3::ZERO); MAX_LIGHTS];
+        let lights = &self.lights[..self.lights.len().min(MAX_LIGHTS)];
+        let v = -ray.dir.normalize_or_zero();
+        let mut at = [RayLight::default(); MAX_LIGHTS];
+        for (a, l) in at.iter_mut().zip(lights) {
+            *a = self.towards_light(l, v);
+        }
         let tr = self.composite(ray, view, |layer, w| {
-            let mut n_lit = 0;
-            for l in self.lights.iter().take(MAX_LIGHTS) {
-                if let Some(x) = self.arriving(layer, l) {
-                    lit[n_lit] = x;
-                    n_lit += 1;
-                }
-            }
-            colour += layer.reflect(self.ambient, &lit[..n_lit]) * w;
+            let lit = lights
+                .iter()
+                .zip(&at)
+                .filter_map(|(l, a)| self.arriving(layer, l, a));
+            colour += layer.reflect(self.ambient, lit) * w;
         });
         colour.extend(1.0 - tr)
+    }
+
+    /// [`Scene::radiance_in`] of every ray of `rays` into `out` (one value per ray), to
+    /// the bit: the rays of `view` that fall in one bin walk it together, up to
+    /// [`parallel::LANES`] at a time (a capture's neighbouring rays mostly share their
+    /// bin and its hairs).
+    pub fn radiance_batch(&self, view: Option<&ParallelView>, rays: &[Ray], out: &mut [Vec4]) {
+        debug_assert_eq!(rays.len(), out.len());
+        let Some(view) = view else {
+            for (ray, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.radiance_in(None, ray);
+            }
+            return;
+        };
+        // Step 1: each ray started at the bounds, as compositing starts it, and its bin;
+        // rays that are not the view's go the single ray's way.
+        let started: Vec<Ray> = rays.iter().map(|r| self.started_at_the_bounds(r)).collect();
+        let mut order: Vec<(u32, u32)> = Vec::with_capacity(rays.len());
+        for (i, r) in started.iter().enumerate() {
+            match view.bin_for(r) {
+                Some(k) => order.push((k as u32, i as u32)),
+                None => out[i] = self.radiance_in(Some(view), &rays[i]),
+            }
+        }
+        // Step 2: by bin, and in packets within a bin.
+        order.sort_unstable();
+        let lights = &self.lights[..self.lights.len().min(MAX_LIGHTS)];
+        let mut pending: [Vec<(f32, u32)>; parallel::LANES] = Default::default();
+        let mut packet = Vec::with_capacity(parallel::LANES);
+        for group in order.chunk_by(|a, b| a.0 == b.0) {
+            for chunk in group.chunks(parallel::LANES) {
+                packet.clear();
+                packet.extend(chunk.iter().map(|&(_, i)| started[i as usize]));
+                // The rays share their direction, so their viewer direction and lights.
+                let v = -packet[0].dir.normalize_or_zero();
+                let mut at = [RayLight::default(); MAX_LIGHTS];
+                for (a, l) in at.iter_mut().zip(lights) {
+                    *a = self.towards_light(l, v);
+                }
+                let mut colour = [Vec3::ZERO; parallel::LANES];
+                let tr = self.composite_packet(
+                    view,
+                    chunk[0].0 as usize,
+                    &packet,
+                    &mut pending,
+                    |lane, layer, w| {
+                        let lit = lights
+                            .iter()
+                            .zip(&at)
+                            .filter_map(|(l, a)| self.arriving(layer, l, a));
+                        colour[lane] += layer.reflect(self.ambient, lit) * w;
+                    },
+                );
+                for (lane, &(_, i)) in chunk.iter().enumerate() {
+                    out[i as usize] = colour[lane].extend(1.0 - tr[lane]);
+                }
+            }
+        }
     }
 
     /// Radiance along a ray under each of several key lights at once (relightable capture,
@@ -632,11 +742,12 @@ impl Scene {
         debug_assert_eq!(out.len(), keys.len() + 1);
         out.fill(Vec4::ZERO);
         let tr = self.composite(ray, view, |layer, w| {
-            let unlit = layer.reflect(self.ambient, &[]);
+            let unlit = layer.reflect(self.ambient, None);
             out[0] += (unlit * w).extend(0.0);
             for (k, l) in keys.iter().enumerate() {
-                let c = match self.arriving(layer, l) {
-                    Some(x) => layer.reflect(self.ambient, &[x]),
+                let at = self.towards_light(l, layer.frame.v);
+                let c = match self.arriving(layer, l, &at) {
+                    Some(x) => layer.reflect(self.ambient, Some(x)),
                     None => unlit,
                 };
                 out[k + 1] += (c * w).extend(0.0);
@@ -646,6 +757,40 @@ impl Scene {
             o.w = 1.0 - tr;
         }
     }
+}
+
+/// Where compositing along a ray stands: the transmittance T so far and the layers
+/// taken.
+#[derive(Clone, Copy, Debug)]
+struct Behind {
+    tr: f32,
+    taken: u32,
+}
+
+impl Default for Behind {
+    fn default() -> Self {
+        Behind { tr: 1.0, taken: 0 }
+    }
+}
+
+impl Behind {
+    /// The final transmittance: 0 once negligible.
+    fn transmittance(&self) -> f32 {
+        if self.tr < OPAQUE {
+            0.0
+        } else {
+            self.tr
+        }
+    }
+}
+
+/// What the layers along one ray share about one light ([`Scene::towards_light`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct RayLight {
+    /// The shadow map serves this light.
+    mapped: bool,
+    /// A distant light's half vector with the ray's viewer direction.
+    half: Option<Vec3>,
 }
 
 /// A surface met by a camera ray, as [`Scene::composite`] hands it out.
@@ -659,8 +804,8 @@ struct Layer<'a> {
 }
 
 impl Layer<'_> {
-    fn reflect(&self, ambient: Vec3, lights: &[(Vec3, Vec3)]) -> Vec3 {
-        shade::reflect(
+    fn reflect(&self, ambient: Vec3, lights: impl IntoIterator<Item = shade::Lit>) -> Vec3 {
+        shade::reflect_lit(
             &self.m.shader,
             self.cs,
             self.m.specular,

@@ -23,6 +23,10 @@ use super::shape::ConeAlong;
 use super::{Cone, Mesh, Primitive, Shape};
 use crate::lightfield::{Plane, Ray};
 
+/// Rays walked together through one bin ([`ParallelView::hits_packet`]): one SSE
+/// register of silhouette tests.
+pub(crate) const LANES: usize = 4;
+
 /// Slack, in scene units, by which footprints are grown and depth bounds lowered so the
 /// rounding of projected coordinates and of t never culls a hit or hands one out early
 /// (the fur's hairs are 1e-2 wide; the rounding is ~1e-6).
@@ -322,11 +326,7 @@ impl ParallelView {
                 }
             };
             if t.is_finite() {
-                // Keep `pending` sorted far to near by (t, id).
-                let at = pending.partition_point(|&(pt, pid)| {
-                    pt.total_cmp(&t).then(pid.cmp(&id)) == std::cmp::Ordering::Greater
-                });
-                pending.insert(at, (t, id));
+                insert_far_to_near(pending, t, id);
             }
         }
         while let Some((t, id)) = pending.pop() {
@@ -336,6 +336,130 @@ impl ParallelView {
         }
         true
     }
+}
+
+impl ParallelView {
+    /// The bin `ray` walks when it is one of this view's rays (its direction, inside
+    /// the window), as [`ParallelView::hits`] finds it.
+    pub(crate) fn bin_for(&self, ray: &Ray) -> Option<usize> {
+        if ray.dir != self.dir {
+            return None;
+        }
+        self.bin_of(ray)
+    }
+
+    /// [`ParallelView::hits`] for up to [`LANES`] rays of this view that all fall in
+    /// bin `k` ([`ParallelView::bin_for`]): each ray's hits handed to `f(lane, t, id)`
+    /// in the order, and with the t, that [`ParallelView::hits`] hands them out, until
+    /// `f` says that lane is done. The bin is walked once for all of them, and each
+    /// entry's silhouette test runs on every lane at once ([`Candidate::may_meet_lanes`]).
+    pub(crate) fn hits_packet(
+        &self,
+        prims: &[Primitive],
+        meshes: &[Mesh],
+        k: usize,
+        rays: &[Ray],
+        pending: &mut [Vec<(f32, u32)>; LANES],
+        f: &mut impl FnMut(usize, f32, u32) -> bool,
+    ) {
+        let n = rays.len().min(LANES);
+        if n == 0 {
+            return;
+        }
+        debug_assert!(rays.iter().all(|r| self.bin_for(r) == Some(k)));
+        // Per lane, as `hits` computes them for its ray; lanes past `n` repeat lane 0's
+        // image point and are never live.
+        let inv_len = 1.0 / rays[0].dir.length();
+        let (mut od, mut xs, mut ys) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+        let mut live = 0u32;
+        for l in 0..LANES {
+            let r = &rays[l.min(n - 1)];
+            let at = self.coords(r.origin);
+            (od[l], xs[l], ys[l]) = (r.origin.dot(self.unit), at.x, at.y);
+            if l < n {
+                live |= 1 << l;
+                pending[l].clear();
+            }
+        }
+        let (xs, ys) = (glam::Vec4::from_array(xs), glam::Vec4::from_array(ys));
+        let origin = |axis: usize| {
+            glam::Vec4::from_array(std::array::from_fn(|l| rays[l.min(n - 1)].origin[axis]))
+        };
+        let origins = (origin(0), origin(1), origin(2));
+        let d = rays[0].dir;
+        for &i in &self.entries[self.first[k] as usize..self.first[k + 1] as usize] {
+            let c = &self.cands[i as usize];
+            // Hand out each lane's pending hits nearer than anything still to come.
+            let mut lanes = live;
+            while lanes != 0 {
+                let l = lanes.trailing_zeros() as usize;
+                lanes &= lanes - 1;
+                let reach = (c.key - od[l]) * inv_len - SLACK;
+                while let Some(&(t, id)) = pending[l].last() {
+                    if t >= reach {
+                        break;
+                    }
+                    pending[l].pop();
+                    if !f(l, t, id) {
+                        live &= !(1 << l);
+                        break;
+                    }
+                }
+            }
+            if live == 0 {
+                return;
+            }
+            let mut lanes = c.may_meet_lanes(xs, ys) & live;
+            // A cone that several lanes may meet: all four intersected at once.
+            if lanes.count_ones() > 1 {
+                if let Local::Cone(cone, along) = &self.shapes[i as usize] {
+                    if let Some(ts) = cone.t_along_lanes(along, origins, d) {
+                        while lanes != 0 {
+                            let l = lanes.trailing_zeros() as usize;
+                            lanes &= lanes - 1;
+                            if ts[l].is_finite() {
+                                insert_far_to_near(&mut pending[l], ts[l], c.id);
+                            }
+                        }
+                    }
+                }
+            }
+            while lanes != 0 {
+                let l = lanes.trailing_zeros() as usize;
+                lanes &= lanes - 1;
+                let o = rays[l].origin;
+                let t = match &self.shapes[i as usize] {
+                    Local::Cone(cone, along) => cone.t_along(along, o, d, 0.0, f32::INFINITY),
+                    Local::Scene => {
+                        prims[c.id as usize]
+                            .shape
+                            .intersect_t(meshes, o, d, 0.0, f32::INFINITY)
+                    }
+                };
+                if t.is_finite() {
+                    insert_far_to_near(&mut pending[l], t, c.id);
+                }
+            }
+        }
+        while live != 0 {
+            let l = live.trailing_zeros() as usize;
+            live &= live - 1;
+            while let Some((t, id)) = pending[l].pop() {
+                if !f(l, t, id) {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Inserts hit (t, id) into `pending`, kept sorted far to near by (t, id).
+#[inline]
+fn insert_far_to_near(pending: &mut Vec<(f32, u32)>, t: f32, id: u32) {
+    let at = pending.partition_point(|&(pt, pid)| {
+        pt.total_cmp(&t).then(pid.cmp(&id)) == std::cmp::Ordering::Greater
+    });
+    pending.insert(at, (t, id));
 }
 
 /// A view's copy of a primitive's shape.
@@ -398,6 +522,22 @@ impl Candidate {
         let r = self.r0 + self.dr * s;
         let d2 = (w - self.e * s).length_squared() * (self.slope * self.slope);
         d2 <= r * r
+    }
+}
+
+impl Candidate {
+    /// [`Candidate::may_meet`] at the image points (xs[l], ys[l]) of [`LANES`] rays at
+    /// once, the same arithmetic lane by lane: bit l set where lane l can meet it.
+    #[inline]
+    fn may_meet_lanes(&self, xs: glam::Vec4, ys: glam::Vec4) -> u32 {
+        use glam::Vec4;
+        let (wx, wy) = (xs - Vec4::splat(self.p.x), ys - Vec4::splat(self.p.y));
+        let (ex, ey) = (Vec4::splat(self.e.x), Vec4::splat(self.e.y));
+        let s = ((wx * ex + wy * ey) * self.inv).clamp(Vec4::ZERO, Vec4::ONE);
+        let r = Vec4::splat(self.r0) + s * self.dr;
+        let (dx, dy) = (wx - ex * s, wy - ey * s);
+        let d2 = (dx * dx + dy * dy) * (self.slope * self.slope);
+        d2.cmple(r * r).bitmask()
     }
 }
 
@@ -512,5 +652,76 @@ mod tests {
             assert!(!view.hits(prims, meshes, &outside, &mut pending, &mut |_, _| true));
         }
         assert!(hits > 750 * 3, "rays met {hits} surfaces");
+    }
+
+    /// Rays of one bin walked together get, lane by lane, what each gets alone: every
+    /// hit in the same order with the same t, and when each lane stops at its own
+    /// count, the prefix it asked for (the other lanes walk on).
+    #[test]
+    fn a_packet_of_rays_gets_what_each_ray_gets_alone() {
+        use crate::author::capture;
+        use crate::trace::testing::fur_patch;
+        let c = crate::lightfield::Counts::new(32, 32, 8, 8);
+        let (g, patch) = fur_patch(c);
+        let scene = patch.build();
+        let (prims, meshes) = (scene.primitives(), scene.meshes());
+        let window = (Vec2::splat(-1e-3), Vec2::splat(1.0 + 1e-3));
+        let mut rng = crate::rng::Rng::keyed(8, 0, 0);
+        let mut pending = Vec::new();
+        let mut lanes: [Vec<(f32, u32)>; LANES] = Default::default();
+        let (mut packets, mut full, mut hits) = (0, 0, 0);
+        for (s, t) in [(3, 4), (0, 3), (7, 7), (2, 6)] {
+            let ray0 = capture::sample_ray(&g, c, 0, 0, s, t);
+            let view = ParallelView::build(prims, meshes, ray0.dir, &g.uv, window, [32, 32], 8.0)
+                .expect("a view");
+            // Jittered rays over the patch, grouped by bin as a capture groups them.
+            let mut by_bin = std::collections::BTreeMap::<usize, Vec<Ray>>::new();
+            for _ in 0..600 {
+                let uv = g.uv.point(rng.next_f32(), rng.next_f32());
+                let ray = scene.started_at_the_bounds(&Ray::new(uv - ray0.dir, ray0.dir));
+                if let Some(k) = view.bin_for(&ray) {
+                    by_bin.entry(k).or_default().push(ray);
+                }
+            }
+            for (k, rays) in by_bin {
+                for chunk in rays.chunks(LANES) {
+                    packets += 1;
+                    full += usize::from(chunk.len() == LANES);
+                    // Alone: every hit, then the first `stop[l]` of them.
+                    let stop: Vec<usize> = (0..chunk.len()).map(|l| 1 + l % 3).collect();
+                    let alone: Vec<Vec<(f32, u32)>> = chunk
+                        .iter()
+                        .map(|r| {
+                            let mut got = Vec::new();
+                            assert!(view.hits(prims, meshes, r, &mut pending, &mut |t, id| {
+                                got.push((t, id));
+                                true
+                            }));
+                            got
+                        })
+                        .collect();
+                    hits += alone.iter().map(Vec::len).sum::<usize>();
+                    for early in [false, true] {
+                        let mut got: Vec<Vec<(f32, u32)>> = vec![Vec::new(); chunk.len()];
+                        view.hits_packet(prims, meshes, k, chunk, &mut lanes, &mut |l, t, id| {
+                            got[l].push((t, id));
+                            !early || got[l].len() < stop[l]
+                        });
+                        for l in 0..chunk.len() {
+                            let want = match early {
+                                false => &alone[l][..],
+                                true => &alone[l][..alone[l].len().min(stop[l])],
+                            };
+                            assert_eq!(got[l], want, "camera ({s}, {t}), bin {k}, lane {l}");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            full > 100 && packets > full,
+            "{full} full packets of {packets}"
+        );
+        assert!(hits > 2000, "rays met {hits} surfaces");
     }
 }

@@ -310,6 +310,29 @@ pub struct ShadingFrame {
     pub v: Vec3,
 }
 
+/// Light arriving at a shading point: its unit direction `dir`, its intensity after
+/// shadowing, and the half vector between `dir` and the viewer, (dir + v) / |dir + v|
+/// — constant along a ray for a distant light, so a caller can compute it once per ray
+/// ([`Lit::new`] is the one way it is computed).
+#[derive(Clone, Copy, Debug)]
+pub struct Lit {
+    pub dir: Vec3,
+    pub intensity: Vec3,
+    pub half: Vec3,
+}
+
+impl Lit {
+    /// Light from `dir` (unit) of `intensity`, seen from `v` (unit, towards the viewer).
+    #[inline]
+    pub fn new(dir: Vec3, intensity: Vec3, v: Vec3) -> Lit {
+        Lit {
+            dir,
+            intensity,
+            half: (dir + v).normalize_or_zero(),
+        }
+    }
+}
+
 /// Reflected light of `shader` at a point: `n` the shading normal facing the viewer, `t`
 /// the hair tangent, `v` towards the viewer, `lights` (direction, arriving intensity
 /// after shadowing) — all unit vectors.
@@ -321,7 +344,21 @@ pub fn reflect(
     f: &ShadingFrame,
     lights: &[(Vec3, Vec3)],
 ) -> Vec3 {
-    let (n, tangent, v) = (f.n, f.tangent, f.v);
+    let lit = lights.iter().map(|&(l, c)| Lit::new(l, c, f.v));
+    reflect_lit(shader, cs, specular, ambient, f, lit)
+}
+
+/// [`reflect`] with each light's half vector given ([`Lit`]): the same arithmetic.
+#[inline]
+pub fn reflect_lit(
+    shader: &Shader,
+    cs: Vec3,
+    specular: Vec3,
+    ambient: Vec3,
+    f: &ShadingFrame,
+    lights: impl IntoIterator<Item = Lit>,
+) -> Vec3 {
+    let (n, tangent) = (f.n, f.tangent);
     match *shader {
         Shader::Constant => cs,
         Shader::Plastic {
@@ -332,11 +369,15 @@ pub fn reflect(
         } => {
             let mut diffuse = Vec3::ZERO;
             let mut spec = Vec3::ZERO;
-            for &(l, c) in lights {
+            for Lit {
+                dir: l,
+                intensity: c,
+                half: h,
+            } in lights
+            {
                 let nl = n.dot(l);
                 if nl > 0.0 {
                     diffuse += c * nl;
-                    let h = (l + v).normalize_or_zero();
                     spec += c * n.dot(h).max(0.0).powf(1.0 / roughness.max(1e-3));
                 }
             }
@@ -350,10 +391,14 @@ pub fn reflect(
         } => {
             let mut diffuse = Vec3::ZERO;
             let mut spec = Vec3::ZERO;
-            for &(l, c) in lights {
+            for Lit {
+                dir: l,
+                intensity: c,
+                half: h,
+            } in lights
+            {
                 let tl = tangent.dot(l);
                 diffuse += c * (1.0 - tl * tl).max(0.0).sqrt();
-                let h = (l + v).normalize_or_zero();
                 let th = tangent.dot(h);
                 spec += c * power((1.0 - th * th).max(0.0).sqrt(), exponent);
             }

@@ -63,7 +63,8 @@ impl ShadowMap {
         // The cell's corners: x and y wrapped (a coordinate a hair below a whole period
         // rounds onto it), z clamped.
         let wrap = |c: f32, n: usize| {
-            let f = c.rem_euclid(1.0) * n as f32;
+            // c − ⌊c⌋ is c.rem_euclid(1.0) to the bit, without the call to fmod.
+            let f = (c - c.floor()) * n as f32;
             let i = f as usize;
             let (i, w) = if i >= n { (0, 0.0) } else { (i, f - i as f32) };
             (i, if i + 1 == n { 0 } else { i + 1 }, w)

@@ -3,7 +3,7 @@
 //! wicker strands), discs and parallelograms. Every hit reports P, the geometric normal,
 //! dP/du, dP/dv and the surface (u, v) the thesis's light texturing needs (4.1).
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 /// A triangle mesh: positions, optional UVs and normals, triangles as vertex indices.
 #[derive(Clone, Debug, Default)]
@@ -432,6 +432,72 @@ impl Cone {
     }
 }
 
+impl Cone {
+    /// [`Cone::t_along`] in (0, ∞) for four rays along one direction `d` at once, from
+    /// origins (ox[l], oy[l], oz[l]): lane l is [`Cone::t_along`]`(along, o_l, d, 0, ∞)`
+    /// to the bit (the same operations in the same order, lane by lane). `None` where
+    /// the cone takes the rare paths (a cap, or rays at the cone's own slope) that only
+    /// the one-ray form handles.
+    #[inline]
+    pub(crate) fn t_along_lanes(
+        &self,
+        along: &ConeAlong,
+        (ox, oy, oz): (Vec4, Vec4, Vec4),
+        d: Vec3,
+    ) -> Option<Vec4> {
+        let c = self;
+        let ConeAlong {
+            inv_dd,
+            inv_a,
+            dx,
+            dy,
+            dz,
+            k,
+            a,
+        } = *along;
+        // The one-ray form's quadratic branch is taken where |a| > 1e-20 (not for NaN).
+        let quadratic = a.abs() > 1e-20;
+        if c.capped || !quadratic {
+            return None;
+        }
+        let s = Vec4::splat;
+        let dot = |x: Vec4, y: Vec4, z: Vec4, v: Vec3| x * v.x + y * v.y + z * v.z;
+        let mid = c.base + c.axis * (0.5 * c.height);
+        let t0 = dot(s(mid.x) - ox, s(mid.y) - oy, s(mid.z) - oz, d) * inv_dd;
+        let (rx, ry, rz) = (
+            ox + t0 * d.x - s(c.base.x),
+            oy + t0 * d.y - s(c.base.y),
+            oz + t0 * d.z - s(c.base.z),
+        );
+        let (px, py, pz) = (
+            dot(rx, ry, rz, c.x),
+            dot(rx, ry, rz, c.y),
+            dot(rx, ry, rz, c.axis),
+        );
+        let r_o = s(c.r0) + pz * k;
+        let b = (px * dx + py * dy - r_o * k * dz) * 2.0;
+        let cc = px * px + py * py - r_o * r_o;
+        let disc = b * b - cc * (4.0 * a);
+        let real = disc.cmpge(Vec4::ZERO);
+        // Negative lanes' NaNs are never taken.
+        let sq = disc.sqrt();
+        let q = Vec4::select(b.cmplt(Vec4::ZERO), (b - sq) * -0.5, (b + sq) * -0.5);
+        let mut best = s(f32::INFINITY);
+        for tl in [q * inv_a, cc / q] {
+            let t = t0 + tl;
+            let z = pz + tl * dz;
+            let take = real
+                & t.cmpgt(Vec4::ZERO)
+                & t.cmplt(best)
+                & z.cmpge(Vec4::ZERO)
+                & z.cmple(s(c.height))
+                & (s(c.r0) + z * k).cmpge(Vec4::ZERO);
+            best = Vec4::select(take, t, best);
+        }
+        Some(best)
+    }
+}
+
 fn cone_hit(c: &Cone, p: Vec3, t: f32, prim: u32, around: bool) -> Hit {
     let rel = p - c.base;
     let (x, y, z) = (rel.dot(c.x), rel.dot(c.y), rel.dot(c.axis));
@@ -478,6 +544,47 @@ fn cone_hit(c: &Cone, p: Vec3, t: f32, prim: u32, around: bool) -> Hit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Four rays at once meet a cone exactly where each alone does, to the bit: random
+    /// cones (tips, widening, cylinders), rays from near and far, most of them hitting.
+    #[test]
+    fn four_lanes_meet_a_cone_where_one_ray_does() {
+        let mut rng = crate::rng::Rng::keyed(12, 0, 0);
+        let mut r = || rng.next_f32();
+        let (mut hits, mut lanes) = (0, 0);
+        for i in 0..20_000 {
+            let base = Vec3::new(r(), r(), 0.0);
+            let top = base + Vec3::new(r() - 0.5, r() - 0.5, r() * 0.3 + 0.01);
+            let (r0, r1) = [(0.02, 0.0), (0.005, 0.03), (0.01, 0.01)][i % 3];
+            let cone = Cone::new(base, top, r0, r1, false);
+            let d = Vec3::new(r() - 0.5, r() - 0.5, -r()).normalize() * (0.5 + r());
+            let far = [2.0, 40.0][i % 2];
+            let aim = base + (top - base) * r();
+            let o: [Vec3; 4] = std::array::from_fn(|_| {
+                aim + Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * 0.05 - d * far
+            });
+            let along = cone.along(d);
+            let axis = |k: usize| Vec4::from_array(o.map(|p| p[k]));
+            let Some(ts) = cone.t_along_lanes(&along, (axis(0), axis(1), axis(2)), d) else {
+                continue;
+            };
+            lanes += 1;
+            for (l, p) in o.iter().enumerate() {
+                let one = cone.t_along(&along, *p, d, 0.0, f32::INFINITY);
+                assert_eq!(ts[l].to_bits(), one.to_bits(), "cone {i}, lane {l}");
+                hits += usize::from(one.is_finite());
+            }
+        }
+        assert!(
+            lanes > 19_000 && hits > 20_000,
+            "{lanes} packets, {hits} hits"
+        );
+        let capped = Cone::new(Vec3::ZERO, Vec3::Z, 0.1, 0.1, true);
+        let o = (Vec4::ZERO, Vec4::ZERO, Vec4::splat(2.0));
+        assert!(capped
+            .t_along_lanes(&capped.along(-Vec3::Z), o, -Vec3::Z)
+            .is_none());
+    }
 
     #[test]
     fn cylinder_hit_from_the_side() {
