@@ -386,17 +386,21 @@ impl ParallelView {
             glam::Vec4::from_array(std::array::from_fn(|l| rays[l.min(n - 1)].origin[axis]))
         };
         let origins = (origin(0), origin(1), origin(2));
-        let d = rays[0].dir;
+        let (od, d) = (glam::Vec4::from_array(od), rays[0].dir);
+        // Each lane's nearest pending t (∞ for none), so one compare finds the lanes
+        // with hits to hand out.
+        let mut next = [f32::INFINITY; LANES];
+        let nearest = |p: &Vec<(f32, u32)>| p.last().map_or(f32::INFINITY, |h| h.0);
         for &i in &self.entries[self.first[k] as usize..self.first[k + 1] as usize] {
             let c = &self.cands[i as usize];
             // Hand out each lane's pending hits nearer than anything still to come.
-            let mut lanes = live;
+            let reach = (glam::Vec4::splat(c.key) - od) * inv_len - glam::Vec4::splat(SLACK);
+            let mut lanes = glam::Vec4::from_array(next).cmplt(reach).bitmask() & live;
             while lanes != 0 {
                 let l = lanes.trailing_zeros() as usize;
                 lanes &= lanes - 1;
-                let reach = (c.key - od[l]) * inv_len - SLACK;
                 while let Some(&(t, id)) = pending[l].last() {
-                    if t >= reach {
+                    if t >= reach[l] {
                         break;
                     }
                     pending[l].pop();
@@ -405,6 +409,7 @@ impl ParallelView {
                         break;
                     }
                 }
+                next[l] = nearest(&pending[l]);
             }
             if live == 0 {
                 return;
@@ -419,6 +424,7 @@ impl ParallelView {
                             lanes &= lanes - 1;
                             if ts[l].is_finite() {
                                 insert_far_to_near(&mut pending[l], ts[l], c.id);
+                                next[l] = nearest(&pending[l]);
                             }
                         }
                     }
@@ -438,6 +444,7 @@ impl ParallelView {
                 };
                 if t.is_finite() {
                     insert_far_to_near(&mut pending[l], t, c.id);
+                    next[l] = nearest(&pending[l]);
                 }
             }
         }
