@@ -453,7 +453,8 @@ fn fur_shadows_from_the_map_stay_close_to_traced_shadows() {
         })
         .sum::<f64>()
         / (t.len() * 3) as f64;
-    // Measured: map 41.9 dB from traced, +0.09 codes; no shadows 35.4 dB.
+    // Measured: map 41.7 dB from traced, +0.31 codes (the map of vertical columns: 41.9 dB,
+    // +0.09); no shadows 35.4 dB.
     assert!(psnr(t, m) > 39.0, "map {} dB", psnr(t, m));
     assert!(
         psnr(t, m) > psnr(t, n) + 4.0,

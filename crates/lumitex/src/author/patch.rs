@@ -19,8 +19,9 @@ use crate::trace::{
 /// 2: the fur edge strip is shadowed by the fur around it, and its front-lit variant is
 /// lit by the texture's own light turned to the viewer's side. 3: the strip stands on
 /// its skin. 4: cone hits are exact at thin tips from far ray origins (`trace::shape`;
-/// tips had been met up to twice as wide as they are).
-pub const GENERATION: u32 = 4;
+/// tips had been met up to twice as wide as they are). 5: the fur's shadow map is built
+/// on columns along the light (`trace::shadowmap`).
+pub const GENERATION: u32 = 5;
 
 /// Parses a number for `key` and checks it lies in [lo, hi].
 fn num(key: &str, v: &str, lo: f32, hi: f32) -> Result<f32> {

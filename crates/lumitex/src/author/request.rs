@@ -414,25 +414,30 @@ pub fn author_with(
     };
     scene.shadows = req.lighting.shadows;
     // The deep opacity map: periodic patches lit once by their distant light; the map
-    // is read 1.5 of the thickest hair's radii towards the light (measured on the default
-    // fur at 64×64×16×16 against traced shadows: 0.5 radii 35.3 dB and 3.4 codes too dark,
-    // 1 radius 39.7 dB, 1.5 radii 41.8 dB and unbiased, 2 radii 41.3, 3 radii 39.1 dB and
-    // 1.5 codes too bright; no shadows at all: 35.3 dB).
+    // is read 1.75 of the thickest hair's radii towards the light (measured on the default
+    // fur at 64×64×16×16 against traced shadows, with the map's columns along the light:
+    // 1.25 radii 40.4 dB and 0.7 codes too dark, 1.5 radii 41.4 dB and 0.14 too dark,
+    // 1.75 radii 41.6 dB and 0.28 too bright, 2 radii 41.3 dB, 2.5 radii 40.3 dB and 1.1
+    // codes too bright; the earlier map of vertical columns, 884 736 shadow rays to
+    // build against 36 864: 41.8 dB at 1.5 radii; no shadows at all: 35.3 dB).
     let map = match (&req.patch, opts.shadows, req.lights, scene.shadows) {
         (PatchKind::Fur(p), Shadows::Map, 0, true) if p.periodic => {
-            Some((p.top(), 1.5 * p.radius * (1.0 + p.radius_var)))
+            Some((p.top(), 1.75 * p.radius * (1.0 + p.radius_var)))
         }
         _ => None,
     };
-    let mapped = map.is_some();
-    if let Some((top, bias)) = map {
-        let map = crate::trace::shadowmap::ShadowMap::build(
+    // A light below the patch gets no map (its shadow rays are traced).
+    let map = map.and_then(|(top, bias)| {
+        crate::trace::shadowmap::ShadowMap::build(
             &scene,
             req.lighting.to_light,
             top * 1.05,
             SHADOW_MAP_RES,
             bias,
-        );
+        )
+    });
+    let mapped = map.is_some();
+    if let Some(map) = map {
         scene = scene.with_shadow_map(map);
     }
     // Each camera at infinity's view of the patch (`Traversal::Bins`): bins of about
