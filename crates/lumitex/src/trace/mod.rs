@@ -816,6 +816,24 @@ impl Layer<'_> {
     }
 }
 
+/// ⌊x⌋, exactly as [`f32::floor`] (−0.0, NaN and ∞ included), without its call into
+/// libm on the x86-64 baseline (which has no rounding instruction): the bin and
+/// shadow-map look-ups take one or two per ray and layer.
+#[inline(always)]
+pub(crate) fn floor(x: f32) -> f32 {
+    // From 2^23 on every f32 is whole; NaN and ∞ fail the test and come back as they are.
+    if x.abs() < 8_388_608.0 && x != 0.0 {
+        let t = x as i32 as f32;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x
+    }
+}
+
 /// What the traversals' tests share: the fur patch they trace, and the reference they
 /// are held to.
 #[cfg(test)]
@@ -857,6 +875,28 @@ pub(crate) mod testing {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_is_f32_floor_to_the_bit() {
+        let mut rng = crate::rng::Rng::keyed(4, 0, 0);
+        let mut xs = vec![
+            0.0f32, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 8388607.5, -8388607.5,
+        ];
+        xs.extend([
+            8388608.0,
+            -8388609.0,
+            1e30,
+            -1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ]);
+        xs.extend([f32::MIN_POSITIVE, -f32::MIN_POSITIVE, 1e-40, -1e-40]);
+        xs.extend((0..10_000).map(|i| (rng.next_f32() - 0.5) * [4.0, 300.0, 3e7][i % 3]));
+        for x in xs {
+            assert_eq!(floor(x).to_bits(), x.floor().to_bits(), "{x}");
+        }
+        assert!(floor(f32::NAN).is_nan());
+    }
 
     #[test]
     fn layers_of_half_transparency_give_the_analytic_transmittance() {

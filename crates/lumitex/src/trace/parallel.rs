@@ -181,7 +181,7 @@ impl ParallelView {
     /// The bin a ray (of this view's direction) falls in, `None` outside the window.
     fn bin_of(&self, ray: &Ray) -> Option<usize> {
         let f = (self.coords(ray.origin) - self.lo) / self.cell;
-        let (x, y) = (f.x.floor(), f.y.floor());
+        let (x, y) = (super::floor(f.x), super::floor(f.y));
         if !(x >= 0.0 && y >= 0.0 && x < self.n[0] as f32 && y < self.n[1] as f32) {
             return None;
         }
@@ -242,7 +242,7 @@ impl ParallelView {
     fn each_bin(&self, f: &Footprint, mut visit: impl FnMut(usize)) {
         let cell = self.cell;
         let to_bin = |x: f32, axis: usize| -> u32 {
-            let g = ((x - self.lo[axis]) / cell).floor();
+            let g = super::floor((x - self.lo[axis]) / cell);
             g.clamp(0.0, (self.n[axis] - 1) as f32) as u32
         };
         let (p, q, r) = (f.p, f.q, f.r0.max(f.r1));

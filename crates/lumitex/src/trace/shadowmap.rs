@@ -132,7 +132,7 @@ impl ShadowMap {
         // rounds onto it), z clamped.
         let wrap = |c: f32, n: usize| {
             // c − ⌊c⌋ is c.rem_euclid(1.0) to the bit, without the call to fmod.
-            let f = (c - c.floor()) * n as f32;
+            let f = (c - super::floor(c)) * n as f32;
             let i = f as usize;
             let (i, w) = if i >= n { (0, 0.0) } else { (i, f - i as f32) };
             (i, if i + 1 == n { 0 } else { i + 1 }, w)
