@@ -288,52 +288,21 @@ impl ParallelView {
         pending: &mut Vec<(f32, u32)>,
         f: &mut impl FnMut(f32, u32) -> bool,
     ) -> bool {
-        if ray.dir != self.dir {
-            return false;
-        }
-        let Some(k) = self.bin_of(ray) else {
+        let Some(k) = self.bin_for(ray) else {
             return false;
         };
-        let (o, d) = (ray.origin, ray.dir);
-        // Depth along `unit` of the point at t is o·unit + t·|d|: a primitive of least
-        // depth `key` is met no nearer than t = (key − o·unit) / |d|.
-        let (od, inv_len) = (o.dot(self.unit), 1.0 / d.length());
-        let at = self.coords(o);
-        pending.clear();
-        for &i in &self.entries[self.first[k] as usize..self.first[k + 1] as usize] {
-            let c = &self.cands[i as usize];
-            let reach = (c.key - od) * inv_len - SLACK;
-            // Hand out the pending hits nearer than anything still to come (nearest last).
-            while let Some(&(t, id)) = pending.last() {
-                if t >= reach {
-                    break;
-                }
-                pending.pop();
-                if !f(t, id) {
-                    return true;
-                }
-            }
-            if !c.may_meet(at) {
-                continue;
-            }
-            let id = c.id;
-            let t = match &self.shapes[i as usize] {
-                Local::Cone(cone, along) => cone.t_along(along, o, d, 0.0, f32::INFINITY),
-                Local::Scene => {
-                    prims[id as usize]
-                        .shape
-                        .intersect_t(meshes, o, d, 0.0, f32::INFINITY)
-                }
-            };
-            if t.is_finite() {
-                insert_far_to_near(pending, t, id);
-            }
-        }
-        while let Some((t, id)) = pending.pop() {
-            if !f(t, id) {
-                break;
-            }
-        }
+        // A packet of one: the walk is [`ParallelView::hits_packet`]'s.
+        let mut lanes: [Vec<(f32, u32)>; LANES] = Default::default();
+        lanes[0] = std::mem::take(pending);
+        self.hits_packet(
+            prims,
+            meshes,
+            k,
+            std::slice::from_ref(ray),
+            &mut lanes,
+            &mut |_, t, id| f(t, id),
+        );
+        *pending = std::mem::take(&mut lanes[0]);
         true
     }
 }
@@ -349,10 +318,14 @@ impl ParallelView {
     }
 
     /// [`ParallelView::hits`] for up to [`LANES`] rays of this view that all fall in
-    /// bin `k` ([`ParallelView::bin_for`]): each ray's hits handed to `f(lane, t, id)`
-    /// in the order, and with the t, that [`ParallelView::hits`] hands them out, until
-    /// `f` says that lane is done. The bin is walked once for all of them, and each
-    /// entry's silhouette test runs on every lane at once ([`Candidate::may_meet_lanes`]).
+    /// bin `k` ([`ParallelView::bin_for`]): each ray's camera-visible hits handed to
+    /// `f(lane, t, id)` nearest first, as [`super::Scene::hits_along`] lists them, until
+    /// `f` says that lane is done. The bin is walked once for all of them, nearest
+    /// first: a pending hit is handed out once no later primitive's least depth can come
+    /// before it, each entry's silhouette test runs on every lane at once
+    /// ([`Candidate::may_meet_lanes`]), and a cone that two lanes or more may meet is
+    /// intersected for all of them at once ([`Cone::t_along_lanes`]); lane by lane the
+    /// arithmetic of the one-ray forms.
     pub(crate) fn hits_packet(
         &self,
         prims: &[Primitive],
@@ -483,7 +456,7 @@ enum Local {
 struct Candidate {
     key: f32,
     /// The segment p + s·e, s ∈ [0, 1], of radius r0 + dr·s there; `inv` = 1 / |e|²
-    /// (0 for a point); `slope` = max(0, 1 − |dr| / |e|) (see [`Candidate::may_meet`]).
+    /// (0 for a point); `slope` = max(0, 1 − |dr| / |e|) (see [`Candidate::may_meet_lanes`]).
     /// A shape that is only boxed has r0 = ∞ (always tested).
     p: Vec2,
     e: Vec2,
@@ -516,25 +489,13 @@ impl Candidate {
         }
     }
 
-    /// Whether a ray at image point `x` can meet the primitive. A point of a cone at
-    /// axial fraction s lies within r(s) = r0 + dr·s of the axis point there, so its image
+    /// Whether rays at the image points (xs[l], ys[l]) can meet the primitive, for
+    /// [`LANES`] rays at once: bit l set where lane l can. A point of a cone at axial
+    /// fraction s lies within r(s) = r0 + dr·s of the axis point there, so its image
     /// within r(s) of p + s·e. With d the distance from x to the segment's nearest
     /// point, at s*, any s gives |x − P(s)| − r(s) ≥ max(d, |s − s*|·|e|) − r(s*) −
     /// |dr|·|s − s*| ≥ d·(1 − |dr|/|e|) − r(s*): x can be met only where that is ≤ 0.
     /// Conservative throughout (the radii hold [`SLACK`]).
-    #[inline]
-    fn may_meet(&self, x: Vec2) -> bool {
-        let w = x - self.p;
-        let s = (w.dot(self.e) * self.inv).clamp(0.0, 1.0);
-        let r = self.r0 + self.dr * s;
-        let d2 = (w - self.e * s).length_squared() * (self.slope * self.slope);
-        d2 <= r * r
-    }
-}
-
-impl Candidate {
-    /// [`Candidate::may_meet`] at the image points (xs[l], ys[l]) of [`LANES`] rays at
-    /// once, the same arithmetic lane by lane: bit l set where lane l can meet it.
     #[inline]
     fn may_meet_lanes(&self, xs: glam::Vec4, ys: glam::Vec4) -> u32 {
         use glam::Vec4;
@@ -604,7 +565,9 @@ mod tests {
             let t = Shape::Cone(cone).intersect_t(&[], o, d, 0.0, f32::INFINITY);
             if t.is_finite() {
                 hits += 1;
-                culled += usize::from(!c.may_meet(at(o)));
+                let x = at(o);
+                let met = c.may_meet_lanes(glam::Vec4::splat(x.x), glam::Vec4::splat(x.y));
+                culled += usize::from(met != 0b1111);
             }
         }
         assert_eq!(culled, 0, "{culled} of {hits} hits culled");
