@@ -93,9 +93,15 @@ where
     Ok(slabs.remove(0))
 }
 
+/// UV samples of a row whose rays [`capture_cameras`] hands to `radiance` at once: enough
+/// that rays sharing a camera's bin come together (a bin is a few samples wide), few
+/// enough that the buffers stay small (at most 64 × 16² strata × 147 values, 37 MiB).
+const SAMPLES_AT_ONCE: u32 = 64;
+
 /// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
 /// [`crate::relight`]), with work shared by each ST camera's rays. `radiance` is handed
-/// the rays of one row of UV samples at a time (each sample's n×n strata in turn) and
+/// the rays of a run of UV samples along a row at a time ([`SAMPLES_AT_ONCE`]; each
+/// sample's n×n strata in turn) and
 /// fills the k values of each ray, ray by ray (`out[i * k..(i + 1) * k]` for ray i) —
 /// the same rays, jitter and sample order as a single capture, so slab i equals the
 /// single capture of value i. `camera` is called once per ST camera with the direction all its rays run along when its ST point is at infinity
@@ -152,39 +158,44 @@ where
                 (geometry.st.at_infinity() && !geometry.uv.at_infinity()).then_some(-p_st);
             let cam = camera(parallel);
             let per_sample = (n * n) as usize;
-            let mut rays = Vec::with_capacity(counts.nu as usize * per_sample);
-            let mut out = vec![Vec4::ZERO; counts.nu as usize * per_sample * k];
+            let run = counts.nu.clamp(1, SAMPLES_AT_ONCE);
+            let mut rays = Vec::with_capacity(run as usize * per_sample);
+            let mut out = vec![Vec4::ZERO; run as usize * per_sample * k];
             let mut acc = vec![Vec4::ZERO; k];
             for v in 0..counts.nv {
-                // Step 1: the row's rays, sample by sample, stratum by stratum.
-                rays.clear();
-                for u in 0..counts.nu {
-                    let index = counts.index(u, v, s, t) as u64;
-                    let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
-                    let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
-                    for b in 0..n {
-                        for a in 0..n {
-                            let fu =
-                                (u as f32 + (a as f32 + jitter()) / n as f32) / counts.nu as f32;
-                            let fv =
-                                (v as f32 + (b as f32 + jitter()) / n as f32) / counts.nv as f32;
-                            rays.push(ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
+                for u0 in (0..counts.nu).step_by(run as usize) {
+                    let u1 = (u0 + run).min(counts.nu);
+                    // Step 1: the run's rays, sample by sample, stratum by stratum.
+                    rays.clear();
+                    for u in u0..u1 {
+                        let index = counts.index(u, v, s, t) as u64;
+                        let mut rng = crate::rng::Rng::keyed(seed.unwrap_or(0), 0x4141, index);
+                        let mut jitter = || if seed.is_some() { rng.next_f32() } else { 0.5 };
+                        for b in 0..n {
+                            for a in 0..n {
+                                let fu = (u as f32 + (a as f32 + jitter()) / n as f32)
+                                    / counts.nu as f32;
+                                let fv = (v as f32 + (b as f32 + jitter()) / n as f32)
+                                    / counts.nv as f32;
+                                rays.push(ray_between(&geometry, p_st, geometry.uv.point(fu, fv)));
+                            }
                         }
                     }
-                }
-                // Step 2: their radiance, all at once.
-                radiance(&cam, &rays, &mut out);
-                // Step 3: each sample the mean of its strata, summed in stratum order.
-                for (u, strata) in out.chunks_exact(per_sample * k).enumerate() {
-                    acc.fill(Vec4::ZERO);
-                    for one in strata.chunks_exact(k) {
-                        for (a, o) in acc.iter_mut().zip(one) {
-                            *a += *o;
+                    // Step 2: their radiance, all at once.
+                    let out = &mut out[..rays.len() * k];
+                    radiance(&cam, &rays, out);
+                    // Step 3: each sample the mean of its strata, summed in stratum order.
+                    for (i, strata) in out.chunks_exact(per_sample * k).enumerate() {
+                        acc.fill(Vec4::ZERO);
+                        for one in strata.chunks_exact(k) {
+                            for (a, o) in acc.iter_mut().zip(one) {
+                                *a += *o;
+                            }
                         }
-                    }
-                    let at = (v * counts.nu) as usize + u;
-                    for (img, a) in imgs.iter_mut().zip(&acc) {
-                        img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
+                        let at = (v * counts.nu + u0) as usize + i;
+                        for (img, a) in imgs.iter_mut().zip(&acc) {
+                            img[at] = linear_premul_to_rgba8(*a / (n * n) as f32);
+                        }
                     }
                 }
             }
