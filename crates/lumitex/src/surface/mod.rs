@@ -624,6 +624,27 @@ impl Shell {
         Some(ShellHit { t, p, inner })
     }
 
+    /// The first crossing of the shell along `ray` within (tmin, tmax) and the shell's
+    /// depth d·scale over the point it crosses: [`Shell::hit_within`]'s `t` and
+    /// `depth_at(inner.p)`, to the bit, without the inner surface's frame (a uniform
+    /// shell's depth needs no point at all) — what a silhouette's height profile reads.
+    pub fn rise_within(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(f32, f32)> {
+        let (t, tri) = self.bvh.closest(ray, tmin, tmax)?;
+        let depth = match self.scale {
+            ScaleMap::Constant => self.depth,
+            ScaleMap::Noise { .. } => {
+                self.depth_at(surface.point_on(tri, ray.at(t), &self.positions).p)
+            }
+        };
+        Some((t, depth))
+    }
+
     /// Table 3 for one ray: the inner surface's hit (refined) makes it regular; otherwise
     /// the shell's entry and exit make it a silhouette ray. The inner surface is traced
     /// first: most rays that meet the object meet it, and need no shell test at all.

@@ -901,9 +901,9 @@ impl TextureRender<'_> {
                 let at = entry.p + (q - entry.p) * f;
                 profile[k] = match g
                     .shell
-                    .hit_within(self.surface, &Ray::new(at, n), 1e-6, reach)
+                    .rise_within(self.surface, &Ray::new(at, n), 1e-6, reach)
                 {
-                    Some(x) => (g.shell.depth_at(x.inner.p) - x.t).clamp(0.0, depth),
+                    Some((up, d)) => (d - up).clamp(0.0, depth),
                     None => 0.0,
                 };
             }
