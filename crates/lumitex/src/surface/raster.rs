@@ -1,10 +1,11 @@
-//! Primary visibility by binning triangles into screen tiles: for camera rays, "which
+//! Primary visibility by binning triangles into screen strips: for camera rays, "which
 //! triangles does the ray through this pixel cross, and where" is answered by projecting
 //! each triangle, and ray-testing (Möller–Trumbore, exactly as a BVH would) only the pixels
-//! inside its screen bounds (grown by a pixel so no crossing is missed). For a frame of camera
-//! rays this replaces one BVH traversal per pixel by a few triangle tests per covered pixel.
-//! Tiles of pixels are processed in parallel and each pixel keeps its nearest crossings with
-//! ties broken by triangle index, so the result is identical on any thread count.
+//! near its projection. For a frame of camera rays this replaces one BVH traversal per
+//! pixel by a few triangle tests per covered pixel. Strips of [`STRIP`] whole rows are
+//! processed in parallel, each writing its rows of the result in place, and each pixel
+//! keeps its nearest crossings with ties broken by triangle index, so the result is
+//! identical on any thread count.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -12,14 +13,21 @@ use rayon::prelude::*;
 use crate::lightfield::view::CameraRays;
 use crate::lightfield::Ray;
 
-/// Side of a screen tile in pixels.
-const TILE: u32 = 64;
+/// Rows of pixels per strip: a strip's rays and crossings (500 wide: 96 KB and 64 KB)
+/// stay in a core's cache while its triangles are tested. Was square 64-pixel tiles,
+/// gathered and then scattered into rows; strips write their rows where they lie.
+const STRIP: u32 = 8;
 
-/// The nearest `K` crossings (t, triangle) of every pixel's ray, nearest first; crossings
-/// closer than `eps`·t to a kept one are the same crossing (a shared edge) and not kept
-/// twice. `to_object` maps a camera ray into the triangles' frame (with the same t).
-/// Pixels for which `skip(index)` holds are left empty (their crossings are not needed).
-/// `None` when some triangle is not wholly in front of the eye (then use the BVH).
+/// No crossing: what a pixel holds before (and without) any.
+const NONE: (f32, u32) = (f32::INFINITY, u32::MAX);
+
+/// The nearest `K` crossings (t, triangle) of every pixel's ray, nearest first, row by
+/// row into `out` (resized to the frame; its memory is reused from frame to frame);
+/// crossings closer than a relative 1e-5 to a kept one are the same crossing (a shared
+/// edge) and not kept twice. `to_object` maps a camera ray into the triangles' frame
+/// (with the same t). Pixels for which `skip(index)` holds are left empty (their
+/// crossings are not needed). `false` when some triangle is not wholly in front of the
+/// eye (then use the BVH; `out` is then left empty).
 pub fn nearest_crossings<const K: usize>(
     positions: &[Vec3],
     triangles: &[[u32; 3]],
@@ -27,17 +35,19 @@ pub fn nearest_crossings<const K: usize>(
     to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
     to_object: &(dyn Fn(&Ray) -> Ray + Sync),
     skip: Option<&(dyn Fn(usize) -> bool + Sync)>,
-) -> Option<Vec<[(f32, u32); K]>> {
+    out: &mut Vec<[(f32, u32); K]>,
+) -> bool {
+    out.clear();
     let (w, h) = (rays.width(), rays.height());
-    let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    // Every vertex projected once (a vertex is shared by about six triangles), then every
-    // triangle's screen footprint: pixel bounds and inward edge lines (`None` when it is
-    // off screen); the whole result is `None` if a vertex is not in front of the eye.
+    let strips = h.div_ceil(STRIP);
+    // Step 1: every vertex projected once (a vertex is shared by about six triangles),
+    // then every triangle's screen footprint: pixel bounds and inward edge lines (`None`
+    // when it is off screen); give up if a vertex is not in front of the eye.
     let projected: Vec<Option<(f32, f32)>> = positions
         .par_iter()
         .map(|&p| rays.project(to_world(p)))
         .collect();
-    let prints: Vec<Option<Footprint>> = triangles
+    let Some(prints) = triangles
         .par_iter()
         .map(|t| {
             let mut v = [(0.0f32, 0.0f32); 3];
@@ -46,9 +56,14 @@ pub fn nearest_crossings<const K: usize>(
             }
             Some(Footprint::new(v, w, h))
         })
-        .collect::<Option<Vec<_>>>()?;
-    // Triangles per tile.
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); (tx * ty) as usize];
+        .collect::<Option<Vec<Option<Footprint>>>>()
+    else {
+        return false;
+    };
+    // Step 2: triangles per strip, in index order (each pixel meets its triangles in
+    // that order, whatever the thread count), and the columns the strip's triangles span.
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); strips as usize];
+    let mut span = vec![(u32::MAX, 0u32); strips as usize];
     for (k, f) in prints.iter().enumerate() {
         let Some(Footprint {
             bounds: [x0, y0, x1, y1],
@@ -57,62 +72,52 @@ pub fn nearest_crossings<const K: usize>(
         else {
             continue;
         };
-        for by in y0 / TILE..=y1 / TILE {
-            for bx in x0 / TILE..=x1 / TILE {
-                bins[(by * tx + bx) as usize].push(k as u32);
-            }
+        for b in y0 / STRIP..=y1 / STRIP {
+            bins[b as usize].push(k as u32);
+            let s = &mut span[b as usize];
+            *s = (s.0.min(x0), s.1.max(x1));
         }
     }
-    let none = [(f32::INFINITY, u32::MAX); K];
-    let tiles: Vec<Vec<[(f32, u32); K]>> = (0..tx * ty)
-        .into_par_iter()
-        .map(|tile| {
-            let (bx, by) = (tile % tx, tile / tx);
-            let (px0, py0) = (bx * TILE, by * TILE);
-            let (pw, ph) = ((w - px0).min(TILE), (h - py0).min(TILE));
-            let mut best = vec![none; (pw * ph) as usize];
-            if bins[tile as usize].is_empty() {
-                return best;
+    // Step 3: each strip tests its triangles against the camera rays of the pixels near
+    // them, writing its own rows.
+    out.resize((w * h) as usize, [NONE; K]);
+    out.par_chunks_mut((w * STRIP) as usize)
+        .enumerate()
+        .for_each_init(Vec::new, |object_rays: &mut Vec<Ray>, (b, best)| {
+            let bin = &bins[b];
+            if bin.is_empty() {
+                return;
             }
-            let object_rays: Vec<Ray> = (0..pw * ph)
-                .map(|i| to_object(&rays.ray(px0 + i % pw, py0 + i / pw)))
-                .collect();
-            for &k in &bins[tile as usize] {
+            let py0 = b as u32 * STRIP;
+            let ph = best.len() as u32 / w;
+            // The object-frame rays of the columns the strip's triangles span.
+            let (sx0, sx1) = span[b];
+            let sw = sx1 - sx0 + 1;
+            object_rays.clear();
+            object_rays
+                .extend((0..sw * ph).map(|i| to_object(&rays.ray(sx0 + i % sw, py0 + i / sw))));
+            for &k in bin {
                 let Some(f) = &prints[k as usize] else {
                     continue;
                 };
                 let [x0, y0, x1, y1] = f.bounds;
-                let [a, b, c] = triangles[k as usize].map(|i| positions[i as usize]);
+                let [a, c0, c1] = triangles[k as usize].map(|i| positions[i as usize]);
                 for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
-                    for x in x0.max(px0)..=x1.min(px0 + pw - 1) {
-                        if !f.near(x as f32, y as f32)
-                            || skip.is_some_and(|s| s((y * w + x) as usize))
-                        {
+                    for x in x0..=x1 {
+                        let i = (y * w + x) as usize;
+                        if !f.near(x as f32, y as f32) || skip.is_some_and(|s| s(i)) {
                             continue;
                         }
-                        let i = ((y - py0) * pw + (x - px0)) as usize;
-                        let t = moller_trumbore(&object_rays[i], a, b, c);
+                        let r = &object_rays[((y - py0) * sw + (x - sx0)) as usize];
+                        let t = moller_trumbore(r, a, c0, c1);
                         if t.is_finite() {
-                            insert(&mut best[i], t, k);
+                            insert(&mut best[((y - py0) * w + x) as usize], t, k);
                         }
                     }
                 }
             }
-            best
-        })
-        .collect();
-    // Scatter tiles back into rows.
-    let mut out = vec![none; (w * h) as usize];
-    for (tile, best) in tiles.into_iter().enumerate() {
-        let (bx, by) = (tile as u32 % tx, tile as u32 / tx);
-        let (px0, py0) = (bx * TILE, by * TILE);
-        let pw = (w - px0).min(TILE);
-        for (i, b) in best.into_iter().enumerate() {
-            let (x, y) = (px0 + i as u32 % pw, py0 + i as u32 / pw);
-            out[(y * w + x) as usize] = b;
-        }
-    }
-    Some(out)
+        });
+    true
 }
 
 /// A projected triangle: pixel bounds (inclusive, grown by [`MARGIN`]) and its three edges
@@ -225,5 +230,103 @@ pub fn moller_trumbore(r: &Ray, a: Vec3, b: Vec3, c: Vec3) -> f32 {
         t
     } else {
         f32::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lightfield::view::Camera;
+    use crate::surface::Surface;
+
+    /// Every triangle against every pixel's ray, kept as [`nearest_crossings`] keeps them
+    /// (the same `insert`, triangles in index order): what the binning must find.
+    fn every_triangle<const K: usize>(
+        positions: &[Vec3],
+        triangles: &[[u32; 3]],
+        rays: &CameraRays,
+        skip: &dyn Fn(usize) -> bool,
+    ) -> Vec<[(f32, u32); K]> {
+        let (w, h) = (rays.width(), rays.height());
+        (0..w * h)
+            .map(|i| {
+                let mut best = [NONE; K];
+                if !skip(i as usize) {
+                    let r = rays.ray(i % w, i / w);
+                    for (k, t) in triangles.iter().enumerate() {
+                        let [a, b, c] = t.map(|j| positions[j as usize]);
+                        let t = moller_trumbore(&r, a, b, c);
+                        if t.is_finite() {
+                            insert(&mut best, t, k as u32);
+                        }
+                    }
+                }
+                best
+            })
+            .collect()
+    }
+
+    #[test]
+    fn binned_crossings_are_every_triangles_in_strips_of_any_height() {
+        // The teapot from above and to the side, in a frame whose height is no multiple
+        // of the strip (the last strip is short) and whose width is odd.
+        let teapot = Surface::teapot();
+        let (pos, tris) = teapot.tessellation();
+        let camera = Camera {
+            eye: Vec3::new(4.0, 3.0, 5.0),
+            look_at: Vec3::new(0.0, 0.8, 0.0),
+            up: Vec3::Y,
+            fov_deg: 35.0,
+            width: 61,
+            height: STRIP * 5 + 3,
+        };
+        let rays = camera.rays().expect("a camera");
+        let id = |p: Vec3| p;
+        let same = |r: &Ray| *r;
+        let mut inner = Vec::new();
+        assert!(nearest_crossings::<1>(
+            pos, tris, &rays, &id, &same, None, &mut inner
+        ));
+        let expected = every_triangle::<1>(pos, tris, &rays, &|_| false);
+        assert_eq!(inner, expected);
+        let hits = inner.iter().filter(|c| c[0].0.is_finite()).count();
+        assert!(
+            hits > 400 && hits < inner.len() - 400,
+            "{hits} of {}",
+            inner.len()
+        );
+        // Two nearest, skipping the pixels whose ray met the surface (as the shell's
+        // pass does), and again into the same buffer (reused from frame to frame).
+        let hit = |i: usize| inner[i][0].0.is_finite();
+        let mut two = vec![[(0.0, 7); 2]; 5];
+        for _ in 0..2 {
+            assert!(nearest_crossings::<2>(
+                pos,
+                tris,
+                &rays,
+                &id,
+                &same,
+                Some(&hit),
+                &mut two
+            ));
+            assert_eq!(two, every_triangle::<2>(pos, tris, &rays, &hit));
+        }
+        // A camera inside the teapot's box sees triangles behind it: no binning.
+        let inside = Camera {
+            eye: Vec3::new(0.0, 0.8, 0.0),
+            look_at: Vec3::new(1.0, 0.8, 0.0),
+            ..camera
+        };
+        let mut out = vec![[NONE; 1]; 3];
+        assert!(!nearest_crossings::<1>(
+            pos,
+            tris,
+            &inside.rays().expect("a camera"),
+            &id,
+            &same,
+            None,
+            &mut out
+        ));
+        assert!(out.is_empty());
     }
 }

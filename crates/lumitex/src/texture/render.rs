@@ -291,11 +291,20 @@ impl FrameStats {
     }
 }
 
+/// Per-pixel state of a frame: the camera rays' crossings (pass 1's binning), what they
+/// found, and their look-ups.
+#[derive(Default)]
+struct Scratch {
+    inner: Vec<[(f32, u32); 1]>,
+    shell: Vec<[(f32, u32); 2]>,
+    traced: Vec<Traced>,
+    lookups: Vec<Lookup>,
+}
+
 thread_local! {
-    /// Per-pixel state of the last frame rendered on this thread, reused (30 MB at
+    /// Per-pixel state of the last frame rendered on this thread, reused (36 MB at
     /// 500×500 would otherwise be faulted in afresh every frame).
-    static SCRATCH: std::cell::RefCell<(Vec<Traced>, Vec<Lookup>)> =
-        const { std::cell::RefCell::new((Vec::new(), Vec::new())) };
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// A camera ray's crossings found by screen-space binning: the inner surface's nearest and
@@ -381,12 +390,19 @@ impl TextureRender<'_> {
         let to_world = |p: Vec3| pl.position_to_world(p);
         let to_object = |r: &Ray| pl.ray_to_object(r);
         let (pos, tris) = self.surface.tessellation();
-        let inner = if self.bvh_only {
-            None
-        } else {
-            raster::nearest_crossings::<1>(pos, tris, &rays, &to_world, &to_object, None)
-        };
-        let shell = match (graft, &inner) {
+        let mut scratch = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+        let Scratch {
+            inner,
+            shell,
+            traced,
+            lookups,
+        } = &mut scratch;
+        let inner = (!self.bvh_only
+            && raster::nearest_crossings::<1>(
+                pos, tris, &rays, &to_world, &to_object, None, inner,
+            ))
+        .then_some(&*inner);
+        let shell = match (graft, inner) {
             (Some(g), Some(inn)) => {
                 // Rays that meet the inner surface need no shell crossings (Table 3).
                 let hit_inner = |i: usize| inn[i][0].0.is_finite();
@@ -397,16 +413,17 @@ impl TextureRender<'_> {
                     &to_world,
                     &to_object,
                     Some(&hit_inner),
+                    shell,
                 )
+                .then_some(&*shell)
             }
             _ => None,
         };
-        let mut traced = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().0));
         traced.clear();
         traced.par_extend((0..w * h).into_par_iter().map(|i| {
             let ray = rays.ray((i % w) as u32, (i / w) as u32);
             let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
-            let hits = match (&inner, &shell) {
+            let hits = match (inner, shell) {
                 (Some(inn), Some(sh)) => {
                     Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
                 }
@@ -442,7 +459,6 @@ impl TextureRender<'_> {
             Some((f, b)) => (Some(f?), b?),
             None => (None, None),
         };
-        let mut lookups = SCRATCH.with(|c| std::mem::take(&mut c.borrow_mut().1));
         lookups.clear();
         let key = self.key_light();
         let footprint = Footprint::new(&rays, w, h, self.slab.counts());
@@ -588,7 +604,7 @@ impl TextureRender<'_> {
                 .par_iter()
                 .enumerate()
                 .map(transform)
-                .unzip_into_vecs(&mut lookups, &mut relight_px);
+                .unzip_into_vecs(lookups, &mut relight_px);
         } else {
             lookups.par_extend(traced.par_iter().enumerate().map(|x| transform(x).0));
         }
@@ -620,7 +636,7 @@ impl TextureRender<'_> {
                         let shade = |r: &TexelRay| match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
                                 let lod_st = if self.lod == Lod::Full {
-                                    self.st_lod(&footprint, i, &lookups, &traced)
+                                    self.st_lod(&footprint, i, lookups, traced)
                                 } else {
                                     0.0
                                 };
@@ -640,7 +656,7 @@ impl TextureRender<'_> {
                                 let lod = match levels {
                                     Some(_) if self.lod == Lod::Full => Vec2::new(
                                         lod.x,
-                                        self.st_lod(&footprint, i, &lookups, &traced),
+                                        self.st_lod(&footprint, i, lookups, traced),
                                     ),
                                     Some(_) => Vec2::new(lod.x, 0.0),
                                     None => Vec2::ZERO,
@@ -703,7 +719,7 @@ impl TextureRender<'_> {
             total_ms: ms(t3 - start),
             ..FrameStats::default()
         };
-        for t in &traced {
+        for t in traced.iter() {
             match t {
                 Traced::Background => stats.background += 1,
                 Traced::Regular(..) => stats.regular += 1,
@@ -713,7 +729,7 @@ impl TextureRender<'_> {
         if self.measure_seams {
             let tile: Vec<Option<(i32, i32)>> = traced
                 .iter()
-                .zip(&lookups)
+                .zip(lookups.iter())
                 .map(|(t, l)| match (t, l) {
                     (Traced::Regular(sp, _), Lookup::Texel { .. }) => {
                         let g = (sp.o * tiles).floor();
@@ -740,7 +756,7 @@ impl TextureRender<'_> {
             Vec::new()
         };
         // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
-        SCRATCH.with(|c| *c.borrow_mut() = (traced, lookups));
+        SCRATCH.with(|c| *c.borrow_mut() = scratch);
         Ok((frame, depth, stats))
     }
 
