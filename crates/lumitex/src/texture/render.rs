@@ -291,20 +291,44 @@ impl FrameStats {
     }
 }
 
-/// Per-pixel state of a frame: the camera rays' crossings (pass 1's binning), what they
-/// found, and their look-ups.
+/// Per-pixel state of a frame: the camera rays' crossings (pass 1's binning), and for the
+/// pixels whose ray may meet the object (dense, in pixel order: most of a frame is
+/// background) what they found and their look-ups.
 #[derive(Default)]
 struct Scratch {
     inner: Vec<[(f32, u32); 1]>,
     shell: Vec<[(f32, u32); 2]>,
+    /// The pixel of each traced ray.
+    pixel: Vec<u32>,
+    /// Each pixel's place in `traced` and `lookups` ([`UNTRACED`]: background).
+    index: Vec<u32>,
     traced: Vec<Traced>,
     lookups: Vec<Lookup>,
 }
+
+/// A pixel that no triangle's projection reaches: background, never traced.
+const UNTRACED: u32 = u32::MAX;
 
 thread_local! {
     /// Per-pixel state of the last frame rendered on this thread, reused (36 MB at
     /// 500×500 would otherwise be faulted in afresh every frame).
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// Pass 1's and 2's results by pixel: traced pixels only, found through their place.
+struct PixelState<'a> {
+    index: &'a [u32],
+    traced: &'a [Traced],
+    lookups: &'a [Lookup],
+}
+
+impl PixelState<'_> {
+    /// Pixel `i`'s trace and look-up (`None`: background, never traced).
+    #[inline]
+    fn at(&self, i: usize) -> Option<(&Traced, &Lookup)> {
+        let j = *self.index.get(i)?;
+        (j != UNTRACED).then(|| (&self.traced[j as usize], &self.lookups[j as usize]))
+    }
 }
 
 /// A camera ray's crossings found by screen-space binning: the inner surface's nearest and
@@ -394,6 +418,8 @@ impl TextureRender<'_> {
         let Scratch {
             inner,
             shell,
+            pixel,
+            index,
             traced,
             lookups,
         } = &mut scratch;
@@ -419,8 +445,31 @@ impl TextureRender<'_> {
             }
             _ => None,
         };
+        // Only the pixels whose ray crosses a triangle are traced (all of them when the
+        // BVH finds the crossings); each pixel's place among them.
+        pixel.clear();
+        match (inner, shell, graft) {
+            (Some(inn), Some(sh), _) => {
+                pixel.par_extend((0..(w * h) as u32).into_par_iter().filter(|&i| {
+                    inn[i as usize][0].0.is_finite() || sh[i as usize][0].0.is_finite()
+                }))
+            }
+            (Some(inn), None, None) => pixel.par_extend(
+                (0..(w * h) as u32)
+                    .into_par_iter()
+                    .filter(|&i| inn[i as usize][0].0.is_finite()),
+            ),
+            _ => pixel.par_extend(0..(w * h) as u32),
+        }
+        index.clear();
+        index.resize(w * h, UNTRACED);
+        for (j, &i) in pixel.iter().enumerate() {
+            index[i as usize] = j as u32;
+        }
+        let (pixel, index) = (&*pixel, &*index);
         traced.clear();
-        traced.par_extend((0..w * h).into_par_iter().map(|i| {
+        traced.par_extend(pixel.par_iter().map(|&i| {
+            let i = i as usize;
             let ray = rays.ray((i % w) as u32, (i / w) as u32);
             let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
             let hits = match (inner, shell) {
@@ -602,11 +651,16 @@ impl TextureRender<'_> {
         if relit_any {
             traced
                 .par_iter()
-                .enumerate()
-                .map(transform)
+                .zip(pixel.par_iter())
+                .map(|(tr, &i)| transform((i as usize, tr)))
                 .unzip_into_vecs(lookups, &mut relight_px);
         } else {
-            lookups.par_extend(traced.par_iter().enumerate().map(|x| transform(x).0));
+            lookups.par_extend(
+                traced
+                    .par_iter()
+                    .zip(pixel.par_iter())
+                    .map(|(tr, &i)| transform((i as usize, tr)).0),
+            );
         }
         // The mip levels this frame reads, built (once per slab) before the parallel
         // look-ups.
@@ -616,13 +670,23 @@ impl TextureRender<'_> {
         // Pass 3: look-up and composite.
         let uv_per_st = self.texture.uv_per_st();
         let wrap = self.texture.is_whole_patch();
+        let pixels = PixelState {
+            index,
+            traced,
+            lookups,
+        };
         frame
             .pixels_mut()
             .par_iter_mut()
-            .zip(lookups.par_iter())
             .enumerate()
-            .for_each(|(i, (px, l))| {
-                let light = relight_px.get(i).and_then(|x| x.as_ref());
+            .for_each(|(i, px)| {
+                let j = index[i];
+                if j == UNTRACED {
+                    *px = self.background;
+                    return;
+                }
+                let l = &lookups[j as usize];
+                let light = relight_px.get(j as usize).and_then(|x| x.as_ref());
                 *px = match l {
                     Lookup::Background => self.background,
                     Lookup::Plain(c) => c.extend(1.0),
@@ -636,7 +700,7 @@ impl TextureRender<'_> {
                         let shade = |r: &TexelRay| match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
                                 let lod_st = if self.lod == Lod::Full {
-                                    self.st_lod(&footprint, i, lookups, traced)
+                                    self.st_lod(&footprint, i, &pixels)
                                 } else {
                                     0.0
                                 };
@@ -654,10 +718,9 @@ impl TextureRender<'_> {
                             _ => {
                                 let levels = tex_levels.as_ref();
                                 let lod = match levels {
-                                    Some(_) if self.lod == Lod::Full => Vec2::new(
-                                        lod.x,
-                                        self.st_lod(&footprint, i, lookups, traced),
-                                    ),
+                                    Some(_) if self.lod == Lod::Full => {
+                                        Vec2::new(lod.x, self.st_lod(&footprint, i, &pixels))
+                                    }
                                     Some(_) => Vec2::new(lod.x, 0.0),
                                     None => Vec2::ZERO,
                                 };
@@ -719,6 +782,7 @@ impl TextureRender<'_> {
             total_ms: ms(t3 - start),
             ..FrameStats::default()
         };
+        stats.background = (w * h - traced.len()) as u64;
         for t in traced.iter() {
             match t {
                 Traced::Background => stats.background += 1,
@@ -727,11 +791,9 @@ impl TextureRender<'_> {
             }
         }
         if self.measure_seams {
-            let tile: Vec<Option<(i32, i32)>> = traced
-                .iter()
-                .zip(lookups.iter())
-                .map(|(t, l)| match (t, l) {
-                    (Traced::Regular(sp, _), Lookup::Texel { .. }) => {
+            let tile: Vec<Option<(i32, i32)>> = (0..w * h)
+                .map(|i| match pixels.at(i) {
+                    Some((Traced::Regular(sp, _), Lookup::Texel { .. })) => {
                         let g = (sp.o * tiles).floor();
                         Some((g.x as i32, g.y as i32))
                     }
@@ -744,12 +806,12 @@ impl TextureRender<'_> {
             });
         }
         let depth = if depth {
-            traced
-                .par_iter()
-                .map(|t| match t {
-                    Traced::Background => f32::INFINITY,
-                    Traced::Regular(sp, _) => (sp.p - camera.eye).length(),
-                    Traced::Silhouette(h) => (h.p - camera.eye).length(),
+            (0..w * h)
+                .into_par_iter()
+                .map(|i| match pixels.at(i) {
+                    None | Some((Traced::Background, _)) => f32::INFINITY,
+                    Some((Traced::Regular(sp, _), _)) => (sp.p - camera.eye).length(),
+                    Some((Traced::Silhouette(h), _)) => (h.p - camera.eye).length(),
                 })
                 .collect()
         } else {
@@ -1197,12 +1259,12 @@ impl TextureRender<'_> {
     /// same surface (the next pixel, else the previous; only the camera's own change at
     /// this point when neither does), the larger of the two screen axes. It reads the
     /// neighbours' transformed rays, so pass 3 computes it.
-    fn st_lod(&self, f: &Footprint, i: usize, lookups: &[Lookup], traced: &[Traced]) -> f32 {
+    fn st_lod(&self, f: &Footprint, i: usize, pixels: &PixelState) -> f32 {
         let c = f.counts;
         let st_texels = Vec2::new(c.ns as f32, c.nt as f32);
         let at = |j: usize| -> Option<(&TexelRay, &SurfacePoint, f32)> {
-            match (&lookups[j], &traced[j]) {
-                (Lookup::Texel { r, .. }, Traced::Regular(q, qs)) => Some((r, q, *qs)),
+            match pixels.at(j)? {
+                (Traced::Regular(q, qs), Lookup::Texel { r, .. }) => Some((r, q, *qs)),
                 _ => None,
             }
         };
