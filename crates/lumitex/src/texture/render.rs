@@ -310,8 +310,8 @@ struct Scratch {
 const UNTRACED: u32 = u32::MAX;
 
 thread_local! {
-    /// Per-pixel state of the last frame rendered on this thread, reused (36 MB at
-    /// 500×500 would otherwise be faulted in afresh every frame).
+    /// Per-pixel state of the last frame rendered on this thread, reused (27 MB for the
+    /// 500×500 furry teapot, which would otherwise be faulted in afresh every frame).
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
