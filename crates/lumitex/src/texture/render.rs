@@ -445,22 +445,25 @@ impl TextureRender<'_> {
             }
             _ => None,
         };
-        // Only the pixels whose ray crosses a triangle are traced (all of them when the
-        // BVH finds the crossings); each pixel's place among them.
-        pixel.clear();
-        match (inner, shell, graft) {
-            (Some(inn), Some(sh), _) => {
-                pixel.par_extend((0..(w * h) as u32).into_par_iter().filter(|&i| {
-                    inn[i as usize][0].0.is_finite() || sh[i as usize][0].0.is_finite()
-                }))
+        // A ray's crossings when the binning found them (`None`: the BVH finds them).
+        let hits_at = |i: usize| -> Option<Hits> {
+            let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
+            match (inner, shell) {
+                (Some(inn), Some(sh)) => {
+                    Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
+                }
+                (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
+                _ => None,
             }
-            (Some(inn), None, None) => pixel.par_extend(
-                (0..(w * h) as u32)
-                    .into_par_iter()
-                    .filter(|&i| inn[i as usize][0].0.is_finite()),
-            ),
-            _ => pixel.par_extend(0..(w * h) as u32),
-        }
+        };
+        // Only the pixels whose ray crosses a triangle are traced (every pixel when the
+        // BVH finds the crossings: it may); each pixel's place among them.
+        pixel.clear();
+        pixel.par_extend(
+            (0..(w * h) as u32)
+                .into_par_iter()
+                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, _])))),
+        );
         index.clear();
         index.resize(w * h, UNTRACED);
         for (j, &i) in pixel.iter().enumerate() {
@@ -471,14 +474,7 @@ impl TextureRender<'_> {
         traced.par_extend(pixel.par_iter().map(|&i| {
             let i = i as usize;
             let ray = rays.ray((i % w) as u32, (i / w) as u32);
-            let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
-            let hits = match (inner, shell) {
-                (Some(inn), Some(sh)) => {
-                    Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
-                }
-                (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
-                _ => None,
-            };
+            let hits = hits_at(i);
             self.trace(&ray, graft, hits)
         }));
         let t1 = Instant::now();
