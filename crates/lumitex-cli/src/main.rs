@@ -539,6 +539,11 @@ enum Command {
         /// Folder for --fidelity's and --lod's pictures and light field cache.
         #[arg(short, long, default_value = "out/fidelity")]
         output: PathBuf,
+        /// Light field cache for --texture and --relight: their fields are authored into
+        /// it once and read back by later runs, so runs of two builds can alternate
+        /// quickly (default: a temporary folder, authored afresh each run).
+        #[arg(long)]
+        cache: Option<PathBuf>,
     },
     /// Render a built-in demo with no input files: `teapot` (default: the furry teapot with
     /// grafted silhouettes in wind, thesis Fig 5.5); `--list` names the others.
@@ -1238,6 +1243,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             spp,
             lod,
             output,
+            cache,
         } => {
             if codec {
                 let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
@@ -1267,14 +1273,20 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 })?;
                 print!("{r}");
             } else if relight {
-                print!("{}", lumitex::bench::relight_bench(size.0, size.1, frames)?)
+                print!(
+                    "{}",
+                    lumitex::bench::relight_bench(size.0, size.1, frames, cache.as_deref())?
+                )
             } else if fidelity {
                 let r = lumitex::bench::fidelity_bench(size.0, size.1, spp, &output, &mut |m| {
                     eprintln!("lumitex: {m}")
                 })?;
                 print!("{r}");
             } else if texture {
-                print!("{}", lumitex::bench::texture_bench(size.0, size.1, frames)?)
+                print!(
+                    "{}",
+                    lumitex::bench::texture_bench(size.0, size.1, frames, cache.as_deref())?
+                )
             } else {
                 print!(
                     "{}",

@@ -3,6 +3,7 @@
 //! baseline (shared machines are noisy; ratios from one run are what to compare).
 
 use std::fmt;
+use std::path::Path;
 use std::time::Instant;
 
 use glam::{Vec3, Vec4};
@@ -241,20 +242,33 @@ pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene:
 
 /// Renders `frames` frames of each [`teapot_variant`] at `width`×`height`, interleaved frame
 /// by frame so that noise from other processes falls on all of them alike; the fields are
-/// authored once (into a temporary cache) and shared.
-pub fn texture_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+/// authored once (into `cache`, reused from there by later runs; else a temporary folder)
+/// and shared.
+pub fn texture_bench(
+    width: u32,
+    height: u32,
+    frames: usize,
+    cache: Option<&Path>,
+) -> Result<TextureBench> {
     let scenes = (0..TEXTURE_VARIANTS.len())
         .map(|k| teapot_variant(k, width, height))
         .collect::<Result<Vec<_>>>()?;
     let labels = TEXTURE_VARIANTS.map(String::from).to_vec();
-    interleaved(&scenes, labels, width, height, frames, &mut |_| Vec::new())
+    interleaved(&scenes, labels, width, height, frames, cache, &mut |_| {
+        Vec::new()
+    })
 }
 
 /// Relighting's cost (thesis ch. 6): the furry teapot with silhouettes (variant 1 of
 /// [`teapot_variant`]) with its fields baked, and relightable (18 light directions, the
 /// edge field too) under one and under two lights (a warm key and a cool fill). The last
 /// row is the baked one, so "÷" is the relit frame's cost over the baked frame's.
-pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBench> {
+pub fn relight_bench(
+    width: u32,
+    height: u32,
+    frames: usize,
+    cache: Option<&Path>,
+) -> Result<TextureBench> {
     use crate::author::request::PatchKind;
     use crate::scene::{FieldSource, SceneLight};
     let baked = teapot_variant(1, width, height)?;
@@ -319,6 +333,7 @@ pub fn relight_bench(width: u32, height: u32, frames: usize) -> Result<TextureBe
         width,
         height,
         frames,
+        cache,
         &mut notes,
     )
 }
@@ -405,7 +420,15 @@ pub fn codec_bench(
         }
         out
     };
-    interleaved(&[vq, avq, raw], labels, width, height, frames, &mut notes)
+    interleaved(
+        &[vq, avq, raw],
+        labels,
+        width,
+        height,
+        frames,
+        None,
+        &mut notes,
+    )
 }
 
 /// Quadrilinear look-ups per second from `slab` (as prepared for rendering), 2M spread
@@ -443,14 +466,15 @@ pub fn lookups_per_second(slab: &crate::lightfield::Slab, coherent: bool) -> f64
 }
 
 /// Renders `frames` frames of each scene, interleaved frame by frame so that noise from
-/// other processes falls on all of them alike; the fields are authored once (into a
-/// temporary cache) and shared.
+/// other processes falls on all of them alike; the fields are authored once (into
+/// `cache`, where a later run finds them; else a temporary folder) and shared.
 fn interleaved(
     scenes: &[crate::scene::Scene],
     labels: Vec<String>,
     width: u32,
     height: u32,
     frames: usize,
+    cache: Option<&Path>,
     notes: &mut dyn FnMut(&[crate::scene::render::Prepared]) -> Vec<String>,
 ) -> Result<TextureBench> {
     use crate::scene::render::{prepare, RenderOptions};
@@ -461,6 +485,7 @@ fn interleaved(
         .map_err(|e| Error::io(std::env::temp_dir().as_path(), "creating a folder", e))?;
     let opts = RenderOptions {
         output: Some(dir.path().to_path_buf()),
+        cache: cache.map(Path::to_path_buf),
         ..Default::default()
     };
     let t0 = Instant::now();

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# A/B timing of two lumitex builds on the furry-teapot frame bench (`bench --texture`).
+#
+#   scripts/ab-texture.sh BASE_BIN NEW_BIN [ROUNDS] [bench args...]
+#
+# Shared machines drift by tens of percent within minutes, so a figure from one run says
+# little and two runs minutes apart say less. This alternates the two binaries ROUNDS
+# times (default 8), short runs each, with the fields authored once into a shared cache,
+# and prints each variant's best (minimum) frame and pass times per binary and their
+# ratio NEW / BASE. Both binaries must know `bench --cache`.
+set -euo pipefail
+base=${1:?usage: ab-texture.sh BASE_BIN NEW_BIN [ROUNDS] [bench args...]}
+new=${2:?usage: ab-texture.sh BASE_BIN NEW_BIN [ROUNDS] [bench args...]}
+rounds=${3:-8}
+shift $(( $# < 3 ? $# : 3 ))
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+args=(bench --texture --frames 8 --cache "$work/cache" "$@")
+# Author the shared fields (and warm both binaries) outside the timed rounds.
+"$base" "${args[@]}" >/dev/null
+"$new" "${args[@]}" >/dev/null
+for r in $(seq "$rounds"); do
+  "$base" "${args[@]}" >"$work/base.$r"
+  "$new" "${args[@]}" >"$work/new.$r"
+done
+python3 - "$work" "$rounds" <<'PY'
+import sys, collections
+work, rounds = sys.argv[1], int(sys.argv[2])
+def best(tag):
+    runs = collections.defaultdict(list)
+    for r in range(1, rounds + 1):
+        for line in open(f"{work}/{tag}.{r}"):
+            words = line.split()
+            nums = [i for i, w in enumerate(words) if w.replace(".", "", 1).isdigit()]
+            if not nums or not line[0].isalpha() or line.startswith(("furry", "variant")):
+                continue
+            name = " ".join(words[: nums[0]])
+            v = [float(w) for w in words[nums[0]:]]
+            # frame ms, trace, transform, look-up
+            runs[name].append((v[0], v[3], v[4], v[5]))
+    return {k: [min(x[i] for x in v) for i in range(4)] for k, v in runs.items()}
+b, n = best("base"), best("new")
+print(f"best of {rounds} alternating runs (ms): base -> new (ratio)")
+print(f"{'variant':22} {'frame':>24} {'trace':>22} {'transform':>22} {'look-up':>22}")
+for k in b:
+    cells = [f"{x:7.2f} -> {y:7.2f} ({y / x:4.2f})" for x, y in zip(b[k], n[k])]
+    print(f"{k:22} " + " ".join(f"{c:>22}" for c in cells))
+PY
