@@ -26,17 +26,21 @@ fn bernstein(x: f32) -> ([f32; 4], [f32; 4]) {
 
 impl BicubicPatch {
     /// Position and the two partial derivatives at (s, t) ∈ [0, 1]².
+    ///
+    /// Each row of control points is summed along t first (its point and its t-derivative
+    /// at t), then the four rows along s: 44 vector multiply-adds instead of 48 with three
+    /// products each.
     pub fn eval(&self, s: f32, t: f32) -> (Vec3, Vec3, Vec3) {
         let (bs, dbs) = bernstein(s);
         let (bt, dbt) = bernstein(t);
         let (mut p, mut ds, mut dt) = (Vec3::ZERO, Vec3::ZERO, Vec3::ZERO);
         for i in 0..4 {
-            for j in 0..4 {
-                let c = self.cp[i][j];
-                p += c * (bs[i] * bt[j]);
-                ds += c * (dbs[i] * bt[j]);
-                dt += c * (bs[i] * dbt[j]);
-            }
+            let row = &self.cp[i];
+            let at = row[0] * bt[0] + row[1] * bt[1] + row[2] * bt[2] + row[3] * bt[3];
+            let along = row[0] * dbt[0] + row[1] * dbt[1] + row[2] * dbt[2] + row[3] * dbt[3];
+            p += at * bs[i];
+            ds += at * dbs[i];
+            dt += along * bs[i];
         }
         (p, ds, dt)
     }
@@ -132,6 +136,55 @@ mod tests {
                 "{ds} {fs} {dt} {ft}"
             );
         }
+    }
+
+    /// The double sum of the definition, in f64: what `eval`'s row-first order must give.
+    fn eval_f64(p: &BicubicPatch, s: f64, t: f64) -> [[f64; 3]; 3] {
+        let b = |x: f64| {
+            let y = 1.0 - x;
+            (
+                [y * y * y, 3.0 * x * y * y, 3.0 * x * x * y, x * x * x],
+                [
+                    -3.0 * y * y,
+                    3.0 * y * y - 6.0 * x * y,
+                    6.0 * x * y - 3.0 * x * x,
+                    3.0 * x * x,
+                ],
+            )
+        };
+        let ((bs, dbs), (bt, dbt)) = (b(s), b(t));
+        let mut out = [[0.0; 3]; 3];
+        for i in 0..4 {
+            for j in 0..4 {
+                let c = p.cp[i][j].to_array().map(f64::from);
+                for k in 0..3 {
+                    out[0][k] += c[k] * bs[i] * bt[j];
+                    out[1][k] += c[k] * dbs[i] * bt[j];
+                    out[2][k] += c[k] * bs[i] * dbt[j];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn eval_is_the_definitions_double_sum() {
+        let p = patch();
+        let mut worst = 0.0f64;
+        for a in 0..=16 {
+            for b in 0..=16 {
+                let (s, t) = (a as f32 / 16.0, b as f32 / 16.0);
+                let (q, ds, dt) = p.eval(s, t);
+                let want = eval_f64(&p, s as f64, t as f64);
+                for (got, want) in [q, ds, dt].iter().zip(want) {
+                    for k in 0..3 {
+                        worst = worst.max((got[k] as f64 - want[k]).abs());
+                    }
+                }
+            }
+        }
+        // Control points are O(1) and derivatives O(10): a few f32 ulps.
+        assert!(worst < 1e-5, "largest difference {worst}");
     }
 
     #[test]
