@@ -658,6 +658,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         show_classes: req.show_classes,
         placement: Default::default(),
         bvh_only: false,
+        refine_px: crate::texture::render::REFINE_PX,
         lod: req.lod,
     };
     // N×N samples per pixel: rendered at N× the size, filtered down.

@@ -169,6 +169,7 @@ fn render<'a>(
         show_classes: false,
         placement: Default::default(),
         bvh_only: false,
+        refine_px: lumitex::texture::render::REFINE_PX,
         lod: lumitex::texture::Lod::On,
     }
 }
@@ -599,6 +600,8 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
                 }),
             );
             r.bvh_only = bvh_only;
+            // Both refined to convergence: the BVH's hits always are.
+            r.refine_px = 0.0;
             r.render_with_stats(&cam).unwrap()
         };
         let (a, sa) = go(false);
@@ -616,6 +619,63 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
             .count();
         assert!(off <= 6, "{off} pixels differ");
     }
+}
+
+#[test]
+fn hits_refined_to_an_eighth_of_a_pixel_look_like_converged_ones() {
+    // The furry teapot with silhouettes: Newton's method stopped once a binned hit lies
+    // within REFINE_PX of its ray against run to convergence. The classes are the same
+    // (only the point on the surface moves), the pixels move by a fraction of a texel.
+    let fur = tiny_fur(true, 24);
+    let edge = tiny_edge();
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    let cam = Camera {
+        eye: Vec3::new(5.0, 4.5, 8.5),
+        look_at: Vec3::new(0.2, 1.3, 0.0),
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 160,
+        height: 120,
+    };
+    let go = |refine_px: f32| {
+        let mut r = render(
+            &fur,
+            &teapot,
+            Vec2::new(8.0, 6.0),
+            Some(Graft {
+                shell: &shell,
+                front: &edge,
+                back: None,
+                relit: None,
+                mu: MuMode::Sum(8.0, 6.0),
+                mv: MvMode::Height,
+            }),
+        );
+        r.refine_px = refine_px;
+        r.render_with_stats(&cam).unwrap()
+    };
+    let (exact, se) = go(0.0);
+    let (near, sn) = go(lumitex::texture::render::REFINE_PX);
+    assert_eq!(
+        (se.regular, se.silhouette, se.background),
+        (sn.regular, sn.silhouette, sn.background)
+    );
+    assert!(se.regular > 2000, "{se:?}");
+    let d: Vec<f32> = exact
+        .pixels()
+        .iter()
+        .zip(near.pixels())
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .collect();
+    let moved = d.iter().filter(|&&x| x > 0.0).count();
+    let mse = d.iter().map(|x| x * x).sum::<f32>() / se.regular as f32;
+    let psnr = -10.0 * mse.log10();
+    let worst = d.iter().cloned().fold(0.0, f32::max);
+    // The early stop is taken (pixels moved), and costs little: over 40 dB on the
+    // surface's pixels, no pixel off by a quarter.
+    assert!(moved > 100, "{moved} pixels moved");
+    assert!(psnr > 40.0 && worst < 0.25, "{psnr} dB, worst {worst}");
 }
 
 /// A light texture whose UV texels alternate black and white (the same in every view):

@@ -683,6 +683,7 @@ impl Prepared<'_> {
                 show_classes: mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
+                refine_px: crate::texture::render::REFINE_PX,
                 lod,
             };
             let (frame, depth, st) = r.render_layer(&camera, !single)?;

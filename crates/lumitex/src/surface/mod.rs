@@ -393,13 +393,22 @@ impl Surface {
 
     /// The refined surface point of a hit at `t` on triangle `tri`.
     pub fn point_at(&self, tri: usize, t: f32, ray: &Ray) -> SurfacePoint {
+        self.point_near(tri, t, ray, 0.0)
+    }
+
+    /// The surface point of a hit at `t` on triangle `tri`, refined by Newton's method
+    /// only until it lies within `lateral`·t of the ray (0: to convergence, as
+    /// [`Surface::point_at`]). A camera passes a fraction of its pixel's spread per unit
+    /// of t (its ray differential): where the tessellation is already closer to the
+    /// surface than that, the tessellation's own (s, t) is the point, one evaluation.
+    pub fn point_near(&self, tri: usize, t: f32, ray: &Ray, lateral: f32) -> SurfacePoint {
         let p = ray.at(t);
         match &self.geometry {
             Geometry::Param(g) => {
                 let k = self.patch_of[tri] as usize;
                 let b = barycentric(&self.tess.positions, self.tess.triangles[tri], p);
                 let uv = self.interpolate_uv(tri, b);
-                refine(g.as_ref(), k, uv, t, p, ray)
+                refine(g.as_ref(), k, uv, t, p, ray, lateral)
             }
             Geometry::Mesh(m) => m.point(tri, p),
         }
@@ -861,16 +870,26 @@ fn refine(
     t_hit: f32,
     p_hit: Vec3,
     ray: &Ray,
+    lateral: f32,
 ) -> SurfacePoint {
     let (mut s, mut t, mut lam) = (uv.x, uv.y, t_hit);
     let mut ok = false;
     let mut e = g.eval(k, s, t);
+    let dd = ray.dir.length_squared();
     for _ in 0..4 {
         let (p, ps, pt) = e;
         let f = p - (ray.origin + ray.dir * lam);
         if f.length_squared() < 1e-11 * (1.0 + p.length_squared()) {
             ok = true;
             break;
+        }
+        // Close enough across the ray (its depth error is immaterial to the pixel).
+        if lateral > 0.0 && dd > 0.0 {
+            let across = f - ray.dir * (f.dot(ray.dir) / dd);
+            if across.length_squared() <= (lateral * lam) * (lateral * lam) {
+                ok = true;
+                break;
+            }
         }
         let j = Mat3::from_cols(ps, pt, -ray.dir);
         let det = j.determinant();
@@ -939,6 +958,50 @@ mod tests {
             );
             assert!((p.n - p.p).length() < 1e-3);
         }
+    }
+
+    #[test]
+    fn refinement_stops_within_the_lateral_tolerance_and_only_there() {
+        let s = Surface::named("teapot").unwrap();
+        let eye = Vec3::new(4.0, 3.0, 6.0);
+        let (mut checked, mut early) = (0, 0);
+        for a in 0..40 {
+            for b in 0..40 {
+                let target = Vec3::new(-2.5 + a as f32 * 0.125, b as f32 * 0.08, 0.0);
+                let ray = Ray::new(eye, target - eye);
+                let Some((t, tri)) = s.bvh.closest(&ray, 1e-5, f32::INFINITY) else {
+                    continue;
+                };
+                let across = |p: Vec3| (p - ray.origin).cross(ray.dir).length() / ray.dir.length();
+                let exact = s.point_at(tri, t, &ray);
+                assert!(
+                    across(exact.p) < 2e-5 * t,
+                    "exact point {} off",
+                    across(exact.p)
+                );
+                for lateral in [1e-4f32, 1e-3, 4e-3] {
+                    let near = s.point_near(tri, t, &ray, lateral);
+                    // Within the tolerance across the ray, times its length per unit t.
+                    let limit = lateral * t * ray.dir.length() + 1e-6;
+                    assert!(across(near.p) <= limit, "{} > {limit}", across(near.p));
+                    // The normal turns with the point (no radius of curvature under 0.1; the lid's pole
+                    // takes its normal from a nudged point).
+                    let moved = (near.p - exact.p).length();
+                    let turned = (near.n - exact.n).length();
+                    assert!(
+                        turned <= 10.0 * moved + 5e-3,
+                        "{lateral}: turned {turned}, moved {moved}"
+                    );
+                    if near.p != exact.p {
+                        early += 1;
+                    }
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 500, "{checked} rays met the teapot");
+        // The coarser tolerances stop before convergence on most rays.
+        assert!(early > checked, "{early} early stops over {checked} rays");
     }
 
     #[test]

@@ -88,6 +88,10 @@ pub struct TextureRender<'a> {
     /// Find camera rays' crossings by BVH traversal only (the reference for the
     /// screen-space binning that is used otherwise).
     pub bvh_only: bool,
+    /// How close to its camera ray a binned inner-surface hit is refined, in pixels
+    /// ([`Surface::point_near`]; [`REFINE_PX`] by default): 0 refines to convergence (the
+    /// reference), as hits the BVH finds always are.
+    pub refine_px: f32,
     /// Mip-mapped look-ups ([`Lod`]).
     pub lod: Lod,
 }
@@ -470,12 +474,18 @@ impl TextureRender<'_> {
             index[i as usize] = j as u32;
         }
         let (pixel, index) = (&*pixel, &*index);
+        // A binned hit is refined until it lies within `refine_px` of its ray: the
+        // distance between neighbouring rays per unit t, in the object's frame.
+        let lateral = {
+            let (dx, dy) = rays.differentials();
+            self.refine_px.max(0.0) * dx.length().min(dy.length()) / pl.scale
+        };
         traced.clear();
         traced.par_extend(pixel.par_iter().map(|&i| {
             let i = i as usize;
             let ray = rays.ray((i % w) as u32, (i / w) as u32);
             let hits = hits_at(i);
-            self.trace(&ray, graft, hits)
+            self.trace(&ray, graft, hits, lateral)
         }));
         let t1 = Instant::now();
 
@@ -889,12 +899,12 @@ impl TextureRender<'_> {
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
-    fn trace(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>) -> Traced {
+    fn trace(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>, lateral: f32) -> Traced {
         let pl = self.placement;
         if pl.is_identity() {
-            return self.trace_object(ray, graft, hits);
+            return self.trace_object(ray, graft, hits, lateral);
         }
-        match self.trace_object(&pl.ray_to_object(ray), graft, hits) {
+        match self.trace_object(&pl.ray_to_object(ray), graft, hits, lateral) {
             Traced::Background => Traced::Background,
             // The tiling frame's normal is unit (4.1): the texture's depth scales with the
             // object only through σ.
@@ -914,14 +924,23 @@ impl TextureRender<'_> {
     }
 
     /// Table 3 in the object's frame; `hits` are the ray's crossings when already found
-    /// (inner surface's nearest, shell's two nearest), else the BVH finds them.
-    fn trace_object(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>) -> Traced {
+    /// (inner surface's nearest, shell's two nearest), else the BVH finds them. A binned
+    /// inner hit is refined to within `lateral`·t of the ray ([`Surface::point_near`]).
+    fn trace_object(
+        &self,
+        ray: &Ray,
+        graft: Option<&Graft>,
+        hits: Option<Hits>,
+        lateral: f32,
+    ) -> Traced {
+        let sigma = |sp: &SurfacePoint| graft.map_or(1.0, |g| g.shell.scale.at(sp.p));
+        if let Some((Some((t, tri)), _)) = hits {
+            let sp = self.surface.point_near(tri, t, ray, lateral);
+            return Traced::Regular(sp, sigma(&sp));
+        }
         let Some(g) = graft else {
-            let sp = match hits {
-                Some((inner, _)) => inner.map(|(t, tri)| self.surface.point_at(tri, t, ray)),
-                None => self.surface.hit(ray),
-            };
-            return match sp {
+            // Binned and no inner hit: background; else the BVH's hit, refined exactly.
+            return match hits.map_or_else(|| self.surface.hit(ray), |_| None) {
                 Some(sp) => Traced::Regular(sp, 1.0),
                 None => Traced::Background,
             };
@@ -1113,6 +1132,13 @@ impl Probes {
 /// base. Chosen by measurement against 8×8 samples per pixel (`lumitex bench --lod`; 0,
 /// ½, 1 and 1½ tried in UV: 1 has the best PSNR near and far).
 pub const LOD_BIAS: f32 = 1.0;
+
+/// The default [`TextureRender::refine_px`]: a binned hit is the surface's point once it
+/// lies within an eighth of a pixel of its ray. The teapot's tessellation is 0.05–0.75 px
+/// from its surface at 500² (the pixel's light texture moves by that much, not more);
+/// Newton's first step brings nearly every pixel within this, so a hit costs two
+/// evaluations of the patch instead of three, or one where the tessellation is close.
+pub const REFINE_PX: f32 = 0.125;
 
 /// ½·log2 of a squared footprint: 0 for none, at most 64 (∞ and NaN — a ray parallel
 /// to the tangent plane — read the coarsest level).
