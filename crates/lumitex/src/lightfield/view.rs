@@ -112,6 +112,12 @@ impl CameraRays {
     /// Where point `p` appears: continuous pixel coordinates (pixel (x, y)'s centre is at
     /// (x, y)), or `None` if it is not in front of the eye.
     pub fn project(&self, p: Vec3) -> Option<(f32, f32)> {
+        self.project_deep(p).map(|(x, y, _)| (x, y))
+    }
+    /// [`CameraRays::project`] and the point's depth along the view direction, which is
+    /// also the t at which the camera rays reach it (every ray's direction is the unit
+    /// view direction plus a perpendicular offset: t = depth on all of them).
+    pub fn project_deep(&self, p: Vec3) -> Option<(f32, f32, f32)> {
         let d = p - self.eye;
         let z = d.dot(self.forward);
         if z <= 1e-6 {
@@ -122,6 +128,7 @@ impl CameraRays {
         Some((
             (px + 1.0) * self.width as f32 / 2.0 - 0.5,
             (1.0 - py) * self.height as f32 / 2.0 - 0.5,
+            z,
         ))
     }
     pub fn width(&self) -> u32 {

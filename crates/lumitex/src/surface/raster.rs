@@ -2,7 +2,9 @@
 //! triangles does the ray through this pixel cross, and where" is answered by projecting
 //! each triangle, and ray-testing (Möller–Trumbore, exactly as a BVH would) only the pixels
 //! near its projection. For a frame of camera rays this replaces one BVH traversal per
-//! pixel by a few triangle tests per covered pixel. Strips of [`STRIP`] whole rows are
+//! pixel by a few triangle tests per covered pixel: each triangle visits, row by row,
+//! only the columns its edges span, and skips pixels whose kept crossings are all nearer
+//! than its nearest vertex. Strips of [`STRIP`] whole rows are
 //! processed in parallel, each writing its rows of the result in place, and each pixel
 //! keeps its nearest crossings with ties broken by triangle index, so the result is
 //! identical on any thread count.
@@ -41,20 +43,23 @@ pub fn nearest_crossings<const K: usize>(
     let (w, h) = (rays.width(), rays.height());
     let strips = h.div_ceil(STRIP);
     // Step 1: every vertex projected once (a vertex is shared by about six triangles),
-    // then every triangle's screen footprint: pixel bounds and inward edge lines (`None`
-    // when it is off screen); give up if a vertex is not in front of the eye.
-    let projected: Vec<Option<(f32, f32)>> = positions
+    // then every triangle's screen footprint: pixel bounds, inward edge lines and nearest
+    // depth (`None` when it is off screen); give up if a vertex is not in front of the eye.
+    let projected: Vec<Option<(f32, f32, f32)>> = positions
         .par_iter()
-        .map(|&p| rays.project(to_world(p)))
+        .map(|&p| rays.project_deep(to_world(p)))
         .collect();
     let Some(prints) = triangles
         .par_iter()
         .map(|t| {
             let mut v = [(0.0f32, 0.0f32); 3];
+            let mut z = f32::INFINITY;
             for (k, &i) in t.iter().enumerate() {
-                v[k] = projected[i as usize]?;
+                let (x, y, d) = projected[i as usize]?;
+                v[k] = (x, y);
+                z = z.min(d);
             }
-            Some(Footprint::new(v, w, h))
+            Some(Footprint::new(v, z, w, h))
         })
         .collect::<Option<Vec<Option<Footprint>>>>()
     else {
@@ -103,9 +108,15 @@ pub fn nearest_crossings<const K: usize>(
                 let [x0, y0, x1, y1] = f.bounds;
                 let [a, c0, c1] = triangles[k as usize].map(|i| positions[i as usize]);
                 for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
-                    for x in x0..=x1 {
+                    let (xs, xe) = f.row(y as f32, x0, x1);
+                    for x in xs..=xe {
                         let i = (y * w + x) as usize;
-                        if !f.near(x as f32, y as f32) || skip.is_some_and(|s| s(i)) {
+                        // Pixels whose K kept crossings are all nearer than any point of
+                        // the triangle would not keep its crossing: not tested.
+                        if !f.near(x as f32, y as f32)
+                            || best[((y - py0) * w + x) as usize][K - 1].0 < f.nearest
+                            || skip.is_some_and(|s| s(i))
+                        {
                             continue;
                         }
                         let r = &object_rays[((y - py0) * sw + (x - sx0)) as usize];
@@ -120,13 +131,24 @@ pub fn nearest_crossings<const K: usize>(
     true
 }
 
-/// A projected triangle: pixel bounds (inclusive, grown by [`MARGIN`]) and its three edges
-/// as lines a·x + b·y + c ≥ 0 inside, scaled to pixel distances.
+/// A projected triangle: pixel bounds (inclusive, grown by [`MARGIN`]), its three edges
+/// as lines a·x + b·y + c ≥ 0 inside, scaled to pixel distances, and a t below any of its
+/// crossings.
 struct Footprint {
     bounds: [u32; 4],
     /// `None` for a (nearly) degenerate projection: test the whole bounds.
     edges: Option<[[f32; 3]; 3]>,
+    /// Its vertices' least depth less [`DEPTH_MARGIN`] of it: every camera ray reaches a
+    /// point at t = its depth ([`CameraRays::project_deep`]), and a planar triangle's
+    /// depth is least at a vertex, so no crossing of it has a smaller t.
+    nearest: f32,
 }
+
+/// The relative allowance under a triangle's least vertex depth before a pixel's kept
+/// crossings rule it out: far above the rounding of the depths and of Möller–Trumbore's
+/// t (~1e-6), and above [`insert`]'s 1e-5 within which a crossing joins a kept one, so a
+/// triangle is skipped only where testing it would change nothing.
+const DEPTH_MARGIN: f32 = 1e-3;
 
 /// How far outside a projected triangle a pixel centre may be and still be ray-tested (the
 /// exact test decides): covers rounding in the projection, which is ~1e-4 pixel at the
@@ -137,7 +159,7 @@ struct Footprint {
 const MARGIN: f32 = 0.1;
 
 impl Footprint {
-    fn new(v: [(f32, f32); 3], w: u32, h: u32) -> Option<Footprint> {
+    fn new(v: [(f32, f32); 3], depth: f32, w: u32, h: u32) -> Option<Footprint> {
         let x0 = v.iter().map(|p| p.0).fold(f32::MAX, f32::min);
         let x1 = v.iter().map(|p| p.0).fold(f32::MIN, f32::max);
         let y0 = v.iter().map(|p| p.1).fold(f32::MAX, f32::min);
@@ -169,7 +191,38 @@ impl Footprint {
                 [a, b, -(a * v[i].0 + b * v[i].1)]
             })
         });
-        Some(Footprint { bounds, edges })
+        Some(Footprint {
+            bounds,
+            edges,
+            nearest: depth * (1.0 - DEPTH_MARGIN),
+        })
+    }
+
+    /// The columns x0..=x1 of row `y` that may hold pixels [`Footprint::near`] the
+    /// triangle, widened by a pixel each side (`near` still decides each pixel, so the
+    /// pixels tested are the same as over the whole bounds): where the three edge lines
+    /// cross the row. Most of a thin or slanted triangle's bounds are outside it. Empty
+    /// when the start passes the end.
+    #[inline]
+    fn row(&self, y: f32, x0: u32, x1: u32) -> (u32, u32) {
+        let Some(e) = &self.edges else {
+            return (x0, x1);
+        };
+        let (mut lo, mut hi) = (x0 as f32, x1 as f32);
+        for &[a, b, c] in e {
+            // a·x ≥ −MARGIN − c − b·y.
+            let rhs = -MARGIN - c - b * y;
+            if a > 0.0 {
+                lo = lo.max(rhs / a - 1.0);
+            } else if a < 0.0 {
+                hi = hi.min(rhs / a + 1.0);
+            }
+        }
+        if lo.is_nan() || hi.is_nan() || lo > hi {
+            return (1, 0);
+        }
+        // Within the bounds (lo ≥ x0 ≥ 0 and hi ≤ x1 here).
+        (lo.floor() as u32, (hi.ceil() as u32).min(x1))
     }
 
     /// Whether pixel centre (x, y) is within [`MARGIN`] of the triangle.
