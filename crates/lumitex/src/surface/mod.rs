@@ -981,11 +981,12 @@ mod tests {
                 );
                 for lateral in [1e-4f32, 1e-3, 4e-3] {
                     let near = s.point_near(tri, t, &ray, lateral);
-                    // Within the tolerance across the ray, times its length per unit t.
-                    let limit = lateral * t * ray.dir.length() + 1e-6;
+                    // Within the tolerance across the ray per unit of its parameter (the
+                    // accepted step's parameter is within 1 % of the triangle's t).
+                    let limit = lateral * t * 1.01 + 1e-6;
                     assert!(across(near.p) <= limit, "{} > {limit}", across(near.p));
-                    // The normal turns with the point (no radius of curvature under 0.1; the lid's pole
-                    // takes its normal from a nudged point).
+                    // The normal turns with the point (no radius of curvature under 0.1;
+                    // the lid's pole takes its normal from a nudged point).
                     let moved = (near.p - exact.p).length();
                     let turned = (near.n - exact.n).length();
                     assert!(
