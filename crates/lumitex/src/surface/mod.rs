@@ -128,9 +128,13 @@ fn point_from(
     let (o0, a_s, a_t) = g.layout(k);
     let (mut dpdu, dpdv) = tangents(ps, pt, a_s, a_t);
     let mut n = dpdu.cross(dpdv);
-    if n.length_squared() < 1e-14 * (dpdu.length_squared() + dpdv.length_squared()).max(1e-20) {
-        // A pole (sphere, the teapot's lid and bottom centres, the hat's crown): take the
-        // normal from a point nudged into the patch and keep dP/dO_u non-zero.
+    // A pole (sphere, the teapot's lid and bottom centres, the hat's crown): one of the
+    // derivatives vanishes, and what f32 rounding leaves of it (1e-7 of the other: the
+    // sphere's south pole) points anywhere, so the cross product's direction, even its
+    // side, is noise when the angle's sine is under 1e-4.
+    let (uu, vv) = (dpdu.length_squared(), dpdv.length_squared());
+    if n.length_squared() < 1e-8 * uu * vv || uu.min(vv) < 1e-10 * uu.max(vv).max(1e-20) {
+        // Take the normal from a point nudged into the patch and keep dP/dO_u non-zero.
         let (s2, t2) = (s + (0.5 - s) * 2e-3, t + (0.5 - t) * 2e-3);
         let (_, ps2, pt2) = g.eval(k, s2, t2);
         let (u2, v2) = tangents(ps2, pt2, a_s, a_t);
@@ -451,9 +455,30 @@ impl Surface {
         for (i, p) in m.positions.iter_mut().enumerate() {
             *p += self.vertex_n[i] * (depth * scale.at(*p));
         }
+        // Each shell triangle's normal turned to the side its inner triangle faces out
+        // of: where the shell folds over a concave region (a depth beyond the radius of
+        // curvature), the folded triangles face back in, and a ray crossing them counts
+        // as leaving the fur ([`Shell::chord_exit`]).
+        let inner = &self.tess.positions;
+        let outward = m
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| i as usize);
+                let face = |p: &[Vec3]| (p[b] - p[a]).cross(p[c] - p[a]);
+                let out = self.vertex_n[a] + self.vertex_n[b] + self.vertex_n[c];
+                let g = face(&m.positions);
+                if face(inner).dot(out) >= 0.0 {
+                    g
+                } else {
+                    -g
+                }
+            })
+            .collect();
         Ok(Shell {
             bvh: TriBvh::new(&m),
             positions: m.positions,
+            outward,
             depth,
             scale,
         })
@@ -589,8 +614,41 @@ fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
 pub struct Shell {
     bvh: TriBvh,
     positions: Vec<Vec3>,
+    /// Per triangle, its normal (not unit) on the side away from the inner surface.
+    outward: Vec<Vec3>,
     pub depth: f32,
     pub scale: ScaleMap,
+}
+
+/// The shell crossings a camera ray keeps, nearest first: the entry, and enough after it
+/// to see where a chord through a folded shell leaves the fur ([`Shell::chord_exit`]).
+pub const SHELL_CROSSINGS: usize = 4;
+
+/// Keeps crossing `c` among the nearest in `near` (sorted, nearest first), unless it is
+/// within `eps` of one kept (the same crossing, found on two triangles: the nearer stays).
+fn keep_crossing<const K: usize>(near: &mut [Option<(f32, usize)>; K], c: (f32, usize), eps: f32) {
+    for kept in near.iter_mut().flatten() {
+        if (kept.0 - c.0).abs() <= eps {
+            if c.0 < kept.0 {
+                *kept = c;
+            }
+            return;
+        }
+    }
+    let mut carry = c;
+    for slot in near.iter_mut() {
+        match *slot {
+            None => {
+                *slot = Some(carry);
+                return;
+            }
+            Some(kept) if carry.0 < kept.0 => {
+                *slot = Some(carry);
+                carry = kept;
+            }
+            Some(_) => {}
+        }
+    }
 }
 
 /// Table 3's classes with what was found.
@@ -662,17 +720,18 @@ impl Shell {
             return Classified::Regular(sp);
         }
         let near = self.crossings(ray);
-        self.classify_hits(surface, ray, None, near)
+        self.classify_hits(surface, ray, None, &near)
     }
 
     /// Table 3 from crossings found elsewhere ([`raster`] for camera rays): the inner
-    /// surface's nearest (t, triangle), and the shell's two nearest.
+    /// surface's nearest (t, triangle), and the shell's nearest, nearest first (up to
+    /// [`SHELL_CROSSINGS`]; the exit is [`Shell::chord_exit`]).
     pub fn classify_hits(
         &self,
         surface: &Surface,
         ray: &Ray,
         inner: Option<(f32, usize)>,
-        near: [Option<(f32, usize)>; 2],
+        near: &[Option<(f32, usize)>],
     ) -> Classified {
         if let Some((t, tri)) = inner {
             return Classified::Regular(surface.point_at(tri, t, ray));
@@ -685,36 +744,46 @@ impl Shell {
                 inner: surface.point_on(tri, p, &self.positions),
             }
         };
-        match near[0] {
+        match near.first().copied().flatten() {
             None => Classified::Background,
             Some(e) => Classified::Silhouette {
                 entry: at(e),
-                exit: near[1].map(at),
+                exit: self.chord_exit(ray, near).map(at),
             },
         }
     }
 
-    /// The shell's two nearest crossings of `ray`, in one BVH traversal.
-    fn crossings(&self, ray: &Ray) -> [Option<(f32, usize)>; 2] {
+    /// The shell's [`SHELL_CROSSINGS`] nearest crossings of `ray`, nearest first, in one
+    /// BVH traversal; crossings within 1e-4 of a kept one are the same (a shared edge).
+    fn crossings(&self, ray: &Ray) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
         // The ray is not shortened: every crossing is visited.
-        let mut near: [Option<(f32, usize)>; 2] = [None, None];
+        let mut near = [None; SHELL_CROSSINGS];
         let eps = 1e-4 / ray.dir.length().max(1e-12);
         self.bvh.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
-            match near {
-                [None, _] => near[0] = Some((t, tri)),
-                [Some((t0, _)), _] if t < t0 => {
-                    near[1] = if t0 > t + eps { near[0] } else { near[1] };
-                    near[0] = Some((t, tri));
-                }
-                [Some((t0, _)), None] if t > t0 + eps => near[1] = Some((t, tri)),
-                [Some((t0, _)), Some((t1, _))] if t > t0 + eps && t < t1 => {
-                    near[1] = Some((t, tri))
-                }
-                _ => {}
-            }
+            keep_crossing(&mut near, (t, tri), eps);
             f32::INFINITY
         });
         near
+    }
+
+    /// Where the chord that enters the shell at `near[0]` leaves the fur: the first
+    /// later crossing at which the ray's winding through the shell (+1 across a triangle
+    /// against its outward side, −1 along it) is back to 0. A shell folded over a concave
+    /// region crosses itself, so a ray meets sheets that lie inside the fur, and the
+    /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
+    /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
+    pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
+        let mut winding = 1i32;
+        let mut last = None;
+        for &(t, tri) in near.iter().skip(1).flatten() {
+            let out = self.outward.get(tri).copied().unwrap_or(Vec3::ZERO);
+            winding += if ray.dir.dot(out) < 0.0 { 1 } else { -1 };
+            last = Some((t, tri));
+            if winding <= 0 {
+                break;
+            }
+        }
+        last
     }
 
     /// The shell's tessellation (positions; the surface's triangles).
@@ -1012,6 +1081,15 @@ mod tests {
         let r = Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::new(0.0, 0.0, -1.0));
         let h = sh.hit(&s, &r, 1e-5).unwrap();
         assert!((h.p.length() - 1.2).abs() < 2e-3, "{}", h.p.length());
+        // Every vertex moved out by the depth, the poles' too (whose normal f32 rounding
+        // once turned inwards at the south pole, pulling the shell into the sphere).
+        for p in sh.positions() {
+            assert!(
+                (p.length() - 1.2).abs() < 1e-4,
+                "shell vertex {p} at {}",
+                p.length()
+            );
+        }
         assert!((h.inner.p.length() - 1.0).abs() < 1e-4);
         assert!(s.shell(f32::NAN, ScaleMap::Constant).is_err());
         assert!(s
@@ -1024,5 +1102,142 @@ mod tests {
                 }
             )
             .is_err());
+    }
+
+    #[test]
+    fn crossings_are_kept_nearest_first_once_each_and_only_the_nearest() {
+        let mut near = [None; 3];
+        for c in [
+            (5.0, 0),
+            (2.0, 1),
+            (2.00005, 2),
+            (9.0, 3),
+            (1.0, 4),
+            (1.99995, 5),
+        ] {
+            keep_crossing(&mut near, c, 1e-4);
+        }
+        // 2.0 and 2.00005 are one crossing (found twice on a shared edge), and so is
+        // 1.99995, which is nearer and replaces it; 9.0 is beyond the three kept.
+        assert_eq!(near, [Some((1.0, 4)), Some((1.99995, 5)), Some((5.0, 0))]);
+    }
+
+    type Near = [Option<(f32, usize)>; SHELL_CROSSINGS];
+
+    /// The Fig 5.2 camera's rays (at 200×168) that cross the furry teapot's shell at
+    /// least twice but miss the teapot, each with its nearest crossings; and the teapot's
+    /// tessellation vertices (distances to the surface are taken to the nearest of them).
+    fn teapot_silhouette_rays(depth: f32) -> (Shell, Vec<(Ray, Near)>, Vec<Vec3>) {
+        let s = Surface::named("teapot").unwrap();
+        let sh = s.shell(depth, ScaleMap::Constant).unwrap();
+        let cam = crate::lightfield::view::Camera {
+            eye: Vec3::new(5.0, 4.5, 8.5),
+            look_at: Vec3::new(0.2, 1.3, 0.0),
+            up: Vec3::Y,
+            fov_deg: 36.0,
+            width: 200,
+            height: 168,
+        };
+        let rays = cam.rays().unwrap();
+        let mut out = Vec::new();
+        for y in 0..cam.height {
+            for x in 0..cam.width {
+                let ray = rays.ray(x, y);
+                let near = sh.crossings(&ray);
+                if s.hit(&ray).is_none() && near[1].is_some() {
+                    out.push((ray, near));
+                }
+            }
+        }
+        (sh, out, s.tessellation().0.to_vec())
+    }
+
+    #[test]
+    fn a_chord_ends_where_the_ray_leaves_the_fur_not_where_the_shell_folds() {
+        let depth = 0.18;
+        let (sh, rays, vertices) = teapot_silhouette_rays(depth);
+        let after = |ray: &Ray, t: f32| {
+            let p = ray.at(t + 0.01 / ray.dir.length());
+            vertices
+                .iter()
+                .map(|v| (*v - p).length())
+                .fold(f32::INFINITY, f32::min)
+        };
+        // Still inside the fur just past a chord's end: nearer the surface than 0.8 d.
+        let (mut inside_second, mut inside_exit, mut moved) = (0, 0, 0);
+        for (ray, near) in &rays {
+            let second = near[1].unwrap();
+            let exit = sh.chord_exit(ray, near).unwrap();
+            assert!(exit.0 >= second.0, "an exit before the second crossing");
+            moved += usize::from(exit != second);
+            inside_second += usize::from(after(ray, second.0) < 0.8 * depth);
+            inside_exit += usize::from(after(ray, exit.0) < 0.8 * depth);
+        }
+        let n = rays.len();
+        assert!(n > 1500, "{n} silhouette rays");
+        // Where the shell folds (the foot, the lid's rim, the spout's and handle's roots)
+        // the second crossing is often a sheet inside the fur (measured: 206 of 2237
+        // rays, 9.2 %; 438 chords end later); the winding's exit leaves the fur on all
+        // but a few, where more sheets cross than are kept (34, 1.5 %: the knob's neck).
+        assert!(
+            moved * 20 > n,
+            "{moved} of {n} chords end past the second crossing"
+        );
+        assert!(
+            inside_second * 15 > n,
+            "second crossing inside the fur: {inside_second}"
+        );
+        assert!(
+            inside_exit * 30 < n && inside_exit * 3 < inside_second,
+            "winding exit inside the fur on {inside_exit} of {n} rays (second crossing: {inside_second})"
+        );
+    }
+
+    #[test]
+    fn a_shell_that_does_not_fold_ends_chords_at_the_second_crossing() {
+        let s = Surface::named("sphere").unwrap();
+        let sh = s.shell(0.3, ScaleMap::Constant).unwrap();
+        let eye = Vec3::new(0.3, -0.2, 6.0);
+        let mut grazing = 0;
+        for k in 0..400 {
+            // Rays fanned over the shell's rim, between radii 0.95 and 1.35 off the axis.
+            let a = k as f32 * 0.157;
+            let r = 0.95 + 0.001 * k as f32;
+            let ray = Ray::new(eye, Vec3::new(r * a.cos(), r * a.sin(), 0.0) - eye);
+            let near = sh.crossings(&ray);
+            if s.hit(&ray).is_some() || near[1].is_none() {
+                continue;
+            }
+            grazing += 1;
+            assert_eq!(
+                near[2], None,
+                "a convex shell is crossed twice: {near:?} {:?}",
+                ray.dir
+            );
+            assert_eq!(sh.chord_exit(&ray, &near), near[1]);
+        }
+        assert!(grazing > 100, "{grazing} rays through the shell alone");
+    }
+
+    #[test]
+    fn vertex_normals_agree_along_every_edge_poles_included() {
+        // Neighbouring vertices are a few degrees apart, but for the teapot's spout lip,
+        // which turns over within a row of vertices (92°); a flipped one is at −1.
+        for (name, least) in [
+            ("sphere", 0.5),
+            ("torus", 0.5),
+            ("hat", 0.5),
+            ("teapot", -0.5),
+            ("teapot-bands", -0.5),
+        ] {
+            let s = Surface::named(name).unwrap();
+            let n = s.vertex_normals();
+            let mut worst = 1.0f32;
+            for t in s.tessellation().1 {
+                let [a, b, c] = t.map(|i| n[i as usize]);
+                worst = worst.min(a.dot(b)).min(b.dot(c)).min(c.dot(a));
+            }
+            assert!(worst > least, "{name}: normals {worst} apart along an edge");
+        }
     }
 }

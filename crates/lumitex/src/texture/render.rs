@@ -301,7 +301,7 @@ impl FrameStats {
 #[derive(Default)]
 struct Scratch {
     inner: Vec<[(f32, u32); 1]>,
-    shell: Vec<[(f32, u32); 2]>,
+    shell: Vec<[(f32, u32); crate::surface::SHELL_CROSSINGS]>,
     /// The pixel of each traced ray.
     pixel: Vec<u32>,
     /// Each pixel's place in `traced` and `lookups` ([`UNTRACED`]: background).
@@ -336,8 +336,11 @@ impl PixelState<'_> {
 }
 
 /// A camera ray's crossings found by screen-space binning: the inner surface's nearest and
-/// the shell's two nearest (t, triangle).
-type Hits = (Option<(f32, usize)>, [Option<(f32, usize)>; 2]);
+/// the shell's [`SHELL_CROSSINGS`](crate::surface::SHELL_CROSSINGS) nearest (t, triangle).
+type Hits = (
+    Option<(f32, usize)>,
+    [Option<(f32, usize)>; crate::surface::SHELL_CROSSINGS],
+);
 
 /// Table 3's ray classes, with what the tracer found.
 #[derive(Clone, Copy, Debug)]
@@ -436,7 +439,7 @@ impl TextureRender<'_> {
             (Some(g), Some(inn)) => {
                 // Rays that meet the inner surface need no shell crossings (Table 3).
                 let hit_inner = |i: usize| inn[i][0].0.is_finite();
-                raster::nearest_crossings::<2>(
+                raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
                     g.shell.positions(),
                     tris,
                     &rays,
@@ -453,10 +456,10 @@ impl TextureRender<'_> {
         let hits_at = |i: usize| -> Option<Hits> {
             let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
             match (inner, shell) {
-                (Some(inn), Some(sh)) => {
-                    Some((found(inn[i][0]), [found(sh[i][0]), found(sh[i][1])]))
+                (Some(inn), Some(sh)) => Some((found(inn[i][0]), sh[i].map(found))),
+                (Some(inn), None) if graft.is_none() => {
+                    Some((found(inn[i][0]), Default::default()))
                 }
-                (Some(inn), None) if graft.is_none() => Some((found(inn[i][0]), [None, None])),
                 _ => None,
             }
         };
@@ -466,7 +469,7 @@ impl TextureRender<'_> {
         pixel.par_extend(
             (0..(w * h) as u32)
                 .into_par_iter()
-                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, _])))),
+                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
         );
         index.clear();
         index.resize(w * h, UNTRACED);
@@ -924,7 +927,7 @@ impl TextureRender<'_> {
     }
 
     /// Table 3 in the object's frame; `hits` are the ray's crossings when already found
-    /// (inner surface's nearest, shell's two nearest), else the BVH finds them. A binned
+    /// (inner surface's nearest, shell's nearest), else the BVH finds them. A binned
     /// inner hit is refined to within `lateral`·t of the ray ([`Surface::point_near`]).
     fn trace_object(
         &self,
@@ -946,7 +949,7 @@ impl TextureRender<'_> {
             };
         };
         let classified = match hits {
-            Some((inner, shell)) => g.shell.classify_hits(self.surface, ray, inner, shell),
+            Some((inner, shell)) => g.shell.classify_hits(self.surface, ray, inner, &shell),
             None => g.shell.classify(self.surface, ray),
         };
         let (entry, exit) = match classified {
