@@ -568,11 +568,13 @@ fn exr_frames_round_trip_linear_values_with_alpha() {
 #[test]
 fn screen_space_binning_finds_what_the_bvh_finds() {
     // The furry teapot with silhouettes, from above and from low behind: binned camera rays
-    // and BVH traversal classify alike and give the same pixels.
+    // and BVH traversal classify alike, find the same fur in front of the surface and give
+    // the same pixels.
     let fur = tiny_fur(true, 24);
     let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    let mut fringe = 0;
     for (eye, look) in [
         (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
         (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
@@ -608,9 +610,12 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
         let (b, sb) = go(true);
         assert!(sa.regular > 1000 && sa.silhouette > 100, "{sa:?}");
         assert!(
-            sa.regular.abs_diff(sb.regular) <= 3 && sa.silhouette.abs_diff(sb.silhouette) <= 3,
+            sa.regular.abs_diff(sb.regular) <= 3
+                && sa.silhouette.abs_diff(sb.silhouette) <= 3
+                && sa.fringe.abs_diff(sb.fringe) <= 3,
             "{sa:?} vs {sb:?}"
         );
+        fringe += sa.fringe;
         let off = a
             .pixels()
             .iter()
@@ -619,6 +624,9 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
             .count();
         assert!(off <= 6, "{off} pixels differ");
     }
+    // Both find the fur crossed in front of the body (the handle's, the spout's: 121
+    // pixels over the two views), drawn over it alike.
+    assert!(fringe > 50, "{fringe} regular rays with fur in front");
 }
 
 #[test]

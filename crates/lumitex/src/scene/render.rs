@@ -693,6 +693,7 @@ impl Prepared<'_> {
             total.regular += st.regular;
             total.silhouette += st.silhouette;
             total.background += st.background;
+            total.fringe += st.fringe;
             // Several objects: the most visible seams of any of them.
             total.seam_ratio = match (total.seam_ratio, st.seam_ratio) {
                 (Some(a), Some(b)) => Some(a.max(b)),

@@ -756,14 +756,52 @@ impl Shell {
     /// The shell's [`SHELL_CROSSINGS`] nearest crossings of `ray`, nearest first, in one
     /// BVH traversal; crossings within 1e-4 of a kept one are the same (a shared edge).
     fn crossings(&self, ray: &Ray) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
+        self.crossings_before(ray, f32::INFINITY)
+    }
+
+    /// [`Shell::crossings`] nearer than `tmax` (the inner surface's hit: the shell in
+    /// front of it, [`Shell::front_chord`]).
+    pub fn crossings_before(
+        &self,
+        ray: &Ray,
+        tmax: f32,
+    ) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
         // The ray is not shortened: every crossing is visited.
         let mut near = [None; SHELL_CROSSINGS];
         let eps = 1e-4 / ray.dir.length().max(1e-12);
-        self.bvh.traverse(ray, 1e-5, f32::INFINITY, |t, tri| {
-            keep_crossing(&mut near, (t, tri), eps);
-            f32::INFINITY
+        self.bvh.traverse(ray, 1e-5, tmax, |t, tri| {
+            if t < tmax {
+                keep_crossing(&mut near, (t, tri), eps);
+            }
+            tmax
         });
         near
+    }
+
+    /// A chord through the fur that the ray enters and leaves before it meets the inner
+    /// surface at `t_inner` (the fringe of a handle, a knob or a spout seen in front of
+    /// the body), from the shell's crossings nearer than `t_inner`: its entry and exit
+    /// when the ray's winding returns to 0 among them ([`Shell::chord_exit`]). `None` for
+    /// the usual regular ray, which enters the fur above its hit and stays in it.
+    pub fn front_chord(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        near: &[Option<(f32, usize)>],
+        t_inner: f32,
+    ) -> Option<(ShellHit, ShellHit)> {
+        let entry = near.first().copied().flatten().filter(|e| e.0 < t_inner)?;
+        let (exit, closed) = self.winding_exit(ray, near);
+        let exit = exit.filter(|x| closed && x.0 < t_inner)?;
+        let at = |(t, tri): (f32, usize)| {
+            let p = ray.at(t);
+            ShellHit {
+                t,
+                p,
+                inner: surface.point_on(tri, p, &self.positions),
+            }
+        };
+        Some((at(entry), at(exit)))
     }
 
     /// Where the chord that enters the shell at `near[0]` leaves the fur: the first
@@ -773,6 +811,15 @@ impl Shell {
     /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
     /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
+        self.winding_exit(ray, near).0
+    }
+
+    /// [`Shell::chord_exit`], and whether the winding did return to 0 there.
+    fn winding_exit(
+        &self,
+        ray: &Ray,
+        near: &[Option<(f32, usize)>],
+    ) -> (Option<(f32, usize)>, bool) {
         let mut winding = 1i32;
         let mut last = None;
         for &(t, tri) in near.iter().skip(1).flatten() {
@@ -780,10 +827,10 @@ impl Shell {
             winding += if ray.dir.dot(out) < 0.0 { 1 } else { -1 };
             last = Some((t, tri));
             if winding <= 0 {
-                break;
+                return (last, true);
             }
         }
-        last
+        (last, false)
     }
 
     /// The shell's tessellation (positions; the surface's triangles).
@@ -1239,5 +1286,65 @@ mod tests {
             }
             assert!(worst > least, "{name}: normals {worst} apart along an edge");
         }
+    }
+
+    #[test]
+    fn a_ray_through_fur_before_the_surface_it_meets_has_a_front_chord() {
+        // The torus (tube of radius 0.3 on a ring of 0.7 about y) under fur 0.1 deep. A
+        // ray falling along −z passes 0.05 over the near tube's top (z = 0.7), leaves its
+        // fur, crosses the hole and meets the far tube's top surface, inside its fur.
+        let s = Surface::named("torus").unwrap();
+        let d = 0.1;
+        let sh = s.shell(d, ScaleMap::Constant).unwrap();
+        let (y0, k) = (0.35 + 1.3 * 0.2 / 1.4, 0.2 / 1.4);
+        let ray = Ray::new(Vec3::new(0.0, y0, 2.0), Vec3::new(0.0, -k, -1.0));
+        let hit = s.hit(&ray).expect("the far tube");
+        assert!(hit.p.z < -0.4 && hit.p.z > -0.7, "{}", hit.p);
+        let t_inner = (hit.p - ray.origin).dot(ray.dir) / ray.dir.length_squared();
+        let near = sh.crossings_before(&ray, t_inner);
+        assert!(near.iter().flatten().all(|c| c.0 < t_inner));
+        let (entry, exit) = sh
+            .front_chord(&s, &ray, &near, t_inner)
+            .expect("a chord through the near tube's fur");
+        // Both on the near tube's shell: 0.3 + d from its centre circle (to the
+        // tessellation's accuracy), on either side of its top.
+        let off_tube = |p: Vec3| ((p.x * p.x + p.z * p.z).sqrt() - 0.7).hypot(p.y);
+        for (what, p) in [("entry", entry.p), ("exit", exit.p)] {
+            assert!(
+                (off_tube(p) - (0.3 + d)).abs() < 4e-3,
+                "{what} {p}: {}",
+                off_tube(p)
+            );
+        }
+        assert!(
+            entry.p.z > 0.7 && exit.p.z < 0.7 && exit.p.z > 0.4,
+            "{} {}",
+            entry.p,
+            exit.p
+        );
+        assert!(entry.t < exit.t && exit.t < t_inner);
+        // Without the far tube in the way (the shell's crossings beyond it too), the
+        // same chord is a silhouette's; and a ray straight down onto the near tube is in
+        // its fur from the shell to the surface: no front chord.
+        assert_eq!(
+            sh.chord_exit(&ray, &sh.crossings(&ray)).map(|c| c.1),
+            Some(exit_tri(&sh, &ray, exit.t))
+        );
+        let down = Ray::new(Vec3::new(0.013, 2.0, 0.71), Vec3::new(0.0, -1.0, 0.0));
+        let top = s.hit(&down).expect("the near tube");
+        let t_top = (top.p - down.origin).dot(down.dir);
+        let above = sh.crossings_before(&down, t_top);
+        assert!(above[0].is_some());
+        assert!(sh.front_chord(&s, &down, &above, t_top).is_none());
+    }
+
+    /// The triangle of `ray`'s shell crossing at `t`.
+    fn exit_tri(sh: &Shell, ray: &Ray, t: f32) -> usize {
+        sh.crossings(ray)
+            .into_iter()
+            .flatten()
+            .find(|c| (c.0 - t).abs() < 1e-6)
+            .expect("the exit among the crossings")
+            .1
     }
 }

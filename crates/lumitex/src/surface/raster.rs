@@ -27,8 +27,9 @@ const NONE: (f32, u32) = (f32::INFINITY, u32::MAX);
 /// row into `out` (resized to the frame; its memory is reused from frame to frame);
 /// crossings closer than a relative 1e-5 to a kept one are the same crossing (a shared
 /// edge) and not kept twice. `to_object` maps a camera ray into the triangles' frame
-/// (with the same t). Pixels for which `skip(index)` holds are left empty (their
-/// crossings are not needed). `false` when some triangle is not wholly in front of the
+/// (with the same t). Only crossings nearer than `limit(index)` are kept (the shell's
+/// in front of the inner surface's hit; `None`: all), so a pixel whose limit is 0 is
+/// left empty and triangles beyond its limit are not tested. `false` when some triangle is not wholly in front of the
 /// eye (then use the BVH; `out` is then left empty).
 pub fn nearest_crossings<const K: usize>(
     positions: &[Vec3],
@@ -36,7 +37,7 @@ pub fn nearest_crossings<const K: usize>(
     rays: &CameraRays,
     to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
     to_object: &(dyn Fn(&Ray) -> Ray + Sync),
-    skip: Option<&(dyn Fn(usize) -> bool + Sync)>,
+    limit: Option<&(dyn Fn(usize) -> f32 + Sync)>,
     out: &mut Vec<[(f32, u32); K]>,
 ) -> bool {
     out.clear();
@@ -111,17 +112,19 @@ pub fn nearest_crossings<const K: usize>(
                     let (xs, xe) = f.row(y as f32, x0, x1);
                     for x in xs..=xe {
                         let i = (y * w + x) as usize;
-                        // Pixels whose K kept crossings are all nearer than any point of
-                        // the triangle would not keep its crossing: not tested.
+                        // Pixels whose K kept crossings (or whose limit) are all nearer
+                        // than any point of the triangle would not keep its crossing: not
+                        // tested.
+                        let far = limit.map_or(f32::INFINITY, |l| l(i));
                         if !f.near(x as f32, y as f32)
-                            || best[((y - py0) * w + x) as usize][K - 1].0 < f.nearest
-                            || skip.is_some_and(|s| s(i))
+                            || best[((y - py0) * w + x) as usize][K - 1].0.min(far) < f.nearest
+                            || far <= 0.0
                         {
                             continue;
                         }
                         let r = &object_rays[((y - py0) * sw + (x - sx0)) as usize];
                         let t = moller_trumbore(r, a, c0, c1);
-                        if t.is_finite() {
+                        if t < far {
                             insert(&mut best[((y - py0) * w + x) as usize], t, k);
                         }
                     }
@@ -298,18 +301,19 @@ mod tests {
         positions: &[Vec3],
         triangles: &[[u32; 3]],
         rays: &CameraRays,
-        skip: &dyn Fn(usize) -> bool,
+        limit: &dyn Fn(usize) -> f32,
     ) -> Vec<[(f32, u32); K]> {
         let (w, h) = (rays.width(), rays.height());
         (0..w * h)
             .map(|i| {
                 let mut best = [NONE; K];
-                if !skip(i as usize) {
+                let far = limit(i as usize);
+                if far > 0.0 {
                     let r = rays.ray(i % w, i / w);
                     for (k, t) in triangles.iter().enumerate() {
                         let [a, b, c] = t.map(|j| positions[j as usize]);
                         let t = moller_trumbore(&r, a, b, c);
-                        if t.is_finite() {
+                        if t < far {
                             insert(&mut best, t, k as u32);
                         }
                     }
@@ -340,7 +344,7 @@ mod tests {
         assert!(nearest_crossings::<1>(
             pos, tris, &rays, &id, &same, None, &mut inner
         ));
-        let expected = every_triangle::<1>(pos, tris, &rays, &|_| false);
+        let expected = every_triangle::<1>(pos, tris, &rays, &|_| f32::INFINITY);
         assert_eq!(inner, expected);
         let hits = inner.iter().filter(|c| c[0].0.is_finite()).count();
         assert!(
@@ -348,9 +352,17 @@ mod tests {
             "{hits} of {}",
             inner.len()
         );
-        // Two nearest, skipping the pixels whose ray met the surface (as the shell's
-        // pass does), and again into the same buffer (reused from frame to frame).
-        let hit = |i: usize| inner[i][0].0.is_finite();
+        // Two nearest, none on the pixels whose ray met the surface, and again into the
+        // same buffer (reused from frame to frame); then the four nearest before a limit
+        // halfway to each pixel's first crossing (as the shell's pass keeps those in
+        // front of the inner surface), which must drop some.
+        let missed = |i: usize| {
+            if inner[i][0].0.is_finite() {
+                0.0
+            } else {
+                f32::INFINITY
+            }
+        };
         let mut two = vec![[(0.0, 7); 2]; 5];
         for _ in 0..2 {
             assert!(nearest_crossings::<2>(
@@ -359,11 +371,32 @@ mod tests {
                 &rays,
                 &id,
                 &same,
-                Some(&hit),
+                Some(&missed),
                 &mut two
             ));
-            assert_eq!(two, every_triangle::<2>(pos, tris, &rays, &hit));
+            assert_eq!(two, every_triangle::<2>(pos, tris, &rays, &missed));
         }
+        let all = every_triangle::<4>(pos, tris, &rays, &|_| f32::INFINITY);
+        let halfway = |i: usize| (all[i][0].0 + all[i][1].0) * 0.5;
+        let mut four = Vec::new();
+        assert!(nearest_crossings::<4>(
+            pos,
+            tris,
+            &rays,
+            &id,
+            &same,
+            Some(&halfway),
+            &mut four
+        ));
+        assert_eq!(four, every_triangle::<4>(pos, tris, &rays, &halfway));
+        let kept =
+            |c: &Vec<[(f32, u32); 4]>| c.iter().flatten().filter(|x| x.0.is_finite()).count();
+        assert!(
+            kept(&four) < kept(&all),
+            "{} of {}",
+            kept(&four),
+            kept(&all)
+        );
         // A camera inside the teapot's box sees triangles behind it: no binning.
         let inside = Camera {
             eye: Vec3::new(0.0, 0.8, 0.0),

@@ -32,7 +32,7 @@ use crate::lightfield::pyramid::{Level, Pyramid};
 use crate::lightfield::sample::MixedSlabs;
 use crate::lightfield::{Camera, Counts, Filter, Ray, Slab};
 use crate::relight::{Mix, Relit};
-use crate::surface::{raster, Classified, Shell, Surface, SurfacePoint};
+use crate::surface::{raster, Classified, Shell, ShellHit, Surface, SurfacePoint};
 use crate::trace::Light;
 
 /// Silhouette grafting set-up (thesis 4.4).
@@ -258,6 +258,9 @@ pub struct FrameStats {
     pub regular: u64,
     pub silhouette: u64,
     pub background: u64,
+    /// Regular rays that crossed fur in front of their surface (a fringe drawn over it:
+    /// [`Shell::front_chord`]); counted in `regular` too.
+    pub fringe: u64,
     /// Across-seam ÷ inside-tile mean colour difference (with `measure_seams`).
     pub seam_ratio: Option<f64>,
     /// The same across the surface's wrap alone (the last tile around next to the first;
@@ -273,7 +276,7 @@ impl FrameStats {
             s += &format!("\"frame\":{f},");
         }
         s += &format!(
-            "\"width\":{},\"height\":{},\"threads\":{},\"trace_ms\":{:.3},\"transform_ms\":{:.3},\"lookup_ms\":{:.3},\"total_ms\":{:.3},\"regular\":{},\"silhouette\":{},\"background\":{}",
+            "\"width\":{},\"height\":{},\"threads\":{},\"trace_ms\":{:.3},\"transform_ms\":{:.3},\"lookup_ms\":{:.3},\"total_ms\":{:.3},\"regular\":{},\"silhouette\":{},\"background\":{},\"fringe\":{}",
             self.width,
             self.height,
             self.threads,
@@ -283,7 +286,8 @@ impl FrameStats {
             self.total_ms,
             self.regular,
             self.silhouette,
-            self.background
+            self.background,
+            self.fringe
         );
         if let Some(r) = self.seam_ratio.filter(|r| r.is_finite()) {
             s += &format!(",\"seam_ratio\":{r:.4}");
@@ -343,18 +347,19 @@ type Hits = (
 );
 
 /// Table 3's ray classes, with what the tracer found.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 enum Traced {
     Background,
     /// The surface point and the depth scale of the texture there: the local silhouette
-    /// scale σ times the object's placement scale.
-    Regular(SurfacePoint, f32),
+    /// scale σ times the object's placement scale; and a chord through fur in front of it
+    /// that the ray left before it met the surface ([`Shell::front_chord`]).
+    Regular(SurfacePoint, f32, Option<Box<SilhouetteHit>>),
     Silhouette(SilhouetteHit),
 }
 
 /// What pass 3 looks up; `lod`: log2 of the pixel's footprint in texels (UV, ST; the
 /// edge field's UV), ≤ 0 when it reads the base level alone.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 enum Lookup {
     Background,
     Plain(Vec3),
@@ -365,12 +370,25 @@ enum Lookup {
         probes: Probes,
         /// The neighbouring row's look-up and its weight, near a row junction.
         junction: Option<(TexelRay, f32)>,
+        /// Fur in front of the surface that the ray entered and left before it
+        /// (composited over the texel).
+        fringe: Option<Box<EdgeLookup>>,
     },
     Edge {
         r: EdgeRay,
         back: bool,
         lod: f32,
     },
+}
+
+/// An edge light field look-up (pass 3): its coordinates, whether it reads the back-lit
+/// field, its level, and (relit) the light in the edge frame.
+#[derive(Clone, Copy, Debug)]
+struct EdgeLookup {
+    r: EdgeRay,
+    back: bool,
+    lod: f32,
+    light: Option<LightPx>,
 }
 
 /// What pass 3 needs to relight a pixel (kept beside the look-ups, only for relit
@@ -437,15 +455,16 @@ impl TextureRender<'_> {
         .then_some(&*inner);
         let shell = match (graft, inner) {
             (Some(g), Some(inn)) => {
-                // Rays that meet the inner surface need no shell crossings (Table 3).
-                let hit_inner = |i: usize| inn[i][0].0.is_finite();
+                // Rays that meet the inner surface need only the shell's crossings in
+                // front of their hit (a fringe before the surface, `Shell::front_chord`).
+                let before_inner = |i: usize| inn[i][0].0;
                 raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
                     g.shell.positions(),
                     tris,
                     &rays,
                     &to_world,
                     &to_object,
-                    Some(&hit_inner),
+                    Some(&before_inner),
                     shell,
                 )
                 .then_some(&*shell)
@@ -524,11 +543,59 @@ impl TextureRender<'_> {
         let relit_any = !self.untextured
             && !self.show_classes
             && (self.relit.is_some() || graft.is_some_and(|g| g.relit.is_some()));
+        // The edge light field's look-up for a chord through the fur (thesis 4.4): a
+        // silhouette ray's, or the chord a regular ray crossed in front of its surface.
+        let edge_lookup = |dir: Vec3, sh: &SilhouetteHit| -> Option<EdgeLookup> {
+            let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
+                return None;
+            };
+            let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
+            let e = if back {
+                back_edge.as_ref().unwrap_or(front)
+            } else {
+                front
+            };
+            // The wind moves the silhouette's fur with the surface's (sampled at
+            // the same field coordinates, carried into the same tile axes).
+            let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
+                let ds =
+                    sh.f_axes * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y) * self.texture.st_size();
+                sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
+            });
+            let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
+            let lod = if self.lod != Lod::Off && gr.relit.is_none() {
+                let slab = match (back, gr.back) {
+                    (true, Some(b)) => b,
+                    _ => gr.front,
+                };
+                let x = footprint.edge_lod(dir, sh.p, &r, slab.counts());
+                reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
+                x
+            } else {
+                0.0
+            };
+            // Relit: the edge frame (x along the contour, y into the fur, z out),
+            // shadowed from the chord's middle.
+            let light = gr.relit.is_some().then(|| {
+                let mid = (sh.p + sh.q) * 0.5;
+                LightPx {
+                    to_field: super::edge::edge_frame(dir, sh, gr.mu),
+                    p: mid,
+                    lit: self.unshadowed(mid, sh.n),
+                }
+            });
+            Some(EdgeLookup {
+                r,
+                back,
+                lod,
+                light,
+            })
+        };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
             let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
             match tr {
                 Traced::Background => (Lookup::Background, None),
-                Traced::Regular(sp, sigma) => {
+                Traced::Regular(sp, sigma, front) => {
                     let sigma = *sigma;
                     if self.show_classes {
                         let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
@@ -595,6 +662,10 @@ impl TextureRender<'_> {
                             p: sp.p,
                             lit,
                         });
+                    let fringe = front
+                        .as_ref()
+                        .and_then(|h| edge_lookup(dir, h))
+                        .map(Box::new);
                     (
                         Lookup::Texel {
                             r,
@@ -602,12 +673,13 @@ impl TextureRender<'_> {
                             lod,
                             probes,
                             junction,
+                            fringe,
                         },
                         light,
                     )
                 }
                 Traced::Silhouette(sh) => {
-                    let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
+                    let (Some(gr), Some(_)) = (graft, front_edge.as_ref()) else {
                         return (Lookup::Background, None);
                     };
                     if self.show_classes {
@@ -616,43 +688,15 @@ impl TextureRender<'_> {
                             None,
                         );
                     }
-                    let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
-                    let e = if back {
-                        back_edge.as_ref().unwrap_or(front)
-                    } else {
-                        front
-                    };
-                    // The wind moves the silhouette's fur with the surface's (sampled at
-                    // the same field coordinates, carried into the same tile axes).
-                    let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
-                        let ds = sh.f_axes
-                            * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y)
-                            * self.texture.st_size();
-                        sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
-                    });
-                    let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
-                    let lod = if self.lod != Lod::Off && gr.relit.is_none() {
-                        let slab = match (back, gr.back) {
-                            (true, Some(b)) => b,
-                            _ => gr.front,
-                        };
-                        let x = footprint.edge_lod(dir, sh.p, &r, slab.counts());
-                        reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
-                        x
-                    } else {
-                        0.0
-                    };
-                    // Relit: the edge frame (x along the contour, y into the fur, z out),
-                    // shadowed from the chord's middle.
-                    let light = gr.relit.is_some().then(|| {
-                        let mid = (sh.p + sh.q) * 0.5;
-                        LightPx {
-                            to_field: super::edge::edge_frame(dir, sh, gr.mu),
-                            p: mid,
-                            lit: self.unshadowed(mid, sh.n),
-                        }
-                    });
-                    (Lookup::Edge { r, back, lod }, light)
+                    match edge_lookup(dir, sh) {
+                        Some(EdgeLookup {
+                            r,
+                            back,
+                            lod,
+                            light,
+                        }) => (Lookup::Edge { r, back, lod }, light),
+                        None => (Lookup::Background, None),
+                    }
                 }
             }
         };
@@ -684,6 +728,40 @@ impl TextureRender<'_> {
             traced,
             lookups,
         };
+        // An edge light field's sample, its opacity raised for the ray's own chord
+        // through the fur (premultiplied; `None` without an edge field).
+        let edge_sample = |r: &EdgeRay, back: bool, lod: f32, light: Option<&LightPx>| {
+            let levels = match (back, &edge_levels) {
+                (true, (_, Some(b))) => Some(b),
+                (_, (Some(f), _)) => Some(f),
+                _ => None,
+            };
+            // The pyramid (when there is one) is the read slab's own.
+            let read = |slab: &Slab| match levels {
+                Some(p) if lod > 0.0 => p.read(Vec2::new(lod, 0.0), |l, shear| {
+                    let x = p.level(l);
+                    match shear {
+                        None => x.sample(r.u, r.v, r.s, r.t, self.filter),
+                        Some(k) => x.sample_sheared(r.u, r.v, r.s, r.t, k, self.filter),
+                    }
+                }),
+                _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
+            };
+            let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
+                (Some(lp), Some(rl)) => Some(crate::relight::clamp(
+                    self.mix(rl, lp)
+                        .slabs(rl)
+                        .sample(r.u, r.v, r.s, r.t, self.filter),
+                )),
+                _ => match (back, graft) {
+                    (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
+                    (_, Some(g)) => Some(read(g.front)),
+                    _ => None,
+                },
+            };
+            // Opacity raised for the ray's own chord through the fur.
+            e.map(|e| r.opacity(e))
+        };
         frame
             .pixels_mut()
             .par_iter_mut()
@@ -705,6 +783,7 @@ impl TextureRender<'_> {
                         lod,
                         probes,
                         junction,
+                        fringe,
                     } => {
                         let shade = |r: &TexelRay| match (light, &self.relit) {
                             (Some(lp), Some(rl)) => {
@@ -740,43 +819,18 @@ impl TextureRender<'_> {
                             Some((r2, w)) => shade(r) * (1.0 - w) + shade(r2) * *w,
                             None => shade(r),
                         };
-                        fur + base.extend(1.0) * (1.0 - fur.w)
+                        let surface = fur + base.extend(1.0) * (1.0 - fur.w);
+                        // Fur the ray crossed in front of the surface, over it.
+                        let front = fringe
+                            .as_ref()
+                            .and_then(|f| edge_sample(&f.r, f.back, f.lod, f.light.as_ref()));
+                        match front {
+                            Some(e) => e + surface * (1.0 - e.w),
+                            None => surface,
+                        }
                     }
-                    Lookup::Edge { r, back, lod } => {
-                        let levels = match (back, &edge_levels) {
-                            (true, (_, Some(b))) => Some(b),
-                            (_, (Some(f), _)) => Some(f),
-                            _ => None,
-                        };
-                        // The pyramid (when there is one) is the read slab's own.
-                        let read = |slab: &Slab| match levels {
-                            Some(p) if *lod > 0.0 => p.read(Vec2::new(*lod, 0.0), |l, shear| {
-                                let x = p.level(l);
-                                match shear {
-                                    None => x.sample(r.u, r.v, r.s, r.t, self.filter),
-                                    Some(k) => x.sample_sheared(r.u, r.v, r.s, r.t, k, self.filter),
-                                }
-                            }),
-                            _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
-                        };
-                        let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
-                            (Some(lp), Some(rl)) => Some(crate::relight::clamp(
-                                self.mix(rl, lp)
-                                    .slabs(rl)
-                                    .sample(r.u, r.v, r.s, r.t, self.filter),
-                            )),
-                            _ => match (back, graft) {
-                                (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
-                                (_, Some(g)) => Some(read(g.front)),
-                                _ => None,
-                            },
-                        };
-                        e.map_or(self.background, |e| {
-                            // Opacity raised for the ray's own chord through the fur.
-                            let e = r.opacity(e);
-                            e + self.background * (1.0 - e.w)
-                        })
-                    }
+                    Lookup::Edge { r, back, lod } => edge_sample(r, *back, *lod, light)
+                        .map_or(self.background, |e| e + self.background * (1.0 - e.w)),
                 };
             });
         let t3 = Instant::now();
@@ -795,14 +849,17 @@ impl TextureRender<'_> {
         for t in traced.iter() {
             match t {
                 Traced::Background => stats.background += 1,
-                Traced::Regular(..) => stats.regular += 1,
+                Traced::Regular(_, _, front) => {
+                    stats.regular += 1;
+                    stats.fringe += u64::from(front.is_some());
+                }
                 Traced::Silhouette(_) => stats.silhouette += 1,
             }
         }
         if self.measure_seams {
             let tile: Vec<Option<(i32, i32)>> = (0..w * h)
                 .map(|i| match pixels.at(i) {
-                    Some((Traced::Regular(sp, _), Lookup::Texel { .. })) => {
+                    Some((Traced::Regular(sp, ..), Lookup::Texel { .. })) => {
                         let g = (sp.o * tiles).floor();
                         Some((g.x as i32, g.y as i32))
                     }
@@ -819,7 +876,7 @@ impl TextureRender<'_> {
                 .into_par_iter()
                 .map(|i| match pixels.at(i) {
                     None | Some((Traced::Background, _)) => f32::INFINITY,
-                    Some((Traced::Regular(sp, _), _)) => (sp.p - camera.eye).length(),
+                    Some((Traced::Regular(sp, ..), _)) => (sp.p - camera.eye).length(),
                     Some((Traced::Silhouette(h), _)) => (h.p - camera.eye).length(),
                 })
                 .collect()
@@ -907,28 +964,35 @@ impl TextureRender<'_> {
         if pl.is_identity() {
             return self.trace_object(ray, graft, hits, lateral);
         }
+        let to_world = |h: SilhouetteHit| SilhouetteHit {
+            p: pl.position_to_world(h.p),
+            q: pl.position_to_world(h.q),
+            dpdu: pl.vector_to_world(h.dpdu),
+            dpdv: pl.vector_to_world(h.dpdv),
+            n: pl.rotate(h.n),
+            depth: h.depth * pl.scale,
+            height: h.height * pl.scale,
+            profile: h.profile.map(|x| x * pl.scale),
+            ..h
+        };
         match self.trace_object(&pl.ray_to_object(ray), graft, hits, lateral) {
             Traced::Background => Traced::Background,
             // The tiling frame's normal is unit (4.1): the texture's depth scales with the
             // object only through σ.
-            Traced::Regular(sp, sigma) => Traced::Regular(pl.point_to_world(&sp), sigma * pl.scale),
-            Traced::Silhouette(h) => Traced::Silhouette(SilhouetteHit {
-                p: pl.position_to_world(h.p),
-                q: pl.position_to_world(h.q),
-                dpdu: pl.vector_to_world(h.dpdu),
-                dpdv: pl.vector_to_world(h.dpdv),
-                n: pl.rotate(h.n),
-                depth: h.depth * pl.scale,
-                height: h.height * pl.scale,
-                profile: h.profile.map(|x| x * pl.scale),
-                ..h
-            }),
+            Traced::Regular(sp, sigma, front) => Traced::Regular(
+                pl.point_to_world(&sp),
+                sigma * pl.scale,
+                front.map(|h| Box::new(to_world(*h))),
+            ),
+            Traced::Silhouette(h) => Traced::Silhouette(to_world(h)),
         }
     }
 
     /// Table 3 in the object's frame; `hits` are the ray's crossings when already found
-    /// (inner surface's nearest, shell's nearest), else the BVH finds them. A binned
-    /// inner hit is refined to within `lateral`·t of the ray ([`Surface::point_near`]).
+    /// (inner surface's nearest, shell's nearest: before the inner surface's hit when
+    /// there is one), else the BVH finds them. A binned inner hit is refined to within
+    /// `lateral`·t of the ray ([`Surface::point_near`]); a regular ray carries the chord
+    /// of fur it crossed in front of the surface, if any ([`Shell::front_chord`]).
     fn trace_object(
         &self,
         ray: &Ray,
@@ -937,14 +1001,19 @@ impl TextureRender<'_> {
         lateral: f32,
     ) -> Traced {
         let sigma = |sp: &SurfacePoint| graft.map_or(1.0, |g| g.shell.scale.at(sp.p));
-        if let Some((Some((t, tri)), _)) = hits {
+        let front = |t: f32, near: &[Option<(f32, usize)>]| {
+            let g = graft?;
+            let (entry, exit) = g.shell.front_chord(self.surface, ray, near, t)?;
+            Some(Box::new(self.silhouette_hit(g, ray, &entry, Some(&exit))))
+        };
+        if let Some((Some((t, tri)), shell)) = hits {
             let sp = self.surface.point_near(tri, t, ray, lateral);
-            return Traced::Regular(sp, sigma(&sp));
+            return Traced::Regular(sp, sigma(&sp), front(t, &shell));
         }
         let Some(g) = graft else {
             // Binned and no inner hit: background; else the BVH's hit, refined exactly.
             return match hits.map_or_else(|| self.surface.hit(ray), |_| None) {
-                Some(sp) => Traced::Regular(sp, 1.0),
+                Some(sp) => Traced::Regular(sp, 1.0, None),
                 None => Traced::Background,
             };
         };
@@ -954,9 +1023,27 @@ impl TextureRender<'_> {
         };
         let (entry, exit) = match classified {
             Classified::Background => return Traced::Background,
-            Classified::Regular(sp) => return Traced::Regular(sp, g.shell.scale.at(sp.p)),
+            Classified::Regular(sp) => {
+                // The BVH's hit: the shell's crossings in front of it by the BVH too.
+                let t = (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared().max(1e-30);
+                let near = g.shell.crossings_before(ray, t);
+                return Traced::Regular(sp, g.shell.scale.at(sp.p), front(t, &near));
+            }
             Classified::Silhouette { entry, exit } => (entry, exit),
         };
+        Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref()))
+    }
+
+    /// What the edge light field needs of a chord through the shell from `entry` to
+    /// `exit` (thesis 4.4): the closest approach's normal, the surface point under the
+    /// chord's middle (M_u, the edge frame), the local depth and the ray's heights.
+    fn silhouette_hit(
+        &self,
+        g: &Graft,
+        ray: &Ray,
+        entry: &ShellHit,
+        exit: Option<&ShellHit>,
+    ) -> SilhouetteHit {
         let len = ray.dir.length();
         let (q, nq) = match exit {
             Some(x) => (x.p, x.inner.n),
@@ -1004,7 +1091,7 @@ impl TextureRender<'_> {
                 };
             }
         }
-        Traced::Silhouette(SilhouetteHit {
+        SilhouetteHit {
             p: entry.p,
             q,
             o: under.o,
@@ -1017,7 +1104,7 @@ impl TextureRender<'_> {
             scale: g.shell.scale.at(under.p),
             height,
             profile,
-        })
+        }
     }
 }
 
@@ -1289,7 +1376,7 @@ impl TextureRender<'_> {
         let st_texels = Vec2::new(c.ns as f32, c.nt as f32);
         let at = |j: usize| -> Option<(&TexelRay, &SurfacePoint, f32)> {
             match pixels.at(j)? {
-                (Traced::Regular(q, qs), Lookup::Texel { r, .. }) => Some((r, q, *qs)),
+                (Traced::Regular(q, qs, _), Lookup::Texel { r, .. }) => Some((r, q, *qs)),
                 _ => None,
             }
         };
@@ -1565,6 +1652,7 @@ mod tests {
     fn stats_json_has_the_table_5_fields() {
         let s = FrameStats {
             regular: 3,
+            fringe: 2,
             seam_ratio: Some(1.5),
             wrap_seam_ratio: Some(1.25),
             ..FrameStats::default()
@@ -1579,6 +1667,7 @@ mod tests {
             "\"regular\":3",
             "\"silhouette\":0",
             "\"background\":0",
+            "\"fringe\":2",
             "\"seam_ratio\":1.5",
             "\"wrap_seam_ratio\":1.25",
         ] {
