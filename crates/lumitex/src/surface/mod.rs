@@ -475,10 +475,16 @@ impl Surface {
                 }
             })
             .collect();
+        let corner = m
+            .triangles
+            .iter()
+            .map(|t| m.positions[t[0] as usize])
+            .collect();
         Ok(Shell {
             bvh: TriBvh::new(&m),
             positions: m.positions,
             outward,
+            corner,
             depth,
             scale,
         })
@@ -614,8 +620,10 @@ fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
 pub struct Shell {
     bvh: TriBvh,
     positions: Vec<Vec3>,
-    /// Per triangle, its normal (not unit) on the side away from the inner surface.
+    /// Per triangle, its normal (not unit) on the side away from the inner surface, and
+    /// its first vertex.
     outward: Vec<Vec3>,
+    corner: Vec<Vec3>,
     pub depth: f32,
     pub scale: ScaleMap,
 }
@@ -757,6 +765,16 @@ impl Shell {
     /// BVH traversal; crossings within 1e-4 of a kept one are the same (a shared edge).
     fn crossings(&self, ray: &Ray) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
         self.crossings_before(ray, f32::INFINITY)
+    }
+
+    /// Per triangle, whether it faces away from a point (`eye`, in the shell's frame):
+    /// only those can be where a ray from there leaves the fur ([`Shell::chord_exit`]).
+    pub fn faces_away_from(&self, eye: Vec3) -> Vec<bool> {
+        self.outward
+            .iter()
+            .zip(&self.corner)
+            .map(|(o, p)| (*p - eye).dot(*o) >= 0.0)
+            .collect()
     }
 
     /// [`Shell::crossings`] nearer than `tmax` (the inner surface's hit: the shell in

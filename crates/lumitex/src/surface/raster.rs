@@ -27,9 +27,8 @@ const NONE: (f32, u32) = (f32::INFINITY, u32::MAX);
 /// row into `out` (resized to the frame; its memory is reused from frame to frame);
 /// crossings closer than a relative 1e-5 to a kept one are the same crossing (a shared
 /// edge) and not kept twice. `to_object` maps a camera ray into the triangles' frame
-/// (with the same t). Only crossings nearer than `limit(index)` are kept (the shell's
-/// in front of the inner surface's hit; `None`: all), so a pixel whose limit is 0 is
-/// left empty and triangles beyond its limit are not tested. `false` when some triangle is not wholly in front of the
+/// (with the same t). `keep` limits what a pixel keeps ([`Keep`]; `None`: every
+/// crossing). `false` when some triangle is not wholly in front of the
 /// eye (then use the BVH; `out` is then left empty).
 pub fn nearest_crossings<const K: usize>(
     positions: &[Vec3],
@@ -37,10 +36,9 @@ pub fn nearest_crossings<const K: usize>(
     rays: &CameraRays,
     to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
     to_object: &(dyn Fn(&Ray) -> Ray + Sync),
-    limit: Option<&(dyn Fn(usize) -> f32 + Sync)>,
+    keep: Option<&Keep>,
     out: &mut Vec<[(f32, u32); K]>,
 ) -> bool {
-    out.clear();
     let (w, h) = (rays.width(), rays.height());
     let strips = h.div_ceil(STRIP);
     // Step 1: every vertex projected once (a vertex is shared by about six triangles),
@@ -64,6 +62,7 @@ pub fn nearest_crossings<const K: usize>(
         })
         .collect::<Option<Vec<Option<Footprint>>>>()
     else {
+        out.clear();
         return false;
     };
     // Step 2: triangles per strip, in index order (each pixel meets its triangles in
@@ -86,10 +85,13 @@ pub fn nearest_crossings<const K: usize>(
     }
     // Step 3: each strip tests its triangles against the camera rays of the pixels near
     // them, writing its own rows.
+    // Each strip empties its own rows (in parallel, and into its cache) before its tests;
+    // the buffer keeps its length from frame to frame.
     out.resize((w * h) as usize, [NONE; K]);
     out.par_chunks_mut((w * STRIP) as usize)
         .enumerate()
         .for_each_init(Vec::new, |object_rays: &mut Vec<Ray>, (b, best)| {
+            best.fill([NONE; K]);
             let bin = &bins[b];
             if bin.is_empty() {
                 return;
@@ -106,6 +108,8 @@ pub fn nearest_crossings<const K: usize>(
                 let Some(f) = &prints[k as usize] else {
                     continue;
                 };
+                // Whether pixels with a finite limit test this triangle.
+                let for_limited = keep.and_then(|c| c.limited).is_none_or(|l| l[k as usize]);
                 let [x0, y0, x1, y1] = f.bounds;
                 let [a, c0, c1] = triangles[k as usize].map(|i| positions[i as usize]);
                 for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
@@ -115,10 +119,11 @@ pub fn nearest_crossings<const K: usize>(
                         // Pixels whose K kept crossings (or whose limit) are all nearer
                         // than any point of the triangle would not keep its crossing: not
                         // tested.
-                        let far = limit.map_or(f32::INFINITY, |l| l(i));
+                        let far = keep.map_or(f32::INFINITY, |c| (c.before)(i));
                         if !f.near(x as f32, y as f32)
                             || best[((y - py0) * w + x) as usize][K - 1].0.min(far) < f.nearest
                             || far <= 0.0
+                            || (far < f32::INFINITY && !for_limited)
                         {
                             continue;
                         }
@@ -132,6 +137,17 @@ pub fn nearest_crossings<const K: usize>(
             }
         });
     true
+}
+
+/// Which crossings each pixel of [`nearest_crossings`] keeps.
+pub struct Keep<'a> {
+    /// Only those nearer than `before(pixel)` (∞: all, 0: none): the shell's in front of
+    /// the inner surface's hit. Triangles beyond a pixel's limit are not tested.
+    pub before: &'a (dyn Fn(usize) -> f32 + Sync),
+    /// Where a pixel's limit is finite, only the triangles marked here are tested
+    /// (`None`: all): the shell's facing away from the eye, the only ones that can end a
+    /// chord before the surface.
+    pub limited: Option<&'a [bool]>,
 }
 
 /// A projected triangle: pixel bounds (inclusive, grown by [`MARGIN`]), its three edges
@@ -301,16 +317,19 @@ mod tests {
         positions: &[Vec3],
         triangles: &[[u32; 3]],
         rays: &CameraRays,
-        limit: &dyn Fn(usize) -> f32,
+        keep: &Keep,
     ) -> Vec<[(f32, u32); K]> {
         let (w, h) = (rays.width(), rays.height());
         (0..w * h)
             .map(|i| {
                 let mut best = [NONE; K];
-                let far = limit(i as usize);
+                let far = (keep.before)(i as usize);
                 if far > 0.0 {
                     let r = rays.ray(i % w, i / w);
                     for (k, t) in triangles.iter().enumerate() {
+                        if far < f32::INFINITY && keep.limited.is_some_and(|l| !l[k]) {
+                            continue;
+                        }
                         let [a, b, c] = t.map(|j| positions[j as usize]);
                         let t = moller_trumbore(&r, a, b, c);
                         if t < far {
@@ -344,7 +363,11 @@ mod tests {
         assert!(nearest_crossings::<1>(
             pos, tris, &rays, &id, &same, None, &mut inner
         ));
-        let expected = every_triangle::<1>(pos, tris, &rays, &|_| f32::INFINITY);
+        let everything = Keep {
+            before: &|_| f32::INFINITY,
+            limited: None,
+        };
+        let expected = every_triangle::<1>(pos, tris, &rays, &everything);
         assert_eq!(inner, expected);
         let hits = inner.iter().filter(|c| c[0].0.is_finite()).count();
         assert!(
@@ -354,14 +377,18 @@ mod tests {
         );
         // Two nearest, none on the pixels whose ray met the surface, and again into the
         // same buffer (reused from frame to frame); then the four nearest before a limit
-        // halfway to each pixel's first crossing (as the shell's pass keeps those in
-        // front of the inner surface), which must drop some.
-        let missed = |i: usize| {
-            if inner[i][0].0.is_finite() {
-                0.0
-            } else {
-                f32::INFINITY
-            }
+        // halfway between each pixel's first two crossings, there from the odd triangles
+        // only (as the shell's pass keeps those of the triangles facing away in front of
+        // the inner surface), which must drop some.
+        let missed = Keep {
+            before: &|i: usize| {
+                if inner[i][0].0.is_finite() {
+                    0.0
+                } else {
+                    f32::INFINITY
+                }
+            },
+            limited: None,
         };
         let mut two = vec![[(0.0, 7); 2]; 5];
         for _ in 0..2 {
@@ -376,8 +403,12 @@ mod tests {
             ));
             assert_eq!(two, every_triangle::<2>(pos, tris, &rays, &missed));
         }
-        let all = every_triangle::<4>(pos, tris, &rays, &|_| f32::INFINITY);
-        let halfway = |i: usize| (all[i][0].0 + all[i][1].0) * 0.5;
+        let all = every_triangle::<4>(pos, tris, &rays, &everything);
+        let odd: Vec<bool> = (0..tris.len()).map(|k| k % 2 == 1).collect();
+        let halfway = Keep {
+            before: &|i: usize| (all[i][0].0 + all[i][1].0) * 0.5,
+            limited: Some(&odd),
+        };
         let mut four = Vec::new();
         assert!(nearest_crossings::<4>(
             pos,

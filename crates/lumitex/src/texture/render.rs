@@ -312,10 +312,17 @@ struct Scratch {
     index: Vec<u32>,
     traced: Vec<Traced>,
     lookups: Vec<Lookup>,
+    /// The fur regular rays crossed in front of their surface (their place in `traced`,
+    /// the chord), and its edge-field look-ups, in the same order.
+    fringes: Vec<(u32, SilhouetteHit)>,
+    fringe_lookups: Vec<Option<EdgeLookup>>,
 }
 
 /// A pixel that no triangle's projection reaches: background, never traced.
 const UNTRACED: u32 = u32::MAX;
+
+/// A regular ray with no fur crossed in front of its surface.
+const NO_FRINGE: u32 = u32::MAX;
 
 thread_local! {
     /// Per-pixel state of the last frame rendered on this thread, reused (27 MB for the
@@ -347,19 +354,20 @@ type Hits = (
 );
 
 /// Table 3's ray classes, with what the tracer found.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 enum Traced {
     Background,
     /// The surface point and the depth scale of the texture there: the local silhouette
-    /// scale σ times the object's placement scale; and a chord through fur in front of it
-    /// that the ray left before it met the surface ([`Shell::front_chord`]).
-    Regular(SurfacePoint, f32, Option<Box<SilhouetteHit>>),
+    /// scale σ times the object's placement scale; and where the ray crossed fur in front
+    /// of it and left it before it met the surface ([`Shell::front_chord`]), that chord's
+    /// place among the frame's fringes ([`NO_FRINGE`]: none).
+    Regular(SurfacePoint, f32, u32),
     Silhouette(SilhouetteHit),
 }
 
 /// What pass 3 looks up; `lod`: log2 of the pixel's footprint in texels (UV, ST; the
 /// edge field's UV), ≤ 0 when it reads the base level alone.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 enum Lookup {
     Background,
     Plain(Vec3),
@@ -371,8 +379,8 @@ enum Lookup {
         /// The neighbouring row's look-up and its weight, near a row junction.
         junction: Option<(TexelRay, f32)>,
         /// Fur in front of the surface that the ray entered and left before it
-        /// (composited over the texel).
-        fringe: Option<Box<EdgeLookup>>,
+        /// (composited over the texel): its place among the frame's fringe look-ups.
+        fringe: u32,
     },
     Edge {
         r: EdgeRay,
@@ -447,6 +455,8 @@ impl TextureRender<'_> {
             index,
             traced,
             lookups,
+            fringes,
+            fringe_lookups,
         } = &mut scratch;
         let inner = (!self.bvh_only
             && raster::nearest_crossings::<1>(
@@ -455,16 +465,22 @@ impl TextureRender<'_> {
         .then_some(&*inner);
         let shell = match (graft, inner) {
             (Some(g), Some(inn)) => {
-                // Rays that meet the inner surface need only the shell's crossings in
-                // front of their hit (a fringe before the surface, `Shell::front_chord`).
-                let before_inner = |i: usize| inn[i][0].0;
+                // Rays that meet the inner surface need only know whether the shell
+                // faces away from the eye in front of their hit: fur they left before
+                // the surface (`Shell::front_chord`, whose crossings the BVH then finds).
+                let eye = to_object(&rays.ray(0, 0)).origin;
+                let away = g.shell.faces_away_from(eye);
+                let keep = raster::Keep {
+                    before: &|i: usize| inn[i][0].0,
+                    limited: Some(&away),
+                };
                 raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
                     g.shell.positions(),
                     tris,
                     &rays,
                     &to_world,
                     &to_object,
-                    Some(&before_inner),
+                    Some(&keep),
                     shell,
                 )
                 .then_some(&*shell)
@@ -509,6 +525,43 @@ impl TextureRender<'_> {
             let hits = hits_at(i);
             self.trace(&ray, graft, hits, lateral)
         }));
+        // The fur regular rays crossed in front of their surface: where the binning kept
+        // a shell crossing facing away before the hit (every regular ray when the BVH
+        // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]).
+        fringes.clear();
+        if let Some(g) = graft {
+            fringes.par_extend(
+                traced
+                    .par_iter()
+                    .zip(pixel.par_iter())
+                    .enumerate()
+                    .filter_map(|(j, (tr, &i))| {
+                        let i = i as usize;
+                        // The binned hit's t, when there was a crossing facing away before it.
+                        let t = match (inner, shell) {
+                            (Some(inn), Some(sh)) => {
+                                let t = inn[i][0].0;
+                                if !(t.is_finite() && sh[i][0].0.is_finite()) {
+                                    return None;
+                                }
+                                Some(t)
+                            }
+                            _ => None,
+                        };
+                        if !matches!(tr, Traced::Regular(..)) {
+                            return None;
+                        }
+                        let ray = rays.ray((i % w) as u32, (i / w) as u32);
+                        Some((j as u32, self.fringe(&ray, g, t)?))
+                    }),
+            );
+            for (k, (j, _)) in fringes.iter().enumerate() {
+                if let Traced::Regular(_, _, f) = &mut traced[*j as usize] {
+                    *f = k as u32;
+                }
+            }
+        }
+        let (traced, fringes) = (&*traced, &*fringes);
         let t1 = Instant::now();
 
         // Pass 2: transform.
@@ -662,10 +715,7 @@ impl TextureRender<'_> {
                             p: sp.p,
                             lit,
                         });
-                    let fringe = front
-                        .as_ref()
-                        .and_then(|h| edge_lookup(dir, h))
-                        .map(Box::new);
+                    let fringe = *front;
                     (
                         Lookup::Texel {
                             r,
@@ -715,6 +765,13 @@ impl TextureRender<'_> {
                     .map(|(tr, &i)| transform((i as usize, tr)).0),
             );
         }
+        // The fringes' edge-field look-ups, as a silhouette's.
+        fringe_lookups.clear();
+        fringe_lookups.par_extend(fringes.par_iter().map(|(j, h)| {
+            let i = pixel[*j as usize] as usize;
+            edge_lookup(rays.ray((i % w) as u32, (i / w) as u32).dir, h)
+        }));
+        let fringe_lookups = &*fringe_lookups;
         // The mip levels this frame reads, built (once per slab) before the parallel
         // look-ups.
         let ((tex_levels, relit_levels), edge_levels) = self.pyramids(&reach, graft);
@@ -821,8 +878,10 @@ impl TextureRender<'_> {
                         };
                         let surface = fur + base.extend(1.0) * (1.0 - fur.w);
                         // Fur the ray crossed in front of the surface, over it.
-                        let front = fringe
-                            .as_ref()
+                        let front = fringe_lookups
+                            .get(*fringe as usize)
+                            .copied()
+                            .flatten()
                             .and_then(|f| edge_sample(&f.r, f.back, f.lod, f.light.as_ref()));
                         match front {
                             Some(e) => e + surface * (1.0 - e.w),
@@ -846,13 +905,11 @@ impl TextureRender<'_> {
             ..FrameStats::default()
         };
         stats.background = (w * h - traced.len()) as u64;
+        stats.fringe = fringe_lookups.iter().flatten().count() as u64;
         for t in traced.iter() {
             match t {
                 Traced::Background => stats.background += 1,
-                Traced::Regular(_, _, front) => {
-                    stats.regular += 1;
-                    stats.fringe += u64::from(front.is_some());
-                }
+                Traced::Regular(..) => stats.regular += 1,
                 Traced::Silhouette(_) => stats.silhouette += 1,
             }
         }
@@ -964,7 +1021,21 @@ impl TextureRender<'_> {
         if pl.is_identity() {
             return self.trace_object(ray, graft, hits, lateral);
         }
-        let to_world = |h: SilhouetteHit| SilhouetteHit {
+        match self.trace_object(&pl.ray_to_object(ray), graft, hits, lateral) {
+            Traced::Background => Traced::Background,
+            // The tiling frame's normal is unit (4.1): the texture's depth scales with the
+            // object only through σ.
+            Traced::Regular(sp, sigma, f) => {
+                Traced::Regular(pl.point_to_world(&sp), sigma * pl.scale, f)
+            }
+            Traced::Silhouette(h) => Traced::Silhouette(self.hit_to_world(h)),
+        }
+    }
+
+    /// A silhouette hit in the object's frame moved into the world's.
+    fn hit_to_world(&self, h: SilhouetteHit) -> SilhouetteHit {
+        let pl = self.placement;
+        SilhouetteHit {
             p: pl.position_to_world(h.p),
             q: pl.position_to_world(h.q),
             dpdu: pl.vector_to_world(h.dpdu),
@@ -974,25 +1045,14 @@ impl TextureRender<'_> {
             height: h.height * pl.scale,
             profile: h.profile.map(|x| x * pl.scale),
             ..h
-        };
-        match self.trace_object(&pl.ray_to_object(ray), graft, hits, lateral) {
-            Traced::Background => Traced::Background,
-            // The tiling frame's normal is unit (4.1): the texture's depth scales with the
-            // object only through σ.
-            Traced::Regular(sp, sigma, front) => Traced::Regular(
-                pl.point_to_world(&sp),
-                sigma * pl.scale,
-                front.map(|h| Box::new(to_world(*h))),
-            ),
-            Traced::Silhouette(h) => Traced::Silhouette(to_world(h)),
         }
     }
 
     /// Table 3 in the object's frame; `hits` are the ray's crossings when already found
-    /// (inner surface's nearest, shell's nearest: before the inner surface's hit when
-    /// there is one), else the BVH finds them. A binned inner hit is refined to within
-    /// `lateral`·t of the ray ([`Surface::point_near`]); a regular ray carries the chord
-    /// of fur it crossed in front of the surface, if any ([`Shell::front_chord`]).
+    /// (inner surface's nearest, shell's nearest: for a ray that meets the inner surface,
+    /// those facing away in front of its hit), else the BVH finds them. A binned inner
+    /// hit is refined to within `lateral`·t of the ray ([`Surface::point_near`]). Regular
+    /// rays come out without fringes ([`TextureRender::fringe`] finds them).
     fn trace_object(
         &self,
         ray: &Ray,
@@ -1001,19 +1061,14 @@ impl TextureRender<'_> {
         lateral: f32,
     ) -> Traced {
         let sigma = |sp: &SurfacePoint| graft.map_or(1.0, |g| g.shell.scale.at(sp.p));
-        let front = |t: f32, near: &[Option<(f32, usize)>]| {
-            let g = graft?;
-            let (entry, exit) = g.shell.front_chord(self.surface, ray, near, t)?;
-            Some(Box::new(self.silhouette_hit(g, ray, &entry, Some(&exit))))
-        };
-        if let Some((Some((t, tri)), shell)) = hits {
+        if let Some((Some((t, tri)), _)) = hits {
             let sp = self.surface.point_near(tri, t, ray, lateral);
-            return Traced::Regular(sp, sigma(&sp), front(t, &shell));
+            return Traced::Regular(sp, sigma(&sp), NO_FRINGE);
         }
         let Some(g) = graft else {
             // Binned and no inner hit: background; else the BVH's hit, refined exactly.
             return match hits.map_or_else(|| self.surface.hit(ray), |_| None) {
-                Some(sp) => Traced::Regular(sp, 1.0, None),
+                Some(sp) => Traced::Regular(sp, 1.0, NO_FRINGE),
                 None => Traced::Background,
             };
         };
@@ -1021,17 +1076,41 @@ impl TextureRender<'_> {
             Some((inner, shell)) => g.shell.classify_hits(self.surface, ray, inner, &shell),
             None => g.shell.classify(self.surface, ray),
         };
-        let (entry, exit) = match classified {
-            Classified::Background => return Traced::Background,
-            Classified::Regular(sp) => {
-                // The BVH's hit: the shell's crossings in front of it by the BVH too.
-                let t = (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared().max(1e-30);
-                let near = g.shell.crossings_before(ray, t);
-                return Traced::Regular(sp, g.shell.scale.at(sp.p), front(t, &near));
+        match classified {
+            Classified::Background => Traced::Background,
+            Classified::Regular(sp) => Traced::Regular(sp, g.shell.scale.at(sp.p), NO_FRINGE),
+            Classified::Silhouette { entry, exit } => {
+                Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref()))
             }
-            Classified::Silhouette { entry, exit } => (entry, exit),
+        }
+    }
+
+    /// The fur a regular ray (`ray`, in the world's frame) crossed in front of its surface
+    /// and left before it ([`Shell::front_chord`], from the BVH's shell crossings before
+    /// the hit at `t`, the binned hit's; `None`: the BVH finds the hit), as a silhouette
+    /// hit in the world's frame.
+    fn fringe(&self, ray: &Ray, g: &Graft, t: Option<f32>) -> Option<SilhouetteHit> {
+        let pl = self.placement;
+        let r = if pl.is_identity() {
+            *ray
+        } else {
+            pl.ray_to_object(ray)
         };
-        Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref()))
+        let t = match t {
+            Some(t) => t,
+            None => {
+                let sp = self.surface.hit(&r)?;
+                (sp.p - r.origin).dot(r.dir) / r.dir.length_squared().max(1e-30)
+            }
+        };
+        let near = g.shell.crossings_before(&r, t);
+        let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t)?;
+        let h = self.silhouette_hit(g, &r, &entry, Some(&exit));
+        Some(if pl.is_identity() {
+            h
+        } else {
+            self.hit_to_world(h)
+        })
     }
 
     /// What the edge light field needs of a chord through the shell from `entry` to
