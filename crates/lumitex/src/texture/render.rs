@@ -365,7 +365,7 @@ enum Traced {
     Silhouette(SilhouetteHit),
 }
 
-/// What pass 3 looks up; `lod`: log2 of the pixel's footprint in texels (UV, ST; the
+/// What pass 3 looks up; `lod`: log2 of the pixel's footprint in texels (the texture's UV; the
 /// edge field's UV), ≤ 0 when it reads the base level alone.
 #[derive(Clone, Copy, Debug)]
 enum Lookup {
@@ -374,7 +374,8 @@ enum Lookup {
     Texel {
         r: TexelRay,
         base: Vec3,
-        lod: Vec2,
+        /// The UV level (the ST level, for [`Lod::Full`], is the neighbours' in pass 3).
+        lod: f32,
         probes: Probes,
         /// The neighbouring row's look-up and its weight, near a row junction.
         junction: Option<(TexelRay, f32)>,
@@ -702,9 +703,9 @@ impl TextureRender<'_> {
                         let (x, p) = self.uv_footprint(&footprint, i, sp);
                         reach.see(0, x);
                         probes = p;
-                        Vec2::new(x, 0.0)
+                        x
                     } else {
-                        Vec2::ZERO
+                        0.0
                     };
                     // The light goes into the same frame as the view (thesis 4.1).
                     let light = relit
@@ -853,7 +854,7 @@ impl TextureRender<'_> {
                                     rl,
                                     lp,
                                     relit_levels.as_ref(),
-                                    Vec2::new(lod.x, lod_st),
+                                    Vec2::new(*lod, lod_st),
                                     *probes,
                                     r,
                                     wrap,
@@ -864,9 +865,9 @@ impl TextureRender<'_> {
                                 let levels = tex_levels.as_ref();
                                 let lod = match levels {
                                     Some(_) if self.lod == Lod::Full => {
-                                        Vec2::new(lod.x, self.st_lod(&footprint, i, &pixels))
+                                        Vec2::new(*lod, self.st_lod(&footprint, i, &pixels))
                                     }
-                                    Some(_) => Vec2::new(lod.x, 0.0),
+                                    Some(_) => Vec2::new(*lod, 0.0),
                                     None => Vec2::ZERO,
                                 };
                                 self.texel(levels, lod, *probes, r, wrap, uv_per_st)
