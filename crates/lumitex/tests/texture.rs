@@ -139,6 +139,29 @@ fn constant_slab(g: lumitex::lightfield::SlabGeometry, rgb: [u8; 3]) -> Slab {
     s
 }
 
+/// The furry teapot with grafted silhouettes (8×6 tiles, front-lit edge field alone,
+/// M_u `sum:8,6`, M_v height), as several tests render it.
+fn furry_teapot<'a>(
+    fur: &'a Slab,
+    teapot: &'a Surface,
+    shell: &'a lumitex::surface::Shell,
+    edge: &'a Slab,
+) -> TextureRender<'a> {
+    render(
+        fur,
+        teapot,
+        Vec2::new(8.0, 6.0),
+        Some(Graft {
+            shell,
+            front: edge,
+            back: None,
+            relit: None,
+            mu: MuMode::Sum(8.0, 6.0),
+            mv: MvMode::Height,
+        }),
+    )
+}
+
 fn render<'a>(
     slab: &'a Slab,
     surface: &'a Surface,
@@ -302,19 +325,7 @@ fn furry_teapot_with_silhouettes_and_wind_is_identical_on_1_and_2_threads() {
             .build()
             .unwrap();
         pool.install(|| {
-            let mut r = render(
-                &fur,
-                &teapot,
-                Vec2::new(8.0, 6.0),
-                Some(Graft {
-                    shell: &shell,
-                    front: &edge,
-                    back: None,
-                    relit: None,
-                    mu: MuMode::Sum(8.0, 6.0),
-                    mv: MvMode::Height,
-                }),
-            );
+            let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.field = Some(&wind.field);
             r.time = 0.7;
             let (f, s) = r.render_with_stats(&cam).unwrap();
@@ -588,19 +599,7 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
             height: 90,
         };
         let go = |bvh_only: bool| {
-            let mut r = render(
-                &fur,
-                &teapot,
-                Vec2::new(8.0, 6.0),
-                Some(Graft {
-                    shell: &shell,
-                    front: &edge,
-                    back: None,
-                    relit: None,
-                    mu: MuMode::Sum(8.0, 6.0),
-                    mv: MvMode::Height,
-                }),
-            );
+            let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.bvh_only = bvh_only;
             // Both refined to convergence: the BVH's hits always are.
             r.refine_px = 0.0;
@@ -647,19 +646,7 @@ fn hits_refined_to_an_eighth_of_a_pixel_look_like_converged_ones() {
         height: 120,
     };
     let go = |refine_px: f32| {
-        let mut r = render(
-            &fur,
-            &teapot,
-            Vec2::new(8.0, 6.0),
-            Some(Graft {
-                shell: &shell,
-                front: &edge,
-                back: None,
-                relit: None,
-                mu: MuMode::Sum(8.0, 6.0),
-                mv: MvMode::Height,
-            }),
-        );
+        let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
         r.refine_px = refine_px;
         r.render_with_stats(&cam).unwrap()
     };

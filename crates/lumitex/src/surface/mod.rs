@@ -693,10 +693,18 @@ impl Shell {
         tmin: f32,
         tmax: f32,
     ) -> Option<ShellHit> {
-        let (t, tri) = self.bvh.closest(ray, tmin, tmax)?;
+        Some(self.hit_at(surface, ray, self.bvh.closest(ray, tmin, tmax)?))
+    }
+
+    /// The crossing of `ray` with shell triangle `tri` at `t`, with the inner surface's
+    /// point at the same surface coordinates.
+    fn hit_at(&self, surface: &Surface, ray: &Ray, (t, tri): (f32, usize)) -> ShellHit {
         let p = ray.at(t);
-        let inner = surface.point_on(tri, p, &self.positions);
-        Some(ShellHit { t, p, inner })
+        ShellHit {
+            t,
+            p,
+            inner: surface.point_on(tri, p, &self.positions),
+        }
     }
 
     /// The first crossing of the shell along `ray` within (tmin, tmax) and the shell's
@@ -744,14 +752,7 @@ impl Shell {
         if let Some((t, tri)) = inner {
             return Classified::Regular(surface.point_at(tri, t, ray));
         }
-        let at = |(t, tri): (f32, usize)| {
-            let p = ray.at(t);
-            ShellHit {
-                t,
-                p,
-                inner: surface.point_on(tri, p, &self.positions),
-            }
-        };
+        let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
         match near.first().copied().flatten() {
             None => Classified::Background,
             Some(e) => Classified::Silhouette {
@@ -811,14 +812,7 @@ impl Shell {
         let entry = near.first().copied().flatten().filter(|e| e.0 < t_inner)?;
         let (exit, closed) = self.winding_exit(ray, near);
         let exit = exit.filter(|x| closed && x.0 < t_inner)?;
-        let at = |(t, tri): (f32, usize)| {
-            let p = ray.at(t);
-            ShellHit {
-                t,
-                p,
-                inner: surface.point_on(tri, p, &self.positions),
-            }
-        };
+        let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
         Some((at(entry), at(exit)))
     }
 

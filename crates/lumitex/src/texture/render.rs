@@ -528,9 +528,10 @@ impl TextureRender<'_> {
         }));
         // The fur regular rays crossed in front of their surface: where the binning kept
         // a shell crossing facing away before the hit (every regular ray when the BVH
-        // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]).
+        // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]). The
+        // class view draws no fur.
         fringes.clear();
-        if let Some(g) = graft {
+        if let Some(g) = graft.filter(|_| !self.show_classes) {
             fringes.par_extend(
                 traced
                     .par_iter()
@@ -538,21 +539,17 @@ impl TextureRender<'_> {
                     .enumerate()
                     .filter_map(|(j, (tr, &i))| {
                         let i = i as usize;
-                        // The binned hit's t, when there was a crossing facing away before it.
-                        let t = match (inner, shell) {
-                            (Some(inn), Some(sh)) => {
-                                let t = inn[i][0].0;
-                                if !(t.is_finite() && sh[i][0].0.is_finite()) {
-                                    return None;
-                                }
-                                Some(t)
-                            }
-                            _ => None,
-                        };
-                        if !matches!(tr, Traced::Regular(..)) {
+                        let Traced::Regular(sp, ..) = tr else {
                             return None;
-                        }
+                        };
                         let ray = rays.ray((i % w) as u32, (i / w) as u32);
+                        // The binned hit's t, when a crossing facing away lay before it;
+                        // else the BVH's hit's (the same t in the object's frame).
+                        let t = match (inner, shell) {
+                            (Some(inn), Some(sh)) if sh[i][0].0.is_finite() => inn[i][0].0,
+                            (Some(_), Some(_)) => return None,
+                            _ => (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared(),
+                        };
                         Some((j as u32, self.fringe(&ray, g, t)?))
                     }),
             );
@@ -1088,21 +1085,13 @@ impl TextureRender<'_> {
 
     /// The fur a regular ray (`ray`, in the world's frame) crossed in front of its surface
     /// and left before it ([`Shell::front_chord`], from the BVH's shell crossings before
-    /// the hit at `t`, the binned hit's; `None`: the BVH finds the hit), as a silhouette
-    /// hit in the world's frame.
-    fn fringe(&self, ray: &Ray, g: &Graft, t: Option<f32>) -> Option<SilhouetteHit> {
+    /// its hit at `t`), as a silhouette hit in the world's frame.
+    fn fringe(&self, ray: &Ray, g: &Graft, t: f32) -> Option<SilhouetteHit> {
         let pl = self.placement;
         let r = if pl.is_identity() {
             *ray
         } else {
             pl.ray_to_object(ray)
-        };
-        let t = match t {
-            Some(t) => t,
-            None => {
-                let sp = self.surface.hit(&r)?;
-                (sp.p - r.origin).dot(r.dir) / r.dir.length_squared().max(1e-30)
-            }
         };
         let near = g.shell.crossings_before(&r, t);
         let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t)?;
