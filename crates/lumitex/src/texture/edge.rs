@@ -295,7 +295,14 @@ impl EdgeTexture {
         let lz = h.depth / self.top;
         let we = Vec3::new(w.dot(x) / lx, w.dot(y).max(1e-6) / lx, w.dot(z) / lz);
         let m_u = mu.mu(h.o);
-        let visible = (mv == MvMode::Visible).then(|| self.visible_height(h, lx));
+        // A path through the fur is measured in the patch's own units: lz, the shell's
+        // depth over the fur's captured height (the scale the fur's heights are laid
+        // on; the patch is isotropic). Not in lx, M_u's rate along the contour, which
+        // grows without bound where the contour runs across M_u's gradient (c·O_u +
+        // k·O_v is constant along (k, −c)): there a long chord came out a fraction of a
+        // strip deep and let the background through (the silhouette band along the
+        // teapot's sides and the lid's back rim).
+        let visible = (mv == MvMode::Visible).then(|| self.visible_height(h, lz));
         let m_v = match mv {
             MvMode::Height => h.height / h.depth.max(1e-12),
             MvMode::Visible => visible.map_or(0.0, |v| v.0),
@@ -316,7 +323,7 @@ impl EdgeTexture {
                 let tau = visible.map_or(0.0, |v| v.1);
                 tau / (self.density_at(m_v) * EDGE_STRIP_DEPTH).max(1e-3)
             }
-            _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lx),
+            _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lz),
         }
         .clamp(1.0, 64.0);
         EdgeRay {
@@ -535,6 +542,57 @@ mod tests {
         // The whole chord (0.6 units at density κ) over one strip's optical depth.
         let thick = 0.6 * kappa / (kappa * EDGE_STRIP_DEPTH);
         assert!((d.thickness - thick).abs() < 0.1, "{d:?} want {thick}");
+    }
+
+    /// How much fur a chord crosses is the fur's and the chord's, not M_u's: the same
+    /// chord read with M_u running fast along the contour, slowly, or not at all (the
+    /// contour across M_u's gradient, where c·O_u + k·O_v is constant) gets the same
+    /// M_v and the same thickness, in the patch's units (the shell's depth over the
+    /// fur's captured height). Measured in M_u's units, the still contour's chord was a
+    /// tenth of a strip deep and showed the background (the teapot lid's back rim).
+    #[test]
+    fn a_chord_is_as_thick_however_fast_m_u_runs_along_the_contour() {
+        let g = edge_geometry(0.2, 1.0, 0.25);
+        let mut dense = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
+        for px in dense.samples_mut() {
+            *px = [100, 60, 30, 200];
+        }
+        let e = EdgeTexture::new(&dense).unwrap();
+        let mut h = hit(0.02);
+        h.profile = [0.08, 0.02, 0.08];
+        h.q = h.p + Vec3::Y * 0.6;
+        // The contour runs along dP/dO_u (z): U(c) moves c/6 of M_u per world unit
+        // along it, V(1) none.
+        for mv in [MvMode::Visible, MvMode::Chord(None), MvMode::Height] {
+            let read = |mu| e.map(Vec3::Y, &h, mu, mv, 1.0, Vec3::ZERO);
+            let base = read(MuMode::U(6.0));
+            for mu in [MuMode::U(60.0), MuMode::U(0.6), MuMode::V(1.0)] {
+                let r = read(mu);
+                assert_eq!(
+                    (r.v, r.thickness),
+                    (base.v, base.thickness),
+                    "{mv:?} {mu:?}"
+                );
+            }
+            if mv != MvMode::Visible {
+                // 0.6 world units through fur 0.2 deep, captured 0.2 high: 0.6 patch
+                // units, three strips.
+                assert!((base.thickness - 3.0).abs() < 1e-4, "{mv:?} {base:?}");
+            }
+        }
+        // Twice the shell's depth over the same captured fur: patch units twice as
+        // long, the same chord half as many strips.
+        let mut deep = h;
+        deep.depth = 0.4;
+        let r = e.map(
+            Vec3::Y,
+            &deep,
+            MuMode::U(6.0),
+            MvMode::Chord(None),
+            1.0,
+            Vec3::ZERO,
+        );
+        assert!((r.thickness - 1.5).abs() < 1e-4, "{r:?}");
     }
 
     #[test]
