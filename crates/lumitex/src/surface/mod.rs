@@ -667,7 +667,18 @@ pub enum Classified {
     Silhouette {
         entry: ShellHit,
         exit: Option<ShellHit>,
+        /// Where the chord runs through two sheets of fur at once (its winding through
+        /// the shell is 2 or more: a crease, where the shell folds over a concave
+        /// region and two surfaces' furs overlap), as the t it begins and ends at.
+        overlap: Option<(f32, f32)>,
     },
+}
+
+/// A chord's walk through the shell's crossings ([`Shell::winding`]).
+struct Winding {
+    exit: Option<(f32, usize)>,
+    closed: bool,
+    overlap: Option<(f32, f32)>,
 }
 
 /// Where a ray crosses the shell.
@@ -755,10 +766,14 @@ impl Shell {
         let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
         match near.first().copied().flatten() {
             None => Classified::Background,
-            Some(e) => Classified::Silhouette {
-                entry: at(e),
-                exit: self.chord_exit(ray, near).map(at),
-            },
+            Some(e) => {
+                let w = self.winding(ray, near);
+                Classified::Silhouette {
+                    entry: at(e),
+                    exit: w.exit.map(at),
+                    overlap: w.overlap,
+                }
+            }
         }
     }
 
@@ -823,7 +838,7 @@ impl Shell {
     /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
     /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
-        self.winding_exit(ray, near).0
+        self.winding(ray, near).exit
     }
 
     /// [`Shell::chord_exit`], and whether the winding did return to 0 there.
@@ -832,17 +847,46 @@ impl Shell {
         ray: &Ray,
         near: &[Option<(f32, usize)>],
     ) -> (Option<(f32, usize)>, bool) {
+        let w = self.winding(ray, near);
+        (w.exit, w.closed)
+    }
+
+    /// The walk of [`Shell::chord_exit`]: the exit, whether the winding returned to 0
+    /// there, and the span of t over which it was 2 or more before that (from the first
+    /// crossing that raised it to 2 to the last that lowered it below).
+    fn winding(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Winding {
         let mut winding = 1i32;
-        let mut last = None;
+        let (mut last, mut overlap) = (None, None::<(f32, f32)>);
         for &(t, tri) in near.iter().skip(1).flatten() {
             let out = self.outward.get(tri).copied().unwrap_or(Vec3::ZERO);
+            let before = winding;
             winding += if ray.dir.dot(out) < 0.0 { 1 } else { -1 };
             last = Some((t, tri));
+            if before < 2 && winding >= 2 {
+                overlap = Some(overlap.map_or((t, t), |o| (o.0, t)));
+            } else if before >= 2 && winding < 2 {
+                overlap = overlap.map(|o| (o.0, t));
+            }
             if winding <= 0 {
-                return (last, true);
+                return Winding {
+                    exit: last,
+                    closed: true,
+                    overlap,
+                };
             }
         }
-        (last, false)
+        // Still inside two sheets at the last crossing kept: the overlap runs to it.
+        Winding {
+            exit: last,
+            closed: false,
+            overlap: overlap.map(|o| {
+                if winding >= 2 {
+                    (o.0, last.map_or(o.1, |l| l.0))
+                } else {
+                    o
+                }
+            }),
+        }
     }
 
     /// The shell's tessellation (positions; the surface's triangles).
@@ -1252,6 +1296,42 @@ mod tests {
         );
     }
 
+    /// Where the shell folds, the chord's winding reaches 2 between two crossings: the
+    /// overlap starts at a crossing after the entry and ends by the exit, and its middle
+    /// lies inside the fur (nearer the surface than the depth).
+    #[test]
+    fn a_chord_through_a_fold_runs_through_two_sheets_between_its_inner_crossings() {
+        let depth = 0.18;
+        let (sh, rays, vertices) = teapot_silhouette_rays(depth);
+        let nearest = |p: Vec3| {
+            vertices
+                .iter()
+                .map(|v| (*v - p).length())
+                .fold(f32::INFINITY, f32::min)
+        };
+        let (mut folded, mut inside) = (0, 0);
+        for (ray, near) in &rays {
+            let w = sh.winding(ray, near);
+            let Some((a, b)) = w.overlap else {
+                continue;
+            };
+            folded += 1;
+            let (entry, exit) = (near[0].unwrap().0, w.exit.unwrap().0);
+            assert!(entry < a && a <= b && b <= exit, "{near:?} {a} {b}");
+            assert!(near.iter().flatten().any(|c| c.0 == a), "{near:?} {a}");
+            inside += usize::from(nearest(ray.at(0.5 * (a + b))) < depth);
+        }
+        // Measured: 438 of 2237 chords run through a fold (as many as end past the
+        // second crossing), and 394 of their overlaps' middles (90 %) lie within the
+        // depth of a vertex (the nearest vertex overstates the distance to the surface).
+        let n = rays.len();
+        assert!(folded * 20 > n, "{folded} of {n} chords through a fold");
+        assert!(
+            inside * 20 > folded * 17,
+            "{inside} of {folded} overlaps inside the fur"
+        );
+    }
+
     #[test]
     fn a_shell_that_does_not_fold_ends_chords_at_the_second_crossing() {
         let s = Surface::named("sphere").unwrap();
@@ -1274,6 +1354,7 @@ mod tests {
                 ray.dir
             );
             assert_eq!(sh.chord_exit(&ray, &near), near[1]);
+            assert_eq!(sh.winding(&ray, &near).overlap, None);
         }
         assert!(grazing > 100, "{grazing} rays through the shell alone");
     }

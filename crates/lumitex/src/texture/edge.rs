@@ -238,6 +238,10 @@ pub struct SilhouetteHit {
     /// The ray's height above O_I at a quarter, half and three quarters of its chord
     /// (Visible mode; all `height` otherwise).
     pub profile: [f32; 3],
+    /// The fractions of the chord between which it runs through two sheets of fur at
+    /// once (a crease, where two surfaces' furs overlap): there its optical depth
+    /// grows twice as fast. Equal (0, 0): nowhere.
+    pub overlap: [f32; 2],
 }
 
 impl EdgeTexture {
@@ -323,7 +327,10 @@ impl EdgeTexture {
                 let tau = visible.map_or(0.0, |v| v.1);
                 tau / (self.density_at(m_v) * EDGE_STRIP_DEPTH).max(1e-3)
             }
-            _ => (h.p - h.q).length() / (EDGE_STRIP_DEPTH * lz),
+            _ => {
+                let two = (h.overlap[1] - h.overlap[0]).clamp(0.0, 1.0);
+                (h.p - h.q).length() * (1.0 + two) / (EDGE_STRIP_DEPTH * lz)
+            }
         }
         .clamp(1.0, 64.0);
         EdgeRay {
@@ -377,9 +384,14 @@ impl EdgeTexture {
         let half = std::f32::consts::LN_2;
         let mut tau = 0.0;
         let mut visible = None;
+        // Where two sheets of fur overlap, the second's density adds to the first's (at
+        // the same height: a crease is as deep on both sides).
+        let [o0, o1] = h.overlap;
+        let sheets = |f: f32| if f >= o0 && f < o1 { 2.0 } else { 1.0 };
         for k in 0..STEPS {
             let f0 = k as f32 * df;
-            let dt = self.density_at(height(f0 + 0.5 * df) / d) * df * len / l;
+            let mid = f0 + 0.5 * df;
+            let dt = self.density_at(height(mid) / d) * df * len / l * sheets(mid);
             if visible.is_none() && tau + dt >= half {
                 let f = (half - tau) / dt.max(1e-12);
                 visible = Some(height(f0 + f * df) / d);
@@ -440,6 +452,7 @@ mod tests {
             scale: 1.0,
             height,
             profile: [height; 3],
+            overlap: [0.0; 2],
         }
     }
 
@@ -593,6 +606,46 @@ mod tests {
             Vec3::ZERO,
         );
         assert!((r.thickness - 1.5).abs() < 1e-4, "{r:?}");
+    }
+
+    /// A chord that runs through two sheets of fur at once crosses twice the fur there:
+    /// all along it, twice the thickness; and it turns half opaque sooner, higher up.
+    #[test]
+    fn a_chord_through_two_sheets_of_fur_is_twice_as_thick() {
+        let g = edge_geometry(0.2, 1.0, 0.25);
+        let mut dense = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
+        for px in dense.samples_mut() {
+            *px = [100, 60, 30, 120];
+        }
+        let e = EdgeTexture::new(&dense).unwrap();
+        let mut h = hit(0.02);
+        h.profile = [0.08, 0.02, 0.08];
+        h.q = h.p + Vec3::Y * 0.6;
+        let mut two = h;
+        two.overlap = [0.0, 1.0];
+        let mut half = h;
+        half.overlap = [0.25, 0.75];
+        for mv in [MvMode::Visible, MvMode::Chord(None), MvMode::Height] {
+            let read = |h: &SilhouetteHit| e.map(Vec3::Y, h, MuMode::U(6.0), mv, 1.0, Vec3::ZERO);
+            let (one, both, part) = (read(&h), read(&two), read(&half));
+            if mv == MvMode::Visible {
+                assert!(
+                    both.v > one.v && both.thickness > one.thickness,
+                    "{one:?} {both:?}"
+                );
+                assert!(part.thickness > one.thickness && part.thickness < both.thickness);
+            } else {
+                assert!(
+                    (both.thickness - 2.0 * one.thickness).abs() < 1e-4,
+                    "{mv:?}"
+                );
+                assert!(
+                    (part.thickness - 1.5 * one.thickness).abs() < 1e-4,
+                    "{mv:?}"
+                );
+                assert_eq!(both.v, one.v, "{mv:?}");
+            }
+        }
     }
 
     #[test]

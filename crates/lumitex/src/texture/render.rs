@@ -1077,9 +1077,11 @@ impl TextureRender<'_> {
         match classified {
             Classified::Background => Traced::Background,
             Classified::Regular(sp) => Traced::Regular(sp, g.shell.scale.at(sp.p), NO_FRINGE),
-            Classified::Silhouette { entry, exit } => {
-                Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref()))
-            }
+            Classified::Silhouette {
+                entry,
+                exit,
+                overlap,
+            } => Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref(), overlap)),
         }
     }
 
@@ -1095,7 +1097,7 @@ impl TextureRender<'_> {
         };
         let near = g.shell.crossings_before(&r, t);
         let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t)?;
-        let h = self.silhouette_hit(g, &r, &entry, Some(&exit));
+        let h = self.silhouette_hit(g, &r, &entry, Some(&exit), None);
         Some(if pl.is_identity() {
             h
         } else {
@@ -1105,13 +1107,15 @@ impl TextureRender<'_> {
 
     /// What the edge light field needs of a chord through the shell from `entry` to
     /// `exit` (thesis 4.4): the closest approach's normal, the surface point under the
-    /// chord's middle (M_u, the edge frame), the local depth and the ray's heights.
+    /// chord's middle (M_u, the edge frame), the local depth, the ray's heights, and
+    /// the part of the chord that runs through two sheets of fur (`overlap`, in t).
     fn silhouette_hit(
         &self,
         g: &Graft,
         ray: &Ray,
         entry: &ShellHit,
         exit: Option<&ShellHit>,
+        overlap: Option<(f32, f32)>,
     ) -> SilhouetteHit {
         let len = ray.dir.length();
         let (q, nq) = match exit {
@@ -1173,6 +1177,13 @@ impl TextureRender<'_> {
             scale: g.shell.scale.at(under.p),
             height,
             profile,
+            overlap: match (overlap, exit) {
+                (Some((a, b)), Some(x)) if x.t > entry.t => {
+                    let f = |t: f32| ((t - entry.t) / (x.t - entry.t)).clamp(0.0, 1.0);
+                    [f(a), f(b)]
+                }
+                _ => [0.0; 2],
+            },
         }
     }
 }
