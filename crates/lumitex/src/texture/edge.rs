@@ -518,18 +518,29 @@ mod tests {
         assert!((tip.v - 1.0).abs() < 1e-5);
     }
 
-    #[test]
-    fn visible_height_is_where_a_grazing_ray_turns_half_opaque() {
+    /// An edge light field 0.2 high of one colour, opacity `alpha` through the strip.
+    fn strip(alpha: u8) -> Slab {
         let g = edge_geometry(0.2, 1.0, 0.25);
-        let empty = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
-        let mut dense = empty.clone();
-        for px in dense.samples_mut() {
-            *px = [100, 60, 30, 200];
+        let mut slab = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
+        for px in slab.samples_mut() {
+            *px = [100, 60, 30, alpha];
         }
-        // A chord 0.6 long dipping to 0.02 above the surface (depth 0.2).
+        slab
+    }
+
+    /// A chord 0.6 long dipping to 0.02 above the surface (depth 0.2).
+    fn grazing_chord() -> SilhouetteHit {
         let mut h = hit(0.02);
         h.profile = [0.08, 0.02, 0.08];
         h.q = h.p + Vec3::Y * 0.6;
+        h
+    }
+
+    #[test]
+    fn visible_height_is_where_a_grazing_ray_turns_half_opaque() {
+        let empty = strip(0);
+        let dense = strip(200);
+        let h = grazing_chord();
         let map = |slab: &Slab| {
             EdgeTexture::new(slab).unwrap().map(
                 Vec3::Y,
@@ -565,15 +576,8 @@ mod tests {
     /// tenth of a strip deep and showed the background (the teapot lid's back rim).
     #[test]
     fn a_chord_is_as_thick_however_fast_m_u_runs_along_the_contour() {
-        let g = edge_geometry(0.2, 1.0, 0.25);
-        let mut dense = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
-        for px in dense.samples_mut() {
-            *px = [100, 60, 30, 200];
-        }
-        let e = EdgeTexture::new(&dense).unwrap();
-        let mut h = hit(0.02);
-        h.profile = [0.08, 0.02, 0.08];
-        h.q = h.p + Vec3::Y * 0.6;
+        let e = EdgeTexture::new(&strip(200)).unwrap();
+        let h = grazing_chord();
         // The contour runs along dP/dO_u (z): U(c) moves c/6 of M_u per world unit
         // along it, V(1) none.
         for mv in [MvMode::Visible, MvMode::Chord(None), MvMode::Height] {
@@ -612,15 +616,8 @@ mod tests {
     /// all along it, twice the thickness; and it turns half opaque sooner, higher up.
     #[test]
     fn a_chord_through_two_sheets_of_fur_is_twice_as_thick() {
-        let g = edge_geometry(0.2, 1.0, 0.25);
-        let mut dense = Slab::new(g, Counts::new(2, 8, 2, 2)).unwrap();
-        for px in dense.samples_mut() {
-            *px = [100, 60, 30, 120];
-        }
-        let e = EdgeTexture::new(&dense).unwrap();
-        let mut h = hit(0.02);
-        h.profile = [0.08, 0.02, 0.08];
-        h.q = h.p + Vec3::Y * 0.6;
+        let e = EdgeTexture::new(&strip(120)).unwrap();
+        let h = grazing_chord();
         let mut two = h;
         two.overlap = [0.0, 1.0];
         let mut half = h;
