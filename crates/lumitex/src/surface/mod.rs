@@ -825,8 +825,8 @@ impl Shell {
         t_inner: f32,
     ) -> Option<(ShellHit, ShellHit)> {
         let entry = near.first().copied().flatten().filter(|e| e.0 < t_inner)?;
-        let (exit, closed) = self.winding_exit(ray, near);
-        let exit = exit.filter(|x| closed && x.0 < t_inner)?;
+        let w = self.winding(ray, near);
+        let exit = w.exit.filter(|x| w.closed && x.0 < t_inner)?;
         let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
         Some((at(entry), at(exit)))
     }
@@ -839,16 +839,6 @@ impl Shell {
     /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
         self.winding(ray, near).exit
-    }
-
-    /// [`Shell::chord_exit`], and whether the winding did return to 0 there.
-    fn winding_exit(
-        &self,
-        ray: &Ray,
-        near: &[Option<(f32, usize)>],
-    ) -> (Option<(f32, usize)>, bool) {
-        let w = self.winding(ray, near);
-        (w.exit, w.closed)
     }
 
     /// The walk of [`Shell::chord_exit`]: the exit, whether the winding returned to 0
