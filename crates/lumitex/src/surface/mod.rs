@@ -767,7 +767,7 @@ impl Shell {
         match near.first().copied().flatten() {
             None => Classified::Background,
             Some(e) => {
-                let w = self.winding(ray, near);
+                let w = self.silhouette_winding(ray, near);
                 Classified::Silhouette {
                     entry: at(e),
                     exit: w.exit.map(at),
@@ -800,10 +800,21 @@ impl Shell {
         ray: &Ray,
         tmax: f32,
     ) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
+        self.crossings_within(ray, 1e-5, tmax)
+    }
+
+    /// The shell's [`SHELL_CROSSINGS`] nearest crossings of `ray` in (tmin, tmax),
+    /// nearest first.
+    fn crossings_within(
+        &self,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+    ) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
         // The ray is not shortened: every crossing is visited.
         let mut near = [None; SHELL_CROSSINGS];
         let eps = 1e-4 / ray.dir.length().max(1e-12);
-        self.bvh.traverse(ray, 1e-5, tmax, |t, tri| {
+        self.bvh.traverse(ray, tmin, tmax, |t, tri| {
             if t < tmax {
                 keep_crossing(&mut near, (t, tri), eps);
             }
@@ -838,7 +849,29 @@ impl Shell {
     /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
     /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
-        self.winding(ray, near).exit
+        self.silhouette_winding(ray, near).exit
+    }
+
+    /// [`Shell::winding`] of a silhouette chord (a ray that misses the inner surface):
+    /// where the [`SHELL_CROSSINGS`] crossings kept run out with the ray still in the
+    /// fur (more sheets cross than are kept: the knob's neck, where the lid's and the
+    /// knob's shells fold over each other), the walk goes on through the next ones the
+    /// BVH finds beyond the last.
+    fn silhouette_winding(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Winding {
+        let w = self.winding(ray, near);
+        let full = near.len() == SHELL_CROSSINGS && near.iter().all(Option::is_some);
+        let Some(last) = near.last().copied().flatten().filter(|_| full && !w.closed) else {
+            return w;
+        };
+        let eps = 1e-4 / ray.dir.length().max(1e-12);
+        let mut longer = [None; 2 * SHELL_CROSSINGS];
+        longer[..SHELL_CROSSINGS].copy_from_slice(near);
+        longer[SHELL_CROSSINGS..].copy_from_slice(&self.crossings_within(
+            ray,
+            last.0 + eps,
+            f32::INFINITY,
+        ));
+        self.winding(ray, &longer)
     }
 
     /// The walk of [`Shell::chord_exit`]: the exit, whether the winding returned to 0
@@ -1271,7 +1304,9 @@ mod tests {
         // Where the shell folds (the foot, the lid's rim, the spout's and handle's roots)
         // the second crossing is often a sheet inside the fur (measured: 206 of 2237
         // rays, 9.2 %; 438 chords end later); the winding's exit leaves the fur on all
-        // but a few, where more sheets cross than are kept (34, 1.5 %: the knob's neck).
+        // but 2 (0.1 %). Where more sheets cross than are kept (the knob's neck) the walk
+        // goes on through the BVH's next crossings: with the kept ones alone, 34 (1.5 %)
+        // ended inside the fur.
         assert!(
             moved * 20 > n,
             "{moved} of {n} chords end past the second crossing"
@@ -1281,7 +1316,7 @@ mod tests {
             "second crossing inside the fur: {inside_second}"
         );
         assert!(
-            inside_exit * 30 < n && inside_exit * 3 < inside_second,
+            inside_exit * 200 < n && inside_exit * 3 < inside_second,
             "winding exit inside the fur on {inside_exit} of {n} rays (second crossing: {inside_second})"
         );
     }
@@ -1301,7 +1336,7 @@ mod tests {
         };
         let (mut folded, mut inside) = (0, 0);
         for (ray, near) in &rays {
-            let w = sh.winding(ray, near);
+            let w = sh.silhouette_winding(ray, near);
             let Some((a, b)) = w.overlap else {
                 continue;
             };
@@ -1344,7 +1379,7 @@ mod tests {
                 ray.dir
             );
             assert_eq!(sh.chord_exit(&ray, &near), near[1]);
-            assert_eq!(sh.winding(&ray, &near).overlap, None);
+            assert_eq!(sh.silhouette_winding(&ray, &near).overlap, None);
         }
         assert!(grazing > 100, "{grazing} rays through the shell alone");
     }
