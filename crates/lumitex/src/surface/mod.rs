@@ -847,7 +847,9 @@ impl Shell {
     /// against its outward side, −1 along it) is back to 0. A shell folded over a concave
     /// region crosses itself, so a ray meets sheets that lie inside the fur, and the
     /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
-    /// Without a return to 0 among the crossings kept, the last of them; `None` for one.
+    /// When the crossings kept run out first, the walk goes on through the BVH's next
+    /// ones ([`Shell::silhouette_winding`]); without a return to 0 among those either,
+    /// the last of them; `None` for one crossing.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
         self.silhouette_winding(ray, near).exit
     }
@@ -879,36 +881,34 @@ impl Shell {
     /// crossing that raised it to 2 to the last that lowered it below).
     fn winding(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Winding {
         let mut winding = 1i32;
-        let (mut last, mut overlap) = (None, None::<(f32, f32)>);
+        // Where the winding first rose to 2, and where it last fell below 2.
+        let (mut last, mut rose, mut fell) = (None::<(f32, usize)>, None, None);
+        let mut closed = false;
         for &(t, tri) in near.iter().skip(1).flatten() {
             let out = self.outward.get(tri).copied().unwrap_or(Vec3::ZERO);
             let before = winding;
             winding += if ray.dir.dot(out) < 0.0 { 1 } else { -1 };
             last = Some((t, tri));
             if before < 2 && winding >= 2 {
-                overlap = Some(overlap.map_or((t, t), |o| (o.0, t)));
+                rose.get_or_insert(t);
             } else if before >= 2 && winding < 2 {
-                overlap = overlap.map(|o| (o.0, t));
+                fell = Some(t);
             }
             if winding <= 0 {
-                return Winding {
-                    exit: last,
-                    closed: true,
-                    overlap,
-                };
+                closed = true;
+                break;
             }
         }
-        // Still inside two sheets at the last crossing kept: the overlap runs to it.
+        // Still inside two sheets at the last crossing walked: the overlap runs to it.
+        let end = if winding >= 2 {
+            last.map(|l| l.0)
+        } else {
+            fell
+        };
         Winding {
             exit: last,
-            closed: false,
-            overlap: overlap.map(|o| {
-                if winding >= 2 {
-                    (o.0, last.map_or(o.1, |l| l.0))
-                } else {
-                    o
-                }
-            }),
+            closed,
+            overlap: rose.zip(end),
         }
     }
 
