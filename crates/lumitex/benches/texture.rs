@@ -1,6 +1,7 @@
 //! Light texture frame benchmarks (divan): the 500×500 furry teapot of `lumitex demo`
 //! (fields at 128×128×16×16) with grafted silhouettes and wind, silhouettes only, the texture
-//! only, and untextured — the thesis's cost analysis (5.2). Run:
+//! only, and untextured — the thesis's cost analysis (5.2), from a camera turning about the
+//! teapot (every frame traced afresh). Run:
 //! `cargo bench -p lumitex --bench texture`; compare each to `untextured` within one run
 //! (`lumitex bench --texture` prints the ratios and the Table 5 breakdown directly).
 
@@ -38,5 +39,10 @@ fn teapot_500x500(b: Bencher, variant: &str) {
         ..Default::default()
     };
     let p = prepare(&scenes[k], &opts, &mut |_| {}).expect("fields and surfaces");
-    b.bench(|| p.render_frame(10).expect("frame"));
+    // A new frame each time: the camera turns (`teapot_variant`), so each traces afresh.
+    let mut f = 0;
+    b.bench_local(|| {
+        f += 1;
+        p.render_frame(f).expect("frame")
+    });
 }

@@ -660,6 +660,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         bvh_only: false,
         refine_px: crate::texture::render::REFINE_PX,
         lod: req.lod,
+        reuse: None,
     };
     // N×N samples per pixel: rendered at N× the size, filtered down.
     let camera = Camera {

@@ -210,9 +210,15 @@ pub const TEXTURE_VARIANTS: [&str; 4] = [
     "untextured",
 ];
 
+/// [`texture_bench`]'s row for the demo's own still camera: silhouettes and wind, the
+/// trace reused from the frame before.
+pub const STILL_VARIANT: &str = "silhouettes + wind, still camera";
+
 /// The built-in furry teapot scene (`lumitex demo`) at `width`×`height` with fields at
 /// 128×128×16×16 (edge fields 128×64×16×16; shadows off to keep authoring short), as
-/// variant `k` of [`TEXTURE_VARIANTS`].
+/// variant `k` of [`TEXTURE_VARIANTS`]. Its camera turns about the teapot by
+/// [`TURN_PER_FRAME`] a frame from the demo's view, so that every frame traces afresh as a
+/// user's flying round it does; [`still_camera`] gives the demo's own camera back.
 pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene::Scene> {
     use crate::author::request::PatchKind;
     use crate::scene::{FieldSource, Mode};
@@ -237,7 +243,35 @@ pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene:
     if k == 3 {
         s.output.mode = Mode::Untextured;
     }
+    let c = s.camera_at(0.0);
+    let d = c.eye - c.look_at;
+    let period = 360.0 / TURN_PER_FRAME / s.output.fps;
+    s.camera = crate::scene::CameraPath::Orbit {
+        centre: c.look_at,
+        radius: d.x.hypot(d.z),
+        height: d.y,
+        period,
+        start: d.x.atan2(d.z),
+        up: c.up,
+        fov: c.fov_deg,
+    };
     Ok(s)
+}
+
+/// Degrees the benchmarks' camera turns a frame ([`teapot_variant`]): 6° over 24 frames.
+pub const TURN_PER_FRAME: f32 = 0.25;
+
+/// `scene` (a [`teapot_variant`]) seen from the demo's still camera: its frames after the
+/// first reuse their trace ([`crate::texture::render::TraceReuse`]).
+pub fn still_camera(mut scene: crate::scene::Scene) -> crate::scene::Scene {
+    let c = scene.camera_at(0.0);
+    scene.camera = crate::scene::CameraPath::Keys {
+        eye: crate::animate::keyframe::Keyed::constant(c.eye),
+        look_at: crate::animate::keyframe::Keyed::constant(c.look_at),
+        up: c.up,
+        fov: crate::animate::keyframe::Keyed::constant(c.fov_deg),
+    };
+    scene
 }
 
 /// Renders `frames` frames of each [`teapot_variant`] at `width`×`height`, interleaved frame
@@ -250,10 +284,14 @@ pub fn texture_bench(
     frames: usize,
     cache: Option<&Path>,
 ) -> Result<TextureBench> {
-    let scenes = (0..TEXTURE_VARIANTS.len())
+    let mut scenes = (0..TEXTURE_VARIANTS.len())
         .map(|k| teapot_variant(k, width, height))
         .collect::<Result<Vec<_>>>()?;
-    let labels = TEXTURE_VARIANTS.map(String::from).to_vec();
+    let mut labels = TEXTURE_VARIANTS.map(String::from).to_vec();
+    // The demo itself: the first variant from a still camera, before the baseline row.
+    let at = scenes.len() - 1;
+    scenes.insert(at, still_camera(teapot_variant(0, width, height)?));
+    labels.insert(at, STILL_VARIANT.into());
     interleaved(&scenes, labels, width, height, frames, cache, &mut |_| {
         Vec::new()
     })
@@ -538,7 +576,7 @@ impl fmt::Display for TextureBench {
         let last = self.variants.last().map_or("", |v| v.0.as_str());
         writeln!(
             f,
-            "{:<20} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
+            "{:<32} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
             "variant",
             "frame ms",
             "fps",
@@ -554,7 +592,7 @@ impl fmt::Display for TextureBench {
         for (l, ms, s) in &self.variants {
             writeln!(
                 f,
-                "{:<20} {:>9.2} {:>6.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
+                "{:<32} {:>9.2} {:>6.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
                 l,
                 ms,
                 1e3 / ms.max(1e-9),

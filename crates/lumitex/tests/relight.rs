@@ -145,6 +145,7 @@ fn render_plane(p: &Plane, slab: usize, relit: bool, lights: Vec<Light>) -> Fram
         bvh_only: false,
         refine_px: lumitex::texture::render::REFINE_PX,
         lod: lumitex::texture::Lod::On,
+        reuse: None,
     }
     .render(&p.camera)
     .unwrap()

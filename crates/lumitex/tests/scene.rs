@@ -268,3 +268,95 @@ fn kept_quantised_renders_as_decoded(codec: &str) {
     .to_string();
     assert!(e.contains("field.fur.codec") && e.contains("jpeg"), "{e}");
 }
+
+/// The furry teapot with silhouettes in wind, small and cheap: `lumitex demo` in miniature.
+const WINDY_TEAPOT: &str = r#"
+[output]
+size = [120, 90]
+frames = "0..8"
+
+[camera]
+eye = [5, 4.5, 8.5]
+look_at = [0.2, 1.3, 0]
+fov = 36
+
+[light]
+direction = [0.4, 0.8, 0.5]
+
+[field.fur]
+patch = "fur"
+res = "24x24x4x4"
+spp = 1
+shadows = false
+
+[field.fur_edge]
+patch = "fur-edge"
+res = "24x12x4x4"
+spp = 1
+shadows = false
+
+[[object]]
+surface = "teapot"
+texture = "fur"
+tiles = [8, 6]
+silhouette = { shell = 0.18, edge = "fur_edge" }
+
+[[warp]]
+kind = "wind"
+amplitude = 0.5
+"#;
+
+#[test]
+fn a_still_cameras_frames_reuse_the_trace_and_match_frames_traced_afresh() {
+    use lumitex::scene::render::ViewSettings;
+    let dir = tempfile::tempdir().unwrap();
+    let scene = lumitex::scene::parse(Path::new("windy.toml"), dir.path(), WINDY_TEAPOT).unwrap();
+    let opts = RenderOptions {
+        output: Some(dir.path().join("out")),
+        ..Default::default()
+    };
+    // A fresh preparation for each frame traces every frame afresh: the reference.
+    let fresh = |f: u32| {
+        let (frame, st) = prepare(&scene, &opts, &mut |_| {})
+            .unwrap()
+            .render_frame(f)
+            .unwrap();
+        assert!(!st.trace_reused);
+        frame
+    };
+    let p = prepare(&scene, &opts, &mut |_| {}).unwrap();
+    let mut kept = Vec::new();
+    for f in [0u32, 3, 6] {
+        let (frame, st) = p.render_frame(f).unwrap();
+        // The first frame traces; the next ones, from the same camera, reuse it.
+        assert_eq!(st.trace_reused, f != 0, "frame {f}");
+        assert!(st.silhouette > 0 && st.fringe > 0, "{st:?}");
+        assert!(
+            frame.pixels() == fresh(f).pixels(),
+            "frame {f} differs from the frame traced afresh"
+        );
+        kept.push(frame);
+    }
+    // The wind moved the fur between the frames: the frames themselves are not one.
+    assert!(kept[0].pixels() != kept[2].pixels());
+    // Another camera, or silhouettes off, traces afresh — and draws what a fresh
+    // preparation draws.
+    let mut other = scene.camera_at(0.0);
+    other.eye.x += 0.5;
+    let (a, st) = p.render_view(other, 0.0).unwrap();
+    assert!(!st.trace_reused);
+    let b = prepare(&scene, &opts, &mut |_| {})
+        .unwrap()
+        .render_view(other, 0.0)
+        .unwrap()
+        .0;
+    assert!(a.pixels() == b.pixels());
+    let bare = ViewSettings {
+        silhouettes: false,
+        ..ViewSettings::default()
+    };
+    let (_, st) = p.render_view_with(other, 0.0, &bare).unwrap();
+    assert!(!st.trace_reused && st.silhouette == 0);
+    let (c, st) = p.render_view(other, 0.0).unwrap();
+    assert!(!st.trace_reused && c.pixels() == a.pixels());
+}

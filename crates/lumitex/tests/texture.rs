@@ -194,6 +194,7 @@ fn render<'a>(
         bvh_only: false,
         refine_px: lumitex::texture::render::REFINE_PX,
         lod: lumitex::texture::Lod::On,
+        reuse: None,
     }
 }
 

@@ -222,6 +222,8 @@ pub struct Prepared<'s> {
     sets: BTreeMap<String, crate::relight::LightSet>,
     surfaces: Vec<Surface>,
     shells: Vec<Option<Shell>>,
+    /// Each object's last trace, reused by the next frame from the same camera.
+    reuse: Vec<crate::texture::render::TraceReuse>,
     pub folder: PathBuf,
     width: u32,
     height: u32,
@@ -278,6 +280,7 @@ pub fn prepare<'s>(
         scene,
         fields,
         sets,
+        reuse: surfaces.iter().map(|_| Default::default()).collect(),
         surfaces,
         shells,
         folder,
@@ -643,6 +646,7 @@ impl Prepared<'_> {
         let mut layers = Vec::new();
         let mut total = FrameStats::default();
         let single = s.objects.len() == 1;
+        total.trace_reused = true;
         let bg = s.background.extend(1.0);
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];
@@ -685,6 +689,7 @@ impl Prepared<'_> {
                 bvh_only: false,
                 refine_px: crate::texture::render::REFINE_PX,
                 lod,
+                reuse: Some(&self.reuse[k]),
             };
             let (frame, depth, st) = r.render_layer(&camera, !single)?;
             total.trace_ms += st.trace_ms;
@@ -694,6 +699,7 @@ impl Prepared<'_> {
             total.silhouette += st.silhouette;
             total.background += st.background;
             total.fringe += st.fringe;
+            total.trace_reused &= st.trace_reused;
             // Several objects: the most visible seams of any of them.
             total.seam_ratio = match (total.seam_ratio, st.seam_ratio) {
                 (Some(a), Some(b)) => Some(a.max(b)),

@@ -9,5 +9,5 @@ pub mod tile;
 
 pub use crate::surface::{ScaleMap, Shell, Surface, SurfacePoint};
 pub use edge::{EdgeTexture, MuMode, MvMode};
-pub use render::{FrameStats, Graft, Lod, Placement, TextureRender};
+pub use render::{FrameStats, Graft, Lod, Placement, TextureRender, TraceReuse};
 pub use tile::{LightTexture, TexelRay};

@@ -30,6 +30,7 @@ use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::pyramid::{Level, Pyramid};
 use crate::lightfield::sample::MixedSlabs;
+use crate::lightfield::view::CameraRays;
 use crate::lightfield::{Camera, Counts, Filter, Ray, Slab};
 use crate::relight::{Mix, Relit};
 use crate::surface::{raster, Classified, Shell, ShellHit, Surface, SurfacePoint};
@@ -94,6 +95,9 @@ pub struct TextureRender<'a> {
     pub refine_px: f32,
     /// Mip-mapped look-ups ([`Lod`]).
     pub lod: Lod,
+    /// Where pass 1 (trace) is kept from one frame to the next ([`TraceReuse`]; `None`:
+    /// every frame traces afresh).
+    pub reuse: Option<&'a TraceReuse>,
 }
 
 /// Mip-mapped light field look-ups ([`crate::lightfield::pyramid`]): each pixel reads
@@ -266,6 +270,9 @@ pub struct FrameStats {
     /// The same across the surface's wrap alone (the last tile around next to the first;
     /// [`seams::wrap_visibility`]), where the frame shows it.
     pub wrap_seam_ratio: Option<f64>,
+    /// Pass 1 came from the last frame ([`TraceReuse`]); `trace_ms` is then only the
+    /// check (several objects: every object's did).
+    pub trace_reused: bool,
 }
 
 impl FrameStats {
@@ -295,6 +302,7 @@ impl FrameStats {
         if let Some(r) = self.wrap_seam_ratio.filter(|r| r.is_finite()) {
             s += &format!(",\"wrap_seam_ratio\":{r:.4}");
         }
+        s += &format!(",\"trace_reused\":{}", self.trace_reused);
         s + "}"
     }
 }
@@ -316,6 +324,58 @@ struct Scratch {
     /// the chord), and its edge-field look-ups, in the same order.
     fringes: Vec<(u32, SilhouetteHit)>,
     fringe_lookups: Vec<Option<EdgeLookup>>,
+    /// What pass 1 above was traced for (`None`: nothing, or an unfinished pass).
+    key: Option<TraceKey>,
+}
+
+/// Pass 1 of an object's last frame, kept for the next: a frame whose camera, placement,
+/// surfaces and trace flags are the last one's — an animation's frames from a still
+/// camera (the wind, a slider and the vortex animate the light field's parameter space,
+/// not the surface: thesis 3.2.1), the viewer playing time while the camera rests — reuses the
+/// last frame's trace and runs only passes 2 and 3. The pixels are the same as tracing
+/// afresh, bit for bit. One per object (a [`crate::scene::render::Prepared`] holds one
+/// for each, and the viewer's renders go through it); a frame that finds it in use by
+/// another thread traces afresh. Give a [`TextureRender`] one in `reuse`, and render
+/// its frames in turn: [`FrameStats::trace_reused`] says which reused the trace.
+#[derive(Default)]
+pub struct TraceReuse(std::sync::Mutex<Scratch>);
+
+impl TraceReuse {
+    /// Forgets the kept trace: the next frame traces afresh. Needed only when a surface
+    /// it was traced against changes in place (the key knows surfaces by address).
+    pub fn clear(&self) {
+        if let Ok(mut s) = self.0.lock() {
+            s.key = None;
+        }
+    }
+}
+
+/// Everything pass 1 reads besides the surfaces' geometry, which is fixed for the
+/// surface and shell it points at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TraceKey {
+    camera: Camera,
+    placement: Placement,
+    /// The surface's and shell's addresses (which surfaces, not their contents).
+    surface: usize,
+    shell: Option<(usize, MvMode)>,
+    show_classes: bool,
+    bvh_only: bool,
+    refine_px: f32,
+}
+
+impl TraceKey {
+    fn of(r: &TextureRender, camera: &Camera, graft: Option<&Graft>) -> TraceKey {
+        TraceKey {
+            camera: *camera,
+            placement: r.placement,
+            surface: std::ptr::from_ref(r.surface) as usize,
+            shell: graft.map(|g| (std::ptr::from_ref(g.shell) as usize, g.mv)),
+            show_classes: r.show_classes,
+            bvh_only: r.bvh_only,
+            refine_px: r.refine_px,
+        }
+    }
 }
 
 /// A pixel that no triangle's projection reaches: background, never traced.
@@ -441,125 +501,30 @@ impl TextureRender<'_> {
             self.graft.as_ref()
         };
 
-        // Pass 1: trace. Camera rays find their crossings by screen-space binning of the
-        // tessellations (`surface::raster`) when every triangle is in front of the eye, by
-        // BVH traversal otherwise.
-        let pl = self.placement;
-        let to_world = |p: Vec3| pl.position_to_world(p);
-        let to_object = |r: &Ray| pl.ray_to_object(r);
-        let (pos, tris) = self.surface.tessellation();
-        let mut scratch = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+        // Pass 1: trace ([`Self::trace_pass`]), or the last frame's, kept in `reuse`,
+        // when nothing it depends on has changed since.
+        let key = TraceKey::of(self, camera, graft);
+        let mut held = self.reuse.and_then(|c| c.0.try_lock().ok());
+        let mut scratch = match held.as_deref_mut() {
+            Some(s) => std::mem::take(s),
+            None => SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut())),
+        };
+        let reused = held.is_some() && scratch.key == Some(key);
+        if !reused {
+            scratch.key = None;
+            self.trace_pass(&rays, graft, &mut scratch);
+            scratch.key = Some(key);
+        }
         let Scratch {
-            inner,
-            shell,
             pixel,
             index,
             traced,
             lookups,
             fringes,
             fringe_lookups,
+            ..
         } = &mut scratch;
-        let inner = (!self.bvh_only
-            && raster::nearest_crossings::<1>(
-                pos, tris, &rays, &to_world, &to_object, None, inner,
-            ))
-        .then_some(&*inner);
-        let shell = match (graft, inner) {
-            (Some(g), Some(inn)) => {
-                // Rays that meet the inner surface need only know whether the shell
-                // faces away from the eye in front of their hit: fur they left before
-                // the surface (`Shell::front_chord`, whose crossings the BVH then finds).
-                let eye = to_object(&rays.ray(0, 0)).origin;
-                let away = g.shell.faces_away_from(eye);
-                let keep = raster::Keep {
-                    before: &|i: usize| inn[i][0].0,
-                    limited: Some(&away),
-                };
-                raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
-                    g.shell.positions(),
-                    tris,
-                    &rays,
-                    &to_world,
-                    &to_object,
-                    Some(&keep),
-                    shell,
-                )
-                .then_some(&*shell)
-            }
-            _ => None,
-        };
-        // A ray's crossings when the binning found them (`None`: the BVH finds them).
-        let hits_at = |i: usize| -> Option<Hits> {
-            let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
-            match (inner, shell) {
-                (Some(inn), Some(sh)) => Some((found(inn[i][0]), sh[i].map(found))),
-                (Some(inn), None) if graft.is_none() => {
-                    Some((found(inn[i][0]), Default::default()))
-                }
-                _ => None,
-            }
-        };
-        // Only the pixels whose ray crosses a triangle are traced (every pixel when the
-        // BVH finds the crossings: it may); each pixel's place among them.
-        pixel.clear();
-        pixel.par_extend(
-            (0..(w * h) as u32)
-                .into_par_iter()
-                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
-        );
-        index.clear();
-        index.resize(w * h, UNTRACED);
-        for (j, &i) in pixel.iter().enumerate() {
-            index[i as usize] = j as u32;
-        }
-        let (pixel, index) = (&*pixel, &*index);
-        // A binned hit is refined until it lies within `refine_px` of its ray: the
-        // distance between neighbouring rays per unit t, in the object's frame.
-        let lateral = {
-            let (dx, dy) = rays.differentials();
-            self.refine_px.max(0.0) * dx.length().min(dy.length()) / pl.scale
-        };
-        traced.clear();
-        traced.par_extend(pixel.par_iter().map(|&i| {
-            let i = i as usize;
-            let ray = rays.ray((i % w) as u32, (i / w) as u32);
-            let hits = hits_at(i);
-            self.trace(&ray, graft, hits, lateral)
-        }));
-        // The fur regular rays crossed in front of their surface: where the binning kept
-        // a shell crossing facing away before the hit (every regular ray when the BVH
-        // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]). The
-        // class view draws no fur.
-        fringes.clear();
-        if let Some(g) = graft.filter(|_| !self.show_classes) {
-            fringes.par_extend(
-                traced
-                    .par_iter()
-                    .zip(pixel.par_iter())
-                    .enumerate()
-                    .filter_map(|(j, (tr, &i))| {
-                        let i = i as usize;
-                        let Traced::Regular(sp, ..) = tr else {
-                            return None;
-                        };
-                        let ray = rays.ray((i % w) as u32, (i / w) as u32);
-                        // The binned hit's t, when a crossing facing away lay before it;
-                        // else the BVH's hit's (the same t in the object's frame).
-                        let t = match (inner, shell) {
-                            (Some(inn), Some(sh)) if sh[i][0].0.is_finite() => inn[i][0].0,
-                            (Some(_), Some(_)) => return None,
-                            _ => (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared(),
-                        };
-                        Some((j as u32, self.fringe(&ray, g, t)?))
-                    }),
-            );
-            for (k, (j, _)) in fringes.iter().enumerate() {
-                if let Traced::Regular(_, _, f) = &mut traced[*j as usize] {
-                    *f = k as u32;
-                }
-            }
-        }
-        let (traced, fringes) = (&*traced, &*fringes);
+        let (pixel, index, traced, fringes) = (&*pixel, &*index, &*traced, &*fringes);
         let t1 = Instant::now();
 
         // Pass 2: transform.
@@ -900,6 +865,7 @@ impl TextureRender<'_> {
             transform_ms: ms(t2 - t1),
             lookup_ms: ms(t3 - t2),
             total_ms: ms(t3 - start),
+            trace_reused: reused,
             ..FrameStats::default()
         };
         stats.background = (w * h - traced.len()) as u64;
@@ -939,7 +905,10 @@ impl TextureRender<'_> {
             Vec::new()
         };
         // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
-        SCRATCH.with(|c| *c.borrow_mut() = scratch);
+        match held.as_deref_mut() {
+            Some(s) => *s = scratch,
+            None => SCRATCH.with(|c| *c.borrow_mut() = scratch),
+        }
         Ok((frame, depth, stats))
     }
 
@@ -1011,6 +980,130 @@ impl TextureRender<'_> {
             }
         }
         mix
+    }
+
+    /// Pass 1, trace (Table 3): every camera ray's class and what it met, into
+    /// `scratch` — the inner surface's and shell's crossings, the pixels traced
+    /// (`pixel`, `index`), each one's [`Traced`] and the fringes of fur regular rays
+    /// crossed in front of their surface. It depends on the camera, the placement, the
+    /// surfaces and the flags in `TraceKey`, never on time: a still camera's frames
+    /// reuse it ([`TraceReuse`]).
+    fn trace_pass(&self, rays: &CameraRays, graft: Option<&Graft>, scratch: &mut Scratch) {
+        // Step 1: camera rays find their crossings by screen-space binning of the
+        // tessellations (`surface::raster`) when every triangle is in front of the eye, by
+        // BVH traversal otherwise.
+        let (w, h) = (rays.width() as usize, rays.height() as usize);
+        let pl = self.placement;
+        let to_world = |p: Vec3| pl.position_to_world(p);
+        let to_object = |r: &Ray| pl.ray_to_object(r);
+        let (pos, tris) = self.surface.tessellation();
+        let Scratch {
+            inner,
+            shell,
+            pixel,
+            index,
+            traced,
+            fringes,
+            ..
+        } = scratch;
+        let inner = (!self.bvh_only
+            && raster::nearest_crossings::<1>(pos, tris, rays, &to_world, &to_object, None, inner))
+        .then_some(&*inner);
+        let shell = match (graft, inner) {
+            (Some(g), Some(inn)) => {
+                // Rays that meet the inner surface need only know whether the shell
+                // faces away from the eye in front of their hit: fur they left before
+                // the surface (`Shell::front_chord`, whose crossings the BVH then finds).
+                let eye = to_object(&rays.ray(0, 0)).origin;
+                let away = g.shell.faces_away_from(eye);
+                let keep = raster::Keep {
+                    before: &|i: usize| inn[i][0].0,
+                    limited: Some(&away),
+                };
+                raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
+                    g.shell.positions(),
+                    tris,
+                    rays,
+                    &to_world,
+                    &to_object,
+                    Some(&keep),
+                    shell,
+                )
+                .then_some(&*shell)
+            }
+            _ => None,
+        };
+        // A ray's crossings when the binning found them (`None`: the BVH finds them).
+        let hits_at = |i: usize| -> Option<Hits> {
+            let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
+            match (inner, shell) {
+                (Some(inn), Some(sh)) => Some((found(inn[i][0]), sh[i].map(found))),
+                (Some(inn), None) if graft.is_none() => {
+                    Some((found(inn[i][0]), Default::default()))
+                }
+                _ => None,
+            }
+        };
+        // Only the pixels whose ray crosses a triangle are traced (every pixel when the
+        // BVH finds the crossings: it may); each pixel's place among them.
+        pixel.clear();
+        pixel.par_extend(
+            (0..(w * h) as u32)
+                .into_par_iter()
+                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
+        );
+        index.clear();
+        index.resize(w * h, UNTRACED);
+        for (j, &i) in pixel.iter().enumerate() {
+            index[i as usize] = j as u32;
+        }
+        let pixel = &*pixel;
+        // A binned hit is refined until it lies within `refine_px` of its ray: the
+        // distance between neighbouring rays per unit t, in the object's frame.
+        let lateral = {
+            let (dx, dy) = rays.differentials();
+            self.refine_px.max(0.0) * dx.length().min(dy.length()) / pl.scale
+        };
+        traced.clear();
+        traced.par_extend(pixel.par_iter().map(|&i| {
+            let i = i as usize;
+            let ray = rays.ray((i % w) as u32, (i / w) as u32);
+            let hits = hits_at(i);
+            self.trace(&ray, graft, hits, lateral)
+        }));
+        // The fur regular rays crossed in front of their surface: where the binning kept
+        // a shell crossing facing away before the hit (every regular ray when the BVH
+        // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]). The
+        // class view draws no fur.
+        fringes.clear();
+        if let Some(g) = graft.filter(|_| !self.show_classes) {
+            fringes.par_extend(
+                traced
+                    .par_iter()
+                    .zip(pixel.par_iter())
+                    .enumerate()
+                    .filter_map(|(j, (tr, &i))| {
+                        let i = i as usize;
+                        let Traced::Regular(sp, ..) = tr else {
+                            return None;
+                        };
+                        let ray = rays.ray((i % w) as u32, (i / w) as u32);
+                        // The binned hit's t, when a crossing facing away lay before it;
+                        // else the BVH's hit's (the same t in the object's frame).
+                        let t = match (inner, shell) {
+                            (Some(inn), Some(sh)) if sh[i][0].0.is_finite() => inn[i][0].0,
+                            (Some(_), Some(_)) => return None,
+                            _ => (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared(),
+                        };
+                        Some((j as u32, self.fringe(&ray, g, t)?))
+                    }),
+            );
+            for (k, (j, _)) in fringes.iter().enumerate() {
+                if let Traced::Regular(_, _, f) = &mut traced[*j as usize] {
+                    *f = k as u32;
+                }
+            }
+        }
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
