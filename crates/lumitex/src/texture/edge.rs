@@ -142,6 +142,8 @@ pub struct EdgeTexture {
     /// Optical density of the captured strip (per edge-field unit of path) at
     /// [`DENSITY_ROWS`] heights from base to top, from the views straight into the strip.
     density: [f32; DENSITY_ROWS],
+    /// ∫ density from the base to each row's centre ([`EdgeTexture::density_integral`]).
+    cumulative: [f32; DENSITY_ROWS],
 }
 
 /// Heights at which [`EdgeTexture`] keeps the fur's optical density.
@@ -272,12 +274,14 @@ impl EdgeTexture {
         let top = g.uv.edge_b.z;
         let st_origin = Vec2::new(g.st.origin.x, g.st.origin.z);
         let st_size = Vec2::new(g.st.edge_a.x, g.st.edge_b.z);
+        let density = strip_density(slab, top, st_origin.y, st_size.y);
         Ok(EdgeTexture {
             top,
             st_origin,
             st_size,
             distance: -g.st.origin.y,
-            density: strip_density(slab, top, st_origin.y, st_size.y),
+            density,
+            cumulative: cumulative_density(&density),
         })
     }
 
@@ -354,52 +358,148 @@ impl EdgeTexture {
         self.density[i] * (1.0 - t) + self.density[i + 1] * t
     }
 
+    /// ∫₀ˣ κ: the integral of [`Self::density_at`] from the base to height fraction `x`
+    /// (clamped to [0, 1]), exact for its piecewise-linear κ.
+    fn density_integral(&self, x: f32) -> f32 {
+        const R: f32 = DENSITY_ROWS as f32;
+        let x = x.clamp(0.0, 1.0);
+        let first = 0.5 / R;
+        if x <= first {
+            return self.density[0] * x;
+        }
+        let last = 1.0 - first;
+        let y = (x.min(last) * R - 0.5).max(0.0);
+        let i = (y as usize).min(DENSITY_ROWS - 2);
+        let t = y - i as f32;
+        let (a, b) = (self.density[i], self.density[i + 1]);
+        let within = self.cumulative[i] + (a * t + 0.5 * (b - a) * t * t) / R;
+        within + self.density[DENSITY_ROWS - 1] * (x - last).max(0.0)
+    }
+
+    /// The height fraction where [`Self::density_integral`] reaches `k` (the least one,
+    /// where κ is zero over a stretch); 1 beyond the top.
+    fn density_integral_inverse(&self, k: f32) -> f32 {
+        const R: f32 = DENSITY_ROWS as f32;
+        let first = 0.5 / R;
+        let c = &self.cumulative;
+        if k <= c[0] {
+            return if self.density[0] > 0.0 {
+                (k / self.density[0]).clamp(0.0, first)
+            } else {
+                0.0
+            };
+        }
+        if k >= c[DENSITY_ROWS - 1] {
+            let d = self.density[DENSITY_ROWS - 1];
+            let over = if d > 0.0 {
+                (k - c[DENSITY_ROWS - 1]) / d
+            } else {
+                0.0
+            };
+            return (1.0 - first + over).min(1.0);
+        }
+        // The row whose stretch holds k, then its quadratic a·t + ½(b − a)·t² = R·Δk,
+        // in the form that is stable for b ≈ a.
+        let i = (c.partition_point(|&v| v < k) - 1).min(DENSITY_ROWS - 2);
+        let (a, b) = (self.density[i], self.density[i + 1]);
+        let dk = (k - c[i]) * R;
+        let root = (a * a + 2.0 * (b - a) * dk).max(0.0).sqrt();
+        let t = if a + root > 0.0 {
+            (2.0 * dk / (a + root)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (i as f32 + 0.5 + t) / R
+    }
+
     /// [`MvMode::Visible`]: the ray's height along its chord P → Q runs piecewise
     /// linearly through d (the shell) at both ends and the measured heights at a quarter,
     /// half and three quarters of it; its optical depth grows by κ(h/d)·ds/l (κ the strip's
-    /// captured density, l the world length of an edge field unit). M_v is h/d where the
-    /// transmittance from P falls to ½, or the lowest height over d if it never does.
-    /// Also returns the whole chord's optical depth.
+    /// captured density, l the world length of an edge field unit), twice that where two
+    /// sheets of fur overlap. M_v is h/d where the transmittance from P falls to ½, or the
+    /// lowest height over d if it never does. Also returns the whole chord's optical depth.
+    ///
+    /// Integrated in closed form: on a stretch where h runs linearly from h_a to h_b over
+    /// Δf of the chord, ∫κ(h(f)) df = Δf·(K(h_b) − K(h_a))/(h_b − h_a) with K the
+    /// integral of κ over height ([`Self::density_integral`]), and the half point inverts
+    /// K ([`Self::density_integral_inverse`]). Was a 24-step midpoint sum (a third of a
+    /// still camera's frame in `EdgeTexture::map`); the sum converges to this.
     fn visible_height(&self, h: &SilhouetteHit, l: f32) -> (f32, f32) {
         let d = h.depth.max(1e-12);
         let len = (h.p - h.q).length();
         let knots = [
-            d,
-            h.profile[0].clamp(0.0, d),
-            h.profile[1].clamp(0.0, d),
-            h.profile[2].clamp(0.0, d),
-            d,
+            1.0,
+            h.profile[0].clamp(0.0, d) / d,
+            h.profile[1].clamp(0.0, d) / d,
+            h.profile[2].clamp(0.0, d) / d,
+            1.0,
         ];
-        let lowest = knots[1..4].iter().fold(d, |a, &b| a.min(b));
-        const STEPS: usize = 24;
+        let lowest = knots[1..4].iter().fold(1.0f32, |a, &b| a.min(b));
         if len <= 0.0 || l.is_nan() || l <= 0.0 {
-            return (lowest / d, 0.0);
+            return (lowest, 0.0);
         }
+        // Height over d at f along the chord.
         let height = |f: f32| {
             let x = (f.clamp(0.0, 1.0) * 4.0).min(3.9999);
             let i = x as usize;
             knots[i] + (knots[i + 1] - knots[i]) * (x - i as f32)
         };
-        let df = 1.0 / STEPS as f32;
+        // The stretches: between the knots, and split where two sheets of fur start and
+        // end overlapping (there the second's density adds to the first's, at the same
+        // height: a crease is as deep on both sides).
+        let [o0, o1] = h.overlap.map(|o| o.clamp(0.0, 1.0));
+        let mut cuts = [0.0, 0.25, 0.5, 0.75, 1.0, o0, o1];
+        cuts.sort_by(f32::total_cmp);
+        let per_f = len / l;
         let half = std::f32::consts::LN_2;
         let mut tau = 0.0;
         let mut visible = None;
-        // Where two sheets of fur overlap, the second's density adds to the first's (at
-        // the same height: a crease is as deep on both sides).
-        let [o0, o1] = h.overlap;
-        let sheets = |f: f32| if f >= o0 && f < o1 { 2.0 } else { 1.0 };
-        for k in 0..STEPS {
-            let f0 = k as f32 * df;
-            let mid = f0 + 0.5 * df;
-            let dt = self.density_at(height(mid) / d) * df * len / l * sheets(mid);
-            if visible.is_none() && tau + dt >= half {
-                let f = (half - tau) / dt.max(1e-12);
-                visible = Some(height(f0 + f * df) / d);
+        let (mut ha, mut ka) = (1.0, self.density_integral(1.0));
+        for w in cuts.windows(2) {
+            let (fa, fb) = (w[0], w[1]);
+            if fb <= fa {
+                continue;
+            }
+            let hb = height(fb);
+            let kb = self.density_integral(hb);
+            let mid = 0.5 * (fa + fb);
+            let sheets = if mid >= o0 && mid < o1 { 2.0 } else { 1.0 };
+            // τ per unit of ∫κ dh on this stretch (∞ where h is level: then κ(h_a)·Δf).
+            let dh = hb - ha;
+            let level = dh.abs() < 1e-6;
+            let dt = if level {
+                self.density_at(ha) * (fb - fa)
+            } else {
+                (kb - ka) / dh * (fb - fa)
+            } * per_f
+                * sheets;
+            if visible.is_none() && tau + dt >= half && dt > 0.0 {
+                visible = Some(if level {
+                    ha
+                } else {
+                    // K(h*) − K(h_a) = (ln 2 − τ)·(h_b − h_a)/(Δf·len/l·sheets).
+                    let k = ka + (half - tau) / dt * (kb - ka);
+                    self.density_integral_inverse(k)
+                        .clamp(ha.min(hb), ha.max(hb))
+                });
             }
             tau += dt;
+            (ha, ka) = (hb, kb);
         }
-        (visible.unwrap_or(lowest / d), tau)
+        (visible.unwrap_or(lowest), tau)
     }
+}
+
+/// ∫ κ from the base to each row's centre of `density` (height fractions): κ is
+/// constant below the first centre and linear between centres ([`EdgeTexture::density_at`]).
+fn cumulative_density(density: &[f32; DENSITY_ROWS]) -> [f32; DENSITY_ROWS] {
+    let r = DENSITY_ROWS as f32;
+    let mut c = [0.0; DENSITY_ROWS];
+    c[0] = density[0] * 0.5 / r;
+    for i in 1..DENSITY_ROWS {
+        c[i] = c[i - 1] + 0.5 * (density[i - 1] + density[i]) / r;
+    }
+    c
 }
 
 /// Optical density −ln(1 − ᾱ)/strip depth of an edge light field at [`DENSITY_ROWS`]
@@ -562,10 +662,118 @@ mod tests {
         // Transmittance ½ after ln2/κ units along the chord, on its first linear piece.
         let s = std::f32::consts::LN_2 / kappa;
         let want = (0.2 + (0.08 - 0.2) * (s / 0.15)) / 0.2;
-        assert!(d.v > 0.5 && (d.v - want).abs() < 0.03, "{d:?} want {want}");
+        assert!(d.v > 0.5 && (d.v - want).abs() < 1e-4, "{d:?} want {want}");
         // The whole chord (0.6 units at density κ) over one strip's optical depth.
         let thick = 0.6 * kappa / (kappa * EDGE_STRIP_DEPTH);
         assert!((d.thickness - thick).abs() < 0.1, "{d:?} want {thick}");
+    }
+
+    /// The midpoint sum of [`EdgeTexture::visible_height`]'s integral in `steps` steps:
+    /// what it computed before its closed form (in 24).
+    fn visible_by_steps(e: &EdgeTexture, h: &SilhouetteHit, l: f32, steps: usize) -> (f32, f32) {
+        let d = h.depth;
+        let knots = [d, h.profile[0], h.profile[1], h.profile[2], d].map(|k| k / d);
+        let height = |f: f32| {
+            let x = (f * 4.0).min(3.9999);
+            let i = x as usize;
+            knots[i] + (knots[i + 1] - knots[i]) * (x - i as f32)
+        };
+        let len = (h.p - h.q).length();
+        let (df, half) = (1.0 / steps as f32, std::f32::consts::LN_2);
+        let (mut tau, mut visible) = (0.0f32, None);
+        for k in 0..steps {
+            let f0 = k as f32 * df;
+            let mid = f0 + 0.5 * df;
+            let two = mid >= h.overlap[0] && mid < h.overlap[1];
+            let dt = e.density_at(height(mid)) * df * len / l * if two { 2.0 } else { 1.0 };
+            if visible.is_none() && tau + dt >= half {
+                visible = Some(height(f0 + (half - tau) / dt * df));
+            }
+            tau += dt;
+        }
+        let lowest = knots[1..4].iter().fold(1.0f32, |a, &b| a.min(b));
+        (visible.unwrap_or(lowest), tau)
+    }
+
+    /// The closed form is the limit of the midpoint sum it replaced: on fur whose density
+    /// varies with height (none at all over a stretch, a step, a peak), for chords that
+    /// dip and rise unevenly, through two sheets over part of their length or not, and
+    /// fur thin enough that the ray never turns half opaque, 20 000 midpoint steps agree
+    /// with it to 1e-3 in M_v and 1e-3 relative in optical depth; the 24 steps of before
+    /// do not (the test's own check that it can tell).
+    #[test]
+    fn visible_height_in_closed_form_is_the_limit_of_the_midpoint_sum() {
+        let mut e = EdgeTexture::new(&strip(200)).unwrap();
+        for (i, d) in e.density.iter_mut().enumerate() {
+            let x = i as f32 / (DENSITY_ROWS - 1) as f32;
+            *d = match i {
+                0..=3 => 0.0,
+                4..=11 => 30.0 * x,
+                12..=19 => 2.0 + 60.0 * (x - 0.35).powi(2),
+                20 => 80.0,
+                _ => 5.0,
+            };
+        }
+        e.cumulative = cumulative_density(&e.density);
+        let mut coarse_off = 0.0f32;
+        for (profile, overlap) in [
+            ([0.08, 0.02, 0.08], [0.0, 0.0]),
+            ([0.15, 0.01, 0.12], [0.3, 0.7]),
+            ([0.19, 0.05, 0.005], [0.1, 0.45]),
+            ([0.2, 0.2, 0.2], [0.0, 0.0]),
+            ([0.1, 0.1, 0.18], [0.6, 1.0]),
+        ] {
+            let mut h = grazing_chord();
+            h.profile = profile;
+            h.overlap = overlap;
+            for l in [0.02f32, 0.1, 0.5, 4.0, 40.0] {
+                let (v, tau) = e.visible_height(&h, l);
+                let (v2, tau2) = visible_by_steps(&e, &h, l, 20_000);
+                let ctx = format!("{profile:?} {overlap:?} l {l}: {v} {tau} / {v2} {tau2}");
+                assert!((v - v2).abs() < 1e-3, "{ctx}");
+                assert!((tau - tau2).abs() <= 1e-3 * tau2.max(1e-3), "{ctx}");
+                let (v24, _) = visible_by_steps(&e, &h, l, 24);
+                coarse_off = coarse_off.max((v24 - v2).abs());
+            }
+        }
+        assert!(coarse_off > 1e-3, "{coarse_off}");
+    }
+
+    #[test]
+    fn the_density_integral_and_its_inverse_agree() {
+        let mut e = EdgeTexture::new(&strip(200)).unwrap();
+        for (i, d) in e.density.iter_mut().enumerate() {
+            *d = if (8..14).contains(&i) {
+                0.0
+            } else {
+                1.0 + i as f32
+            };
+        }
+        e.cumulative = cumulative_density(&e.density);
+        // K against a fine sum of κ, and K⁻¹(K(x)) = x outside κ's empty stretch.
+        let fine = |x: f32| {
+            let n = 20_000;
+            (0..n)
+                .map(|k| e.density_at((k as f32 + 0.5) / n as f32 * x) * x / n as f32)
+                .sum::<f32>()
+        };
+        for k in 0..=50 {
+            let x = k as f32 / 50.0;
+            let kx = e.density_integral(x);
+            assert!((kx - fine(x)).abs() < 1e-3 * kx.max(1.0), "{x}: {kx}");
+            let empty = (8.5 / 32.0..=13.5 / 32.0).contains(&x);
+            if !empty {
+                let back = e.density_integral_inverse(kx);
+                assert!((back - x).abs() < 1e-4, "{x} -> {kx} -> {back}");
+            }
+        }
+        // Over the empty stretch the inverse gives its start, the least height there.
+        let k = e.density_integral(0.35);
+        let start = e.density_integral_inverse(k);
+        assert!(
+            start < 0.35 && e.density_integral(start) >= k - 1e-5,
+            "{start}"
+        );
     }
 
     /// How much fur a chord crosses is the fur's and the chord's, not M_u's: the same
