@@ -379,8 +379,8 @@ pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
     if !(rho.is_finite() && d.z.is_finite()) || (rho == 0.0 && d.z <= 0.0) {
         return None;
     }
-    let r = rho.atan2(d.z.max(0.0)) / FRAC_PI_2;
-    let mut phi = d.y.atan2(d.x);
+    let r = atan2(rho, d.z.max(0.0)) / FRAC_PI_2;
+    let mut phi = atan2(d.y, d.x);
     if phi < -FRAC_PI_4 {
         phi += 2.0 * PI;
     }
@@ -397,6 +397,42 @@ pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
         ((x + 1.0) * 0.5).clamp(0.0, 1.0),
         ((y + 1.0) * 0.5).clamp(0.0, 1.0),
     ))
+}
+
+/// atan2(y, x) within 4e-7 rad (two f32 ulp at π) of the true angle, for [`hemisphere_coords`]
+/// (two per look-up, where libm's was a tenth of a still camera's frame): Abramowitz and
+/// Stegun's 4.4.49, x(1 + a₂x² + … + a₁₆x¹⁶) for atan on [0, 1] (|error| ≤ 2e-8), and the
+/// octant's symmetries. libm's for (0, 0) and non-finite arguments.
+#[inline]
+pub fn atan2(y: f32, x: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    if !(hi > 0.0 && hi.is_finite()) {
+        return y.atan2(x);
+    }
+    let a = lo / hi;
+    let s = a * a;
+    let mut r = a
+        * (1.0
+            + s * (-0.333_331_45
+                + s * (0.199_935_51
+                    + s * (-0.142_088_99
+                        + s * (0.106_562_64
+                            + s * (-0.075_289_64
+                                + s * (0.042_909_61
+                                    + s * (-0.016_165_737 + s * 0.002_866_225))))))));
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x.is_sign_negative() {
+        r = PI - r;
+    }
+    if y.is_sign_negative() {
+        -r
+    } else {
+        r
+    }
 }
 
 /// Sample counts of a slab: nu × nv samples on the UV plane (pixels of each camera image),
@@ -698,6 +734,37 @@ impl LightField {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn atan2_is_within_two_ulp_of_pi_in_every_octant() {
+        // Every octant, the axes and the diagonals, tiny and huge arguments; in f64 the
+        // true angle.
+        let mut worst = 0.0f64;
+        for k in 0..=20_000 {
+            let a = -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / 20_000.0;
+            for r in [1e-30f64, 1e-3, 1.0, 7.5, 1e30] {
+                let (y, x) = ((a.sin() * r) as f32, (a.cos() * r) as f32);
+                let want = f64::from(y).atan2(f64::from(x));
+                let got = f64::from(atan2(y, x));
+                // ±π is one angle.
+                let d = (got - want).abs();
+                worst = worst.max(d.min((d - std::f64::consts::TAU).abs()));
+            }
+        }
+        assert!(worst < 4e-7, "{worst}");
+        for (y, x) in [
+            (0.0f32, 1.0f32),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+        ] {
+            assert!((atan2(y, x) - y.atan2(x)).abs() < 1e-7, "({y}, {x})");
+        }
+        assert_eq!(atan2(0.0, 0.0), 0.0);
+        assert!(atan2(f32::NAN, 1.0).is_nan());
+    }
+
     use super::*;
 
     #[test]

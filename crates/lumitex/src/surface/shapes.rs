@@ -490,7 +490,8 @@ impl EvenTeapot {
 
     /// F_u of a point: its angle around the pot's axis as a fraction of a turn.
     fn angle_frac(&self, p: Vec3) -> f32 {
-        (self.sign * wrap_angle(p.z.atan2(p.x) - self.angle0) / TAU).rem_euclid(1.0)
+        (self.sign * wrap_angle(crate::lightfield::slab::atan2(p.z, p.x) - self.angle0) / TAU)
+            .rem_euclid(1.0)
     }
 
     /// The body's F_v and profile direction at height y (clamped to the body).
