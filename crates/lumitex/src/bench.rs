@@ -764,6 +764,8 @@ pub fn fidelity_bench(
         let mut times = Vec::new();
         let mut lt = None;
         for _ in 0..3 {
+            // Each a whole frame, traced afresh as the reference's is.
+            p.forget_traces();
             let t = Instant::now();
             lt = Some(p.render_frame(frame)?.0);
             times.push(t.elapsed().as_secs_f64() * 1e3);
@@ -1015,6 +1017,8 @@ pub fn lod_bench(
         }
         for _ in 0..frames {
             for (j, tj) in t.iter_mut().enumerate() {
+                // Whole frames, traced afresh (the camera is still between them).
+                prepared[j].forget_traces();
                 let (frame, st) = prepared[j].render_view(cam, 0.0)?;
                 std::hint::black_box(frame);
                 tj.push(st);

@@ -585,6 +585,13 @@ impl Prepared<'_> {
             .ok_or_else(|| Error::param("field", format!("the scene has no field '{name}'")))
     }
 
+    /// Forgets every object's kept trace ([`crate::texture::TraceReuse`]): the next frame
+    /// traces afresh, as a moving camera's does — what a benchmark of whole frames from
+    /// one camera calls before each.
+    pub fn forget_traces(&self) {
+        self.reuse.iter().for_each(|r| r.clear());
+    }
+
     /// Renders frame `f` (time f / fps): every object as a layer, composited by distance.
     pub fn render_frame(&self, f: u32) -> Result<(Frame, FrameStats)> {
         let time = f as f32 / self.scene.output.fps;
