@@ -307,24 +307,31 @@ impl FrameStats {
     }
 }
 
-/// Per-pixel state of a frame: the camera rays' crossings (pass 1's binning), and for the
-/// pixels whose ray may meet the object (dense, in pixel order: most of a frame is
-/// background) what they found and their look-ups.
+/// A frame's working buffers that no later frame reads: the camera rays' crossings (pass
+/// 1's binning) and the look-ups (pass 2). Kept per thread, so their memory is reused.
 #[derive(Default)]
 struct Scratch {
     inner: Vec<[(f32, u32); 1]>,
     shell: Vec<[(f32, u32); crate::surface::SHELL_CROSSINGS]>,
+    lookups: Vec<Lookup>,
+    /// The edge-field look-ups of [`TraceState::fringes`], in the same order.
+    fringe_lookups: Vec<Option<EdgeLookup>>,
+}
+
+/// What pass 1 found, for the pixels whose ray may meet the object (dense, in pixel
+/// order: most of a frame is background): what a still camera's next frame reuses
+/// ([`TraceReuse`]).
+#[derive(Default)]
+struct TraceState {
     /// The pixel of each traced ray.
     pixel: Vec<u32>,
     /// Each pixel's place in `traced` and `lookups` ([`UNTRACED`]: background).
     index: Vec<u32>,
     traced: Vec<Traced>,
-    lookups: Vec<Lookup>,
     /// The fur regular rays crossed in front of their surface (their place in `traced`,
-    /// the chord), and its edge-field look-ups, in the same order.
+    /// the chord).
     fringes: Vec<(u32, SilhouetteHit)>,
-    fringe_lookups: Vec<Option<EdgeLookup>>,
-    /// What pass 1 above was traced for (`None`: nothing, or an unfinished pass).
+    /// What it was traced for (`None`: nothing, or an unfinished pass).
     key: Option<TraceKey>,
 }
 
@@ -338,7 +345,7 @@ struct Scratch {
 /// another thread traces afresh. Give a [`TextureRender`] one in `reuse`, and render
 /// its frames in turn: [`FrameStats::trace_reused`] says which reused the trace.
 #[derive(Default)]
-pub struct TraceReuse(std::sync::Mutex<Scratch>);
+pub struct TraceReuse(std::sync::Mutex<TraceState>);
 
 impl TraceReuse {
     /// Forgets the kept trace: the next frame traces afresh. Needed only when a surface
@@ -385,9 +392,10 @@ const UNTRACED: u32 = u32::MAX;
 const NO_FRINGE: u32 = u32::MAX;
 
 thread_local! {
-    /// Per-pixel state of the last frame rendered on this thread, reused (27 MB for the
-    /// 500×500 furry teapot, which would otherwise be faulted in afresh every frame).
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+    /// Per-pixel buffers of the last frame rendered on this thread, reused (27 MB for the
+    /// 500×500 furry teapot, which would otherwise be faulted in afresh every frame), and
+    /// its trace when it had no [`TraceReuse`] (or found it in use).
+    static SCRATCH: std::cell::RefCell<(Scratch, TraceState)> = Default::default();
 }
 
 /// Pass 1's and 2's results by pixel: traced pixels only, found through their place.
@@ -504,27 +512,27 @@ impl TextureRender<'_> {
         // Pass 1: trace ([`Self::trace_pass`]), or the last frame's, kept in `reuse`,
         // when nothing it depends on has changed since.
         let key = TraceKey::of(self, camera, graft);
+        let (mut scratch, mut own) = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
         let mut held = self.reuse.and_then(|c| c.0.try_lock().ok());
-        let mut scratch = match held.as_deref_mut() {
-            Some(s) => std::mem::take(s),
-            None => SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut())),
-        };
-        let reused = held.is_some() && scratch.key == Some(key);
+        let mut state = std::mem::take(held.as_deref_mut().unwrap_or(&mut own));
+        let reused = held.is_some() && state.key == Some(key);
         if !reused {
-            scratch.key = None;
-            self.trace_pass(&rays, graft, &mut scratch);
-            scratch.key = Some(key);
+            state.key = None;
+            self.trace_pass(&rays, graft, &mut scratch, &mut state);
+            state.key = Some(key);
         }
         let Scratch {
-            pixel,
-            index,
-            traced,
             lookups,
-            fringes,
             fringe_lookups,
             ..
         } = &mut scratch;
-        let (pixel, index, traced, fringes) = (&*pixel, &*index, &*traced, &*fringes);
+        let TraceState {
+            pixel,
+            index,
+            traced,
+            fringes,
+            ..
+        } = &state;
         let t1 = Instant::now();
 
         // Pass 2: transform.
@@ -905,10 +913,8 @@ impl TextureRender<'_> {
             Vec::new()
         };
         // Keep the per-pixel buffers for the next frame: no fresh pages to fault in.
-        match held.as_deref_mut() {
-            Some(s) => *s = scratch,
-            None => SCRATCH.with(|c| *c.borrow_mut() = scratch),
-        }
+        *held.as_deref_mut().unwrap_or(&mut own) = state;
+        SCRATCH.with(|c| *c.borrow_mut() = (scratch, own));
         Ok((frame, depth, stats))
     }
 
@@ -982,13 +988,19 @@ impl TextureRender<'_> {
         mix
     }
 
-    /// Pass 1, trace (Table 3): every camera ray's class and what it met, into
-    /// `scratch` — the inner surface's and shell's crossings, the pixels traced
-    /// (`pixel`, `index`), each one's [`Traced`] and the fringes of fur regular rays
-    /// crossed in front of their surface. It depends on the camera, the placement, the
+    /// Pass 1, trace (Table 3): every camera ray's class and what it met — the inner
+    /// surface's and shell's crossings into `scratch`; the pixels traced (`pixel`,
+    /// `index`), each one's [`Traced`] and the fringes of fur regular rays crossed in
+    /// front of their surface into `state`. It depends on the camera, the placement, the
     /// surfaces and the flags in `TraceKey`, never on time: a still camera's frames
     /// reuse it ([`TraceReuse`]).
-    fn trace_pass(&self, rays: &CameraRays, graft: Option<&Graft>, scratch: &mut Scratch) {
+    fn trace_pass(
+        &self,
+        rays: &CameraRays,
+        graft: Option<&Graft>,
+        scratch: &mut Scratch,
+        state: &mut TraceState,
+    ) {
         // Step 1: camera rays find their crossings by screen-space binning of the
         // tessellations (`surface::raster`) when every triangle is in front of the eye, by
         // BVH traversal otherwise.
@@ -997,15 +1009,14 @@ impl TextureRender<'_> {
         let to_world = |p: Vec3| pl.position_to_world(p);
         let to_object = |r: &Ray| pl.ray_to_object(r);
         let (pos, tris) = self.surface.tessellation();
-        let Scratch {
-            inner,
-            shell,
+        let Scratch { inner, shell, .. } = scratch;
+        let TraceState {
             pixel,
             index,
             traced,
             fringes,
             ..
-        } = scratch;
+        } = state;
         let inner = (!self.bvh_only
             && raster::nearest_crossings::<1>(pos, tris, rays, &to_world, &to_object, None, inner))
         .then_some(&*inner);
