@@ -360,3 +360,33 @@ fn a_still_cameras_frames_reuse_the_trace_and_match_frames_traced_afresh() {
     let (c, st) = p.render_view(other, 0.0).unwrap();
     assert!(!st.trace_reused && c.pixels() == a.pixels());
 }
+
+#[test]
+fn several_objects_each_reuse_their_own_trace() {
+    // Two objects in wind, two samples per pixel: each keeps its own trace, so the second
+    // frame reuses both and draws what a fresh preparation draws.
+    let d = tempfile::tempdir().unwrap();
+    let text = TWO.replace("size = [64, 48]", "size = [64, 48]\nspp = 2")
+        + "\n[[warp]]\nkind = \"wind\"\namplitude = 0.5\n";
+    let scene = lumitex::scene::parse(Path::new("two.toml"), d.path(), &text).unwrap();
+    let opts = RenderOptions {
+        output: Some(d.path().join("out")),
+        ..Default::default()
+    };
+    let p = prepare(&scene, &opts, &mut |_| {}).unwrap();
+    let (a, st) = p.render_frame(0).unwrap();
+    assert!(!st.trace_reused);
+    let (b, st) = p.render_frame(5).unwrap();
+    assert!(st.trace_reused);
+    let fresh = prepare(&scene, &opts, &mut |_| {})
+        .unwrap()
+        .render_frame(5)
+        .unwrap()
+        .0;
+    assert!(b.pixels() == fresh.pixels());
+    assert!(a.pixels() != b.pixels(), "the wind should move the fur");
+    // Forgotten, the next frame traces afresh, to the same pixels.
+    p.forget_traces();
+    let (c, st) = p.render_frame(5).unwrap();
+    assert!(!st.trace_reused && c.pixels() == fresh.pixels());
+}
