@@ -269,48 +269,28 @@ fn kept_quantised_renders_as_decoded(codec: &str) {
     assert!(e.contains("field.fur.codec") && e.contains("jpeg"), "{e}");
 }
 
-/// The furry teapot with silhouettes in wind, small and cheap: `lumitex demo` in miniature.
-const WINDY_TEAPOT: &str = r#"
-[output]
-size = [120, 90]
-frames = "0..8"
-
-[camera]
-eye = [5, 4.5, 8.5]
-look_at = [0.2, 1.3, 0]
-fov = 36
-
-[light]
-direction = [0.4, 0.8, 0.5]
-
-[field.fur]
-patch = "fur"
-res = "24x24x4x4"
-spp = 1
-shadows = false
-
-[field.fur_edge]
-patch = "fur-edge"
-res = "24x12x4x4"
-spp = 1
-shadows = false
-
-[[object]]
-surface = "teapot"
-texture = "fur"
-tiles = [8, 6]
-silhouette = { shell = 0.18, edge = "fur_edge" }
-
-[[warp]]
-kind = "wind"
-amplitude = 0.5
-"#;
+/// `lumitex demo` in miniature: the furry teapot with silhouettes in wind, at 120×90 with
+/// small fields (fur 24×24×4×4, edges 24×12×4×4, no shadows).
+fn windy_teapot() -> lumitex::scene::Scene {
+    use lumitex::author::request::PatchKind;
+    use lumitex::scene::FieldSource;
+    let mut s = lumitex::demo::builtin("teapot").unwrap().scene().unwrap();
+    (s.output.width, s.output.height) = (120, 90);
+    for f in s.fields.values_mut() {
+        if let FieldSource::Author(r) = f {
+            let edge = matches!(r.patch, PatchKind::FurEdge { .. });
+            r.counts = lumitex::lightfield::Counts::new(24, if edge { 12 } else { 24 }, 4, 4);
+            r.lighting.shadows = false;
+        }
+    }
+    s
+}
 
 #[test]
 fn a_still_cameras_frames_reuse_the_trace_and_match_frames_traced_afresh() {
     use lumitex::scene::render::ViewSettings;
     let dir = tempfile::tempdir().unwrap();
-    let scene = lumitex::scene::parse(Path::new("windy.toml"), dir.path(), WINDY_TEAPOT).unwrap();
+    let scene = windy_teapot();
     let opts = RenderOptions {
         output: Some(dir.path().join("out")),
         ..Default::default()

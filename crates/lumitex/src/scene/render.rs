@@ -653,7 +653,8 @@ impl Prepared<'_> {
         let mut layers = Vec::new();
         let mut total = FrameStats::default();
         let single = s.objects.len() == 1;
-        total.trace_reused = true;
+        // Reused when every object's was (and there is one).
+        total.trace_reused = !s.objects.is_empty();
         let bg = s.background.extend(1.0);
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];

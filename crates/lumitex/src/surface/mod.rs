@@ -681,6 +681,12 @@ struct Winding {
     overlap: Option<(f32, f32)>,
 }
 
+/// How close in t two shell crossings of `ray` are one (a shared edge or vertex, met by
+/// two triangles): 1e-4 along the ray.
+fn same_crossing(ray: &Ray) -> f32 {
+    1e-4 / ray.dir.length().max(1e-12)
+}
+
 /// Where a ray crosses the shell.
 #[derive(Clone, Copy, Debug)]
 pub struct ShellHit {
@@ -813,7 +819,7 @@ impl Shell {
     ) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
         // The ray is not shortened: every crossing is visited.
         let mut near = [None; SHELL_CROSSINGS];
-        let eps = 1e-4 / ray.dir.length().max(1e-12);
+        let eps = same_crossing(ray);
         self.bvh.traverse(ray, tmin, tmax, |t, tri| {
             if t < tmax {
                 keep_crossing(&mut near, (t, tri), eps);
@@ -865,7 +871,7 @@ impl Shell {
         let Some(last) = near.last().copied().flatten().filter(|_| full && !w.closed) else {
             return w;
         };
-        let eps = 1e-4 / ray.dir.length().max(1e-12);
+        let eps = same_crossing(ray);
         let mut longer = [None; 2 * SHELL_CROSSINGS];
         longer[..SHELL_CROSSINGS].copy_from_slice(near);
         longer[SHELL_CROSSINGS..].copy_from_slice(&self.crossings_within(

@@ -668,6 +668,14 @@ mod tests {
         assert!((d.thickness - thick).abs() < 0.1, "{d:?} want {thick}");
     }
 
+    /// An edge texture whose strip has density `f(row)` (and its integral to match).
+    fn with_density(f: impl Fn(usize) -> f32) -> EdgeTexture {
+        let mut e = EdgeTexture::new(&strip(200)).unwrap();
+        e.density = std::array::from_fn(f);
+        e.cumulative = cumulative_density(&e.density);
+        e
+    }
+
     /// The midpoint sum of [`EdgeTexture::visible_height`]'s integral in `steps` steps:
     /// what it computed before its closed form (in 24).
     fn visible_by_steps(e: &EdgeTexture, h: &SilhouetteHit, l: f32, steps: usize) -> (f32, f32) {
@@ -703,18 +711,16 @@ mod tests {
     /// do not (the test's own check that it can tell).
     #[test]
     fn visible_height_in_closed_form_is_the_limit_of_the_midpoint_sum() {
-        let mut e = EdgeTexture::new(&strip(200)).unwrap();
-        for (i, d) in e.density.iter_mut().enumerate() {
+        let e = with_density(|i| {
             let x = i as f32 / (DENSITY_ROWS - 1) as f32;
-            *d = match i {
+            match i {
                 0..=3 => 0.0,
                 4..=11 => 30.0 * x,
                 12..=19 => 2.0 + 60.0 * (x - 0.35).powi(2),
                 20 => 80.0,
                 _ => 5.0,
-            };
-        }
-        e.cumulative = cumulative_density(&e.density);
+            }
+        });
         let mut coarse_off = 0.0f32;
         for (profile, overlap) in [
             ([0.08, 0.02, 0.08], [0.0, 0.0]),
@@ -741,15 +747,13 @@ mod tests {
 
     #[test]
     fn the_density_integral_and_its_inverse_agree() {
-        let mut e = EdgeTexture::new(&strip(200)).unwrap();
-        for (i, d) in e.density.iter_mut().enumerate() {
-            *d = if (8..14).contains(&i) {
+        let e = with_density(|i| {
+            if (8..14).contains(&i) {
                 0.0
             } else {
                 1.0 + i as f32
-            };
-        }
-        e.cumulative = cumulative_density(&e.density);
+            }
+        });
         // K against a fine sum of κ, and K⁻¹(K(x)) = x outside κ's empty stretch.
         let fine = |x: f32| {
             let n = 20_000;
