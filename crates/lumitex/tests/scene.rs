@@ -308,8 +308,10 @@ fn a_still_cameras_frames_reuse_the_trace_and_match_frames_traced_afresh() {
     let mut kept = Vec::new();
     for f in [0u32, 3, 6] {
         let (frame, st) = p.render_frame(f).unwrap();
-        // The first frame traces; the next ones, from the same camera, reuse it.
+        // The first frame traces; the next ones, from the same camera, reuse it and
+        // its view into the light fields, and only displace that.
         assert_eq!(st.trace_reused, f != 0, "frame {f}");
+        assert_eq!(st.transform_reused, f != 0, "frame {f}");
         assert!(st.silhouette > 0 && st.fringe > 0, "{st:?}");
         assert!(
             frame.pixels() == fresh(f).pixels(),
@@ -339,6 +341,80 @@ fn a_still_cameras_frames_reuse_the_trace_and_match_frames_traced_afresh() {
     assert!(!st.trace_reused && st.silhouette == 0);
     let (c, st) = p.render_view(other, 0.0).unwrap();
     assert!(!st.trace_reused && c.pixels() == a.pixels());
+}
+
+#[test]
+fn a_still_camera_maps_afresh_when_what_the_map_reads_changes() {
+    // Pass 2a (the view into the light fields) is kept with the trace. A frame that
+    // changes what it reads but not what the trace reads — the level of detail, the
+    // lights (the viewer's light drag), a vortex (whose rotation of the view moves with
+    // time) — reuses the trace, maps afresh, and draws what a fresh preparation draws.
+    use lumitex::animate::keyframe::{Interp, Keyed};
+    use lumitex::animate::vortex::Vortex;
+    use lumitex::scene::render::ViewSettings;
+    use lumitex::texture::Lod;
+    let dir = tempfile::tempdir().unwrap();
+    let opts = RenderOptions {
+        output: Some(dir.path().join("out")),
+        ..Default::default()
+    };
+    let scene = windy_teapot();
+    let camera = scene.camera_at(0.0);
+    let fresh = |scene: &lumitex::scene::Scene, time: f32, view: &ViewSettings| {
+        prepare(scene, &opts, &mut |_| {})
+            .unwrap()
+            .render_view_with(camera, time, view)
+            .unwrap()
+            .0
+    };
+    let p = prepare(&scene, &opts, &mut |_| {}).unwrap();
+    let plain = ViewSettings::default();
+    let (_, st) = p.render_view_with(camera, 0.0, &plain).unwrap();
+    assert!(!st.trace_reused && !st.transform_reused);
+    let changes = [
+        ViewSettings {
+            lod: Some(Lod::Off),
+            ..ViewSettings::default()
+        },
+        ViewSettings {
+            light_turn: glam::Quat::from_rotation_y(1.0),
+            ..ViewSettings::default()
+        },
+    ];
+    for (k, view) in changes.iter().enumerate() {
+        // Back to the scene's own settings (after a change: mapped afresh), then the
+        // change alone.
+        let (c, st) = p.render_view_with(camera, 0.0, &plain).unwrap();
+        assert!(st.trace_reused && st.transform_reused == (k == 0));
+        assert!(c.pixels() == fresh(&scene, 0.0, &plain).pixels());
+        let (a, st) = p.render_view_with(camera, 0.25, view).unwrap();
+        assert!(st.trace_reused && !st.transform_reused, "{view:?}");
+        assert!(a.pixels() == fresh(&scene, 0.25, view).pixels(), "{view:?}");
+        // Unchanged, the next frame reuses both.
+        let (b, st) = p.render_view_with(camera, 0.5, view).unwrap();
+        assert!(st.trace_reused && st.transform_reused, "{view:?}");
+        assert!(b.pixels() == fresh(&scene, 0.5, view).pixels(), "{view:?}");
+    }
+    // A vortex whose strength grows: every frame maps afresh.
+    let mut swirl = windy_teapot();
+    swirl.warps.vortex.vortices.push(Vortex {
+        centre: Keyed::constant(glam::Vec2::new(2.0, 1.0)),
+        strength: Keyed::new(vec![(0.0, 0.0), (1.0, 2.0)], Interp::Linear).unwrap(),
+        radius: 1.0,
+    });
+    let q = prepare(&swirl, &opts, &mut |_| {}).unwrap();
+    let mut frames = Vec::new();
+    for (k, time) in [0.25f32, 0.75].into_iter().enumerate() {
+        let (f, st) = q.render_view_with(camera, time, &plain).unwrap();
+        assert_eq!(st.trace_reused, k > 0);
+        assert!(!st.transform_reused);
+        assert!(
+            f.pixels() == fresh(&swirl, time, &plain).pixels(),
+            "time {time}"
+        );
+        frames.push(f);
+    }
+    assert!(frames[0].pixels() != frames[1].pixels());
 }
 
 #[test]

@@ -655,6 +655,7 @@ impl Prepared<'_> {
         let single = s.objects.len() == 1;
         // Reused when every object's was (and there is one).
         total.trace_reused = !s.objects.is_empty();
+        total.transform_reused = total.trace_reused;
         let bg = s.background.extend(1.0);
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];
@@ -708,6 +709,7 @@ impl Prepared<'_> {
             total.background += st.background;
             total.fringe += st.fringe;
             total.trace_reused &= st.trace_reused;
+            total.transform_reused &= st.transform_reused;
             // Several objects: the most visible seams of any of them.
             total.seam_ratio = match (total.seam_ratio, st.seam_ratio) {
                 (Some(a), Some(b)) => Some(a.max(b)),

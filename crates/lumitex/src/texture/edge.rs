@@ -164,6 +164,45 @@ pub struct EdgeRay {
     pub per_world: Vec2,
 }
 
+/// A silhouette ray's edge field look-up before the wind's shift ([`EdgeTexture::view`]):
+/// its ray but for (s, t), the unshifted point under it in the field's (M_u, M_v·top),
+/// the offset from there back along the view to the ST plane, and the frame a shift is
+/// measured in (x along the contour, z out; world lengths of one field unit along each).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeView {
+    ray: EdgeRay,
+    p: Vec2,
+    to_st: Vec2,
+    x: Vec3,
+    z: Vec3,
+    l: Vec2,
+}
+
+impl EdgeView {
+    /// Where the ray reads the edge field (unshifted, from [`EdgeTexture::view`]).
+    pub fn ray(&self) -> EdgeRay {
+        self.ray
+    }
+
+    /// Edge field units per world unit along the contour and up the fur
+    /// ([`EdgeRay::per_world`]: no shift moves it).
+    pub fn per_world(&self) -> Vec2 {
+        self.ray.per_world
+    }
+
+    /// The same view read at ST point `st` (normalised: where a shift moved it).
+    pub fn at(&self, st: Vec2) -> EdgeView {
+        EdgeView {
+            ray: EdgeRay {
+                s: st.x,
+                t: st.y,
+                ..self.ray
+            },
+            ..*self
+        }
+    }
+}
+
 /// The edge field's frame at a silhouette hit seen along unit `w`: x along the silhouette
 /// contour, oriented so M_u grows along it, y into the fur (away from the eye), z the
 /// outward normal; and dM_u/dx.
@@ -286,7 +325,8 @@ impl EdgeTexture {
     }
 
     /// The edge field coordinates for a silhouette ray with direction `w`. `shift` is a
-    /// world-space displacement in the tangent plane (the wind moving the fur).
+    /// world-space displacement in the tangent plane (the wind moving the fur):
+    /// [`EdgeTexture::view`], then [`EdgeTexture::shifted`] by it.
     pub fn map(
         &self,
         w: Vec3,
@@ -296,6 +336,20 @@ impl EdgeTexture {
         radius: f32,
         shift: Vec3,
     ) -> EdgeRay {
+        self.shifted(&self.view(w, h, mu, mv, radius), shift)
+    }
+
+    /// What [`EdgeTexture::map`] finds for a silhouette ray that does not depend on the
+    /// wind's shift — its ray unshifted, and the frame a shift moves the point under it
+    /// in. A still camera's frames reuse it and shift it anew.
+    pub fn view(
+        &self,
+        w: Vec3,
+        h: &SilhouetteHit,
+        mu: MuMode,
+        mv: MvMode,
+        radius: f32,
+    ) -> EdgeView {
         let w = w.normalize_or_zero();
         let (x, y, z, dmu) = edge_axes(w, h, mu);
         // World length of one edge field unit along x (and into the fur), and along z.
@@ -321,9 +375,6 @@ impl EdgeTexture {
             }
         }
         .clamp(0.0, 1.0);
-        let p = Vec2::new(m_u, m_v * self.top) + Vec2::new(shift.dot(x) / lx, shift.dot(z) / lz);
-        let st = p - Vec2::new(we.x, we.z) * (self.distance / we.y);
-        let st = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
         let thickness = match mv {
             // The whole chord's optical depth over the read row's: the sample's opacity
             // becomes 1 − exp(−τ) of the ray's own path through the fur.
@@ -337,13 +388,39 @@ impl EdgeTexture {
             }
         }
         .clamp(1.0, 64.0);
+        let view = EdgeView {
+            ray: EdgeRay {
+                u: m_u,
+                v: m_v,
+                s: 0.0,
+                t: 0.0,
+                thickness,
+                per_world: Vec2::new(1.0 / lx, 1.0 / h.depth.max(1e-12)),
+            },
+            p: Vec2::new(m_u, m_v * self.top),
+            to_st: Vec2::new(we.x, we.z) * (self.distance / we.y),
+            x,
+            z,
+            l: Vec2::new(lx, lz),
+        };
+        EdgeView {
+            ray: self.shifted(&view, Vec3::ZERO),
+            ..view
+        }
+    }
+
+    /// The edge ray of view `v` (from this field's [`EdgeTexture::view`]) with the fur
+    /// moved by world-space `shift` in the tangent plane: the point under the ray moves
+    /// along the contour (x) and up the fur (z), and with it where the ray crosses the
+    /// ST plane.
+    pub fn shifted(&self, v: &EdgeView, shift: Vec3) -> EdgeRay {
+        let p = v.p + Vec2::new(shift.dot(v.x) / v.l.x, shift.dot(v.z) / v.l.y);
+        let st = p - v.to_st;
+        let st = ((st - self.st_origin) / self.st_size).clamp(Vec2::ZERO, Vec2::ONE);
         EdgeRay {
-            u: m_u,
-            v: m_v,
             s: st.x,
             t: st.y,
-            thickness,
-            per_world: Vec2::new(1.0 / lx, 1.0 / h.depth.max(1e-12)),
+            ..v.ray
         }
     }
 }

@@ -8,6 +8,6 @@ pub mod seams;
 pub mod tile;
 
 pub use crate::surface::{ScaleMap, Shell, Surface, SurfacePoint};
-pub use edge::{EdgeTexture, MuMode, MvMode};
+pub use edge::{EdgeTexture, EdgeView, MuMode, MvMode};
 pub use render::{FrameStats, Graft, Lod, Placement, TextureRender, TraceReuse};
 pub use tile::{LightTexture, TexelRay};

@@ -2,10 +2,10 @@
 //! its pixels — the three stages of the thesis's cost analysis (5.2, Table 5):
 //! 1. **trace**: camera rays against the inner surface O_I and the shell O_E, classified
 //!    by Table 3 (regular, silhouette, background);
-//! 2. **transform**: view vectors into light field space (4.1 tiling map, vortex rotation,
-//!    displacement at the global surface coordinates; the edge field's frame for
-//!    silhouettes), and each pixel's footprint in UV ([`Lod`]); the mip levels the frame
-//!    reaches are built after it;
+//! 2. **transform**: (a) view vectors into light field space (4.1 tiling map, vortex
+//!    rotation; the edge field's frame for silhouettes) and each pixel's footprint in UV
+//!    ([`Lod`]), then (b) the displacement at the global surface coordinates (3.2); the
+//!    mip levels the frame reaches are built after it;
 //! 3. **look-up**: quadrilinear light field reconstruction (seam-filtered, 4.2) — from the
 //!    mip levels of the pixel's footprint, in probes along a stretched one — composited
 //!    premultiplied over the surface's base colour, or over the background for grafted
@@ -20,7 +20,7 @@ use std::time::Instant;
 use glam::{Mat3, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::edge::{EdgeRay, EdgeTexture, MuMode, MvMode, SilhouetteHit};
+use super::edge::{EdgeRay, EdgeTexture, EdgeView, MuMode, MvMode, SilhouetteHit};
 use super::seams;
 use super::tile::{LightTexture, TexelRay};
 use crate::animate::grid::LazyFieldGrid;
@@ -273,6 +273,9 @@ pub struct FrameStats {
     /// Pass 1 came from the last frame ([`TraceReuse`]); `trace_ms` is then only the
     /// check (several objects: every object's did).
     pub trace_reused: bool,
+    /// Pass 2a (the view into the light fields: [`TextureRender::map_pass`]) came from the
+    /// last frame too, and pass 2 only displaced it (several objects: every object's).
+    pub transform_reused: bool,
 }
 
 impl FrameStats {
@@ -303,6 +306,7 @@ impl FrameStats {
             s += &format!(",\"wrap_seam_ratio\":{r:.4}");
         }
         s += &format!(",\"trace_reused\":{}", self.trace_reused);
+        s += &format!(",\"transform_reused\":{}", self.transform_reused);
         s + "}"
     }
 }
@@ -313,7 +317,8 @@ impl FrameStats {
 struct Scratch {
     inner: Vec<[(f32, u32); 1]>,
     shell: Vec<[(f32, u32); crate::surface::SHELL_CROSSINGS]>,
-    lookups: Vec<Lookup>,
+    /// Pass 2b's displaced (s, t) of each traced pixel's look-up ([`Moved`]).
+    moved: Vec<Moved>,
     /// The edge-field look-ups of [`TraceState::fringes`], in the same order.
     fringe_lookups: Vec<Option<EdgeLookup>>,
 }
@@ -325,7 +330,7 @@ struct Scratch {
 struct TraceState {
     /// The pixel of each traced ray.
     pixel: Vec<u32>,
-    /// Each pixel's place in `traced` and `lookups` ([`UNTRACED`]: background).
+    /// Each pixel's place in `traced` and the look-ups ([`UNTRACED`]: background).
     index: Vec<u32>,
     traced: Vec<Traced>,
     /// The fur regular rays crossed in front of their surface (their place in `traced`,
@@ -333,17 +338,22 @@ struct TraceState {
     fringes: Vec<(u32, SilhouetteHit)>,
     /// What it was traced for (`None`: nothing, or an unfinished pass).
     key: Option<TraceKey>,
+    /// Pass 2a made from this trace.
+    map: MapState,
 }
 
 /// Pass 1 of an object's last frame, kept for the next: a frame whose camera, placement,
 /// surfaces and trace flags are the last one's — an animation's frames from a still
 /// camera (the wind, a slider and the vortex animate the light field's parameter space,
 /// not the surface: thesis 3.2.1), the viewer playing time while the camera rests — reuses the
-/// last frame's trace and runs only passes 2 and 3. The pixels are the same as tracing
-/// afresh, bit for bit. One per object (a [`crate::scene::render::Prepared`] holds one
+/// last frame's trace and runs only passes 2 and 3; and, when nothing else pass 2a reads
+/// has changed either (no vortex, the same lights, level of detail and fields:
+/// [`MapKey`]), its pass 2a too, and only displaces it. The pixels are the same as
+/// tracing afresh, bit for bit. One per object (a [`crate::scene::render::Prepared`] holds one
 /// for each, and the viewer's renders go through it); a frame that finds it in use by
 /// another thread traces afresh. Give a [`TextureRender`] one in `reuse`, and render
-/// its frames in turn: [`FrameStats::trace_reused`] says which reused the trace.
+/// its frames in turn: [`FrameStats::trace_reused`] and [`FrameStats::transform_reused`]
+/// say which reused what.
 #[derive(Default)]
 pub struct TraceReuse(std::sync::Mutex<TraceState>);
 
@@ -385,6 +395,105 @@ impl TraceKey {
     }
 }
 
+/// Pass 2a of an object's last frame ([`TextureRender::map_pass`]): each traced pixel's
+/// look-up before the displacement, kept in [`TraceState`] beside the trace it was made
+/// from, for a still camera's next frame.
+#[derive(Default)]
+struct MapState {
+    /// By traced pixel (as [`TraceState::traced`]): texel rays at the undisplaced ST,
+    /// edge rays before the wind's shift (pass 2b moves their (s, t): [`Moved`]).
+    lookups: Vec<Lookup>,
+    /// By fringe (as [`TraceState::fringes`]).
+    fringes: Vec<Option<MappedEdge>>,
+    /// By traced pixel, for relit renders only (else empty).
+    relight: Vec<Option<LightPx>>,
+    /// The UV levels of detail the look-ups reach.
+    reach: LodReach,
+    /// What it was made for (`None`: nothing, an unfinished pass, or a vortex, whose
+    /// rotation of the view changes with time).
+    key: Option<MapKey>,
+}
+
+/// Where pass 2b moved a look-up's rays in ST: a texel ray's (s, t) and its junction
+/// twin's, or an edge ray's (s, t) and nothing.
+type Moved = [Vec2; 2];
+
+/// Pixel look-up `l` with the (s, t) pass 2b moved it to (`None`: where pass 2a left it).
+#[inline]
+fn moved(l: &Lookup, m: Option<&Moved>) -> Lookup {
+    let Some(m) = m else {
+        return *l;
+    };
+    let mut l = *l;
+    match &mut l {
+        Lookup::Texel { r, junction, .. } => {
+            (r.s, r.t) = (m[0].x, m[0].y);
+            if let Some((r2, _)) = junction {
+                (r2.s, r2.t) = (m[1].x, m[1].y);
+            }
+        }
+        Lookup::Edge { view, .. } => *view = view.at(m[0]),
+        Lookup::Background | Lookup::Plain(_) => {}
+    }
+    l
+}
+
+/// An edge light field look-up before the wind's shift ([`EdgeView`]).
+#[derive(Clone, Copy, Debug)]
+struct MappedEdge {
+    view: EdgeView,
+    back: bool,
+    lod: f32,
+    light: Option<LightPx>,
+}
+
+/// Everything pass 2a reads besides the trace and the time: the trace's key, which
+/// light fields (by address), the tiling, the base colour and the lights, the level
+/// of detail, and whether a field displaces.
+#[derive(Clone, Debug, PartialEq)]
+struct MapKey {
+    trace: TraceKey,
+    slab: usize,
+    texture: LightTexture,
+    relit: Option<[usize; 2]>,
+    base: Vec3,
+    lights: Vec<Light>,
+    ambient: f32,
+    shadows: bool,
+    untextured: bool,
+    lod: Lod,
+    field: bool,
+    edges: Option<([usize; 2], Option<[usize; 2]>, MuMode)>,
+}
+
+impl MapKey {
+    /// `None` with a vortex: its rotation of the view changes with time.
+    fn of(r: &TextureRender, trace: TraceKey, graft: Option<&Graft>) -> Option<MapKey> {
+        let at = |x: &Slab| std::ptr::from_ref(x) as usize;
+        let relit = |rl: &Relit| [std::ptr::from_ref(rl.set) as usize, at(rl.ambient)];
+        r.vortex.is_none().then(|| MapKey {
+            trace,
+            slab: at(r.slab),
+            texture: r.texture,
+            relit: r.relit.as_ref().map(relit),
+            base: r.base,
+            lights: r.lights.clone(),
+            ambient: r.ambient,
+            shadows: r.shadows,
+            untextured: r.untextured,
+            lod: r.lod,
+            field: r.field.is_some(),
+            edges: graft.map(|g| {
+                (
+                    [at(g.front), g.back.map_or(0, at)],
+                    g.relit.as_ref().map(relit),
+                    g.mu,
+                )
+            }),
+        })
+    }
+}
+
 /// A pixel that no triangle's projection reaches: background, never traced.
 const UNTRACED: u32 = u32::MAX;
 
@@ -403,14 +512,17 @@ struct PixelState<'a> {
     index: &'a [u32],
     traced: &'a [Traced],
     lookups: &'a [Lookup],
+    /// Pass 2b's (s, t) by traced pixel (empty: none moved).
+    moved: &'a [Moved],
 }
 
 impl PixelState<'_> {
-    /// Pixel `i`'s trace and look-up (`None`: background, never traced).
+    /// Pixel `i`'s trace and look-up, displaced (`None`: background, never traced).
     #[inline]
-    fn at(&self, i: usize) -> Option<(&Traced, &Lookup)> {
-        let j = *self.index.get(i)?;
-        (j != UNTRACED).then(|| (&self.traced[j as usize], &self.lookups[j as usize]))
+    fn at(&self, i: usize) -> Option<(&Traced, Lookup)> {
+        let j = *self.index.get(i)? as usize;
+        (j != UNTRACED as usize)
+            .then(|| (&self.traced[j], moved(&self.lookups[j], self.moved.get(j))))
     }
 }
 
@@ -452,7 +564,7 @@ enum Lookup {
         fringe: u32,
     },
     Edge {
-        r: EdgeRay,
+        view: EdgeView,
         back: bool,
         lod: f32,
     },
@@ -518,234 +630,64 @@ impl TextureRender<'_> {
         let reused = held.is_some() && state.key == Some(key);
         if !reused {
             state.key = None;
+            state.map.key = None;
             self.trace_pass(&rays, graft, &mut scratch, &mut state);
             state.key = Some(key);
         }
+        let t1 = Instant::now();
+
+        // Pass 2: transform. 2a, what depends on the view ([`Self::map_pass`]), or the
+        // last frame's when it reused the trace and nothing else 2a reads has changed
+        // (the wind, sliders and splines move ST, not the view: thesis 3.2.1); 2b, the
+        // displacement at this frame's time ([`Self::displace_pass`]).
+        let edges = match graft {
+            Some(g) => Some((
+                EdgeTexture::new(g.front)?,
+                g.back.map(EdgeTexture::new).transpose()?,
+            )),
+            None => None,
+        };
+        let edges = edges.as_ref().map(|(f, b)| (f, b.as_ref()));
+        let footprint = Footprint::new(&rays, w, h, self.slab.counts());
+        let map_key = MapKey::of(self, key, graft);
+        let map_reused = reused && map_key.is_some() && state.map.key == map_key;
+        if !map_reused {
+            let TraceState {
+                pixel,
+                traced,
+                fringes,
+                map,
+                ..
+            } = &mut state;
+            map.key = None;
+            self.map_pass(
+                &rays,
+                graft,
+                edges,
+                &footprint,
+                (pixel, traced, fringes),
+                map,
+            );
+            map.key = map_key;
+        }
         let Scratch {
-            lookups,
+            moved: moves,
             fringe_lookups,
             ..
         } = &mut scratch;
         let TraceState {
-            pixel,
             index,
             traced,
             fringes,
+            map,
             ..
         } = &state;
-        let t1 = Instant::now();
-
-        // Pass 2: transform.
-        let tiles = self.texture.tiles;
-        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
-        let periodic = match (self.field, self.untextured) {
-            (Some(f), false) => Some(crate::animate::fields::over_surface(
-                f,
-                self.surface.wraps(),
-                tiles,
-            )),
-            _ => None,
-        };
-        // Nodes evaluated as pixels need them: the part of the surface in view.
-        let grid = periodic
-            .as_ref()
-            .map(|f| LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time));
-        let edges = graft.map(|g| {
-            (
-                EdgeTexture::new(g.front),
-                g.back.map(EdgeTexture::new).transpose(),
-            )
-        });
-        let (front_edge, back_edge) = match edges {
-            Some((f, b)) => (Some(f?), b?),
-            None => (None, None),
-        };
-        lookups.clear();
-        let key = self.key_light();
-        let footprint = Footprint::new(&rays, w, h, self.slab.counts());
-        let reach = LodReach::default();
-        let relit_any = !self.untextured
-            && !self.show_classes
-            && (self.relit.is_some() || graft.is_some_and(|g| g.relit.is_some()));
-        // The edge light field's look-up for a chord through the fur (thesis 4.4): a
-        // silhouette ray's, or the chord a regular ray crossed in front of its surface.
-        let edge_lookup = |dir: Vec3, sh: &SilhouetteHit| -> Option<EdgeLookup> {
-            let (Some(gr), Some(front)) = (graft, front_edge.as_ref()) else {
-                return None;
-            };
-            let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
-            let e = if back {
-                back_edge.as_ref().unwrap_or(front)
-            } else {
-                front
-            };
-            // The wind moves the silhouette's fur with the surface's (sampled at
-            // the same field coordinates, carried into the same tile axes).
-            let shift = grid.as_ref().map_or(Vec3::ZERO, |g| {
-                let ds =
-                    sh.f_axes * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y) * self.texture.st_size();
-                sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y
-            });
-            let r = e.map(dir, sh, gr.mu, gr.mv, self.surface.radius, shift);
-            let lod = if self.lod != Lod::Off && gr.relit.is_none() {
-                let slab = match (back, gr.back) {
-                    (true, Some(b)) => b,
-                    _ => gr.front,
-                };
-                let x = footprint.edge_lod(dir, sh.p, &r, slab.counts());
-                reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
-                x
-            } else {
-                0.0
-            };
-            // Relit: the edge frame (x along the contour, y into the fur, z out),
-            // shadowed from the chord's middle.
-            let light = gr.relit.is_some().then(|| {
-                let mid = (sh.p + sh.q) * 0.5;
-                LightPx {
-                    to_field: super::edge::edge_frame(dir, sh, gr.mu),
-                    p: mid,
-                    lit: self.unshadowed(mid, sh.n),
-                }
-            });
-            Some(EdgeLookup {
-                r,
-                back,
-                lod,
-                light,
-            })
-        };
-        let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
-            let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
-            match tr {
-                Traced::Background => (Lookup::Background, None),
-                Traced::Regular(sp, sigma, front) => {
-                    let sigma = *sigma;
-                    if self.show_classes {
-                        let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
-                        return (
-                            Lookup::Plain(Vec3::splat(0.1 + 0.45 * sp.n.dot(key).max(0.0)) * tint),
-                            None,
-                        );
-                    }
-                    let relit = self.relit.is_some() && !self.untextured;
-                    let lit = if relit {
-                        self.unshadowed(sp.p, sp.n)
-                    } else {
-                        u8::MAX
-                    };
-                    let base = self.base * self.base_light(sp.p, sp.n, lit);
-                    if self.untextured {
-                        return (Lookup::Plain(base), None);
-                    }
-                    // Fields are sampled in the surface's field coordinates (O on most).
-                    let g = sp.f * tiles;
-                    let mut d = dir;
-                    if let Some(v) = self.vortex {
-                        let a = v.angle(g.x, g.y, self.time);
-                        if a != 0.0 {
-                            d = rotate_about(d, sp.n, a);
-                        }
-                    }
-                    let Some(mut r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma)
-                    else {
-                        return (Lookup::Plain(base), None);
-                    };
-                    let ds = grid.as_ref().map(|gr| sp.f_axes * gr.at(g.x, g.y));
-                    if let Some(ds) = ds {
-                        self.texture.displace(&mut r, ds);
-                    }
-                    // Near a junction of rows with different tile counts, the neighbouring
-                    // row's look-up too, to cross-fade in pass 3.
-                    let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
-                        let mut r2 =
-                            self.texture
-                                .map(d, sp.dpdu * j.scale, sp.dpdv, sp.n, j.o, sigma)?;
-                        if let Some(ds) = ds {
-                            self.texture.displace(&mut r2, ds);
-                        }
-                        Some((r2, j.weight))
-                    });
-                    // The UV footprint now; the ST one (Full) from the neighbours' views in
-                    // pass 3.
-                    let mut probes = Probes::ONE;
-                    let lod = if self.lod != Lod::Off {
-                        let (x, p) = self.uv_footprint(&footprint, i, sp);
-                        reach.see(0, x);
-                        probes = p;
-                        x
-                    } else {
-                        0.0
-                    };
-                    // The light goes into the same frame as the view (thesis 4.1).
-                    let light = relit
-                        .then(|| self.texture.to_field(sp.dpdu, sp.dpdv, sp.n, sigma))
-                        .flatten()
-                        .map(|to_field| LightPx {
-                            to_field,
-                            p: sp.p,
-                            lit,
-                        });
-                    let fringe = *front;
-                    (
-                        Lookup::Texel {
-                            r,
-                            base,
-                            lod,
-                            probes,
-                            junction,
-                            fringe,
-                        },
-                        light,
-                    )
-                }
-                Traced::Silhouette(sh) => {
-                    let (Some(gr), Some(_)) = (graft, front_edge.as_ref()) else {
-                        return (Lookup::Background, None);
-                    };
-                    if self.show_classes {
-                        return (
-                            Lookup::Plain(Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale)),
-                            None,
-                        );
-                    }
-                    match edge_lookup(dir, sh) {
-                        Some(EdgeLookup {
-                            r,
-                            back,
-                            lod,
-                            light,
-                        }) => (Lookup::Edge { r, back, lod }, light),
-                        None => (Lookup::Background, None),
-                    }
-                }
-            }
-        };
-        let mut relight_px: Vec<Option<LightPx>> = Vec::new();
-        if relit_any {
-            traced
-                .par_iter()
-                .zip(pixel.par_iter())
-                .map(|(tr, &i)| transform((i as usize, tr)))
-                .unzip_into_vecs(lookups, &mut relight_px);
-        } else {
-            lookups.par_extend(
-                traced
-                    .par_iter()
-                    .zip(pixel.par_iter())
-                    .map(|(tr, &i)| transform((i as usize, tr)).0),
-            );
-        }
-        // The fringes' edge-field look-ups, as a silhouette's.
-        fringe_lookups.clear();
-        fringe_lookups.par_extend(fringes.par_iter().map(|(j, h)| {
-            let i = pixel[*j as usize] as usize;
-            edge_lookup(rays.ray((i % w) as u32, (i / w) as u32).dir, h)
-        }));
-        let fringe_lookups = &*fringe_lookups;
+        self.displace_pass(edges, traced, fringes, map, (moves, fringe_lookups));
+        let (moves, fringe_lookups) = (&*moves, &*fringe_lookups);
+        let (lookups, relight_px) = (&map.lookups, &map.relight);
         // The mip levels this frame reads, built (once per slab) before the parallel
         // look-ups.
-        let ((tex_levels, relit_levels), edge_levels) = self.pyramids(&reach, graft);
+        let ((tex_levels, relit_levels), edge_levels) = self.pyramids(&map.reach, graft);
         let t2 = Instant::now();
 
         // Pass 3: look-up and composite.
@@ -755,6 +697,7 @@ impl TextureRender<'_> {
             index,
             traced,
             lookups,
+            moved: moves,
         };
         // An edge light field's sample, its opacity raised for the ray's own chord
         // through the fur (premultiplied; `None` without an edge field).
@@ -800,7 +743,7 @@ impl TextureRender<'_> {
                     *px = self.background;
                     return;
                 }
-                let l = &lookups[j as usize];
+                let l = &moved(&lookups[j as usize], moves.get(j as usize));
                 let light = relight_px.get(j as usize).and_then(|x| x.as_ref());
                 *px = match l {
                     Lookup::Background => self.background,
@@ -859,8 +802,10 @@ impl TextureRender<'_> {
                             None => surface,
                         }
                     }
-                    Lookup::Edge { r, back, lod } => edge_sample(r, *back, *lod, light)
-                        .map_or(self.background, |e| e + self.background * (1.0 - e.w)),
+                    Lookup::Edge { view, back, lod } => {
+                        edge_sample(&view.ray(), *back, *lod, light)
+                            .map_or(self.background, |e| e + self.background * (1.0 - e.w))
+                    }
                 };
             });
         let t3 = Instant::now();
@@ -874,6 +819,7 @@ impl TextureRender<'_> {
             lookup_ms: ms(t3 - t2),
             total_ms: ms(t3 - start),
             trace_reused: reused,
+            transform_reused: map_reused,
             ..FrameStats::default()
         };
         stats.background = (w * h - traced.len()) as u64;
@@ -886,6 +832,7 @@ impl TextureRender<'_> {
             }
         }
         if self.measure_seams {
+            let tiles = self.texture.tiles;
             let tile: Vec<Option<(i32, i32)>> = (0..w * h)
                 .map(|i| match pixels.at(i) {
                     Some((Traced::Regular(sp, ..), Lookup::Texel { .. })) => {
@@ -1117,6 +1064,275 @@ impl TextureRender<'_> {
         }
     }
 
+    /// Pass 2a, transform (thesis 4.1, 4.4): each traced pixel's look-up but for the
+    /// displacement — the view vector in the light texture's frame (the tiling map, a
+    /// vortex's rotation), the neighbouring row's near a junction, the UV footprint, the
+    /// base colour and its light; a silhouette's and a fringe's edge look-up before the
+    /// wind's shift — into `map`. Without a vortex it depends on the view only: a still
+    /// camera's frames reuse it ([`MapKey`]).
+    fn map_pass(
+        &self,
+        rays: &CameraRays,
+        graft: Option<&Graft>,
+        edges: Option<(&EdgeTexture, Option<&EdgeTexture>)>,
+        footprint: &Footprint,
+        (pixel, traced, fringes): (&[u32], &[Traced], &[(u32, SilhouetteHit)]),
+        map: &mut MapState,
+    ) {
+        let w = rays.width() as usize;
+        let tiles = self.texture.tiles;
+        let key = self.key_light();
+        map.reach = LodReach::default();
+        let reach = &map.reach;
+        let relit_any = !self.untextured
+            && !self.show_classes
+            && (self.relit.is_some() || graft.is_some_and(|g| g.relit.is_some()));
+        // The edge light field's look-up for a chord through the fur (thesis 4.4): a
+        // silhouette ray's, or the chord a regular ray crossed in front of its surface.
+        let edge_view = |dir: Vec3, sh: &SilhouetteHit| -> Option<MappedEdge> {
+            let (Some(gr), Some((front, back_edge))) = (graft, edges) else {
+                return None;
+            };
+            let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
+            let e = if back {
+                back_edge.unwrap_or(front)
+            } else {
+                front
+            };
+            let view = e.view(dir, sh, gr.mu, gr.mv, self.surface.radius);
+            let lod = if self.lod != Lod::Off && gr.relit.is_none() {
+                let slab = match (back, gr.back) {
+                    (true, Some(b)) => b,
+                    _ => gr.front,
+                };
+                let x = footprint.edge_lod(dir, sh.p, view.per_world(), slab.counts());
+                reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
+                x
+            } else {
+                0.0
+            };
+            // Relit: the edge frame (x along the contour, y into the fur, z out),
+            // shadowed from the chord's middle.
+            let light = gr.relit.is_some().then(|| {
+                let mid = (sh.p + sh.q) * 0.5;
+                LightPx {
+                    to_field: super::edge::edge_frame(dir, sh, gr.mu),
+                    p: mid,
+                    lit: self.unshadowed(mid, sh.n),
+                }
+            });
+            Some(MappedEdge {
+                view,
+                back,
+                lod,
+                light,
+            })
+        };
+        let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
+            let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
+            let plain = |l: Lookup| (l, None);
+            match tr {
+                Traced::Background => plain(Lookup::Background),
+                Traced::Regular(sp, sigma, front) => {
+                    let sigma = *sigma;
+                    if self.show_classes {
+                        let tint = graft.map_or(Vec3::ONE, |g| scale_tint(g.shell.scale, sigma));
+                        return plain(Lookup::Plain(
+                            Vec3::splat(0.1 + 0.45 * sp.n.dot(key).max(0.0)) * tint,
+                        ));
+                    }
+                    let relit = self.relit.is_some() && !self.untextured;
+                    let lit = if relit {
+                        self.unshadowed(sp.p, sp.n)
+                    } else {
+                        u8::MAX
+                    };
+                    let base = self.base * self.base_light(sp.p, sp.n, lit);
+                    if self.untextured {
+                        return plain(Lookup::Plain(base));
+                    }
+                    let mut d = dir;
+                    if let Some(v) = self.vortex {
+                        // Fields are sampled in the surface's field coordinates (O on most).
+                        let g = sp.f * tiles;
+                        let a = v.angle(g.x, g.y, self.time);
+                        if a != 0.0 {
+                            d = rotate_about(d, sp.n, a);
+                        }
+                    }
+                    let Some(r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma) else {
+                        return plain(Lookup::Plain(base));
+                    };
+                    // Near a junction of rows with different tile counts, the neighbouring
+                    // row's look-up too, to cross-fade in pass 3.
+                    let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
+                        let r2 =
+                            self.texture
+                                .map(d, sp.dpdu * j.scale, sp.dpdv, sp.n, j.o, sigma)?;
+                        Some((r2, j.weight))
+                    });
+                    // The UV footprint now; the ST one (Full) from the neighbours' views in
+                    // pass 3.
+                    let mut probes = Probes::ONE;
+                    let lod = if self.lod != Lod::Off {
+                        let (x, p) = self.uv_footprint(footprint, i, sp);
+                        reach.see(0, x);
+                        probes = p;
+                        x
+                    } else {
+                        0.0
+                    };
+                    // The light goes into the same frame as the view (thesis 4.1).
+                    let light = relit
+                        .then(|| self.texture.to_field(sp.dpdu, sp.dpdv, sp.n, sigma))
+                        .flatten()
+                        .map(|to_field| LightPx {
+                            to_field,
+                            p: sp.p,
+                            lit,
+                        });
+                    let look = Lookup::Texel {
+                        r,
+                        base,
+                        lod,
+                        probes,
+                        junction,
+                        fringe: *front,
+                    };
+                    (look, light)
+                }
+                Traced::Silhouette(sh) => {
+                    let Some(gr) = graft.filter(|_| edges.is_some()) else {
+                        return plain(Lookup::Background);
+                    };
+                    if self.show_classes {
+                        return plain(Lookup::Plain(
+                            Vec3::splat(0.9) * scale_tint(gr.shell.scale, sh.scale),
+                        ));
+                    }
+                    match edge_view(dir, sh) {
+                        Some(e) => (
+                            Lookup::Edge {
+                                view: e.view,
+                                back: e.back,
+                                lod: e.lod,
+                            },
+                            e.light,
+                        ),
+                        None => plain(Lookup::Background),
+                    }
+                }
+            }
+        };
+        map.lookups.clear();
+        map.relight.clear();
+        if relit_any {
+            traced
+                .par_iter()
+                .zip(pixel.par_iter())
+                .map(|(tr, &i)| transform((i as usize, tr)))
+                .unzip_into_vecs(&mut map.lookups, &mut map.relight);
+        } else {
+            map.lookups.par_extend(
+                traced
+                    .par_iter()
+                    .zip(pixel.par_iter())
+                    .map(|(tr, &i)| transform((i as usize, tr)).0),
+            );
+        }
+        // The fringes' edge-field look-ups, as a silhouette's.
+        map.fringes.clear();
+        map.fringes.par_extend(fringes.par_iter().map(|(j, h)| {
+            let i = pixel[*j as usize] as usize;
+            edge_view(rays.ray((i % w) as u32, (i / w) as u32).dir, h)
+        }));
+    }
+
+    /// Pass 2b, displace (thesis 3.2): where pass 2a's look-ups are at this frame's time —
+    /// texel rays displaced by the field at their surface point's field coordinates, edge
+    /// rays shifted with the surface's fur there — as each traced pixel's (s, t) into
+    /// `moved` (left empty without a field: nothing moves), and the fringes' edge
+    /// look-ups into `fringe_lookups`.
+    fn displace_pass(
+        &self,
+        edges: Option<(&EdgeTexture, Option<&EdgeTexture>)>,
+        traced: &[Traced],
+        fringes: &[(u32, SilhouetteHit)],
+        map: &MapState,
+        (moved, fringe_lookups): (&mut Vec<Moved>, &mut Vec<Option<EdgeLookup>>),
+    ) {
+        let tiles = self.texture.tiles;
+        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
+        let periodic = match (self.field, self.untextured) {
+            (Some(f), false) => Some(crate::animate::fields::over_surface(
+                f,
+                self.surface.wraps(),
+                tiles,
+            )),
+            _ => None,
+        };
+        // Nodes evaluated as pixels need them: the part of the surface in view.
+        let grid = periodic
+            .as_ref()
+            .map(|f| LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time));
+        // The wind moves the silhouette's fur with the surface's (sampled at the same
+        // field coordinates, carried into the same tile axes).
+        let shifted = |view: &EdgeView, back: bool, sh: &SilhouetteHit| -> Option<EdgeRay> {
+            let (front, back_edge) = edges?;
+            let g = grid.as_ref()?;
+            let tex = if back {
+                back_edge.unwrap_or(front)
+            } else {
+                front
+            };
+            let ds = sh.f_axes * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y) * self.texture.st_size();
+            let shift = sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y;
+            Some(tex.shifted(view, shift))
+        };
+        moved.clear();
+        if let Some(gr) = &grid {
+            moved.par_extend(
+                map.lookups
+                    .par_iter()
+                    .zip(traced.par_iter())
+                    .map(|(l, tr)| {
+                        match (l, tr) {
+                            (Lookup::Edge { view, back, .. }, Traced::Silhouette(sh)) => {
+                                let v = shifted(view, *back, sh).unwrap_or(view.ray());
+                                [Vec2::new(v.s, v.t), Vec2::ZERO]
+                            }
+                            (Lookup::Texel { r, junction, .. }, Traced::Regular(sp, ..)) => {
+                                // Fields are sampled in the surface's field coordinates (O on
+                                // most).
+                                let g = sp.f * tiles;
+                                let ds = sp.f_axes * gr.at(g.x, g.y);
+                                let mut r = *r;
+                                self.texture.displace(&mut r, ds);
+                                let r2 = junction.map_or(Vec2::ZERO, |(mut r2, _)| {
+                                    self.texture.displace(&mut r2, ds);
+                                    Vec2::new(r2.s, r2.t)
+                                });
+                                [Vec2::new(r.s, r.t), r2]
+                            }
+                            _ => [Vec2::ZERO; 2],
+                        }
+                    }),
+            );
+        }
+        fringe_lookups.clear();
+        fringe_lookups.par_extend(map.fringes.par_iter().zip(fringes.par_iter()).map(
+            |(e, (_, h))| {
+                let e = e.as_ref()?;
+                Some(EdgeLookup {
+                    r: shifted(&e.view, e.back, h).unwrap_or(e.view.ray()),
+                    back: e.back,
+                    lod: e.lod,
+                    light: e.light,
+                })
+            },
+        ));
+    }
+
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
     fn trace(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>, lateral: f32) -> Traced {
         let pl = self.placement;
@@ -1343,11 +1559,10 @@ impl<'a> Footprint<'a> {
     /// the pixel's world size at the shell entry `p` times the edge field units per world
     /// unit along the contour and up the fur, the larger of the two (isotropic: measured
     /// against 8×8 samples, the contour's footprint alone scored 0.7–1.7 dB lower).
-    fn edge_lod(&self, dir: Vec3, p: Vec3, r: &EdgeRay, counts: Counts) -> f32 {
+    fn edge_lod(&self, dir: Vec3, p: Vec3, per_world: Vec2, counts: Counts) -> f32 {
         let dist = (p - self.eye).length() / dir.length().max(1e-12);
         let px = self.dx.length().max(self.dy.length()) * dist;
-        let texels =
-            (px * r.per_world.x * counts.nu as f32).max(px * r.per_world.y * counts.nv as f32);
+        let texels = (px * per_world.x * counts.nu as f32).max(px * per_world.y * counts.nv as f32);
         if texels > 0.0 && texels.is_finite() {
             texels.log2() - LOD_BIAS
         } else {
@@ -1558,7 +1773,7 @@ impl TextureRender<'_> {
     fn st_lod(&self, f: &Footprint, i: usize, pixels: &PixelState) -> f32 {
         let c = f.counts;
         let st_texels = Vec2::new(c.ns as f32, c.nt as f32);
-        let at = |j: usize| -> Option<(&TexelRay, &SurfacePoint, f32)> {
+        let at = |j: usize| -> Option<(TexelRay, &SurfacePoint, f32)> {
             match pixels.at(j)? {
                 (Traced::Regular(q, qs, _), Lookup::Texel { r, .. }) => Some((r, q, *qs)),
                 _ => None,
@@ -1567,7 +1782,7 @@ impl TextureRender<'_> {
         let Some((r, sp, sigma)) = at(i) else {
             return 0.0;
         };
-        let own = self.texture.offset_of(r);
+        let own = self.texture.offset_of(&r);
         let (x, y) = (i % f.w, i / f.w);
         let mut st2 = 0.0f32;
         for (axis, dp) in f.steps(i, sp).into_iter().enumerate() {
@@ -1583,7 +1798,7 @@ impl TextureRender<'_> {
                     continue;
                 };
                 if (q.p - (sp.p + dp * sign)).length() <= reach {
-                    d2 = Some(((self.texture.offset_of(rj) - own) * st_texels).length_squared());
+                    d2 = Some(((self.texture.offset_of(&rj) - own) * st_texels).length_squared());
                     break;
                 }
             }

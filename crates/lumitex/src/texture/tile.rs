@@ -29,7 +29,7 @@ use crate::lightfield::{Filter, Slab};
 /// A light field slab prepared for tiling: it must be a light texture slab, i.e. in the
 /// patch's tangent space with the UV plane axis-aligned in z = 0 and the ST plane parallel
 /// at z = h > 0 (as `author` writes them).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LightTexture {
     /// UV plane rectangle in tangent space: origin and size (x, y).
     uv_origin: Vec2,
