@@ -230,23 +230,54 @@ pub fn gif_rate_note(fps: f32) -> Option<String> {
 }
 
 /// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically; each frame
-/// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]).
+/// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]). Each frame's
+/// palette (NeuQuant, speed 10) and LZW stream are made in parallel — they are
+/// independent, and were a third of the demo's time made one after another — then
+/// written in order.
 pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
+    use rayon::prelude::*;
     check_extension(path, &["gif"])?;
-    use image::codecs::gif::{GifEncoder, Repeat};
-    let delay = image::Delay::from_numer_denom_ms(gif_delay_cs(fps) * 10, 1);
-    let mut bytes = Vec::new();
-    {
-        let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
-        enc.set_repeat(Repeat::Infinite)
-            .map_err(|e| Error::param("gif", e.to_string()))?;
-        for f in frames {
-            let img = image::RgbaImage::from_raw(width, height, f.clone())
-                .ok_or_else(|| Error::param("gif", "frame size mismatch"))?;
-            enc.encode_frame(image::Frame::from_parts(img, 0, 0, delay))
-                .map_err(|e| Error::param("gif", e.to_string()))?;
-        }
+    let too_big = || {
+        Error::param(
+            "gif",
+            format!("{width}x{height} frames exceed the GIF limit of 65535 pixels a side"),
+        )
+    };
+    let (w, h) = (
+        u16::try_from(width).map_err(|_| too_big())?,
+        u16::try_from(height).map_err(|_| too_big())?,
+    );
+    let len = width as usize * height as usize * 4;
+    if let Some(k) = frames.iter().position(|f| f.len() != len) {
+        return Err(Error::param(
+            "gif",
+            format!(
+                "frame {k} has {} bytes, not the {len} of {width}x{height} RGBA8",
+                frames[k].len()
+            ),
+        ));
     }
+    let delay = u16::try_from(gif_delay_cs(fps)).unwrap_or(u16::MAX);
+    // Step 1: each frame's palette, indices and LZW stream.
+    let encoded: Vec<gif::Frame> = frames
+        .par_iter()
+        .map(|f| {
+            let mut px = f.clone();
+            let mut frame = gif::Frame::from_rgba_speed(w, h, &mut px, 10);
+            frame.delay = delay;
+            frame.dispose = gif::DisposalMethod::Background;
+            frame.make_lzw_pre_encoded();
+            frame
+        })
+        .collect();
+    // Step 2: the file, frames in order.
+    let err = |e: gif::EncodingError| Error::param("gif", e.to_string());
+    let mut enc = gif::Encoder::new(Vec::new(), w, h, &[]).map_err(err)?;
+    enc.set_repeat(gif::Repeat::Infinite).map_err(err)?;
+    for f in &encoded {
+        enc.write_lzw_pre_encoded_frame(f).map_err(err)?;
+    }
+    let bytes = enc.into_inner().map_err(err)?;
     write_atomic(path, |w| {
         w.write_all(&bytes)
             .map_err(|e| Error::io(path, "writing", e))
@@ -373,6 +404,56 @@ mod tests {
         use image::AnimationDecoder;
         let frames = dec.into_frames().collect_frames().unwrap();
         assert_eq!(frames[0].delay().numer_denom_ms(), (40, 1));
+    }
+
+    #[test]
+    fn gif_frames_made_in_parallel_come_back_in_order_and_close() {
+        // Four 24×16 frames of 16 flat blocks each, in different colours: decoded, each
+        // is within the palette's error of its own input (and far from the others), in
+        // order.
+        let (w, h) = (24u32, 16u32);
+        let frame = |k: u32| -> Vec<u8> {
+            (0..w * h)
+                .flat_map(|i| {
+                    let (x, y) = (i % w / 6, i / w / 4);
+                    [(x * 80) as u8, (y * 80) as u8, (k * 60) as u8, 255]
+                })
+                .collect()
+        };
+        let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("seq.gif");
+        save_gif(&p, w, h, &frames, 12.5).unwrap();
+        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+            std::fs::File::open(&p).unwrap(),
+        ))
+        .unwrap();
+        use image::AnimationDecoder;
+        let back = dec.into_frames().collect_frames().unwrap();
+        assert_eq!(back.len(), 4);
+        let err = |a: &[u8], b: &[u8]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (*x as f64 - *y as f64).abs())
+                .sum::<f64>()
+                / a.len() as f64
+        };
+        for (k, f) in back.iter().enumerate() {
+            assert_eq!(f.delay().numer_denom_ms(), (80, 1));
+            let got = f.buffer().as_raw();
+            let own = err(got, &frames[k]);
+            assert!(own < 3.0, "frame {k}: mean error {own}");
+            for (j, other) in frames.iter().enumerate().filter(|(j, _)| *j != k) {
+                assert!(err(got, other) > 10.0, "frame {k} reads like frame {j}");
+            }
+        }
+        // A frame of the wrong size, or frames too big for GIF: an error, no file.
+        let q = d.path().join("bad.gif");
+        let e = save_gif(&q, w, h, &[frames[0].clone(), vec![0; 8]], 25.0).unwrap_err();
+        assert!(e.to_string().contains("frame 1"), "{e}");
+        let e = save_gif(&q, 70_000, 1, &[vec![0; 280_000]], 25.0).unwrap_err();
+        assert!(e.to_string().contains("65535"), "{e}");
+        assert!(!q.exists());
     }
 
     #[test]
