@@ -639,7 +639,8 @@ impl TextureRender<'_> {
         // Pass 2: transform. 2a, what depends on the view ([`Self::map_pass`]), or the
         // last frame's when it reused the trace and nothing else 2a reads has changed
         // (the wind, sliders and splines move ST, not the view: thesis 3.2.1); 2b, the
-        // displacement at this frame's time ([`Self::displace_pass`]).
+        // displacement at this frame's time ([`Wind`]: as 2a goes, or after the last
+        // frame's 2a by [`Self::displace_pass`]).
         let edges = match graft {
             Some(g) => Some((
                 EdgeTexture::new(g.front)?,
@@ -648,10 +649,35 @@ impl TextureRender<'_> {
             None => None,
         };
         let edges = edges.as_ref().map(|(f, b)| (f, b.as_ref()));
+        let tiles = self.texture.tiles;
+        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
+        let periodic = match (self.field, self.untextured) {
+            (Some(f), false) => Some(crate::animate::fields::over_surface(
+                f,
+                self.surface.wraps(),
+                tiles,
+            )),
+            _ => None,
+        };
+        let wind = Wind {
+            // Nodes evaluated as pixels need them: the part of the surface in view.
+            grid: periodic
+                .as_ref()
+                .map(|f| LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time)),
+            texture: &self.texture,
+            edges,
+        };
         let footprint = Footprint::new(&rays, w, h, self.slab.counts());
         let map_key = MapKey::of(self, key, graft);
         let map_reused = reused && map_key.is_some() && state.map.key == map_key;
-        if !map_reused {
+        let Scratch {
+            moved: moves,
+            fringe_lookups,
+            ..
+        } = &mut scratch;
+        if map_reused {
+            Self::displace_pass(&wind, &state.traced, &state.map, moves);
+        } else {
             let TraceState {
                 pixel,
                 traced,
@@ -663,18 +689,13 @@ impl TextureRender<'_> {
             self.map_pass(
                 &rays,
                 graft,
-                edges,
+                &wind,
                 &footprint,
                 (pixel, traced, fringes),
-                map,
+                (map, moves),
             );
             map.key = map_key;
         }
-        let Scratch {
-            moved: moves,
-            fringe_lookups,
-            ..
-        } = &mut scratch;
         let TraceState {
             index,
             traced,
@@ -682,7 +703,19 @@ impl TextureRender<'_> {
             map,
             ..
         } = &state;
-        self.displace_pass(edges, traced, fringes, map, (moves, fringe_lookups));
+        // The fringes' edge look-ups at this frame's time.
+        fringe_lookups.clear();
+        fringe_lookups.par_extend(map.fringes.par_iter().zip(fringes.par_iter()).map(
+            |(e, (_, h))| {
+                let e = e.as_ref()?;
+                Some(EdgeLookup {
+                    r: wind.edge(&e.view, e.back, h),
+                    back: e.back,
+                    lod: e.lod,
+                    light: e.light,
+                })
+            },
+        ));
         let (moves, fringe_lookups) = (&*moves, &*fringe_lookups);
         let (lookups, relight_px) = (&map.lookups, &map.relight);
         // The mip levels this frame reads, built (once per slab) before the parallel
@@ -1068,17 +1101,19 @@ impl TextureRender<'_> {
     /// displacement — the view vector in the light texture's frame (the tiling map, a
     /// vortex's rotation), the neighbouring row's near a junction, the UV footprint, the
     /// base colour and its light; a silhouette's and a fringe's edge look-up before the
-    /// wind's shift — into `map`. Without a vortex it depends on the view only: a still
-    /// camera's frames reuse it ([`MapKey`]).
+    /// wind's shift — into `map`; and, with a field, pass 2b as it goes (each pixel's
+    /// displaced (s, t) into `moved`: [`Wind::moved`]). Without a vortex 2a depends on
+    /// the view only: a still camera's frames reuse it ([`MapKey`]).
     fn map_pass(
         &self,
         rays: &CameraRays,
         graft: Option<&Graft>,
-        edges: Option<(&EdgeTexture, Option<&EdgeTexture>)>,
+        wind: &Wind,
         footprint: &Footprint,
         (pixel, traced, fringes): (&[u32], &[Traced], &[(u32, SilhouetteHit)]),
-        map: &mut MapState,
+        (map, moved): (&mut MapState, &mut Vec<Moved>),
     ) {
+        let edges = wind.edges;
         let w = rays.width() as usize;
         let tiles = self.texture.tiles;
         let key = self.key_light();
@@ -1224,21 +1259,38 @@ impl TextureRender<'_> {
                 }
             }
         };
-        map.lookups.clear();
-        map.relight.clear();
-        if relit_any {
-            traced
-                .par_iter()
-                .zip(pixel.par_iter())
-                .map(|(tr, &i)| transform((i as usize, tr)))
-                .unzip_into_vecs(&mut map.lookups, &mut map.relight);
+        // With a field, each pixel's 2b as it goes (one pass over the pixels, not two).
+        let run = |tr: &Traced, i: u32, m: Option<&mut Moved>| {
+            let (l, light) = transform((i as usize, tr));
+            if let Some(m) = m {
+                *m = wind.moved(&l, tr);
+            }
+            (l, light)
+        };
+        fn collect(
+            it: impl IndexedParallelIterator<Item = (Lookup, Option<LightPx>)>,
+            relit: bool,
+            (lookups, relight): (&mut Vec<Lookup>, &mut Vec<Option<LightPx>>),
+        ) {
+            lookups.clear();
+            relight.clear();
+            if relit {
+                it.unzip_into_vecs(lookups, relight);
+            } else {
+                lookups.par_extend(it.map(|x| x.0));
+            }
+        }
+        let out = (&mut map.lookups, &mut map.relight);
+        let each = traced.par_iter().zip(pixel.par_iter());
+        moved.clear();
+        if wind.grid.is_some() {
+            moved.resize(traced.len(), [Vec2::ZERO; 2]);
+            let it = each
+                .zip(moved.par_iter_mut())
+                .map(|((tr, &i), m)| run(tr, i, Some(m)));
+            collect(it, relit_any, out);
         } else {
-            map.lookups.par_extend(
-                traced
-                    .par_iter()
-                    .zip(pixel.par_iter())
-                    .map(|(tr, &i)| transform((i as usize, tr)).0),
-            );
+            collect(each.map(|(tr, &i)| run(tr, i, None)), relit_any, out);
         }
         // The fringes' edge-field look-ups, as a silhouette's.
         map.fringes.clear();
@@ -1248,89 +1300,19 @@ impl TextureRender<'_> {
         }));
     }
 
-    /// Pass 2b, displace (thesis 3.2): where pass 2a's look-ups are at this frame's time —
-    /// texel rays displaced by the field at their surface point's field coordinates, edge
-    /// rays shifted with the surface's fur there — as each traced pixel's (s, t) into
-    /// `moved` (left empty without a field: nothing moves), and the fringes' edge
-    /// look-ups into `fringe_lookups`.
-    fn displace_pass(
-        &self,
-        edges: Option<(&EdgeTexture, Option<&EdgeTexture>)>,
-        traced: &[Traced],
-        fringes: &[(u32, SilhouetteHit)],
-        map: &MapState,
-        (moved, fringe_lookups): (&mut Vec<Moved>, &mut Vec<Option<EdgeLookup>>),
-    ) {
-        let tiles = self.texture.tiles;
-        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
-        let periodic = match (self.field, self.untextured) {
-            (Some(f), false) => Some(crate::animate::fields::over_surface(
-                f,
-                self.surface.wraps(),
-                tiles,
-            )),
-            _ => None,
-        };
-        // Nodes evaluated as pixels need them: the part of the surface in view.
-        let grid = periodic
-            .as_ref()
-            .map(|f| LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time));
-        // The wind moves the silhouette's fur with the surface's (sampled at the same
-        // field coordinates, carried into the same tile axes).
-        let shifted = |view: &EdgeView, back: bool, sh: &SilhouetteHit| -> Option<EdgeRay> {
-            let (front, back_edge) = edges?;
-            let g = grid.as_ref()?;
-            let tex = if back {
-                back_edge.unwrap_or(front)
-            } else {
-                front
-            };
-            let ds = sh.f_axes * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y) * self.texture.st_size();
-            let shift = sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y;
-            Some(tex.shifted(view, shift))
-        };
+    /// Pass 2b, displace (thesis 3.2), for a frame whose pass 2a was the last frame's
+    /// (a fresh 2a displaces as it goes): each traced pixel's (s, t) at this frame's time
+    /// into `moved` (left empty without a field: nothing moves).
+    fn displace_pass(wind: &Wind, traced: &[Traced], map: &MapState, moved: &mut Vec<Moved>) {
         moved.clear();
-        if let Some(gr) = &grid {
+        if wind.grid.is_some() {
             moved.par_extend(
                 map.lookups
                     .par_iter()
                     .zip(traced.par_iter())
-                    .map(|(l, tr)| {
-                        match (l, tr) {
-                            (Lookup::Edge { view, back, .. }, Traced::Silhouette(sh)) => {
-                                let v = shifted(view, *back, sh).unwrap_or(view.ray());
-                                [Vec2::new(v.s, v.t), Vec2::ZERO]
-                            }
-                            (Lookup::Texel { r, junction, .. }, Traced::Regular(sp, ..)) => {
-                                // Fields are sampled in the surface's field coordinates (O on
-                                // most).
-                                let g = sp.f * tiles;
-                                let ds = sp.f_axes * gr.at(g.x, g.y);
-                                let mut r = *r;
-                                self.texture.displace(&mut r, ds);
-                                let r2 = junction.map_or(Vec2::ZERO, |(mut r2, _)| {
-                                    self.texture.displace(&mut r2, ds);
-                                    Vec2::new(r2.s, r2.t)
-                                });
-                                [Vec2::new(r.s, r.t), r2]
-                            }
-                            _ => [Vec2::ZERO; 2],
-                        }
-                    }),
+                    .map(|(l, tr)| wind.moved(l, tr)),
             );
         }
-        fringe_lookups.clear();
-        fringe_lookups.par_extend(map.fringes.par_iter().zip(fringes.par_iter()).map(
-            |(e, (_, h))| {
-                let e = e.as_ref()?;
-                Some(EdgeLookup {
-                    r: shifted(&e.view, e.back, h).unwrap_or(e.view.ray()),
-                    back: e.back,
-                    lod: e.lod,
-                    light: e.light,
-                })
-            },
-        ));
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
@@ -1505,6 +1487,63 @@ impl TextureRender<'_> {
                 _ => [0.0; 2],
             },
         }
+    }
+}
+
+/// The displacement at one frame's time (pass 2b, thesis 3.2): the field's grid over the
+/// surface's field coordinates (`None`: no field), the texture it displaces and the edge
+/// fields whose silhouettes it shifts.
+struct Wind<'a> {
+    grid: Option<LazyFieldGrid<'a>>,
+    texture: &'a LightTexture,
+    edges: Option<(&'a EdgeTexture, Option<&'a EdgeTexture>)>,
+}
+
+impl Wind<'_> {
+    /// Where traced pixel `tr`'s look-up `l` (from pass 2a) is moved to in ST.
+    #[inline]
+    fn moved(&self, l: &Lookup, tr: &Traced) -> Moved {
+        let Some(grid) = &self.grid else {
+            return [Vec2::ZERO; 2];
+        };
+        match (l, tr) {
+            (Lookup::Edge { view, back, .. }, Traced::Silhouette(sh)) => {
+                let v = self.edge(view, *back, sh);
+                [Vec2::new(v.s, v.t), Vec2::ZERO]
+            }
+            (Lookup::Texel { r, junction, .. }, Traced::Regular(sp, ..)) => {
+                // Fields are sampled in the surface's field coordinates (O on most).
+                let g = sp.f * self.texture.tiles;
+                let ds = sp.f_axes * grid.at(g.x, g.y);
+                let mut r = *r;
+                self.texture.displace(&mut r, ds);
+                let r2 = junction.map_or(Vec2::ZERO, |(mut r2, _)| {
+                    self.texture.displace(&mut r2, ds);
+                    Vec2::new(r2.s, r2.t)
+                });
+                [Vec2::new(r.s, r.t), r2]
+            }
+            _ => [Vec2::ZERO; 2],
+        }
+    }
+
+    /// Edge view `view` (read from the back-lit field when `back`) of silhouette hit `sh`,
+    /// shifted with the surface's fur: the wind moves the silhouette's fur with the
+    /// surface's, sampled at the same field coordinates and carried into the same tile
+    /// axes.
+    #[inline]
+    fn edge(&self, view: &EdgeView, back: bool, sh: &SilhouetteHit) -> EdgeRay {
+        let (Some(g), Some((front, back_edge))) = (&self.grid, self.edges) else {
+            return view.ray();
+        };
+        let tex = if back {
+            back_edge.unwrap_or(front)
+        } else {
+            front
+        };
+        let tiles = self.texture.tiles;
+        let ds = sh.f_axes * g.at(sh.f.x * tiles.x, sh.f.y * tiles.y) * self.texture.st_size();
+        tex.shifted(view, sh.dpdu / tiles.x * ds.x + sh.dpdv / tiles.y * ds.y)
     }
 }
 
