@@ -427,9 +427,9 @@ fn moved(l: &Lookup, m: Option<&Moved>) -> Lookup {
     let mut l = *l;
     match &mut l {
         Lookup::Texel { r, junction, .. } => {
-            (r.s, r.t) = (m[0].x, m[0].y);
+            *r = r.at(m[0]);
             if let Some((r2, _)) = junction {
-                (r2.s, r2.t) = (m[1].x, m[1].y);
+                *r2 = r2.at(m[1]);
             }
         }
         Lookup::Edge { view, .. } => *view = view.at(m[0]),
@@ -776,7 +776,9 @@ impl TextureRender<'_> {
                     *px = self.background;
                     return;
                 }
-                let l = &moved(&lookups[j as usize], moves.get(j as usize));
+                let l = &lookups[j as usize];
+                // Where pass 2b moved its rays in ST (none without a field).
+                let m = moves.get(j as usize);
                 let light = relight_px.get(j as usize).and_then(|x| x.as_ref());
                 *px = match l {
                     Lookup::Background => self.background,
@@ -819,9 +821,13 @@ impl TextureRender<'_> {
                                 self.texel(levels, lod, *probes, r, wrap, uv_per_st)
                             }
                         };
+                        let at = |r: &TexelRay, k: usize| match m {
+                            Some(m) => r.at(m[k]),
+                            None => *r,
+                        };
                         let fur = match junction {
-                            Some((r2, w)) => shade(r) * (1.0 - w) + shade(r2) * *w,
-                            None => shade(r),
+                            Some((r2, w)) => shade(&at(r, 0)) * (1.0 - w) + shade(&at(r2, 1)) * *w,
+                            None => shade(&at(r, 0)),
                         };
                         let surface = fur + base.extend(1.0) * (1.0 - fur.w);
                         // Fur the ray crossed in front of the surface, over it.
@@ -836,7 +842,11 @@ impl TextureRender<'_> {
                         }
                     }
                     Lookup::Edge { view, back, lod } => {
-                        edge_sample(&view.ray(), *back, *lod, light)
+                        let r = match m {
+                            Some(m) => view.at(m[0]).ray(),
+                            None => view.ray(),
+                        };
+                        edge_sample(&r, *back, *lod, light)
                             .map_or(self.background, |e| e + self.background * (1.0 - e.w))
                     }
                 };

@@ -56,6 +56,18 @@ pub struct TexelRay {
     pub w: Vec3,
 }
 
+impl TexelRay {
+    /// The same ray read at ST point `st` (normalised: where a displacement moved it).
+    #[inline]
+    pub fn at(&self, st: Vec2) -> TexelRay {
+        TexelRay {
+            s: st.x,
+            t: st.y,
+            ..*self
+        }
+    }
+}
+
 impl LightTexture {
     /// Checks that `slab` has light-texture geometry and prepares it.
     pub fn new(slab: &Slab, tiles: Vec2) -> Result<Self> {
