@@ -262,7 +262,8 @@ pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene:
 pub const TURN_PER_FRAME: f32 = 0.25;
 
 /// `scene` (a [`teapot_variant`]) seen from the demo's still camera: its frames after the
-/// first reuse their trace ([`crate::texture::render::TraceReuse`]).
+/// first reuse their trace and their view into the light fields
+/// ([`crate::texture::render::TraceReuse`]).
 pub fn still_camera(mut scene: crate::scene::Scene) -> crate::scene::Scene {
     let c = scene.camera_at(0.0);
     scene.camera = crate::scene::CameraPath::Keys {

@@ -273,7 +273,7 @@ pub struct FrameStats {
     /// Pass 1 came from the last frame ([`TraceReuse`]); `trace_ms` is then only the
     /// check (several objects: every object's did).
     pub trace_reused: bool,
-    /// Pass 2a (the view into the light fields: [`TextureRender::map_pass`]) came from the
+    /// Pass 2a (the view into the light fields, before the displacement) came from the
     /// last frame too, and pass 2 only displaced it (several objects: every object's).
     pub transform_reused: bool,
 }
@@ -348,7 +348,7 @@ struct TraceState {
 /// not the surface: thesis 3.2.1), the viewer playing time while the camera rests — reuses the
 /// last frame's trace and runs only passes 2 and 3; and, when nothing else pass 2a reads
 /// has changed either (no vortex, the same lights, level of detail and fields:
-/// [`MapKey`]), its pass 2a too, and only displaces it. The pixels are the same as
+/// `MapKey`), its pass 2a too, and only displaces it. The pixels are the same as
 /// tracing afresh, bit for bit. One per object (a [`crate::scene::render::Prepared`] holds one
 /// for each, and the viewer's renders go through it); a frame that finds it in use by
 /// another thread traces afresh. Give a [`TextureRender`] one in `reuse`, and render
