@@ -230,10 +230,10 @@ pub fn gif_rate_note(fps: f32) -> Option<String> {
 }
 
 /// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically; each frame
-/// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]). Each frame's
-/// palette (NeuQuant, speed 10) and LZW stream are made in parallel — they are
-/// independent, and were a third of the demo's time made one after another — then
-/// written in order.
+/// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]). The sequence
+/// shares one palette ([`gif_palette`]): no colour flicker from frame to frame, and the
+/// palette is learnt once rather than per frame (which was a third of an animation's
+/// time); frames are indexed and compressed in parallel, then written in order.
 pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
     use rayon::prelude::*;
     check_extension(path, &["gif"])?;
@@ -258,21 +258,22 @@ pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f
         ));
     }
     let delay = u16::try_from(gif_delay_cs(fps)).unwrap_or(u16::MAX);
-    // Step 1: each frame's palette, indices and LZW stream.
+    let palette = gif_palette(frames);
+    // Each frame's indices and LZW stream.
     let encoded: Vec<gif::Frame> = frames
         .par_iter()
         .map(|f| {
-            let mut px = f.clone();
-            let mut frame = gif::Frame::from_rgba_speed(w, h, &mut px, 10);
+            let indices: Vec<u8> = f.chunks_exact(4).map(|p| palette.index_of(p)).collect();
+            let mut frame = gif::Frame::from_indexed_pixels(w, h, indices, palette.transparent);
             frame.delay = delay;
             frame.dispose = gif::DisposalMethod::Background;
             frame.make_lzw_pre_encoded();
             frame
         })
         .collect();
-    // Step 2: the file, frames in order.
+    // The file, frames in order.
     let err = |e: gif::EncodingError| Error::param("gif", e.to_string());
-    let mut enc = gif::Encoder::new(Vec::new(), w, h, &[]).map_err(err)?;
+    let mut enc = gif::Encoder::new(Vec::new(), w, h, &palette.rgb).map_err(err)?;
     enc.set_repeat(gif::Repeat::Infinite).map_err(err)?;
     for f in &encoded {
         enc.write_lzw_pre_encoded_frame(f).map_err(err)?;
@@ -282,6 +283,92 @@ pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f
         w.write_all(&bytes)
             .map_err(|e| Error::io(path, "writing", e))
     })
+}
+
+/// A GIF sequence's one palette ([`gif_palette`]).
+struct GifPalette {
+    /// RGB triples (≤ 256).
+    rgb: Vec<u8>,
+    /// The sequence's exact colours (≤ 256 of them), sorted; else NeuQuant's network.
+    exact: Option<Vec<[u8; 3]>>,
+    quant: Option<color_quant::NeuQuant>,
+    /// The index fully transparent pixels (alpha 0) take, when any pixel is.
+    transparent: Option<u8>,
+}
+
+impl GifPalette {
+    /// The index of RGBA8 pixel `p` (GIF has one bit of alpha: 0 is transparent).
+    #[inline]
+    fn index_of(&self, p: &[u8]) -> u8 {
+        if p[3] == 0 {
+            if let Some(t) = self.transparent {
+                return t;
+            }
+        }
+        match (&self.exact, &self.quant) {
+            (Some(c), _) => c.binary_search(&[p[0], p[1], p[2]]).unwrap_or(0) as u8,
+            (None, Some(nq)) => nq.index_of(&[p[0], p[1], p[2], 255]) as u8,
+            (None, None) => 0,
+        }
+    }
+}
+
+/// Frames at most this many frames' worth of pixels train a sequence's palette.
+const GIF_PALETTE_FRAMES: usize = 4;
+
+/// One palette for a whole GIF sequence: its colours exactly when there are at most 256
+/// (a transparent slot beside them when any pixel's alpha is 0), else NeuQuant's 256
+/// learnt from up to [`GIF_PALETTE_FRAMES`] frames spread through the sequence — 255 and a transparent
+/// slot when any pixel's alpha is 0, so no opaque colour reads as transparent.
+fn gif_palette(frames: &[Vec<u8>]) -> GifPalette {
+    let pixels = || frames.iter().flat_map(|f| f.chunks_exact(4));
+    let any_clear = pixels().any(|p| p[3] == 0);
+    // Exact, when the sequence has few colours.
+    let mut colours = std::collections::BTreeSet::new();
+    let few = pixels().filter(|p| p[3] != 0).all(|p| {
+        colours.insert([p[0], p[1], p[2]]);
+        colours.len() <= 256
+    }) && colours.len() + usize::from(any_clear) <= 256;
+    if few {
+        let exact: Vec<[u8; 3]> = colours.into_iter().collect();
+        let mut rgb: Vec<u8> = exact.iter().flatten().copied().collect();
+        let transparent = any_clear.then(|| {
+            rgb.extend([0, 0, 0]);
+            exact.len() as u8
+        });
+        if rgb.is_empty() {
+            rgb.extend([0, 0, 0]);
+        }
+        return GifPalette {
+            rgb,
+            exact: Some(exact),
+            quant: None,
+            transparent,
+        };
+    }
+    // Learnt, from frames spread through the sequence (opaque: GIF keeps no alpha).
+    let step = frames.len().div_ceil(GIF_PALETTE_FRAMES).max(1);
+    let sample: Vec<u8> = frames
+        .iter()
+        .step_by(step)
+        .flat_map(|f| f.chunks_exact(4))
+        .flat_map(|p| [p[0], p[1], p[2], 255])
+        .collect();
+    // NeuQuant learns from every `fac`-th pixel: 10 (as `gif`'s own default) from a
+    // million pixels up, every pixel of a small sequence (which 10 under-trains).
+    let fac = (sample.len() / 4 / 100_000).clamp(1, 10) as i32;
+    let nq = color_quant::NeuQuant::new(fac, 256 - usize::from(any_clear), &sample);
+    let mut rgb = nq.color_map_rgb();
+    let transparent = any_clear.then(|| {
+        rgb.extend([0, 0, 0]);
+        255
+    });
+    GifPalette {
+        rgb,
+        transparent,
+        exact: None,
+        quant: Some(nq),
+    }
 }
 
 /// Writes an animated PNG (APNG) of RGBA8 frames, atomically.
@@ -408,9 +495,9 @@ mod tests {
 
     #[test]
     fn gif_frames_made_in_parallel_come_back_in_order_and_close() {
-        // Four 24×16 frames of 16 flat blocks each, in different colours: decoded, each
-        // is within the palette's error of its own input (and far from the others), in
-        // order.
+        // Four 24×16 frames of 16 flat blocks each, in different colours (64 in all: an
+        // exact palette): decoded, each is within the palette's error of its own input
+        // (and far from the others), in order.
         let (w, h) = (24u32, 16u32);
         let frame = |k: u32| -> Vec<u8> {
             (0..w * h)
@@ -454,6 +541,75 @@ mod tests {
         let e = save_gif(&q, 70_000, 1, &[vec![0; 280_000]], 25.0).unwrap_err();
         assert!(e.to_string().contains("65535"), "{e}");
         assert!(!q.exists());
+    }
+
+    #[test]
+    fn a_gif_sequence_of_many_colours_shares_one_palette_and_keeps_transparency() {
+        // Three 64×48 gradients (3 072 colours each, > 256: the learnt palette), the last
+        // with a transparent corner: each decodes within the palette's error of its own
+        // frame and far from the others, the corner transparent and nothing else.
+        let (w, h) = (64u32, 48u32);
+        let frame = |k: u32| -> Vec<u8> {
+            (0..w * h)
+                .flat_map(|i| {
+                    let (x, y) = (i % w, i / w);
+                    let clear = k == 2 && x < 8 && y < 8;
+                    [
+                        (x * 4) as u8,
+                        (y * 5) as u8,
+                        (40 + k * 70) as u8,
+                        if clear { 0 } else { 255 },
+                    ]
+                })
+                .collect()
+        };
+        let frames: Vec<Vec<u8>> = (0..3).map(frame).collect();
+        let palette = gif_palette(&frames);
+        assert!(palette.exact.is_none() && palette.transparent == Some(255));
+        assert_eq!(palette.rgb.len(), 256 * 3);
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("many.gif");
+        save_gif(&p, w, h, &frames, 10.0).unwrap();
+        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+            std::fs::File::open(&p).unwrap(),
+        ))
+        .unwrap();
+        use image::AnimationDecoder;
+        let back = dec.into_frames().collect_frames().unwrap();
+        assert_eq!(back.len(), 3);
+        let rgb_err = |a: &[u8], b: &[u8]| {
+            let (mut e, mut n) = (0.0, 0.0);
+            for (p, q) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+                if q[3] != 0 {
+                    e += (0..3)
+                        .map(|c| (p[c] as f64 - q[c] as f64).abs())
+                        .sum::<f64>();
+                    n += 3.0;
+                }
+            }
+            e / n
+        };
+        for (k, f) in back.iter().enumerate() {
+            let got = f.buffer().as_raw();
+            let own = rgb_err(got, &frames[k]);
+            // 9 216 colours in 255: a few levels of error, a tenth of the frames' distance.
+            assert!(own < 8.0, "frame {k}: mean error {own}");
+            for (j, other) in frames.iter().enumerate().filter(|(j, _)| *j != k) {
+                assert!(rgb_err(got, other) > 20.0, "frame {k} reads like frame {j}");
+            }
+            let clear = got
+                .chunks_exact(4)
+                .enumerate()
+                .filter(|(_, px)| px[3] == 0)
+                .map(|(i, _)| i as u32)
+                .collect::<Vec<_>>();
+            if k == 2 {
+                assert_eq!(clear.len(), 64);
+                assert!(clear.iter().all(|i| i % w < 8 && i / w < 8));
+            } else {
+                assert!(clear.is_empty(), "frame {k} has transparent pixels");
+            }
+        }
     }
 
     #[test]
