@@ -482,15 +482,24 @@ mod tests {
         assert!(gif_rate_note(25.0).is_none() && gif_rate_note(50.0).is_none());
         // The delay written is the one gif_fps reports.
         let d = tempfile::tempdir().unwrap();
-        let p = d.path().join("a.gif");
-        save_gif(&p, 1, 1, &[vec![0, 0, 0, 255], vec![255; 4]], 24.0).unwrap();
-        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
-            std::fs::File::open(&p).unwrap(),
-        ))
-        .unwrap();
-        use image::AnimationDecoder;
-        let frames = dec.into_frames().collect_frames().unwrap();
+        let two = [vec![0, 0, 0, 255], vec![255; 4]];
+        let frames = gif_round_trip(&d.path().join("a.gif"), 1, 1, &two, 24.0);
         assert_eq!(frames[0].delay().numer_denom_ms(), (40, 1));
+    }
+
+    /// `frames` written to a GIF at `path` and decoded back.
+    fn gif_round_trip(
+        path: &Path,
+        w: u32,
+        h: u32,
+        frames: &[Vec<u8>],
+        fps: f32,
+    ) -> Vec<image::Frame> {
+        use image::AnimationDecoder;
+        save_gif(path, w, h, frames, fps).unwrap();
+        let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+        let dec = image::codecs::gif::GifDecoder::new(file).unwrap();
+        dec.into_frames().collect_frames().unwrap()
     }
 
     #[test]
@@ -509,14 +518,7 @@ mod tests {
         };
         let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
         let d = tempfile::tempdir().unwrap();
-        let p = d.path().join("seq.gif");
-        save_gif(&p, w, h, &frames, 12.5).unwrap();
-        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
-            std::fs::File::open(&p).unwrap(),
-        ))
-        .unwrap();
-        use image::AnimationDecoder;
-        let back = dec.into_frames().collect_frames().unwrap();
+        let back = gif_round_trip(&d.path().join("seq.gif"), w, h, &frames, 12.5);
         assert_eq!(back.len(), 4);
         let err = |a: &[u8], b: &[u8]| {
             a.iter()
@@ -568,14 +570,7 @@ mod tests {
         assert!(palette.exact.is_none() && palette.transparent == Some(255));
         assert_eq!(palette.rgb.len(), 256 * 3);
         let d = tempfile::tempdir().unwrap();
-        let p = d.path().join("many.gif");
-        save_gif(&p, w, h, &frames, 10.0).unwrap();
-        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
-            std::fs::File::open(&p).unwrap(),
-        ))
-        .unwrap();
-        use image::AnimationDecoder;
-        let back = dec.into_frames().collect_frames().unwrap();
+        let back = gif_round_trip(&d.path().join("many.gif"), w, h, &frames, 10.0);
         assert_eq!(back.len(), 3);
         let rgb_err = |a: &[u8], b: &[u8]| {
             let (mut e, mut n) = (0.0, 0.0);
