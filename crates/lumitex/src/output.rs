@@ -289,9 +289,7 @@ pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f
 struct GifPalette {
     /// RGB triples (≤ 256).
     rgb: Vec<u8>,
-    /// The sequence's exact colours (≤ 256 of them), sorted; else NeuQuant's network.
-    exact: Option<Vec<[u8; 3]>>,
-    quant: Option<color_quant::NeuQuant>,
+    colours: GifColours,
     /// The index fully transparent pixels (alpha 0) take, when any pixel is.
     transparent: Option<u8>,
 }
@@ -305,12 +303,19 @@ impl GifPalette {
                 return t;
             }
         }
-        match (&self.exact, &self.quant) {
-            (Some(c), _) => c.binary_search(&[p[0], p[1], p[2]]).unwrap_or(0) as u8,
-            (None, Some(nq)) => nq.index_of(&[p[0], p[1], p[2], 255]) as u8,
-            (None, None) => 0,
+        match &self.colours {
+            GifColours::Exact(c) => c.binary_search(&[p[0], p[1], p[2]]).unwrap_or(0) as u8,
+            GifColours::Learnt(nq) => nq.index_of(&[p[0], p[1], p[2], 255]) as u8,
         }
     }
+}
+
+/// How a [`GifPalette`] indexes opaque pixels.
+enum GifColours {
+    /// The sequence's own colours (≤ 256), sorted.
+    Exact(Vec<[u8; 3]>),
+    /// NeuQuant's network.
+    Learnt(color_quant::NeuQuant),
 }
 
 /// Frames at most this many frames' worth of pixels train a sequence's palette.
@@ -341,8 +346,7 @@ fn gif_palette(frames: &[Vec<u8>]) -> GifPalette {
         }
         return GifPalette {
             rgb,
-            exact: Some(exact),
-            quant: None,
+            colours: GifColours::Exact(exact),
             transparent,
         };
     }
@@ -366,8 +370,7 @@ fn gif_palette(frames: &[Vec<u8>]) -> GifPalette {
     GifPalette {
         rgb,
         transparent,
-        exact: None,
-        quant: Some(nq),
+        colours: GifColours::Learnt(nq),
     }
 }
 
@@ -567,7 +570,8 @@ mod tests {
         };
         let frames: Vec<Vec<u8>> = (0..3).map(frame).collect();
         let palette = gif_palette(&frames);
-        assert!(palette.exact.is_none() && palette.transparent == Some(255));
+        assert!(matches!(palette.colours, GifColours::Learnt(_)));
+        assert_eq!(palette.transparent, Some(255));
         assert_eq!(palette.rgb.len(), 256 * 3);
         let d = tempfile::tempdir().unwrap();
         let back = gif_round_trip(&d.path().join("many.gif"), w, h, &frames, 10.0);

@@ -319,8 +319,9 @@ struct Scratch {
     shell: Vec<[(f32, u32); crate::surface::SHELL_CROSSINGS]>,
     /// Pass 2b's displaced (s, t) of each traced pixel's look-up ([`Moved`]).
     moved: Vec<Moved>,
-    /// The edge-field look-ups of [`TraceState::fringes`], in the same order.
-    fringe_lookups: Vec<Option<EdgeLookup>>,
+    /// The edge rays of [`TraceState::fringes`] at this frame's time, in the same order
+    /// (the rest of each look-up is pass 2a's, in [`MapState::fringes`]).
+    fringe_rays: Vec<Option<EdgeRay>>,
 }
 
 /// What pass 1 found, for the pixels whose ray may meet the object (dense, in pixel
@@ -438,7 +439,8 @@ fn moved(l: &Lookup, m: Option<&Moved>) -> Lookup {
     l
 }
 
-/// An edge light field look-up before the wind's shift ([`EdgeView`]).
+/// An edge light field look-up before the wind's shift ([`EdgeView`]): whether it reads the
+/// back-lit field, its level, and (relit) the light in the edge frame.
 #[derive(Clone, Copy, Debug)]
 struct MappedEdge {
     view: EdgeView,
@@ -570,16 +572,6 @@ enum Lookup {
     },
 }
 
-/// An edge light field look-up (pass 3): its coordinates, whether it reads the back-lit
-/// field, its level, and (relit) the light in the edge frame.
-#[derive(Clone, Copy, Debug)]
-struct EdgeLookup {
-    r: EdgeRay,
-    back: bool,
-    lod: f32,
-    light: Option<LightPx>,
-}
-
 /// What pass 3 needs to relight a pixel (kept beside the look-ups, only for relit
 /// renders, so a baked frame's per-pixel state stays small): world → field frame, the point (for point
 /// lights' direction and fall-off) and which lights reach it (bit j: light j unshadowed).
@@ -640,7 +632,7 @@ impl TextureRender<'_> {
         // last frame's when it reused the trace and nothing else 2a reads has changed
         // (the wind, sliders and splines move ST, not the view: thesis 3.2.1); 2b, the
         // displacement at this frame's time ([`Wind`]: as 2a goes, or after the last
-        // frame's 2a by [`Self::displace_pass`]).
+        // frame's 2a by [`Wind::displace`]).
         let edges = match graft {
             Some(g) => Some((
                 EdgeTexture::new(g.front)?,
@@ -672,11 +664,11 @@ impl TextureRender<'_> {
         let map_reused = reused && map_key.is_some() && state.map.key == map_key;
         let Scratch {
             moved: moves,
-            fringe_lookups,
+            fringe_rays,
             ..
         } = &mut scratch;
         if map_reused {
-            Self::displace_pass(&wind, &state.traced, &state.map, moves);
+            wind.displace(&state.traced, &state.map, moves);
         } else {
             let TraceState {
                 pixel,
@@ -703,20 +695,15 @@ impl TextureRender<'_> {
             map,
             ..
         } = &state;
-        // The fringes' edge look-ups at this frame's time.
-        fringe_lookups.clear();
-        fringe_lookups.par_extend(map.fringes.par_iter().zip(fringes.par_iter()).map(
-            |(e, (_, h))| {
-                let e = e.as_ref()?;
-                Some(EdgeLookup {
-                    r: wind.edge(&e.view, e.back, h),
-                    back: e.back,
-                    lod: e.lod,
-                    light: e.light,
-                })
-            },
-        ));
-        let (moves, fringe_lookups) = (&*moves, &*fringe_lookups);
+        // The fringes' edge rays at this frame's time.
+        fringe_rays.clear();
+        fringe_rays.par_extend(
+            map.fringes
+                .par_iter()
+                .zip(fringes.par_iter())
+                .map(|(e, (_, h))| e.as_ref().map(|e| wind.edge(&e.view, e.back, h))),
+        );
+        let (moves, fringe_rays) = (&*moves, &*fringe_rays);
         let (lookups, relight_px) = (&map.lookups, &map.relight);
         // The mip levels this frame reads, built (once per slab) before the parallel
         // look-ups.
@@ -831,11 +818,13 @@ impl TextureRender<'_> {
                         };
                         let surface = fur + base.extend(1.0) * (1.0 - fur.w);
                         // Fur the ray crossed in front of the surface, over it.
-                        let front = fringe_lookups
-                            .get(*fringe as usize)
-                            .copied()
-                            .flatten()
-                            .and_then(|f| edge_sample(&f.r, f.back, f.lod, f.light.as_ref()));
+                        let k = *fringe as usize;
+                        let front = match (map.fringes.get(k), fringe_rays.get(k)) {
+                            (Some(Some(f)), Some(Some(r))) => {
+                                edge_sample(r, f.back, f.lod, f.light.as_ref())
+                            }
+                            _ => None,
+                        };
                         match front {
                             Some(e) => e + surface * (1.0 - e.w),
                             None => surface,
@@ -866,7 +855,7 @@ impl TextureRender<'_> {
             ..FrameStats::default()
         };
         stats.background = (w * h - traced.len()) as u64;
-        stats.fringe = fringe_lookups.iter().flatten().count() as u64;
+        stats.fringe = fringe_rays.iter().flatten().count() as u64;
         for t in traced.iter() {
             match t {
                 Traced::Background => stats.background += 1,
@@ -1310,21 +1299,6 @@ impl TextureRender<'_> {
         }));
     }
 
-    /// Pass 2b, displace (thesis 3.2), for a frame whose pass 2a was the last frame's
-    /// (a fresh 2a displaces as it goes): each traced pixel's (s, t) at this frame's time
-    /// into `moved` (left empty without a field: nothing moves).
-    fn displace_pass(wind: &Wind, traced: &[Traced], map: &MapState, moved: &mut Vec<Moved>) {
-        moved.clear();
-        if wind.grid.is_some() {
-            moved.par_extend(
-                map.lookups
-                    .par_iter()
-                    .zip(traced.par_iter())
-                    .map(|(l, tr)| wind.moved(l, tr)),
-            );
-        }
-    }
-
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.
     fn trace(&self, ray: &Ray, graft: Option<&Graft>, hits: Option<Hits>, lateral: f32) -> Traced {
         let pl = self.placement;
@@ -1510,6 +1484,21 @@ struct Wind<'a> {
 }
 
 impl Wind<'_> {
+    /// Pass 2b, displace (thesis 3.2), for a frame whose pass 2a was the last frame's
+    /// (a fresh 2a displaces as it goes): each traced pixel's (s, t) at this frame's time
+    /// into `moved` (left empty without a field: nothing moves).
+    fn displace(&self, traced: &[Traced], map: &MapState, moved: &mut Vec<Moved>) {
+        moved.clear();
+        if self.grid.is_some() {
+            moved.par_extend(
+                map.lookups
+                    .par_iter()
+                    .zip(traced.par_iter())
+                    .map(|(l, tr)| self.moved(l, tr)),
+            );
+        }
+    }
+
     /// Where traced pixel `tr`'s look-up `l` (from pass 2a) is moved to in ST.
     #[inline]
     fn moved(&self, l: &Lookup, tr: &Traced) -> Moved {
