@@ -668,10 +668,13 @@ fn hits_refined_to_an_eighth_of_a_pixel_look_like_converged_ones() {
     let mse = d.iter().map(|x| x * x).sum::<f32>() / se.regular as f32;
     let psnr = -10.0 * mse.log10();
     let worst = d.iter().cloned().fold(0.0, f32::max);
-    // The early stop is taken (pixels moved), and costs little: over 40 dB on the
-    // surface's pixels, no pixel off by a quarter.
+    // The early stop is taken (pixels moved), and costs little: over 50 dB on the
+    // surface's pixels, no pixel off by a tenth. Most regular pixels take the curved
+    // triangles' points (`surface::curved`), which lie on the ray within a quarter of the
+    // tolerance: 52.6 dB and 0.040 at worst, measured; patch refinement stopped at the
+    // whole tolerance, as every pixel was before them, gave 46.6 dB and 0.060.
     assert!(moved > 100, "{moved} pixels moved");
-    assert!(psnr > 40.0 && worst < 0.25, "{psnr} dB, worst {worst}");
+    assert!(psnr > 50.0 && worst < 0.1, "{psnr} dB, worst {worst}");
 }
 
 /// A light texture whose UV texels alternate black and white (the same in every view):

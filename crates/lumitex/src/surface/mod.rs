@@ -5,7 +5,9 @@
 //! - parametric surfaces ([`Parametric`]: plane, curved sheet, sphere, torus, the fur hat as
 //!   a surface of revolution, the Newell teapot's 32 Bezier patches) are tessellated for
 //!   the BVH and every hit is refined to the exact patch point by Newton's method, so
-//!   positions and derivatives are the patch's, not the triangles';
+//!   positions and derivatives are the patch's, not the triangles'; a camera's hits only
+//!   to within a fraction of a pixel, taken from the tessellation's curved triangles
+//!   where those are that close (`surface::curved`);
 //! - triangle meshes with UVs ([`mesh::UvMesh`]) take dP/du, dP/dv from each triangle's
 //!   affine map [x, y, z] = [u, v, 1]·[A; B; C] (4.1), smoothed across vertices.
 //!
@@ -13,6 +15,7 @@
 //! grafting (4.4) from the same tessellation.
 
 pub mod bezier;
+mod curved;
 pub mod even;
 pub mod layout;
 pub mod mesh;
@@ -192,6 +195,9 @@ pub struct Surface {
     vertex_n: Vec<Vec3>,
     vertex_o: Vec<Vec2>,
     bvh: TriBvh,
+    /// A parametric surface's curved triangles, measured when a hit first asks for them
+    /// ([`Surface::point_near`]).
+    curved: std::sync::OnceLock<curved::Curved>,
     /// A typical radius of curvature near silhouettes (the scale of the chord M_v mode).
     pub radius: f32,
 }
@@ -327,6 +333,7 @@ impl Surface {
             vertex_n,
             vertex_o,
             bvh,
+            curved: Default::default(),
             radius,
         }
     }
@@ -351,6 +358,7 @@ impl Surface {
             vertex_n,
             vertex_o,
             bvh,
+            curved: Default::default(),
             radius: ((hi - lo).max_element() * 0.25).max(1e-3),
         })
     }
@@ -400,22 +408,37 @@ impl Surface {
         self.point_near(tri, t, ray, 0.0)
     }
 
-    /// The surface point of a hit at `t` on triangle `tri`, refined by Newton's method
-    /// only until it lies within `lateral`·t of the ray (0: to convergence, as
-    /// [`Surface::point_at`]). A camera passes a fraction of its pixel's spread per unit
-    /// of t (its ray differential): where the tessellation is already closer to the
-    /// surface than that, the tessellation's own (s, t) is the point, one evaluation.
+    /// The surface point of a hit at `t` on triangle `tri`, within `lateral`·t of the
+    /// ray (0: refined to convergence, as [`Surface::point_at`]). A camera passes a
+    /// fraction of its pixel's spread per unit of t (its ray differential). Where the
+    /// triangle's curved form is that close to the surface and its frame interpolates
+    /// within bounds, the point is the curved triangle's (no patch evaluation:
+    /// `surface::curved`); else Newton's method on the patch stops once within the tolerance:
+    /// where the tessellation is already that close, the tessellation's own (s, t) is
+    /// the point, one evaluation.
     pub fn point_near(&self, tri: usize, t: f32, ray: &Ray, lateral: f32) -> SurfacePoint {
         let p = ray.at(t);
         match &self.geometry {
             Geometry::Param(g) => {
                 let k = self.patch_of[tri] as usize;
                 let b = barycentric(&self.tess.positions, self.tess.triangles[tri], p);
+                if lateral > 0.0 {
+                    let curved = self.curved(g.as_ref());
+                    if let Some(sp) = curved.point(&self.tess, tri, b, t, ray, lateral) {
+                        return sp;
+                    }
+                }
                 let uv = self.interpolate_uv(tri, b);
                 refine(g.as_ref(), k, uv, t, p, ray, lateral)
             }
             Geometry::Mesh(m) => m.point(tri, p),
         }
+    }
+
+    /// The curved triangles, measured on first use.
+    fn curved(&self, g: &dyn Parametric) -> &curved::Curved {
+        self.curved
+            .get_or_init(|| curved::Curved::new(g, &self.tess, &self.patch_of))
     }
 
     fn interpolate_uv(&self, tri: usize, b: Vec3) -> Vec2 {
@@ -424,11 +447,24 @@ impl Surface {
     }
 
     /// The surface's data at a point `p` of triangle `tri` of a tessellation with this
-    /// surface's topology (the surface itself or its shell), without refinement.
-    fn point_on(&self, tri: usize, p_tess: Vec3, positions: &[Vec3]) -> SurfacePoint {
+    /// surface's topology (the surface itself or its shell), without refinement: the
+    /// patch's point at the triangle's (s, t) there, or the curved triangle's where that
+    /// is within `tolerance` of it (`surface::curved`; 0: the patch's).
+    fn point_on(
+        &self,
+        tri: usize,
+        p_tess: Vec3,
+        positions: &[Vec3],
+        tolerance: f32,
+    ) -> SurfacePoint {
         let b = barycentric(positions, self.tess.triangles[tri], p_tess);
         match &self.geometry {
             Geometry::Param(g) => {
+                if tolerance > 0.0 {
+                    if let Some(sp) = self.curved(g.as_ref()).at(&self.tess, tri, b, tolerance) {
+                        return sp;
+                    }
+                }
                 let uv = self.interpolate_uv(tri, b);
                 param_point(
                     g.as_ref(),
@@ -534,6 +570,25 @@ impl Surface {
     /// Surface coordinates at each tessellation vertex (for tests and plots).
     pub fn vertex_coordinates(&self) -> &[Vec2] {
         &self.vertex_o
+    }
+
+    /// A parametric surface's curved triangles and its tessellation.
+    #[cfg(test)]
+    pub(crate) fn curved_parts(&self) -> (&curved::Curved, &Mesh) {
+        match &self.geometry {
+            Geometry::Param(g) => (self.curved(g.as_ref()), &self.tess),
+            Geometry::Mesh(_) => unreachable!("a mesh has no patches"),
+        }
+    }
+
+    #[cfg(test)]
+    pub(crate) fn closest_for_test(&self, ray: &Ray) -> Option<(f32, usize)> {
+        self.bvh.closest(ray, 1e-5, f32::INFINITY)
+    }
+
+    #[cfg(test)]
+    pub(crate) fn patch_for_test(&self, tri: usize) -> usize {
+        self.patch_of[tri] as usize
     }
 
     /// The tessellation's vertices and triangles.
@@ -699,28 +754,37 @@ pub struct ShellHit {
 impl Shell {
     /// The first crossing of the shell along `ray` after `tmin`.
     pub fn hit(&self, surface: &Surface, ray: &Ray, tmin: f32) -> Option<ShellHit> {
-        self.hit_within(surface, ray, tmin, f32::INFINITY)
+        self.hit_within(surface, ray, tmin, f32::INFINITY, 0.0)
     }
 
-    /// The first crossing of the shell along `ray` within (tmin, tmax).
+    /// The first crossing of the shell along `ray` within (tmin, tmax); the inner
+    /// surface's point under it within `tolerance` of the patch's ([`Surface::point_on`];
+    /// 0: the patch's).
     pub fn hit_within(
         &self,
         surface: &Surface,
         ray: &Ray,
         tmin: f32,
         tmax: f32,
+        tolerance: f32,
     ) -> Option<ShellHit> {
-        Some(self.hit_at(surface, ray, self.bvh.closest(ray, tmin, tmax)?))
+        Some(self.hit_at(surface, ray, self.bvh.closest(ray, tmin, tmax)?, tolerance))
     }
 
     /// The crossing of `ray` with shell triangle `tri` at `t`, with the inner surface's
-    /// point at the same surface coordinates.
-    fn hit_at(&self, surface: &Surface, ray: &Ray, (t, tri): (f32, usize)) -> ShellHit {
+    /// point at the same surface coordinates (within `tolerance` of the patch's).
+    fn hit_at(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        (t, tri): (f32, usize),
+        tolerance: f32,
+    ) -> ShellHit {
         let p = ray.at(t);
         ShellHit {
             t,
             p,
-            inner: surface.point_on(tri, p, &self.positions),
+            inner: surface.point_on(tri, p, &self.positions, tolerance),
         }
     }
 
@@ -734,12 +798,14 @@ impl Shell {
         ray: &Ray,
         tmin: f32,
         tmax: f32,
+        tolerance: f32,
     ) -> Option<(f32, f32)> {
         let (t, tri) = self.bvh.closest(ray, tmin, tmax)?;
         let depth = match self.scale {
             ScaleMap::Constant => self.depth,
             ScaleMap::Noise { .. } => {
-                self.depth_at(surface.point_on(tri, ray.at(t), &self.positions).p)
+                let under = surface.point_on(tri, ray.at(t), &self.positions, tolerance);
+                self.depth_at(under.p)
             }
         };
         Some((t, depth))
@@ -753,23 +819,26 @@ impl Shell {
             return Classified::Regular(sp);
         }
         let near = self.crossings(ray);
-        self.classify_hits(surface, ray, None, &near)
+        self.classify_hits(surface, ray, None, &near, 0.0)
     }
 
     /// Table 3 from crossings found elsewhere ([`raster`] for camera rays): the inner
     /// surface's nearest (t, triangle), and the shell's nearest, nearest first (up to
-    /// [`SHELL_CROSSINGS`]; the exit is [`Shell::chord_exit`]).
+    /// [`SHELL_CROSSINGS`]; the exit is [`Shell::chord_exit`]). The inner surface's
+    /// points are within `lateral`·t of the patch's for a crossing at t (0: the patch's;
+    /// [`Surface::point_near`]).
     pub fn classify_hits(
         &self,
         surface: &Surface,
         ray: &Ray,
         inner: Option<(f32, usize)>,
         near: &[Option<(f32, usize)>],
+        lateral: f32,
     ) -> Classified {
         if let Some((t, tri)) = inner {
-            return Classified::Regular(surface.point_at(tri, t, ray));
+            return Classified::Regular(surface.point_near(tri, t, ray, lateral));
         }
-        let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
+        let at = |c: (f32, usize)| self.hit_at(surface, ray, c, lateral * c.0);
         match near.first().copied().flatten() {
             None => Classified::Background,
             Some(e) => {
@@ -833,18 +902,20 @@ impl Shell {
     /// surface at `t_inner` (the fringe of a handle, a knob or a spout seen in front of
     /// the body), from the shell's crossings nearer than `t_inner`: its entry and exit
     /// when the ray's winding returns to 0 among them ([`Shell::chord_exit`]). `None` for
-    /// the usual regular ray, which enters the fur above its hit and stays in it.
+    /// the usual regular ray, which enters the fur above its hit and stays in it. The
+    /// inner surface's points as [`Shell::classify_hits`]'s, within `lateral`·t.
     pub fn front_chord(
         &self,
         surface: &Surface,
         ray: &Ray,
         near: &[Option<(f32, usize)>],
         t_inner: f32,
+        lateral: f32,
     ) -> Option<(ShellHit, ShellHit)> {
         let entry = near.first().copied().flatten().filter(|e| e.0 < t_inner)?;
         let w = self.winding(ray, near);
         let exit = w.exit.filter(|x| w.closed && x.0 < t_inner)?;
-        let at = |c: (f32, usize)| self.hit_at(surface, ray, c);
+        let at = |c: (f32, usize)| self.hit_at(surface, ray, c, lateral * c.0);
         Some((at(entry), at(exit)))
     }
 
@@ -1428,7 +1499,7 @@ mod tests {
         let near = sh.crossings_before(&ray, t_inner);
         assert!(near.iter().flatten().all(|c| c.0 < t_inner));
         let (entry, exit) = sh
-            .front_chord(&s, &ray, &near, t_inner)
+            .front_chord(&s, &ray, &near, t_inner, 0.0)
             .expect("a chord through the near tube's fur");
         // Both on the near tube's shell: 0.3 + d from its centre circle (to the
         // tessellation's accuracy), on either side of its top.
@@ -1459,7 +1530,7 @@ mod tests {
         let t_top = (top.p - down.origin).dot(down.dir);
         let above = sh.crossings_before(&down, t_top);
         assert!(above[0].is_some());
-        assert!(sh.front_chord(&s, &down, &above, t_top).is_none());
+        assert!(sh.front_chord(&s, &down, &above, t_top, 0.0).is_none());
     }
 
     /// The triangle of `ray`'s shell crossing at `t`.

@@ -1085,7 +1085,7 @@ impl TextureRender<'_> {
                             (Some(_), Some(_)) => return None,
                             _ => (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared(),
                         };
-                        Some((j as u32, self.fringe(&ray, g, t)?))
+                        Some((j as u32, self.fringe(&ray, g, t, lateral)?))
                     }),
             );
             for (k, (j, _)) in fringes.iter().enumerate() {
@@ -1357,7 +1357,10 @@ impl TextureRender<'_> {
             };
         };
         let classified = match hits {
-            Some((inner, shell)) => g.shell.classify_hits(self.surface, ray, inner, &shell),
+            Some((inner, shell)) => {
+                g.shell
+                    .classify_hits(self.surface, ray, inner, &shell, lateral)
+            }
             None => g.shell.classify(self.surface, ray),
         };
         match classified {
@@ -1367,14 +1370,22 @@ impl TextureRender<'_> {
                 entry,
                 exit,
                 overlap,
-            } => Traced::Silhouette(self.silhouette_hit(g, ray, &entry, exit.as_ref(), overlap)),
+            } => Traced::Silhouette(self.silhouette_hit(
+                g,
+                ray,
+                &entry,
+                exit.as_ref(),
+                overlap,
+                lateral,
+            )),
         }
     }
 
     /// The fur a regular ray (`ray`, in the world's frame) crossed in front of its surface
     /// and left before it ([`Shell::front_chord`], from the BVH's shell crossings before
-    /// its hit at `t`), as a silhouette hit in the world's frame.
-    fn fringe(&self, ray: &Ray, g: &Graft, t: f32) -> Option<SilhouetteHit> {
+    /// its hit at `t`), as a silhouette hit in the world's frame; surface points within
+    /// `lateral`·t of the patch's ([`Surface::point_near`]).
+    fn fringe(&self, ray: &Ray, g: &Graft, t: f32, lateral: f32) -> Option<SilhouetteHit> {
         let pl = self.placement;
         let r = if pl.is_identity() {
             *ray
@@ -1382,8 +1393,8 @@ impl TextureRender<'_> {
             pl.ray_to_object(ray)
         };
         let near = g.shell.crossings_before(&r, t);
-        let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t)?;
-        let h = self.silhouette_hit(g, &r, &entry, Some(&exit), None);
+        let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t, lateral)?;
+        let h = self.silhouette_hit(g, &r, &entry, Some(&exit), None, lateral);
         Some(if pl.is_identity() {
             h
         } else {
@@ -1395,6 +1406,7 @@ impl TextureRender<'_> {
     /// `exit` (thesis 4.4): the closest approach's normal, the surface point under the
     /// chord's middle (M_u, the edge frame), the local depth, the ray's heights, and
     /// the part of the chord that runs through two sheets of fur (`overlap`, in t).
+    /// Surface points are within `lateral`·t of the patch's ([`Surface::point_near`]).
     fn silhouette_hit(
         &self,
         g: &Graft,
@@ -1402,6 +1414,7 @@ impl TextureRender<'_> {
         entry: &ShellHit,
         exit: Option<&ShellHit>,
         overlap: Option<(f32, f32)>,
+        lateral: f32,
     ) -> SilhouetteHit {
         let len = ray.dir.length();
         let (q, nq) = match exit {
@@ -1417,18 +1430,21 @@ impl TextureRender<'_> {
         // height = depth − distance (Height mode).
         let mid = (entry.p + q) * 0.5;
         let reach = 3.0 * g.shell.depth * max_scale(g.shell.scale);
-        let (under, up) = match g
-            .shell
-            .hit_within(self.surface, &Ray::new(mid, n), 1e-6, reach)
-        {
-            Some(x) => (x.inner, x.t),
-            // No shell above the chord's middle: the ray left one sheet of the shell and
-            // entered another (over the teapot's rim, through the handle's loop), so its
-            // middle is outside the fur. It still crossed the shell near the entry, at the
-            // fur's base height there as far as we know: read the base (opaque) rather
-            // than the tips (transparent), which showed the background as cracks.
-            None => (entry.inner, f32::INFINITY),
-        };
+        // The pixel's tolerance at the chord's middle.
+        let tolerance = lateral * 0.5 * (entry.t + exit.map_or(entry.t, |x| x.t));
+        let (under, up) =
+            match g
+                .shell
+                .hit_within(self.surface, &Ray::new(mid, n), 1e-6, reach, tolerance)
+            {
+                Some(x) => (x.inner, x.t),
+                // No shell above the chord's middle: the ray left one sheet of the shell and
+                // entered another (over the teapot's rim, through the handle's loop), so its
+                // middle is outside the fur. It still crossed the shell near the entry, at the
+                // fur's base height there as far as we know: read the base (opaque) rather
+                // than the tips (transparent), which showed the background as cracks.
+                None => (entry.inner, f32::INFINITY),
+            };
         let depth = g.shell.depth_at(under.p);
         let height = match g.mv {
             MvMode::Height | MvMode::Visible => (depth - up).clamp(0.0, depth),
@@ -1441,10 +1457,13 @@ impl TextureRender<'_> {
         if g.mv == MvMode::Visible {
             for (k, f) in [(0usize, 0.25f32), (2, 0.75)] {
                 let at = entry.p + (q - entry.p) * f;
-                profile[k] = match g
-                    .shell
-                    .rise_within(self.surface, &Ray::new(at, n), 1e-6, reach)
-                {
+                profile[k] = match g.shell.rise_within(
+                    self.surface,
+                    &Ray::new(at, n),
+                    1e-6,
+                    reach,
+                    tolerance,
+                ) {
                     Some((up, d)) => (d - up).clamp(0.0, depth),
                     None => 0.0,
                 };
@@ -1663,8 +1682,11 @@ pub const LOD_BIAS: f32 = 1.0;
 /// The default [`TextureRender::refine_px`]: a binned hit is the surface's point once it
 /// lies within an eighth of a pixel of its ray. The teapot's tessellation is 0.05–0.75 px
 /// from its surface at 500² (the pixel's light texture moves by that much, not more);
-/// Newton's first step brings nearly every pixel within this, so a hit costs two
-/// evaluations of the patch instead of three, or one where the tessellation is close.
+/// its curved triangles (quadratic, through the patch's edge middles) are within 0.05 px,
+/// so ~89 % of its regular pixels take the curved triangle's point and interpolated frame
+/// (no patch evaluation, [`Surface::point_near`]); the rest, on the poles and the knob,
+/// refine on the patch, where Newton's first step brings nearly every pixel within this
+/// (two evaluations instead of three, or one where the tessellation is close).
 pub const REFINE_PX: f32 = 0.125;
 
 /// ½·log2 of a squared footprint: 0 for none, at most 64 (∞ and NaN — a ray parallel
