@@ -194,9 +194,13 @@ impl Placement {
         self.rotate(v * self.scale)
     }
 
-    /// The ray in object coordinates, with the same parameter t.
+    /// The ray in object coordinates, with the same parameter t (the ray itself when the
+    /// placement is the identity: bit for bit what the general case gives).
     #[inline]
     pub fn ray_to_object(&self, r: &Ray) -> Ray {
+        if self.is_identity() {
+            return *r;
+        }
         Ray::new(
             self.unrotate(r.origin - self.translate) / self.scale,
             self.unrotate(r.dir) / self.scale,
@@ -988,6 +992,9 @@ impl TextureRender<'_> {
         let to_world = |p: Vec3| pl.position_to_world(p);
         let to_object = |r: &Ray| pl.ray_to_object(r);
         let (pos, tris) = self.surface.tessellation();
+        if self.refine_px > 0.0 {
+            self.surface.prepare_curved();
+        }
         let Scratch { inner, shell, .. } = scratch;
         let TraceState {
             pixel,
