@@ -92,6 +92,28 @@ impl CameraRays {
         let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
         Ray::new(self.eye, self.forward + self.right * px + self.up * py)
     }
+    /// [`CameraRays::ray`] of every pixel in columns `xs` of rows `ys`, row by row, each
+    /// mapped by `f`, appended to `out`: bit for bit the same rays, with the divisions
+    /// and the column's part of the direction made once per column and row, not per pixel.
+    pub fn rays_in(
+        &self,
+        xs: std::ops::RangeInclusive<u32>,
+        ys: std::ops::RangeInclusive<u32>,
+        f: impl Fn(Ray) -> Ray,
+        out: &mut Vec<Ray>,
+    ) {
+        let columns: Vec<Vec3> = xs
+            .map(|x| {
+                let px = 2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0;
+                self.forward + self.right * px
+            })
+            .collect();
+        for y in ys {
+            let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
+            let up = self.up * py;
+            out.extend(columns.iter().map(|&c| f(Ray::new(self.eye, c + up))));
+        }
+    }
     /// The ray through continuous pixel position (px, py): pixel (x, y) covers
     /// [x, x + 1) × [y, y + 1), so (x + 0.5, y + 0.5) is [`CameraRays::ray`]'s.
     #[inline]
@@ -289,6 +311,29 @@ pub fn render_view(field: &LightField, camera: &Camera, filter: Filter) -> Resul
 mod tests {
     use super::*;
     use crate::lightfield::slab::{Counts, Plane, Slab, SlabGeometry};
+
+    #[test]
+    fn rays_of_a_block_of_pixels_are_each_pixels_ray() {
+        let cam = Camera {
+            eye: Vec3::new(0.3, 2.0, 5.0),
+            look_at: Vec3::new(0.0, 0.5, 0.0),
+            up: Vec3::Y,
+            fov_deg: 37.0,
+            width: 61,
+            height: 47,
+        };
+        let rays = cam.rays().unwrap();
+        let shift = Vec3::new(0.25, -1.0, 3.0);
+        let mut out = vec![Ray::new(Vec3::ZERO, Vec3::ZERO)];
+        rays.rays_in(7..=60, 40..=46, |r| Ray::new(shift, r.dir), &mut out);
+        assert_eq!(out.len(), 1 + 54 * 7);
+        for (i, r) in out[1..].iter().enumerate() {
+            let (x, y) = (7 + i as u32 % 54, 40 + i as u32 / 54);
+            let want = rays.ray(x, y);
+            assert_eq!((r.origin, r.dir), (shift, want.dir), "({x}, {y})");
+            assert_eq!(want.origin, cam.eye);
+        }
+    }
 
     fn unit_slab() -> LightField {
         let g = SlabGeometry {

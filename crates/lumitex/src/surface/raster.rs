@@ -102,8 +102,13 @@ pub fn nearest_crossings<const K: usize>(
             let (sx0, sx1) = span[b];
             let sw = sx1 - sx0 + 1;
             object_rays.clear();
-            object_rays
-                .extend((0..sw * ph).map(|i| to_object(&rays.ray(sx0 + i % sw, py0 + i / sw))));
+            rays.rays_in(
+                sx0..=sx1,
+                py0..=py0 + ph - 1,
+                |r| to_object(&r),
+                object_rays,
+            );
+            debug_assert_eq!(object_rays.len(), (sw * ph) as usize);
             for &k in bin {
                 let Some(f) = &prints[k as usize] else {
                     continue;

@@ -1044,10 +1044,15 @@ impl TextureRender<'_> {
         // Only the pixels whose ray crosses a triangle are traced (every pixel when the
         // BVH finds the crossings: it may); each pixel's place among them.
         pixel.clear();
+        let crossed = |i: usize| match (inner, shell) {
+            (Some(inn), Some(sh)) => inn[i][0].0.is_finite() || sh[i][0].0.is_finite(),
+            (Some(inn), None) if graft.is_none() => inn[i][0].0.is_finite(),
+            _ => true,
+        };
         pixel.par_extend(
             (0..(w * h) as u32)
                 .into_par_iter()
-                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
+                .filter(|&i| crossed(i as usize)),
         );
         index.clear();
         index.resize(w * h, UNTRACED);
