@@ -408,57 +408,51 @@ mod tests {
         );
         let eye = Vec3::new(4.0, 3.0, 6.0);
         let (mut checked, mut taken) = (0, 0);
-        for a in 0..40 {
-            for b in 0..40 {
-                let target = Vec3::new(-2.5 + a as f32 * 0.125, b as f32 * 0.08, 0.0);
-                let ray = Ray::new(eye, target - eye);
-                let Some((t, tri)) = s.closest_for_test(&ray) else {
+        for ray in crate::surface::tests::ray_fan(eye) {
+            let Some((t, tri)) = s.closest_for_test(&ray) else {
+                continue;
+            };
+            checked += 1;
+            let w = crate::surface::barycentric(&tess.positions, tess.triangles[tri], ray.at(t));
+            let k = s.patch_for_test(tri);
+            for lateral in [1e-3f32, 4e-3] {
+                let Some(c) = curved.point(tess, tri, w, t, &ray, lateral) else {
                     continue;
                 };
-                checked += 1;
-                let w =
-                    crate::surface::barycentric(&tess.positions, tess.triangles[tri], ray.at(t));
-                let k = s.patch_for_test(tri);
-                for lateral in [1e-3f32, 4e-3] {
-                    let Some(c) = curved.point(tess, tri, w, t, &ray, lateral) else {
-                        continue;
-                    };
-                    taken += 1;
-                    // The patch's point at the same surface coordinates (O is affine in
-                    // the patch's (s, t)): within the tolerance across the ray (half of
-                    // it the triangle's error, a quarter Newton's residual), with the
-                    // frame and F the curved triangle gave.
-                    let (o0, a_s, a_t) = g.layout(k);
-                    let st = Mat2::from_cols(a_s, a_t).inverse() * (c.o - o0);
-                    let exact = param_point(g, k, st.x.clamp(0.0, 1.0), st.y.clamp(0.0, 1.0));
-                    let across =
-                        |p: Vec3| (p - ray.origin).cross(ray.dir).length() / ray.dir.length();
-                    assert!(across(c.p) <= 0.25 * lateral * t * 1.01 + 1e-6);
+                taken += 1;
+                // The patch's point at the same surface coordinates (O is affine in
+                // the patch's (s, t)): within the tolerance across the ray (half of
+                // it the triangle's error, a quarter Newton's residual), with the
+                // frame and F the curved triangle gave.
+                let (o0, a_s, a_t) = g.layout(k);
+                let st = Mat2::from_cols(a_s, a_t).inverse() * (c.o - o0);
+                let exact = param_point(g, k, st.x.clamp(0.0, 1.0), st.y.clamp(0.0, 1.0));
+                let across = |p: Vec3| (p - ray.origin).cross(ray.dir).length() / ray.dir.length();
+                assert!(across(c.p) <= 0.25 * lateral * t * 1.01 + 1e-6);
+                assert!(
+                    across(exact.p) <= 0.75 * lateral * t * 1.01 + 1e-6,
+                    "{lateral}: {} off the ray",
+                    across(exact.p)
+                );
+                // Twice the bounds the triangle was measured to (at its samples).
+                assert!(
+                    (c.n - exact.n).length() <= 2.0 * NORMAL_TOLERANCE,
+                    "normal {} {}",
+                    c.n,
+                    exact.n
+                );
+                for (got, want) in [(c.dpdu, exact.dpdu), (c.dpdv, exact.dpdv)] {
                     assert!(
-                        across(exact.p) <= 0.75 * lateral * t * 1.01 + 1e-6,
-                        "{lateral}: {} off the ray",
-                        across(exact.p)
-                    );
-                    // Twice the bounds the triangle was measured to (at its samples).
-                    assert!(
-                        (c.n - exact.n).length() <= 2.0 * NORMAL_TOLERANCE,
-                        "normal {} {}",
-                        c.n,
-                        exact.n
-                    );
-                    for (got, want) in [(c.dpdu, exact.dpdu), (c.dpdv, exact.dpdv)] {
-                        assert!(
-                            (got - want).length() <= 2.0 * TANGENT_TOLERANCE * want.length(),
-                            "tangent {got} {want}"
-                        );
-                    }
-                    assert!(
-                        curved.field_error(c.f, exact.f) <= 2.0 * FIELD_TOLERANCE,
-                        "F {} {}",
-                        c.f,
-                        exact.f
+                        (got - want).length() <= 2.0 * TANGENT_TOLERANCE * want.length(),
+                        "tangent {got} {want}"
                     );
                 }
+                assert!(
+                    curved.field_error(c.f, exact.f) <= 2.0 * FIELD_TOLERANCE,
+                    "F {} {}",
+                    c.f,
+                    exact.f
+                );
             }
         }
         assert!(checked > 500, "{checked} rays met the teapot");

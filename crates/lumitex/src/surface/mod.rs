@@ -1205,8 +1205,18 @@ fn refine(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Rays from `eye` through 40 × 40 points of the plane z = 0 across the teapot.
+    pub(crate) fn ray_fan(eye: Vec3) -> impl Iterator<Item = Ray> {
+        (0..40).flat_map(move |a| {
+            (0..40).map(move |b| {
+                let target = Vec3::new(-2.5 + a as f32 * 0.125, b as f32 * 0.08, 0.0);
+                Ray::new(eye, target - eye)
+            })
+        })
+    }
 
     #[test]
     fn a_block_texture_must_close_where_the_surface_does() {
@@ -1247,40 +1257,36 @@ mod tests {
         let s = Surface::named("teapot").unwrap();
         let eye = Vec3::new(4.0, 3.0, 6.0);
         let (mut checked, mut early) = (0, 0);
-        for a in 0..40 {
-            for b in 0..40 {
-                let target = Vec3::new(-2.5 + a as f32 * 0.125, b as f32 * 0.08, 0.0);
-                let ray = Ray::new(eye, target - eye);
-                let Some((t, tri)) = s.bvh.closest(&ray, 1e-5, f32::INFINITY) else {
-                    continue;
-                };
-                let across = |p: Vec3| (p - ray.origin).cross(ray.dir).length() / ray.dir.length();
-                let exact = s.point_at(tri, t, &ray);
+        for ray in ray_fan(eye) {
+            let Some((t, tri)) = s.bvh.closest(&ray, 1e-5, f32::INFINITY) else {
+                continue;
+            };
+            let across = |p: Vec3| (p - ray.origin).cross(ray.dir).length() / ray.dir.length();
+            let exact = s.point_at(tri, t, &ray);
+            assert!(
+                across(exact.p) < 2e-5 * t,
+                "exact point {} off",
+                across(exact.p)
+            );
+            for lateral in [1e-4f32, 1e-3, 4e-3] {
+                let near = s.point_near(tri, t, &ray, lateral);
+                // Within the tolerance across the ray per unit of its parameter (the
+                // accepted step's parameter is within 1 % of the triangle's t).
+                let limit = lateral * t * 1.01 + 1e-6;
+                assert!(across(near.p) <= limit, "{} > {limit}", across(near.p));
+                // The normal turns with the point (no radius of curvature under 0.1;
+                // the lid's pole takes its normal from a nudged point).
+                let moved = (near.p - exact.p).length();
+                let turned = (near.n - exact.n).length();
                 assert!(
-                    across(exact.p) < 2e-5 * t,
-                    "exact point {} off",
-                    across(exact.p)
+                    turned <= 10.0 * moved + 5e-3,
+                    "{lateral}: turned {turned}, moved {moved}"
                 );
-                for lateral in [1e-4f32, 1e-3, 4e-3] {
-                    let near = s.point_near(tri, t, &ray, lateral);
-                    // Within the tolerance across the ray per unit of its parameter (the
-                    // accepted step's parameter is within 1 % of the triangle's t).
-                    let limit = lateral * t * 1.01 + 1e-6;
-                    assert!(across(near.p) <= limit, "{} > {limit}", across(near.p));
-                    // The normal turns with the point (no radius of curvature under 0.1;
-                    // the lid's pole takes its normal from a nudged point).
-                    let moved = (near.p - exact.p).length();
-                    let turned = (near.n - exact.n).length();
-                    assert!(
-                        turned <= 10.0 * moved + 5e-3,
-                        "{lateral}: turned {turned}, moved {moved}"
-                    );
-                    if near.p != exact.p {
-                        early += 1;
-                    }
+                if near.p != exact.p {
+                    early += 1;
                 }
-                checked += 1;
             }
+            checked += 1;
         }
         assert!(checked > 500, "{checked} rays met the teapot");
         // The coarser tolerances stop before convergence on most rays.
