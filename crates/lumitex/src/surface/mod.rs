@@ -768,7 +768,7 @@ impl Shell {
     }
 
     /// The first crossing of the shell along `ray` within (tmin, tmax); the inner
-    /// surface's point under it within `tolerance` of the patch's ([`Surface::point_on`];
+    /// surface's point under it within `tolerance` of the patch's (`Surface::point_on`;
     /// 0: the patch's).
     pub fn hit_within(
         &self,
