@@ -88,9 +88,19 @@ impl CameraRays {
     /// The ray through the centre of pixel (x, y); y = 0 is the top row.
     #[inline]
     pub fn ray(&self, x: u32, y: u32) -> Ray {
+        Ray::new(self.eye, self.column(x) + self.row(y))
+    }
+    /// Column `x`'s part of its pixels' ray directions: forward and across.
+    #[inline]
+    fn column(&self, x: u32) -> Vec3 {
         let px = 2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0;
+        self.forward + self.right * px
+    }
+    /// Row `y`'s part of its pixels' ray directions: up.
+    #[inline]
+    fn row(&self, y: u32) -> Vec3 {
         let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
-        Ray::new(self.eye, self.forward + self.right * px + self.up * py)
+        self.up * py
     }
     /// [`CameraRays::ray`] of every pixel in columns `xs` of rows `ys`, row by row, each
     /// mapped by `f`, appended to `out`: bit for bit the same rays, with the divisions
@@ -102,15 +112,9 @@ impl CameraRays {
         f: impl Fn(Ray) -> Ray,
         out: &mut Vec<Ray>,
     ) {
-        let columns: Vec<Vec3> = xs
-            .map(|x| {
-                let px = 2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0;
-                self.forward + self.right * px
-            })
-            .collect();
+        let columns: Vec<Vec3> = xs.map(|x| self.column(x)).collect();
         for y in ys {
-            let py = 1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32;
-            let up = self.up * py;
+            let up = self.row(y);
             out.extend(columns.iter().map(|&c| f(Ray::new(self.eye, c + up))));
         }
     }

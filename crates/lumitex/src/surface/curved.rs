@@ -83,6 +83,11 @@ struct CurvedTri {
 }
 
 impl CurvedTri {
+    /// Whether the triangle's error is within `tolerance` (never for a NaN one).
+    fn within(&self, tolerance: f32) -> bool {
+        self.error <= tolerance
+    }
+
     /// The quadratic's control points of edges 0–1, 1–2 and 2–0 (Bezier form): 2·M −
     /// (A + B)/2 for the edge's middle M and ends A, B.
     fn controls(&self, p: &[Vec3; 3]) -> [Vec3; 3] {
@@ -211,28 +216,28 @@ impl Curved {
     ) -> Option<SurfacePoint> {
         let ct = self.tri.get(tri)?;
         let tolerance = lateral * t;
-        if ct
-            .error
-            .partial_cmp(&(0.5 * tolerance))
-            .is_none_or(|o| o.is_gt())
-        {
+        if !ct.within(0.5 * tolerance) {
             return None;
         }
         let vs = tess.triangles[tri];
         let p = vs.map(|i| self.vertex[i as usize].p);
         let c = ct.controls(&p);
         let residual = (0.25 * tolerance) * (0.25 * tolerance);
-        // Newton's method on Q(β, γ) = origin + λ·dir, from the flat crossing.
+        // Newton's method on Q(β, γ) = origin + λ·dir, from the flat crossing: up to three
+        // steps, each checked.
         let (mut beta, mut gamma, mut lam) = (b.y, b.z, t);
-        let mut settled = None;
-        for _ in 0..3 {
+        let mut step = 0;
+        let w = loop {
             let w = Vec3::new(1.0 - beta - gamma, beta, gamma);
             let (q, qb, qg) = quadratic(&p, &c, w);
             let f = q - ray.at(lam);
             if f.length_squared() <= residual {
-                settled = Some(w);
-                break;
+                break w;
             }
+            if step == 3 {
+                return None;
+            }
+            step += 1;
             // [Q_β Q_γ −dir]·δ = f by Cramer's rule.
             let nd = -ray.dir;
             let bg = qb.cross(qg);
@@ -244,23 +249,12 @@ impl Curved {
             beta -= f.cross(qg).dot(nd) * inv;
             gamma -= qb.cross(f).dot(nd) * inv;
             lam -= bg.dot(f) * inv;
-        }
-        let w = match settled {
-            Some(w) => w,
-            None => {
-                let w = Vec3::new(1.0 - beta - gamma, beta, gamma);
-                let (q, _, _) = quadratic(&p, &c, w);
-                if (q - ray.at(lam)).length_squared() > residual {
-                    return None;
-                }
-                w
-            }
         };
         // A crossing that moved more than a little past an edge belongs to the neighbour.
         if !(w.min_element() >= -1e-3 && lam > 0.0) {
             return None;
         }
-        Some(self.attributes(vs, ct, w, ray.at(lam)))
+        Some(self.attributes(vs, ct, clamped(w), ray.at(lam)))
     }
 
     /// The curved triangle `tri`'s point at barycentric weights `w` (clamped to it), when
@@ -273,24 +267,21 @@ impl Curved {
         tolerance: f32,
     ) -> Option<SurfacePoint> {
         let ct = self.tri.get(tri)?;
-        if ct.error.partial_cmp(&tolerance).is_none_or(|o| o.is_gt()) {
+        if !ct.within(tolerance) {
             return None;
         }
         let vs = tess.triangles[tri];
         let p = vs.map(|i| self.vertex[i as usize].p);
-        let w = w.max(Vec3::ZERO);
-        let w = w / (w.x + w.y + w.z).max(1e-12);
+        let w = clamped(w);
         let (q, _, _) = quadratic(&p, &ct.controls(&p), w);
         Some(self.attributes(vs, ct, w, q))
     }
 
-    /// The surface point at barycentric weights `w` of triangle `vs` (clamped to it)
+    /// The surface point at barycentric weights `w` (within triangle `vs`: [`clamped`])
     /// with position `p`: the frame and F interpolated through the vertices' and the
     /// edge middles' exact values, O (affine in (s, t)) through the vertices'.
     #[inline]
     fn attributes(&self, vs: [u32; 3], ct: &CurvedTri, w: Vec3, p: Vec3) -> SurfacePoint {
-        let w = w.max(Vec3::ZERO);
-        let w = w / (w.x + w.y + w.z).max(1e-12);
         let [a, b, c] = vs.map(|i| &self.vertex[i as usize]);
         let [m0, m1, m2] = &ct.mid;
         let k = nodes(w);
@@ -331,6 +322,13 @@ impl Curved {
         }
         r
     }
+}
+
+/// Barycentric weights `w` moved onto their triangle (none negative, summing to 1).
+#[inline]
+fn clamped(w: Vec3) -> Vec3 {
+    let w = w.max(Vec3::ZERO);
+    w / (w.x + w.y + w.z).max(1e-12)
 }
 
 /// The quadratic triangle through vertices `p` with edge control points `c` at

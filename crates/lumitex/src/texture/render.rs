@@ -1044,15 +1044,10 @@ impl TextureRender<'_> {
         // Only the pixels whose ray crosses a triangle are traced (every pixel when the
         // BVH finds the crossings: it may); each pixel's place among them.
         pixel.clear();
-        let crossed = |i: usize| match (inner, shell) {
-            (Some(inn), Some(sh)) => inn[i][0].0.is_finite() || sh[i][0].0.is_finite(),
-            (Some(inn), None) if graft.is_none() => inn[i][0].0.is_finite(),
-            _ => true,
-        };
         pixel.par_extend(
             (0..(w * h) as u32)
                 .into_par_iter()
-                .filter(|&i| crossed(i as usize)),
+                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
         );
         index.clear();
         index.resize(w * h, UNTRACED);
@@ -1399,11 +1394,7 @@ impl TextureRender<'_> {
     /// `lateral`·t of the patch's ([`Surface::point_near`]).
     fn fringe(&self, ray: &Ray, g: &Graft, t: f32, lateral: f32) -> Option<SilhouetteHit> {
         let pl = self.placement;
-        let r = if pl.is_identity() {
-            *ray
-        } else {
-            pl.ray_to_object(ray)
-        };
+        let r = pl.ray_to_object(ray);
         let near = g.shell.crossings_before(&r, t);
         let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t, lateral)?;
         let h = self.silhouette_hit(g, &r, &entry, Some(&exit), None, lateral);
