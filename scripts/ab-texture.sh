@@ -19,9 +19,16 @@ args=(bench --texture --frames 8 --cache "$work/cache" "$@")
 # Author the shared fields (and warm both binaries) outside the timed rounds.
 "$base" "${args[@]}" >/dev/null
 "$new" "${args[@]}" >/dev/null
+# The order alternates (base first, then new first): on a busy machine the second of two
+# back-to-back runs can read 10-15 % slower, identical binaries included.
 for r in $(seq "$rounds"); do
-  "$base" "${args[@]}" >"$work/base.$r"
-  "$new" "${args[@]}" >"$work/new.$r"
+  if (( r % 2 )); then
+    "$base" "${args[@]}" >"$work/base.$r"
+    "$new" "${args[@]}" >"$work/new.$r"
+  else
+    "$new" "${args[@]}" >"$work/new.$r"
+    "$base" "${args[@]}" >"$work/base.$r"
+  fi
 done
 python3 - "$work" "$rounds" <<'PY'
 import sys, collections
