@@ -1470,7 +1470,7 @@ fn high_pass(img: &crate::compare::Rgb8, r: usize) -> Vec<f32> {
 
 /// The repetition measure of issue 15 on a frame of the plane y = 0 (`surface =
 /// "plane"`, [−1, 1]² in x and z): the correlation coefficient of the frame's detail
-/// ([`high_pass`]: luminance less its local mean, so that shading does not correlate)
+/// (`high_pass`: luminance less its local mean, so that shading does not correlate)
 /// with itself each of `lags` away on the plane (world units) — every pixel whose point P
 /// on the plane and P + lag both lie on it (0.1 in from its border), the second read
 /// bilinearly where P + lag appears. 1 where the picture repeats with that period, near 0

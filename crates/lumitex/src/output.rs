@@ -231,7 +231,7 @@ pub fn gif_rate_note(fps: f32) -> Option<String> {
 
 /// Writes an animated GIF of RGBA8 frames (all `width`×`height`), atomically; each frame
 /// lasts the nearest whole hundredth of a second to 1/fps ([`gif_fps`]). The sequence
-/// shares one palette ([`gif_palette`]): no colour flicker from frame to frame, and the
+/// shares one palette (`gif_palette`): no colour flicker from frame to frame, and the
 /// palette is learnt once rather than per frame (which was a third of an animation's
 /// time); frames are indexed and compressed in parallel, then written in order.
 pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f32) -> Result<()> {
@@ -285,7 +285,7 @@ pub fn save_gif(path: &Path, width: u32, height: u32, frames: &[Vec<u8>], fps: f
     })
 }
 
-/// A GIF sequence's one palette ([`gif_palette`]).
+/// A GIF sequence's one palette (`gif_palette`).
 struct GifPalette {
     /// RGB triples (≤ 256).
     rgb: Vec<u8>,

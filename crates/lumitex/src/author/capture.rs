@@ -100,7 +100,7 @@ const SAMPLES_AT_ONCE: u32 = 64;
 
 /// [`capture_slab_aa`] of `k` slabs at once over one geometry (a relightable capture,
 /// [`crate::relight`]), with work shared by each ST camera's rays. `radiance` is handed
-/// the rays of a run of UV samples along a row at a time ([`SAMPLES_AT_ONCE`]; each
+/// the rays of a run of UV samples along a row at a time (`SAMPLES_AT_ONCE`; each
 /// sample's n×n strata in turn) and
 /// fills the k values of each ray, ray by ray (`out[i * k..(i + 1) * k]` for ray i) —
 /// the same rays, jitter and sample order as a single capture, so slab i equals the

@@ -663,7 +663,7 @@ fn reconstruct_sheared<T: Taps>(
 }
 
 impl Slab {
-    /// L(u, v, s, t) reconstructed at a fixed view direction (see [`reconstruct_sheared`]):
+    /// L(u, v, s, t) reconstructed at a fixed view direction (see `reconstruct_sheared`):
     /// every UV tap reads the ST point its own copy of the ray crosses; `k` from
     /// [`super::pyramid::direction_shear`]. How mip levels are read.
     #[inline]

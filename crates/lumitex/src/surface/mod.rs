@@ -878,8 +878,8 @@ impl Shell {
             .collect()
     }
 
-    /// [`Shell::crossings`] nearer than `tmax` (the inner surface's hit: the shell in
-    /// front of it, [`Shell::front_chord`]).
+    /// The shell's nearest crossings (`Shell::crossings`) nearer than `tmax` (the inner
+    /// surface's hit: the shell in front of it, [`Shell::front_chord`]).
     pub fn crossings_before(
         &self,
         ray: &Ray,
@@ -935,7 +935,7 @@ impl Shell {
     /// region crosses itself, so a ray meets sheets that lie inside the fur, and the
     /// second crossing is not always the exit (the teapot's foot: in, in, out, out).
     /// When the crossings kept run out first, the walk goes on through the BVH's next
-    /// ones ([`Shell::silhouette_winding`]); without a return to 0 among those either,
+    /// ones (`Shell::silhouette_winding`); without a return to 0 among those either,
     /// the last of them; `None` for one crossing.
     pub fn chord_exit(&self, ray: &Ray, near: &[Option<(f32, usize)>]) -> Option<(f32, usize)> {
         self.silhouette_winding(ray, near).exit

@@ -4,7 +4,7 @@
 //! near its projection. For a frame of camera rays this replaces one BVH traversal per
 //! pixel by a few triangle tests per covered pixel: each triangle visits, row by row,
 //! only the columns its edges span, and skips pixels whose kept crossings are all nearer
-//! than its nearest vertex. Strips of [`STRIP`] whole rows are
+//! than its nearest vertex. Strips of `STRIP` whole rows are
 //! processed in parallel, each writing its rows of the result in place, and each pixel
 //! keeps its nearest crossings with ties broken by triangle index, so the result is
 //! identical on any thread count.

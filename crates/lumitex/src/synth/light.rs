@@ -12,7 +12,7 @@
 //! 2. *Synthesis* over UV: each synthesised UV pixel draws its source UV pixel among
 //!    those whose 4D parent neighbourhoods — the feature vectors of their ancestors
 //!    over every view — lie within the threshold (root-mean-square distance in feature
-//!    deviations, [`super::Distance::Rms`]: the thesis's "sum distance"). A UV position
+//!    deviations, `Distance::Rms`: the thesis's "sum distance"). A UV position
 //!    is drawn with its whole set of views, so every synthesised position carries a
 //!    consistent set of views, never views of two places.
 //! 3. *Collapse*, per view and per slab: the view's UV Laplacian pyramid sampled at the

@@ -1,6 +1,6 @@
 //! Multi-resolution texture synthesis (thesis 4.3, after De Bonet 1997): a new, tileable
 //! texture sampled from an input, coarse to fine — an image in 2D (this module), a light
-//! texture in 4D ([`light`]). Both share the sampling step ([`draw_sources`]).
+//! texture in 4D ([`light`]). Both share the sampling step (`draw_sources`).
 //!
 //! 1. *Analysis*: a Gaussian pyramid of the input (5-tap binomial filter, halving each
 //!    level, toroidal borders) and its Laplacian pyramid (each level minus the next one
@@ -107,7 +107,7 @@ const TOP: u64 = 0x57A_0001;
 const DRAW: u64 = 0x57A_0002;
 
 /// Levels of a pyramid over a `w`×`h` image: halvings while both sides stay even and the
-/// shorter side keeps at least [`TOP_SIDE`] pixels.
+/// shorter side keeps at least `TOP_SIDE` pixels.
 pub fn levels_for(w: usize, h: usize) -> usize {
     let mut n = 0;
     let (mut w, mut h) = (w, h);

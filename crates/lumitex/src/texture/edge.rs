@@ -231,7 +231,7 @@ fn edge_axes(w: Vec3, h: &SilhouetteHit, mu: MuMode) -> (Vec3, Vec3, Vec3, f32) 
     (x, y, z, dmu)
 }
 
-/// The matrix taking world vectors into the edge field's frame ([`edge_axes`]) for a
+/// The matrix taking world vectors into the edge field's frame (`edge_axes`) for a
 /// silhouette ray along `w`: where a relightable edge field reads the light.
 pub fn edge_frame(w: Vec3, h: &SilhouetteHit, mu: MuMode) -> glam::Mat3 {
     let (x, y, z, _) = edge_axes(w.normalize_or_zero(), h, mu);

@@ -1631,7 +1631,7 @@ impl<'a> Footprint<'a> {
     }
 }
 
-/// Most look-ups along a stretched footprint ([`Probes`]).
+/// Most look-ups along a stretched footprint (`Probes`).
 pub const MAX_PROBES: u8 = 4;
 
 /// Anisotropic filtering: `n` look-ups spaced `step` (in normalised slab UV) apart along

@@ -1,5 +1,5 @@
 //! Filtering light textures (thesis 4.2): "using the cropped light texture the near-edge
-//! samples are filtered with complementary samples on [the] other side". Within `width`
+//! samples are filtered with complementary samples on \[the\] other side". Within `width`
 //! (a fraction of a tile) of a tile edge, a sample at L_u is blended with the sample at
 //! 1 − L_u — the one the same distance across the seam in the neighbouring tile — with
 //! weight ½·(1 − distance/width): both sides agree (½ + ½) on the seam, the blend fades

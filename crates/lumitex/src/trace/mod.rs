@@ -666,7 +666,7 @@ impl Scene {
 
     /// [`Scene::radiance_in`] of every ray of `rays` into `out` (one value per ray), to
     /// the bit: the rays of `view` that fall in one bin walk it together, up to
-    /// [`parallel::LANES`] at a time (a capture's neighbouring rays mostly share their
+    /// `parallel::LANES` at a time (a capture's neighbouring rays mostly share their
     /// bin and its hairs).
     pub fn radiance_batch(&self, view: Option<&ParallelView>, rays: &[Ray], out: &mut [Vec4]) {
         debug_assert_eq!(rays.len(), out.len());
