@@ -1,8 +1,8 @@
 //! The built-in demos: the furry teapot with grafted silhouettes in procedural wind
-//! (thesis Fig 5.5, [`builtin`]`("teapot")`), and the light field demo ([`run`]), which captures an
-//! analytic scene — a shaded, textured sphere floating over a checkered floor — from a
-//! 16×16 grid of cameras into one slab, stores it as `.lfz`, and renders new views from
-//! an arc of viewpoints with the quadrilinear filter.
+//! (thesis Fig 5.5, [`builtin`]`("teapot")`), and the light field demo ([`run`]), which
+//! captures an analytic scene — a shaded, textured sphere floating over a checkered floor
+//! — from a 16×16 grid of cameras into one slab, stores it as `.lfz`, and renders new
+//! views from an arc of viewpoints with the quadrilinear filter.
 
 use std::path::{Path, PathBuf};
 
