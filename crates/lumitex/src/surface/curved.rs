@@ -277,6 +277,30 @@ impl Curved {
         Some(self.attributes(vs, ct, w, q))
     }
 
+    /// [`Curved::at`]'s normal alone (the same arithmetic, so the same bits).
+    pub(crate) fn normal_at(
+        &self,
+        tess: &Mesh,
+        tri: usize,
+        w: Vec3,
+        tolerance: f32,
+    ) -> Option<Vec3> {
+        let ct = self.tri.get(tri)?;
+        if !ct.within(tolerance) {
+            return None;
+        }
+        Some(self.normal(tess.triangles[tri], ct, nodes(clamped(w))))
+    }
+
+    /// The normal interpolated with node weights `k` through the vertices' and the edge
+    /// middles' exact normals.
+    #[inline]
+    fn normal(&self, vs: [u32; 3], ct: &CurvedTri, k: [f32; 6]) -> Vec3 {
+        let [a, b, c] = vs.map(|i| &self.vertex[i as usize]);
+        let [m0, m1, m2] = &ct.mid;
+        mix6([a.n, b.n, c.n, m0.n, m1.n, m2.n], k).normalize_or(a.n)
+    }
+
     /// The surface point at barycentric weights `w` (within triangle `vs`: [`clamped`])
     /// with position `p`: the frame and F interpolated through the vertices' and the
     /// edge middles' exact values, O (affine in (s, t)) through the vertices'.
@@ -285,15 +309,13 @@ impl Curved {
         let [a, b, c] = vs.map(|i| &self.vertex[i as usize]);
         let [m0, m1, m2] = &ct.mid;
         let k = nodes(w);
-        let mix3 = |x: [Vec3; 6]| {
-            x[0] * k[0] + x[1] * k[1] + x[2] * k[2] + x[3] * k[3] + x[4] * k[4] + x[5] * k[5]
-        };
+        let mix3 = |x: [Vec3; 6]| mix6(x, k);
         let mix2 = |x: [Vec2; 6]| {
             x[0] * k[0] + x[1] * k[1] + x[2] * k[2] + x[3] * k[3] + x[4] * k[4] + x[5] * k[5]
         };
         SurfacePoint {
             p,
-            n: mix3([a.n, b.n, c.n, m0.n, m1.n, m2.n]).normalize_or(a.n),
+            n: self.normal(vs, ct, k),
             dpdu: mix3([a.dpdu, b.dpdu, c.dpdu, m0.dpdu, m1.dpdu, m2.dpdu]),
             dpdv: mix3([a.dpdv, b.dpdv, c.dpdv, m0.dpdv, m1.dpdv, m2.dpdv]),
             o: a.o * w.x + b.o * w.y + c.o * w.z,
@@ -322,6 +344,12 @@ impl Curved {
         }
         r
     }
+}
+
+/// Σ x_i·k_i over the six nodes of a quadratic triangle, in node order.
+#[inline]
+fn mix6(x: [Vec3; 6], k: [f32; 6]) -> Vec3 {
+    x[0] * k[0] + x[1] * k[1] + x[2] * k[2] + x[3] * k[3] + x[4] * k[4] + x[5] * k[5]
 }
 
 /// Barycentric weights `w` moved onto their triangle (none negative, summing to 1).

@@ -23,6 +23,7 @@ pub mod raster;
 pub mod shapes;
 pub mod teapot;
 mod teapot_data;
+mod walk;
 
 use std::path::Path;
 
@@ -487,6 +488,20 @@ impl Surface {
         }
     }
 
+    /// The normal of [`Surface::point_on`]'s point, to the bit, without the rest of it.
+    fn normal_on(&self, tri: usize, p_tess: Vec3, positions: &[Vec3], tolerance: f32) -> Vec3 {
+        if let (Geometry::Param(g), true) = (&self.geometry, tolerance > 0.0) {
+            let b = barycentric(positions, self.tess.triangles[tri], p_tess);
+            if let Some(n) = self
+                .curved(g.as_ref())
+                .normal_at(&self.tess, tri, b, tolerance)
+            {
+                return n;
+            }
+        }
+        self.point_on(tri, p_tess, positions, tolerance).n
+    }
+
     /// The outer shell O_E = O_I + d·scale(P)·N (thesis 4.4), built on this surface's
     /// tessellation (vertices moved along their normals).
     pub fn shell(&self, depth: f32, scale: ScaleMap) -> Result<Shell> {
@@ -528,6 +543,7 @@ impl Surface {
             .collect();
         Ok(Shell {
             bvh: TriBvh::new(&m),
+            walk: walk::Walk::new(&m.positions, &self.tess.positions, &m.triangles),
             positions: m.positions,
             outward,
             corner,
@@ -684,6 +700,8 @@ fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
 /// The displaced outer surface O_E of silhouette grafting (thesis 4.4).
 pub struct Shell {
     bvh: TriBvh,
+    /// The same triangles walked from a known one ([`Shell::hit_from`]).
+    walk: walk::Walk,
     positions: Vec<Vec3>,
     /// Per triangle, its normal (not unit) on the side away from the inner surface, and
     /// its first vertex.
@@ -730,8 +748,8 @@ pub enum Classified {
     Background,
     Regular(SurfacePoint),
     Silhouette {
-        entry: ShellHit,
-        exit: Option<ShellHit>,
+        entry: ChordEnd,
+        exit: Option<ChordEnd>,
         /// Where the chord runs through two sheets of fur at once (its winding through
         /// the shell is 2 or more: a crease, where the shell folds over a concave
         /// region and two surfaces' furs overlap), as the t it begins and ends at.
@@ -757,11 +775,55 @@ fn same_crossing(ray: &Ray) -> f32 {
 pub struct ShellHit {
     pub t: f32,
     pub p: Vec3,
+    /// The shell triangle crossed (where a walk to a nearby crossing starts:
+    /// [`Shell::hit_from`]).
+    pub tri: usize,
     /// The inner surface's data at the same surface coordinates.
     pub inner: SurfacePoint,
 }
 
+/// Where a silhouette's chord enters or leaves the shell: what the edge frame needs of
+/// it, the inner surface's normal at the same surface coordinates — the normal of
+/// [`ShellHit::inner`], to the bit, without the rest of the point (most chords never
+/// need it: [`Shell::inner_at`]).
+#[derive(Clone, Copy, Debug)]
+pub struct ChordEnd {
+    pub t: f32,
+    pub p: Vec3,
+    /// The shell triangle crossed.
+    pub tri: usize,
+    /// The inner surface's normal under the crossing.
+    pub n: Vec3,
+    /// The tolerance the inner surface's point is taken within ([`Surface::point_on`]).
+    tolerance: f32,
+}
+
 impl Shell {
+    /// The inner surface's point under chord end `e`: [`ShellHit::inner`] of the same
+    /// crossing.
+    pub fn inner_at(&self, surface: &Surface, e: &ChordEnd) -> SurfacePoint {
+        surface.point_on(e.tri, e.p, &self.positions, e.tolerance)
+    }
+
+    /// The chord end at crossing `(t, tri)` of `ray`, its normal within `tolerance` of
+    /// the patch's ([`Surface::normal_on`]).
+    fn end_at(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        (t, tri): (f32, usize),
+        tolerance: f32,
+    ) -> ChordEnd {
+        let p = ray.at(t);
+        ChordEnd {
+            t,
+            p,
+            tri,
+            n: surface.normal_on(tri, p, &self.positions, tolerance),
+            tolerance,
+        }
+    }
+
     /// The first crossing of the shell along `ray` after `tmin`.
     pub fn hit(&self, surface: &Surface, ray: &Ray, tmin: f32) -> Option<ShellHit> {
         self.hit_within(surface, ray, tmin, f32::INFINITY, 0.0)
@@ -781,6 +843,67 @@ impl Shell {
         Some(self.hit_at(surface, ray, self.bvh.closest(ray, tmin, tmax)?, tolerance))
     }
 
+    /// [`Shell::hit_within`] for a short ray from inside the fur whose crossing lies near
+    /// shell triangle `from` (a chord's entry, a parallel ray's crossing): the triangles
+    /// walked from there ([`walk`]), the BVH where the walk gives up. The same `t` as
+    /// the BVH's wherever the walk ends on the BVH's triangle; it ends on the crossing
+    /// nearest `from` over the shell, which is the ray's first unless another sheet of
+    /// the shell lies nearer along it.
+    pub fn hit_from(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        from: usize,
+        (tmin, tmax): (f32, f32),
+        tolerance: f32,
+    ) -> Option<ShellHit> {
+        let c = self.closest_from(ray, from, tmin, tmax)?;
+        Some(self.hit_at(surface, ray, c, tolerance))
+    }
+
+    /// [`Shell::hit_from`]'s crossing (`t`, triangle) and the shell's depth d·scale over
+    /// it — `depth_at(inner.p)`, to the bit, without the inner surface's frame (a uniform
+    /// shell's depth needs no point at all): what a silhouette's height profile reads.
+    pub fn rise_from(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        from: usize,
+        (tmin, tmax): (f32, f32),
+        tolerance: f32,
+    ) -> Option<(f32, f32)> {
+        let (t, tri) = self.closest_from(ray, from, tmin, tmax)?;
+        Some((t, self.depth_on(surface, ray, (t, tri), tolerance)))
+    }
+
+    /// The nearest crossing within (tmin, tmax) by a walk from triangle `from`, else by
+    /// the BVH.
+    #[inline]
+    fn closest_from(&self, ray: &Ray, from: usize, tmin: f32, tmax: f32) -> Option<(f32, usize)> {
+        match self.walk.closest_from(ray, from, tmin, tmax) {
+            walk::Walked::Hit(t, tri) => Some((t, tri)),
+            walk::Walked::Lost => self.bvh.closest(ray, tmin, tmax),
+        }
+    }
+
+    /// The shell's depth d·scale over its crossing `(t, tri)` of `ray`.
+    #[inline]
+    fn depth_on(
+        &self,
+        surface: &Surface,
+        ray: &Ray,
+        (t, tri): (f32, usize),
+        tolerance: f32,
+    ) -> f32 {
+        match self.scale {
+            ScaleMap::Constant => self.depth,
+            ScaleMap::Noise { .. } => {
+                let under = surface.point_on(tri, ray.at(t), &self.positions, tolerance);
+                self.depth_at(under.p)
+            }
+        }
+    }
+
     /// The crossing of `ray` with shell triangle `tri` at `t`, with the inner surface's
     /// point at the same surface coordinates (within `tolerance` of the patch's).
     fn hit_at(
@@ -794,31 +917,9 @@ impl Shell {
         ShellHit {
             t,
             p,
+            tri,
             inner: surface.point_on(tri, p, &self.positions, tolerance),
         }
-    }
-
-    /// The first crossing of the shell along `ray` within (tmin, tmax) and the shell's
-    /// depth d·scale over the point it crosses: [`Shell::hit_within`]'s `t` and
-    /// `depth_at(inner.p)`, to the bit, without the inner surface's frame (a uniform
-    /// shell's depth needs no point at all) — what a silhouette's height profile reads.
-    pub fn rise_within(
-        &self,
-        surface: &Surface,
-        ray: &Ray,
-        tmin: f32,
-        tmax: f32,
-        tolerance: f32,
-    ) -> Option<(f32, f32)> {
-        let (t, tri) = self.bvh.closest(ray, tmin, tmax)?;
-        let depth = match self.scale {
-            ScaleMap::Constant => self.depth,
-            ScaleMap::Noise { .. } => {
-                let under = surface.point_on(tri, ray.at(t), &self.positions, tolerance);
-                self.depth_at(under.p)
-            }
-        };
-        Some((t, depth))
     }
 
     /// Table 3 for one ray: the inner surface's hit (refined) makes it regular; otherwise
@@ -848,7 +949,7 @@ impl Shell {
         if let Some((t, tri)) = inner {
             return Classified::Regular(surface.point_near(tri, t, ray, lateral));
         }
-        let at = |c: (f32, usize)| self.hit_at(surface, ray, c, lateral * c.0);
+        let at = |c: (f32, usize)| self.end_at(surface, ray, c, lateral * c.0);
         match near.first().copied().flatten() {
             None => Classified::Background,
             Some(e) => {
@@ -921,11 +1022,11 @@ impl Shell {
         near: &[Option<(f32, usize)>],
         t_inner: f32,
         lateral: f32,
-    ) -> Option<(ShellHit, ShellHit)> {
+    ) -> Option<(ChordEnd, ChordEnd)> {
         let entry = near.first().copied().flatten().filter(|e| e.0 < t_inner)?;
         let w = self.winding(ray, near);
         let exit = w.exit.filter(|x| w.closed && x.0 < t_inner)?;
-        let at = |c: (f32, usize)| self.hit_at(surface, ray, c, lateral * c.0);
+        let at = |c: (f32, usize)| self.end_at(surface, ray, c, lateral * c.0);
         Some((at(entry), at(exit)))
     }
 
@@ -1369,6 +1470,93 @@ pub(crate) mod tests {
             }
         }
         (sh, out, s.tessellation().0.to_vec())
+    }
+
+    #[test]
+    fn chord_ends_carry_the_normal_of_their_inner_point_to_the_bit() {
+        let (s, sh) = {
+            let s = Surface::named("teapot").unwrap();
+            let sh = s.shell(0.18, ScaleMap::Constant).unwrap();
+            (s, sh)
+        };
+        s.prepare_curved();
+        let (_, rays, _) = teapot_silhouette_rays(0.18);
+        let mut checked = 0;
+        // The curved triangles' normal (a tolerance) and the patch's (none).
+        for lateral in [2e-3, 0.0] {
+            for (ray, near) in rays.iter().step_by(7) {
+                let Classified::Silhouette { entry, exit, .. } =
+                    sh.classify_hits(&s, ray, None, near, lateral)
+                else {
+                    panic!("a silhouette ray")
+                };
+                for e in std::iter::once(entry).chain(exit) {
+                    let full = sh.hit_at(&s, ray, (e.t, e.tri), lateral * e.t);
+                    assert_eq!(
+                        e.n.to_array().map(f32::to_bits),
+                        full.inner.n.to_array().map(f32::to_bits)
+                    );
+                    assert_eq!(sh.inner_at(&s, &e), full.inner);
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 400, "{checked}");
+    }
+
+    #[test]
+    fn walked_height_rays_meet_the_bvh_crossing_where_no_other_sheet_is_nearer() {
+        // Up from the middle of each silhouette chord of the teapot (as the edge frame's
+        // height ray), walked from the entry's triangle, and then the parallel rays from
+        // its quarter points walked from the middle's crossing.
+        let depth = 0.18;
+        let (sh, rays, _) = teapot_silhouette_rays(depth);
+        let s = Surface::named("teapot").unwrap();
+        let (mut same, mut nearer_sheet, mut n) = (0, 0, 0);
+        for (ray, near) in &rays {
+            let Classified::Silhouette {
+                entry,
+                exit: Some(exit),
+                ..
+            } = sh.classify_hits(&s, ray, None, near, 0.0)
+            else {
+                continue;
+            };
+            // The edge frame's normal: the ends' mean, across the view.
+            let (p, q) = (entry.p, exit.p);
+            let d = ray.dir.normalize();
+            let m = (entry.n + exit.n).normalize();
+            let up = (m - d * m.dot(d)).normalize();
+            let mut from = entry.tri;
+            for f in [0.5, 0.25, 0.75] {
+                let r = Ray::new(p + (q - p) * f, up);
+                let bvh = sh.bvh.closest(&r, 1e-6, 1.0);
+                let walked = sh.closest_from(&r, from, 1e-6, 1.0);
+                n += 1;
+                match (walked, bvh) {
+                    (Some(w), Some(b)) if w.0.to_bits() == b.0.to_bits() => same += 1,
+                    // The walk keeps to the sheet it starts on: where it differs, the BVH
+                    // met another sheet first (a crease's overlapping fur).
+                    (Some(w), Some(b)) => {
+                        assert!(b.0 < w.0, "the walk's {w:?} before the BVH's {b:?}");
+                        nearer_sheet += 1;
+                    }
+                    (w, b) => assert_eq!(w, b, "the walk falls back to the BVH"),
+                }
+                if f == 0.5 {
+                    if let Some(w) = walked {
+                        from = w.1;
+                    }
+                }
+            }
+        }
+        assert!(n > 4000, "{n} rays");
+        // Measured: 6431 of 6711 (95.8 %) the BVH's crossing to the bit, 267 (4.0 %)
+        // another sheet nearer, 13 missed by both.
+        assert!(
+            same as f32 > 0.95 * n as f32,
+            "{same} of {n} the same ({nearer_sheet} nearer sheets)"
+        );
     }
 
     #[test]

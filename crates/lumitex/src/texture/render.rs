@@ -33,7 +33,7 @@ use crate::lightfield::sample::MixedSlabs;
 use crate::lightfield::view::CameraRays;
 use crate::lightfield::{Camera, Counts, Filter, Ray, Slab};
 use crate::relight::{Mix, Relit};
-use crate::surface::{raster, Classified, Shell, ShellHit, Surface, SurfacePoint};
+use crate::surface::{raster, ChordEnd, Classified, Shell, Surface, SurfacePoint};
 use crate::trace::Light;
 
 /// Silhouette grafting set-up (thesis 4.4).
@@ -1414,17 +1414,17 @@ impl TextureRender<'_> {
         &self,
         g: &Graft,
         ray: &Ray,
-        entry: &ShellHit,
-        exit: Option<&ShellHit>,
+        entry: &ChordEnd,
+        exit: Option<&ChordEnd>,
         overlap: Option<(f32, f32)>,
         lateral: f32,
     ) -> SilhouetteHit {
         let len = ray.dir.length();
         let (q, nq) = match exit {
-            Some(x) => (x.p, x.inner.n),
-            None => (entry.p, entry.inner.n),
+            Some(x) => (x.p, x.n),
+            None => (entry.p, entry.n),
         };
-        let mut n = (entry.inner.n + nq).normalize_or(entry.inner.n);
+        let mut n = (entry.n + nq).normalize_or(entry.n);
         // The normal at the closest approach is perpendicular to the view.
         let d = ray.dir / len.max(1e-12);
         n = (n - d * n.dot(d)).normalize_or(n);
@@ -1435,19 +1435,26 @@ impl TextureRender<'_> {
         let reach = 3.0 * g.shell.depth * max_scale(g.shell.scale);
         // The pixel's tolerance at the chord's middle.
         let tolerance = lateral * 0.5 * (entry.t + exit.map_or(entry.t, |x| x.t));
-        let (under, up) =
-            match g
-                .shell
-                .hit_within(self.surface, &Ray::new(mid, n), 1e-6, reach, tolerance)
-            {
-                Some(x) => (x.inner, x.t),
-                // No shell above the chord's middle: the ray left one sheet of the shell and
-                // entered another (over the teapot's rim, through the handle's loop), so its
-                // middle is outside the fur. It still crossed the shell near the entry, at the
-                // fur's base height there as far as we know: read the base (opaque) rather
-                // than the tips (transparent), which showed the background as cracks.
-                None => (entry.inner, f32::INFINITY),
-            };
+        // Walked from the chord's entry ([`Shell::hit_from`]).
+        let (under, up, up_tri) = match g.shell.hit_from(
+            self.surface,
+            &Ray::new(mid, n),
+            entry.tri,
+            (1e-6, reach),
+            tolerance,
+        ) {
+            Some(x) => (x.inner, x.t, x.tri),
+            // No shell above the chord's middle: the ray left one sheet of the shell and
+            // entered another (over the teapot's rim, through the handle's loop), so its
+            // middle is outside the fur. It still crossed the shell near the entry, at the
+            // fur's base height there as far as we know: read the base (opaque) rather
+            // than the tips (transparent), which showed the background as cracks.
+            None => (
+                g.shell.inner_at(self.surface, entry),
+                f32::INFINITY,
+                entry.tri,
+            ),
+        };
         let depth = g.shell.depth_at(under.p);
         let height = match g.mv {
             MvMode::Height | MvMode::Visible => (depth - up).clamp(0.0, depth),
@@ -1460,11 +1467,12 @@ impl TextureRender<'_> {
         if g.mv == MvMode::Visible {
             for (k, f) in [(0usize, 0.25f32), (2, 0.75)] {
                 let at = entry.p + (q - entry.p) * f;
-                profile[k] = match g.shell.rise_within(
+                // Walked from the middle's crossing: the rays are parallel.
+                profile[k] = match g.shell.rise_from(
                     self.surface,
                     &Ray::new(at, n),
-                    1e-6,
-                    reach,
+                    up_tri,
+                    (1e-6, reach),
                     tolerance,
                 ) {
                     Some((up, d)) => (d - up).clamp(0.0, depth),
