@@ -90,14 +90,37 @@ pub fn nearest_crossings<const K: usize>(
     out.resize((w * h) as usize, [NONE; K]);
     out.par_chunks_mut((w * STRIP) as usize)
         .enumerate()
-        .for_each_init(Vec::new, |object_rays: &mut Vec<Ray>, (b, best)| {
+        .for_each_init(Scratch::default, |scratch, (b, best)| {
             best.fill([NONE; K]);
             let bin = &bins[b];
             if bin.is_empty() {
                 return;
             }
+            let Scratch {
+                rays: object_rays,
+                far,
+                open,
+            } = scratch;
             let py0 = b as u32 * STRIP;
             let ph = best.len() as u32 / w;
+            // Each pixel's limit, and per row how many pixels up to each column have none
+            // (the only ones a triangle not marked in `limited` is tested at): such a
+            // triangle skips the rows where its span has none — the shell's sheet facing
+            // the eye, over the inner surface's pixels.
+            far.clear();
+            open.clear();
+            if let Some(c) = keep {
+                let first = (py0 * w) as usize;
+                far.extend((first..first + (w * ph) as usize).map(|i| (c.before)(i)));
+                for row in far.chunks(w as usize) {
+                    open.push(0);
+                    let mut n = 0u32;
+                    open.extend(row.iter().map(|f| {
+                        n += u32::from(*f == f32::INFINITY);
+                        n
+                    }));
+                }
+            }
             // The object-frame rays of the columns the strip's triangles span.
             let (sx0, sx1) = span[b];
             let sw = sx1 - sx0 + 1;
@@ -119,12 +142,22 @@ pub fn nearest_crossings<const K: usize>(
                 let [a, c0, c1] = triangles[k as usize].map(|i| positions[i as usize]);
                 for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
                     let (xs, xe) = f.row(y as f32, x0, x1);
+                    let at = ((y - py0) * w) as usize;
+                    if !for_limited && xs <= xe {
+                        let o = &open[at + (y - py0) as usize..];
+                        if o[xe as usize + 1] == o[xs as usize] {
+                            continue;
+                        }
+                    }
                     for x in xs..=xe {
-                        let i = (y * w + x) as usize;
                         // Pixels whose K kept crossings (or whose limit) are all nearer
                         // than any point of the triangle would not keep its crossing: not
                         // tested.
-                        let far = keep.map_or(f32::INFINITY, |c| (c.before)(i));
+                        let far = if keep.is_some() {
+                            far[at + x as usize]
+                        } else {
+                            f32::INFINITY
+                        };
                         if !f.near(x as f32, y as f32)
                             || best[((y - py0) * w + x) as usize][K - 1].0.min(far) < f.nearest
                             || far <= 0.0
@@ -142,6 +175,16 @@ pub fn nearest_crossings<const K: usize>(
             }
         });
     true
+}
+
+/// A strip's buffers, kept by each thread from strip to strip: the object-frame rays of
+/// the columns its triangles span, its pixels' limits ([`Keep::before`]) and per row the
+/// running count of its pixels without one (a leading 0, then one per column).
+#[derive(Default)]
+struct Scratch {
+    rays: Vec<Ray>,
+    far: Vec<f32>,
+    open: Vec<u32>,
 }
 
 /// Which crossings each pixel of [`nearest_crossings`] keeps.
@@ -433,6 +476,25 @@ mod tests {
             kept(&four),
             kept(&all)
         );
+        // Limits on every pixel of the even rows (those rows then test only the odd
+        // triangles: the other ones skip them whole), none on the odd rows.
+        let rows = Keep {
+            before: &|i: usize| match (i as u32 / rays.width()) % 2 {
+                0 => ((all[i][0].0 + all[i][1].0) * 0.5).min(1e9),
+                _ => f32::INFINITY,
+            },
+            limited: Some(&odd),
+        };
+        assert!(nearest_crossings::<4>(
+            pos,
+            tris,
+            &rays,
+            &id,
+            &same,
+            Some(&rows),
+            &mut four
+        ));
+        assert_eq!(four, every_triangle::<4>(pos, tris, &rays, &rows));
         // A camera inside the teapot's box sees triangles behind it: no binning.
         let inside = Camera {
             eye: Vec3::new(0.0, 0.8, 0.0),
