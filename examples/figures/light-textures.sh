@@ -38,4 +38,15 @@ tex "$F/fur.lfz" --surface teapot --tiles 8,6 $POT --size 360x300 $SIL -o "$OUT/
 tex "$F/fur.lfz" --surface hat --tiles 14,6 --eye 0,1.9,2.6 --look-at 0,0.28,0 --fov 40 --size 360x300 --shell 0.12 --edge "$F/edge.lfz" --edge-back "$F/edge_back.lfz" --base 0.2,0.12,0.06 -o "$OUT/fig5_3_fur_hat.png"
 # Fig 5.5: the teapot in procedural wind, a sequence and a GIF (the built-in demo).
 "$L" demo -o "$OUT/fig5_5" >/dev/null
+# Its strip, frames 0, 12, 24 and 36 side by side (README), where Python has Pillow.
+python3 - "$OUT/fig5_5" "$OUT/fig5_5_wind_strip.png" <<'PY' 2>/dev/null || echo "fig5_5_wind_strip.png skipped (needs python3 with Pillow)"
+import sys
+from PIL import Image
+frames = [Image.open(f"{sys.argv[1]}/frame_{k:04}.png") for k in (0, 12, 24, 36)]
+w, h = frames[0].size
+strip = Image.new("RGBA", (w * len(frames), h))
+for k, f in enumerate(frames):
+    strip.paste(f, (k * w, 0))
+strip.save(sys.argv[2])
+PY
 echo "wrote $OUT"
