@@ -845,8 +845,8 @@ impl Shell {
 
     /// [`Shell::hit_within`] for a short ray from inside the fur whose crossing lies near
     /// shell triangle `from` (a chord's entry, a parallel ray's crossing): the triangles
-    /// walked from there ([`walk`]), the BVH where the walk gives up. The same `t` as
-    /// the BVH's wherever the walk ends on the BVH's triangle; it ends on the crossing
+    /// walked from there (`surface::walk`), the BVH where the walk gives up. The same `t`
+    /// as the BVH's wherever the walk ends on the BVH's triangle; it ends on the crossing
     /// nearest `from` over the shell, which is the ray's first unless another sheet of
     /// the shell lies nearer along it.
     pub fn hit_from(
