@@ -44,68 +44,7 @@ impl Walk {
     /// from `weld` (the inner surface's positions: vertices of different patches at the
     /// same point are one vertex; the shell's may be apart where the normals differ).
     pub(crate) fn new(positions: &[Vec3], weld: &[Vec3], triangles: &[[u32; 3]]) -> Walk {
-        use std::collections::HashMap;
-        // One id per welded position: vertices within `eps` of each other (patches
-        // evaluate their shared edges with different rounding) are one, found among the
-        // cells of side `eps` around each.
-        let (lo, hi) = super::bounds(weld);
-        let eps = 1e-5 * (hi - lo).max_element().max(1e-12);
-        let cell = |p: Vec3| (p / eps).floor().as_ivec3();
-        let mut cells: HashMap<glam::IVec3, Vec<u32>> = HashMap::with_capacity(weld.len());
-        let mut vertex: Vec<u32> = Vec::with_capacity(weld.len());
-        for (i, p) in weld.iter().enumerate() {
-            let c = cell(*p);
-            let mut id = None;
-            'find: for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
-                        let Some(list) = cells.get(&(c + glam::IVec3::new(dx, dy, dz))) else {
-                            continue;
-                        };
-                        if let Some(&j) = list
-                            .iter()
-                            .find(|&&j| (weld[j as usize] - *p).length() <= eps)
-                        {
-                            id = Some(vertex[j as usize]);
-                            break 'find;
-                        }
-                    }
-                }
-            }
-            vertex.push(id.unwrap_or(i as u32));
-            cells.entry(c).or_default().push(i as u32);
-        }
-        // Each edge's triangles, by its welded ends.
-        let mut edges: HashMap<(u32, u32), ([u32; 2], u8)> = HashMap::new();
-        for (t, tri) in triangles.iter().enumerate() {
-            let w = tri.map(|i| vertex[i as usize]);
-            for k in 0..3 {
-                let (a, b) = (w[(k + 1) % 3], w[(k + 2) % 3]);
-                if a == b {
-                    continue;
-                }
-                let e = edges.entry((a.min(b), a.max(b))).or_insert(([NONE; 2], 0));
-                if (e.1 as usize) < 2 {
-                    e.0[e.1 as usize] = t as u32;
-                }
-                e.1 = e.1.saturating_add(1);
-            }
-        }
-        let across = triangles
-            .iter()
-            .enumerate()
-            .map(|(t, tri)| {
-                let w = tri.map(|i| vertex[i as usize]);
-                std::array::from_fn(|k| {
-                    let (a, b) = (w[(k + 1) % 3], w[(k + 2) % 3]);
-                    match edges.get(&(a.min(b), a.max(b))) {
-                        Some(&([x, y], 2)) if x == t as u32 => y,
-                        Some(&([x, y], 2)) if y == t as u32 => x,
-                        _ => NONE,
-                    }
-                })
-            })
-            .collect();
+        let across = across_edges(triangles, &welded(weld));
         let tris = triangles
             .iter()
             .map(|t| {
@@ -172,6 +111,93 @@ impl Walk {
     }
 }
 
+/// One id per welded position of `weld`: a vertex takes the id of an earlier one within
+/// `eps` (1e-5 of the bounds: patches evaluate their shared edges with different
+/// rounding), else its own index. Found in cells of side 64·eps (each a list in index
+/// order, through `next`), a vertex looking into the neighbouring cells only along the
+/// axes where it lies within eps of their side.
+fn welded(weld: &[Vec3]) -> Vec<u32> {
+    use std::collections::HashMap;
+    const SIDE: f32 = 64.0;
+    let (lo, hi) = super::bounds(weld);
+    let eps = 1e-5 * (hi - lo).max_element().max(1e-12);
+    let side = SIDE * eps;
+    // Per cell its first and last vertex; per vertex the next one in its cell.
+    let mut cells: HashMap<glam::IVec3, (u32, u32)> = HashMap::with_capacity(weld.len());
+    let mut next = vec![NONE; weld.len()];
+    let mut vertex: Vec<u32> = Vec::with_capacity(weld.len());
+    // The neighbouring cells a point at fraction `f` of its cell's side may reach (with
+    // a margin for the rounding of f).
+    let near = 1.01 / SIDE;
+    let reach = |f: f32| -> std::ops::RangeInclusive<i32> {
+        match (f < near, f > 1.0 - near) {
+            (true, _) => -1..=0,
+            (_, true) => 0..=1,
+            _ => 0..=0,
+        }
+    };
+    for (i, p) in weld.iter().enumerate() {
+        let f = *p / side;
+        let c = f.floor();
+        let (fr, c) = (f - c, c.as_ivec3());
+        let mut id = None;
+        'find: for dz in reach(fr.z) {
+            for dy in reach(fr.y) {
+                for dx in reach(fr.x) {
+                    let Some(&(mut j, _)) = cells.get(&(c + glam::IVec3::new(dx, dy, dz))) else {
+                        continue;
+                    };
+                    while j != NONE {
+                        if (weld[j as usize] - *p).length() <= eps {
+                            id = Some(vertex[j as usize]);
+                            break 'find;
+                        }
+                        j = next[j as usize];
+                    }
+                }
+            }
+        }
+        vertex.push(id.unwrap_or(i as u32));
+        match cells.get_mut(&c) {
+            Some(cell) => {
+                next[cell.1 as usize] = i as u32;
+                cell.1 = i as u32;
+            }
+            None => {
+                cells.insert(c, (i as u32, i as u32));
+            }
+        }
+    }
+    vertex
+}
+
+/// Per triangle, the triangle across the edge opposite each corner: the other triangle
+/// of an edge (its ends' welded ids `vertex`) that exactly two triangles have, else
+/// `NONE`. The half-edges are sorted by their ends, so each edge's lie together.
+fn across_edges(triangles: &[[u32; 3]], vertex: &[u32]) -> Vec<[u32; 3]> {
+    let mut half: Vec<(u64, u32)> = Vec::with_capacity(3 * triangles.len());
+    for (t, tri) in triangles.iter().enumerate() {
+        let w = tri.map(|i| vertex[i as usize]);
+        for k in 0..3 {
+            let (a, b) = (w[(k + 1) % 3], w[(k + 2) % 3]);
+            if a != b {
+                let key = (u64::from(a.min(b)) << 32) | u64::from(a.max(b));
+                half.push((key, (3 * t + k) as u32));
+            }
+        }
+    }
+    half.sort_unstable();
+    let mut across = vec![[NONE; 3]; triangles.len()];
+    for edge in half.chunk_by(|x, y| x.0 == y.0) {
+        if let [(_, x), (_, y)] = edge {
+            let (tx, kx, ty, ky) = (x / 3, x % 3, y / 3, y % 3);
+            across[tx as usize][kx as usize] = ty;
+            across[ty as usize][ky as usize] = tx;
+        }
+    }
+    across
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,6 +243,89 @@ mod tests {
             .map(|(k, t)| (t.intersect(&r), k))
             .filter(|x| x.0.is_finite())
             .min_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    /// The adjacency as first written (cells of side eps, all 27 around each vertex, one
+    /// map entry per edge): what [`welded`] and [`across_edges`] must give.
+    fn reference_across(weld: &[Vec3], triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
+        use std::collections::HashMap;
+        let (lo, hi) = super::super::bounds(weld);
+        let eps = 1e-5 * (hi - lo).max_element().max(1e-12);
+        let cell = |p: Vec3| (p / eps).floor().as_ivec3();
+        let mut cells: HashMap<glam::IVec3, Vec<u32>> = HashMap::new();
+        let mut vertex: Vec<u32> = Vec::new();
+        for (i, p) in weld.iter().enumerate() {
+            let c = cell(*p);
+            let mut id = None;
+            'find: for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let Some(list) = cells.get(&(c + glam::IVec3::new(dx, dy, dz))) else {
+                            continue;
+                        };
+                        if let Some(&j) = list
+                            .iter()
+                            .find(|&&j| (weld[j as usize] - *p).length() <= eps)
+                        {
+                            id = Some(vertex[j as usize]);
+                            break 'find;
+                        }
+                    }
+                }
+            }
+            vertex.push(id.unwrap_or(i as u32));
+            cells.entry(c).or_default().push(i as u32);
+        }
+        let mut edges: HashMap<(u32, u32), ([u32; 2], u8)> = HashMap::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            let w = tri.map(|i| vertex[i as usize]);
+            for k in 0..3 {
+                let (a, b) = (w[(k + 1) % 3], w[(k + 2) % 3]);
+                if a == b {
+                    continue;
+                }
+                let e = edges.entry((a.min(b), a.max(b))).or_insert(([NONE; 2], 0));
+                if (e.1 as usize) < 2 {
+                    e.0[e.1 as usize] = t as u32;
+                }
+                e.1 = e.1.saturating_add(1);
+            }
+        }
+        triangles
+            .iter()
+            .enumerate()
+            .map(|(t, tri)| {
+                let w = tri.map(|i| vertex[i as usize]);
+                std::array::from_fn(|k| {
+                    let (a, b) = (w[(k + 1) % 3], w[(k + 2) % 3]);
+                    match edges.get(&(a.min(b), a.max(b))) {
+                        Some(&([x, y], 2)) if x == t as u32 => y,
+                        Some(&([x, y], 2)) if y == t as u32 => x,
+                        _ => NONE,
+                    }
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn adjacency_is_the_exhaustive_welds_on_every_built_in_surface() {
+        let mut borders = Vec::new();
+        for name in ["teapot", "sphere", "hat", "torus", "sheet", "plane"] {
+            let s = crate::surface::Surface::named(name).unwrap();
+            let (pos, tris) = s.tessellation();
+            let across = across_edges(tris, &welded(pos));
+            assert_eq!(across, reference_across(pos, tris), "{name}");
+            borders.push(across.iter().flatten().filter(|&&n| n == NONE).count());
+        }
+        // The closed surfaces (sphere, torus) have no border left between their patches,
+        // poles and seams included; the open ones keep their rims (measured: teapot 240
+        // edges, hat 96, sheet 128, plane 4).
+        assert_eq!((borders[1], borders[3]), (0, 0), "{borders:?}");
+        assert!(borders
+            .iter()
+            .enumerate()
+            .all(|(k, &b)| (b > 0) != [1, 3].contains(&k)));
     }
 
     #[test]
