@@ -112,7 +112,8 @@ pub fn nearest_crossings<const K: usize>(
             if let Some(c) = keep {
                 let first = (py0 * w) as usize;
                 far.extend((first..first + (w * ph) as usize).map(|i| (c.before)(i)));
-                for row in far.chunks(w as usize) {
+                // Only a `limited` keep has triangles that read the counts.
+                for row in far.chunks(w as usize).filter(|_| c.limited.is_some()) {
                     open.push(0);
                     let mut n = 0u32;
                     open.extend(row.iter().map(|f| {
