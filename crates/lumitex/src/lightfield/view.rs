@@ -84,11 +84,27 @@ impl Camera {
     }
 }
 
+/// Pixel `i` of a frame `width` wide in row-major order as (x, y), by one 32-bit
+/// division (a 64-bit one costs several times as much; frames have at most 2^25 pixels).
+#[inline]
+fn pixel_xy(i: usize, width: u32) -> (u32, u32) {
+    let i = i as u32;
+    let w = width.max(1);
+    (i % w, i / w)
+}
+
 impl CameraRays {
     /// The ray through the centre of pixel (x, y); y = 0 is the top row.
     #[inline]
     pub fn ray(&self, x: u32, y: u32) -> Ray {
         Ray::new(self.eye, self.column(x) + self.row(y))
+    }
+    /// The ray through pixel `i` in row-major order (x = i mod width): [`CameraRays::ray`]
+    /// with one 32-bit division (frames have at most 2^25 pixels).
+    #[inline]
+    pub fn ray_of(&self, i: usize) -> Ray {
+        let (x, y) = pixel_xy(i, self.width);
+        self.ray(x, y)
     }
     /// Column `x`'s part of its pixels' ray directions: forward and across.
     #[inline]
@@ -337,6 +353,28 @@ mod tests {
             assert_eq!((r.origin, r.dir), (shift, want.dir), "({x}, {y})");
             assert_eq!(want.origin, cam.eye);
         }
+    }
+
+    #[test]
+    fn a_pixels_ray_by_index_is_its_ray_by_column_and_row() {
+        let cam = Camera {
+            eye: Vec3::new(0.3, 2.0, 5.0),
+            look_at: Vec3::new(0.0, 0.5, 0.0),
+            up: Vec3::Y,
+            fov_deg: 37.0,
+            width: 61,
+            height: 47,
+        };
+        let rays = cam.rays().unwrap();
+        for i in 0..61 * 47 {
+            let (x, y) = ((i % 61) as u32, (i / 61) as u32);
+            assert_eq!(pixel_xy(i, 61), (x, y));
+            let (a, b) = (rays.ray_of(i), rays.ray(x, y));
+            assert_eq!((a.origin, a.dir), (b.origin, b.dir), "pixel {i}");
+        }
+        // The last pixel of the largest frame.
+        let max = crate::texture::render::MAX_FRAME_PIXELS as usize;
+        assert_eq!(pixel_xy(max - 1, 1 << 13), ((1 << 13) - 1, (1 << 12) - 1));
     }
 
     fn unit_slab() -> LightField {

@@ -1064,7 +1064,7 @@ impl TextureRender<'_> {
         traced.clear();
         traced.par_extend(pixel.par_iter().map(|&i| {
             let i = i as usize;
-            let ray = rays.ray((i % w) as u32, (i / w) as u32);
+            let ray = rays.ray_of(i);
             let hits = hits_at(i);
             self.trace(&ray, graft, hits, lateral)
         }));
@@ -1084,7 +1084,7 @@ impl TextureRender<'_> {
                         let Traced::Regular(sp, ..) = tr else {
                             return None;
                         };
-                        let ray = rays.ray((i % w) as u32, (i / w) as u32);
+                        let ray = rays.ray_of(i);
                         // The binned hit's t, when a crossing facing away lay before it;
                         // else the BVH's hit's (the same t in the object's frame).
                         let t = match (inner, shell) {
@@ -1120,7 +1120,6 @@ impl TextureRender<'_> {
         (map, moved): (&mut MapState, &mut Vec<Moved>),
     ) {
         let edges = wind.edges;
-        let w = rays.width() as usize;
         let tiles = self.texture.tiles;
         let key = self.key_light();
         map.reach = LodReach::default();
@@ -1170,7 +1169,7 @@ impl TextureRender<'_> {
             })
         };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
-            let dir = rays.ray((i % w) as u32, (i / w) as u32).dir;
+            let dir = rays.ray_of(i).dir;
             let plain = |l: Lookup| (l, None);
             match tr {
                 Traced::Background => plain(Lookup::Background),
@@ -1302,7 +1301,7 @@ impl TextureRender<'_> {
         map.fringes.clear();
         map.fringes.par_extend(fringes.par_iter().map(|(j, h)| {
             let i = pixel[*j as usize] as usize;
-            edge_view(rays.ray((i % w) as u32, (i / w) as u32).dir, h)
+            edge_view(rays.ray_of(i).dir, h)
         }));
     }
 
@@ -1611,7 +1610,7 @@ impl<'a> Footprint<'a> {
     /// next column and the next row (infinite for a ray parallel to the plane).
     #[inline]
     fn steps(&self, i: usize, sp: &SurfacePoint) -> [Vec3; 2] {
-        let ray = self.rays.ray((i % self.w) as u32, (i / self.w) as u32);
+        let ray = self.rays.ray_of(i);
         [self.dx, self.dy].map(|dd| {
             let d1 = ray.dir + dd;
             let dn = sp.n.dot(d1);
