@@ -332,16 +332,21 @@ mod tests {
     use super::*;
     use crate::lightfield::slab::{Counts, Plane, Slab, SlabGeometry};
 
-    #[test]
-    fn rays_of_a_block_of_pixels_are_each_pixels_ray() {
-        let cam = Camera {
+    /// A camera of odd width and height, looking down at the origin.
+    fn odd_camera() -> Camera {
+        Camera {
             eye: Vec3::new(0.3, 2.0, 5.0),
             look_at: Vec3::new(0.0, 0.5, 0.0),
             up: Vec3::Y,
             fov_deg: 37.0,
             width: 61,
             height: 47,
-        };
+        }
+    }
+
+    #[test]
+    fn rays_of_a_block_of_pixels_are_each_pixels_ray() {
+        let cam = odd_camera();
         let rays = cam.rays().unwrap();
         let shift = Vec3::new(0.25, -1.0, 3.0);
         let mut out = vec![Ray::new(Vec3::ZERO, Vec3::ZERO)];
@@ -357,18 +362,12 @@ mod tests {
 
     #[test]
     fn a_pixels_ray_by_index_is_its_ray_by_column_and_row() {
-        let cam = Camera {
-            eye: Vec3::new(0.3, 2.0, 5.0),
-            look_at: Vec3::new(0.0, 0.5, 0.0),
-            up: Vec3::Y,
-            fov_deg: 37.0,
-            width: 61,
-            height: 47,
-        };
+        let cam = odd_camera();
         let rays = cam.rays().unwrap();
-        for i in 0..61 * 47 {
-            let (x, y) = ((i % 61) as u32, (i / 61) as u32);
-            assert_eq!(pixel_xy(i, 61), (x, y));
+        let w = cam.width as usize;
+        for i in 0..w * cam.height as usize {
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            assert_eq!(pixel_xy(i, cam.width), (x, y));
             let (a, b) = (rays.ray_of(i), rays.ray(x, y));
             assert_eq!((a.origin, a.dir), (b.origin, b.dir), "pixel {i}");
         }
