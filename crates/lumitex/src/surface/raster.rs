@@ -226,6 +226,13 @@ const DEPTH_MARGIN: f32 = 1e-3;
 /// (the untextured teapot's trace pass 24.1 → 20.8 ms at 500², one interleaved run).
 const MARGIN: f32 = 0.1;
 
+/// How much further than [`MARGIN`] from an edge line a row's span reaches
+/// ([`Footprint::row`]), in pixels along the line's normal: above the rounding of `near`'s
+/// sum and of the span's division (~1e-4 pixel at lumitex's frame sizes), so every pixel
+/// `near` passes lies in its row's span. Was a whole pixel each side (a quarter more
+/// pixels visited; the binning's strips 0.86–0.92× as long without it, frames the same).
+const ROW_SLACK: f32 = 0.01;
+
 impl Footprint {
     fn new(v: [(f32, f32); 3], depth: f32, w: u32, h: u32) -> Option<Footprint> {
         let x0 = v.iter().map(|p| p.0).fold(f32::MAX, f32::min);
@@ -267,10 +274,10 @@ impl Footprint {
     }
 
     /// The columns x0..=x1 of row `y` that may hold pixels [`Footprint::near`] the
-    /// triangle, widened by a pixel each side (`near` still decides each pixel, so the
-    /// pixels tested are the same as over the whole bounds): where the three edge lines
-    /// cross the row. Most of a thin or slanted triangle's bounds are outside it. Empty
-    /// when the start passes the end.
+    /// triangle: where the three edge lines, moved out by [`MARGIN`] and [`ROW_SLACK`],
+    /// cross the row (`near` still decides each pixel, so the pixels tested are the same
+    /// as over the whole bounds). Most of a thin or slanted triangle's bounds are outside
+    /// it. Empty when the start passes the end.
     #[inline]
     fn row(&self, y: f32, x0: u32, x1: u32) -> (u32, u32) {
         let Some(e) = &self.edges else {
@@ -278,12 +285,12 @@ impl Footprint {
         };
         let (mut lo, mut hi) = (x0 as f32, x1 as f32);
         for &[a, b, c] in e {
-            // a·x ≥ −MARGIN − c − b·y.
-            let rhs = -MARGIN - c - b * y;
+            // a·x ≥ −MARGIN − c − b·y, with the slack.
+            let rhs = -(MARGIN + ROW_SLACK) - c - b * y;
             if a > 0.0 {
-                lo = lo.max(rhs / a - 1.0);
+                lo = lo.max(rhs / a);
             } else if a < 0.0 {
-                hi = hi.min(rhs / a + 1.0);
+                hi = hi.min(rhs / a);
             }
         }
         if lo.is_nan() || hi.is_nan() || lo > hi {
