@@ -1044,10 +1044,16 @@ impl TextureRender<'_> {
         // Only the pixels whose ray crosses a triangle are traced (every pixel when the
         // BVH finds the crossings: it may); each pixel's place among them.
         pixel.clear();
+        // (Untraced: `hits_at` is `Some((None, [None, ..]))`, read without building it.)
+        let untraced = |i: usize| match (inner, shell) {
+            (Some(inn), Some(sh)) => !inn[i][0].0.is_finite() && !sh[i][0].0.is_finite(),
+            (Some(inn), None) if graft.is_none() => !inn[i][0].0.is_finite(),
+            _ => false,
+        };
         pixel.par_extend(
             (0..(w * h) as u32)
                 .into_par_iter()
-                .filter(|&i| !matches!(hits_at(i as usize), Some((None, [None, ..])))),
+                .filter(|&i| !untraced(i as usize)),
         );
         index.clear();
         index.resize(w * h, UNTRACED);
