@@ -693,6 +693,20 @@ impl Slab {
         }
     }
 
+    /// A hint: asks the CPU to bring the taps of L(u, v, s, t)'s quadrilinear
+    /// reconstruction into its cache, so that a look-up issued a little later finds them
+    /// there (pass 3 asks a few pixels ahead). Changes no result; does nothing for a slab
+    /// without its 16-bit copy ([`Slab::prepare`]) or a VQ slab.
+    #[inline]
+    pub fn prefetch(&self, u: f32, v: f32, s: f32, t: f32) {
+        let (Some(lin), None) = (self.linear.get(), self.vq()) else {
+            return;
+        };
+        for i in tap_rows(self.counts(), u, v, s, t) {
+            prefetch_line(lin, i);
+        }
+    }
+
     /// Sample `idx` (of [`Slab::samples`]) as linear premultiplied RGBA: from the 16-bit
     /// copy when built, else decoded.
     #[inline]
@@ -706,6 +720,49 @@ impl Slab {
             None => Srgb8(self.samples(), decode_lut()).tap(idx),
         }
     }
+}
+
+/// Where the quadrilinear kernel's taps of L(u, v, s, t) lie in a plain slab's samples:
+/// the first (u) tap of each of its eight UV rows (two per camera, four cameras); the
+/// other tap of a row is the next sample.
+#[inline]
+fn tap_rows(c: Counts, u: f32, v: f32, s: f32, t: f32) -> [usize; 8] {
+    let (u0, _, _) = linear(u, c.nu);
+    let (v0, v1, _) = linear(v, c.nv);
+    let (s0, s1, _) = linear(s, c.ns);
+    let (t0, t1, _) = linear(t, c.nt);
+    let row = |s: u32, t: u32, v: u32| {
+        (t as usize * c.ns as usize + s as usize) * c.uv_len()
+            + v as usize * c.nu as usize
+            + u0 as usize
+    };
+    [
+        row(s0, t0, v0),
+        row(s0, t0, v1),
+        row(s1, t0, v0),
+        row(s1, t0, v1),
+        row(s0, t1, v0),
+        row(s0, t1, v1),
+        row(s1, t1, v0),
+        row(s1, t1, v1),
+    ]
+}
+
+/// A prefetch hint for `xs[i]`'s cache line (nothing where the target has none).
+#[inline(always)]
+fn prefetch_line<T>(xs: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: a prefetch never faults and reads nothing the program sees, whatever
+        // the address; `wrapping_add` keeps the pointer arithmetic defined.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                xs.as_ptr().wrapping_add(i).cast::<i8>(),
+            );
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (xs, i);
 }
 
 #[cfg(test)]
@@ -848,6 +905,50 @@ mod tests {
                     "{f:?}: {a} vs {b}"
                 );
             }
+        }
+    }
+
+    /// A reader that records which samples the kernel reads.
+    struct Recorder(std::cell::RefCell<Vec<usize>>);
+
+    impl Taps for Recorder {
+        const SCALE: f32 = 1.0;
+        fn tap(&self, idx: usize) -> Vec4 {
+            self.0.borrow_mut().push(idx);
+            Vec4::ZERO
+        }
+    }
+
+    #[test]
+    fn prefetched_rows_are_the_rows_the_quadrilinear_kernel_reads() {
+        // Counts unequal on every axis, so that a swapped axis would show.
+        let c = Counts::new(7, 5, 4, 3);
+        let coords = |i: u32| -> [f32; 4] {
+            let x = |k: u32| ((i * 37 + k * 11) % 113) as f32 / 100.0 - 0.05;
+            [x(1), x(2), x(3), x(4)]
+        };
+        let mut points: Vec<[f32; 4]> = (0..300).map(coords).collect();
+        // The edges, past them and NaN (all clamp to a border sample).
+        points.extend([[0.0; 4], [1.0; 4], [-3.0, 2.0, 9.0, -1.0], [f32::NAN; 4]]);
+        for [u, v, s, t] in points {
+            let rec = Recorder(Default::default());
+            reconstruct(&rec, c, u, v, s, t, Filter::Quadrilinear);
+            let mut read = rec.0.into_inner();
+            read.sort_unstable();
+            read.dedup();
+            let rows = tap_rows(c, u, v, s, t);
+            // Every sample read is a row's first tap or the one after it, and every row
+            // is read.
+            for i in &read {
+                assert!(
+                    rows.iter().any(|&r| *i == r || *i == r + 1),
+                    "({u}, {v}, {s}, {t}): sample {i} is in none of the rows {rows:?}"
+                );
+            }
+            for r in rows {
+                assert!(read.contains(&r), "({u}, {v}, {s}, {t}): row {r} not read");
+            }
+            assert!(read.iter().all(|&i| i < c.len()));
         }
     }
 

@@ -762,6 +762,10 @@ impl TextureRender<'_> {
             .par_iter_mut()
             .enumerate()
             .for_each(|(i, px)| {
+                // The taps of a pixel a little ahead, on their way while this one reads.
+                if let Some(&k) = index.get(i + PREFETCH_AHEAD).filter(|&&k| k != UNTRACED) {
+                    self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
+                }
                 let j = index[i];
                 if j == UNTRACED {
                     *px = self.background;
@@ -899,6 +903,36 @@ impl TextureRender<'_> {
         *held.as_deref_mut().unwrap_or(&mut own) = state;
         SCRATCH.with(|c| *c.borrow_mut() = (scratch, own));
         Ok((frame, depth, stats))
+    }
+
+    /// Pass 3's hint for a pixel it reads soon ([`PREFETCH_AHEAD`]): the base level's taps
+    /// of its look-up `l` (moved by `m`) — the texel ray's and its junction twin's in the
+    /// light texture, a silhouette's in its edge field — asked into the cache
+    /// ([`Slab::prefetch`]). Changes no result.
+    #[inline]
+    fn prefetch(&self, graft: Option<&Graft>, l: &Lookup, m: Option<&Moved>) {
+        match l {
+            Lookup::Texel { r, junction, .. } => {
+                let r = m.map_or(*r, |m| r.at(m[0]));
+                self.slab.prefetch(r.u, r.v, r.s, r.t);
+                if let Some((r2, _)) = junction {
+                    let r2 = m.map_or(*r2, |m| r2.at(m[1]));
+                    self.slab.prefetch(r2.u, r2.v, r2.s, r2.t);
+                }
+            }
+            Lookup::Edge { view, back, .. } => {
+                let Some(g) = graft else {
+                    return;
+                };
+                let r = m.map_or(*view, |m| view.at(m[0])).ray();
+                let slab = match (back, g.back) {
+                    (true, Some(b)) => b,
+                    _ => g.front,
+                };
+                slab.prefetch(r.u, r.v, r.s, r.t);
+            }
+            Lookup::Background | Lookup::Plain(_) => {}
+        }
     }
 
     /// Direction towards the first light (at the origin for a point light), for what a
@@ -1643,6 +1677,13 @@ impl<'a> Footprint<'a> {
         }
     }
 }
+
+/// How many pixels ahead (in frame order) pass 3 asks for the taps it will read
+/// ([`TextureRender::prefetch`]): the look-up pass 0.93–0.94× as long at 2, 4 or 8 (the
+/// demo's still camera at 500², alternating frames in one process), the taps of the
+/// quadrilinear kernel being loads from four cameras' images that miss the core's
+/// caches.
+const PREFETCH_AHEAD: usize = 4;
 
 /// Most look-ups along a stretched footprint (`Probes`).
 pub const MAX_PROBES: u8 = 4;
