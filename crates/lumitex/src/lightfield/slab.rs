@@ -376,7 +376,7 @@ pub fn hemisphere_direction(a: f32, b: f32) -> Vec3 {
 pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
     use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
     let rho = (d.x * d.x + d.y * d.y).sqrt();
-    if !(rho.is_finite() && d.z.is_finite()) || (rho == 0.0 && d.z <= 0.0) {
+    if !hemisphere_holds(rho, d.z) {
         return None;
     }
     let r = atan2(rho, d.z.max(0.0)) / FRAC_PI_2;
@@ -397,6 +397,19 @@ pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
         ((x + 1.0) * 0.5).clamp(0.0, 1.0),
         ((y + 1.0) * 0.5).clamp(0.0, 1.0),
     ))
+}
+
+/// Whether [`hemisphere_coords`] has coordinates for direction `d` (without computing
+/// them).
+#[inline]
+pub fn hemisphere_has(d: Vec3) -> bool {
+    hemisphere_holds((d.x * d.x + d.y * d.y).sqrt(), d.z)
+}
+
+/// [`hemisphere_coords`]'s domain: finite, and not straight down or zero.
+#[inline(always)]
+fn hemisphere_holds(rho: f32, z: f32) -> bool {
+    rho.is_finite() && z.is_finite() && !(rho == 0.0 && z <= 0.0)
 }
 
 /// atan2(y, x) within 4e-7 rad (two f32 ulp at π) of the true angle, for [`hemisphere_coords`]

@@ -1161,6 +1161,7 @@ impl TextureRender<'_> {
     ) {
         let edges = wind.edges;
         let tiles = self.texture.tiles;
+        let displaced = wind.grid.is_some();
         let key = self.key_light();
         map.reach = LodReach::default();
         let reach = &map.reach;
@@ -1240,15 +1241,22 @@ impl TextureRender<'_> {
                             d = rotate_about(d, sp.n, a);
                         }
                     }
-                    let Some(r) = self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma) else {
+                    // With a field, (s, t) are the displaced view's, found in 2b
+                    // ([`LightTexture::map_for_warp`], [`Wind::moved`]).
+                    let map = |dpdu: Vec3, o: Vec2| {
+                        if displaced {
+                            self.texture.map_for_warp(d, dpdu, sp.dpdv, sp.n, o, sigma)
+                        } else {
+                            self.texture.map(d, dpdu, sp.dpdv, sp.n, o, sigma)
+                        }
+                    };
+                    let Some(r) = map(sp.dpdu, sp.o) else {
                         return plain(Lookup::Plain(base));
                     };
                     // Near a junction of rows with different tile counts, the neighbouring
                     // row's look-up too, to cross-fade in pass 3.
                     let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
-                        let r2 =
-                            self.texture
-                                .map(d, sp.dpdu * j.scale, sp.dpdv, sp.n, j.o, sigma)?;
+                        let r2 = map(sp.dpdu * j.scale, j.o)?;
                         Some((r2, j.weight))
                     });
                     // The UV footprint now; the ST one (Full) from the neighbours' views in
@@ -1583,10 +1591,11 @@ impl Wind<'_> {
                 // Fields are sampled in the surface's field coordinates (O on most).
                 let g = sp.f * self.texture.tiles;
                 let ds = sp.f_axes * grid.at(g.x, g.y);
+                // (2a left a hemisphere texture's (s, t) to this: `map_for_warp`.)
                 let mut r = *r;
-                self.texture.displace(&mut r, ds);
+                self.texture.resolve(&mut r, ds);
                 let r2 = junction.map_or(Vec2::ZERO, |(mut r2, _)| {
-                    self.texture.displace(&mut r2, ds);
+                    self.texture.resolve(&mut r2, ds);
                     Vec2::new(r2.s, r2.t)
                 });
                 [Vec2::new(r.s, r.t), r2]

@@ -155,6 +155,40 @@ impl LightTexture {
         o: Vec2,
         sigma: f32,
     ) -> Option<TexelRay> {
+        self.map_with(w, dpdu, dpdv, n, o, sigma, true)
+    }
+
+    /// [`LightTexture::map`] for a ray that a warp displaces next: the same, except that a
+    /// hemisphere texture's (s, t) are left unset (NaN) for [`LightTexture::resolve`] to
+    /// find from the displaced view — a displacement reads only the ray's direction, so
+    /// the undisplaced (s, t) (two arc tangents) would be computed only to be replaced.
+    /// `None` exactly where `map` gives `None`.
+    #[inline]
+    pub fn map_for_warp(
+        &self,
+        w: Vec3,
+        dpdu: Vec3,
+        dpdv: Vec3,
+        n: Vec3,
+        o: Vec2,
+        sigma: f32,
+    ) -> Option<TexelRay> {
+        self.map_with(w, dpdu, dpdv, n, o, sigma, false)
+    }
+
+    /// The tiling map; `resolve`: a hemisphere texture's (s, t) too.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn map_with(
+        &self,
+        w: Vec3,
+        dpdu: Vec3,
+        dpdv: Vec3,
+        n: Vec3,
+        o: Vec2,
+        sigma: f32,
+        resolve: bool,
+    ) -> Option<TexelRay> {
         // Step 1: tile the surface coordinates into the patch [0, 1)² (a block of
         // patches: the block), then into the slab's UV rectangle (a cropped patch uses
         // its inner rectangle).
@@ -168,7 +202,13 @@ impl LightTexture {
         let wl = m.inverse() * w;
         if self.hemisphere {
             // Step 3 (hemisphere): the direction back towards the eye.
-            let c = crate::lightfield::slab::hemisphere_coords(-wl)?;
+            let c = if resolve {
+                crate::lightfield::slab::hemisphere_coords(-wl)?
+            } else if crate::lightfield::slab::hemisphere_has(-wl) {
+                Vec2::NAN
+            } else {
+                return None;
+            };
             return Some(TexelRay {
                 u: l.x,
                 v: l.y,
@@ -273,6 +313,29 @@ impl LightTexture {
         }
     }
 
+    /// [`LightTexture::displace`] that also sets the (s, t) [`LightTexture::map_for_warp`]
+    /// left unset: a hemisphere texture's always from the ray's direction (the displaced
+    /// view's, or its own where the displaced one has no (s, t)). After `map`, the same
+    /// (s, t) as `displace`, to the bit.
+    #[inline]
+    pub fn resolve(&self, r: &mut TexelRay, ds: Vec2) {
+        if !self.hemisphere {
+            return self.displace(r, ds);
+        }
+        let d = -r.w;
+        let moved = (ds != Vec2::ZERO).then(|| {
+            let z = d.z.max(0.0);
+            (d.truncate() + ds * self.st_size * (z / self.height)).extend(z)
+        });
+        let c = moved
+            .and_then(crate::lightfield::slab::hemisphere_coords)
+            .or_else(|| crate::lightfield::slab::hemisphere_coords(d));
+        if let Some(c) = c {
+            r.s = c.x;
+            r.t = c.y;
+        }
+    }
+
     /// Looks the texel up: linear premultiplied RGBA (quadrilinear by default).
     pub fn sample(&self, slab: &Slab, r: &TexelRay, ds: Vec2, filter: Filter) -> Vec4 {
         slab.sample(r.u, r.v, r.s + ds.x, r.t + ds.y, filter)
@@ -371,7 +434,7 @@ mod tests {
 #[cfg(test)]
 mod hemisphere_tests {
     use super::*;
-    use crate::author::capture::{capture_slab, hemisphere_texture_geometry};
+    use crate::author::capture::{capture_slab, hemisphere_texture_geometry, texture_geometry};
     use crate::lightfield::Counts;
 
     /// A radiance that is a smooth function of the direction towards the camera only.
@@ -461,5 +524,60 @@ mod hemisphere_tests {
             assert!((ra.w - rb.w).length() < 1e-6 && ra.s == rb.s && ra.t == rb.t);
         }
         assert_eq!(b.uv_scale(), Vec2::new(2.0, 2.0));
+    }
+
+    #[test]
+    fn mapping_for_a_warp_then_resolving_gives_map_then_displace_to_the_bit() {
+        let plane = Slab::new(texture_geometry(0.4, 0.5), Counts::new(2, 2, 2, 2)).unwrap();
+        let hemi = Slab::new(
+            hemisphere_texture_geometry(0.4, 0.5),
+            Counts::new(2, 2, 2, 2),
+        )
+        .unwrap();
+        let mut seen = [0usize; 2];
+        for slab in [&plane, &hemi] {
+            let t = LightTexture::new(slab, Vec2::new(3.0, 2.0)).unwrap();
+            for i in 0..2000u32 {
+                let x = |k: u32| ((i * 7919 + k * 104_729) % 2003) as f32 / 1001.5 - 1.0;
+                let w = Vec3::new(x(1), x(2), x(3) - 0.3);
+                let (dpdu, dpdv) = (
+                    Vec3::new(1.0, 0.1 * x(4), 0.0),
+                    Vec3::new(0.2 * x(5), 1.0, x(6)),
+                );
+                let n = dpdu.cross(dpdv).normalize();
+                let o = Vec2::new(x(7), x(8)) * 2.0;
+                // Zero, small, large, and one that points the view straight down.
+                let ds = match i % 4 {
+                    0 => Vec2::ZERO,
+                    1 => Vec2::new(x(9), x(10)) * 0.05,
+                    2 => Vec2::new(x(9), x(10)) * 3.0,
+                    _ => Vec2::new(x(11), x(12)),
+                };
+                let sigma = 0.5 + x(13).abs();
+                let a = t.map(w, dpdu, dpdv, n, o, sigma);
+                let b = t.map_for_warp(w, dpdu, dpdv, n, o, sigma);
+                assert_eq!(a.is_some(), b.is_some(), "{w} {o}");
+                let (Some(mut a), Some(mut b)) = (a, b) else {
+                    continue;
+                };
+                if t.is_hemisphere() {
+                    assert!(b.s.is_nan() && b.t.is_nan());
+                }
+                let mut c = a;
+                t.displace(&mut a, ds);
+                t.resolve(&mut b, ds);
+                t.resolve(&mut c, ds);
+                for (p, q) in [(a, b), (a, c)] {
+                    assert_eq!(
+                        [p.u, p.v, p.s, p.t].map(f32::to_bits),
+                        [q.u, q.v, q.s, q.t].map(f32::to_bits),
+                        "{w} {o} {ds}"
+                    );
+                    assert_eq!(p.w, q.w);
+                }
+                seen[usize::from(t.is_hemisphere())] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n > 1000), "{seen:?}");
     }
 }
