@@ -658,6 +658,7 @@ pub fn texture(req: &TextureRequest) -> Result<crate::texture::FrameStats> {
         show_classes: req.show_classes,
         placement: Default::default(),
         bvh_only: false,
+        exact_silhouettes: false,
         refine_px: crate::texture::render::REFINE_PX,
         lod: req.lod,
         reuse: None,

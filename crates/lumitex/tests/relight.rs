@@ -143,6 +143,7 @@ fn render_plane(p: &Plane, slab: usize, relit: bool, lights: Vec<Light>) -> Fram
         show_classes: false,
         placement: Default::default(),
         bvh_only: false,
+        exact_silhouettes: false,
         refine_px: lumitex::texture::render::REFINE_PX,
         lod: lumitex::texture::Lod::On,
         reuse: None,

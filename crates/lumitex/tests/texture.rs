@@ -192,6 +192,7 @@ fn render<'a>(
         show_classes: false,
         placement: Default::default(),
         bvh_only: false,
+        exact_silhouettes: false,
         refine_px: lumitex::texture::render::REFINE_PX,
         lod: lumitex::texture::Lod::On,
         reuse: None,
@@ -602,8 +603,10 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
         let go = |bvh_only: bool| {
             let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.bvh_only = bvh_only;
-            // Both refined to convergence: the BVH's hits always are.
+            // Both refined to convergence: the BVH's hits always are; every silhouette
+            // ray traced (the BVH path interpolates none).
             r.refine_px = 0.0;
+            r.exact_silhouettes = true;
             r.render_with_stats(&cam).unwrap()
         };
         let (a, sa) = go(false);
@@ -675,6 +678,68 @@ fn hits_refined_to_an_eighth_of_a_pixel_look_like_converged_ones() {
     // whole tolerance, as every pixel was before them, gave 46.6 dB and 0.060.
     assert!(moved > 100, "{moved} pixels moved");
     assert!(psnr > 50.0 && worst < 0.1, "{psnr} dB, worst {worst}");
+}
+
+#[test]
+fn interpolated_silhouettes_look_like_traced_ones() {
+    // The furry teapot with silhouettes, from the demo's side and from low behind: half
+    // the silhouette rays (a checkerboard) take their neighbours' mean where those agree,
+    // against every silhouette ray traced. The classes are the same; only silhouette
+    // pixels move, and by little.
+    let fur = tiny_fur(true, 24);
+    let edge = tiny_edge();
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    for (eye, look) in [
+        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
+        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
+    ] {
+        let cam = Camera {
+            eye,
+            look_at: look,
+            up: Vec3::Y,
+            fov_deg: 40.0,
+            width: 400,
+            height: 300,
+        };
+        let go = |exact: bool| {
+            let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
+            r.exact_silhouettes = exact;
+            r.render_with_stats(&cam).unwrap()
+        };
+        let (exact, se) = go(true);
+        let (fast, sf) = go(false);
+        assert_eq!(
+            (se.regular, se.silhouette, se.background, se.fringe),
+            (sf.regular, sf.silhouette, sf.background, sf.fringe)
+        );
+        assert!(se.silhouette > 1000, "{se:?}");
+        let d: Vec<f32> = exact
+            .pixels()
+            .iter()
+            .zip(fast.pixels())
+            .map(|(a, b)| (*a - *b).abs().max_element())
+            .collect();
+        let moved = d.iter().filter(|&&x| x > 0.0).count();
+        let mse = d.iter().map(|x| x * x).sum::<f32>() / se.silhouette as f32;
+        let psnr = -10.0 * mse.log10();
+        let bad = d.iter().filter(|&&x| x > 0.1).count();
+        // The interpolation is taken (a fifth of the silhouette pixels or more moved; at
+        // 200x150 the silhouette band is too thin for a ray to have silhouette neighbours
+        // on both sides, and 6 % moved), the pixels it moves are silhouette pixels, and
+        // they move little: measured 41.0 and 44.9 dB over the silhouette pixels (29 % and
+        // 30 % of them moved), 9 and 7 by more than a tenth.
+        assert!(
+            moved * 5 > se.silhouette as usize,
+            "{moved} of {} moved",
+            se.silhouette
+        );
+        assert!(moved <= se.silhouette as usize);
+        assert!(
+            psnr > 35.0 && bad * 50 < se.silhouette as usize,
+            "{psnr} dB, {bad} off by > 0.1"
+        );
+    }
 }
 
 /// A light texture whose UV texels alternate black and white (the same in every view):

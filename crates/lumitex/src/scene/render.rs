@@ -696,6 +696,7 @@ impl Prepared<'_> {
                 show_classes: mode == Mode::Classes,
                 placement: o.placement,
                 bvh_only: false,
+                exact_silhouettes: false,
                 refine_px: crate::texture::render::REFINE_PX,
                 lod,
                 reuse: Some(&self.reuse[k]),

@@ -89,6 +89,9 @@ pub struct TextureRender<'a> {
     /// Find camera rays' crossings by BVH traversal only (the reference for the
     /// screen-space binning that is used otherwise).
     pub bvh_only: bool,
+    /// Trace every silhouette ray (the reference); otherwise half of them, on a
+    /// checkerboard, take their neighbours' mean where those agree (`interpolated_silhouette`).
+    pub exact_silhouettes: bool,
     /// How close to its camera ray a binned inner-surface hit is refined, in pixels
     /// ([`Surface::point_near`]; [`REFINE_PX`] by default): 0 refines to convergence (the
     /// reference), as hits the BVH finds always are.
@@ -383,6 +386,7 @@ struct TraceKey {
     shell: Option<(usize, MvMode)>,
     show_classes: bool,
     bvh_only: bool,
+    exact_silhouettes: bool,
     refine_px: f32,
 }
 
@@ -395,6 +399,7 @@ impl TraceKey {
             shell: graft.map(|g| (std::ptr::from_ref(g.shell) as usize, g.mv)),
             show_classes: r.show_classes,
             bvh_only: r.bvh_only,
+            exact_silhouettes: r.exact_silhouettes,
             refine_px: r.refine_px,
         }
     }
@@ -1101,13 +1106,65 @@ impl TextureRender<'_> {
             let (dx, dy) = rays.differentials();
             self.refine_px.max(0.0) * dx.length().min(dy.length()) / pl.scale
         };
+        // Silhouette rays on the odd squares of a checkerboard (x + y odd: the binning saw
+        // them cross the shell and miss the surface) wait for their four neighbours,
+        // which are traced first ([`interpolated_silhouette`]).
+        let (w32, h32) = (w as u32, h as u32);
+        let deferred = |i: u32| -> bool {
+            let (x, y) = (i % w32, i / w32);
+            let (Some(inn), Some(sh)) = (inner, shell) else {
+                return false;
+            };
+            !self.exact_silhouettes
+                && (x + y) % 2 == 1
+                && x > 0
+                && y > 0
+                && x + 1 < w32
+                && y + 1 < h32
+                && !inn[i as usize][0].0.is_finite()
+                && sh[i as usize][0].0.is_finite()
+        };
         traced.clear();
         traced.par_extend(pixel.par_iter().map(|&i| {
+            if graft.is_some() && deferred(i) {
+                return Traced::Background;
+            }
             let i = i as usize;
             let ray = rays.ray_of(i);
             let hits = hits_at(i);
             self.trace(&ray, graft, hits, lateral)
         }));
+        if graft.is_some() && !self.exact_silhouettes {
+            let later: Vec<u32> = (0..pixel.len() as u32)
+                .into_par_iter()
+                .filter(|&j| deferred(pixel[j as usize]))
+                .collect();
+            let silhouette = |i: usize| match index[i] {
+                UNTRACED => None,
+                j => match &traced[j as usize] {
+                    Traced::Silhouette(h) => Some(h),
+                    _ => None,
+                },
+            };
+            let done: Vec<Traced> = later
+                .par_iter()
+                .map(|&j| {
+                    let i = pixel[j as usize] as usize;
+                    let ray = rays.ray_of(i);
+                    let hits = hits_at(i);
+                    let entry = hits.and_then(|h| h.1[0]).map_or(f32::NAN, |c| c.0);
+                    let pairs = [(i - 1, i + 1), (i - w, i + w)]
+                        .map(|(a, b)| silhouette(a).zip(silhouette(b)));
+                    match interpolated_silhouette(ray.at(entry), pairs) {
+                        Some(h) => Traced::Silhouette(h),
+                        None => self.trace(&ray, graft, hits, lateral),
+                    }
+                })
+                .collect();
+            for (&j, t) in later.iter().zip(done) {
+                traced[j as usize] = t;
+            }
+        }
         // The fur regular rays crossed in front of their surface: where the binning kept
         // a shell crossing facing away before the hit (every regular ray when the BVH
         // found the crossings), the chord the BVH finds ([`TextureRender::fringe`]). The
@@ -1550,6 +1607,63 @@ impl TextureRender<'_> {
         }
     }
 }
+
+/// A silhouette ray's hit from its neighbours' on either side (left and right, or above
+/// and below): their mean, entering the shell at `entry` (the ray's own crossing), where
+/// the two agree — the same part of the surface under them (O and F within
+/// [`SILHOUETTE_O`], normals within ~10°, depths and scales within 10 %, heights along the
+/// chord within a quarter of the depth), neither through two sheets of fur; of two such
+/// pairs, the one whose heights agree best. `None` where no pair agrees: the ray is traced.
+fn interpolated_silhouette(
+    entry: Vec3,
+    pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; 2],
+) -> Option<SilhouetteHit> {
+    let disagreement = |a: &SilhouetteHit, b: &SilhouetteHit| -> Option<f32> {
+        let depth = a.depth.max(b.depth);
+        let close = |x: Vec2, y: Vec2| (x - y).abs().max_element() < SILHOUETTE_O;
+        let heights = (0..3)
+            .map(|k| (a.profile[k] - b.profile[k]).abs())
+            .fold((a.height - b.height).abs(), f32::max);
+        let ok = entry.is_finite()
+            && a.overlap == [0.0; 2]
+            && b.overlap == [0.0; 2]
+            && close(a.o, b.o)
+            && close(a.f, b.f)
+            && a.n.dot(b.n) > 0.985
+            && (a.depth - b.depth).abs() <= 0.1 * depth
+            && (a.scale - b.scale).abs() <= 0.1 * a.scale.max(b.scale)
+            && heights <= 0.25 * depth;
+        ok.then_some(heights)
+    };
+    let (a, b) = pairs
+        .into_iter()
+        .flatten()
+        .filter_map(|(a, b)| Some((disagreement(a, b)?, a, b)))
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .map(|(_, a, b)| (a, b))?;
+    let mid = |x: Vec3, y: Vec3| (x + y) * 0.5;
+    Some(SilhouetteHit {
+        p: entry,
+        q: entry + mid(a.q - a.p, b.q - b.p),
+        o: (a.o + b.o) * 0.5,
+        f: (a.f + b.f) * 0.5,
+        f_axes: (a.f_axes + b.f_axes) * 0.5,
+        dpdu: mid(a.dpdu, b.dpdu),
+        dpdv: mid(a.dpdv, b.dpdv),
+        n: mid(a.n, b.n).normalize_or(a.n),
+        depth: 0.5 * (a.depth + b.depth),
+        scale: 0.5 * (a.scale + b.scale),
+        height: 0.5 * (a.height + b.height),
+        profile: [0, 1, 2].map(|k| 0.5 * (a.profile[k] + b.profile[k])),
+        overlap: [0.0; 2],
+    })
+}
+
+/// How far apart (in O and in F, either axis) two silhouette hits may lie on the surface
+/// for the ray between them to take their mean ([`interpolated_silhouette`]): about ten
+/// texels of a 128-texel patch tiled 8 times around; a row junction's jump in O, or a wrap,
+/// is far more.
+const SILHOUETTE_O: f32 = 0.01;
 
 /// The displacement at one frame's time (pass 2b, thesis 3.2): the field's grid over the
 /// surface's field coordinates (`None`: no field), the texture it displaces and the edge
