@@ -762,13 +762,18 @@ impl TextureRender<'_> {
             // Opacity raised for the ray's own chord through the fur.
             e.map(|e| r.opacity(e))
         };
+        let reads_fields = !self.untextured && !self.show_classes;
         frame
             .pixels_mut()
             .par_iter_mut()
             .enumerate()
             .for_each(|(i, px)| {
-                // The taps of a pixel a little ahead, on their way while this one reads.
-                if let Some(&k) = index.get(i + PREFETCH_AHEAD).filter(|&&k| k != UNTRACED) {
+                // The taps of a pixel a little ahead, on their way while this one reads
+                // (untextured and class views read none).
+                if let Some(&k) = index
+                    .get(i + PREFETCH_AHEAD)
+                    .filter(|&&k| reads_fields && k != UNTRACED)
+                {
                     self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
                 }
                 let j = index[i];

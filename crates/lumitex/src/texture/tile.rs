@@ -322,17 +322,18 @@ impl LightTexture {
         if !self.hemisphere {
             return self.displace(r, ds);
         }
+        use crate::lightfield::slab::hemisphere_coords;
         let d = -r.w;
-        let moved = (ds != Vec2::ZERO).then(|| {
+        if ds != Vec2::ZERO {
             let z = d.z.max(0.0);
-            (d.truncate() + ds * self.st_size * (z / self.height)).extend(z)
-        });
-        let c = moved
-            .and_then(crate::lightfield::slab::hemisphere_coords)
-            .or_else(|| crate::lightfield::slab::hemisphere_coords(d));
-        if let Some(c) = c {
-            r.s = c.x;
-            r.t = c.y;
+            let moved = (d.truncate() + ds * self.st_size * (z / self.height)).extend(z);
+            if let Some(c) = hemisphere_coords(moved) {
+                (r.s, r.t) = (c.x, c.y);
+                return;
+            }
+        }
+        if let Some(c) = hemisphere_coords(d) {
+            (r.s, r.t) = (c.x, c.y);
         }
     }
 
