@@ -329,6 +329,10 @@ struct Scratch {
     /// The edge rays of [`TraceState::fringes`] at this frame's time, in the same order
     /// (the rest of each look-up is pass 2a's, in [`MapState::fringes`]).
     fringe_rays: Vec<Option<EdgeRay>>,
+    /// Pass 1's deferred silhouette rays (their places among the traced pixels) and their
+    /// hits, interpolated or traced.
+    later: Vec<u32>,
+    done: Vec<Traced>,
 }
 
 /// What pass 1 found, for the pixels whose ray may meet the object (dense, in pixel
@@ -770,11 +774,10 @@ impl TextureRender<'_> {
             .for_each(|(i, px)| {
                 // The taps of a pixel a little ahead, on their way while this one reads
                 // (untextured and class views read none).
-                if let Some(&k) = index
-                    .get(i + PREFETCH_AHEAD)
-                    .filter(|&&k| reads_fields && k != UNTRACED)
-                {
-                    self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
+                if reads_fields {
+                    if let Some(&k) = index.get(i + PREFETCH_AHEAD).filter(|&&k| k != UNTRACED) {
+                        self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
+                    }
                 }
                 let j = index[i];
                 if j == UNTRACED {
@@ -1039,7 +1042,13 @@ impl TextureRender<'_> {
         if self.refine_px > 0.0 {
             self.surface.prepare_curved();
         }
-        let Scratch { inner, shell, .. } = scratch;
+        let Scratch {
+            inner,
+            shell,
+            later,
+            done,
+            ..
+        } = scratch;
         let TraceState {
             pixel,
             index,
@@ -1140,10 +1149,12 @@ impl TextureRender<'_> {
             self.trace(&ray, graft, hits, lateral)
         }));
         if graft.is_some() && !self.exact_silhouettes {
-            let later: Vec<u32> = (0..pixel.len() as u32)
-                .into_par_iter()
-                .filter(|&j| deferred(pixel[j as usize]))
-                .collect();
+            later.clear();
+            later.par_extend(
+                (0..pixel.len() as u32)
+                    .into_par_iter()
+                    .filter(|&j| deferred(pixel[j as usize])),
+            );
             let silhouette = |i: usize| match index[i] {
                 UNTRACED => None,
                 j => match &traced[j as usize] {
@@ -1151,23 +1162,21 @@ impl TextureRender<'_> {
                     _ => None,
                 },
             };
-            let done: Vec<Traced> = later
-                .par_iter()
-                .map(|&j| {
-                    let i = pixel[j as usize] as usize;
-                    let ray = rays.ray_of(i);
-                    let hits = hits_at(i);
-                    let entry = hits.and_then(|h| h.1[0]).map_or(f32::NAN, |c| c.0);
-                    let pairs = [(i - 1, i + 1), (i - w, i + w)]
-                        .map(|(a, b)| silhouette(a).zip(silhouette(b)));
-                    match interpolated_silhouette(ray.at(entry), pairs) {
-                        Some(h) => Traced::Silhouette(h),
-                        None => self.trace(&ray, graft, hits, lateral),
-                    }
-                })
-                .collect();
-            for (&j, t) in later.iter().zip(done) {
-                traced[j as usize] = t;
+            done.clear();
+            done.par_extend(later.par_iter().map(|&j| {
+                let i = pixel[j as usize] as usize;
+                let ray = rays.ray_of(i);
+                let hits = hits_at(i);
+                let entry = hits.and_then(|h| h.1[0]).map_or(f32::NAN, |c| c.0);
+                let pairs =
+                    [(i - 1, i + 1), (i - w, i + w)].map(|(a, b)| silhouette(a).zip(silhouette(b)));
+                match interpolated_silhouette(ray.at(entry), pairs) {
+                    Some(h) => Traced::Silhouette(h),
+                    None => self.trace(&ray, graft, hits, lateral),
+                }
+            }));
+            for (&j, t) in later.iter().zip(done.iter()) {
+                traced[j as usize] = *t;
             }
         }
         // The fur regular rays crossed in front of their surface: where the binning kept
