@@ -578,6 +578,22 @@ fn exr_frames_round_trip_linear_values_with_alpha() {
     }
 }
 
+/// The furry teapot from the demo's side (above) and from low behind, at `width`×`height`.
+fn teapot_views(width: u32, height: u32) -> [Camera; 2] {
+    [
+        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
+        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
+    ]
+    .map(|(eye, look_at)| Camera {
+        eye,
+        look_at,
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width,
+        height,
+    })
+}
+
 #[test]
 fn screen_space_binning_finds_what_the_bvh_finds() {
     // The furry teapot with silhouettes, from above and from low behind: binned camera rays
@@ -588,18 +604,7 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
     let mut fringe = 0;
-    for (eye, look) in [
-        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
-        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
-    ] {
-        let cam = Camera {
-            eye,
-            look_at: look,
-            up: Vec3::Y,
-            fov_deg: 40.0,
-            width: 120,
-            height: 90,
-        };
+    for cam in teapot_views(120, 90) {
         let go = |bvh_only: bool| {
             let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.bvh_only = bvh_only;
@@ -690,18 +695,7 @@ fn interpolated_silhouettes_look_like_traced_ones() {
     let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
-    for (eye, look) in [
-        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
-        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
-    ] {
-        let cam = Camera {
-            eye,
-            look_at: look,
-            up: Vec3::Y,
-            fov_deg: 40.0,
-            width: 400,
-            height: 300,
-        };
+    for cam in teapot_views(400, 300) {
         let go = |exact: bool| {
             let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.exact_silhouettes = exact;
