@@ -703,6 +703,16 @@ fn interpolated_silhouettes_look_like_traced_ones() {
         };
         let (exact, se) = go(true);
         let (fast, sf) = go(false);
+        // The deferred rays read only rays traced before them: the same on one thread.
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| go(false).0);
+        assert!(
+            one.pixels() == fast.pixels(),
+            "1 thread and the pool differ"
+        );
         assert_eq!(
             (se.regular, se.silhouette, se.background, se.fringe),
             (sf.regular, sf.silhouette, sf.background, sf.fringe)
