@@ -1192,6 +1192,13 @@ impl TextureRender<'_> {
                     .enumerate()
                     .filter_map(|(j, (tr, &i))| {
                         let i = i as usize;
+                        // The binned crossings first: they rule out nearly every pixel
+                        // without reading its (much larger) trace.
+                        if let (Some(_), Some(sh)) = (inner, shell) {
+                            if !sh[i][0].0.is_finite() {
+                                return None;
+                            }
+                        }
                         let Traced::Regular(sp, ..) = tr else {
                             return None;
                         };
