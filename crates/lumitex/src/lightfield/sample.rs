@@ -76,7 +76,7 @@ pub(crate) trait Taps {
     /// samples (a VQ slab: its block row and the camera's place inside a codeword).
     #[inline(always)]
     fn cam(&self, c: &Counts, s: u32, t: u32) -> usize {
-        (t as usize * c.ns as usize + s as usize) * c.uv_len()
+        camera_start(c, s, t)
     }
     /// The tap of sample (u, v) of camera `cam` ([`Taps::cam`]).
     #[inline(always)]
@@ -731,11 +731,8 @@ fn tap_rows(c: Counts, u: f32, v: f32, s: f32, t: f32) -> [usize; 8] {
     let (v0, v1, _) = linear(v, c.nv);
     let (s0, s1, _) = linear(s, c.ns);
     let (t0, t1, _) = linear(t, c.nt);
-    let row = |s: u32, t: u32, v: u32| {
-        (t as usize * c.ns as usize + s as usize) * c.uv_len()
-            + v as usize * c.nu as usize
-            + u0 as usize
-    };
+    let row =
+        |s: u32, t: u32, v: u32| camera_start(&c, s, t) + v as usize * c.nu as usize + u0 as usize;
     [
         row(s0, t0, v0),
         row(s0, t0, v1),
@@ -746,6 +743,12 @@ fn tap_rows(c: Counts, u: f32, v: f32, s: f32, t: f32) -> [usize; 8] {
         row(s1, t1, v0),
         row(s1, t1, v1),
     ]
+}
+
+/// Where camera (s, t)'s UV image starts in a plain slab's samples (`[t][s][v][u]`).
+#[inline(always)]
+fn camera_start(c: &Counts, s: u32, t: u32) -> usize {
+    (t as usize * c.ns as usize + s as usize) * c.uv_len()
 }
 
 /// A prefetch hint for `xs[i]`'s cache line (nothing where the target has none).

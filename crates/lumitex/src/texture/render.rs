@@ -921,10 +921,12 @@ impl TextureRender<'_> {
     /// Pass 3's hint for a pixel it reads soon ([`PREFETCH_AHEAD`]): the base level's taps
     /// of its look-up `l` (moved by `m`) — the texel ray's and its junction twin's in the
     /// light texture, a silhouette's in its edge field — asked into the cache
-    /// ([`Slab::prefetch`]). Changes no result.
+    /// ([`Slab::prefetch`]); nothing for a relightable field's (read through the
+    /// captures' mix). Changes no result.
     #[inline]
     fn prefetch(&self, graft: Option<&Graft>, l: &Lookup, m: Option<&Moved>) {
         match l {
+            Lookup::Texel { .. } if self.relit.is_some() => {}
             Lookup::Texel { r, junction, .. } => {
                 let r = m.map_or(*r, |m| r.at(m[0]));
                 self.slab.prefetch(r.u, r.v, r.s, r.t);
@@ -934,7 +936,7 @@ impl TextureRender<'_> {
                 }
             }
             Lookup::Edge { view, back, .. } => {
-                let Some(g) = graft else {
+                let Some(g) = graft.filter(|g| g.relit.is_none()) else {
                     return;
                 };
                 let r = m.map_or(*view, |m| view.at(m[0])).ray();
@@ -1140,7 +1142,7 @@ impl TextureRender<'_> {
         };
         traced.clear();
         traced.par_extend(pixel.par_iter().map(|&i| {
-            if graft.is_some() && deferred(i) {
+            if deferred(i) {
                 return Traced::Background;
             }
             let i = i as usize;
@@ -1148,7 +1150,8 @@ impl TextureRender<'_> {
             let hits = hits_at(i);
             self.trace(&ray, graft, hits, lateral)
         }));
-        if graft.is_some() && !self.exact_silhouettes {
+        // (Only a graft's shell is binned, so only then are rays deferred.)
+        if shell.is_some() && !self.exact_silhouettes {
             later.clear();
             later.par_extend(
                 (0..pixel.len() as u32)
@@ -1193,7 +1196,8 @@ impl TextureRender<'_> {
                     .filter_map(|(j, (tr, &i))| {
                         let i = i as usize;
                         // The binned crossings first: they rule out nearly every pixel
-                        // without reading its (much larger) trace.
+                        // without reading its (much larger) trace; a pixel with one
+                        // before its hit reads the binned hit's t below.
                         if let (Some(_), Some(sh)) = (inner, shell) {
                             if !sh[i][0].0.is_finite() {
                                 return None;
@@ -1206,8 +1210,7 @@ impl TextureRender<'_> {
                         // The binned hit's t, when a crossing facing away lay before it;
                         // else the BVH's hit's (the same t in the object's frame).
                         let t = match (inner, shell) {
-                            (Some(inn), Some(sh)) if sh[i][0].0.is_finite() => inn[i][0].0,
-                            (Some(_), Some(_)) => return None,
+                            (Some(inn), Some(_)) => inn[i][0].0,
                             _ => (sp.p - ray.origin).dot(ray.dir) / ray.dir.length_squared(),
                         };
                         Some((j as u32, self.fringe(&ray, g, t, lateral)?))
@@ -1639,14 +1642,16 @@ fn interpolated_silhouette(
     entry: Vec3,
     pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; 2],
 ) -> Option<SilhouetteHit> {
+    if !entry.is_finite() {
+        return None;
+    }
     let disagreement = |a: &SilhouetteHit, b: &SilhouetteHit| -> Option<f32> {
         let depth = a.depth.max(b.depth);
         let close = |x: Vec2, y: Vec2| (x - y).abs().max_element() < SILHOUETTE_O;
         let heights = (0..3)
             .map(|k| (a.profile[k] - b.profile[k]).abs())
             .fold((a.height - b.height).abs(), f32::max);
-        let ok = entry.is_finite()
-            && a.overlap == [0.0; 2]
+        let ok = a.overlap == [0.0; 2]
             && b.overlap == [0.0; 2]
             && close(a.o, b.o)
             && close(a.f, b.f)

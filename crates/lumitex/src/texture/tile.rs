@@ -304,13 +304,18 @@ impl LightTexture {
         if ds == Vec2::ZERO {
             return;
         }
-        let d = -r.w;
-        let z = d.z.max(0.0);
-        let moved = (d.truncate() + ds * self.st_size * (z / self.height)).extend(z);
-        if let Some(c) = crate::lightfield::slab::hemisphere_coords(moved) {
+        if let Some(c) = crate::lightfield::slab::hemisphere_coords(self.moved_view(-r.w, ds)) {
             r.s = c.x;
             r.t = c.y;
         }
+    }
+
+    /// A hemisphere texture's view `d` (towards the eye) displaced by `ds`: its slope
+    /// changed by ds·size/height, homogeneously ([`LightTexture::displace`]).
+    #[inline]
+    fn moved_view(&self, d: Vec3, ds: Vec2) -> Vec3 {
+        let z = d.z.max(0.0);
+        (d.truncate() + ds * self.st_size * (z / self.height)).extend(z)
     }
 
     /// [`LightTexture::displace`] that also sets the (s, t) [`LightTexture::map_for_warp`]
@@ -325,9 +330,7 @@ impl LightTexture {
         use crate::lightfield::slab::hemisphere_coords;
         let d = -r.w;
         if ds != Vec2::ZERO {
-            let z = d.z.max(0.0);
-            let moved = (d.truncate() + ds * self.st_size * (z / self.height)).extend(z);
-            if let Some(c) = hemisphere_coords(moved) {
+            if let Some(c) = hemisphere_coords(self.moved_view(d, ds)) {
                 (r.s, r.t) = (c.x, c.y);
                 return;
             }
