@@ -672,7 +672,7 @@ impl TextureRender<'_> {
             texture: &self.texture,
             edges,
         };
-        let footprint = Footprint::new(&rays, w, h, self.slab.counts());
+        let footprint = Footprint::new(&rays, w, h, self.slab.counts(), self.texture.uv_scale());
         let map_key = MapKey::of(self, key, graft);
         let map_reused = reused && map_key.is_some() && state.map.key == map_key;
         let Scratch {
@@ -1291,7 +1291,8 @@ impl TextureRender<'_> {
             })
         };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
-            let dir = rays.ray_of(i).dir;
+            let ray = rays.ray_of(i);
+            let dir = ray.dir;
             let plain = |l: Lookup| (l, None);
             match tr {
                 Traced::Background => plain(Lookup::Background),
@@ -1344,7 +1345,7 @@ impl TextureRender<'_> {
                     // pass 3.
                     let mut probes = Probes::ONE;
                     let lod = if self.lod != Lod::Off {
-                        let (x, p) = self.uv_footprint(footprint, i, sp);
+                        let (x, p) = self.uv_footprint(footprint, &ray, sp);
                         reach.see(0, x);
                         probes = p;
                         x
@@ -1774,6 +1775,12 @@ struct Footprint<'a> {
     dx: Vec3,
     dy: Vec3,
     counts: Counts,
+    /// Per frame, not per pixel: the texture's UV samples per axis, its normalised slab
+    /// UV per unit of O ([`LightTexture::uv_scale`], a division), and the footprint the
+    /// base level's kernel spans (2^[`LOD_BIAS`] texels).
+    texels: Vec2,
+    uv_scale: Vec2,
+    kernel: f32,
 }
 
 impl<'a> Footprint<'a> {
@@ -1782,6 +1789,7 @@ impl<'a> Footprint<'a> {
         w: usize,
         h: usize,
         counts: Counts,
+        uv_scale: Vec2,
     ) -> Self {
         let (dx, dy) = rays.differentials();
         Footprint {
@@ -1792,6 +1800,9 @@ impl<'a> Footprint<'a> {
             dx,
             dy,
             counts,
+            texels: Vec2::new(counts.nu as f32, counts.nv as f32),
+            uv_scale,
+            kernel: LOD_BIAS.exp2(),
         }
     }
 
@@ -1799,7 +1810,12 @@ impl<'a> Footprint<'a> {
     /// next column and the next row (infinite for a ray parallel to the plane).
     #[inline]
     fn steps(&self, i: usize, sp: &SurfacePoint) -> [Vec3; 2] {
-        let ray = self.rays.ray_of(i);
+        self.steps_along(&self.rays.ray_of(i), sp)
+    }
+
+    /// [`Footprint::steps`] for the pixel whose camera ray is `ray`.
+    #[inline]
+    fn steps_along(&self, ray: &Ray, sp: &SurfacePoint) -> [Vec3; 2] {
         [self.dx, self.dy].map(|dd| {
             let d1 = ray.dir + dd;
             let dn = sp.n.dot(d1);
@@ -1957,9 +1973,9 @@ impl TextureRender<'_> {
         }
     }
 
-    /// Regular pixel `i`'s footprint in UV (point `sp`): the neighbouring pixels' rays (ray
-    /// differentials) met on the tangent plane at P, into dO by least squares, in
-    /// normalised slab UV — two vectors, one per screen axis. The longer one spans `major` texels, the shorter
+    /// The footprint in UV of the regular pixel whose camera ray is `ray` (point `sp`):
+    /// the neighbouring pixels' rays (ray differentials) met on the tangent plane at P,
+    /// into dO by least squares, in normalised slab UV — two vectors, one per screen axis. The longer one spans `major` texels, the shorter
     /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
     /// the base once, as without mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes
     /// (at most [`MAX_PROBES`]) spaced along the major axis each read level
@@ -1967,22 +1983,22 @@ impl TextureRender<'_> {
     /// — a grazing view, the teapot's handle — is not blurred across its short side).
     /// Returns (level of detail, probes).
     #[inline]
-    fn uv_footprint(&self, f: &Footprint, i: usize, sp: &SurfacePoint) -> (f32, Probes) {
-        let texels = Vec2::new(f.counts.nu as f32, f.counts.nv as f32);
+    fn uv_footprint(&self, f: &Footprint, ray: &Ray, sp: &SurfacePoint) -> (f32, Probes) {
         // In normalised slab UV (a synthesised block of patches spans several tiles).
-        let scale = self.texture.uv_scale();
-        let [a, b] = f.steps(i, sp).map(|dp| surface_delta(sp, dp) * scale);
+        let (texels, scale) = (f.texels, f.uv_scale);
+        let [a, b] = f
+            .steps_along(ray, sp)
+            .map(|dp| surface_delta(sp, dp) * scale);
         let (la, lb) = ((a * texels).length(), (b * texels).length());
         let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
         if !major.is_finite() {
             // A ray parallel to the tangent plane: the coarsest level.
             return (64.0, Probes::ONE);
         }
-        let kernel = LOD_BIAS.exp2();
-        if major <= kernel {
+        if major <= f.kernel {
             return (log2_of_squared(major * major) - LOD_BIAS, Probes::ONE);
         }
-        let n = (major / minor.max(kernel))
+        let n = (major / minor.max(f.kernel))
             .ceil()
             .clamp(1.0, MAX_PROBES as f32);
         let lod = (major / n).log2() - LOD_BIAS;
