@@ -1291,8 +1291,7 @@ impl TextureRender<'_> {
             })
         };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
-            let ray = rays.ray_of(i);
-            let dir = ray.dir;
+            let dir = rays.ray_of(i).dir;
             let plain = |l: Lookup| (l, None);
             match tr {
                 Traced::Background => plain(Lookup::Background),
@@ -1345,7 +1344,7 @@ impl TextureRender<'_> {
                     // pass 3.
                     let mut probes = Probes::ONE;
                     let lod = if self.lod != Lod::Off {
-                        let (x, p) = self.uv_footprint(footprint, &ray, sp);
+                        let (x, p) = self.uv_footprint(footprint, dir, sp);
                         reach.see(0, x);
                         probes = p;
                         x
@@ -1810,17 +1809,19 @@ impl<'a> Footprint<'a> {
     /// next column and the next row (infinite for a ray parallel to the plane).
     #[inline]
     fn steps(&self, i: usize, sp: &SurfacePoint) -> [Vec3; 2] {
-        self.steps_along(&self.rays.ray_of(i), sp)
+        self.steps_along(self.rays.ray_of(i).dir, sp)
     }
 
-    /// [`Footprint::steps`] for the pixel whose camera ray is `ray`.
+    /// [`Footprint::steps`] for the pixel whose camera ray points along `dir` (from the
+    /// eye, where every camera ray starts).
     #[inline]
-    fn steps_along(&self, ray: &Ray, sp: &SurfacePoint) -> [Vec3; 2] {
+    fn steps_along(&self, dir: Vec3, sp: &SurfacePoint) -> [Vec3; 2] {
+        let eye = self.eye;
         [self.dx, self.dy].map(|dd| {
-            let d1 = ray.dir + dd;
+            let d1 = dir + dd;
             let dn = sp.n.dot(d1);
             if dn.abs() > 1e-12 {
-                ray.origin + d1 * (sp.n.dot(sp.p - ray.origin) / dn) - sp.p
+                eye + d1 * (sp.n.dot(sp.p - eye) / dn) - sp.p
             } else {
                 Vec3::splat(f32::INFINITY)
             }
@@ -1973,7 +1974,7 @@ impl TextureRender<'_> {
         }
     }
 
-    /// The footprint in UV of the regular pixel whose camera ray is `ray` (point `sp`):
+    /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point `sp`):
     /// the neighbouring pixels' rays (ray differentials) met on the tangent plane at P,
     /// into dO by least squares, in normalised slab UV — two vectors, one per screen axis. The longer one spans `major` texels, the shorter
     /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
@@ -1983,11 +1984,11 @@ impl TextureRender<'_> {
     /// — a grazing view, the teapot's handle — is not blurred across its short side).
     /// Returns (level of detail, probes).
     #[inline]
-    fn uv_footprint(&self, f: &Footprint, ray: &Ray, sp: &SurfacePoint) -> (f32, Probes) {
+    fn uv_footprint(&self, f: &Footprint, dir: Vec3, sp: &SurfacePoint) -> (f32, Probes) {
         // In normalised slab UV (a synthesised block of patches spans several tiles).
         let (texels, scale) = (f.texels, f.uv_scale);
         let [a, b] = f
-            .steps_along(ray, sp)
+            .steps_along(dir, sp)
             .map(|dp| surface_delta(sp, dp) * scale);
         let (la, lb) = ((a * texels).length(), (b * texels).length());
         let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
