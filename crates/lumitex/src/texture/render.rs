@@ -1974,15 +1974,15 @@ impl TextureRender<'_> {
         }
     }
 
-    /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point `sp`):
-    /// the neighbouring pixels' rays (ray differentials) met on the tangent plane at P,
-    /// into dO by least squares, in normalised slab UV — two vectors, one per screen axis. The longer one spans `major` texels, the shorter
-    /// `minor`: a footprint within the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads
-    /// the base once, as without mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes
-    /// (at most [`MAX_PROBES`]) spaced along the major axis each read level
-    /// log2(major / n) − bias (anisotropic filtering as GPUs do it: a stretched footprint
-    /// — a grazing view, the teapot's handle — is not blurred across its short side).
-    /// Returns (level of detail, probes).
+    /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point
+    /// `sp`): the neighbouring pixels' rays (ray differentials) met on the tangent plane at
+    /// P, into dO by least squares, in normalised slab UV — two vectors, one per screen
+    /// axis. The longer one spans `major` texels, the shorter `minor`: a footprint within
+    /// the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads the base once, as without
+    /// mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes (at most [`MAX_PROBES`])
+    /// spaced along the major axis each read level log2(major / n) − bias (anisotropic
+    /// filtering as GPUs do it: a stretched footprint — a grazing view, the teapot's
+    /// handle — is not blurred across its short side). Returns (level of detail, probes).
     #[inline]
     fn uv_footprint(&self, f: &Footprint, dir: Vec3, sp: &SurfacePoint) -> (f32, Probes) {
         // In normalised slab UV (a synthesised block of patches spans several tiles).
