@@ -704,11 +704,7 @@ fn interpolated_silhouettes_look_like_traced_ones() {
         let (exact, se) = go(true);
         let (fast, sf) = go(false);
         // The deferred rays read only rays traced before them: the same on one thread.
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| go(false).0);
+        let one = on_one_thread(|| go(false).0);
         assert!(
             one.pixels() == fast.pixels(),
             "1 thread and the pool differ"
@@ -744,6 +740,15 @@ fn interpolated_silhouettes_look_like_traced_ones() {
             "{psnr} dB, {bad} off by > 0.1"
         );
     }
+}
+
+/// `f` run on a pool of one thread (against the default pool: determinism).
+fn on_one_thread<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(f)
 }
 
 /// A light texture whose UV texels alternate black and white (the same in every view):
@@ -844,11 +849,7 @@ fn far_fur_is_filtered_to_its_mean_by_mip_maps_and_point_sampled_without() {
     assert!((m_full - 0.5).abs() < 0.01, "lod full: mean {m_full}");
     // The levels are built once and every pixel depends on its own footprint only: the
     // same frame on one thread and on two.
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap()
-        .install(|| with(Lod::On).render(&cam).unwrap());
+    let one = on_one_thread(|| with(Lod::On).render(&cam).unwrap());
     assert_eq!(one, on, "mip-mapped frames differ between 1 and 2 threads");
 }
 

@@ -1344,7 +1344,7 @@ impl TextureRender<'_> {
                     // pass 3.
                     let mut probes = Probes::ONE;
                     let lod = if self.lod != Lod::Off {
-                        let (x, p) = self.uv_footprint(footprint, dir, sp);
+                        let (x, p) = footprint.uv(dir, sp);
                         reach.see(0, x);
                         probes = p;
                         x
@@ -1828,6 +1828,44 @@ impl<'a> Footprint<'a> {
         })
     }
 
+    /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point
+    /// `sp`): the neighbouring pixels' rays (ray differentials) met on the tangent plane at
+    /// P, into dO by least squares, in normalised slab UV — two vectors, one per screen
+    /// axis. The longer one spans `major` texels, the shorter `minor`: a footprint within
+    /// the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads the base once, as without
+    /// mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes (at most [`MAX_PROBES`])
+    /// spaced along the major axis each read level log2(major / n) − bias (anisotropic
+    /// filtering as GPUs do it: a stretched footprint — a grazing view, the teapot's
+    /// handle — is not blurred across its short side). Returns (level of detail, probes).
+    #[inline]
+    fn uv(&self, dir: Vec3, sp: &SurfacePoint) -> (f32, Probes) {
+        // In normalised slab UV (a synthesised block of patches spans several tiles).
+        let (texels, scale) = (self.texels, self.uv_scale);
+        let [a, b] = self
+            .steps_along(dir, sp)
+            .map(|dp| surface_delta(sp, dp) * scale);
+        let (la, lb) = ((a * texels).length(), (b * texels).length());
+        let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
+        if !major.is_finite() {
+            // A ray parallel to the tangent plane: the coarsest level.
+            return (64.0, Probes::ONE);
+        }
+        if major <= self.kernel {
+            return (log2_of_squared(major * major) - LOD_BIAS, Probes::ONE);
+        }
+        let n = (major / minor.max(self.kernel))
+            .ceil()
+            .clamp(1.0, MAX_PROBES as f32);
+        let lod = (major / n).log2() - LOD_BIAS;
+        (
+            lod,
+            Probes {
+                step: axis / n,
+                n: n as u8,
+            },
+        )
+    }
+
     /// log2 of a silhouette pixel's footprint in the edge field's UV texels (of `counts`):
     /// the pixel's world size at the shell entry `p` times the edge field units per world
     /// unit along the contour and up the fur, the larger of the two (isotropic: measured
@@ -1972,44 +2010,6 @@ impl TextureRender<'_> {
             Some(p) => p.read(lod, |l, shear| read(p.level(l), shear)),
             None => read(self.slab, None),
         }
-    }
-
-    /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point
-    /// `sp`): the neighbouring pixels' rays (ray differentials) met on the tangent plane at
-    /// P, into dO by least squares, in normalised slab UV — two vectors, one per screen
-    /// axis. The longer one spans `major` texels, the shorter `minor`: a footprint within
-    /// the base level's kernel (major ≤ 2^[`LOD_BIAS`]) reads the base once, as without
-    /// mip-maps; otherwise n = ⌈major / max(minor, 2)⌉ probes (at most [`MAX_PROBES`])
-    /// spaced along the major axis each read level log2(major / n) − bias (anisotropic
-    /// filtering as GPUs do it: a stretched footprint — a grazing view, the teapot's
-    /// handle — is not blurred across its short side). Returns (level of detail, probes).
-    #[inline]
-    fn uv_footprint(&self, f: &Footprint, dir: Vec3, sp: &SurfacePoint) -> (f32, Probes) {
-        // In normalised slab UV (a synthesised block of patches spans several tiles).
-        let (texels, scale) = (f.texels, f.uv_scale);
-        let [a, b] = f
-            .steps_along(dir, sp)
-            .map(|dp| surface_delta(sp, dp) * scale);
-        let (la, lb) = ((a * texels).length(), (b * texels).length());
-        let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
-        if !major.is_finite() {
-            // A ray parallel to the tangent plane: the coarsest level.
-            return (64.0, Probes::ONE);
-        }
-        if major <= f.kernel {
-            return (log2_of_squared(major * major) - LOD_BIAS, Probes::ONE);
-        }
-        let n = (major / minor.max(f.kernel))
-            .ceil()
-            .clamp(1.0, MAX_PROBES as f32);
-        let lod = (major / n).log2() - LOD_BIAS;
-        (
-            lod,
-            Probes {
-                step: axis / n,
-                n: n as u8,
-            },
-        )
     }
 
     /// Pass 3 for a relightable light texture: the captures mixed for pixel light `lp`
