@@ -1127,18 +1127,19 @@ impl TextureRender<'_> {
         // which are traced first ([`interpolated_silhouette`]).
         let (w32, h32) = (w as u32, h as u32);
         let deferred = |i: u32| -> bool {
-            let (x, y) = (i % w32, i / w32);
             let (Some(inn), Some(sh)) = (inner, shell) else {
                 return false;
             };
-            !self.exact_silhouettes
-                && (x + y) % 2 == 1
-                && x > 0
-                && y > 0
-                && x + 1 < w32
-                && y + 1 < h32
-                && !inn[i as usize][0].0.is_finite()
-                && sh[i as usize][0].0.is_finite()
+            // The binned crossings first: they rule out the regular pixels (most of
+            // those traced) before the division that finds the pixel's column and row.
+            if self.exact_silhouettes
+                || inn[i as usize][0].0.is_finite()
+                || !sh[i as usize][0].0.is_finite()
+            {
+                return false;
+            }
+            let (x, y) = (i % w32, i / w32);
+            (x + y) % 2 == 1 && x > 0 && y > 0 && x + 1 < w32 && y + 1 < h32
         };
         traced.clear();
         traced.par_extend(pixel.par_iter().map(|&i| {
