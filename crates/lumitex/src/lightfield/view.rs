@@ -34,6 +34,9 @@ pub struct CameraRays {
     up: Vec3,
     width: u32,
     height: u32,
+    /// ⌈2^[`DIV_SHIFT`] / width⌉: a pixel index divided by the width as a multiply and a
+    /// shift ([`pixel_xy`]).
+    per_row: u64,
 }
 
 impl Camera {
@@ -80,17 +83,43 @@ impl Camera {
             up: up * half,
             width: self.width,
             height: self.height,
+            per_row: per_row(self.width),
         })
     }
 }
 
-/// Pixel `i` of a frame `width` wide in row-major order as (x, y), by one 32-bit
-/// division (a 64-bit one costs several times as much; frames have at most 2^25 pixels).
+/// The shift of [`pixel_xy`]'s fixed-point reciprocal of the width.
+const DIV_SHIFT: u32 = 39;
+
+/// Indices below this are divided by the multiply and shift, exactly (above, by a
+/// division).
+const DIV_EXACT: u32 = 1 << 25;
+
+/// ⌈2^[`DIV_SHIFT`] / width⌉ (width ≥ 1).
+fn per_row(width: u32) -> u64 {
+    (1u64 << DIV_SHIFT).div_ceil(u64::from(width.max(1)))
+}
+
+/// Pixel `i` of a frame `width` wide in row-major order as (x, y), `per_row` being
+/// [`per_row`]`(width)`: the row is ⌊i·per_row / 2^39⌋, a multiply and a shift instead of
+/// a division (a 32-bit division was a few per cent of the trace pass). Exact for every
+/// i < 2^25 (frames have at most that many pixels): with per_row = (2^39 + e) / width,
+/// 0 ≤ e < width ≤ 2^14, the product overshoots i / width by i·e / (width·2^39) <
+/// 1 / width, less than the distance from i / width to the next integer; larger indices
+/// divide.
 #[inline]
-fn pixel_xy(i: usize, width: u32) -> (u32, u32) {
-    let i = i as u32;
+fn pixel_xy(i: usize, width: u32, per_row: u64) -> (u32, u32) {
     let w = width.max(1);
-    (i % w, i / w)
+    match u32::try_from(i) {
+        Ok(i) if i < DIV_EXACT => {
+            let y = ((u64::from(i) * per_row) >> DIV_SHIFT) as u32;
+            (i - y * w, y)
+        }
+        _ => {
+            let i = i as u32;
+            (i % w, i / w)
+        }
+    }
 }
 
 impl CameraRays {
@@ -103,7 +132,7 @@ impl CameraRays {
     /// with one 32-bit division (frames have at most 2^25 pixels).
     #[inline]
     pub fn ray_of(&self, i: usize) -> Ray {
-        let (x, y) = pixel_xy(i, self.width);
+        let (x, y) = pixel_xy(i, self.width, self.per_row);
         self.ray(x, y)
     }
     /// Column `x`'s part of its pixels' ray directions: forward and across.
@@ -367,13 +396,48 @@ mod tests {
         let w = cam.width as usize;
         for i in 0..w * cam.height as usize {
             let (x, y) = ((i % w) as u32, (i / w) as u32);
-            assert_eq!(pixel_xy(i, cam.width), (x, y));
+            assert_eq!(pixel_xy(i, cam.width, per_row(cam.width)), (x, y));
             let (a, b) = (rays.ray_of(i), rays.ray(x, y));
             assert_eq!((a.origin, a.dir), (b.origin, b.dir), "pixel {i}");
         }
         // The last pixel of the largest frame.
         let max = crate::texture::render::MAX_FRAME_PIXELS as usize;
-        assert_eq!(pixel_xy(max - 1, 1 << 13), ((1 << 13) - 1, (1 << 12) - 1));
+        assert_eq!(
+            pixel_xy(max - 1, 1 << 13, per_row(1 << 13)),
+            ((1 << 13) - 1, (1 << 12) - 1)
+        );
+    }
+
+    #[test]
+    fn pixel_rows_by_multiply_and_shift_are_the_division_for_every_index_a_frame_has() {
+        // Every width a camera takes, at the indices where the quotient is likeliest to
+        // be off (each multiple of the width and the one before it, up to the last index
+        // the multiply serves), and past it (the division).
+        for w in (1..=MAX_IMAGE_SIDE)
+            .step_by(7)
+            .chain([2, 3, 500, 1280, MAX_IMAGE_SIDE])
+        {
+            let m = per_row(w);
+            let top = DIV_EXACT - 1;
+            let check =
+                |i: u32| assert_eq!(pixel_xy(i as usize, w, m), (i % w, i / w), "{i} / {w}");
+            for y in (0..=top / w).step_by(1 + (top / w / 4096) as usize) {
+                check(y * w);
+                if y > 0 {
+                    check(y * w - 1);
+                }
+            }
+            for i in [
+                top,
+                top - 1,
+                top.saturating_sub(w),
+                DIV_EXACT,
+                DIV_EXACT + w,
+                u32::MAX - 1,
+            ] {
+                check(i);
+            }
+        }
     }
 
     fn unit_slab() -> LightField {
