@@ -1818,15 +1818,18 @@ impl<'a> Footprint<'a> {
     #[inline]
     fn steps_along(&self, dir: Vec3, sp: &SurfacePoint) -> [Vec3; 2] {
         let eye = self.eye;
-        [self.dx, self.dy].map(|dd| {
+        // The plane's distance from the eye along N, shared by both neighbours' rays.
+        let height = sp.n.dot(sp.p - eye);
+        let step = |dd: Vec3| {
             let d1 = dir + dd;
             let dn = sp.n.dot(d1);
             if dn.abs() > 1e-12 {
-                eye + d1 * (sp.n.dot(sp.p - eye) / dn) - sp.p
+                eye + d1 * (height / dn) - sp.p
             } else {
                 Vec3::splat(f32::INFINITY)
             }
-        })
+        };
+        [step(self.dx), step(self.dy)]
     }
 
     /// The footprint in UV of the regular pixel whose camera ray points along `dir` (point
@@ -1842,9 +1845,8 @@ impl<'a> Footprint<'a> {
     fn uv(&self, dir: Vec3, sp: &SurfacePoint) -> (f32, Probes) {
         // In normalised slab UV (a synthesised block of patches spans several tiles).
         let (texels, scale) = (self.texels, self.uv_scale);
-        let [a, b] = self
-            .steps_along(dir, sp)
-            .map(|dp| surface_delta(sp, dp) * scale);
+        let [a, b] = surface_deltas(sp, self.steps_along(dir, sp));
+        let (a, b) = (a * scale, b * scale);
         let (la, lb) = ((a * texels).length(), (b * texels).length());
         let (major, minor, axis) = if la >= lb { (la, lb, a) } else { (lb, la, b) };
         if !major.is_finite() {
@@ -1964,18 +1966,22 @@ fn log2_of_squared(x2: f32) -> f32 {
     }
 }
 
-/// dO for a surface displacement `dp` in the tangent plane: least squares on dP/dO_u,
-/// dP/dO_v (pbrt's ray differentials).
+/// dO for the two surface displacements `dp` in the tangent plane (a pixel's steps to
+/// the next column and row): least squares on dP/dO_u, dP/dO_v (pbrt's ray
+/// differentials), their normal equations formed once for both.
 #[inline]
-fn surface_delta(sp: &SurfacePoint, dp: Vec3) -> Vec2 {
+fn surface_deltas(sp: &SurfacePoint, dp: [Vec3; 2]) -> [Vec2; 2] {
     let (a, b) = (sp.dpdu, sp.dpdv);
     let (aa, ab, bb) = (a.dot(a), a.dot(b), b.dot(b));
     let det = aa * bb - ab * ab;
     if det.abs() < 1e-30 {
-        return Vec2::splat(f32::INFINITY);
+        return [Vec2::splat(f32::INFINITY); 2];
     }
-    let (ra, rb) = (a.dot(dp), b.dot(dp));
-    Vec2::new(bb * ra - ab * rb, aa * rb - ab * ra) / det
+    let delta = |dp: Vec3| {
+        let (ra, rb) = (a.dot(dp), b.dot(dp));
+        Vec2::new(bb * ra - ab * rb, aa * rb - ab * ra) / det
+    };
+    [delta(dp[0]), delta(dp[1])]
 }
 
 impl TextureRender<'_> {
