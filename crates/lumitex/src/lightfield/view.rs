@@ -132,8 +132,14 @@ impl CameraRays {
     /// with no division for the row ([`pixel_xy`]'s multiply and shift).
     #[inline]
     pub fn ray_of(&self, i: usize) -> Ray {
-        let (x, y) = pixel_xy(i, self.width, self.per_row);
+        let (x, y) = self.pixel_of(i);
         self.ray(x, y)
+    }
+    /// Pixel `i`'s column and row in row-major order (x = i mod width), without a
+    /// division ([`pixel_xy`]).
+    #[inline]
+    pub fn pixel_of(&self, i: usize) -> (u32, u32) {
+        pixel_xy(i, self.width, self.per_row)
     }
     /// Column `x`'s part of its pixels' ray directions: forward and across.
     #[inline]

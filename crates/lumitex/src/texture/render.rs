@@ -1131,14 +1131,14 @@ impl TextureRender<'_> {
                 return false;
             };
             // The binned crossings first: they rule out the regular pixels (most of
-            // those traced) before the division that finds the pixel's column and row.
+            // those traced) before the pixel's column and row are found.
             if self.exact_silhouettes
                 || inn[i as usize][0].0.is_finite()
                 || !sh[i as usize][0].0.is_finite()
             {
                 return false;
             }
-            let (x, y) = (i % w32, i / w32);
+            let (x, y) = rays.pixel_of(i as usize);
             (x + y) % 2 == 1 && x > 0 && y > 0 && x + 1 < w32 && y + 1 < h32
         };
         traced.clear();
@@ -1806,15 +1806,9 @@ impl<'a> Footprint<'a> {
         }
     }
 
-    /// The tangent-plane steps dP at surface point `sp` of pixel `i` to the rays of the
+    /// The tangent-plane steps dP at surface point `sp` of the pixel whose camera ray
+    /// points along `dir` (from the eye, where every camera ray starts) to the rays of the
     /// next column and the next row (infinite for a ray parallel to the plane).
-    #[inline]
-    fn steps(&self, i: usize, sp: &SurfacePoint) -> [Vec3; 2] {
-        self.steps_along(self.rays.ray_of(i).dir, sp)
-    }
-
-    /// [`Footprint::steps`] for the pixel whose camera ray points along `dir` (from the
-    /// eye, where every camera ray starts).
     #[inline]
     fn steps_along(&self, dir: Vec3, sp: &SurfacePoint) -> [Vec3; 2] {
         let eye = self.eye;
@@ -2073,9 +2067,12 @@ impl TextureRender<'_> {
             return 0.0;
         };
         let own = self.texture.offset_of(&r);
-        let (x, y) = (i % f.w, i / f.w);
+        let (px, py) = f.rays.pixel_of(i);
+        // The pixel's camera ray, once: its footprint and (below) the camera's own change.
+        let dir = f.rays.ray(px, py).dir;
+        let (x, y) = (px as usize, py as usize);
         let mut st2 = 0.0f32;
-        for (axis, dp) in f.steps(i, sp).into_iter().enumerate() {
+        for (axis, dp) in f.steps_along(dir, sp).into_iter().enumerate() {
             let (ahead, behind) = if axis == 0 {
                 ((x + 1 < f.w).then(|| i + 1), (x > 0).then(|| i - 1))
             } else {
@@ -2095,7 +2092,6 @@ impl TextureRender<'_> {
             let d2 = d2.unwrap_or_else(|| {
                 // The camera's own change: the next pixel's ray at this point.
                 let dd = if axis == 0 { f.dx } else { f.dy };
-                let dir = f.rays.ray(x as u32, y as u32).dir;
                 let map = |d: Vec3| self.texture.map(d, sp.dpdu, sp.dpdv, sp.n, sp.o, sigma);
                 match (map(dir), map(dir + dd)) {
                     (Some(a), Some(b)) => {
