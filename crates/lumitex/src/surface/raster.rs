@@ -7,7 +7,9 @@
 //! than its nearest vertex. Strips of `STRIP` whole rows are
 //! processed in parallel, each writing its rows of the result in place, and each pixel
 //! keeps its nearest crossings with ties broken by triangle index, so the result is
-//! identical on any thread count.
+//! identical on any thread count. Pass 1 of the light texture renderer bins the inner
+//! surface and its shell in one pass over the strips ([`camera_crossings`]), which also
+//! lists the pixels it must trace.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -39,143 +41,320 @@ pub fn nearest_crossings<const K: usize>(
     keep: Option<&Keep>,
     out: &mut Vec<[(f32, u32); K]>,
 ) -> bool {
-    let (w, h) = (rays.width(), rays.height());
-    let strips = h.div_ceil(STRIP);
-    // Step 1: every vertex projected once (a vertex is shared by about six triangles),
-    // then every triangle's screen footprint: pixel bounds, inward edge lines and nearest
-    // depth (`None` when it is off screen); give up if a vertex is not in front of the eye.
-    let projected: Vec<Option<(f32, f32, f32)>> = positions
-        .par_iter()
-        .map(|&p| rays.project_deep(to_world(p)))
-        .collect();
-    let Some(prints) = triangles
-        .par_iter()
-        .map(|t| {
-            let mut v = [(0.0f32, 0.0f32); 3];
-            let mut z = f32::INFINITY;
-            for (k, &i) in t.iter().enumerate() {
-                let (x, y, d) = projected[i as usize]?;
-                v[k] = (x, y);
-                z = z.min(d);
-            }
-            Some(Footprint::new(v, z, w, h))
-        })
-        .collect::<Option<Vec<Option<Footprint>>>>()
-    else {
+    let Some(binning) = Binning::new(positions, triangles, rays, to_world) else {
         out.clear();
         return false;
     };
-    // Step 2: triangles per strip, in index order (each pixel meets its triangles in
-    // that order, whatever the thread count), and the columns the strip's triangles span.
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); strips as usize];
-    let mut span = vec![(u32::MAX, 0u32); strips as usize];
-    for (k, f) in prints.iter().enumerate() {
-        let Some(Footprint {
-            bounds: [x0, y0, x1, y1],
-            ..
-        }) = *f
-        else {
-            continue;
-        };
-        for b in y0 / STRIP..=y1 / STRIP {
-            bins[b as usize].push(k as u32);
-            let s = &mut span[b as usize];
-            *s = (s.0.min(x0), s.1.max(x1));
-        }
-    }
+    let w = rays.width();
     // Step 3: each strip tests its triangles against the camera rays of the pixels near
-    // them, writing its own rows.
-    // Each strip empties its own rows (in parallel, and into its cache) before its tests;
-    // the buffer keeps its length from frame to frame.
-    out.resize((w * h) as usize, [NONE; K]);
+    // them, writing its own rows. Each strip empties its own rows (in parallel, and into
+    // its cache) before its tests; the buffer keeps its length from frame to frame.
+    out.resize((w * rays.height()) as usize, [NONE; K]);
     out.par_chunks_mut((w * STRIP) as usize)
         .enumerate()
         .for_each_init(Scratch::default, |scratch, (b, best)| {
             best.fill([NONE; K]);
-            let bin = &bins[b];
-            if bin.is_empty() {
+            let Some(span) = binning.span(b) else {
                 return;
-            }
-            let Scratch {
-                rays: object_rays,
-                far,
-                open,
-            } = scratch;
-            let py0 = b as u32 * STRIP;
-            let ph = best.len() as u32 / w;
-            // Each pixel's limit, and per row how many pixels up to each column have none
-            // (the only ones a triangle not marked in `limited` is tested at): such a
-            // triangle skips the rows where its span has none — the shell's sheet facing
-            // the eye, over the inner surface's pixels.
-            far.clear();
-            open.clear();
+            };
+            let first = b * (w * STRIP) as usize;
+            scratch.far.clear();
             if let Some(c) = keep {
-                let first = (py0 * w) as usize;
-                far.extend((first..first + (w * ph) as usize).map(|i| (c.before)(i)));
-                // Only a `limited` keep has triangles that read the counts.
-                for row in far.chunks(w as usize).filter(|_| c.limited.is_some()) {
-                    open.push(0);
-                    let mut n = 0u32;
-                    open.extend(row.iter().map(|f| {
-                        n += u32::from(*f == f32::INFINITY);
-                        n
-                    }));
-                }
+                let n = best.len();
+                scratch
+                    .far
+                    .extend((first..first + n).map(|i| (c.before)(i)));
             }
-            // The object-frame rays of the columns the strip's triangles span.
-            let (sx0, sx1) = span[b];
-            let sw = sx1 - sx0 + 1;
-            object_rays.clear();
-            rays.rays_in(
-                sx0..=sx1,
-                py0..=py0 + ph - 1,
-                |r| to_object(&r),
-                object_rays,
-            );
-            debug_assert_eq!(object_rays.len(), (sw * ph) as usize);
-            for &k in bin {
-                let Some(f) = &prints[k as usize] else {
-                    continue;
-                };
-                // Whether pixels with a finite limit test this triangle.
-                let for_limited = keep.and_then(|c| c.limited).is_none_or(|l| l[k as usize]);
-                let [x0, y0, x1, y1] = f.bounds;
-                let [a, c0, c1] = triangles[k as usize].map(|i| positions[i as usize]);
-                for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
-                    let (xs, xe) = f.row(y as f32, x0, x1);
-                    let at = ((y - py0) * w) as usize;
-                    if !for_limited && xs <= xe {
-                        let o = &open[at + (y - py0) as usize..];
-                        if o[xe as usize + 1] == o[xs as usize] {
-                            continue;
-                        }
-                    }
-                    for x in xs..=xe {
-                        // Pixels whose K kept crossings (or whose limit) are all nearer
-                        // than any point of the triangle would not keep its crossing: not
-                        // tested.
-                        let far = if keep.is_some() {
-                            far[at + x as usize]
-                        } else {
-                            f32::INFINITY
-                        };
-                        if !f.near(x as f32, y as f32)
-                            || best[((y - py0) * w + x) as usize][K - 1].0.min(far) < f.nearest
-                            || far <= 0.0
-                            || (far < f32::INFINITY && !for_limited)
-                        {
-                            continue;
-                        }
-                        let r = &object_rays[((y - py0) * sw + (x - sx0)) as usize];
-                        let t = moller_trumbore(r, a, c0, c1);
-                        if t < far {
-                            insert(&mut best[((y - py0) * w + x) as usize], t, k);
-                        }
-                    }
-                }
-            }
+            let limits = keep.map(|c| c.limited);
+            scratch.object_rays(rays, span, b, best.len(), to_object);
+            binning.strip(b, span, limits, scratch, best);
         });
     true
+}
+
+/// What the binning found for a frame of camera rays ([`camera_crossings`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Binned {
+    /// Nothing: a triangle of the inner surface is not wholly in front of the eye (use
+    /// the BVH for every ray).
+    Nothing,
+    /// The inner surface's crossings; the shell's, if one was given, not (one of its
+    /// triangles is not wholly in front of the eye).
+    Inner,
+    /// The inner surface's and the shell's.
+    InnerAndShell,
+}
+
+/// A tessellation to bin: its vertices and triangles.
+#[derive(Clone, Copy)]
+pub struct Tessellation<'a> {
+    pub positions: &'a [Vec3],
+    pub triangles: &'a [[u32; 3]],
+}
+
+/// Pass 1's binning (`texture::render`), strip by strip: every camera ray's nearest
+/// crossing of the inner surface into `inner` ([`nearest_crossings`] with K = 1), and with
+/// a shell its nearest [`SHELL_CROSSINGS`] of the shell in front of that crossing into
+/// `shell` — where the ray meets the inner surface, only of the shell's triangles marked
+/// in `away` (`Keep::limited`) —, and the pixels whose ray crosses either, in order, into
+/// `crossed`. The same crossings as [`nearest_crossings`] run on each in turn, to the
+/// bit; one pass over the strips instead of three over the frame: the two share their
+/// camera rays, and the shell's limits and the list of crossed pixels are read from the
+/// strip's rows while they are in cache. What was binned ([`Binned`]); `crossed` is left
+/// empty unless everything asked for was.
+///
+/// [`SHELL_CROSSINGS`]: crate::surface::SHELL_CROSSINGS
+#[allow(clippy::too_many_arguments)]
+pub fn camera_crossings(
+    surface: Tessellation,
+    shell: Option<(Tessellation, &[bool])>,
+    rays: &CameraRays,
+    to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
+    to_object: &(dyn Fn(&Ray) -> Ray + Sync),
+    inner: &mut Vec<[(f32, u32); 1]>,
+    outer: &mut Vec<[(f32, u32); crate::surface::SHELL_CROSSINGS]>,
+    crossed: &mut Vec<u32>,
+) -> Binned {
+    const S: usize = crate::surface::SHELL_CROSSINGS;
+    crossed.clear();
+    let Some(binning) = Binning::new(surface.positions, surface.triangles, rays, to_world) else {
+        inner.clear();
+        outer.clear();
+        return Binned::Nothing;
+    };
+    let asked = shell.is_some();
+    let shell = shell.and_then(|(t, away)| {
+        Some((
+            Binning::new(t.positions, t.triangles, rays, to_world)?,
+            away,
+        ))
+    });
+    if shell.is_none() {
+        outer.clear();
+    }
+    let (w, h) = (rays.width(), rays.height());
+    let rows = (w * STRIP) as usize;
+    inner.resize((w * h) as usize, [NONE; 1]);
+    if shell.is_some() {
+        outer.resize((w * h) as usize, [NONE; S]);
+    }
+    // Without a shell the strips zip with empty rows.
+    let outer_rows: Vec<&mut [[(f32, u32); S]]> = if shell.is_some() {
+        outer.chunks_mut(rows).collect()
+    } else {
+        (0..inner.len().div_ceil(rows))
+            .map(|_| Default::default())
+            .collect()
+    };
+    let lists: Vec<Vec<u32>> = inner
+        .par_chunks_mut(rows)
+        .zip(outer_rows)
+        .enumerate()
+        .map_init(Scratch::default, |scratch, (b, (near, far_side))| {
+            near.fill([NONE; 1]);
+            far_side.fill([NONE; S]);
+            let mut list = Vec::new();
+            // The camera rays of the columns either tessellation spans in this strip
+            // (the same rays, bit for bit, whichever columns are made).
+            let span = match (binning.span(b), shell.as_ref().and_then(|(s, _)| s.span(b))) {
+                (Some(a), Some(c)) => (a.0.min(c.0), a.1.max(c.1)),
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => return list,
+            };
+            scratch.object_rays(rays, span, b, near.len(), to_object);
+            // The inner surface: every crossing.
+            scratch.far.clear();
+            binning.strip(b, span, None, scratch, near);
+            // The shell: in front of the inner surface's crossing, from the triangles
+            // facing away where there is one.
+            if let Some((sh, away)) = &shell {
+                scratch.far.clear();
+                scratch.far.extend(near.iter().map(|c| c[0].0));
+                sh.strip(b, span, Some(Some(away)), scratch, far_side);
+            }
+            // The pixels whose ray crosses either, read while the rows are in cache.
+            let first = (b * rows) as u32;
+            list.extend(
+                near.iter()
+                    .enumerate()
+                    .filter(|(k, c)| {
+                        c[0].0.is_finite() || far_side.get(*k).is_some_and(|s| s[0].0.is_finite())
+                    })
+                    .map(|(k, _)| first + k as u32),
+            );
+            list
+        })
+        .collect();
+    if asked && shell.is_none() {
+        // The BVH finds the shell's crossings, so every pixel is traced: no list.
+        return Binned::Inner;
+    }
+    crossed.extend(lists.into_iter().flatten());
+    if asked {
+        Binned::InnerAndShell
+    } else {
+        Binned::Inner
+    }
+}
+
+/// Steps 1 and 2 for one tessellation and a frame of camera rays: every triangle's
+/// screen footprint, and per strip the triangles that reach it, in index order (each
+/// pixel meets its triangles in that order, whatever the thread count), with the
+/// columns they span.
+struct Binning<'a> {
+    positions: &'a [Vec3],
+    triangles: &'a [[u32; 3]],
+    prints: Vec<Option<Footprint>>,
+    bins: Vec<Vec<u32>>,
+    spans: Vec<(u32, u32)>,
+    width: u32,
+}
+
+impl<'a> Binning<'a> {
+    /// `None` when a vertex is not in front of the eye.
+    fn new(
+        positions: &'a [Vec3],
+        triangles: &'a [[u32; 3]],
+        rays: &CameraRays,
+        to_world: &(dyn Fn(Vec3) -> Vec3 + Sync),
+    ) -> Option<Binning<'a>> {
+        let (w, h) = (rays.width(), rays.height());
+        let strips = h.div_ceil(STRIP);
+        // Step 1: every vertex projected once (a vertex is shared by about six
+        // triangles), then every triangle's screen footprint: pixel bounds, inward edge
+        // lines and nearest depth (`None` when it is off screen); give up if a vertex
+        // is not in front of the eye.
+        let projected: Vec<Option<(f32, f32, f32)>> = positions
+            .par_iter()
+            .map(|&p| rays.project_deep(to_world(p)))
+            .collect();
+        let prints = triangles
+            .par_iter()
+            .map(|t| {
+                let mut v = [(0.0f32, 0.0f32); 3];
+                let mut z = f32::INFINITY;
+                for (k, &i) in t.iter().enumerate() {
+                    let (x, y, d) = projected[i as usize]?;
+                    v[k] = (x, y);
+                    z = z.min(d);
+                }
+                Some(Footprint::new(v, z, w, h))
+            })
+            .collect::<Option<Vec<Option<Footprint>>>>()?;
+        // Step 2: triangles per strip, in index order, and the columns they span.
+        let mut bins: Vec<Vec<u32>> = vec![Vec::new(); strips as usize];
+        let mut spans = vec![(u32::MAX, 0u32); strips as usize];
+        for (k, f) in prints.iter().enumerate() {
+            let Some(Footprint {
+                bounds: [x0, y0, x1, y1],
+                ..
+            }) = *f
+            else {
+                continue;
+            };
+            for b in y0 / STRIP..=y1 / STRIP {
+                bins[b as usize].push(k as u32);
+                let s = &mut spans[b as usize];
+                *s = (s.0.min(x0), s.1.max(x1));
+            }
+        }
+        Some(Binning {
+            positions,
+            triangles,
+            prints,
+            bins,
+            spans,
+            width: w,
+        })
+    }
+
+    /// The columns strip `b`'s triangles span (`None`: it has none).
+    fn span(&self, b: usize) -> Option<(u32, u32)> {
+        (!self.bins[b].is_empty()).then_some(self.spans[b])
+    }
+
+    /// Step 3 for strip `b`: its triangles tested against the camera rays of the pixels
+    /// near them, kept into `best` (the strip's rows, emptied). The strip's object-frame
+    /// rays are `scratch.rays`, for the columns of `span` (which holds this binning's);
+    /// `limits`: `None` keeps every crossing, `Some(limited)` those nearer than each
+    /// pixel's `scratch.far` ([`Keep`]).
+    fn strip<const K: usize>(
+        &self,
+        b: usize,
+        (sx0, sx1): (u32, u32),
+        limits: Option<Option<&[bool]>>,
+        scratch: &mut Scratch,
+        best: &mut [[(f32, u32); K]],
+    ) {
+        let Scratch {
+            rays: object_rays,
+            far,
+            open,
+        } = scratch;
+        let w = self.width;
+        let py0 = b as u32 * STRIP;
+        let ph = best.len() as u32 / w;
+        let sw = sx1 - sx0 + 1;
+        debug_assert_eq!(object_rays.len(), (sw * ph) as usize);
+        let keep = limits.is_some();
+        let limited = limits.flatten();
+        // Per row how many pixels up to each column have no limit (the only ones a
+        // triangle not marked in `limited` is tested at): such a triangle skips the
+        // rows where its span has none — the shell's sheet facing the eye, over the
+        // inner surface's pixels.
+        open.clear();
+        if limited.is_some() {
+            for row in far.chunks(w as usize) {
+                open.push(0);
+                let mut n = 0u32;
+                open.extend(row.iter().map(|f| {
+                    n += u32::from(*f == f32::INFINITY);
+                    n
+                }));
+            }
+        }
+        for &k in &self.bins[b] {
+            let Some(f) = &self.prints[k as usize] else {
+                continue;
+            };
+            // Whether pixels with a finite limit test this triangle.
+            let for_limited = limited.is_none_or(|l| l[k as usize]);
+            let [x0, y0, x1, y1] = f.bounds;
+            let [a, c0, c1] = self.triangles[k as usize].map(|i| self.positions[i as usize]);
+            for y in y0.max(py0)..=y1.min(py0 + ph - 1) {
+                let (xs, xe) = f.row(y as f32, x0, x1);
+                let at = ((y - py0) * w) as usize;
+                if !for_limited && xs <= xe {
+                    let o = &open[at + (y - py0) as usize..];
+                    if o[xe as usize + 1] == o[xs as usize] {
+                        continue;
+                    }
+                }
+                for x in xs..=xe {
+                    // Pixels whose K kept crossings (or whose limit) are all nearer
+                    // than any point of the triangle would not keep its crossing: not
+                    // tested.
+                    let far = if keep {
+                        far[at + x as usize]
+                    } else {
+                        f32::INFINITY
+                    };
+                    if !f.near(x as f32, y as f32)
+                        || best[((y - py0) * w + x) as usize][K - 1].0.min(far) < f.nearest
+                        || far <= 0.0
+                        || (far < f32::INFINITY && !for_limited)
+                    {
+                        continue;
+                    }
+                    let r = &object_rays[((y - py0) * sw + (x - sx0)) as usize];
+                    let t = moller_trumbore(r, a, c0, c1);
+                    if t < far {
+                        insert(&mut best[((y - py0) * w + x) as usize], t, k);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// A strip's buffers, kept by each thread from strip to strip: the object-frame rays of
@@ -186,6 +365,29 @@ struct Scratch {
     rays: Vec<Ray>,
     far: Vec<f32>,
     open: Vec<u32>,
+}
+
+impl Scratch {
+    /// The object-frame camera rays of columns `span` of strip `b`'s `pixels / width`
+    /// rows, into `rays`.
+    fn object_rays(
+        &mut self,
+        rays: &CameraRays,
+        (sx0, sx1): (u32, u32),
+        b: usize,
+        pixels: usize,
+        to_object: &(dyn Fn(&Ray) -> Ray + Sync),
+    ) {
+        let py0 = b as u32 * STRIP;
+        let ph = pixels as u32 / rays.width();
+        self.rays.clear();
+        rays.rays_in(
+            sx0..=sx1,
+            py0..=py0 + ph - 1,
+            |r| to_object(&r),
+            &mut self.rays,
+        );
+    }
 }
 
 /// Which crossings each pixel of [`nearest_crossings`] keeps.
@@ -520,5 +722,142 @@ mod tests {
             &mut out
         ));
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn one_pass_over_the_strips_bins_what_two_find_and_lists_the_crossed_pixels() {
+        // The teapot and its shell, as pass 1 bins them: the strips' one pass against
+        // `nearest_crossings` run on the surface and then on the shell (limited to the
+        // triangles facing away in front of the surface's crossings), bit for bit, and
+        // the pixels crossing either, in order; in a frame whose last strip is short.
+        let teapot = Surface::teapot();
+        let shell = teapot
+            .shell(0.2, crate::surface::ScaleMap::Constant)
+            .expect("a shell");
+        let (pos, tris) = teapot.tessellation();
+        let camera = Camera {
+            eye: Vec3::new(5.0, 3.5, 6.5),
+            look_at: Vec3::new(0.2, 1.0, 0.0),
+            up: Vec3::Y,
+            fov_deg: 35.0,
+            width: 83,
+            height: STRIP * 7 + 5,
+        };
+        let rays = camera.rays().expect("a camera");
+        let id = |p: Vec3| p;
+        let same = |r: &Ray| *r;
+        let away = shell.faces_away_from(camera.eye);
+        let surface = Tessellation {
+            positions: pos,
+            triangles: tris,
+        };
+        let outer = Tessellation {
+            positions: shell.positions(),
+            triangles: tris,
+        };
+        const S: usize = crate::surface::SHELL_CROSSINGS;
+        let mut inner = Vec::new();
+        assert!(nearest_crossings::<1>(
+            pos, tris, &rays, &id, &same, None, &mut inner
+        ));
+        let before = |i: usize| inner[i][0].0;
+        let keep = Keep {
+            before: &before,
+            limited: Some(&away),
+        };
+        let mut expected = Vec::new();
+        assert!(nearest_crossings::<S>(
+            shell.positions(),
+            tris,
+            &rays,
+            &id,
+            &same,
+            Some(&keep),
+            &mut expected
+        ));
+        let crossed_in = |sh: Option<&[[(f32, u32); S]]>| -> Vec<u32> {
+            (0..inner.len() as u32)
+                .filter(|&i| {
+                    inner[i as usize][0].0.is_finite()
+                        || sh.is_some_and(|s| s[i as usize][0].0.is_finite())
+                })
+                .collect()
+        };
+        // Twice into the same buffers (reused from frame to frame).
+        let (mut a, mut b, mut list) = (vec![[NONE; 1]; 3], Vec::new(), vec![7]);
+        for _ in 0..2 {
+            let binned = camera_crossings(
+                surface,
+                Some((outer, &away)),
+                &rays,
+                &id,
+                &same,
+                &mut a,
+                &mut b,
+                &mut list,
+            );
+            assert_eq!(binned, Binned::InnerAndShell);
+            assert_eq!(a, inner);
+            assert_eq!(b, expected);
+            assert_eq!(list, crossed_in(Some(&expected)));
+        }
+        let only_shell = list.len() - crossed_in(None).len();
+        assert!(
+            only_shell > 100,
+            "{only_shell} pixels cross the shell alone"
+        );
+        // Without a shell: the surface's crossings and the pixels crossing it.
+        let binned = camera_crossings(surface, None, &rays, &id, &same, &mut a, &mut b, &mut list);
+        assert_eq!(binned, Binned::Inner);
+        assert_eq!((a == inner, b.is_empty()), (true, true));
+        assert_eq!(list, crossed_in(None));
+        // A shell with a vertex behind the eye is not binned (the BVH finds its
+        // crossings, so every pixel is traced): the surface's are, and no list.
+        let behind: Vec<Vec3> = shell
+            .positions()
+            .iter()
+            .enumerate()
+            .map(|(k, &p)| if k == 0 { camera.eye * 2.0 - p } else { p })
+            .collect();
+        let broken = Tessellation {
+            positions: &behind,
+            triangles: tris,
+        };
+        let binned = camera_crossings(
+            surface,
+            Some((broken, &away)),
+            &rays,
+            &id,
+            &same,
+            &mut a,
+            &mut b,
+            &mut list,
+        );
+        assert_eq!(binned, Binned::Inner);
+        assert_eq!(
+            (a == inner, b.is_empty(), list.is_empty()),
+            (true, true, true)
+        );
+        // Nor is anything when the surface's triangles are not all in front of the eye.
+        let inside = Camera {
+            eye: Vec3::new(0.0, 0.8, 0.0),
+            look_at: Vec3::new(1.0, 0.8, 0.0),
+            ..camera
+        };
+        let binned = camera_crossings(
+            surface,
+            Some((outer, &away)),
+            &inside.rays().expect("a camera"),
+            &id,
+            &same,
+            &mut a,
+            &mut b,
+            &mut list,
+        );
+        assert_eq!(binned, Binned::Nothing);
+        assert_eq!(
+            (a.is_empty(), b.is_empty(), list.is_empty()),
+            (true, true, true)
+        );
     }
 }

@@ -1058,32 +1058,40 @@ impl TextureRender<'_> {
             fringes,
             ..
         } = state;
-        let inner = (!self.bvh_only
-            && raster::nearest_crossings::<1>(pos, tris, rays, &to_world, &to_object, None, inner))
-        .then_some(&*inner);
-        let shell = match (graft, inner) {
-            (Some(g), Some(inn)) => {
-                // Rays that meet the inner surface need only know whether the shell
-                // faces away from the eye in front of their hit: fur they left before
-                // the surface (`Shell::front_chord`, whose crossings the BVH then finds).
-                let eye = to_object(&rays.ray(0, 0)).origin;
-                let away = g.shell.faces_away_from(eye);
-                let keep = raster::Keep {
-                    before: &|i: usize| inn[i][0].0,
-                    limited: Some(&away),
-                };
-                raster::nearest_crossings::<{ crate::surface::SHELL_CROSSINGS }>(
-                    g.shell.positions(),
-                    tris,
-                    rays,
-                    &to_world,
-                    &to_object,
-                    Some(&keep),
-                    shell,
-                )
-                .then_some(&*shell)
-            }
-            _ => None,
+        // The shell's triangles facing away from the eye: rays that meet the inner
+        // surface need only know whether the shell faces away in front of their hit —
+        // fur they left before the surface (`Shell::front_chord`, whose crossings the
+        // BVH then finds). Only the pixels whose ray crosses a triangle are traced.
+        let away = graft
+            .filter(|_| !self.bvh_only)
+            .map(|g| g.shell.faces_away_from(to_object(&rays.ray(0, 0)).origin));
+        let binned = if self.bvh_only {
+            raster::Binned::Nothing
+        } else {
+            raster::camera_crossings(
+                raster::Tessellation {
+                    positions: pos,
+                    triangles: tris,
+                },
+                graft.zip(away.as_deref()).map(|(g, away)| {
+                    let shell = raster::Tessellation {
+                        positions: g.shell.positions(),
+                        triangles: tris,
+                    };
+                    (shell, away)
+                }),
+                rays,
+                &to_world,
+                &to_object,
+                inner,
+                shell,
+                pixel,
+            )
+        };
+        let (inner, shell) = match binned {
+            raster::Binned::Nothing => (None, None),
+            raster::Binned::Inner => (Some(&*inner), None),
+            raster::Binned::InnerAndShell => (Some(&*inner), Some(&*shell)),
         };
         // A ray's crossings when the binning found them (`None`: the BVH finds them).
         let hits_at = |i: usize| -> Option<Hits> {
@@ -1096,20 +1104,14 @@ impl TextureRender<'_> {
                 _ => None,
             }
         };
-        // Only the pixels whose ray crosses a triangle are traced (every pixel when the
-        // BVH finds the crossings: it may); each pixel's place among them.
-        pixel.clear();
-        // (Untraced: `hits_at` is `Some((None, [None, ..]))`, read without building it.)
-        let untraced = |i: usize| match (inner, shell) {
-            (Some(inn), Some(sh)) => !inn[i][0].0.is_finite() && !sh[i][0].0.is_finite(),
-            (Some(inn), None) if graft.is_none() => !inn[i][0].0.is_finite(),
-            _ => false,
-        };
-        pixel.par_extend(
-            (0..(w * h) as u32)
-                .into_par_iter()
-                .filter(|&i| !untraced(i as usize)),
-        );
+        // Every pixel is traced when the BVH finds the crossings (it may cross).
+        if !matches!(
+            (binned, graft),
+            (raster::Binned::InnerAndShell, _) | (raster::Binned::Inner, None)
+        ) {
+            pixel.clear();
+            pixel.par_extend(0..(w * h) as u32);
+        }
         index.clear();
         index.resize(w * h, UNTRACED);
         for (j, &i) in pixel.iter().enumerate() {
