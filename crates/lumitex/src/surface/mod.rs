@@ -683,17 +683,34 @@ impl ScaleMap {
     }
 }
 
+/// The lattice noise of a seed, built once per process and leaked (a scene has a few
+/// seeds). Each thread remembers the ones it has used, so the renderer's per-pixel calls
+/// ([`ScaleMap::at`]) take no lock: only a thread's first call for a seed does.
 fn noise_for(seed: u64) -> &'static crate::author::noise::LatticeNoise {
+    use crate::author::noise::LatticeNoise;
+    use std::cell::RefCell;
     use std::sync::{Mutex, OnceLock};
-    static CACHE: OnceLock<Mutex<Vec<(u64, &'static crate::author::noise::LatticeNoise)>>> =
-        OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
-    let mut c = cache.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((_, n)) = c.iter().find(|(s, _)| *s == seed) {
+    type Seeds = Vec<(u64, &'static LatticeNoise)>;
+    thread_local! {
+        static SEEN: RefCell<Seeds> = const { RefCell::new(Vec::new()) };
+    }
+    static ALL: OnceLock<Mutex<Seeds>> = OnceLock::new();
+    let find = |c: &Seeds| c.iter().find(|(s, _)| *s == seed).map(|(_, n)| *n);
+    if let Some(n) = SEEN.with_borrow(find) {
         return n;
     }
-    let n: &'static _ = Box::leak(Box::new(crate::author::noise::LatticeNoise::new(seed)));
-    c.push((seed, n));
+    let n = {
+        let mut all = ALL
+            .get_or_init(|| Mutex::new(Vec::new()))
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        find(&all).unwrap_or_else(|| {
+            let n: &'static _ = Box::leak(Box::new(LatticeNoise::new(seed)));
+            all.push((seed, n));
+            n
+        })
+    };
+    SEEN.with_borrow_mut(|c| c.push((seed, n)));
     n
 }
 
@@ -1308,6 +1325,28 @@ fn refine(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    #[test]
+    fn a_seeds_noise_is_built_once_and_shared_by_every_thread() {
+        // The scale map's noise (`ScaleMap::at`): one per seed for the whole process, so
+        // every thread samples the same field; a thread's later calls find it without a
+        // lock. Seeds no other test uses.
+        let here: *const _ = noise_for(0x5ca1e);
+        assert!(std::ptr::eq(here, noise_for(0x5ca1e)));
+        let (there, other) = std::thread::spawn(|| {
+            let a: *const _ = noise_for(0x5ca1e);
+            let b: *const _ = noise_for(0x5ca1f);
+            (a as usize, b as usize)
+        })
+        .join()
+        .expect("a thread");
+        assert_eq!(there, here as usize);
+        assert_ne!(other, there);
+        assert_eq!(noise_for(0x5ca1f) as *const _ as usize, other);
+        // Different seeds, different fields.
+        let p = Vec3::new(0.3, 1.7, 2.2);
+        assert_ne!(noise_for(0x5ca1e).noise(p), noise_for(0x5ca1f).noise(p));
+    }
 
     /// Rays from `eye` through 40 × 40 points of the plane z = 0 across the teapot.
     pub(crate) fn ray_fan(eye: Vec3) -> impl Iterator<Item = Ray> {
