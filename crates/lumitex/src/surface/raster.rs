@@ -600,23 +600,32 @@ mod tests {
             .collect()
     }
 
+    /// A 35° camera of `width` × `height` pixels.
+    fn looking_at(eye: Vec3, look_at: Vec3, width: u32, height: u32) -> Camera {
+        Camera {
+            eye,
+            look_at,
+            up: Vec3::Y,
+            fov_deg: 35.0,
+            width,
+            height,
+        }
+    }
+
     #[test]
     fn binned_crossings_are_every_triangles_in_strips_of_any_height() {
         // The teapot from above and to the side, in a frame whose height is no multiple
         // of the strip (the last strip is short) and whose width is odd.
         let teapot = Surface::teapot();
         let (pos, tris) = teapot.tessellation();
-        let camera = Camera {
-            eye: Vec3::new(4.0, 3.0, 5.0),
-            look_at: Vec3::new(0.0, 0.8, 0.0),
-            up: Vec3::Y,
-            fov_deg: 35.0,
-            width: 61,
-            height: STRIP * 5 + 3,
-        };
+        let camera = looking_at(
+            Vec3::new(4.0, 3.0, 5.0),
+            Vec3::new(0.0, 0.8, 0.0),
+            61,
+            STRIP * 5 + 3,
+        );
         let rays = camera.rays().expect("a camera");
-        let id = |p: Vec3| p;
-        let same = |r: &Ray| *r;
+        let (id, same) = (|p: Vec3| p, |r: &Ray| *r);
         let mut inner = Vec::new();
         assert!(nearest_crossings::<1>(
             pos, tris, &rays, &id, &same, None, &mut inner
@@ -735,17 +744,14 @@ mod tests {
             .shell(0.2, crate::surface::ScaleMap::Constant)
             .expect("a shell");
         let (pos, tris) = teapot.tessellation();
-        let camera = Camera {
-            eye: Vec3::new(5.0, 3.5, 6.5),
-            look_at: Vec3::new(0.2, 1.0, 0.0),
-            up: Vec3::Y,
-            fov_deg: 35.0,
-            width: 83,
-            height: STRIP * 7 + 5,
-        };
+        let camera = looking_at(
+            Vec3::new(5.0, 3.5, 6.5),
+            Vec3::new(0.2, 1.0, 0.0),
+            83,
+            STRIP * 7 + 5,
+        );
         let rays = camera.rays().expect("a camera");
-        let id = |p: Vec3| p;
-        let same = |r: &Ray| *r;
+        let (id, same) = (|p: Vec3| p, |r: &Ray| *r);
         let away = shell.faces_away_from(camera.eye);
         let surface = Tessellation {
             positions: pos,
