@@ -163,7 +163,6 @@ pub fn camera_crossings(
             };
             scratch.object_rays(rays, span, b, near.len(), to_object);
             // The inner surface: every crossing.
-            scratch.far.clear();
             binning.strip(b, span, None, scratch, near);
             // The shell: in front of the inner surface's crossing, from the triangles
             // facing away where there is one.

@@ -1093,22 +1093,22 @@ impl TextureRender<'_> {
             raster::Binned::Inner => (Some(&*inner), None),
             raster::Binned::InnerAndShell => (Some(&*inner), Some(&*shell)),
         };
+        // Whether the binning found every crossing a ray's class needs (the shell's too
+        // with a graft); else the BVH finds them, and every pixel is traced (it may cross).
+        let all_binned = matches!(
+            (binned, graft),
+            (raster::Binned::InnerAndShell, _) | (raster::Binned::Inner, None)
+        );
         // A ray's crossings when the binning found them (`None`: the BVH finds them).
         let hits_at = |i: usize| -> Option<Hits> {
             let found = |c: (f32, u32)| c.0.is_finite().then_some((c.0, c.1 as usize));
-            match (inner, shell) {
-                (Some(inn), Some(sh)) => Some((found(inn[i][0]), sh[i].map(found))),
-                (Some(inn), None) if graft.is_none() => {
-                    Some((found(inn[i][0]), Default::default()))
-                }
-                _ => None,
-            }
+            let inn = inner.filter(|_| all_binned)?;
+            Some((
+                found(inn[i][0]),
+                shell.map_or_else(Default::default, |sh| sh[i].map(found)),
+            ))
         };
-        // Every pixel is traced when the BVH finds the crossings (it may cross).
-        if !matches!(
-            (binned, graft),
-            (raster::Binned::InnerAndShell, _) | (raster::Binned::Inner, None)
-        ) {
+        if !all_binned {
             pixel.clear();
             pixel.par_extend(0..(w * h) as u32);
         }
