@@ -7,7 +7,12 @@
 # little and two runs minutes apart say less. This alternates the two binaries ROUNDS
 # times (default 8), short runs each, with the fields authored once into a shared cache,
 # and prints each variant's best (minimum) frame and pass times per binary and their
-# ratio NEW / BASE. Both binaries must know `bench --cache`.
+# ratio NEW / BASE, then the noise floor this run saw (each binary's odd rounds against
+# its even ones: a ratio inside that spread is not a measurement). Both binaries must
+# know `bench --cache`. One binary given as both BASE and NEW has read 0.88-1.14x in a
+# 6-round run here, so a change worth a few percent needs 16 rounds or more, both
+# orders, and is best measured in one binary with both paths behind an environment
+# variable (two wrapper scripts, one setting it), which also rules out code layout.
 set -euo pipefail
 base=${1:?usage: ab-texture.sh BASE_BIN NEW_BIN [ROUNDS] [bench args...]}
 new=${2:?usage: ab-texture.sh BASE_BIN NEW_BIN [ROUNDS] [bench args...]}
@@ -33,9 +38,9 @@ done
 python3 - "$work" "$rounds" <<'PY'
 import sys, collections
 work, rounds = sys.argv[1], int(sys.argv[2])
-def best(tag):
+def best(tag, which=range(1, rounds + 1)):
     runs = collections.defaultdict(list)
-    for r in range(1, rounds + 1):
+    for r in which:
         for line in open(f"{work}/{tag}.{r}"):
             words = line.split()
             nums = [i for i, w in enumerate(words) if w.replace(".", "", 1).isdigit()]
@@ -52,4 +57,15 @@ print(f"{'variant':22} {'frame':>24} {'trace':>22} {'transform':>22} {'look-up':
 for k in b:
     cells = [f"{x:7.2f} -> {y:7.2f} ({y / x:4.2f})" for x, y in zip(b[k], n[k])]
     print(f"{k:22} " + " ".join(f"{c:>22}" for c in cells))
+# The noise floor, from each binary against itself: the best of its odd rounds over the
+# best of its even rounds, per variant and column. A ratio above inside this spread says
+# nothing.
+if rounds >= 4:
+    spread = []
+    for tag in ("base", "new"):
+        odd = best(tag, range(1, rounds + 1, 2))
+        even = best(tag, range(2, rounds + 1, 2))
+        spread += [y / x for k in odd for x, y in zip(odd[k], even[k]) if x > 0.5]
+    lo, hi = min(spread), max(spread)
+    print(f"A/A (each binary's odd rounds against its even ones): {lo:4.2f}-{hi:4.2f}")
 PY
