@@ -58,8 +58,9 @@ for k in b:
     cells = [f"{x:7.2f} -> {y:7.2f} ({y / x:4.2f})" for x, y in zip(b[k], n[k])]
     print(f"{k:22} " + " ".join(f"{c:>22}" for c in cells))
 # The noise floor, from each binary against itself: the best of its odd rounds over the
-# best of its even rounds, per variant and column. A ratio above inside this spread says
-# nothing.
+# best of its even rounds, per variant and column (BASE runs first in odd rounds and
+# second in even ones, NEW the reverse, so the spread includes any bias of running
+# second). A ratio above that lies inside this spread says nothing.
 if rounds >= 4:
     spread = []
     for tag in ("base", "new"):

@@ -479,9 +479,8 @@ impl Footprint {
     /// by [`MARGIN`] and [`ROW_SLACK`], cross the row (`near` still decides each pixel, so
     /// the pixels tested are the same as over the whole bounds). Most of a thin or
     /// slanted triangle's bounds are outside it. Empty when the start passes the end.
-    /// The ends were rounded outward, to the pixels beyond them: a third of the inner
-    /// surface's visits at 500², every one rejected by `near` (272 k visits, 92 k tests;
-    /// now 175 k visits, the same tests).
+    /// (Rounding the ends outward instead would visit pixels `near` always rejects: see
+    /// ARCHITECTURE.md, "Real time, where it stands".)
     #[inline]
     fn row(&self, y: f32, x0: u32, x1: u32) -> (u32, u32) {
         let Some(e) = &self.edges else {
