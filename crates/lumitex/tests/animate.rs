@@ -554,3 +554,80 @@ fn the_demo_wind_loops_over_its_48_frames() {
     // And it moves: half a loop apart the tilt differs by a good part of its bound.
     assert!(moved / 32.0 > 0.2 * f.bound(), "{}", moved / 32.0);
 }
+
+/// A constant (ds, dt): the same displacement everywhere and always.
+#[derive(Debug)]
+struct Constant(Vec2);
+
+impl DisplacementField for Constant {
+    fn displace(&self, _: f32, _: f32, _: f32) -> Vec2 {
+        self.0
+    }
+    fn bound(&self) -> f32 {
+        self.0.abs().max_element()
+    }
+    fn feature_size(&self) -> f32 {
+        1.0
+    }
+}
+
+/// Thesis 3.2 on a hemisphere-of-directions field, end to end: a view warped by a
+/// constant ds reads, at every pixel, the light of the view the named ST plane's
+/// displacement gives (`Plane::displaced`) — the field here is each camera's own
+/// (s, t) as red and green, so a pixel shows the coordinates it read.
+#[test]
+fn a_warped_hemisphere_field_reads_the_views_its_st_plane_moves_to() {
+    use lumitex::author::capture::hemisphere_texture_geometry;
+    use lumitex::lightfield::Slab;
+    let g = hemisphere_texture_geometry(0.4, 0.5);
+    let c = Counts::new(4, 4, 64, 64);
+    let mut samples = vec![[0u8; 4]; c.len()];
+    for (i, px) in samples.iter_mut().enumerate() {
+        let cam = i / (4 * 4);
+        let (s, t) = (cam % 64, cam / 64);
+        *px = [(s * 4) as u8, (t * 4) as u8, 0, 255];
+    }
+    let lf = LightField::new(vec![Slab::from_samples(g, c, samples).unwrap()]);
+    let viewer = Viewer::new(&lf);
+    let cam = Camera {
+        eye: Vec3::new(0.7, 0.2, 1.2),
+        look_at: Vec3::new(0.5, 0.5, 0.0),
+        up: Vec3::Y,
+        fov_deg: 30.0,
+        width: 24,
+        height: 24,
+    };
+    let ds = Vec2::new(0.06, -0.04);
+    let field = Constant(ds);
+    let m = Motion {
+        field: Some(&field),
+        vortex: None,
+        exact: true,
+    };
+    let frame = render_dynamic(&viewer, &cam, Filter::Nearest, Vec4::ZERO, &m, 0.0).unwrap();
+    let rays = cam.rays().unwrap();
+    let (mut checked, mut moved) = (0, 0);
+    for y in 0..24 {
+        for x in 0..24 {
+            let Some(at) = viewer.locate(&rays.ray(x, y)) else {
+                continue;
+            };
+            let (s, t) = g.st.displaced(at.s, at.t, ds);
+            let want = lf.slabs[0].sample(at.u, at.v, s, t, Filter::Nearest);
+            let got = frame.pixels()[(y * 24 + x) as usize];
+            assert!(
+                (got - want).abs().max_element() < 1e-6,
+                "pixel ({x}, {y}): {got} against {want}"
+            );
+            let plain = lf.slabs[0].sample(at.u, at.v, at.s + ds.x, at.t + ds.y, Filter::Nearest);
+            moved += usize::from((plain - want).abs().max_element() > 1e-3);
+            checked += 1;
+        }
+    }
+    assert!(checked > 400, "{checked} pixels on the field");
+    // The plane's displacement is not ds added to the concentric map's coordinates.
+    assert!(
+        moved > checked / 4,
+        "{moved} of {checked} differ from (s, t) + ds"
+    );
+}

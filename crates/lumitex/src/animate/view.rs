@@ -59,8 +59,9 @@ pub fn render_dynamic(
                 Some(g) => g.at(x.s, x.t),
                 None => f.displace(x.s, x.t, time),
             };
-            x.s += d.x;
-            x.t += d.y;
+            // On the ST plane (s, t) + ds; a hemisphere of directions moves the view
+            // as the same displacement of the plane it names would (`Plane::displaced`).
+            (x.s, x.t) = field.slabs[x.slab].geometry.st.displaced(x.s, x.t, d);
         }
         viewer.sample(&x, filter)
     })

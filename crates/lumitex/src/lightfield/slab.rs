@@ -2,7 +2,7 @@
 //! the UV focal plane at the captured surface and the ST camera plane furthest from it,
 //! with a grid of RGBA8 samples over both. A light field is a list of slabs.
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::error::{Error, Limits, Result};
 use std::path::Path;
@@ -124,6 +124,24 @@ impl Plane {
             }
             _ => self.origin + self.edge_a * a + self.edge_b * b,
         }
+    }
+
+    /// ST coordinates (a, b) of this camera plane displaced by a warp's `ds` (thesis 3.2,
+    /// Eq. I(x, y, t′) = L(u, v, s + dispS, t + dispT)): (a, b) + ds on a finite plane or
+    /// a plane at infinity; on a hemisphere of directions, the view the same displacement
+    /// of the ST plane it names would give ([`warp_view`]) — adding ds to the concentric
+    /// map's coordinates instead would swing views by up to 90° and pile them at the
+    /// grazing border. `ds` = 0 returns (a, b) unchanged, to the bit.
+    pub fn displaced(&self, a: f32, b: f32, ds: Vec2) -> (f32, f32) {
+        if self.kind != PlaneKind::Hemisphere {
+            return (a + ds.x, b + ds.y);
+        }
+        if ds == Vec2::ZERO {
+            return (a, b);
+        }
+        let size = Vec2::new(self.edge_a.length(), self.edge_b.length());
+        let moved = warp_view(hemisphere_direction(a, b), ds, size, self.origin.length());
+        hemisphere_coords(moved).map_or((a, b), |c| (c.x, c.y))
     }
 
     /// Unnormalised normal `edge_a × edge_b`.
@@ -369,11 +387,32 @@ pub fn hemisphere_direction(a: f32, b: f32) -> Vec3 {
     Vec3::new(st * cp, st * sp, ct.abs())
 }
 
+/// A view `d` towards the eye (any length, in a hemisphere's frame: z along the pole)
+/// displaced by a warp's `ds` (thesis 3.2, normalised units of the ST plane) as the same
+/// displacement of the finite ST plane the hemisphere names would move it: `size` × the
+/// plane's extent, `height` above the UV plane ([`PlaneKind::Hemisphere`]). The view's
+/// slope (sideways per unit of height) changes by ds·size/height — re-aiming from the UV
+/// point at the displaced ST point, whatever the UV point — written homogeneously so
+/// that grazing views (slope → ∞) stay put. Views below the horizon are taken as grazing.
+///
+/// ```
+/// use glam::{Vec2, Vec3};
+/// use lumitex::lightfield::slab::warp_view;
+/// // Straight up, an ST plane 0.5 above and 2 wide: ds = 0.1 is 0.2 sideways at 0.5 up.
+/// let d = warp_view(Vec3::Z, Vec2::new(0.1, 0.0), Vec2::splat(2.0), 0.5);
+/// assert!((d - Vec3::new(0.4, 0.0, 1.0)).length() < 1e-6);
+/// ```
+#[inline]
+pub fn warp_view(d: Vec3, ds: Vec2, size: Vec2, height: f32) -> Vec3 {
+    let z = d.z.max(0.0);
+    (d.truncate() + ds * size * (z / height)).extend(z)
+}
+
 /// The hemisphere coordinates (a, b) ∈ [0, 1]² of direction `d` (any length, z ≥ 0,
 /// in the hemisphere's frame): the inverse of [`hemisphere_direction`]. Directions below
 /// the horizon (z < 0) are taken as grazing; `None` for a zero or non-finite `d`.
 #[inline]
-pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
+pub fn hemisphere_coords(d: Vec3) -> Option<Vec2> {
     use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
     let rho = (d.x * d.x + d.y * d.y).sqrt();
     if !hemisphere_holds(rho, d.z) {
@@ -393,7 +432,7 @@ pub fn hemisphere_coords(d: Vec3) -> Option<glam::Vec2> {
     } else {
         (r * (phi - 3.0 * FRAC_PI_2) / FRAC_PI_4, -r)
     };
-    Some(glam::Vec2::new(
+    Some(Vec2::new(
         ((x + 1.0) * 0.5).clamp(0.0, 1.0),
         ((y + 1.0) * 0.5).clamp(0.0, 1.0),
     ))
@@ -747,6 +786,61 @@ impl LightField {
 
 #[cfg(test)]
 mod tests {
+
+    /// Thesis 3.2 on a hemisphere of directions: a warp's ds must move the view as the
+    /// ST plane the hemisphere names (0.4 above, 2 × 2) would — from a UV point, re-aim
+    /// at the ST point the view crossed, moved by ds·size — not add ds to the concentric
+    /// map's coordinates (which swung a view from the pole to the grazing border).
+    #[test]
+    fn hemisphere_warps_move_the_view_as_the_named_st_plane_would() {
+        use super::{hemisphere_coords, hemisphere_direction, Plane};
+        use glam::{Vec2, Vec3};
+        let (h, size) = (0.4, Vec2::new(2.0, 1.5));
+        let st = Plane::hemisphere(
+            Vec3::new(0.0, 0.0, h),
+            Vec3::new(size.x, 0.0, 0.0),
+            Vec3::new(0.0, size.y, 0.0),
+        );
+        let p = Vec3::new(0.3, 0.7, 0.0);
+        let mut worst = 0.0f32;
+        for (a, b) in [
+            (0.5, 0.5),
+            (0.3, 0.6),
+            (0.8, 0.2),
+            (0.1, 0.45),
+            (0.62, 0.93),
+        ] {
+            for ds in [
+                Vec2::new(0.05, 0.0),
+                Vec2::new(-0.1, 0.07),
+                Vec2::new(0.3, -0.2),
+            ] {
+                // The plane's own construction: the view's crossing of the ST plane, moved.
+                let d = hemisphere_direction(a, b);
+                let q = p + d * (h / d.z) + (ds * size).extend(0.0);
+                let want = hemisphere_coords(q - p).unwrap();
+                let got = st.displaced(a, b, ds);
+                worst = worst.max((Vec2::new(got.0, got.1) - want).abs().max_element());
+            }
+        }
+        assert!(worst < 2e-5, "off the displaced plane's view by {worst}");
+        // Half the plane's width from the pole: 1.0 sideways at 0.4 up, 68° — where
+        // (s + 0.5) would be the grazing border, 90°.
+        let (a, b) = st.displaced(0.5, 0.5, Vec2::new(0.5, 0.0));
+        let theta = hemisphere_direction(a, b).z.acos().to_degrees();
+        assert!(
+            (theta - 1.0f32.atan2(0.4).to_degrees()).abs() < 0.01,
+            "{theta}°"
+        );
+        assert!(a < 0.9, "{a}");
+        // No displacement: the same coordinates, to the bit; a finite plane adds ds.
+        assert_eq!(st.displaced(0.37, 0.61, Vec2::ZERO), (0.37, 0.61));
+        let flat = Plane::new(Vec3::new(-0.5, -0.5, 1.0), Vec3::X * 2.0, Vec3::Y * 2.0);
+        assert_eq!(
+            flat.displaced(0.25, 0.5, Vec2::new(0.125, -0.25)),
+            (0.375, 0.25)
+        );
+    }
 
     #[test]
     fn atan2_is_within_two_ulp_of_pi_in_every_octant() {

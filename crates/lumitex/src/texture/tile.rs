@@ -314,8 +314,7 @@ impl LightTexture {
     /// changed by ds·size/height, homogeneously ([`LightTexture::displace`]).
     #[inline]
     fn moved_view(&self, d: Vec3, ds: Vec2) -> Vec3 {
-        let z = d.z.max(0.0);
-        (d.truncate() + ds * self.st_size * (z / self.height)).extend(z)
+        crate::lightfield::slab::warp_view(d, ds, self.st_size, self.height)
     }
 
     /// [`LightTexture::displace`] that also sets the (s, t) [`LightTexture::map_for_warp`]
