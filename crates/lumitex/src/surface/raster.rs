@@ -65,9 +65,15 @@ pub fn nearest_crossings<const K: usize>(
                     .far
                     .extend((first..first + n).map(|i| (c.before)(i)));
             }
-            let limits = keep.map(|c| c.limited);
+            let bound = match keep {
+                None => Bound::Every,
+                Some(Keep { limited: None, .. }) => Bound::Before,
+                Some(Keep {
+                    limited: Some(l), ..
+                }) => Bound::BeforeMarked(l),
+            };
             scratch.object_rays(rays, span, b, best.len(), to_object);
-            binning.strip(b, span, limits, scratch, best);
+            binning.strip(b, span, bound, scratch, best);
         });
     true
 }
@@ -163,13 +169,13 @@ pub fn camera_crossings(
             };
             scratch.object_rays(rays, span, b, near.len(), to_object);
             // The inner surface: every crossing.
-            binning.strip(b, span, None, scratch, near);
+            binning.strip(b, span, Bound::Every, scratch, near);
             // The shell: in front of the inner surface's crossing, from the triangles
             // facing away where there is one.
             if let Some((sh, away)) = &shell {
                 scratch.far.clear();
                 scratch.far.extend(near.iter().map(|c| c[0].0));
-                sh.strip(b, span, Some(Some(away)), scratch, far_side);
+                sh.strip(b, span, Bound::BeforeMarked(away), scratch, far_side);
             }
             // The pixels whose ray crosses either, read while the rows are in cache.
             let first = (b * rows) as u32;
@@ -275,13 +281,13 @@ impl<'a> Binning<'a> {
     /// Step 3 for strip `b`: its triangles tested against the camera rays of the pixels
     /// near them, kept into `best` (the strip's rows, emptied). The strip's object-frame
     /// rays are `scratch.rays`, for the columns of `span` (which holds this binning's);
-    /// `limits`: `None` keeps every crossing, `Some(limited)` those nearer than each
-    /// pixel's `scratch.far` ([`Keep`]).
+    /// `bound` says which crossings a pixel keeps (the limits, if any, are
+    /// `scratch.far`'s).
     fn strip<const K: usize>(
         &self,
         b: usize,
         (sx0, sx1): (u32, u32),
-        limits: Option<Option<&[bool]>>,
+        bound: Bound,
         scratch: &mut Scratch,
         best: &mut [[(f32, u32); K]],
     ) {
@@ -295,8 +301,11 @@ impl<'a> Binning<'a> {
         let ph = best.len() as u32 / w;
         let sw = sx1 - sx0 + 1;
         debug_assert_eq!(object_rays.len(), (sw * ph) as usize);
-        let keep = limits.is_some();
-        let limited = limits.flatten();
+        let keep = !matches!(bound, Bound::Every);
+        let limited = match bound {
+            Bound::BeforeMarked(l) => Some(l),
+            Bound::Every | Bound::Before => None,
+        };
         // Per row how many pixels up to each column have no limit (the only ones a
         // triangle not marked in `limited` is tested at): such a triangle skips the
         // rows where its span has none — the shell's sheet facing the eye, over the
@@ -354,6 +363,18 @@ impl<'a> Binning<'a> {
             }
         }
     }
+}
+
+/// Which crossings [`Binning::strip`] keeps at each pixel ([`Keep`] for a whole frame).
+#[derive(Clone, Copy)]
+enum Bound<'a> {
+    /// Every crossing.
+    Every,
+    /// Those nearer than the pixel's limit (`Scratch::far`), from every triangle.
+    Before,
+    /// Those nearer than the pixel's limit; where the limit is finite, only from the
+    /// triangles marked here (the shell's facing away, in front of the inner surface).
+    BeforeMarked(&'a [bool]),
 }
 
 /// A strip's buffers, kept by each thread from strip to strip: the object-frame rays of
