@@ -339,9 +339,13 @@ impl LightTexture {
         }
     }
 
-    /// Looks the texel up: linear premultiplied RGBA (quadrilinear by default).
+    /// Looks the texel up, its view displaced by a warp's `ds` ([`LightTexture::displace`]:
+    /// on a hemisphere texture the view the displaced ST plane gives, not (s, t) + ds):
+    /// linear premultiplied RGBA (quadrilinear by default).
     pub fn sample(&self, slab: &Slab, r: &TexelRay, ds: Vec2, filter: Filter) -> Vec4 {
-        slab.sample(r.u, r.v, r.s + ds.x, r.t + ds.y, filter)
+        let mut r = *r;
+        self.displace(&mut r, ds);
+        slab.sample(r.u, r.v, r.s, r.t, filter)
     }
 }
 
@@ -479,6 +483,42 @@ mod hemisphere_tests {
             assert!(
                 (got - want).abs().max_element() < 0.03,
                 "{w}: {got} vs {want}"
+            );
+        }
+    }
+
+    /// `LightTexture::sample` with a warp's ds reads the view the displaced ST plane gives
+    /// (0.4 above, 2 wide: the slope changes by ds·2/0.4), not (s, t) + ds.
+    #[test]
+    fn a_displaced_hemisphere_texel_is_the_light_of_the_displaced_view() {
+        let slab = capture_slab(
+            hemisphere_texture_geometry(0.4, 0.5),
+            Counts::new(4, 4, 32, 32),
+            |ray| colour(-ray.dir),
+        )
+        .unwrap();
+        let t = LightTexture::new(&slab, Vec2::splat(2.0)).unwrap();
+        for (w, ds) in [
+            (Vec3::new(0.0, 0.0, -1.0), Vec2::new(0.05, 0.0)),
+            (Vec3::new(0.3, -0.2, -1.0), Vec2::new(-0.04, 0.06)),
+            (Vec3::new(-0.5, 0.4, -1.0), Vec2::new(0.08, 0.03)),
+        ] {
+            let r = t
+                .map(
+                    w,
+                    Vec3::X * 2.0,
+                    Vec3::Y * 2.0,
+                    Vec3::Z,
+                    Vec2::new(0.3, 0.8),
+                    1.0,
+                )
+                .unwrap();
+            let got = t.sample(&slab, &r, ds, Filter::Quadrilinear);
+            let d = -w / w.z.abs();
+            let want = colour((d.truncate() + ds * 2.0 / 0.4).extend(1.0));
+            assert!(
+                (got - want).abs().max_element() < 0.03,
+                "{w} by {ds}: {got} vs {want}"
             );
         }
     }
