@@ -450,14 +450,33 @@ mod hemisphere_tests {
         Vec4::new(0.5 + 0.4 * d.x, 0.5 + 0.4 * d.y, d.z, 1.0)
     }
 
-    #[test]
-    fn hemisphere_texture_reads_the_direction_it_was_captured_from() {
-        let slab = capture_slab(
+    /// A hemisphere texture (0.4 above, ST 2 wide) captured from [`colour`].
+    fn direction_slab() -> Slab {
+        capture_slab(
             hemisphere_texture_geometry(0.4, 0.5),
             Counts::new(4, 4, 32, 32),
             |ray| colour(-ray.dir),
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// View `w` mapped onto a flat surface two units wide under two tiles (a tile is one
+    /// unit, as the patch: the light field's own frame).
+    fn map_flat(t: &LightTexture, w: Vec3) -> TexelRay {
+        t.map(
+            w,
+            Vec3::X * 2.0,
+            Vec3::Y * 2.0,
+            Vec3::Z,
+            Vec2::new(0.3, 0.8),
+            1.0,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn hemisphere_texture_reads_the_direction_it_was_captured_from() {
+        let slab = direction_slab();
         let t = LightTexture::new(&slab, Vec2::splat(2.0)).unwrap();
         assert!(t.is_hemisphere());
         for w in [
@@ -466,17 +485,7 @@ mod hemisphere_tests {
             Vec3::new(-2.0, 1.0, -1.0),
             Vec3::new(1.0, 3.0, -0.4),
         ] {
-            // Two tiles over a surface two units wide: a tile is one unit, as the patch.
-            let r = t
-                .map(
-                    w,
-                    Vec3::X * 2.0,
-                    Vec3::Y * 2.0,
-                    Vec3::Z,
-                    Vec2::new(0.3, 0.8),
-                    1.0,
-                )
-                .unwrap();
+            let r = map_flat(&t, w);
             let got = slab.sample(r.u, r.v, r.s, r.t, Filter::Quadrilinear);
             let want = colour(-w);
             // 8-bit samples, bilinear between cameras ~3° apart.
@@ -491,28 +500,14 @@ mod hemisphere_tests {
     /// (0.4 above, 2 wide: the slope changes by ds·2/0.4), not (s, t) + ds.
     #[test]
     fn a_displaced_hemisphere_texel_is_the_light_of_the_displaced_view() {
-        let slab = capture_slab(
-            hemisphere_texture_geometry(0.4, 0.5),
-            Counts::new(4, 4, 32, 32),
-            |ray| colour(-ray.dir),
-        )
-        .unwrap();
+        let slab = direction_slab();
         let t = LightTexture::new(&slab, Vec2::splat(2.0)).unwrap();
         for (w, ds) in [
             (Vec3::new(0.0, 0.0, -1.0), Vec2::new(0.05, 0.0)),
             (Vec3::new(0.3, -0.2, -1.0), Vec2::new(-0.04, 0.06)),
             (Vec3::new(-0.5, 0.4, -1.0), Vec2::new(0.08, 0.03)),
         ] {
-            let r = t
-                .map(
-                    w,
-                    Vec3::X * 2.0,
-                    Vec3::Y * 2.0,
-                    Vec3::Z,
-                    Vec2::new(0.3, 0.8),
-                    1.0,
-                )
-                .unwrap();
+            let r = map_flat(&t, w);
             let got = t.sample(&slab, &r, ds, Filter::Quadrilinear);
             let d = -w / w.z.abs();
             let want = colour((d.truncate() + ds * 2.0 / 0.4).extend(1.0));
