@@ -691,6 +691,12 @@ enum Command {
         /// unless it quits.
         #[arg(long)]
         script: Option<PathBuf>,
+        /// Write one JSON line per rendered frame into FILE when the viewer closes
+        /// (atomically): the time to render and show it, the divisor of the window's size it
+        /// was rendered at, whether the view was moving, the scene frame, and thesis Table
+        /// 5's record (passes, pixel classes).
+        #[arg(long, value_name = "FILE")]
+        log: Option<PathBuf>,
         /// Folder for screenshots and the light field cache [default: the scene's output
         /// folder; the current folder for a light field].
         #[arg(short, long)]
@@ -1467,6 +1473,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             size,
             budget,
             script,
+            log,
             output,
         } => viewer::run(viewer::Request {
             input,
@@ -1474,6 +1481,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             size,
             budget_ms: budget,
             script,
+            log,
             output,
         })?,
         Command::Check { scene } => {

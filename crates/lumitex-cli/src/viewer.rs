@@ -16,6 +16,8 @@ pub struct Request {
     pub size: Option<(u32, u32)>,
     pub budget_ms: f64,
     pub script: Option<PathBuf>,
+    /// Where to write the rendered frames' log (JSON lines) when the window closes.
+    pub log: Option<PathBuf>,
     pub output: Option<PathBuf>,
 }
 
@@ -47,6 +49,16 @@ fn check_display() -> Result<()> {
 
 pub fn run(req: Request) -> Result<()> {
     check_display()?;
+    // The log is written when the window closes: a folder that is not there fails now.
+    if let Some(p) = &req.log {
+        let dir = p.parent().filter(|d| !d.as_os_str().is_empty());
+        if dir.is_some_and(|d| !d.is_dir()) {
+            return Err(Error::Param {
+                field: "log".into(),
+                message: format!("{}: its folder does not exist", p.display()),
+            });
+        }
+    }
     // Parsed before anything is prepared: a typo fails in a second, not after authoring.
     let script = match &req.script {
         Some(s) => lumitex::viewer::script::load(s)?,
@@ -106,7 +118,35 @@ struct Shown {
     stats: lumitex::texture::FrameStats,
 }
 
-fn window_loop(mut v: Viewer, name: &str, req: &Request, script: Vec<Action>) -> Result<()> {
+/// Runs the window ([`frames`]), then writes `--log` (also after the window failed).
+fn window_loop(v: Viewer, name: &str, req: &Request, script: Vec<Action>) -> Result<()> {
+    let mut log = Vec::new();
+    let run = frames(v, name, req, script, &mut log);
+    // The log of whatever was rendered, also when the window failed.
+    if let Some(path) = &req.log {
+        let text: String = log.iter().map(|l| format!("{l}\n")).collect();
+        let written = lumitex::output::save_text(path, &text);
+        match (&run, written) {
+            // The window's own error is the one to report; the log's is said beside it.
+            (Err(_), Err(e)) => eprintln!("lumitex: {e}"),
+            (Ok(()), Err(e)) => return Err(e),
+            (_, Ok(())) => {
+                eprintln!("lumitex: {} frames logged in {}", log.len(), path.display())
+            }
+        }
+    }
+    run
+}
+
+/// The window's loop: input, apply, render, blit, until it closes or a script quits; each
+/// rendered frame's record into `log` ([`frame_record`]).
+fn frames(
+    mut v: Viewer,
+    name: &str,
+    req: &Request,
+    script: Vec<Action>,
+    log: &mut Vec<String>,
+) -> Result<()> {
     let (w, h) = (v.size.0 as usize, v.size.1 as usize);
     let mut window = Window::new(
         &format!("lumitex viewer - {name}"),
@@ -216,8 +256,12 @@ fn window_loop(mut v: Viewer, name: &str, req: &Request, script: Vec<Action>) ->
         if rendered {
             let d = adaptive.divisor(moving, v.size.0, v.size.1);
             let t = Instant::now();
-            shown = Some(show(&v, d, &mut adaptive)?);
+            let s = show(&v, d, &mut adaptive)?;
             shown_ms = t.elapsed().as_secs_f64() * 1e3;
+            if req.log.is_some() {
+                log.push(frame_record(&s, shown_ms, moving, v.frame_number()));
+            }
+            shown = Some(s);
             dirty = false;
         }
         let Some(s) = &shown else { continue };
@@ -280,6 +324,17 @@ fn show(v: &Viewer, divisor: u32, adaptive: &mut Adaptive) -> Result<Shown> {
         divisor,
         stats,
     })
+}
+
+/// One `--log` line: the frame's time to render and show (ms), the divisor of the
+/// window's size it was rendered at, whether the view was moving, the scene frame, and
+/// its Table 5 record ([`lumitex::texture::FrameStats::to_json`]).
+fn frame_record(s: &Shown, shown_ms: f64, moving: bool, frame: f32) -> String {
+    format!(
+        "{{\"shown_ms\":{shown_ms:.3},\"divisor\":{},\"moving\":{moving},\"scene_frame\":{frame:.3},\"stats\":{}}}",
+        s.divisor,
+        s.stats.to_json(None)
+    )
 }
 
 fn grab(path: &Path, words: &[u32], w: usize, h: usize) -> Result<()> {

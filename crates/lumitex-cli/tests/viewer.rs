@@ -210,3 +210,90 @@ fn scripted_viewer_of_a_bare_light_field_matches_lumitex_view() {
     let opaque = shot.chunks(4).filter(|p| p[3] == 255).count();
     assert!(opaque > 80 * 60 / 10 && opaque < 80 * 60, "{opaque}");
 }
+
+/// The value of `"key":` in a JSON line of `--log` (numbers and booleans).
+fn field<'a>(line: &'a str, key: &str) -> &'a str {
+    let at = line
+        .find(&format!("\"{key}\":"))
+        .unwrap_or_else(|| panic!("no {key} in {line}"))
+        + key.len()
+        + 3;
+    let end = line[at..].find([',', '}']).map_or(line.len(), |e| at + e);
+    &line[at..end]
+}
+
+#[test]
+fn the_log_records_each_rendered_frame_smaller_while_moving_and_whole_when_still() {
+    let Some(x) = display() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
+    std::fs::write(
+        dir.join("path.txt"),
+        "frame 2\nplay\nwait 0.5\npause\nwait 0.2\nquit\n",
+    )
+    .unwrap();
+    // A budget no frame meets: moving frames are rendered at the coarsest size.
+    let args = [
+        "viewer",
+        "teapot.toml",
+        "--size",
+        "96x72",
+        "--budget",
+        "0.001",
+        "--script",
+        "path.txt",
+        "--log",
+        "frames.jsonl",
+    ];
+    let o = lumitex(dir, &args, Some(&x.display));
+    ok(&o, "viewer");
+    let text = std::fs::read_to_string(dir.join("frames.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() >= 3, "{text}");
+    let mut frames = Vec::new();
+    for l in &lines {
+        let div: u32 = field(l, "divisor").parse().unwrap();
+        assert!((1..=8).contains(&div), "{l}");
+        // Rendered at 1/divisor of the window, as the stats say.
+        assert_eq!(field(l, "width"), 96u32.div_ceil(div).to_string(), "{l}");
+        assert_eq!(field(l, "height"), 72u32.div_ceil(div).to_string(), "{l}");
+        let shown: f64 = field(l, "shown_ms").parse().unwrap();
+        let total: f64 = field(l, "total_ms").parse().unwrap();
+        assert!(shown > 0.0 && total > 0.0 && total <= shown + 1e-3, "{l}");
+        let moving = field(l, "moving") == "true";
+        assert_eq!(
+            moving,
+            div == 8,
+            "moving frames coarsest, still ones whole: {l}"
+        );
+        frames.push((moving, field(l, "scene_frame").parse::<f32>().unwrap()));
+    }
+    assert!(!frames[0].0, "the first frame is still: {text}");
+    assert!(frames.iter().any(|f| f.0), "none while playing: {text}");
+    assert!(
+        !frames.last().unwrap().0,
+        "the last (paused) frame is whole: {text}"
+    );
+    // Playing moves the scene's time on (looping over the scene's frames).
+    let mut times: Vec<f32> = frames.iter().filter(|f| f.0).map(|f| f.1).collect();
+    times.dedup();
+    assert!(
+        times.len() >= 2,
+        "the time stood still while playing: {text}"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("{} frames logged", lines.len())),
+        "{err}"
+    );
+
+    // A log into a folder that is not there is refused before anything is prepared.
+    let args = ["viewer", "teapot.toml", "--log", "nowhere/frames.jsonl"];
+    refused(
+        dir,
+        &args,
+        Some(&x.display),
+        &["log", "nowhere/frames.jsonl"],
+    );
+}

@@ -172,6 +172,14 @@ pub fn check_extension(path: &Path, exts: &[&str]) -> Result<()> {
     ))
 }
 
+/// Writes `text` to `path`, atomically (logs, tables).
+pub fn save_text(path: &Path, text: &str) -> Result<()> {
+    write_atomic(path, |w| {
+        w.write_all(text.as_bytes())
+            .map_err(|e| Error::io(path, "writing", e))
+    })
+}
+
 /// Writes RGBA8 pixels as a PNG, atomically.
 pub fn save_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
     check_extension(path, &["png"])?;
