@@ -7,10 +7,13 @@ use crate::color::linear_premul_to_rgba8;
 use crate::frame::Frame;
 
 /// Packs a frame (8-bit sRGB as `lumitex render` writes it; transparency over black) into
-/// 0RGB words, row-major.
+/// 0RGB words, row-major, on every thread (a pixel at a time: the same words on any
+/// thread count). Serial, it was a third of a 640×480 frame of the demo's wind playing
+/// (4.8 of 13.5 ms shown, the render 8.7).
 pub fn pack(frame: &Frame, out: &mut Vec<u32>) {
+    use rayon::prelude::*;
     out.clear();
-    out.extend(frame.pixels().iter().map(|&p| {
+    out.par_extend(frame.pixels().par_iter().map(|&p| {
         let [r, g, b, a] = linear_premul_to_rgba8(p);
         let over_black = |c: u8| ((c as u32 * a as u32 + 127) / 255) & 0xff;
         (over_black(r) << 16) | (over_black(g) << 8) | over_black(b)
