@@ -50,12 +50,14 @@ impl Frame {
     pub fn get(&self, x: u32, y: u32) -> Vec4 {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
-    /// 8-bit sRGB, straight alpha, row-major RGBA bytes.
+    /// 8-bit sRGB, straight alpha, row-major RGBA bytes (on every thread, a pixel at a
+    /// time: the same bytes on any thread count).
     pub fn to_rgba8(&self) -> Vec<u8> {
-        self.pixels
-            .iter()
-            .flat_map(|&p| linear_premul_to_rgba8(p))
-            .collect()
+        let mut out = vec![0u8; self.pixels.len() * 4];
+        out.par_chunks_exact_mut(4)
+            .zip(self.pixels.par_iter())
+            .for_each(|(o, &p)| o.copy_from_slice(&linear_premul_to_rgba8(p)));
+        out
     }
     /// The frame box-filtered down by `n` along each axis (n×n samples per pixel, the
     /// mean of premultiplied values): how a frame rendered at n× its size with one
