@@ -2,16 +2,16 @@
 //! buffers take), upscaled from the adaptive resolution, with text drawn over them.
 
 use font8x8::UnicodeFonts;
+use rayon::prelude::*;
 
 use crate::color::linear_premul_to_rgba8;
 use crate::frame::Frame;
 
 /// Packs a frame (8-bit sRGB as `lumitex render` writes it; transparency over black) into
 /// 0RGB words, row-major, on every thread (a pixel at a time: the same words on any
-/// thread count). Serial, it was a third of a 640×480 frame of the demo's wind playing
-/// (4.8 of 13.5 ms shown, the render 8.7).
+/// thread count; serial, it was a third of the wind's frame in the window: ARCHITECTURE.md,
+/// the `viewer` row).
 pub fn pack(frame: &Frame, out: &mut Vec<u32>) {
-    use rayon::prelude::*;
     out.clear();
     out.par_extend(frame.pixels().par_iter().map(|&p| {
         let [r, g, b, a] = linear_premul_to_rgba8(p);
