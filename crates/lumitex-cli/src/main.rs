@@ -539,6 +539,10 @@ enum Command {
         /// Folder for --fidelity's and --lod's pictures and light field cache.
         #[arg(short, long, default_value = "out/fidelity")]
         output: PathBuf,
+        /// With --texture, only this row, alone: wind, silhouettes, texture, still or
+        /// untextured (for profilers and `scripts/count-texture.sh`).
+        #[arg(long, requires = "texture")]
+        variant: Option<String>,
         /// Light field cache for --texture and --relight: their fields are authored into
         /// it once and read back by later runs, so runs of two builds can alternate
         /// quickly (default: a temporary folder, authored afresh each run).
@@ -1250,6 +1254,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             lod,
             output,
             cache,
+            variant,
         } => {
             if codec {
                 let res = res.unwrap_or(Counts::new(128, 128, 16, 16));
@@ -1291,7 +1296,13 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             } else if texture {
                 print!(
                     "{}",
-                    lumitex::bench::texture_bench(size.0, size.1, frames, cache.as_deref())?
+                    lumitex::bench::texture_bench(
+                        size.0,
+                        size.1,
+                        frames,
+                        cache.as_deref(),
+                        variant.as_deref()
+                    )?
                 )
             } else {
                 print!(

@@ -162,6 +162,17 @@ fn bad_flags_and_files_exit_2_naming_the_problem_and_write_nothing() {
         &["bad.lfz", "checksum"],
     );
     fails(d.path(), &["convert", "bad.lfz", "y.lif"], 2, &["bad.lfz"]);
+    fails(
+        d.path(),
+        &["bench", "--texture", "--variant", "windy"],
+        2,
+        &[
+            "variant",
+            "windy",
+            "wind, silhouettes, texture, still, untextured",
+        ],
+    );
+    fails(d.path(), &["bench", "--variant", "wind"], 2, &["--texture"]);
     // info reports every chunk, then ends with status 2 for a damaged file.
     let o = lumitex(d.path(), &["info", "bad.lfz"]);
     let info = String::from_utf8_lossy(&o.stdout);

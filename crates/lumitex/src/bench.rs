@@ -275,24 +275,53 @@ pub fn still_camera(mut scene: crate::scene::Scene) -> crate::scene::Scene {
     scene
 }
 
+/// The short names of [`texture_bench`]'s rows (`lumitex bench --texture --variant`), in its
+/// order: [`TEXTURE_VARIANTS`] with [`STILL_VARIANT`] before the untextured baseline.
+pub const TEXTURE_VARIANT_KEYS: [(&str, &str); 5] = [
+    ("wind", TEXTURE_VARIANTS[0]),
+    ("silhouettes", TEXTURE_VARIANTS[1]),
+    ("texture", TEXTURE_VARIANTS[2]),
+    ("still", STILL_VARIANT),
+    ("untextured", TEXTURE_VARIANTS[3]),
+];
+
 /// Renders `frames` frames of each [`teapot_variant`] at `width`×`height`, interleaved frame
 /// by frame so that noise from other processes falls on all of them alike; the fields are
 /// authored once (into `cache`, reused from there by later runs; else a temporary folder)
-/// and shared.
+/// and shared. `only`: just the row of that short name ([`TEXTURE_VARIANT_KEYS`]), alone
+/// (no baseline row: what `scripts/count-texture.sh` counts the instructions of).
 pub fn texture_bench(
     width: u32,
     height: u32,
     frames: usize,
     cache: Option<&Path>,
+    only: Option<&str>,
 ) -> Result<TextureBench> {
+    let only = only
+        .map(|key| {
+            TEXTURE_VARIANT_KEYS
+                .iter()
+                .position(|(k, _)| *k == key)
+                .ok_or_else(|| {
+                    let keys: Vec<&str> = TEXTURE_VARIANT_KEYS.iter().map(|(k, _)| *k).collect();
+                    Error::param(
+                        "variant",
+                        format!("unknown variant {key:?} (one of: {})", keys.join(", ")),
+                    )
+                })
+        })
+        .transpose()?;
     let mut scenes = (0..TEXTURE_VARIANTS.len())
         .map(|k| teapot_variant(k, width, height))
         .collect::<Result<Vec<_>>>()?;
-    let mut labels = TEXTURE_VARIANTS.map(String::from).to_vec();
+    let mut labels: Vec<String> = TEXTURE_VARIANT_KEYS.map(|(_, l)| l.into()).to_vec();
     // The demo itself: the first variant from a still camera, before the baseline row.
     let at = scenes.len() - 1;
     scenes.insert(at, still_camera(teapot_variant(0, width, height)?));
-    labels.insert(at, STILL_VARIANT.into());
+    if let Some(k) = only {
+        scenes = vec![scenes.swap_remove(k)];
+        labels = vec![labels.swap_remove(k)];
+    }
     interleaved(&scenes, labels, width, height, frames, cache, &mut |_| {
         Vec::new()
     })
@@ -575,6 +604,13 @@ impl fmt::Display for TextureBench {
         )?;
         let base = self.variants.last().map_or(1.0, |v| v.1.max(1e-9));
         let last = self.variants.last().map_or("", |v| v.0.as_str());
+        // One row (`--variant`) has no baseline to divide by.
+        let ratio = self.variants.len() > 1;
+        let ratio_head = if ratio {
+            format!("÷{}", last.split(' ').next().unwrap_or(""))
+        } else {
+            String::new()
+        };
         writeln!(
             f,
             "{:<32} {:>9} {:>6} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>7}",
@@ -588,12 +624,17 @@ impl fmt::Display for TextureBench {
             "regular",
             "silh.",
             "backgr.",
-            format!("÷{}", last.split(' ').next().unwrap_or(""))
+            ratio_head
         )?;
         for (l, ms, s) in &self.variants {
+            let r = if ratio {
+                format!("{:.2}", ms / base)
+            } else {
+                String::new()
+            };
             writeln!(
                 f,
-                "{:<32} {:>9.2} {:>6.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7.2}",
+                "{:<32} {:>9.2} {:>6.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>8} {:>8} {:>8} {:>7}",
                 l,
                 ms,
                 1e3 / ms.max(1e-9),
@@ -604,7 +645,7 @@ impl fmt::Display for TextureBench {
                 s.regular,
                 s.silhouette,
                 s.background,
-                ms / base
+                r
             )?;
         }
         for n in &self.notes {
@@ -1687,5 +1728,28 @@ impl fmt::Display for RepetitionBench {
             "wrote {} (the patch, then each synthesis)",
             self.picture.display()
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_variant_keys_name_the_rows_in_order_and_an_unknown_one_is_refused() {
+        // The rows are the variants with the demo's still camera before the baseline.
+        let mut rows = TEXTURE_VARIANTS.to_vec();
+        rows.insert(rows.len() - 1, STILL_VARIANT);
+        assert_eq!(TEXTURE_VARIANT_KEYS.map(|(_, l)| l).to_vec(), rows);
+        // Refused before anything is authored, naming the flag and every key.
+        let e = texture_bench(64, 48, 1, None, Some("windy")).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("variant: unknown variant \"windy\""),
+            "{msg}"
+        );
+        for (k, _) in TEXTURE_VARIANT_KEYS {
+            assert!(msg.contains(k), "{msg}");
+        }
     }
 }
