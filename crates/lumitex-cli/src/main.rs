@@ -691,8 +691,8 @@ enum Command {
         #[arg(long, default_value_t = 33.0, value_parser = parse_budget)]
         budget: f64,
         /// Run the actions in FILE, one per shown frame (orbit, zoom, frame, toggle,
-        /// screenshot, grab, camera, wait, quit; docs/viewer.md), then go on interactively
-        /// unless it quits.
+        /// screenshot, grab, camera, wait, drag on|off, quit; docs/viewer.md), then go on
+        /// interactively unless it quits.
         #[arg(long)]
         script: Option<PathBuf>,
         /// Write one JSON line per rendered frame into FILE when the viewer closes

@@ -164,6 +164,8 @@ fn frames(
     })?;
     let mut script: std::collections::VecDeque<Action> = script.into();
     let scripted = !script.is_empty();
+    // A script's `drag on` … `drag off`: its actions count as input (moving).
+    let mut dragging = false;
     // Input polled at 60 Hz; a script's frames come as fast as they render.
     window.set_target_fps(if scripted { 0 } else { 60 });
     let mut adaptive = Adaptive::new(req.budget_ms);
@@ -215,6 +217,10 @@ fn frames(
         }
         if wait_until.is_none() {
             if let Some(a) = script.pop_front() {
+                // During a scripted drag the script's actions are the user's input.
+                if dragging {
+                    last_input = Instant::now();
+                }
                 actions.push(a);
             }
         }
@@ -231,6 +237,12 @@ fn frames(
                     // At most a day: a script's `wait 1e30` waits, it does not overflow.
                     let d = Duration::try_from_secs_f32(s.min(86_400.0)).unwrap_or_default();
                     wait_until = Some(Instant::now() + d)
+                }
+                Effect::Drag(on) => {
+                    dragging = on;
+                    if dragging {
+                        last_input = Instant::now();
+                    }
                 }
                 Effect::Wrote(p) => println!("wrote {}", p.display()),
                 Effect::Print(text) => print!("{text}"),
@@ -250,7 +262,7 @@ fn frames(
         last_frame = now;
 
         // 3. Render when the view changed, or at full resolution once it is still.
-        let moving = v.playing || (!scripted && last_input.elapsed() < MOVING);
+        let moving = v.playing || ((!scripted || dragging) && last_input.elapsed() < MOVING);
         let coarse = shown.as_ref().is_some_and(|s| s.divisor > 1);
         let rendered = dirty || (coarse && !moving) || shown.is_none();
         if rendered {

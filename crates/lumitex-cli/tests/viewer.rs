@@ -230,7 +230,8 @@ fn the_log_records_each_rendered_frame_smaller_while_moving_and_whole_when_still
     std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
     std::fs::write(
         dir.join("path.txt"),
-        "frame 2\nplay\nwait 0.5\npause\nwait 0.2\nquit\n",
+        "frame 2\nplay\nwait 0.5\npause\nwait 0.2\n\
+         drag on\norbit 10 0\norbit 10 0\norbit 10 0\ndrag off\nwait 0.2\nquit\n",
     )
     .unwrap();
     // A budget no frame meets: moving frames are rendered at the coarsest size.
@@ -273,7 +274,15 @@ fn the_log_records_each_rendered_frame_smaller_while_moving_and_whole_when_still
     assert!(frames.iter().any(|f| f.0), "none while playing: {text}");
     assert!(
         !frames.last().unwrap().0,
-        "the last (paused) frame is whole: {text}"
+        "the last (paused, after the drag) frame is whole: {text}"
+    );
+    // The scripted drag's frames move (smaller) with the time paused: after the last
+    // frame that moved while playing, moving frames at the paused frame's time.
+    let paused = frames.last().unwrap().1;
+    let still = frames.iter().position(|f| !f.0 && f.1 == paused).unwrap();
+    assert!(
+        frames[still..].iter().any(|f| f.0 && f.1 == paused),
+        "no moving frame during the drag: {text}"
     );
     // Playing moves the scene's time on (looping over the scene's frames).
     let mut times: Vec<f32> = frames.iter().filter(|f| f.0).map(|f| f.1).collect();

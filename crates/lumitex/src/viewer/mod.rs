@@ -65,6 +65,10 @@ pub enum Action {
     PrintCamera,
     /// Keep showing frames for this many seconds (scripts).
     Wait(f32),
+    /// From here the script's actions count as a user's drag (on) or no longer (off): the
+    /// view is moving, rendered smaller ([`Adaptive`]), until a quarter of a second after
+    /// the last of them, as after a mouse's; off ends it at once (scripts).
+    Drag(bool),
     Quit,
 }
 
@@ -90,6 +94,8 @@ pub enum Effect {
     None,
     Quit,
     Wait(f32),
+    /// Scripted actions count as a drag (true) or not (false).
+    Drag(bool),
     /// A screenshot was written there.
     Wrote(PathBuf),
     /// Write the shown frame there.
@@ -371,6 +377,7 @@ impl<'a> Viewer<'a> {
             Action::Grab(p) => return Ok(Effect::Grab(p.clone())),
             Action::PrintCamera => return Ok(Effect::Print(self.camera_table())),
             Action::Wait(t) => return Ok(Effect::Wait(*t)),
+            Action::Drag(on) => return Ok(Effect::Drag(*on)),
             Action::Quit => return Ok(Effect::Quit),
         }
         Ok(Effect::Redraw)

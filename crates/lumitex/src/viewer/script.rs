@@ -13,6 +13,8 @@
 //! filter nearest      # nearest, uv, st or quadrilinear
 //! lod full            # off, on or full
 //! play | pause | step -3 | time 1.5 | reset | wait 0.5
+//! drag on             # the actions after it move the view as a mouse's drag would
+//! drag off            # (rendered smaller while moving); off ends the drag
 //! screenshot shot.png # the offline render at this camera and time
 //! grab window.png     # the frame the window shows, without the HUD
 //! camera              # print the camera as a [camera] table
@@ -111,6 +113,11 @@ pub fn parse(file: &Path, text: &str) -> Result<Vec<Action>> {
             "grab" => Action::Grab(path()?),
             "camera" => Action::PrintCamera,
             "wait" => Action::Wait(nums(1)?[0].max(0.0)),
+            "drag" => Action::Drag(match word()? {
+                "on" => true,
+                "off" => false,
+                w => return Err(bad(format!("'{w}' is not on or off"))),
+            }),
             "quit" => Action::Quit,
             w => return Err(bad(format!("unknown action '{w}'"))),
         };
@@ -135,7 +142,8 @@ mod tests {
     fn every_action_parses() {
         let text = "frame 12\norbit 30 -10 # a comment\n\nzoom 0.8\npan 0.1 0\nlight 45 0\n\
                     wind 2 0.5\ntoggle silhouettes\nfilter nearest\nlod full\nplay\npause\n\
-                    step -3\ntime 1.5\nreset\nwait 0.5\nscreenshot a.png\ngrab b.png\ncamera\nquit";
+                    step -3\ntime 1.5\nreset\nwait 0.5\ndrag on\ndrag off\nscreenshot a.png\ngrab b.png\n\
+                    camera\nquit";
         let a = parse(Path::new("s.txt"), text).unwrap();
         assert_eq!(
             a,
@@ -155,6 +163,8 @@ mod tests {
                 Action::SetTime(1.5),
                 Action::ResetCamera,
                 Action::Wait(0.5),
+                Action::Drag(true),
+                Action::Drag(false),
                 Action::Screenshot(Some("a.png".into())),
                 Action::Grab("b.png".into()),
                 Action::PrintCamera,
@@ -172,6 +182,8 @@ mod tests {
             ("zoom nan", "not a finite number"),
             ("wind -1 1", "amplitude must be ≥ 0"),
             ("toggle fur", "'fur' is not silhouettes"),
+            ("drag maybe", "'maybe' is not on or off"),
+            ("drag", "'drag' takes one word"),
             ("filter blurry", "blurry"),
             ("fly away", "unknown action 'fly'"),
             ("grab", "takes one word"),
