@@ -215,13 +215,11 @@ fn frames(
         if wait_until.is_some_and(|t| Instant::now() >= t) {
             wait_until = None;
         }
+        let mut from_script = false;
         if wait_until.is_none() {
             if let Some(a) = script.pop_front() {
-                // During a scripted drag the script's actions are the user's input.
-                if dragging {
-                    last_input = Instant::now();
-                }
                 actions.push(a);
+                from_script = true;
             }
         }
 
@@ -238,12 +236,7 @@ fn frames(
                     let d = Duration::try_from_secs_f32(s.min(86_400.0)).unwrap_or_default();
                     wait_until = Some(Instant::now() + d)
                 }
-                Effect::Drag(on) => {
-                    dragging = on;
-                    if dragging {
-                        last_input = Instant::now();
-                    }
-                }
+                Effect::Drag(on) => dragging = on,
                 Effect::Wrote(p) => println!("wrote {}", p.display()),
                 Effect::Print(text) => print!("{text}"),
                 Effect::Grab(p) => {
@@ -255,6 +248,10 @@ fn frames(
                     dirty = false;
                 }
             }
+        }
+        // During a scripted drag (from its `drag on`) the script's actions are input.
+        if from_script && dragging {
+            last_input = Instant::now();
         }
         if v.advance(dt) {
             dirty = true;
