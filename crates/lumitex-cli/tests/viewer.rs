@@ -112,6 +112,13 @@ fn scripted(dir: &Path, x: &Xvfb, input: &str, size: &str, script: &str) -> Stri
     ok(&lumitex(dir, &args, Some(&x.display)), "viewer")
 }
 
+/// A temporary folder holding the small furry teapot scene as `teapot.toml`.
+fn teapot_folder() -> tempfile::TempDir {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("teapot.toml"), TEAPOT).unwrap();
+    d
+}
+
 #[test]
 fn without_a_display_the_viewer_exits_2_naming_the_variables() {
     let d = tempfile::tempdir().unwrap();
@@ -157,9 +164,8 @@ fn without_a_display_the_viewer_exits_2_naming_the_variables() {
 #[test]
 fn scripted_viewer_shows_and_screenshots_the_offline_render_of_its_camera() {
     let Some(x) = display() else { return };
-    let d = tempfile::tempdir().unwrap();
+    let d = teapot_folder();
     let dir = d.path();
-    std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
     let script = "frame 5\norbit 40 -12\nzoom 0.8\nwait 0.1\ngrab grab.png\nscreenshot shot.png\ncamera\nquit\n";
     let out = scripted(dir, &x, "teapot.toml", "96x72", script);
     assert!(
@@ -225,9 +231,8 @@ fn field<'a>(line: &'a str, key: &str) -> &'a str {
 #[test]
 fn the_log_records_each_rendered_frame_smaller_while_moving_and_whole_when_still() {
     let Some(x) = display() else { return };
-    let d = tempfile::tempdir().unwrap();
+    let d = teapot_folder();
     let dir = d.path();
-    std::fs::write(dir.join("teapot.toml"), TEAPOT).unwrap();
     std::fs::write(
         dir.join("path.txt"),
         "frame 2\nplay\nwait 0.5\npause\nwait 0.2\n\
