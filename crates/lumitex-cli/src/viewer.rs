@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use lumitex::viewer::{hud, Action, Adaptive, Effect, Source, Toggle, Viewer};
+use lumitex::viewer::{hud, Action, Adaptive, Effect, Scale, Source, Toggle, Viewer};
 use lumitex::{Error, Result};
 use minifb::{Key, KeyRepeat, MouseButton, MouseMode, Window, WindowOptions};
 
@@ -114,7 +114,8 @@ pub fn run(req: Request) -> Result<()> {
 /// The frame the window shows, before the HUD is drawn over it.
 struct Shown {
     words: Vec<u32>,
-    divisor: u32,
+    /// Of the window's size, along each side.
+    scale: Scale,
     stats: lumitex::texture::FrameStats,
 }
 
@@ -241,7 +242,7 @@ fn frames(
                 Effect::Print(text) => print!("{text}"),
                 Effect::Grab(p) => {
                     // What the window shows at full resolution and up to date.
-                    let s = show(&v, 1, &mut adaptive)?;
+                    let s = show(&v, Scale::FULL, &mut adaptive)?;
                     grab(&p, &s.words, w, h)?;
                     println!("wrote {}", p.display());
                     shown = Some(s);
@@ -260,12 +261,12 @@ fn frames(
 
         // 3. Render when the view changed, or at full resolution once it is still.
         let moving = v.playing || ((!scripted || dragging) && last_input.elapsed() < MOVING);
-        let coarse = shown.as_ref().is_some_and(|s| s.divisor > 1);
+        let coarse = shown.as_ref().is_some_and(|s| !s.scale.is_full());
         let rendered = dirty || (coarse && !moving) || shown.is_none();
         if rendered {
-            let d = adaptive.divisor(moving, v.size.0, v.size.1);
+            let scale = adaptive.scale(moving, v.size.0, v.size.1);
             let t = Instant::now();
-            let s = show(&v, d, &mut adaptive)?;
+            let s = show(&v, scale, &mut adaptive)?;
             shown_ms = t.elapsed().as_secs_f64() * 1e3;
             if req.log.is_some() {
                 log.push(frame_record(&s, shown_ms, moving, v.frame_number()));
@@ -283,7 +284,7 @@ fn frames(
         last_blit = Instant::now();
         buffer.copy_from_slice(&s.words);
         if v.hud {
-            let mut lines = v.status(&s.stats, shown_ms, s.divisor);
+            let mut lines = v.status(&s.stats, shown_ms, s.scale);
             if help {
                 lines.extend(lumitex::viewer::HELP.iter().map(|l| l.to_string()));
             }
@@ -303,10 +304,10 @@ fn frames(
     Ok(())
 }
 
-/// Renders at 1/`divisor` and fills the window's size.
-fn show(v: &Viewer, divisor: u32, adaptive: &mut Adaptive) -> Result<Shown> {
+/// Renders at `scale` of the window and fills the window's size.
+fn show(v: &Viewer, scale: Scale, adaptive: &mut Adaptive) -> Result<Shown> {
     let t = Instant::now();
-    let (frame, stats) = v.render(divisor)?;
+    let (frame, stats) = v.render(scale)?;
     adaptive.record(
         frame.width() as u64 * frame.height() as u64,
         t.elapsed().as_secs_f64() * 1e3,
@@ -330,18 +331,19 @@ fn show(v: &Viewer, divisor: u32, adaptive: &mut Adaptive) -> Result<Shown> {
     };
     Ok(Shown {
         words,
-        divisor,
+        scale,
         stats,
     })
 }
 
-/// One `--log` line: the frame's time to render and show (ms), the divisor of the
-/// window's size it was rendered at, whether the view was moving, the scene frame, and
+/// One `--log` line: the frame's time to render and show (ms), the scale of the
+/// window's size it was rendered at (`scale`, a fraction; `eighths`, 1 to 8), whether the view was moving, the scene frame, and
 /// its Table 5 record ([`lumitex::texture::FrameStats::to_json`]).
 fn frame_record(s: &Shown, shown_ms: f64, moving: bool, frame: f32) -> String {
     format!(
-        "{{\"shown_ms\":{shown_ms:.3},\"divisor\":{},\"moving\":{moving},\"scene_frame\":{frame:.3},\"stats\":{}}}",
-        s.divisor,
+        "{{\"shown_ms\":{shown_ms:.3},\"scale\":{},\"eighths\":{},\"moving\":{moving},\"scene_frame\":{frame:.3},\"stats\":{}}}",
+        s.scale.factor(),
+        s.scale.eighths(),
         s.stats.to_json(None)
     )
 }

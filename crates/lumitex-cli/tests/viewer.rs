@@ -259,18 +259,20 @@ fn the_log_records_each_rendered_frame_smaller_while_moving_and_whole_when_still
     assert!(lines.len() >= 3, "{text}");
     let mut frames = Vec::new();
     for l in &lines {
-        let div: u32 = field(l, "divisor").parse().unwrap();
-        assert!((1..=8).contains(&div), "{l}");
-        // Rendered at 1/divisor of the window, as the stats say.
-        assert_eq!(field(l, "width"), 96u32.div_ceil(div).to_string(), "{l}");
-        assert_eq!(field(l, "height"), 72u32.div_ceil(div).to_string(), "{l}");
+        let k: u32 = field(l, "eighths").parse().unwrap();
+        assert!((1..=8).contains(&k), "{l}");
+        let scale: f64 = field(l, "scale").parse().unwrap();
+        assert_eq!(scale, f64::from(k) / 8.0, "{l}");
+        // Rendered at k/8 of the window (rounded up), as the stats say.
+        assert_eq!(field(l, "width"), (96 * k).div_ceil(8).to_string(), "{l}");
+        assert_eq!(field(l, "height"), (72 * k).div_ceil(8).to_string(), "{l}");
         let shown: f64 = field(l, "shown_ms").parse().unwrap();
         let total: f64 = field(l, "total_ms").parse().unwrap();
         assert!(shown > 0.0 && total > 0.0 && total <= shown + 1e-3, "{l}");
         let moving = field(l, "moving") == "true";
         assert_eq!(
             moving,
-            div == 8,
+            k == 1,
             "moving frames coarsest, still ones whole: {l}"
         );
         frames.push((moving, field(l, "scene_frame").parse::<f32>().unwrap()));

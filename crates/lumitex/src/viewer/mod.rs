@@ -160,9 +160,68 @@ impl<'a> Source<'a> {
     }
 }
 
-/// Chooses the resolution of frames while the view moves: the largest (the smallest
-/// divisor of the window's size) whose predicted render time fits the budget, from the
-/// measured cost per pixel; the full resolution once still.
+/// A frame's size as a fraction of the window's along each side, in eighths: from
+/// [`Scale::FULL`] (8/8) down to [`Scale::COARSEST`] (1/8), the steps
+/// [`Adaptive`] chooses among. Steps of an eighth near full size (7/8 has 77 % of the
+/// pixels, 3/4 56 %) let a moving view keep most of its detail when the full frame only
+/// just misses the budget, where halving the sides would keep a quarter.
+///
+/// ```
+/// use lumitex::viewer::Scale;
+/// assert_eq!(Scale::FULL.of(640, 480), (640, 480));
+/// assert_eq!(Scale::new(6).of(640, 480), (480, 360));
+/// assert_eq!(Scale::new(6).to_string(), "3/4");
+/// assert_eq!(Scale::COARSEST.of(100, 60), (13, 8)); // rounded up
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Scale(u32);
+
+impl Scale {
+    /// The window's own size.
+    pub const FULL: Scale = Scale(8);
+    /// An eighth of the window along each side.
+    pub const COARSEST: Scale = Scale(1);
+
+    /// `eighths`/8 of the window along each side, clamped to 1..=8.
+    pub fn new(eighths: u32) -> Scale {
+        Scale(eighths.clamp(1, 8))
+    }
+
+    /// Eighths of the window along each side.
+    pub fn eighths(self) -> u32 {
+        self.0
+    }
+
+    /// The fraction of the window along each side.
+    pub fn factor(self) -> f64 {
+        f64::from(self.0) / 8.0
+    }
+
+    pub fn is_full(self) -> bool {
+        self == Scale::FULL
+    }
+
+    /// The frame size for a `width` × `height` window (each side rounded up).
+    pub fn of(self, width: u32, height: u32) -> (u32, u32) {
+        let side = |n: u32| ((u64::from(n) * u64::from(self.0)).div_ceil(8) as u32).max(1);
+        (side(width), side(height))
+    }
+}
+
+impl std::fmt::Display for Scale {
+    /// The fraction in lowest terms: `1`, `7/8`, `3/4`, … `1/8`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let g = [8, 4, 2, 1].into_iter().find(|g| self.0 % g == 0).unwrap_or(1);
+        match (self.0 / g, 8 / g) {
+            (n, 1) => write!(f, "{n}"),
+            (n, d) => write!(f, "{n}/{d}"),
+        }
+    }
+}
+
+/// Chooses the resolution of frames while the view moves: the largest [`Scale`] of the
+/// window whose predicted render time fits the budget, from the measured cost per pixel;
+/// the full resolution once still.
 #[derive(Clone, Copy, Debug)]
 pub struct Adaptive {
     /// Frame time to stay within while moving, ms.
@@ -170,9 +229,6 @@ pub struct Adaptive {
     /// Running estimate of the cost of one pixel, ms.
     ms_per_pixel: Option<f64>,
 }
-
-/// The coarsest adaptive resolution: 1/8 of the window along each side.
-pub const MAX_DIVISOR: u32 = 8;
 
 impl Adaptive {
     pub fn new(budget_ms: f64) -> Adaptive {
@@ -182,17 +238,19 @@ impl Adaptive {
         }
     }
 
-    /// The divisor for the next frame of a `width` × `height` view.
-    pub fn divisor(&self, moving: bool, width: u32, height: u32) -> u32 {
+    /// The scale of the next frame of a `width` × `height` view.
+    pub fn scale(&self, moving: bool, width: u32, height: u32) -> Scale {
         let Some(c) = self.ms_per_pixel.filter(|_| moving) else {
-            return 1;
+            return Scale::FULL;
         };
-        (1..=MAX_DIVISOR)
-            .find(|&d| {
-                let px = (width.div_ceil(d) * height.div_ceil(d)) as f64;
-                px * c <= self.budget_ms
+        (1..=8)
+            .rev()
+            .map(Scale)
+            .find(|s| {
+                let (w, h) = s.of(width, height);
+                f64::from(w) * f64::from(h) * c <= self.budget_ms
             })
-            .unwrap_or(MAX_DIVISOR)
+            .unwrap_or(Scale::COARSEST)
     }
 
     /// Records that `pixels` took `ms` (a running mean that follows changes quickly).
@@ -390,10 +448,9 @@ impl<'a> Viewer<'a> {
         }
     }
 
-    /// Renders the view at 1/`divisor` of the window's size (one sample per pixel).
-    pub fn render(&self, divisor: u32) -> Result<(Frame, FrameStats)> {
-        let d = divisor.max(1);
-        let (w, h) = (self.size.0.div_ceil(d), self.size.1.div_ceil(d));
+    /// Renders the view at `scale` of the window's size (one sample per pixel).
+    pub fn render(&self, scale: Scale) -> Result<(Frame, FrameStats)> {
+        let (w, h) = scale.of(self.size.0, self.size.1);
         self.render_at(w, h, Some(1))
     }
 
@@ -514,19 +571,20 @@ impl<'a> Viewer<'a> {
     }
 
     /// The HUD's lines for a shown frame that took `shown_ms` to render and show.
-    pub fn status(&self, stats: &FrameStats, shown_ms: f64, divisor: u32) -> Vec<String> {
+    pub fn status(&self, stats: &FrameStats, shown_ms: f64, scale: Scale) -> Vec<String> {
         let fps = if shown_ms > 0.0 { 1e3 / shown_ms } else { 0.0 };
+        let (w, h) = scale.of(self.size.0, self.size.1);
         vec![
             format!(
                 "{:.1} ms  {:.0} fps  {}x{}{}  t {:.2} s (frame {}){}",
                 shown_ms,
                 fps,
-                self.size.0.div_ceil(divisor),
-                self.size.1.div_ceil(divisor),
-                if divisor > 1 {
-                    format!(" (1/{divisor})")
-                } else {
+                w,
+                h,
+                if scale.is_full() {
                     String::new()
+                } else {
+                    format!(" ({scale})")
                 },
                 self.time,
                 fmt_frame(self.frame_number()),
@@ -590,25 +648,47 @@ mod tests {
     fn adaptive_resolution_fits_the_budget_while_moving_and_is_full_when_still() {
         let mut a = Adaptive::new(20.0);
         // Nothing measured yet: full resolution.
-        assert_eq!(a.divisor(true, 640, 480), 1);
-        // 80 ms for a full 640×480 frame: a quarter of the pixels takes 20 ms.
+        assert_eq!(a.scale(true, 640, 480), Scale::FULL);
+        // 80 ms for a full 640×480 frame: a quarter of the pixels (half the sides) takes
+        // 20 ms.
         a.record(640 * 480, 80.0);
-        assert_eq!(a.divisor(true, 640, 480), 2);
-        assert_eq!(a.divisor(false, 640, 480), 1);
-        // Twice as slow: 1/3 (213×160 = 34k px, 17.7 ms) fits, 1/2 does not.
+        assert_eq!(a.scale(true, 640, 480), Scale::new(4));
+        assert_eq!(a.scale(false, 640, 480), Scale::FULL);
+        // 25 ms for a full frame: 7/8 (560×420, 19.1 ms) fits, the whole does not — where
+        // halving the sides would have kept a quarter of the pixels.
+        let mut b = Adaptive::new(20.0);
+        b.record(640 * 480, 25.0);
+        assert_eq!(b.scale(true, 640, 480), Scale::new(7));
+        // Slower: the largest that fits, and the next one up does not.
         a.record(320 * 240, 60.0);
         let c = (80.0 / (640.0 * 480.0) + 60.0 / (320.0 * 240.0)) / 2.0;
-        let d = a.divisor(true, 640, 480);
-        let px = |d: u32| (640u32.div_ceil(d) * 480u32.div_ceil(d)) as f64;
-        assert!(px(d) * c <= 20.0 && px(d - 1) * c > 20.0, "divisor {d}");
+        let k = a.scale(true, 640, 480);
+        let px = |k: u32| {
+            let (w, h) = Scale::new(k).of(640, 480);
+            f64::from(w * h)
+        };
+        let e = k.eighths();
+        assert!(e < 4 && px(e) * c <= 20.0 && px(e + 1) * c > 20.0, "{k}");
         // Hopelessly slow: the coarsest.
         a.record(100, 1e6);
-        assert_eq!(a.divisor(true, 640, 480), MAX_DIVISOR);
+        assert_eq!(a.scale(true, 640, 480), Scale::COARSEST);
         // Nonsense is ignored.
         let before = a.ms_per_pixel;
         a.record(0, 5.0);
         a.record(10, f64::NAN);
         assert_eq!(a.ms_per_pixel, before);
+    }
+
+    #[test]
+    fn scales_are_eighths_of_the_window_rounded_up_and_named_in_lowest_terms() {
+        let names: Vec<String> = (1..=8).map(|k| Scale::new(k).to_string()).collect();
+        assert_eq!(names, ["1/8", "1/4", "3/8", "1/2", "5/8", "3/4", "7/8", "1"]);
+        assert_eq!(Scale::new(0), Scale::COARSEST);
+        assert_eq!(Scale::new(9), Scale::FULL);
+        assert_eq!(Scale::new(5).of(101, 7), (64, 5));
+        // Never an empty frame.
+        assert_eq!(Scale::COARSEST.of(1, 1), (1, 1));
+        assert!(Scale::new(7).factor() == 0.875 && Scale::FULL.is_full());
     }
 
     #[test]
