@@ -6,7 +6,7 @@ use std::path::Path;
 
 use lumitex::scene::render::{prepare, RenderOptions, ViewSettings};
 use lumitex::scene::Scene;
-use lumitex::viewer::{Action, Effect, Source, Toggle, Viewer};
+use lumitex::viewer::{Action, Effect, Scale, Source, Toggle, Viewer};
 
 /// The demo's furry teapot in wind, small: silhouettes, two edge fields, a wind warp.
 const TEAPOT: &str = include_str!("data/viewer_teapot.toml");
@@ -47,7 +47,7 @@ fn screenshots_are_the_offline_frames_and_the_camera_table_reproduces_them() {
     let offline = prep.render_frame(5).unwrap().0;
     assert_eq!(rgba(&p), offline.to_rgba8());
     // The live frame at full resolution is that frame too (one sample per pixel here).
-    assert_eq!(v.render(1).unwrap().0.pixels(), offline.pixels());
+    assert_eq!(v.render(Scale::FULL).unwrap().0.pixels(), offline.pixels());
 
     // Moved: the printed [camera] pasted into the scene renders the screenshot.
     for a in [
@@ -77,7 +77,7 @@ fn screenshots_are_the_offline_frames_and_the_camera_table_reproduces_them() {
 
     // Back to the scene's camera.
     v.apply(&Action::ResetCamera).unwrap();
-    assert_eq!(v.render(1).unwrap().0.pixels(), offline.pixels());
+    assert_eq!(v.render(Scale::FULL).unwrap().0.pixels(), offline.pixels());
 }
 
 #[test]
@@ -100,30 +100,34 @@ fn toggles_render_what_the_scene_file_would() {
     ] {
         v.apply(&Action::Toggle(t)).unwrap();
         let want = frame_of(&TEAPOT.replace("fps = 24", &format!("fps = 24\nmode = \"{mode}\"")));
-        assert_eq!(v.render(1).unwrap().0.pixels(), want.0.pixels(), "{mode}");
+        assert_eq!(
+            v.render(Scale::FULL).unwrap().0.pixels(),
+            want.0.pixels(),
+            "{mode}"
+        );
         v.apply(&Action::Toggle(t)).unwrap();
     }
     // No wind: the scene without its warp.
     v.apply(&Action::SetWind(0.0, 1.0)).unwrap();
     let still = frame_of(&TEAPOT[..TEAPOT.find("[[warp]]").unwrap()]);
-    let calm = v.render(1).unwrap();
+    let calm = v.render(Scale::FULL).unwrap();
     assert_eq!(calm.0.pixels(), still.0.pixels());
     // Twice the amplitude: the scene's warp with amplitude 1.
     v.apply(&Action::SetWind(2.0, 1.0)).unwrap();
     let strong = frame_of(&TEAPOT.replace("amplitude = 0.5", "amplitude = 1.0"));
-    assert_eq!(v.render(1).unwrap().0.pixels(), strong.0.pixels());
+    assert_eq!(v.render(Scale::FULL).unwrap().0.pixels(), strong.0.pixels());
     // Twice the speed at frame 3 is the scene's wind at frame 6 (camera and light still).
     v.apply(&Action::SetWind(1.0, 2.0)).unwrap();
-    let fast = v.render(1).unwrap().0;
+    let fast = v.render(Scale::FULL).unwrap().0;
     assert_eq!(fast.pixels(), prep.render_frame(6).unwrap().0.pixels());
     assert!(fast.pixels() != prep.render_frame(3).unwrap().0.pixels());
     v.apply(&Action::SetWind(1.0, 1.0)).unwrap();
 
     // Silhouettes off: no silhouette pixels, and the regular ones are unchanged.
-    let with = v.render(1).unwrap().1;
+    let with = v.render(Scale::FULL).unwrap().1;
     assert!(with.silhouette > 0);
     v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
-    let without = v.render(1).unwrap().1;
+    let without = v.render(Scale::FULL).unwrap().1;
     assert_eq!(without.silhouette, 0);
     assert_eq!(without.regular, with.regular);
     v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
@@ -135,7 +139,10 @@ fn toggles_render_what_the_scene_file_would() {
         "base = [0.53, 0.41, 0.29]",
         "base = [0.53, 0.41, 0.29]\nfilter = \"nearest\"",
     ));
-    assert_eq!(v.render(1).unwrap().0.pixels(), nearest.0.pixels());
+    assert_eq!(
+        v.render(Scale::FULL).unwrap().0.pixels(),
+        nearest.0.pixels()
+    );
     assert!(v.look().contains("filter nearest"), "{}", v.look());
     assert!(!v.settings.is_scene_look());
 }
@@ -146,10 +153,12 @@ fn adaptive_frames_are_smaller_and_light_turns_change_only_the_shading() {
     let sc = scene(TEAPOT, d.path());
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
     let mut v = viewer(&prep, d.path());
-    let (half, _) = v.render(2).unwrap();
+    let (half, _) = v.render(Scale::new(4)).unwrap();
     assert_eq!((half.width(), half.height()), (48, 36));
-    let (third, _) = v.render(5).unwrap();
-    assert_eq!((third.width(), third.height()), (20, 15));
+    let (most, _) = v.render(Scale::new(7)).unwrap();
+    assert_eq!((most.width(), most.height()), (84, 63));
+    let (some, _) = v.render(Scale::new(3)).unwrap();
+    assert_eq!((some.width(), some.height()), (36, 27));
     // The same view, coarser: the half frame is the scene at half size.
     let small = prep
         .render_view_with(
@@ -167,15 +176,15 @@ fn adaptive_frames_are_smaller_and_light_turns_change_only_the_shading() {
 
     // A light turned by a full circle is the scene's light again (within rounding);
     // by a quarter it changes the shading but not which pixels the teapot covers.
-    let base = v.render(1).unwrap();
+    let base = v.render(Scale::FULL).unwrap();
     v.apply(&Action::TurnLight(90.0, 0.0)).unwrap();
-    let turned = v.render(1).unwrap();
+    let turned = v.render(Scale::FULL).unwrap();
     assert_eq!(turned.1.regular, base.1.regular);
     assert!(turned.0.pixels() != base.0.pixels());
     for _ in 0..3 {
         v.apply(&Action::TurnLight(90.0, 0.0)).unwrap();
     }
-    let round = v.render(1).unwrap().0;
+    let round = v.render(Scale::FULL).unwrap().0;
     let worst = round
         .pixels()
         .iter()
@@ -225,7 +234,7 @@ fn a_bare_light_field_is_viewed_as_lumitex_view_draws_it() {
     let cam = v.camera(64, 48);
     let exact = lumitex::lightfield::Viewer::exact(field);
     let want = lumitex::app::field_view(&exact, None, &cam, Default::default(), None).unwrap();
-    let got = v.render(1).unwrap().0;
+    let got = v.render(Scale::FULL).unwrap().0;
     let worst = got
         .pixels()
         .iter()
@@ -258,9 +267,9 @@ fn turning_the_light_relights_a_relightable_texture_as_the_scene_light_would() {
     let prep = prepare(&sc, &opts(d.path()), &mut |_| {}).unwrap();
     assert!(prep.relit("fur").is_some());
     let mut v = viewer(&prep, d.path());
-    let before = v.render(1).unwrap().0;
+    let before = v.render(Scale::FULL).unwrap().0;
     v.apply(&Action::TurnLight(90.0, 0.0)).unwrap();
-    let turned = v.render(1).unwrap().0;
+    let turned = v.render(Scale::FULL).unwrap().0;
     let lit_from_back = scene(
         &relit.replace("direction = [1, 0.5, 0]", "direction = [0, 0.5, -1]"),
         d.path(),

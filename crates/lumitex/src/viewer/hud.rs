@@ -28,19 +28,56 @@ pub fn unpack(words: &[u32]) -> Vec<u8> {
         .collect()
 }
 
-/// Nearest-neighbour upscaling of `src` (`sw` × `sh`) to fill `dst` (`dw` × `dh`).
+/// Bilinear upscaling of `src` (`sw` × `sh` 0RGB words) to fill `dst` (`dw` × `dh`):
+/// pixel centres mapped onto pixel centres, edges clamped, weights in 256ths. A frame of
+/// a fraction of the window that is not a whole divisor (7/8, 3/4: [`super::Scale`])
+/// would show nearest-neighbour's doubled columns and rows as a beat over fine fur; a
+/// frame of the window's own size is copied unchanged. Rows on every thread (the same
+/// words on any thread count).
 pub fn upscale(src: &[u32], sw: usize, sh: usize, dst: &mut [u32], dw: usize, dh: usize) {
-    if sw == 0 || sh == 0 {
+    if sw == 0 || sh == 0 || dw == 0 || src.len() < sw * sh {
         return;
     }
-    let xs: Vec<usize> = (0..dw).map(|x| (x * sw / dw.max(1)).min(sw - 1)).collect();
-    for (y, row) in dst.chunks_exact_mut(dw).take(dh).enumerate() {
-        let sy = (y * sh / dh.max(1)).min(sh - 1);
-        let srow = &src[sy * sw..(sy + 1) * sw];
-        for (d, &x) in row.iter_mut().zip(&xs) {
-            *d = srow[x];
-        }
+    if (sw, sh) == (dw, dh) {
+        let n = dst.len().min(src.len());
+        dst[..n].copy_from_slice(&src[..n]);
+        return;
     }
+    // Where destination column (row) i reads the source: its two neighbours and the
+    // second's weight in 256ths.
+    let taps = |n: usize, from: usize| -> Vec<(usize, usize, u32)> {
+        let k = from as f64 / n as f64;
+        (0..n)
+            .map(|i| {
+                let x = ((i as f64 + 0.5) * k - 0.5).clamp(0.0, (from - 1) as f64);
+                let x0 = x.floor() as usize;
+                let w = ((x - x0 as f64) * 256.0).round() as u32;
+                (x0, (x0 + 1).min(from - 1), w)
+            })
+            .collect()
+    };
+    let (xs, ys) = (taps(dw, sw), taps(dh, sh));
+    dst.par_chunks_exact_mut(dw)
+        .take(dh)
+        .zip(ys.par_iter())
+        .for_each(|(row, &(y0, y1, wy))| {
+            let (r0, r1) = (&src[y0 * sw..(y0 + 1) * sw], &src[y1 * sw..(y1 + 1) * sw]);
+            for (d, &(x0, x1, wx)) in row.iter_mut().zip(&xs) {
+                let top = blend(r0[x0], r0[x1], wx);
+                let bottom = blend(r1[x0], r1[x1], wx);
+                *d = blend(top, bottom, wy);
+            }
+        });
+}
+
+/// (256 − w)/256 of 0RGB word `a` and w/256 of `b` (w ≤ 256), each channel rounded down:
+/// red and blue in one multiply, green in another.
+#[inline]
+fn blend(a: u32, b: u32, w: u32) -> u32 {
+    let v = 256 - w;
+    let rb = (((a & 0xff00ff) * v + (b & 0xff00ff) * w) >> 8) & 0xff00ff;
+    let g = (((a & 0xff00) * v + (b & 0xff00) * w) >> 8) & 0xff00;
+    rb | g
 }
 
 /// Glyph cell of the built-in font, in pixels.
@@ -111,15 +148,39 @@ mod tests {
     }
 
     #[test]
-    fn upscaling_by_two_repeats_each_pixel() {
-        let src = [1u32, 2, 3, 4];
+    fn upscaling_blends_neighbours_between_pixel_centres_and_keeps_the_edges() {
+        // Red 0 and 255 side by side, twice as wide: centres at ¼ and ¾ of the way.
+        let src = [0x000000u32, 0xff0000, 0x000000, 0xff0000];
         let mut dst = [0u32; 16];
         upscale(&src, 2, 2, &mut dst, 4, 4);
-        assert_eq!(dst, [1, 1, 2, 2, 1, 1, 2, 2, 3, 3, 4, 4, 3, 3, 4, 4]);
+        let row = [0x000000, 0x3f0000, 0xbf0000, 0xff0000];
+        for r in dst.chunks(4) {
+            assert_eq!(r, row);
+        }
         // Same size: a copy.
         let mut same = [0u32; 4];
         upscale(&src, 2, 2, &mut same, 2, 2);
         assert_eq!(same, src);
+        // A flat frame stays flat at any scale (7/8 of 64×48 up to the window).
+        let flat = vec![0x123456u32; 56 * 42];
+        let mut big = vec![0u32; 64 * 48];
+        upscale(&flat, 56, 42, &mut big, 64, 48);
+        assert!(big.iter().all(|&w| w == 0x123456));
+        // A ramp stays a ramp: monotone, from the first column's value to the last's.
+        let ramp: Vec<u32> = (0..7).map(|x| (x * 40) << 8).collect();
+        let mut wide = vec![0u32; 8];
+        upscale(&ramp, 7, 1, &mut wide, 8, 1);
+        let g: Vec<u32> = wide.iter().map(|w| (w >> 8) & 0xff).collect();
+        assert!(g.windows(2).all(|p| p[0] <= p[1]), "{g:?}");
+        assert_eq!((g[0], g[7]), (0, 240), "{g:?}");
+    }
+
+    #[test]
+    fn blending_keeps_the_channels_apart() {
+        assert_eq!(blend(0xff00ff, 0x00ff00, 128), 0x7f7f7f);
+        assert_eq!(blend(0xffffff, 0x000000, 0), 0xffffff);
+        assert_eq!(blend(0xffffff, 0x000000, 256), 0x000000);
+        assert_eq!(blend(0x010203, 0x010203, 77), 0x010203);
     }
 
     #[test]

@@ -211,7 +211,10 @@ impl Scale {
 impl std::fmt::Display for Scale {
     /// The fraction in lowest terms: `1`, `7/8`, `3/4`, … `1/8`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let g = [8, 4, 2, 1].into_iter().find(|g| self.0 % g == 0).unwrap_or(1);
+        let g = [8, 4, 2, 1]
+            .into_iter()
+            .find(|g| self.0 % g == 0)
+            .unwrap_or(1);
         match (self.0 / g, 8 / g) {
             (n, 1) => write!(f, "{n}"),
             (n, d) => write!(f, "{n}/{d}"),
@@ -682,7 +685,10 @@ mod tests {
     #[test]
     fn scales_are_eighths_of_the_window_rounded_up_and_named_in_lowest_terms() {
         let names: Vec<String> = (1..=8).map(|k| Scale::new(k).to_string()).collect();
-        assert_eq!(names, ["1/8", "1/4", "3/8", "1/2", "5/8", "3/4", "7/8", "1"]);
+        assert_eq!(
+            names,
+            ["1/8", "1/4", "3/8", "1/2", "5/8", "3/4", "7/8", "1"]
+        );
         assert_eq!(Scale::new(0), Scale::COARSEST);
         assert_eq!(Scale::new(9), Scale::FULL);
         assert_eq!(Scale::new(5).of(101, 7), (64, 5));
