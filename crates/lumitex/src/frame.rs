@@ -21,6 +21,33 @@ pub struct Frame {
 impl Frame {
     /// A transparent black frame.
     pub fn new(width: u32, height: u32) -> Result<Self> {
+        let n = Self::checked_len(width, height)?;
+        Ok(Frame {
+            width,
+            height,
+            pixels: vec![Vec4::ZERO; n],
+        })
+    }
+    /// A frame whose pixel `i` (row-major) is `f(i)`, computed on every thread (the same
+    /// pixels on any thread count), written once: no zeroed frame to overwrite (a 500²
+    /// frame's 4 MB, every frame).
+    pub fn from_fn(
+        width: u32,
+        height: u32,
+        f: impl Fn(usize) -> Vec4 + Sync + Send,
+    ) -> Result<Self> {
+        let n = Self::checked_len(width, height)?;
+        let mut pixels = Vec::with_capacity(n);
+        pixels.par_extend((0..n).into_par_iter().map(f));
+        Ok(Frame {
+            width,
+            height,
+            pixels,
+        })
+    }
+    /// The pixel count of a `width` × `height` frame, refused when empty or above
+    /// [`MAX_PIXELS`].
+    fn checked_len(width: u32, height: u32) -> Result<usize> {
         let n = width as u64 * height as u64;
         if width == 0 || height == 0 || n > MAX_PIXELS {
             return Err(Error::param(
@@ -28,11 +55,7 @@ impl Frame {
                 format!("{width}x{height} is empty or above {MAX_PIXELS} pixels"),
             ));
         }
-        Ok(Frame {
-            width,
-            height,
-            pixels: vec![Vec4::ZERO; n as usize],
-        })
+        Ok(n as usize)
     }
     pub fn width(&self) -> u32 {
         self.width

@@ -619,7 +619,6 @@ impl TextureRender<'_> {
         let start = Instant::now();
         let rays = camera.rays()?;
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let mut frame = Frame::new(camera.width, camera.height)?;
         let graft = if self.untextured {
             None
         } else {
@@ -767,100 +766,95 @@ impl TextureRender<'_> {
             e.map(|e| r.opacity(e))
         };
         let reads_fields = !self.untextured && !self.show_classes;
-        frame
-            .pixels_mut()
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, px)| {
-                // The taps of a pixel a little ahead, on their way while this one reads
-                // (untextured and class views read none).
-                if reads_fields {
-                    if let Some(&k) = index.get(i + PREFETCH_AHEAD).filter(|&&k| k != UNTRACED) {
-                        self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
-                    }
+        let frame = Frame::from_fn(camera.width, camera.height, |i| {
+            // The taps of a pixel a little ahead, on their way while this one reads
+            // (untextured and class views read none).
+            if reads_fields {
+                if let Some(&k) = index.get(i + PREFETCH_AHEAD).filter(|&&k| k != UNTRACED) {
+                    self.prefetch(graft, &lookups[k as usize], moves.get(k as usize));
                 }
-                let j = index[i];
-                if j == UNTRACED {
-                    *px = self.background;
-                    return;
-                }
-                let l = &lookups[j as usize];
-                // Where pass 2b moved its rays in ST (none without a field).
-                let m = moves.get(j as usize);
-                let light = relight_px.get(j as usize).and_then(|x| x.as_ref());
-                *px = match l {
-                    Lookup::Background => self.background,
-                    Lookup::Plain(c) => c.extend(1.0),
-                    Lookup::Texel {
-                        r,
-                        base,
-                        lod,
-                        probes,
-                        junction,
-                        fringe,
-                    } => {
-                        let shade = |r: &TexelRay| match (light, &self.relit) {
-                            (Some(lp), Some(rl)) => {
-                                let lod_st = if self.lod == Lod::Full {
-                                    self.st_lod(&footprint, i, &pixels)
-                                } else {
-                                    0.0
-                                };
-                                self.relit_texel(
-                                    rl,
-                                    lp,
-                                    relit_levels.as_ref(),
-                                    Vec2::new(*lod, lod_st),
-                                    *probes,
-                                    r,
-                                    wrap,
-                                    uv_per_st,
-                                )
-                            }
-                            _ => {
-                                let levels = tex_levels.as_ref();
-                                let lod = match levels {
-                                    Some(_) if self.lod == Lod::Full => {
-                                        Vec2::new(*lod, self.st_lod(&footprint, i, &pixels))
-                                    }
-                                    Some(_) => Vec2::new(*lod, 0.0),
-                                    None => Vec2::ZERO,
-                                };
-                                self.texel(levels, lod, *probes, r, wrap, uv_per_st)
-                            }
-                        };
-                        let at = |r: &TexelRay, k: usize| match m {
-                            Some(m) => r.at(m[k]),
-                            None => *r,
-                        };
-                        let fur = match junction {
-                            Some((r2, w)) => shade(&at(r, 0)) * (1.0 - w) + shade(&at(r2, 1)) * *w,
-                            None => shade(&at(r, 0)),
-                        };
-                        let surface = fur + base.extend(1.0) * (1.0 - fur.w);
-                        // Fur the ray crossed in front of the surface, over it.
-                        let k = *fringe as usize;
-                        let front = match (map.fringes.get(k), fringe_rays.get(k)) {
-                            (Some(Some(f)), Some(Some(r))) => {
-                                edge_sample(r, f.back, f.lod, f.light.as_ref())
-                            }
-                            _ => None,
-                        };
-                        match front {
-                            Some(e) => e + surface * (1.0 - e.w),
-                            None => surface,
+            }
+            let j = index[i];
+            if j == UNTRACED {
+                return self.background;
+            }
+            let l = &lookups[j as usize];
+            // Where pass 2b moved its rays in ST (none without a field).
+            let m = moves.get(j as usize);
+            let light = relight_px.get(j as usize).and_then(|x| x.as_ref());
+            match l {
+                Lookup::Background => self.background,
+                Lookup::Plain(c) => c.extend(1.0),
+                Lookup::Texel {
+                    r,
+                    base,
+                    lod,
+                    probes,
+                    junction,
+                    fringe,
+                } => {
+                    let shade = |r: &TexelRay| match (light, &self.relit) {
+                        (Some(lp), Some(rl)) => {
+                            let lod_st = if self.lod == Lod::Full {
+                                self.st_lod(&footprint, i, &pixels)
+                            } else {
+                                0.0
+                            };
+                            self.relit_texel(
+                                rl,
+                                lp,
+                                relit_levels.as_ref(),
+                                Vec2::new(*lod, lod_st),
+                                *probes,
+                                r,
+                                wrap,
+                                uv_per_st,
+                            )
                         }
+                        _ => {
+                            let levels = tex_levels.as_ref();
+                            let lod = match levels {
+                                Some(_) if self.lod == Lod::Full => {
+                                    Vec2::new(*lod, self.st_lod(&footprint, i, &pixels))
+                                }
+                                Some(_) => Vec2::new(*lod, 0.0),
+                                None => Vec2::ZERO,
+                            };
+                            self.texel(levels, lod, *probes, r, wrap, uv_per_st)
+                        }
+                    };
+                    let at = |r: &TexelRay, k: usize| match m {
+                        Some(m) => r.at(m[k]),
+                        None => *r,
+                    };
+                    let fur = match junction {
+                        Some((r2, w)) => shade(&at(r, 0)) * (1.0 - w) + shade(&at(r2, 1)) * *w,
+                        None => shade(&at(r, 0)),
+                    };
+                    let surface = fur + base.extend(1.0) * (1.0 - fur.w);
+                    // Fur the ray crossed in front of the surface, over it.
+                    let k = *fringe as usize;
+                    let front = match (map.fringes.get(k), fringe_rays.get(k)) {
+                        (Some(Some(f)), Some(Some(r))) => {
+                            edge_sample(r, f.back, f.lod, f.light.as_ref())
+                        }
+                        _ => None,
+                    };
+                    match front {
+                        Some(e) => e + surface * (1.0 - e.w),
+                        None => surface,
                     }
-                    Lookup::Edge { view, back, lod } => {
-                        let r = match m {
-                            Some(m) => view.at(m[0]).ray(),
-                            None => view.ray(),
-                        };
-                        edge_sample(&r, *back, *lod, light)
-                            .map_or(self.background, |e| e + self.background * (1.0 - e.w))
-                    }
-                };
-            });
+                }
+                Lookup::Edge { view, back, lod } => {
+                    let r = match m {
+                        Some(m) => view.at(m[0]).ray(),
+                        None => view.ray(),
+                    };
+                    edge_sample(&r, *back, *lod, light)
+                        .map_or(self.background, |e| e + self.background * (1.0 - e.w))
+                }
+            }
+        })?;
         let t3 = Instant::now();
 
         let mut stats = FrameStats {
