@@ -137,6 +137,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn frames_from_a_function_hold_its_pixels_in_row_order_and_refuse_bad_sizes() {
+        let f = Frame::from_fn(3, 2, |i| Vec4::new(i as f32, 0.0, 0.0, 1.0)).unwrap();
+        assert_eq!((f.width(), f.height()), (3, 2));
+        assert_eq!(f.get(2, 1), Vec4::new(5.0, 0.0, 0.0, 1.0));
+        assert_eq!(f.get(0, 1).x, 3.0);
+        for (w, h) in [(0, 4), (4, 0), (1 << 20, 1 << 20)] {
+            let e = Frame::from_fn(w, h, |_| Vec4::ONE).unwrap_err().to_string();
+            assert!(e.contains("size") && e.contains(&format!("{w}x{h}")), "{e}");
+        }
+    }
+
+    #[test]
     fn downsampling_averages_each_block_and_refuses_uneven_sizes() {
         let mut f = Frame::new(4, 2).unwrap();
         for (i, p) in f.pixels_mut().iter_mut().enumerate() {
