@@ -116,6 +116,9 @@ struct Shown {
     words: Vec<u32>,
     /// Of the window's size, along each side.
     scale: Scale,
+    /// The camera it was rendered from, at the window's size: a next frame from the same
+    /// one reuses its trace (after one frame, at a new scale).
+    camera: lumitex::lightfield::Camera,
     stats: lumitex::texture::FrameStats,
 }
 
@@ -264,7 +267,11 @@ fn frames(
         let coarse = shown.as_ref().is_some_and(|s| !s.scale.is_full());
         let rendered = dirty || (coarse && !moving) || shown.is_none();
         if rendered {
-            let scale = adaptive.scale(moving, v.size.0, v.size.1);
+            // The camera at rest (the time playing): frames reuse their trace.
+            let at_rest = shown
+                .as_ref()
+                .is_some_and(|s| s.camera == v.camera(v.size.0, v.size.1));
+            let scale = adaptive.scale(moving, v.size.0, v.size.1, at_rest);
             let t = Instant::now();
             let s = show(&v, scale, &mut adaptive)?;
             shown_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -311,6 +318,8 @@ fn show(v: &Viewer, scale: Scale, adaptive: &mut Adaptive) -> Result<Shown> {
     adaptive.record(
         frame.width() as u64 * frame.height() as u64,
         t.elapsed().as_secs_f64() * 1e3,
+        stats.trace_ms,
+        stats.trace_reused,
     );
     let mut small = Vec::new();
     hud::pack(&frame, &mut small);
@@ -332,6 +341,7 @@ fn show(v: &Viewer, scale: Scale, adaptive: &mut Adaptive) -> Result<Shown> {
     Ok(Shown {
         words,
         scale,
+        camera: v.camera(v.size.0, v.size.1),
         stats,
     })
 }

@@ -224,13 +224,20 @@ impl std::fmt::Display for Scale {
 
 /// Chooses the resolution of frames while the view moves: the largest [`Scale`] of the
 /// window whose predicted render time fits the budget, from the measured cost per pixel;
-/// the full resolution once still.
+/// the full resolution once still. A frame of the last one's camera and size reuses its
+/// trace (thesis Table 5's pass 1: [`crate::texture::render::TraceReuse`]) — the wind
+/// playing with the view at rest —, so while the camera rests every size is predicted
+/// from what such frames cost (a new size traces once, then reuses): the demo keeps its
+/// full size while it plays instead of halving it for a trace it does not make.
 #[derive(Clone, Copy, Debug)]
 pub struct Adaptive {
     /// Frame time to stay within while moving, ms.
     pub budget_ms: f64,
-    /// Running estimate of the cost of one pixel, ms.
+    /// Running estimate of the cost of one pixel of a frame that traces afresh, ms.
     ms_per_pixel: Option<f64>,
+    /// … and of one that reuses the last frame's trace (measured, or a traced frame's
+    /// time less its trace).
+    reused_per_pixel: Option<f64>,
 }
 
 impl Adaptive {
@@ -238,34 +245,47 @@ impl Adaptive {
         Adaptive {
             budget_ms,
             ms_per_pixel: None,
+            reused_per_pixel: None,
         }
     }
 
-    /// The scale of the next frame of a `width` × `height` view.
-    pub fn scale(&self, moving: bool, width: u32, height: u32) -> Scale {
+    /// The scale of the next frame of a `width` × `height` view; `at_rest`: the camera
+    /// has not moved since the last frame (only the time or nothing changed), so frames
+    /// reuse their trace.
+    pub fn scale(&self, moving: bool, width: u32, height: u32, at_rest: bool) -> Scale {
         let Some(c) = self.ms_per_pixel.filter(|_| moving) else {
             return Scale::FULL;
+        };
+        let c = match self.reused_per_pixel {
+            Some(r) if at_rest => r,
+            _ => c,
         };
         (1..=8)
             .rev()
             .map(Scale)
-            .find(|s| {
+            .find(|&s| {
                 let (w, h) = s.of(width, height);
                 f64::from(w) * f64::from(h) * c <= self.budget_ms
             })
             .unwrap_or(Scale::COARSEST)
     }
 
-    /// Records that `pixels` took `ms` (a running mean that follows changes quickly).
-    pub fn record(&mut self, pixels: u64, ms: f64) {
+    /// Records that `pixels` took `ms`, of which `trace_ms` tracing, or reusing the last
+    /// frame's trace (`reused`): running means that follow changes quickly.
+    pub fn record(&mut self, pixels: u64, ms: f64, trace_ms: f64, reused: bool) {
         if pixels == 0 || !ms.is_finite() {
             return;
         }
-        let c = ms / pixels as f64;
-        self.ms_per_pixel = Some(match self.ms_per_pixel {
-            Some(old) => 0.5 * old + 0.5 * c,
-            None => c,
-        });
+        let mean = |old: Option<f64>, c: f64| Some(old.map_or(c, |o| 0.5 * o + 0.5 * c));
+        let px = pixels as f64;
+        if reused {
+            self.reused_per_pixel = mean(self.reused_per_pixel, ms / px);
+            return;
+        }
+        self.ms_per_pixel = mean(self.ms_per_pixel, ms / px);
+        if trace_ms.is_finite() && (0.0..=ms).contains(&trace_ms) {
+            self.reused_per_pixel = mean(self.reused_per_pixel, (ms - trace_ms) / px);
+        }
     }
 }
 
@@ -651,21 +671,21 @@ mod tests {
     fn adaptive_resolution_fits_the_budget_while_moving_and_is_full_when_still() {
         let mut a = Adaptive::new(20.0);
         // Nothing measured yet: full resolution.
-        assert_eq!(a.scale(true, 640, 480), Scale::FULL);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::FULL);
         // 80 ms for a full 640×480 frame: a quarter of the pixels (half the sides) takes
         // 20 ms.
-        a.record(640 * 480, 80.0);
-        assert_eq!(a.scale(true, 640, 480), Scale::new(4));
-        assert_eq!(a.scale(false, 640, 480), Scale::FULL);
+        a.record(640 * 480, 80.0, 0.0, false);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::new(4));
+        assert_eq!(a.scale(false, 640, 480, false), Scale::FULL);
         // 25 ms for a full frame: 7/8 (560×420, 19.1 ms) fits, the whole does not — where
         // halving the sides would have kept a quarter of the pixels.
         let mut b = Adaptive::new(20.0);
-        b.record(640 * 480, 25.0);
-        assert_eq!(b.scale(true, 640, 480), Scale::new(7));
+        b.record(640 * 480, 25.0, 0.0, false);
+        assert_eq!(b.scale(true, 640, 480, false), Scale::new(7));
         // Slower: the largest that fits, and the next one up does not.
-        a.record(320 * 240, 60.0);
+        a.record(320 * 240, 60.0, 0.0, false);
         let c = (80.0 / (640.0 * 480.0) + 60.0 / (320.0 * 240.0)) / 2.0;
-        let k = a.scale(true, 640, 480);
+        let k = a.scale(true, 640, 480, false);
         let px = |k: u32| {
             let (w, h) = Scale::new(k).of(640, 480);
             f64::from(w * h)
@@ -673,13 +693,37 @@ mod tests {
         let e = k.eighths();
         assert!(e < 4 && px(e) * c <= 20.0 && px(e + 1) * c > 20.0, "{k}");
         // Hopelessly slow: the coarsest.
-        a.record(100, 1e6);
-        assert_eq!(a.scale(true, 640, 480), Scale::COARSEST);
+        a.record(100, 1e6, 0.0, false);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::COARSEST);
         // Nonsense is ignored.
         let before = a.ms_per_pixel;
-        a.record(0, 5.0);
-        a.record(10, f64::NAN);
+        a.record(0, 5.0, 0.0, false);
+        a.record(10, f64::NAN, 0.0, false);
         assert_eq!(a.ms_per_pixel, before);
+    }
+
+    #[test]
+    fn frames_of_a_camera_at_rest_are_predicted_from_what_reusing_the_trace_costs() {
+        // 80 ms for a full 640×480 frame, 60 of them tracing: over a 33 ms budget, but the
+        // camera at rest (the wind playing), frames reuse their trace (~20 ms).
+        let mut a = Adaptive::new(33.0);
+        a.record(640 * 480, 80.0, 60.0, false);
+        assert_eq!(a.scale(true, 640, 480, true), Scale::FULL);
+        // The camera moves: every frame traces; 5/8 fits (400×300, 31 ms).
+        let moved = a.scale(true, 640, 480, false);
+        assert_eq!(moved, Scale::new(5));
+        // Reused frames measured slower than thought (9 ms at 320×240): the full frame no
+        // longer fits at rest either (36 ms), 7/8 does.
+        for _ in 0..8 {
+            a.record(320 * 240, 9.0, 0.0, true);
+        }
+        assert_eq!(a.scale(true, 640, 480, true), Scale::new(7));
+        // Still: full size whatever it costs.
+        assert_eq!(a.scale(false, 640, 480, false), Scale::FULL);
+        // A trace time outside the frame's is no estimate of reusing it.
+        let mut b = Adaptive::new(33.0);
+        b.record(640 * 480, 40.0, 90.0, false);
+        assert!(b.scale(true, 640, 480, true) < Scale::FULL);
     }
 
     #[test]
