@@ -347,8 +347,9 @@ fn show(v: &Viewer, scale: Scale, adaptive: &mut Adaptive) -> Result<Shown> {
 }
 
 /// One `--log` line: the frame's time to render and show (ms), the scale of the
-/// window's size it was rendered at (`scale`, a fraction; `eighths`, 1 to 8), whether the view was moving, the scene frame, and
-/// its Table 5 record ([`lumitex::texture::FrameStats::to_json`]).
+/// window's size it was rendered at (`scale`, a fraction; `eighths`, 1 to 8), whether
+/// the view was moving, the scene frame, and its Table 5 record
+/// ([`lumitex::texture::FrameStats::to_json`]).
 fn frame_record(s: &Shown, shown_ms: f64, moving: bool, frame: f32) -> String {
     format!(
         "{{\"shown_ms\":{shown_ms:.3},\"scale\":{},\"eighths\":{},\"moving\":{moving},\"scene_frame\":{frame:.3},\"stats\":{}}}",
