@@ -316,6 +316,7 @@ fn show(v: &Viewer, scale: Scale, adaptive: &mut Adaptive) -> Result<Shown> {
     let t = Instant::now();
     let (frame, stats) = v.render(scale)?;
     adaptive.record(
+        scale,
         frame.width() as u64 * frame.height() as u64,
         t.elapsed().as_secs_f64() * 1e3,
         stats.trace_ms,

@@ -223,29 +223,37 @@ impl std::fmt::Display for Scale {
 }
 
 /// Chooses the resolution of frames while the view moves: the largest [`Scale`] of the
-/// window whose predicted render time fits the budget, from the measured cost per pixel;
-/// the full resolution once still. A frame of the last one's camera and size reuses its
-/// trace (thesis Table 5's pass 1: [`crate::texture::render::TraceReuse`]) — the wind
-/// playing with the view at rest —, so while the camera rests every size is predicted
-/// from what such frames cost (a new size traces once, then reuses): the demo keeps its
-/// full size while it plays instead of halving it for a trace it does not make.
+/// window whose predicted render time fits the budget; the full resolution once still.
+/// A frame's cost per pixel is kept for each scale it was measured at (small frames cost
+/// more a pixel: the per-frame work is shared by fewer), an unmeasured scale predicted
+/// from the nearest measured one, and every scale's drifting towards the latest
+/// measurement (so one measured before the scene got cheaper or dearer is not trusted
+/// for ever). A frame of the last one's camera and size reuses its trace (thesis Table
+/// 5's pass 1: [`crate::texture::render::TraceReuse`]) — the wind playing with the view
+/// at rest —, so while the camera rests every size is predicted from what such frames
+/// cost (a new size traces once, then reuses): the demo keeps its full size while it
+/// plays instead of halving it for a trace it does not make.
 #[derive(Clone, Copy, Debug)]
 pub struct Adaptive {
     /// Frame time to stay within while moving, ms.
     pub budget_ms: f64,
-    /// Running estimate of the cost of one pixel of a frame that traces afresh, ms.
-    ms_per_pixel: Option<f64>,
-    /// … and of one that reuses the last frame's trace (measured, or a traced frame's
+    /// Running estimates of the cost of one pixel, ms, by scale (eighths − 1), of frames
+    /// that trace afresh …
+    traced: [Option<f64>; 8],
+    /// … and of frames that reuse the last frame's trace (measured, or a traced frame's
     /// time less its trace).
-    reused_per_pixel: Option<f64>,
+    reused: [Option<f64>; 8],
 }
+
+/// How far an [`Adaptive`] estimate of another scale moves towards each new measurement.
+const DRIFT: f64 = 0.25;
 
 impl Adaptive {
     pub fn new(budget_ms: f64) -> Adaptive {
         Adaptive {
             budget_ms,
-            ms_per_pixel: None,
-            reused_per_pixel: None,
+            traced: [None; 8],
+            reused: [None; 8],
         }
     }
 
@@ -253,39 +261,62 @@ impl Adaptive {
     /// has not moved since the last frame (only the time or nothing changed), so frames
     /// reuse their trace.
     pub fn scale(&self, moving: bool, width: u32, height: u32, at_rest: bool) -> Scale {
-        let Some(c) = self.ms_per_pixel.filter(|_| moving) else {
+        if !moving || self.traced.iter().all(Option::is_none) {
             return Scale::FULL;
-        };
-        let c = match self.reused_per_pixel {
-            Some(r) if at_rest => r,
-            _ => c,
+        }
+        let table = if at_rest && self.reused.iter().any(Option::is_some) {
+            &self.reused
+        } else {
+            &self.traced
         };
         (1..=8)
             .rev()
             .map(Scale)
             .find(|&s| {
                 let (w, h) = s.of(width, height);
-                f64::from(w) * f64::from(h) * c <= self.budget_ms
+                f64::from(w) * f64::from(h) * per_pixel(table, s) <= self.budget_ms
             })
             .unwrap_or(Scale::COARSEST)
     }
 
-    /// Records that `pixels` took `ms`, of which `trace_ms` tracing, or reusing the last
-    /// frame's trace (`reused`): running means that follow changes quickly.
-    pub fn record(&mut self, pixels: u64, ms: f64, trace_ms: f64, reused: bool) {
+    /// Records that a frame at `scale` of `pixels` took `ms`, of which `trace_ms`
+    /// tracing, or reusing the last frame's trace (`reused`): running means that follow
+    /// changes quickly.
+    pub fn record(&mut self, scale: Scale, pixels: u64, ms: f64, trace_ms: f64, reused: bool) {
         if pixels == 0 || !ms.is_finite() {
             return;
         }
-        let mean = |old: Option<f64>, c: f64| Some(old.map_or(c, |o| 0.5 * o + 0.5 * c));
         let px = pixels as f64;
         if reused {
-            self.reused_per_pixel = mean(self.reused_per_pixel, ms / px);
+            see(&mut self.reused, scale, ms / px);
             return;
         }
-        self.ms_per_pixel = mean(self.ms_per_pixel, ms / px);
+        see(&mut self.traced, scale, ms / px);
         if trace_ms.is_finite() && (0.0..=ms).contains(&trace_ms) {
-            self.reused_per_pixel = mean(self.reused_per_pixel, (ms - trace_ms) / px);
+            see(&mut self.reused, scale, (ms - trace_ms) / px);
         }
+    }
+}
+
+/// [`Adaptive`]'s estimate at `s`: its own, else the nearest measured scale's (0 when
+/// none is).
+fn per_pixel(table: &[Option<f64>; 8], s: Scale) -> f64 {
+    (1..=8u32)
+        .filter_map(|k| table[k as usize - 1].map(|c| (k.abs_diff(s.0), c)))
+        .min_by_key(|&(d, _)| d)
+        .map_or(0.0, |(_, c)| c)
+}
+
+/// A measurement `c` at scale `s`: that scale's running mean moves half way to it, every
+/// other measured scale's by [`DRIFT`].
+fn see(table: &mut [Option<f64>; 8], s: Scale, c: f64) {
+    for (k, e) in table.iter_mut().enumerate() {
+        let w = if k + 1 == s.0 as usize { 0.5 } else { DRIFT };
+        *e = match *e {
+            Some(old) => Some(old + w * (c - old)),
+            None if k + 1 == s.0 as usize => Some(c),
+            None => None,
+        };
     }
 }
 
@@ -667,6 +698,13 @@ pub const HELP: &[&str] = &[
 mod tests {
     use super::*;
 
+    /// Records a frame of `a` at `k`/8 of a 640×480 window that took `ms`, `trace` of
+    /// them tracing (or reusing the trace).
+    fn rec(a: &mut Adaptive, k: u32, ms: f64, trace: f64, reused: bool) {
+        let (w, h) = Scale::new(k).of(640, 480);
+        a.record(Scale::new(k), u64::from(w * h), ms, trace, reused);
+    }
+
     #[test]
     fn adaptive_resolution_fits_the_budget_while_moving_and_is_full_when_still() {
         let mut a = Adaptive::new(20.0);
@@ -674,32 +712,58 @@ mod tests {
         assert_eq!(a.scale(true, 640, 480, false), Scale::FULL);
         // 80 ms for a full 640×480 frame: a quarter of the pixels (half the sides) takes
         // 20 ms.
-        a.record(640 * 480, 80.0, 0.0, false);
+        rec(&mut a, 8, 80.0, 0.0, false);
         assert_eq!(a.scale(true, 640, 480, false), Scale::new(4));
         assert_eq!(a.scale(false, 640, 480, false), Scale::FULL);
         // 25 ms for a full frame: 7/8 (560×420, 19.1 ms) fits, the whole does not — where
         // halving the sides would have kept a quarter of the pixels.
         let mut b = Adaptive::new(20.0);
-        b.record(640 * 480, 25.0, 0.0, false);
+        rec(&mut b, 8, 25.0, 0.0, false);
         assert_eq!(b.scale(true, 640, 480, false), Scale::new(7));
-        // Slower: the largest that fits, and the next one up does not.
-        a.record(320 * 240, 60.0, 0.0, false);
-        let c = (80.0 / (640.0 * 480.0) + 60.0 / (320.0 * 240.0)) / 2.0;
-        let k = a.scale(true, 640, 480, false);
-        let px = |k: u32| {
-            let (w, h) = Scale::new(k).of(640, 480);
-            f64::from(w * h)
-        };
-        let e = k.eighths();
-        assert!(e < 4 && px(e) * c <= 20.0 && px(e + 1) * c > 20.0, "{k}");
+        // The half frame measured at 30 ms (its pixels dearer than the full frame's: the
+        // per-frame work shared by fewer): 3/8 is predicted from the half's cost, the
+        // nearest measured (240×180: 16.9 ms), not the full frame's.
+        rec(&mut a, 4, 30.0, 0.0, false);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::new(3));
         // Hopelessly slow: the coarsest.
-        a.record(100, 1e6, 0.0, false);
+        rec(&mut a, 3, 1e6, 0.0, false);
         assert_eq!(a.scale(true, 640, 480, false), Scale::COARSEST);
         // Nonsense is ignored.
-        let before = a.ms_per_pixel;
-        a.record(0, 5.0, 0.0, false);
-        a.record(10, f64::NAN, 0.0, false);
-        assert_eq!(a.ms_per_pixel, before);
+        let before = (a.traced, a.reused);
+        a.record(Scale::new(5), 0, 5.0, 0.0, false);
+        rec(&mut a, 5, f64::NAN, 0.0, false);
+        assert_eq!((a.traced, a.reused), before);
+    }
+
+    #[test]
+    fn each_scale_keeps_its_own_cost_and_a_stale_one_drifts_to_the_latest() {
+        // A 16 ms budget, 40 ms for the full frame: 5/8 predicted at 15.6 ms.
+        let mut a = Adaptive::new(16.0);
+        rec(&mut a, 8, 40.0, 0.0, false);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::new(5));
+        // 5/8 measured at 20 ms: the half, predicted from it (12.8 ms), next.
+        rec(&mut a, 5, 20.0, 0.0, false);
+        assert_eq!(a.scale(true, 640, 480, false), Scale::new(4));
+        // The half measured at 14 ms fits: it stays, frame after frame (5/8 predicted
+        // from its own measurement, drifting towards the half's per-pixel cost: over).
+        for _ in 0..20 {
+            rec(&mut a, 4, 14.0, 0.0, false);
+            assert_eq!(a.scale(true, 640, 480, false), Scale::new(4));
+        }
+        // The scene gets cheap (5 ms at the half): the full frame's 40 ms is not
+        // trusted for ever, and full size comes back within a few frames.
+        let mut b = Adaptive::new(33.0);
+        rec(&mut b, 8, 80.0, 0.0, false);
+        let mut frames = 0;
+        while b.scale(true, 640, 480, false) != Scale::FULL {
+            rec(&mut b, 4, 5.0, 0.0, false);
+            frames += 1;
+            assert!(
+                frames < 12,
+                "still not full size after {frames} cheap frames"
+            );
+        }
+        assert!(frames >= 2, "{frames}");
     }
 
     #[test]
@@ -707,22 +771,22 @@ mod tests {
         // 80 ms for a full 640×480 frame, 60 of them tracing: over a 33 ms budget, but the
         // camera at rest (the wind playing), frames reuse their trace (~20 ms).
         let mut a = Adaptive::new(33.0);
-        a.record(640 * 480, 80.0, 60.0, false);
+        rec(&mut a, 8, 80.0, 60.0, false);
         assert_eq!(a.scale(true, 640, 480, true), Scale::FULL);
         // The camera moves: every frame traces; 5/8 fits (400×300, 31 ms).
         let moved = a.scale(true, 640, 480, false);
         assert_eq!(moved, Scale::new(5));
-        // Reused frames measured slower than thought (9 ms at 320×240): the full frame no
-        // longer fits at rest either (36 ms), 7/8 does.
+        // Reused frames measured slower than thought (36 ms at full size): the full
+        // frame no longer fits at rest either, 7/8 does (27.6 ms).
         for _ in 0..8 {
-            a.record(320 * 240, 9.0, 0.0, true);
+            rec(&mut a, 8, 36.0, 0.0, true);
         }
         assert_eq!(a.scale(true, 640, 480, true), Scale::new(7));
         // Still: full size whatever it costs.
         assert_eq!(a.scale(false, 640, 480, false), Scale::FULL);
         // A trace time outside the frame's is no estimate of reusing it.
         let mut b = Adaptive::new(33.0);
-        b.record(640 * 480, 40.0, 90.0, false);
+        rec(&mut b, 8, 40.0, 90.0, false);
         assert!(b.scale(true, 640, 480, true) < Scale::FULL);
     }
 
