@@ -697,8 +697,8 @@ enum Command {
         script: Option<PathBuf>,
         /// Write one JSON line per rendered frame into FILE when the viewer closes
         /// (atomically): the time to render and show it, the scale of the window's size it
-        /// was rendered at (eighths of each side), whether the view was moving, the scene frame, and thesis Table
-        /// 5's record (passes, pixel classes).
+        /// was rendered at (eighths of each side), whether the view was moving, the scene
+        /// frame, and thesis Table 5's record (passes, pixel classes).
         #[arg(long, value_name = "FILE")]
         log: Option<PathBuf>,
         /// Folder for screenshots and the light field cache [default: the scene's output

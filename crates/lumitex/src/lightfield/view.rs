@@ -3,7 +3,6 @@
 //! (s, t), and Image(x, y) = L(u, v, s, t).
 
 use glam::{Vec3, Vec4};
-use rayon::prelude::*;
 
 use super::sample::Filter;
 use super::slab::{LightField, PlaneFrame, Ray};
@@ -343,18 +342,7 @@ pub fn render_rays<F>(rays: &CameraRays, shade: F) -> Result<Frame>
 where
     F: Fn(&Ray) -> Vec4 + Sync,
 {
-    let mut frame = Frame::new(rays.width, rays.height)?;
-    let w = rays.width as usize;
-    frame
-        .pixels_mut()
-        .par_chunks_mut(w)
-        .enumerate()
-        .for_each(|(y, row)| {
-            for (x, px) in row.iter_mut().enumerate() {
-                *px = shade(&rays.ray(x as u32, y as u32));
-            }
-        });
-    Ok(frame)
+    Frame::from_fn(rays.width, rays.height, |i| shade(&rays.ray_of(i)))
 }
 
 /// Convenience: a new view of `field` (transparent background).

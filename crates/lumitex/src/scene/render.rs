@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::{Vec2, Vec4};
-use rayon::prelude::*;
 
 use super::{cache_key, FieldSource, Format, Mode, Scene};
 use crate::error::{Error, Result};
@@ -723,23 +722,19 @@ impl Prepared<'_> {
             layers.push((frame, depth));
         }
         let t = Instant::now();
-        let mut out = Frame::new(camera.width, camera.height)?;
-        out.pixels_mut()
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, px)| {
-                // Front to back over the layers met at this pixel, then the background.
-                let mut order: Vec<(f32, Vec4)> = layers
-                    .iter()
-                    .filter(|(_, d)| d[i].is_finite())
-                    .map(|(f, d)| (d[i], f.pixels()[i]))
-                    .collect();
-                order.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let c = order
-                    .iter()
-                    .fold(Vec4::ZERO, |c, (_, l)| c + *l * (1.0 - c.w));
-                *px = c + bg * (1.0 - c.w);
-            });
+        let out = Frame::from_fn(camera.width, camera.height, |i| {
+            // Front to back over the layers met at this pixel, then the background.
+            let mut order: Vec<(f32, Vec4)> = layers
+                .iter()
+                .filter(|(_, d)| d[i].is_finite())
+                .map(|(f, d)| (d[i], f.pixels()[i]))
+                .collect();
+            order.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let c = order
+                .iter()
+                .fold(Vec4::ZERO, |c, (_, l)| c + *l * (1.0 - c.w));
+            c + bg * (1.0 - c.w)
+        })?;
         let out = down(out)?;
         total.lookup_ms += t.elapsed().as_secs_f64() * 1e3;
         total.total_ms = total.trace_ms + total.transform_ms + total.lookup_ms;
