@@ -607,6 +607,13 @@ enum Command {
         /// Mip-mapped look-ups on, off or full (overrides the scene's `[output] lod`, default on).
         #[arg(long)]
         lod: Option<lumitex::texture::Lod>,
+        /// The real-time path for every object it renders (rasterised primary visibility,
+        /// attributes interpolated from the tessellation, one pass; not yet: grafted
+        /// silhouettes, relightable textures, ray classes, `lod = "full"`), the exact
+        /// path for the others. Held to the exact path by tests (the same pixels
+        /// covered, colours within a PSNR bound): see README "Speed".
+        #[arg(long, conflicts_with = "reference")]
+        fast: bool,
         /// Reference lighting: world (the scene's light) or baked (the authoring light
         /// through each strand's tangent frame, as the light texture assumes).
         #[arg(
@@ -705,6 +712,10 @@ enum Command {
         /// folder; the current folder for a light field].
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Start with the real-time path on for the objects it renders (as `render
+        /// --fast`; `T` toggles it). Screenshots follow it.
+        #[arg(long)]
+        fast: bool,
     },
     /// Validate a scene file without rendering (every error, with line and column).
     Check {
@@ -1392,6 +1403,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             reference,
             spp,
             lod,
+            fast,
             reference_light,
             progress,
         } => {
@@ -1418,6 +1430,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
                 lod,
                 reference,
                 seam_stats: progress.stats,
+                fast,
             };
             render_scene(&sc, &opts, &progress, assemble)?;
         }
@@ -1486,6 +1499,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             script,
             log,
             output,
+            fast,
         } => viewer::run(viewer::Request {
             input,
             demo,
@@ -1494,6 +1508,7 @@ fn run(cli: Cli) -> lumitex::Result<()> {
             script,
             log,
             output,
+            fast,
         })?,
         Command::Check { scene } => {
             let sc = lumitex::scene::load(&scene)?;

@@ -19,6 +19,8 @@ pub struct Request {
     /// Where to write the rendered frames' log (JSON lines) when the window closes.
     pub log: Option<PathBuf>,
     pub output: Option<PathBuf>,
+    /// Start with the real-time path on (`T` toggles it).
+    pub fast: bool,
 }
 
 /// How long after the last input the view counts as moving (adaptive resolution).
@@ -105,7 +107,8 @@ pub fn run(req: Request) -> Result<()> {
                 k *= 2;
             }
             let size = req.size.unwrap_or((w * k, h * k));
-            let viewer = Viewer::new(Source::Scene(&prep), size, prep.folder.clone())?;
+            let mut viewer = Viewer::new(Source::Scene(&prep), size, prep.folder.clone())?;
+            viewer.settings.fast = req.fast;
             window_loop(viewer, &name, &req, script)
         }
     }
@@ -394,6 +397,7 @@ fn keys(window: &Window, help: &mut bool) -> Vec<Action> {
             Key::K => Action::Toggle(Toggle::Classes),
             Key::U => Action::Toggle(Toggle::Untextured),
             Key::H => Action::Toggle(Toggle::Hud),
+            Key::T => Action::Toggle(Toggle::Fast),
             Key::F => Action::CycleFilter,
             Key::M => Action::CycleLod,
             Key::R => Action::ResetCamera,

@@ -1640,3 +1640,74 @@ fn synthesize_makes_a_light_texture_block_or_says_why_not() {
     );
     assert!(!dir.join("x.lfz").exists() && !dir.join("x.png").exists());
 }
+
+#[test]
+fn render_fast_takes_the_real_time_path_where_it_applies_and_says_so() {
+    let d = tempfile::tempdir().unwrap();
+    // Without the graft (and its edge field): the real-time path renders every frame.
+    let bare = SCENE
+        .replace("silhouette = { shell = 0.2, edge = \"edge\" }\n", "")
+        .replace(
+            "[field.edge]\npatch = \"fur-edge\"\nres = \"16x8x3x3\"\nspp = 1\nshadows = false\n",
+            "",
+        );
+    std::fs::write(d.path().join("bare.toml"), &bare).unwrap();
+    std::fs::write(d.path().join("s.toml"), SCENE).unwrap();
+    let fast = ok(
+        d.path(),
+        &[
+            "render",
+            "bare.toml",
+            "--fast",
+            "--stats",
+            "--quiet",
+            "-o",
+            "f",
+        ],
+    );
+    assert_eq!(fast.lines().count(), 6, "{fast}");
+    assert!(fast.lines().all(|l| l.contains("\"fast\":true")), "{fast}");
+    let exact = ok(
+        d.path(),
+        &["render", "bare.toml", "--stats", "--quiet", "-o", "e"],
+    );
+    assert!(
+        exact.lines().all(|l| l.contains("\"fast\":false")),
+        "{exact}"
+    );
+    // The same pixels covered, about the same colours (tests/fast.rs bounds them).
+    for k in 0..6 {
+        let name = format!("frame_{k:04}.png");
+        let a = image::open(d.path().join("f").join(&name))
+            .unwrap()
+            .to_rgba8();
+        let b = image::open(d.path().join("e").join(&name))
+            .unwrap()
+            .to_rgba8();
+        assert_eq!(a.dimensions(), (48, 40));
+        let near = a
+            .pixels()
+            .zip(b.pixels())
+            .filter(|(x, y)| x.0.iter().zip(y.0).all(|(p, q)| p.abs_diff(q) <= 48))
+            .count();
+        assert!(near >= 48 * 40 - 8, "frame {k}: {near} pixels near");
+    }
+    // With silhouettes it is the exact path, and --stats says so.
+    let grafted = ok(
+        d.path(),
+        &[
+            "render", "s.toml", "--fast", "--stats", "--quiet", "-o", "g",
+        ],
+    );
+    assert!(
+        grafted.lines().all(|l| l.contains("\"fast\":false")),
+        "{grafted}"
+    );
+    // The ground truth has no real-time path.
+    fails(
+        d.path(),
+        &["render", "s.toml", "--fast", "--reference"],
+        2,
+        &["--fast", "--reference"],
+    );
+}

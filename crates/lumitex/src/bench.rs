@@ -203,16 +203,22 @@ pub struct TextureBench {
 }
 
 /// The benchmark variants of the furry teapot, in [`teapot_variant`]'s order.
-pub const TEXTURE_VARIANTS: [&str; 4] = [
+pub const TEXTURE_VARIANTS: [&str; 5] = [
     "silhouettes + wind",
     "silhouettes",
     "texture only",
     "untextured",
+    "wind, no silhouettes",
 ];
 
 /// [`texture_bench`]'s row for the demo's own still camera: silhouettes and wind, the
 /// trace reused from the frame before.
 pub const STILL_VARIANT: &str = "silhouettes + wind, still camera";
+
+/// The [`TEXTURE_VARIANTS`] that [`texture_bench`] also times through the real-time path
+/// ([`crate::texture::render::TextureRender::render_fast`]), labelled "real time: …": those
+/// it renders (it has no grafted silhouettes yet).
+pub const FAST_VARIANTS: [usize; 3] = [4, 2, 3];
 
 /// The built-in furry teapot scene (`lumitex demo`) at `width`×`height` with fields at
 /// 128×128×16×16 (edge fields 128×64×16×16; shadows off to keep authoring short), as
@@ -237,7 +243,7 @@ pub fn teapot_variant(k: usize, width: u32, height: u32) -> Result<crate::scene:
             o.silhouette = None;
         }
     }
-    if k != 0 {
+    if k != 0 && k != 4 {
         s.warps.field.0.clear();
     }
     if k == 3 {
@@ -276,12 +282,18 @@ pub fn still_camera(mut scene: crate::scene::Scene) -> crate::scene::Scene {
 }
 
 /// The short names of [`texture_bench`]'s rows (`lumitex bench --texture --variant`), in its
-/// order: [`TEXTURE_VARIANTS`] with [`STILL_VARIANT`] before the untextured baseline.
-pub const TEXTURE_VARIANT_KEYS: [(&str, &str); 5] = [
+/// order: the exact path's [`TEXTURE_VARIANTS`] (the wind without silhouettes after texture
+/// only) and [`STILL_VARIANT`], the real-time path's [`FAST_VARIANTS`], and the exact
+/// untextured baseline last.
+pub const TEXTURE_VARIANT_KEYS: [(&str, &str); 9] = [
     ("wind", TEXTURE_VARIANTS[0]),
     ("silhouettes", TEXTURE_VARIANTS[1]),
     ("texture", TEXTURE_VARIANTS[2]),
+    ("wind-only", TEXTURE_VARIANTS[4]),
     ("still", STILL_VARIANT),
+    ("fast-wind-only", "real time: wind, no silhouettes"),
+    ("fast-texture", "real time: texture only"),
+    ("fast-untextured", "real time: untextured"),
     ("untextured", TEXTURE_VARIANTS[3]),
 ];
 
@@ -311,20 +323,38 @@ pub fn texture_bench(
                 })
         })
         .transpose()?;
-    let mut scenes = (0..TEXTURE_VARIANTS.len())
-        .map(|k| teapot_variant(k, width, height))
-        .collect::<Result<Vec<_>>>()?;
+    // In TEXTURE_VARIANT_KEYS' order: (scene, the real-time path).
+    let exact = |k: usize| Ok((teapot_variant(k, width, height)?, false));
+    let fast = |k: usize| Ok((teapot_variant(k, width, height)?, true));
+    let mut rows: Vec<(crate::scene::Scene, bool)> = vec![
+        exact(0)?,
+        exact(1)?,
+        exact(2)?,
+        exact(4)?,
+        // The demo itself: the first variant from a still camera.
+        (still_camera(teapot_variant(0, width, height)?), false),
+    ];
+    for k in FAST_VARIANTS {
+        rows.push(fast(k)?);
+    }
+    rows.push(exact(3)?);
     let mut labels: Vec<String> = TEXTURE_VARIANT_KEYS.map(|(_, l)| l.into()).to_vec();
-    // The demo itself: the first variant from a still camera, before the baseline row.
-    let at = scenes.len() - 1;
-    scenes.insert(at, still_camera(teapot_variant(0, width, height)?));
     if let Some(k) = only {
-        scenes = vec![scenes.swap_remove(k)];
+        rows = vec![rows.swap_remove(k)];
         labels = vec![labels.swap_remove(k)];
     }
-    interleaved(&scenes, labels, width, height, frames, cache, &mut |_| {
-        Vec::new()
-    })
+    let fast: Vec<bool> = rows.iter().map(|r| r.1).collect();
+    let scenes: Vec<crate::scene::Scene> = rows.into_iter().map(|r| r.0).collect();
+    interleaved(
+        &scenes,
+        &fast,
+        labels,
+        width,
+        height,
+        frames,
+        cache,
+        &mut |_| Vec::new(),
+    )
 }
 
 /// Relighting's cost (thesis ch. 6): the furry teapot with silhouettes (variant 1 of
@@ -397,6 +427,7 @@ pub fn relight_bench(
     };
     interleaved(
         &[relit, two, baked],
+        &[],
         labels,
         width,
         height,
@@ -490,6 +521,7 @@ pub fn codec_bench(
     };
     interleaved(
         &[vq, avq, raw],
+        &[],
         labels,
         width,
         height,
@@ -536,8 +568,10 @@ pub fn lookups_per_second(slab: &crate::lightfield::Slab, coherent: bool) -> f64
 /// Renders `frames` frames of each scene, interleaved frame by frame so that noise from
 /// other processes falls on all of them alike; the fields are authored once (into
 /// `cache`, where a later run finds them; else a temporary folder) and shared.
+#[allow(clippy::too_many_arguments)]
 fn interleaved(
     scenes: &[crate::scene::Scene],
+    fast: &[bool],
     labels: Vec<String>,
     width: u32,
     height: u32,
@@ -558,7 +592,11 @@ fn interleaved(
     };
     let t0 = Instant::now();
     let mut prepared = Vec::new();
-    for s in scenes {
+    for (k, s) in scenes.iter().enumerate() {
+        let opts = RenderOptions {
+            fast: fast.get(k).copied().unwrap_or(false),
+            ..opts.clone()
+        };
         prepared.push(prepare(s, &opts, &mut |_| {})?);
     }
     let author_ms = t0.elapsed().as_secs_f64() * 1e3;

@@ -132,6 +132,39 @@ fn toggles_render_what_the_scene_file_would() {
     assert_eq!(without.regular, with.regular);
     v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
 
+    // The real-time path: with silhouettes (which it does not draw yet) the exact frame,
+    // without them `render --fast`'s frame of the scene without silhouettes.
+    v.apply(&Action::Toggle(Toggle::Fast)).unwrap();
+    assert!(v.look().contains("real time"), "{}", v.look());
+    let (grafted, st) = v.render(Scale::FULL).unwrap();
+    assert!(!st.fast);
+    assert_eq!(grafted.pixels(), prep.render_frame(3).unwrap().0.pixels());
+    v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
+    let (bare, st) = v.render(Scale::FULL).unwrap();
+    assert!(st.fast && st.regular > 500, "{st:?}");
+    // (The scene without the graft and its two edge fields.)
+    let cut = |t: &str, from: &str, to: &str| {
+        let i = t.find(from).unwrap();
+        let j = i + t[i..].find(to).unwrap();
+        format!("{}{}", &t[..i], &t[j..])
+    };
+    let bare_text = cut(
+        &cut(TEAPOT, "silhouette = ", "\n"),
+        "[field.fur_edge]",
+        "[[object]]",
+    );
+    let no_graft = scene(&bare_text, d.path());
+    let fast_opts = RenderOptions {
+        fast: true,
+        ..opts(d.path())
+    };
+    let p = prepare(&no_graft, &fast_opts, &mut |_| {}).unwrap();
+    let (want, sw) = p.render_frame(3).unwrap();
+    assert!(sw.fast);
+    assert_eq!(bare.pixels(), want.pixels());
+    v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
+    v.apply(&Action::Toggle(Toggle::Fast)).unwrap();
+
     // The filter: every object's, as if the file said so.
     v.apply(&Action::SetFilter(lumitex::lightfield::Filter::Nearest))
         .unwrap();

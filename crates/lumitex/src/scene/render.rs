@@ -42,6 +42,9 @@ pub struct RenderOptions {
     /// Measure the seams of every frame (`--stats`' `seam_ratio`): one more pass over
     /// each frame (≈ 8 ms at 500²), so only when asked.
     pub seam_stats: bool,
+    /// Render every object the real-time path renders by it (`--fast`,
+    /// [`ViewSettings::fast`]), the others the exact way.
+    pub fast: bool,
 }
 
 /// What happened, for progress displays and logs.
@@ -133,6 +136,11 @@ pub struct ViewSettings {
     pub spp: Option<u32>,
     /// Measure the seams (`--stats`' seam_ratio; one more pass over the frame).
     pub measure_seams: bool,
+    /// The real-time path ([`TextureRender::render_fast`]) for every object it renders;
+    /// the exact path for the others.
+    ///
+    /// [`TextureRender::render_fast`]: crate::texture::render::TextureRender::render_fast
+    pub fast: bool,
 }
 
 impl Default for ViewSettings {
@@ -148,6 +156,7 @@ impl Default for ViewSettings {
             size: None,
             spp: None,
             measure_seams: false,
+            fast: false,
         }
     }
 }
@@ -231,6 +240,8 @@ pub struct Prepared<'s> {
     lod: crate::texture::Lod,
     /// Frames measure their seams ([`RenderOptions::seam_stats`]).
     seam_stats: bool,
+    /// Frames take the real-time path where it applies ([`RenderOptions::fast`]).
+    fast: bool,
 }
 
 /// Authors (or reads from the cache) and loads every field, builds surfaces and shells.
@@ -288,6 +299,7 @@ pub fn prepare<'s>(
         spp,
         lod: opts.lod.unwrap_or(scene.output.lod),
         seam_stats: opts.seam_stats,
+        fast: opts.fast,
     })
 }
 
@@ -596,6 +608,7 @@ impl Prepared<'_> {
         let time = f as f32 / self.scene.output.fps;
         let view = ViewSettings {
             measure_seams: self.seam_stats,
+            fast: self.fast,
             ..ViewSettings::default()
         };
         self.render_view_with(self.scene.camera_at(time), time, &view)
@@ -655,6 +668,7 @@ impl Prepared<'_> {
         // Reused when every object's was (and there is one).
         total.trace_reused = !s.objects.is_empty();
         total.transform_reused = total.trace_reused;
+        total.fast = total.trace_reused;
         let bg = s.background.extend(1.0);
         for (k, o) in s.objects.iter().enumerate() {
             let slab = &self.fields[&o.texture].slabs[0];
@@ -700,7 +714,15 @@ impl Prepared<'_> {
                 lod,
                 reuse: Some(&self.reuse[k]),
             };
-            let (frame, depth, st) = r.render_layer(&camera, !single)?;
+            // The real-time path where it renders the object, else the exact one.
+            let fast = match view.fast {
+                true => r.render_fast(&camera, !single)?,
+                false => None,
+            };
+            let (frame, depth, st) = match fast {
+                Some(x) => x,
+                None => r.render_layer(&camera, !single)?,
+            };
             total.trace_ms += st.trace_ms;
             total.transform_ms += st.transform_ms;
             total.lookup_ms += st.lookup_ms;
@@ -710,6 +732,7 @@ impl Prepared<'_> {
             total.fringe += st.fringe;
             total.trace_reused &= st.trace_reused;
             total.transform_reused &= st.transform_reused;
+            total.fast &= st.fast;
             // Several objects: the most visible seams of any of them.
             total.seam_ratio = match (total.seam_ratio, st.seam_ratio) {
                 (Some(a), Some(b)) => Some(a.max(b)),

@@ -277,6 +277,29 @@ impl Curved {
         Some(self.attributes(vs, ct, w, q))
     }
 
+    /// The flat triangle `vs`'s point at barycentric weights `w` with position `p`: the
+    /// frame and F interpolated linearly between the patch's exact values at the
+    /// vertices (no edge middles), O exactly (affine in (s, t)). The real-time path's
+    /// surface point ([`crate::texture::render`]'s `fast`), whose error is the
+    /// tessellation's.
+    #[inline]
+    pub(crate) fn flat(&self, vs: [u32; 3], w: Vec3, p: Vec3) -> SurfacePoint {
+        let [a, b, c] = vs.map(|i| &self.vertex[i as usize]);
+        let mix3 = |x: Vec3, y: Vec3, z: Vec3| x * w.x + y * w.y + z * w.z;
+        SurfacePoint {
+            p,
+            n: mix3(a.n, b.n, c.n).normalize_or(a.n),
+            dpdu: mix3(a.dpdu, b.dpdu, c.dpdu),
+            dpdv: mix3(a.dpdv, b.dpdv, c.dpdv),
+            o: a.o * w.x + b.o * w.y + c.o * w.z,
+            f: self.mix_field3([a.f, b.f, c.f], w),
+            f_axes: Mat2::from_cols(
+                a.f_axes.x_axis * w.x + b.f_axes.x_axis * w.y + c.f_axes.x_axis * w.z,
+                a.f_axes.y_axis * w.x + b.f_axes.y_axis * w.y + c.f_axes.y_axis * w.z,
+            ),
+        }
+    }
+
     /// [`Curved::at`]'s normal alone (the same arithmetic, so the same bits).
     pub(crate) fn normal_at(
         &self,
@@ -325,6 +348,25 @@ impl Curved {
                 mix2([a, b, c, m0, m1, m2].map(|q| q.f_axes.y_axis)),
             ),
         }
+    }
+
+    /// F interpolated linearly between a triangle's vertices, across the wrap where an
+    /// axis wraps ([`Curved::mix_field`] for three nodes).
+    #[inline]
+    fn mix_field3(&self, f: [Vec2; 3], w: Vec3) -> Vec2 {
+        let mut r = f[0] * w.x + f[1] * w.y + f[2] * w.z;
+        for a in 0..2 {
+            if !self.wraps[a] || f.iter().all(|q| (q[a] - f[0][a]).abs() < 0.5) {
+                continue;
+            }
+            let f0 = f[0][a];
+            let unwrapped = f.iter().zip([w.x, w.y, w.z]).fold(0.0, |s, (q, k)| {
+                let d = q[a] - f0;
+                s + (f0 + d - d.round()) * k
+            });
+            r[a] = unwrapped.rem_euclid(1.0);
+        }
+        r
     }
 
     /// F interpolated with weights `k` of the six nodes, across the wrap where an axis

@@ -436,6 +436,22 @@ impl Surface {
         }
     }
 
+    /// The point of triangle `tri` at barycentric weights `b` (position `p`, on the flat
+    /// triangle) with its frame, O and F interpolated linearly from the surface's exact
+    /// values at the vertices: no refinement, so off the surface by the tessellation's
+    /// error (the real-time path's point, issue 16). A mesh's point is its own
+    /// interpolation.
+    #[inline]
+    pub fn flat_point(&self, tri: usize, b: Vec3, p: Vec3) -> SurfacePoint {
+        match &self.geometry {
+            Geometry::Param(g) => self.curved(g.as_ref()).flat(self.tess.triangles[tri], b, p),
+            Geometry::Mesh(m) => SurfacePoint {
+                p,
+                ..m.interpolate(tri, b)
+            },
+        }
+    }
+
     /// Measures a parametric surface's curved triangles now, on every thread, for the
     /// camera hits that follow ([`Surface::point_near`] with a tolerance). Without this
     /// the first such hit measures them, on its own thread while the others wait: call it

@@ -36,6 +36,8 @@ use crate::relight::{Mix, Relit};
 use crate::surface::{raster, ChordEnd, Classified, Shell, Surface, SurfacePoint};
 use crate::trace::Light;
 
+mod fast;
+
 /// Silhouette grafting set-up (thesis 4.4).
 pub struct Graft<'a> {
     pub shell: &'a Shell,
@@ -283,6 +285,11 @@ pub struct FrameStats {
     /// Pass 2a (the view into the light fields, before the displacement) came from the
     /// last frame too, and pass 2 only displaced it (several objects: every object's).
     pub transform_reused: bool,
+    /// The frame came from the real-time path ([`TextureRender::render_fast`]; several
+    /// objects: every object's did). Its three times are then the shares of one fused
+    /// pass: rasterising, transforming and looking up, each band's CPU time scaled to
+    /// the frame's.
+    pub fast: bool,
 }
 
 impl FrameStats {
@@ -314,6 +321,7 @@ impl FrameStats {
         }
         s += &format!(",\"trace_reused\":{}", self.trace_reused);
         s += &format!(",\"transform_reused\":{}", self.transform_reused);
+        s += &format!(",\"fast\":{}", self.fast);
         s + "}"
     }
 }

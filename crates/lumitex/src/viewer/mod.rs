@@ -83,6 +83,8 @@ pub enum Toggle {
     Untextured,
     /// The text over the picture.
     Hud,
+    /// The real-time path ([`ViewSettings::fast`]) for every object it renders.
+    Fast,
 }
 
 /// What an action asks of the window's owner.
@@ -470,6 +472,7 @@ impl<'a> Viewer<'a> {
                 Toggle::Classes => s.mode = toggled(s.mode, Mode::Classes),
                 Toggle::Untextured => s.mode = toggled(s.mode, Mode::Untextured),
                 Toggle::Hud => self.hud = !self.hud,
+                Toggle::Fast => s.fast = !s.fast,
             },
             Action::SetFilter(f) => s.filter = Some(*f),
             Action::CycleFilter => {
@@ -610,7 +613,7 @@ impl<'a> Viewer<'a> {
             Source::Field { .. } => Filter::default(),
         });
         format!(
-            "{mode}, silhouettes {}, filter {}, mip {}, wind x{:.2} speed x{:.2}{}",
+            "{mode}, silhouettes {}, filter {}, mip {}, wind x{:.2} speed x{:.2}{}{}",
             if s.silhouettes { "on" } else { "off" },
             filter.name(),
             s.lod.unwrap_or(self.scene_lod()).name(),
@@ -620,7 +623,8 @@ impl<'a> Viewer<'a> {
                 ""
             } else {
                 ", light turned"
-            }
+            },
+            if s.fast { ", real time" } else { "" }
         )
     }
 
@@ -644,10 +648,17 @@ impl<'a> Viewer<'a> {
                 fmt_frame(self.frame_number()),
                 if self.playing { "  playing" } else { "" }
             ),
-            format!(
-                "passes: trace {:.1}  transform {:.1}  look-up {:.1} ms",
-                stats.trace_ms, stats.transform_ms, stats.lookup_ms
-            ),
+            if stats.fast {
+                format!(
+                    "real-time path: raster {:.1}  transform {:.1}  look-up {:.1} ms",
+                    stats.trace_ms, stats.transform_ms, stats.lookup_ms
+                )
+            } else {
+                format!(
+                    "passes: trace {:.1}  transform {:.1}  look-up {:.1} ms",
+                    stats.trace_ms, stats.transform_ms, stats.lookup_ms
+                )
+            },
             self.look(),
             "? help".into(),
         ]
@@ -691,6 +702,7 @@ pub const HELP: &[&str] = &[
     "space: play/pause   left/right: frame -/+1 (shift: 10)   home: first frame",
     "W/S: wind amplitude x/÷1.25   D/A: wind speed x/÷1.25   0: scene wind",
     "G: silhouettes  K: ray classes  U: untextured  F: filter  M: mip-maps",
+    "T: real-time path (where it renders the scene: no silhouettes yet)",
     "P: screenshot   C: print [camera]   H: HUD   Q/esc: quit",
 ];
 

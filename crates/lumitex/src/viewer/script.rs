@@ -101,9 +101,10 @@ pub fn parse(file: &Path, text: &str) -> Result<Vec<Action>> {
                 "classes" => Toggle::Classes,
                 "untextured" => Toggle::Untextured,
                 "hud" => Toggle::Hud,
+                "fast" => Toggle::Fast,
                 w => {
                     return Err(bad(format!(
-                        "'{w}' is not silhouettes, classes, untextured or hud"
+                        "'{w}' is not silhouettes, classes, untextured, hud or fast"
                     )))
                 }
             }),

@@ -1,0 +1,291 @@
+//! The real-time path (`TextureRender::render_fast`, issue 16) held to the exact one: the
+//! same pixels covered, the colours within a PSNR bound, and what it does not do left to
+//! the exact path.
+
+use lumitex::author::request::{author, AuthorRequest, PatchKind};
+use lumitex::glam::{Vec2, Vec3, Vec4};
+use lumitex::lightfield::{Camera, Counts, Filter, Slab};
+use lumitex::surface::{ScaleMap, Surface};
+use lumitex::texture::{FrameStats, Graft, LightTexture, MuMode, MvMode, TextureRender};
+
+/// Tiny authored fur (periodic) for whole-frame tests.
+fn tiny_fur(res: u32) -> Slab {
+    let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
+    req.counts = Counts::new(res, res, 4, 4);
+    req.spp = 1;
+    req.lighting.shadows = false;
+    let s = author(&req, None).unwrap().slabs.remove(0);
+    s.prepare();
+    s
+}
+
+fn render<'a>(slab: &'a Slab, surface: &'a Surface, tiles: Vec2) -> TextureRender<'a> {
+    TextureRender {
+        slab,
+        texture: LightTexture::new(slab, tiles).unwrap(),
+        surface,
+        filter: Filter::Quadrilinear,
+        relit: None,
+        base: Vec3::new(0.53, 0.41, 0.29),
+        lights: vec![lumitex::trace::Light::Distant {
+            to_light: Vec3::new(0.4, 0.8, 0.5).normalize(),
+            colour: Vec3::ONE,
+        }],
+        ambient: 0.35,
+        shadows: false,
+        background: Vec4::ZERO,
+        field: None,
+        vortex: None,
+        time: 0.0,
+        graft: None,
+        seam_width: 0.0,
+        untextured: false,
+        measure_seams: false,
+        show_classes: false,
+        placement: Default::default(),
+        bvh_only: false,
+        exact_silhouettes: false,
+        refine_px: lumitex::texture::render::REFINE_PX,
+        lod: lumitex::texture::Lod::On,
+        reuse: None,
+    }
+}
+
+/// The demo's view of the teapot and one from low behind.
+fn teapot_views(width: u32, height: u32) -> [Camera; 2] {
+    [
+        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
+        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
+    ]
+    .map(|(eye, look_at)| Camera {
+        eye,
+        look_at,
+        up: Vec3::Y,
+        fov_deg: 36.0,
+        width,
+        height,
+    })
+}
+
+/// The real-time frame (it must render it) and the exact one.
+fn both(r: &TextureRender, cam: &Camera) -> ((Vec<Vec4>, FrameStats), (Vec<Vec4>, FrameStats)) {
+    let (f, _, s) = r
+        .render_fast(cam, false)
+        .unwrap()
+        .expect("the real-time path renders this frame");
+    let (e, se) = r.render_with_stats(cam).unwrap();
+    ((f.pixels().to_vec(), s), (e.pixels().to_vec(), se))
+}
+
+/// Pixels covered in one frame and not the other (alpha: the background is transparent).
+fn coverage_differs(a: &[Vec4], b: &[Vec4]) -> usize {
+    a.iter()
+        .zip(b)
+        .filter(|(x, y)| (x.w > 0.5) != (y.w > 0.5))
+        .count()
+}
+
+/// PSNR (dB, values in [0, 1]) of `a` against `b` over the pixels both cover, and how many.
+fn psnr_covered(a: &[Vec4], b: &[Vec4]) -> (f32, usize) {
+    let (mut se, mut n) = (0.0f64, 0);
+    for (x, y) in a.iter().zip(b) {
+        if x.w > 0.5 && y.w > 0.5 {
+            let d = (x.truncate() - y.truncate()).abs();
+            se += (d * d).to_array().iter().map(|&v| v as f64).sum::<f64>() / 3.0;
+            n += 1;
+        }
+    }
+    ((-10.0 * (se / n.max(1) as f64).log10()) as f32, n)
+}
+
+#[test]
+fn the_real_time_teapot_covers_the_exact_paths_pixels_and_keeps_its_colours() {
+    // The furry teapot without silhouettes, from the demo's side and from low behind, with
+    // mip-maps and without: every pixel the exact path covers the real-time path covers
+    // (both see the same tessellation; only points on a pixel centre's edge may go either
+    // way), and the colours differ only by where on the fur the flat triangle's point
+    // falls against the refined one.
+    let fur = tiny_fur(24);
+    let teapot = Surface::teapot();
+    for lod in [lumitex::texture::Lod::On, lumitex::texture::Lod::Off] {
+        for cam in teapot_views(160, 120) {
+            let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+            r.lod = lod;
+            let ((f, sf), (e, se)) = both(&r, &cam);
+            assert!(se.regular > 3000, "{se:?}");
+            assert!(sf.fast && !se.fast);
+            assert!(
+                f.iter().all(|p| p.is_finite()),
+                "NaN in the real-time frame"
+            );
+            let off = coverage_differs(&f, &e);
+            assert!(off <= 4, "{off} pixels covered by one path only ({lod:?})");
+            assert!(sf.regular.abs_diff(se.regular) <= 4, "{sf:?} vs {se:?}");
+            let (psnr, n) = psnr_covered(&f, &e);
+            assert!(n as u64 + 4 >= se.regular);
+            // Measured: 35.1–37.5 dB over these four frames.
+            assert!(
+                psnr > 33.0,
+                "{psnr} dB against the exact path ({lod:?}, {cam:?})"
+            );
+        }
+    }
+    // The seam measure (`--stats`) sees the same tiles: about the same ratio.
+    let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+    r.measure_seams = true;
+    let cam = teapot_views(160, 120)[0];
+    let ((_, sf), (_, se)) = both(&r, &cam);
+    let (a, b) = (sf.seam_ratio.unwrap(), se.seam_ratio.unwrap());
+    assert!((a / b - 1.0).abs() < 0.1, "seam ratio {a} against {b}");
+}
+
+#[test]
+fn on_a_plane_the_real_time_path_draws_what_the_exact_one_does() {
+    // A plane's tessellation is the plane and its frame is constant: the flat triangle's
+    // point is the exact one, so the two paths give the same colours but for rounding.
+    let fur = tiny_fur(24);
+    let plane = Surface::named("plane").unwrap();
+    let cam = Camera {
+        eye: Vec3::new(0.3, 1.4, 1.2),
+        look_at: Vec3::new(0.5, 0.0, 0.5),
+        up: Vec3::Y,
+        fov_deg: 50.0,
+        width: 96,
+        height: 72,
+    };
+    let r = render(&fur, &plane, Vec2::new(3.0, 3.0));
+    let ((f, _), (e, se)) = both(&r, &cam);
+    assert!(se.regular > 2000, "{se:?}");
+    assert!(coverage_differs(&f, &e) <= 2);
+    let worst = f
+        .iter()
+        .zip(&e)
+        .filter(|(x, y)| x.w > 0.5 && y.w > 0.5)
+        .map(|(x, y)| (*x - *y).abs().max_element())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 2e-3, "worst difference {worst}");
+}
+
+#[test]
+fn the_real_time_teapot_in_wind_is_the_exact_ones_and_the_same_on_any_thread_count() {
+    let fur = tiny_fur(24);
+    let teapot = Surface::teapot();
+    let wind =
+        lumitex::animate::config::warp_from_flags("wind", Some(0.3), Some(0.5), &[]).unwrap();
+    let calm =
+        lumitex::animate::config::warp_from_flags("wind", Some(0.0), Some(0.5), &[]).unwrap();
+    let cam = teapot_views(128, 96)[0];
+    let frame = |field: Option<&dyn lumitex::animate::DisplacementField>, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+            r.field = field;
+            r.time = 0.7;
+            let (f, _, _) = r.render_fast(&cam, false).unwrap().unwrap();
+            (
+                f.pixels().to_vec(),
+                r.render(&cam).unwrap().pixels().to_vec(),
+            )
+        })
+    };
+    let (windy, exact) = frame(Some(&wind.field), 2);
+    let (still, _) = frame(None, 2);
+    let (calm_frame, _) = frame(Some(&calm.field), 2);
+    // The wind moves the fur (as the exact path's does: within the bound above).
+    let (psnr, _) = psnr_covered(&windy, &exact);
+    assert!(psnr > 33.0, "{psnr} dB against the exact path in wind");
+    let (moved, _) = psnr_covered(&windy, &still);
+    assert!(
+        moved < psnr - 3.0,
+        "the wind moved little: {moved} dB from the calm frame"
+    );
+    // A wind of no amplitude displaces nothing.
+    let worst = calm_frame
+        .iter()
+        .zip(&still)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-5, "a zero wind changed a pixel by {worst}");
+    // Bands are independent: the same pixels on 1 and 3 threads.
+    assert!(frame(Some(&wind.field), 1).0 == windy);
+    assert!(frame(Some(&wind.field), 3).0 == windy);
+}
+
+#[test]
+fn what_the_real_time_path_does_not_do_is_left_to_the_exact_one() {
+    let fur = tiny_fur(16);
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    let cam = teapot_views(64, 48)[0];
+    let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+    assert!(r.render_fast(&cam, false).unwrap().is_some());
+    r.graft = Some(Graft {
+        shell: &shell,
+        front: &fur,
+        back: None,
+        relit: None,
+        mu: MuMode::Sum(8.0, 6.0),
+        mv: MvMode::Height,
+    });
+    assert!(!r.fast_applies() && r.render_fast(&cam, false).unwrap().is_none());
+    r.graft = None;
+    r.show_classes = true;
+    assert!(r.render_fast(&cam, false).unwrap().is_none());
+    r.show_classes = false;
+    r.lod = lumitex::texture::Lod::Full;
+    assert!(r.render_fast(&cam, false).unwrap().is_none());
+    r.lod = lumitex::texture::Lod::On;
+    // The eye inside the pot: vertices behind it (no clipping yet).
+    let inside = Camera {
+        eye: Vec3::new(0.0, 1.0, 0.0),
+        look_at: Vec3::new(1.0, 1.0, 0.0),
+        ..cam
+    };
+    assert!(r.render_fast(&inside, false).unwrap().is_none());
+    // A bad size is an error, not a frame.
+    let huge = Camera { width: 0, ..cam };
+    assert!(r.render_fast(&huge, false).is_err());
+}
+
+#[test]
+fn the_real_time_paths_depths_are_the_distances_to_its_points() {
+    // Depths (for layering several objects) are each covered pixel's distance from the
+    // eye: within the tessellation's error of the exact path's, ∞ elsewhere.
+    let fur = tiny_fur(16);
+    let teapot = Surface::teapot();
+    let cam = teapot_views(80, 60)[0];
+    let r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+    let (f, d, _) = r.render_fast(&cam, true).unwrap().unwrap();
+    let (_, de, _) = r.render_layer(&cam, true).unwrap();
+    assert_eq!(d.len(), 80 * 60);
+    let mut off = Vec::new();
+    for ((p, a), b) in f.pixels().iter().zip(&d).zip(&de) {
+        if p.w > 0.5 {
+            assert!(a.is_finite() && *a > 5.0 && *a < 15.0, "{a}");
+            if b.is_finite() {
+                off.push((a - b).abs());
+            }
+        } else {
+            assert!(a.is_infinite());
+        }
+    }
+    off.sort_by(f32::total_cmp);
+    let at = |q: f64| off[((off.len() - 1) as f64 * q) as usize];
+    // The flat triangle's point lies off the surface by its sagitta; along a grazing ray
+    // at the outline that is stretched. Measured: median 0.002, 99th percentile 0.02.
+    assert!(off.len() > 500, "{}", off.len());
+    eprintln!(
+        "depth off: median {} p99 {} max {}",
+        at(0.5),
+        at(0.99),
+        at(1.0)
+    );
+    assert!(
+        at(0.5) < 0.005 && at(0.99) < 0.05 && at(1.0) < 0.5,
+        "{:?}",
+        (at(0.5), at(0.99), at(1.0))
+    );
+}
