@@ -608,11 +608,11 @@ enum Command {
         /// Mip-mapped look-ups on, off or full (overrides the scene's `[output] lod`, default on).
         #[arg(long)]
         lod: Option<lumitex::texture::Lod>,
-        /// The real-time path for every object it renders (rasterised primary visibility,
-        /// attributes interpolated from the tessellation, one pass; not yet: grafted
-        /// silhouettes, relightable textures, ray classes, `lod = "full"`), the exact
-        /// path for the others. Held to the exact path by tests (the same pixels
-        /// covered, colours within a PSNR bound): see README "Speed".
+        /// The real-time path for every object it renders (the inner surface and the
+        /// shell rasterised, attributes interpolated from the tessellation, one pass per
+        /// band of rows; not yet: relightable textures, ray classes, `lod = "full"`), the
+        /// exact path for the others. Held to the exact path by tests (the same pixels
+        /// covered and classed, colours within a PSNR bound): see README "Speed".
         #[arg(long, conflicts_with = "reference")]
         fast: bool,
         /// Reference lighting: world (the scene's light) or baked (the authoring light
@@ -713,8 +713,9 @@ enum Command {
         /// folder; the current folder for a light field].
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Start with the real-time path on for the objects it renders (as `render
-        /// --fast`; `T` toggles it). Screenshots follow it.
+        /// Start with the real-time path on (`T` toggles it): frames from a moving camera
+        /// are `render --fast`'s, a resting camera's the exact path's (which reuse their
+        /// trace). Screenshots follow it.
         #[arg(long)]
         fast: bool,
     },

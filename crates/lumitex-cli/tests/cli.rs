@@ -1692,17 +1692,28 @@ fn render_fast_takes_the_real_time_path_where_it_applies_and_says_so() {
             .count();
         assert!(near >= 48 * 40 - 8, "frame {k}: {near} pixels near");
     }
-    // With silhouettes it is the exact path, and --stats says so.
+    // With silhouettes too, the same classes as the exact path.
     let grafted = ok(
         d.path(),
         &[
             "render", "s.toml", "--fast", "--stats", "--quiet", "-o", "g",
         ],
     );
+    let exact = ok(
+        d.path(),
+        &["render", "s.toml", "--stats", "--quiet", "-o", "h"],
+    );
     assert!(
-        grafted.lines().all(|l| l.contains("\"fast\":false")),
+        grafted.lines().all(|l| l.contains("\"fast\":true")),
         "{grafted}"
     );
+    for (a, b) in grafted.lines().zip(exact.lines()) {
+        let silhouette = |l: &str| json_num(l, "silhouette");
+        assert!(
+            silhouette(a) > 20.0 && (silhouette(a) - silhouette(b)).abs() <= 4.0,
+            "{a}\n{b}"
+        );
+    }
     // The ground truth has no real-time path.
     fails(
         d.path(),

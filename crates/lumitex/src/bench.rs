@@ -216,9 +216,9 @@ pub const TEXTURE_VARIANTS: [&str; 5] = [
 pub const STILL_VARIANT: &str = "silhouettes + wind, still camera";
 
 /// The [`TEXTURE_VARIANTS`] that [`texture_bench`] also times through the real-time path
-/// ([`crate::texture::render::TextureRender::render_fast`]), labelled "real time: …": those
-/// it renders (it has no grafted silhouettes yet).
-pub const FAST_VARIANTS: [usize; 3] = [4, 2, 3];
+/// ([`crate::texture::render::TextureRender::render_fast`]), labelled "real time: …" (the
+/// first also from the still camera).
+pub const FAST_VARIANTS: [usize; 4] = [0, 4, 2, 3];
 
 /// The built-in furry teapot scene (`lumitex demo`) at `width`×`height` with fields at
 /// 128×128×16×16 (edge fields 128×64×16×16; shadows off to keep authoring short), as
@@ -285,12 +285,14 @@ pub fn still_camera(mut scene: crate::scene::Scene) -> crate::scene::Scene {
 /// order: the exact path's [`TEXTURE_VARIANTS`] (the wind without silhouettes after texture
 /// only) and [`STILL_VARIANT`], the real-time path's [`FAST_VARIANTS`], and the exact
 /// untextured baseline last.
-pub const TEXTURE_VARIANT_KEYS: [(&str, &str); 9] = [
+pub const TEXTURE_VARIANT_KEYS: [(&str, &str); 11] = [
     ("wind", TEXTURE_VARIANTS[0]),
     ("silhouettes", TEXTURE_VARIANTS[1]),
     ("texture", TEXTURE_VARIANTS[2]),
     ("wind-only", TEXTURE_VARIANTS[4]),
     ("still", STILL_VARIANT),
+    ("fast-wind", "real time: silhouettes + wind"),
+    ("fast-still", "real time: silhouettes + wind, still camera"),
     ("fast-wind-only", "real time: wind, no silhouettes"),
     ("fast-texture", "real time: texture only"),
     ("fast-untextured", "real time: untextured"),
@@ -334,8 +336,11 @@ pub fn texture_bench(
         // The demo itself: the first variant from a still camera.
         (still_camera(teapot_variant(0, width, height)?), false),
     ];
-    for k in FAST_VARIANTS {
+    for (n, k) in FAST_VARIANTS.into_iter().enumerate() {
         rows.push(fast(k)?);
+        if n == 0 {
+            rows.push((still_camera(teapot_variant(0, width, height)?), true));
+        }
     }
     rows.push(exact(3)?);
     let mut labels: Vec<String> = TEXTURE_VARIANT_KEYS.map(|(_, l)| l.into()).to_vec();

@@ -1,12 +1,35 @@
 //! The real-time path (`TextureRender::render_fast`, issue 16) held to the exact one: the
-//! same pixels covered, the colours within a PSNR bound, and what it does not do left to
-//! the exact path.
+//! same pixels covered and classed (thesis Table 3), the colours within a PSNR bound, and
+//! what it does not do left to the exact path.
 
 use lumitex::author::request::{author, AuthorRequest, PatchKind};
 use lumitex::glam::{Vec2, Vec3, Vec4};
 use lumitex::lightfield::{Camera, Counts, Filter, Slab};
 use lumitex::surface::{ScaleMap, Surface};
 use lumitex::texture::{FrameStats, Graft, LightTexture, MuMode, MvMode, TextureRender};
+
+/// A tiny front-lit fur edge field (thesis 4.4).
+fn tiny_edge() -> Slab {
+    let mut req = AuthorRequest::new(PatchKind::named("fur-edge").unwrap());
+    req.counts = Counts::new(32, 16, 4, 4);
+    req.spp = 1;
+    req.lighting.shadows = false;
+    let s = author(&req, None).unwrap().slabs.remove(0);
+    s.prepare();
+    s
+}
+
+/// The teapot's fur grafted at its silhouettes: M_u `sum:8,6`, M_v height.
+fn graft<'a>(shell: &'a lumitex::surface::Shell, edge: &'a Slab) -> Graft<'a> {
+    Graft {
+        shell,
+        front: edge,
+        back: None,
+        relit: None,
+        mu: MuMode::Sum(8.0, 6.0),
+        mv: MvMode::Height,
+    }
+}
 
 /// Tiny authored fur (periodic) for whole-frame tests.
 fn tiny_fur(res: u32) -> Slab {
@@ -123,9 +146,11 @@ fn the_real_time_teapot_covers_the_exact_paths_pixels_and_keeps_its_colours() {
             assert!(sf.regular.abs_diff(se.regular) <= 4, "{sf:?} vs {se:?}");
             let (psnr, n) = psnr_covered(&f, &e);
             assert!(n as u64 + 4 >= se.regular);
-            // Measured: 35.1–37.5 dB over these four frames.
+            // Measured: 50.4 and 49.0 dB with mip-maps, 48.4 and 46.8 without (a 24×24
+            // fur field, whose texels the point's error crosses less than the demo's
+            // 128×128 field's: 38–40 dB there, README "Speed").
             assert!(
-                psnr > 33.0,
+                psnr > 42.0,
                 "{psnr} dB against the exact path ({lod:?}, {cam:?})"
             );
         }
@@ -196,7 +221,9 @@ fn the_real_time_teapot_in_wind_is_the_exact_ones_and_the_same_on_any_thread_cou
     let (calm_frame, _) = frame(Some(&calm.field), 2);
     // The wind moves the fur (as the exact path's does: within the bound above).
     let (psnr, _) = psnr_covered(&windy, &exact);
-    assert!(psnr > 33.0, "{psnr} dB against the exact path in wind");
+    // Measured: 50.7 dB.
+    assert!(psnr > 42.0, "{psnr} dB against the exact path in wind");
+    // Measured: 39.0 dB from the calm frame.
     let (moved, _) = psnr_covered(&windy, &still);
     assert!(
         moved < psnr - 3.0,
@@ -215,25 +242,71 @@ fn the_real_time_teapot_in_wind_is_the_exact_ones_and_the_same_on_any_thread_cou
 }
 
 #[test]
+fn the_real_time_teapots_silhouettes_are_the_exact_paths() {
+    // The furry teapot with grafted silhouettes, from the demo's side and from low behind,
+    // still and in wind: the shell's crossings rasterised instead of binned, Table 3 and
+    // the edge field's look-up as the exact path's — the same classes, about the same
+    // count of each, and the silhouette band's colours close to the exact path's.
+    let fur = tiny_fur(24);
+    let edge = tiny_edge();
+    let teapot = Surface::teapot();
+    let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
+    let wind =
+        lumitex::animate::config::warp_from_flags("wind", Some(0.3), Some(0.5), &[]).unwrap();
+    let mut fringe = 0;
+    for (k, cam) in teapot_views(160, 120).into_iter().enumerate() {
+        let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
+        r.graft = Some(graft(&shell, &edge));
+        if k == 1 {
+            r.field = Some(&wind.field);
+            r.time = 0.7;
+        }
+        let ((f, sf), (e, se)) = both(&r, &cam);
+        assert!(se.silhouette > 300 && se.regular > 3000, "{se:?}");
+        assert!(
+            f.iter().all(|p| p.is_finite()),
+            "NaN in the real-time frame"
+        );
+        let near = |a: u64, b: u64, by: u64| a.abs_diff(b) <= by;
+        assert!(
+            near(sf.regular, se.regular, 4)
+                && near(sf.silhouette, se.silhouette, 8)
+                && near(sf.fringe, se.fringe, 4),
+            "{sf:?} vs {se:?}"
+        );
+        fringe += sf.fringe;
+        // Drawn or not alike (alpha), but where a silhouette's edge pixel differs.
+        let off = coverage_differs(&f, &e);
+        assert!(off <= 8, "{off} pixels drawn by one path only");
+        let (psnr, _) = psnr_covered(&f, &e);
+        // Measured: 51.2 and 49.6 dB (the frames' counts of each class equal).
+        assert!(psnr > 42.0, "{psnr} dB against the exact path (view {k})");
+        // The same on any thread count.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let again = pool.install(|| r.render_fast(&cam, false).unwrap().unwrap().0);
+        assert!(again.pixels() == &f[..], "3 threads differ");
+    }
+    // The fur in front of the body (the handle's, the spout's) is drawn over it.
+    assert!(fringe > 20, "{fringe} regular pixels with fur in front");
+}
+
+#[test]
 fn what_the_real_time_path_does_not_do_is_left_to_the_exact_one() {
     let fur = tiny_fur(16);
+    let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
     let cam = teapot_views(64, 48)[0];
     let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
     assert!(r.render_fast(&cam, false).unwrap().is_some());
-    r.graft = Some(Graft {
-        shell: &shell,
-        front: &fur,
-        back: None,
-        relit: None,
-        mu: MuMode::Sum(8.0, 6.0),
-        mv: MvMode::Height,
-    });
-    assert!(!r.fast_applies() && r.render_fast(&cam, false).unwrap().is_none());
+    r.graft = Some(graft(&shell, &edge));
+    assert!(r.fast_applies() && r.render_fast(&cam, false).unwrap().is_some());
     r.graft = None;
     r.show_classes = true;
-    assert!(r.render_fast(&cam, false).unwrap().is_none());
+    assert!(!r.fast_applies() && r.render_fast(&cam, false).unwrap().is_none());
     r.show_classes = false;
     r.lod = lumitex::texture::Lod::Full;
     assert!(r.render_fast(&cam, false).unwrap().is_none());
@@ -275,14 +348,9 @@ fn the_real_time_paths_depths_are_the_distances_to_its_points() {
     off.sort_by(f32::total_cmp);
     let at = |q: f64| off[((off.len() - 1) as f64 * q) as usize];
     // The flat triangle's point lies off the surface by its sagitta; along a grazing ray
-    // at the outline that is stretched. Measured: median 0.002, 99th percentile 0.02.
+    // at the outline that is stretched. Measured: median 0.0037, 99th percentile 0.023, at
+    // most 0.079.
     assert!(off.len() > 500, "{}", off.len());
-    eprintln!(
-        "depth off: median {} p99 {} max {}",
-        at(0.5),
-        at(0.99),
-        at(1.0)
-    );
     assert!(
         at(0.5) < 0.005 && at(0.99) < 0.05 && at(1.0) < 0.5,
         "{:?}",

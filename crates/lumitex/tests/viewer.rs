@@ -132,37 +132,29 @@ fn toggles_render_what_the_scene_file_would() {
     assert_eq!(without.regular, with.regular);
     v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
 
-    // The real-time path: with silhouettes (which it does not draw yet) the exact frame,
-    // without them `render --fast`'s frame of the scene without silhouettes.
+    // The real-time path while the camera moves: a frame from a new camera is `render
+    // --fast`'s (silhouettes and wind too), the same camera again the exact path's, whose
+    // frames then reuse their trace.
     v.apply(&Action::Toggle(Toggle::Fast)).unwrap();
     assert!(v.look().contains("real time"), "{}", v.look());
-    let (grafted, st) = v.render(Scale::FULL).unwrap();
-    assert!(!st.fast);
-    assert_eq!(grafted.pixels(), prep.render_frame(3).unwrap().0.pixels());
-    v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
-    let (bare, st) = v.render(Scale::FULL).unwrap();
-    assert!(st.fast && st.regular > 500, "{st:?}");
-    // (The scene without the graft and its two edge fields.)
-    let cut = |t: &str, from: &str, to: &str| {
-        let i = t.find(from).unwrap();
-        let j = i + t[i..].find(to).unwrap();
-        format!("{}{}", &t[..i], &t[j..])
-    };
-    let bare_text = cut(
-        &cut(TEAPOT, "silhouette = ", "\n"),
-        "[field.fur_edge]",
-        "[[object]]",
-    );
-    let no_graft = scene(&bare_text, d.path());
+    v.apply(&Action::Orbit(10.0, 0.0)).unwrap();
+    let (_, moved) = v.render(Scale::FULL).unwrap();
+    assert!(moved.fast && moved.silhouette > 50, "{moved:?}");
+    v.apply(&Action::ResetCamera).unwrap();
+    let (fast_frame, st) = v.render(Scale::FULL).unwrap();
+    assert!(st.fast);
     let fast_opts = RenderOptions {
         fast: true,
         ..opts(d.path())
     };
-    let p = prepare(&no_graft, &fast_opts, &mut |_| {}).unwrap();
+    let p = prepare(&sc, &fast_opts, &mut |_| {}).unwrap();
     let (want, sw) = p.render_frame(3).unwrap();
     assert!(sw.fast);
-    assert_eq!(bare.pixels(), want.pixels());
-    v.apply(&Action::Toggle(Toggle::Silhouettes)).unwrap();
+    assert_eq!(fast_frame.pixels(), want.pixels());
+    let (rest, sr) = v.render(Scale::FULL).unwrap();
+    assert!(!sr.fast);
+    assert_eq!(rest.pixels(), prep.render_frame(3).unwrap().0.pixels());
+    assert!(sr.regular.abs_diff(st.regular) <= 3 && sr.silhouette.abs_diff(st.silhouette) <= 6);
     v.apply(&Action::Toggle(Toggle::Fast)).unwrap();
 
     // The filter: every object's, as if the file said so.

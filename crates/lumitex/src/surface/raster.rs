@@ -537,7 +537,7 @@ impl Footprint {
 /// Keeps the K nearest (t, triangle), nearest first, ties by triangle index; a crossing
 /// within a relative 1e-5 of a kept one is the same place (two triangles sharing an edge).
 #[inline]
-fn insert<const K: usize>(best: &mut [(f32, u32); K], t: f32, k: u32) {
+pub(crate) fn insert<const K: usize>(best: &mut [(f32, u32); K], t: f32, k: u32) {
     for j in 0..K {
         let (bt, bk) = best[j];
         if bt.is_finite() && (t - bt).abs() <= 1e-5 * bt.abs().max(1e-3) {

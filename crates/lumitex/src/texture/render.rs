@@ -742,36 +742,7 @@ impl TextureRender<'_> {
         // An edge light field's sample, its opacity raised for the ray's own chord
         // through the fur (premultiplied; `None` without an edge field).
         let edge_sample = |r: &EdgeRay, back: bool, lod: f32, light: Option<&LightPx>| {
-            let levels = match (back, &edge_levels) {
-                (true, (_, Some(b))) => Some(b),
-                (_, (Some(f), _)) => Some(f),
-                _ => None,
-            };
-            // The pyramid (when there is one) is the read slab's own.
-            let read = |slab: &Slab| match levels {
-                Some(p) if lod > 0.0 => p.read(Vec2::new(lod, 0.0), |l, shear| {
-                    let x = p.level(l);
-                    match shear {
-                        None => x.sample(r.u, r.v, r.s, r.t, self.filter),
-                        Some(k) => x.sample_sheared(r.u, r.v, r.s, r.t, k, self.filter),
-                    }
-                }),
-                _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
-            };
-            let e = match (light, graft.and_then(|g| g.relit.as_ref())) {
-                (Some(lp), Some(rl)) => Some(crate::relight::clamp(
-                    self.mix(rl, lp)
-                        .slabs(rl)
-                        .sample(r.u, r.v, r.s, r.t, self.filter),
-                )),
-                _ => match (back, graft) {
-                    (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
-                    (_, Some(g)) => Some(read(g.front)),
-                    _ => None,
-                },
-            };
-            // Opacity raised for the ray's own chord through the fur.
-            e.map(|e| r.opacity(e))
+            self.edge_sample(graft, &edge_levels, r, back, lod, light)
         };
         let reads_fields = !self.untextured && !self.show_classes;
         let frame = Frame::from_fn(camera.width, camera.height, |i| {
@@ -918,6 +889,53 @@ impl TextureRender<'_> {
         *held.as_deref_mut().unwrap_or(&mut own) = state;
         SCRATCH.with(|c| *c.borrow_mut() = (scratch, own));
         Ok((frame, depth, stats))
+    }
+
+    /// Pass 3's edge light field sample of edge ray `r` (from the back-lit field when
+    /// `back` and there is one; blending the UV levels `lod` reaches in `levels`, the
+    /// front and back fields' pyramids; relit through the captures' mix for `light`), its
+    /// opacity raised for the ray's own chord through the fur: premultiplied, `None`
+    /// without an edge field.
+    fn edge_sample(
+        &self,
+        graft: Option<&Graft>,
+        levels: &(Option<Pyramid>, Option<Pyramid>),
+        r: &EdgeRay,
+        back: bool,
+        lod: f32,
+        light: Option<&LightPx>,
+    ) -> Option<Vec4> {
+        let levels = match (back, levels) {
+            (true, (_, Some(b))) => Some(b),
+            (_, (Some(f), _)) => Some(f),
+            _ => None,
+        };
+        // The pyramid (when there is one) is the read slab's own.
+        let read = |slab: &Slab| match levels {
+            Some(p) if lod > 0.0 => p.read(Vec2::new(lod, 0.0), |l, shear| {
+                let x = p.level(l);
+                match shear {
+                    None => x.sample(r.u, r.v, r.s, r.t, self.filter),
+                    Some(k) => x.sample_sheared(r.u, r.v, r.s, r.t, k, self.filter),
+                }
+            }),
+            _ => slab.sample(r.u, r.v, r.s, r.t, self.filter),
+        };
+        let e =
+            match (light, graft.and_then(|g| g.relit.as_ref())) {
+                (Some(lp), Some(rl)) => Some(crate::relight::clamp(
+                    self.mix(rl, lp)
+                        .slabs(rl)
+                        .sample(r.u, r.v, r.s, r.t, self.filter),
+                )),
+                _ => match (back, graft) {
+                    (true, Some(Graft { back: Some(b), .. })) => Some(read(b)),
+                    (_, Some(g)) => Some(read(g.front)),
+                    _ => None,
+                },
+            };
+        // Opacity raised for the ray's own chord through the fur.
+        e.map(|e| r.opacity(e))
     }
 
     /// Pass 3's hint for a pixel it reads soon ([`PREFETCH_AHEAD`]): the base level's taps
@@ -1257,43 +1275,10 @@ impl TextureRender<'_> {
         // The edge light field's look-up for a chord through the fur (thesis 4.4): a
         // silhouette ray's, or the chord a regular ray crossed in front of its surface.
         let edge_view = |dir: Vec3, sh: &SilhouetteHit| -> Option<MappedEdge> {
-            let (Some(gr), Some((front, back_edge))) = (graft, edges) else {
+            let (Some(gr), Some(e)) = (graft, edges) else {
                 return None;
             };
-            let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
-            let e = if back {
-                back_edge.unwrap_or(front)
-            } else {
-                front
-            };
-            let view = e.view(dir, sh, gr.mu, gr.mv, self.surface.radius);
-            let lod = if self.lod != Lod::Off && gr.relit.is_none() {
-                let slab = match (back, gr.back) {
-                    (true, Some(b)) => b,
-                    _ => gr.front,
-                };
-                let x = footprint.edge_lod(dir, sh.p, view.per_world(), slab.counts());
-                reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
-                x
-            } else {
-                0.0
-            };
-            // Relit: the edge frame (x along the contour, y into the fur, z out),
-            // shadowed from the chord's middle.
-            let light = gr.relit.is_some().then(|| {
-                let mid = (sh.p + sh.q) * 0.5;
-                LightPx {
-                    to_field: super::edge::edge_frame(dir, sh, gr.mu),
-                    p: mid,
-                    lit: self.unshadowed(mid, sh.n),
-                }
-            });
-            Some(MappedEdge {
-                view,
-                back,
-                lod,
-                light,
-            })
+            Some(self.edge_view(gr, e, footprint, Some(reach), dir, sh))
         };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
             let dir = rays.ray_of(i).dir;
@@ -1437,6 +1422,58 @@ impl TextureRender<'_> {
             let i = pixel[*j as usize] as usize;
             edge_view(rays.ray_of(i).dir, h)
         }));
+    }
+
+    /// Pass 2a's edge light field look-up for a chord through the fur along `dir` (thesis
+    /// 4.4: a silhouette ray's, or the chord a regular ray crossed in front of its surface,
+    /// hit `sh`): the view before the wind's shift, from the back-lit field where the key
+    /// light is behind the chord and there is one, its UV level (seen by `reach`, which
+    /// decides the levels built) and, relit, the light in the edge frame.
+    fn edge_view(
+        &self,
+        gr: &Graft,
+        (front, back_edge): (&EdgeTexture, Option<&EdgeTexture>),
+        footprint: &Footprint,
+        reach: Option<&LodReach>,
+        dir: Vec3,
+        sh: &SilhouetteHit,
+    ) -> MappedEdge {
+        let back = back_edge.is_some() && self.key_light().dot(dir.normalize()) > 0.0;
+        let e = if back {
+            back_edge.unwrap_or(front)
+        } else {
+            front
+        };
+        let view = e.view(dir, sh, gr.mu, gr.mv, self.surface.radius);
+        let lod = if self.lod != Lod::Off && gr.relit.is_none() {
+            let slab = match (back, gr.back) {
+                (true, Some(b)) => b,
+                _ => gr.front,
+            };
+            let x = footprint.edge_lod(dir, sh.p, view.per_world(), slab.counts());
+            if let Some(reach) = reach {
+                reach.see(if back && gr.back.is_some() { 2 } else { 1 }, x);
+            }
+            x
+        } else {
+            0.0
+        };
+        // Relit: the edge frame (x along the contour, y into the fur, z out),
+        // shadowed from the chord's middle.
+        let light = gr.relit.is_some().then(|| {
+            let mid = (sh.p + sh.q) * 0.5;
+            LightPx {
+                to_field: super::edge::edge_frame(dir, sh, gr.mu),
+                p: mid,
+                lit: self.unshadowed(mid, sh.n),
+            }
+        });
+        MappedEdge {
+            view,
+            back,
+            lod,
+            light,
+        }
     }
 
     /// Pass 1 for one ray: Table 3, in the object's frame, results back in the world's.

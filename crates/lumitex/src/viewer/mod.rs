@@ -338,6 +338,9 @@ pub struct Viewer<'a> {
     /// Frame rate and range of the scene (24 and 0..1 for a bare field).
     fps: f32,
     frames: crate::frames::FrameRange,
+    /// The camera of the last frame rendered: with the real-time path on, a frame from
+    /// the same camera again goes the exact way, which reuses its trace from then on.
+    last_camera: std::cell::Cell<Option<crate::lightfield::Camera>>,
 }
 
 const FILTERS: [Filter; 4] = [
@@ -368,6 +371,7 @@ impl<'a> Viewer<'a> {
             screenshots,
             fps,
             frames,
+            last_camera: Default::default(),
         })
     }
 
@@ -513,6 +517,10 @@ impl<'a> Viewer<'a> {
 
     fn render_at(&self, w: u32, h: u32, spp: Option<u32>) -> Result<(Frame, FrameStats)> {
         let camera = self.camera(w, h);
+        // The real-time path while the camera moves; once it rests (the same camera
+        // twice) the exact path, whose frames then reuse their trace — the wind playing
+        // at rest costs less that way than rasterising afresh.
+        let still = self.last_camera.replace(Some(camera)) == Some(camera);
         match &self.source {
             Source::Scene(p) => p.render_view_with(
                 camera,
@@ -520,6 +528,7 @@ impl<'a> Viewer<'a> {
                 &ViewSettings {
                     size: Some((w, h)),
                     spp,
+                    fast: self.settings.fast && !still,
                     ..self.settings
                 },
             ),
@@ -702,7 +711,7 @@ pub const HELP: &[&str] = &[
     "space: play/pause   left/right: frame -/+1 (shift: 10)   home: first frame",
     "W/S: wind amplitude x/÷1.25   D/A: wind speed x/÷1.25   0: scene wind",
     "G: silhouettes  K: ray classes  U: untextured  F: filter  M: mip-maps",
-    "T: real-time path (where it renders the scene: no silhouettes yet)",
+    "T: the real-time path while the camera moves",
     "P: screenshot   C: print [camera]   H: HUD   Q/esc: quit",
 ];
 

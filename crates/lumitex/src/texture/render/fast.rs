@@ -18,11 +18,21 @@
 //!    seam-filtered (4.2) from the levels its footprint reaches, over the base colour (pass
 //!    3).
 //!
-//! Held to the exact path by `tests/fast.rs`: the same pixels covered, the colours within
-//! a PSNR bound. What it does not do yet, and answers `None` for (the exact path renders
-//! those frames): grafted silhouettes, relightable textures, ray classes, `lod = "full"`,
-//! and a tessellation with a vertex behind the eye (no clipping).
+//! With grafted silhouettes (4.4) the shell's tessellation is rasterised too, each pixel
+//! keeping its [`SHELL_CROSSINGS`] nearest shell crossings in front of the inner surface
+//! (of the triangles facing away from the eye where the inner surface is hit) — what the
+//! exact path's binning finds. A pixel the inner surface misses but the shell covers is
+//! classified by Table 3 from those crossings and its chord's edge light field look-up
+//! made (every silhouette ray traced: none interpolated from its neighbours); a covered
+//! pixel with a shell crossing in front gets its fringe (fur in front of the surface) as
+//! the exact path finds it.
 //!
+//! Held to the exact path by `tests/fast.rs`: the same pixels covered and classed, the
+//! colours within a PSNR bound. What it does not do yet, and answers `None` for (the exact
+//! path renders those frames): relightable textures and edge fields, ray classes, `lod =
+//! "full"`, and a tessellation with a vertex behind the eye (no clipping).
+//!
+//! [`SHELL_CROSSINGS`]: crate::surface::SHELL_CROSSINGS
 //! [`Surface::flat_point`]: crate::surface::Surface::flat_point
 
 use std::time::{Duration, Instant};
@@ -30,13 +40,21 @@ use std::time::{Duration, Instant};
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::{ms, rotate_about, FrameStats, Lod, Probes, TextureRender};
+use super::{ms, rotate_about, FrameStats, Graft, Lod, Probes, TextureRender, Traced, Wind};
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::pyramid::{coarsest, Level, Pyramid};
 use crate::lightfield::view::CameraRays;
 use crate::lightfield::Camera;
+use crate::surface::SHELL_CROSSINGS;
+use crate::texture::edge::{EdgeRay, EdgeTexture};
 use crate::texture::tile::TexelRay;
+
+/// A pixel's shell crossings, nearest first: (t, triangle), ∞ and `u32::MAX` for none.
+type Crossings = [(f32, u32); SHELL_CROSSINGS];
+
+/// No crossing.
+const NONE: (f32, u32) = (f32::INFINITY, u32::MAX);
 
 /// Rows per band: a band's depth buffer (16 bytes a pixel) stays in the core's caches at
 /// 1280 pixels a row, and a frame has many more bands than threads.
@@ -66,18 +84,45 @@ struct Look {
     at: u32,
     texel: Texel,
     base: Vec3,
+    /// The fur in front of the surface (a fringe), drawn over it.
+    front: Option<EdgeLook>,
+}
+
+/// An edge light field look-up (a silhouette's, a fringe's): the edge ray at this frame's
+/// time, whether it reads the back-lit field, and its UV level.
+#[derive(Clone, Copy)]
+struct EdgeLook {
+    r: EdgeRay,
+    back: bool,
+    lod: f32,
+}
+
+/// The graft's part of a frame: its shell's vertices on the screen, which of its
+/// triangles face away from the eye, its triangles by band, the edge textures and their
+/// mip levels, and the refinement's tolerance per unit t.
+struct Shelled<'a> {
+    g: &'a Graft<'a>,
+    projected: Vec<Projected>,
+    away: Vec<bool>,
+    bands: Vec<Vec<u32>>,
+    edges: (&'a EdgeTexture, Option<&'a EdgeTexture>),
+    levels: (Option<Pyramid<'a>>, Option<Pyramid<'a>>),
+    lateral: f32,
 }
 
 /// What every band of a frame reads: the camera rays and eye, the frame's width, the
-/// projected vertices, the warp's grid, the mip levels and the footprint measure.
+/// projected vertices, the warp (its grid and the textures it moves), the mip levels, the
+/// footprint measure and the graft's part.
 struct Setup<'a> {
     rays: &'a CameraRays,
     eye: Vec3,
     w: usize,
+    h: usize,
     projected: &'a [Projected],
-    grid: Option<&'a crate::animate::grid::LazyFieldGrid<'a>>,
+    wind: &'a Wind<'a>,
     levels: Option<&'a Pyramid<'a>>,
     footprint: &'a super::Footprint<'a>,
+    shelled: Option<&'a Shelled<'a>>,
 }
 
 /// A per-pixel buffer of a frame `w` wide split at the bands' rows (`n` empty slices for
@@ -102,7 +147,10 @@ impl TextureRender<'_> {
     /// Whether the real-time path renders this object (module doc): everything it needs
     /// is what the path does.
     pub fn fast_applies(&self) -> bool {
-        self.graft.is_none() && self.relit.is_none() && !self.show_classes && self.lod != Lod::Full
+        self.graft.as_ref().is_none_or(|g| g.relit.is_none())
+            && self.relit.is_none()
+            && !self.show_classes
+            && self.lod != Lod::Full
     }
 
     /// The frame by the real-time path (module doc), with each pixel's distance from the
@@ -141,20 +189,64 @@ impl TextureRender<'_> {
         // Every UV level the footprints may reach (a level is built once and kept with
         // the slab; a pixel reads the same levels as from the exact path's pyramid, which
         // holds those the frame's footprints reach).
-        let levels = (self.lod == Lod::On && !self.untextured).then(|| {
-            let top = coarsest(self.slab.counts());
-            Pyramid::new(self.slab, Level { uv: top.uv, st: 0 })
-        });
+        let all_levels = |slab| {
+            let top = coarsest(crate::lightfield::Slab::counts(slab));
+            Pyramid::new(slab, Level { uv: top.uv, st: 0 })
+        };
+        let mip = self.lod == Lod::On && !self.untextured;
+        let levels = mip.then(|| all_levels(self.slab));
+        // The graft (not in the untextured view): its shell on the screen, its edge
+        // fields.
+        let graft = self.graft.as_ref().filter(|_| !self.untextured);
+        let edge_textures = match graft {
+            Some(g) => Some((
+                EdgeTexture::new(g.front)?,
+                g.back.map(EdgeTexture::new).transpose()?,
+            )),
+            None => None,
+        };
+        let edges = edge_textures.as_ref().map(|(f, b)| (f, b.as_ref()));
+        let shelled = match (graft, edges) {
+            (Some(g), Some(edges)) => {
+                let Some(projected) = self.project_points(&rays, g.shell.positions()) else {
+                    return Ok(None);
+                };
+                let (dx, dy) = rays.differentials();
+                let eye = self.placement.ray_to_object(&rays.ray(0, 0)).origin;
+                Some(Shelled {
+                    g,
+                    bands: self.bands(&projected, w, h),
+                    projected,
+                    away: g.shell.faces_away_from(eye),
+                    edges,
+                    levels: match (mip, g.back) {
+                        (false, _) => (None, None),
+                        (true, Some(b)) => (Some(all_levels(g.front)), Some(all_levels(b))),
+                        (true, None) => (Some(all_levels(g.front)), None),
+                    },
+                    lateral: self.refine_px.max(0.0) * dx.length().min(dy.length())
+                        / self.placement.scale,
+                })
+            }
+            _ => None,
+        };
+        let wind = Wind {
+            grid,
+            texture: &self.texture,
+            edges,
+        };
         let footprint =
             super::Footprint::new(&rays, w, h, self.slab.counts(), self.texture.uv_scale());
         let f = Setup {
             rays: &rays,
             eye: camera.eye,
             w,
+            h,
             projected: &projected,
-            grid: grid.as_ref(),
+            wind: &wind,
             levels: levels.as_ref(),
             footprint: &footprint,
+            shelled: shelled.as_ref(),
         };
         let setup = start.elapsed();
 
@@ -173,7 +265,7 @@ impl TextureRender<'_> {
         };
         let mut dist_bands = in_bands(&mut dist, w, bands.len());
         let mut tile_bands = in_bands(&mut tile, w, bands.len());
-        let per_band: Vec<([Duration; 3], u64)> = frame
+        let per_band: Vec<([Duration; 3], Counted)> = frame
             .pixels_mut()
             .par_chunks_mut(w * BAND)
             .zip(bands.par_iter())
@@ -182,20 +274,19 @@ impl TextureRender<'_> {
             .enumerate()
             .map(|(band, (((out, list), dist), tile))| {
                 let y0 = band * BAND;
+                let rows = out.len() / w;
                 let t0 = Instant::now();
-                let buf = rasterise(
-                    &projected,
-                    self.surface.tessellation().1,
-                    list,
-                    y0,
-                    w,
-                    out.len() / w,
-                );
+                let tris = self.surface.tessellation().1;
+                let buf = rasterise(&projected, tris, list, y0, w, rows);
+                let shell = f
+                    .shelled
+                    .map(|sh| rasterise_shell(sh, tris, &sh.bands[band], &buf, y0, w, rows));
                 let t1 = Instant::now();
-                let (looks, covered) = self.transform_band(&f, &buf, y0, out, dist, tile);
+                let (looks, edge_looks, counted) =
+                    self.transform_band(&f, &buf, shell.as_deref(), y0, out, dist, tile);
                 let t2 = Instant::now();
-                self.look_up_band(&f, &looks, out);
-                ([t1 - t0, t2 - t1, t2.elapsed()], covered)
+                self.look_up_band(&f, &looks, &edge_looks, out);
+                ([t1 - t0, t2 - t1, t2.elapsed()], counted)
             })
             .collect();
         drop((dist_bands, tile_bands));
@@ -216,7 +307,13 @@ impl TextureRender<'_> {
         });
         let total: f64 = cpu.iter().map(|d| ms(*d)).sum::<f64>().max(1e-9);
         let share = |k: usize| ms(cpu[k]) / total * ms(wall - setup);
-        let regular: u64 = per_band.iter().map(|x| x.1).sum();
+        let counted = per_band
+            .iter()
+            .fold(Counted::default(), |a, (_, c)| Counted {
+                regular: a.regular + c.regular,
+                silhouette: a.silhouette + c.silhouette,
+                fringe: a.fringe + c.fringe,
+            });
         let stats = FrameStats {
             width: camera.width,
             height: camera.height,
@@ -225,8 +322,10 @@ impl TextureRender<'_> {
             transform_ms: share(1),
             lookup_ms: share(2),
             total_ms: ms(wall),
-            regular,
-            background: (w * h) as u64 - regular,
+            regular: counted.regular,
+            silhouette: counted.silhouette,
+            fringe: counted.fringe,
+            background: (w * h) as u64 - counted.regular - counted.silhouette,
             seam_ratio,
             wrap_seam_ratio,
             fast: true,
@@ -237,10 +336,13 @@ impl TextureRender<'_> {
 
     /// The tessellation's vertices on the screen, or `None` if one is behind the eye.
     fn project(&self, rays: &CameraRays) -> Option<Vec<Projected>> {
+        self.project_points(rays, self.surface.tessellation().0)
+    }
+
+    /// Points of the object's frame on the screen, or `None` if one is behind the eye.
+    fn project_points(&self, rays: &CameraRays, points: &[Vec3]) -> Option<Vec<Projected>> {
         let pl = self.placement;
-        self.surface
-            .tessellation()
-            .0
+        points
             .par_iter()
             .map(|&p| {
                 let (x, y, z) = rays.project_deep(pl.position_to_world(p))?;
@@ -263,30 +365,63 @@ impl TextureRender<'_> {
         bands
     }
 
-    /// Step 2 for a band (from row `y0`) rasterised into `buf`: each covered pixel's
-    /// point, base colour and look-up — the look-ups returned, in order, with the count
-    /// of covered pixels; the background and plain colours written into `out` now, and
-    /// each pixel's distance and tile where `dist` and `tile` ask for them.
+    /// Step 2 for a band (from row `y0`) rasterised into `buf` (and, with a graft, its
+    /// pixels' shell crossings `shell`): each covered pixel's point, base colour, look-up
+    /// and fringe, each silhouette pixel's edge look-up — returned, in order, with the
+    /// pixels counted by class; the background and plain colours written into `out` now,
+    /// and each pixel's distance and tile where `dist` and `tile` ask for them.
+    #[allow(clippy::too_many_arguments)]
     fn transform_band(
         &self,
         f: &Setup,
         buf: &Depth,
+        shell: Option<&[Crossings]>,
         y0: usize,
         out: &mut [Vec4],
         dist: &mut [f32],
         tile: &mut [Option<(i32, i32)>],
-    ) -> (Vec<Look>, u64) {
+    ) -> (Vec<Look>, Vec<(u32, EdgeLook)>, Counted) {
         let (pos, tris) = self.surface.tessellation();
         let tiles = self.texture.tiles;
         let mut looks = Vec::new();
-        let mut covered = 0;
+        let mut edge_looks = Vec::new();
+        let mut counted = Counted::default();
+        // The band's traced silhouette hits, found through their pixel; the pixels that
+        // wait for theirs.
+        let mut traced: Vec<crate::texture::edge::SilhouetteHit> = Vec::new();
+        let mut sil_at = vec![u32::MAX; if f.shelled.is_some() { out.len() } else { 0 }];
+        let mut later: Vec<usize> = Vec::new();
         for (j, px) in out.iter_mut().enumerate() {
+            let i = y0 * f.w + j;
             let k = buf.tri[j];
+            // The shell crossed in front of the surface (or, missing it, at all).
+            let crossed = shell.map(|c| &c[j]).filter(|c| c[0].0.is_finite());
             if k == u32::MAX {
+                // Table 3 from the shell's crossings: a silhouette or the background.
                 *px = self.background;
+                let (Some(sh), Some(c)) = (f.shelled, crossed) else {
+                    continue;
+                };
+                // Half the silhouette rays, on a checkerboard, wait for their neighbours
+                // (as the exact path's, `interpolated_silhouette`).
+                let (x, y) = (j % f.w, y0 + j / f.w);
+                if (x + y) % 2 == 1 && x > 0 && y > 0 && x + 1 < f.w && y + 1 < f.h {
+                    later.push(j);
+                    continue;
+                }
+                let ray = f.rays.ray_of(i);
+                let hits = (
+                    None,
+                    c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
+                );
+                if let Traced::Silhouette(h) = self.trace(&ray, Some(sh.g), Some(hits), sh.lateral)
+                {
+                    sil_at[j] = traced.len() as u32;
+                    traced.push(h);
+                }
                 continue;
             }
-            covered += 1;
+            counted.regular += 1;
             let vs = tris[k as usize];
             let [a, b, c] = vs.map(|i| f.projected[i as usize]);
             // Perspective-correct weights from the screen-space ones.
@@ -295,9 +430,12 @@ impl TextureRender<'_> {
             let p = pos[vs[0] as usize] * bw.x
                 + pos[vs[1] as usize] * bw.y
                 + pos[vs[2] as usize] * bw.z;
-            let sp = self
-                .placement
-                .point_to_world(&self.surface.flat_point(k as usize, bw, p));
+            let local = self.surface.flat_point(k as usize, bw, p);
+            // σ: the shell's scale map at the point (1 without a graft), times the
+            // placement's scale.
+            let sigma =
+                f.shelled.map_or(1.0, |sh| sh.g.shell.scale.at(local.p)) * self.placement.scale;
+            let sp = self.placement.point_to_world(&local);
             if let Some(d) = dist.get_mut(j) {
                 *d = (sp.p - f.eye).length();
             }
@@ -306,8 +444,19 @@ impl TextureRender<'_> {
                 *px = base.extend(1.0);
                 continue;
             }
-            let dir = f.rays.ray_of(y0 * f.w + j).dir;
-            let Some(texel) = self.transform(f.footprint, f.grid, dir, &sp) else {
+            let dir = f.rays.ray_of(i).dir;
+            // Fur the ray crossed in front of the surface, where the shell was crossed
+            // before it (as the exact path finds it: the BVH's chord).
+            let front = match (f.shelled, crossed) {
+                (Some(sh), Some(_)) => {
+                    let ray = f.rays.ray_of(i);
+                    self.fringe(&ray, sh.g, 1.0 / buf.iz[j], sh.lateral)
+                        .map(|h| self.edge_look(f, sh, dir, &h))
+                }
+                _ => None,
+            };
+            counted.fringe += u64::from(front.is_some());
+            let Some(texel) = self.transform(f.footprint, f.wind, dir, &sp, sigma) else {
                 *px = base.extend(1.0);
                 continue;
             };
@@ -319,21 +468,105 @@ impl TextureRender<'_> {
                 at: j as u32,
                 texel,
                 base,
+                front,
             });
         }
-        (looks, covered)
+        // The waiting silhouette rays: their neighbours' mean where those agree, else
+        // traced (the rows above and below only within the band).
+        if let Some(sh) = f.shelled {
+            let n = out.len();
+            let hit_at = |a: usize| {
+                sil_at
+                    .get(a)
+                    .filter(|&&x| x != u32::MAX)
+                    .map(|&x| x as usize)
+            };
+            let mut late = Vec::with_capacity(later.len());
+            for &j in &later {
+                let ray = f.rays.ray_of(y0 * f.w + j);
+                let c = shell.map_or([NONE; SHELL_CROSSINGS], |c| c[j]);
+                let pair = |a: Option<usize>, b: Option<usize>| {
+                    Some((&traced[hit_at(a?)?], &traced[hit_at(b?)?]))
+                };
+                let pairs = [
+                    pair(Some(j - 1), Some(j + 1)),
+                    pair(j.checked_sub(f.w), Some(j + f.w).filter(|&b| b < n)),
+                ];
+                let h = match super::interpolated_silhouette(ray.at(c[0].0), pairs) {
+                    Some(h) => Some(h),
+                    None => {
+                        let hits = (
+                            None,
+                            c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
+                        );
+                        match self.trace(&ray, Some(sh.g), Some(hits), sh.lateral) {
+                            Traced::Silhouette(h) => Some(h),
+                            _ => None,
+                        }
+                    }
+                };
+                late.extend(h.map(|h| (j, h)));
+            }
+            let first = sil_at
+                .iter()
+                .enumerate()
+                .filter(|(_, &x)| x != u32::MAX)
+                .map(|(j, &x)| (j, traced[x as usize]));
+            for (j, h) in first.collect::<Vec<_>>().into_iter().chain(late) {
+                counted.silhouette += 1;
+                if let Some(d) = dist.get_mut(j) {
+                    *d = (h.p - f.eye).length();
+                }
+                let dir = f.rays.ray_of(y0 * f.w + j).dir;
+                edge_looks.push((j as u32, self.edge_look(f, sh, dir, &h)));
+            }
+        }
+        (looks, edge_looks, counted)
+    }
+
+    /// A chord's edge light field look-up (a silhouette's or a fringe's, hit `h` of the
+    /// ray along `dir`): pass 2a's view, shifted by the wind at this frame's time.
+    fn edge_look(
+        &self,
+        f: &Setup,
+        sh: &Shelled,
+        dir: Vec3,
+        h: &crate::texture::edge::SilhouetteHit,
+    ) -> EdgeLook {
+        let m = self.edge_view(sh.g, sh.edges, f.footprint, None, dir, h);
+        EdgeLook {
+            r: f.wind.edge(&m.view, m.back, h),
+            back: m.back,
+            lod: m.lod,
+        }
     }
 
     /// Step 3 for a band: each look-up's texels (the one [`PREFETCH_AHEAD`] on asked into
     /// the cache first, as pass 3 does), cross-faded at a junction, over the base colour,
-    /// into `out`.
+    /// a fringe over that, into `out`; each silhouette's edge sample over the background.
     ///
     /// [`PREFETCH_AHEAD`]: super::PREFETCH_AHEAD
-    fn look_up_band(&self, f: &Setup, looks: &[Look], out: &mut [Vec4]) {
+    fn look_up_band(
+        &self,
+        f: &Setup,
+        looks: &[Look],
+        edge_looks: &[(u32, EdgeLook)],
+        out: &mut [Vec4],
+    ) {
         let (uv_per_st, wrap) = (self.texture.uv_per_st(), self.texture.is_whole_patch());
         let read = |r: &TexelRay, t: &Texel| {
             let lod = Vec2::new(if f.levels.is_some() { t.lod } else { 0.0 }, 0.0);
             self.texel(f.levels, lod, t.probes, r, wrap, uv_per_st)
+        };
+        let no_levels = (None, None);
+        let edge = |e: &EdgeLook| -> Option<Vec4> {
+            let sh = f.shelled?;
+            let levels = if sh.levels.0.is_some() {
+                &sh.levels
+            } else {
+                &no_levels
+            };
+            self.edge_sample(Some(sh.g), levels, &e.r, e.back, e.lod, None)
         };
         for (n, l) in looks.iter().enumerate() {
             if let Some(a) = looks.get(n + super::PREFETCH_AHEAD) {
@@ -348,21 +581,32 @@ impl TextureRender<'_> {
                 Some((r2, wt)) => read(&t.r, t) * (1.0 - wt) + read(r2, t) * *wt,
                 None => read(&t.r, t),
             };
-            out[l.at as usize] = fur + l.base.extend(1.0) * (1.0 - fur.w);
+            let surface = fur + l.base.extend(1.0) * (1.0 - fur.w);
+            out[l.at as usize] = match l.front.as_ref().and_then(edge) {
+                Some(e) => e + surface * (1.0 - e.w),
+                None => surface,
+            };
+        }
+        for (at, e) in edge_looks {
+            out[*at as usize] =
+                edge(e).map_or(self.background, |e| e + self.background * (1.0 - e.w));
         }
     }
 
     /// Step 2 for a covered pixel past its base colour: the texel ray of the view `dir` at
-    /// surface point `sp` (vortex turned, warp displaced), the junction's, the UV level of
-    /// detail and probes — `None` where the tiling map has no texel (a grazing view).
+    /// surface point `sp` with depth scale `sigma` (vortex turned, warp displaced), the
+    /// junction's, the UV level of detail and probes — `None` where the tiling map has no
+    /// texel (a grazing view).
     #[inline]
     fn transform(
         &self,
         footprint: &super::Footprint,
-        grid: Option<&crate::animate::grid::LazyFieldGrid>,
+        wind: &Wind,
         dir: Vec3,
         sp: &crate::surface::SurfacePoint,
+        sigma: f32,
     ) -> Option<Texel> {
+        let grid = wind.grid.as_ref();
         let tiles = self.texture.tiles;
         let mut d = dir;
         if let Some(v) = self.vortex {
@@ -372,8 +616,6 @@ impl TextureRender<'_> {
                 d = rotate_about(d, sp.n, a);
             }
         }
-        // σ: the placement's scale (no shell's scale map without a graft).
-        let sigma = self.placement.scale;
         let map = |dpdu: Vec3, o: Vec2| {
             if grid.is_some() {
                 self.texture.map_for_warp(d, dpdu, sp.dpdv, sp.n, o, sigma)
@@ -406,6 +648,15 @@ impl TextureRender<'_> {
             probes,
         })
     }
+}
+
+/// A band's pixels by class (thesis Table 5): regular, silhouette, and the regular ones
+/// with a fringe.
+#[derive(Clone, Copy, Default)]
+struct Counted {
+    regular: u64,
+    silhouette: u64,
+    fringe: u64,
 }
 
 /// The pixel centres a triangle's box covers: columns x0..=x1, rows y0..=y1 (`None`:
@@ -472,6 +723,62 @@ fn rasterise(
         }
     }
     buf
+}
+
+/// Step 1 for the shell: the band's pixels' [`SHELL_CROSSINGS`] nearest crossings of the
+/// shell's triangles `list`, nearest first (the same place met by two triangles kept
+/// once), in front of the inner surface's crossing in `inner` and, where there is one,
+/// of the triangles facing away from the eye only — the exact path's binning's
+/// (`surface::raster`), at depths from the screen instead of Möller–Trumbore.
+fn rasterise_shell(
+    sh: &Shelled,
+    tris: &[[u32; 3]],
+    list: &[u32],
+    inner: &Depth,
+    y0: usize,
+    w: usize,
+    rows: usize,
+) -> Vec<Crossings> {
+    const EPS: f32 = -1e-6;
+    let mut best = vec![[NONE; SHELL_CROSSINGS]; w * rows];
+    for &k in list {
+        let v = tris[k as usize].map(|i| sh.projected[i as usize]);
+        let [a, b, c] = v;
+        let area = edge(a, b, c.x, c.y);
+        if area.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
+            continue;
+        }
+        let inv = 1.0 / area;
+        let Some((x0, x1, ty0, ty1)) = pixel_box(v, w, y0 + rows) else {
+            continue;
+        };
+        let away = sh.away.get(k as usize).copied().unwrap_or(false);
+        for y in ty0.max(y0)..=ty1 {
+            let py = y as f32;
+            let row = (y - y0) * w;
+            for x in x0..=x1 {
+                let i = row + x;
+                // Over the inner surface, only a triangle facing away, in front of it.
+                let hit = inner.tri[i] != u32::MAX;
+                if hit && !away {
+                    continue;
+                }
+                let px = x as f32;
+                let w0 = edge(b, c, px, py) * inv;
+                let w1 = edge(c, a, px, py) * inv;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < EPS || w1 < EPS || w2 < EPS {
+                    continue;
+                }
+                let iz = w0 * a.iz + w1 * b.iz + w2 * c.iz;
+                if hit && iz <= inner.iz[i] {
+                    continue;
+                }
+                crate::surface::raster::insert(&mut best[i], 1.0 / iz, k);
+            }
+        }
+    }
+    best
 }
 
 /// Twice the signed area of (a, b, (x, y)): the edge function of a → b at (x, y).
