@@ -9,7 +9,7 @@
 #   scripts/count-texture.sh VARIANT BIN [BIN2] [bench args...]
 #
 # VARIANT: a row of `bench --texture --variant`: wind, silhouettes, texture, wind-only, still,
-# fast-wind-only, fast-texture, fast-untextured or untextured.
+# fast-wind, fast-still, fast-wind-only, fast-texture, fast-untextured or untextured.
 # Each binary runs the row under callgrind twice, for FEW and MANY frames (default 2 and
 # 6; set COUNT_FRAMES="A B"), on one thread (rayon's idle threads spin, which would add
 # instructions that depend on the schedule); the difference over MANY - FEW frames is a

@@ -540,8 +540,8 @@ enum Command {
         #[arg(short, long, default_value = "out/fidelity")]
         output: PathBuf,
         /// With --texture, only this row, alone: wind, silhouettes, texture, wind-only,
-        /// still, fast-wind-only, fast-texture, fast-untextured or untextured (for
-        /// profilers and `scripts/count-texture.sh`).
+        /// still, fast-wind, fast-still, fast-wind-only, fast-texture, fast-untextured or
+        /// untextured (for profilers and `scripts/count-texture.sh`).
         #[arg(long, requires = "texture")]
         variant: Option<String>,
         /// Light field cache for --texture and --relight: their fields are authored into
