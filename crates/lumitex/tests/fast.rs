@@ -357,3 +357,41 @@ fn the_real_time_paths_depths_are_the_distances_to_its_points() {
         (at(0.5), at(0.99), at(1.0))
     );
 }
+
+#[test]
+fn a_placed_furry_sphere_is_the_exact_paths() {
+    // A sphere with silhouettes scaled 2×, turned 40° about y and moved: the real-time path
+    // places its tessellations, points, depth scale and chords as the exact path does.
+    use lumitex::texture::Placement;
+    let fur = tiny_fur(24);
+    let edge = tiny_edge();
+    let sphere = Surface::named("sphere").unwrap();
+    let shell = sphere.shell(0.25, ScaleMap::Constant).unwrap();
+    let mut r = render(&fur, &sphere, Vec2::new(4.0, 2.0));
+    r.graft = Some(Graft {
+        mu: MuMode::Sum(4.0, 2.0),
+        ..graft(&shell, &edge)
+    });
+    r.placement = Placement {
+        translate: Vec3::new(1.0, -0.5, 0.3),
+        scale: 2.0,
+        rotate_y: 40f32.to_radians(),
+    };
+    let cam = Camera {
+        eye: Vec3::new(1.5, 1.0, 9.0),
+        look_at: Vec3::new(1.0, -0.5, 0.3),
+        up: Vec3::Y,
+        fov_deg: 40.0,
+        width: 96,
+        height: 96,
+    };
+    let ((f, sf), (e, se)) = both(&r, &cam);
+    assert!(se.regular > 2000 && se.silhouette > 300, "{se:?}");
+    assert!(
+        sf.regular.abs_diff(se.regular) <= 4 && sf.silhouette.abs_diff(se.silhouette) <= 8,
+        "{sf:?} vs {se:?}"
+    );
+    assert!(coverage_differs(&f, &e) <= 8);
+    let (psnr, _) = psnr_covered(&f, &e);
+    assert!(psnr > 42.0, "{psnr} dB against the exact path");
+}
