@@ -4,9 +4,9 @@
 
 use lumitex::author::request::{author, AuthorRequest, PatchKind};
 use lumitex::glam::{Vec2, Vec3, Vec4};
-use lumitex::lightfield::{Camera, Counts, Filter, Slab};
+use lumitex::lightfield::{Camera, Counts, Slab};
 use lumitex::surface::{ScaleMap, Surface};
-use lumitex::texture::{FrameStats, Graft, LightTexture, MuMode, MvMode, TextureRender};
+use lumitex::texture::{FrameStats, Graft, MuMode, MvMode, TextureRender};
 
 /// A tiny front-lit fur edge field (thesis 4.4).
 fn tiny_edge() -> Slab {
@@ -42,35 +42,16 @@ fn tiny_fur(res: u32) -> Slab {
     s
 }
 
+/// The light texture over `surface`, lit as the demo's teapot.
 fn render<'a>(slab: &'a Slab, surface: &'a Surface, tiles: Vec2) -> TextureRender<'a> {
     TextureRender {
-        slab,
-        texture: LightTexture::new(slab, tiles).unwrap(),
-        surface,
-        filter: Filter::Quadrilinear,
-        relit: None,
         base: Vec3::new(0.53, 0.41, 0.29),
         lights: vec![lumitex::trace::Light::Distant {
             to_light: Vec3::new(0.4, 0.8, 0.5).normalize(),
             colour: Vec3::ONE,
         }],
         ambient: 0.35,
-        shadows: false,
-        background: Vec4::ZERO,
-        field: None,
-        vortex: None,
-        time: 0.0,
-        graft: None,
-        seam_width: 0.0,
-        untextured: false,
-        measure_seams: false,
-        show_classes: false,
-        placement: Default::default(),
-        bvh_only: false,
-        exact_silhouettes: false,
-        refine_px: lumitex::texture::render::REFINE_PX,
-        lod: lumitex::texture::Lod::On,
-        reuse: None,
+        ..TextureRender::new(slab, surface, tiles).unwrap()
     }
 }
 

@@ -105,6 +105,61 @@ pub struct TextureRender<'a> {
     pub reuse: Option<&'a TraceReuse>,
 }
 
+impl<'a> TextureRender<'a> {
+    /// Light texture `slab` tiled `tiles` times over `surface` (thesis 4.1), with nothing
+    /// else: quadrilinear look-ups with mip-maps, a white base lit by ambient light alone,
+    /// a transparent background, no warp, graft, seam filter or placement, hits refined to
+    /// [`REFINE_PX`], no trace kept between frames. Set the rest by struct update:
+    ///
+    /// ```
+    /// # use lumitex::{glam::Vec2, lightfield::{Camera, Counts, Slab}};
+    /// # use lumitex::{author::capture::texture_geometry, surface::Surface, texture::TextureRender};
+    /// let slab = Slab::new(texture_geometry(0.4, 0.5), Counts::new(4, 4, 2, 2)).unwrap();
+    /// let plane = Surface::named("plane").unwrap();
+    /// let r = TextureRender {
+    ///     untextured: true,
+    ///     ..TextureRender::new(&slab, &plane, Vec2::ONE).unwrap()
+    /// };
+    /// let camera = Camera {
+    ///     eye: [0.5, 1.0, 1.5].into(),
+    ///     look_at: [0.5, 0.0, 0.5].into(),
+    ///     up: [0.0, 1.0, 0.0].into(),
+    ///     fov_deg: 40.0,
+    ///     width: 32,
+    ///     height: 24,
+    /// };
+    /// assert_eq!(r.render(&camera).unwrap().width(), 32);
+    /// ```
+    pub fn new(slab: &'a Slab, surface: &'a Surface, tiles: Vec2) -> Result<Self> {
+        Ok(TextureRender {
+            slab,
+            texture: LightTexture::new(slab, tiles)?,
+            surface,
+            filter: Filter::Quadrilinear,
+            relit: None,
+            base: Vec3::ONE,
+            lights: Vec::new(),
+            ambient: 1.0,
+            shadows: false,
+            background: Vec4::ZERO,
+            field: None,
+            vortex: None,
+            time: 0.0,
+            graft: None,
+            seam_width: 0.0,
+            untextured: false,
+            measure_seams: false,
+            show_classes: false,
+            placement: Placement::IDENTITY,
+            bvh_only: false,
+            exact_silhouettes: false,
+            refine_px: REFINE_PX,
+            lod: Lod::On,
+            reuse: None,
+        })
+    }
+}
+
 /// Mip-mapped light field look-ups ([`crate::lightfield::pyramid`]): each pixel reads
 /// the levels of the light texture (and edge field) that match its footprint, so distant
 /// fur is filtered instead of aliased. Pixels whose footprint is within the base level's
@@ -1264,7 +1319,6 @@ impl TextureRender<'_> {
         (map, moved): (&mut MapState, &mut Vec<Moved>),
     ) {
         let edges = wind.edges;
-        let tiles = self.texture.tiles;
         let displaced = wind.grid.is_some();
         let key = self.key_light();
         map.reach = LodReach::default();
@@ -1303,33 +1357,9 @@ impl TextureRender<'_> {
                     if self.untextured {
                         return plain(Lookup::Plain(base));
                     }
-                    let mut d = dir;
-                    if let Some(v) = self.vortex {
-                        // Fields are sampled in the surface's field coordinates (O on most).
-                        let g = sp.f * tiles;
-                        let a = v.angle(g.x, g.y, self.time);
-                        if a != 0.0 {
-                            d = rotate_about(d, sp.n, a);
-                        }
-                    }
-                    // With a field, (s, t) are the displaced view's, found in 2b
-                    // ([`LightTexture::map_for_warp`], [`Wind::moved`]).
-                    let map = |dpdu: Vec3, o: Vec2| {
-                        if displaced {
-                            self.texture.map_for_warp(d, dpdu, sp.dpdv, sp.n, o, sigma)
-                        } else {
-                            self.texture.map(d, dpdu, sp.dpdv, sp.n, o, sigma)
-                        }
-                    };
-                    let Some(r) = map(sp.dpdu, sp.o) else {
+                    let Some((r, junction)) = self.texel_rays(dir, sp, sigma, displaced) else {
                         return plain(Lookup::Plain(base));
                     };
-                    // Near a junction of rows with different tile counts, the neighbouring
-                    // row's look-up too, to cross-fade in pass 3.
-                    let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
-                        let r2 = map(sp.dpdu * j.scale, j.o)?;
-                        Some((r2, j.weight))
-                    });
                     // The UV footprint now; the ST one (Full) from the neighbours' views in
                     // pass 3.
                     let mut probes = Probes::ONE;
@@ -1422,6 +1452,46 @@ impl TextureRender<'_> {
             let i = pixel[*j as usize] as usize;
             edge_view(rays.ray_of(i).dir, h)
         }));
+    }
+
+    /// Pass 2a's tiling map for a regular pixel (thesis 4.1): the view `dir` at surface
+    /// point `sp` (depth scale `sigma`), turned by the vortex there, as the texel ray at
+    /// its O and, near a junction of rows with different tile counts, the neighbouring
+    /// row's with its weight, to cross-fade in pass 3 — `None` where the map has no
+    /// texel. With a warp to displace them next (`displaced`), a hemisphere texture's (s,
+    /// t) are the displaced view's, found in 2b ([`LightTexture::map_for_warp`],
+    /// [`Wind::moved`]).
+    #[inline]
+    fn texel_rays(
+        &self,
+        dir: Vec3,
+        sp: &SurfacePoint,
+        sigma: f32,
+        displaced: bool,
+    ) -> Option<(TexelRay, Option<(TexelRay, f32)>)> {
+        let tiles = self.texture.tiles;
+        let mut d = dir;
+        if let Some(v) = self.vortex {
+            // Fields are sampled in the surface's field coordinates (O on most).
+            let g = sp.f * tiles;
+            let a = v.angle(g.x, g.y, self.time);
+            if a != 0.0 {
+                d = rotate_about(d, sp.n, a);
+            }
+        }
+        let map = |dpdu: Vec3, o: Vec2| {
+            if displaced {
+                self.texture.map_for_warp(d, dpdu, sp.dpdv, sp.n, o, sigma)
+            } else {
+                self.texture.map(d, dpdu, sp.dpdv, sp.n, o, sigma)
+            }
+        };
+        let r = map(sp.dpdu, sp.o)?;
+        let junction = self.surface.junction(sp.o, tiles).and_then(|j| {
+            let r2 = map(sp.dpdu * j.scale, j.o)?;
+            Some((r2, j.weight))
+        });
+        Some((r, junction))
     }
 
     /// Pass 2a's edge light field look-up for a chord through the fur along `dir` (thesis

@@ -40,7 +40,7 @@ use std::time::{Duration, Instant};
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::{ms, rotate_about, FrameStats, Graft, Lod, Probes, TextureRender, Traced, Wind};
+use super::{ms, FrameStats, Graft, Lod, Probes, TextureRender, Traced, Wind};
 use crate::error::Result;
 use crate::frame::Frame;
 use crate::lightfield::pyramid::{coarsest, Level, Pyramid};
@@ -607,34 +607,14 @@ impl TextureRender<'_> {
         sigma: f32,
     ) -> Option<Texel> {
         let grid = wind.grid.as_ref();
-        let tiles = self.texture.tiles;
-        let mut d = dir;
-        if let Some(v) = self.vortex {
-            let g = sp.f * tiles;
-            let a = v.angle(g.x, g.y, self.time);
-            if a != 0.0 {
-                d = rotate_about(d, sp.n, a);
-            }
-        }
-        let map = |dpdu: Vec3, o: Vec2| {
-            if grid.is_some() {
-                self.texture.map_for_warp(d, dpdu, sp.dpdv, sp.n, o, sigma)
-            } else {
-                self.texture.map(d, dpdu, sp.dpdv, sp.n, o, sigma)
-            }
-        };
-        let mut r = map(sp.dpdu, sp.o)?;
-        let mut junction = self
-            .surface
-            .junction(sp.o, tiles)
-            .and_then(|j| Some((map(sp.dpdu * j.scale, j.o)?, j.weight)));
+        let (mut r, mut junction) = self.texel_rays(dir, sp, sigma, grid.is_some())?;
         let (lod, probes) = if self.lod == Lod::On {
             footprint.uv(dir, sp)
         } else {
             (0.0, Probes::ONE)
         };
         if let Some(g) = grid {
-            let f = sp.f * tiles;
+            let f = sp.f * self.texture.tiles;
             let ds = sp.f_axes * g.at(f.x, f.y);
             self.texture.resolve(&mut r, ds);
             if let Some((r2, _)) = &mut junction {
@@ -673,8 +653,7 @@ fn pixel_box(v: [Projected; 3], w: usize, h: usize) -> Option<(usize, usize, usi
 }
 
 /// Step 1: the band of `rows` rows from row `y0` (`w` pixels each) rasterised from the
-/// triangles `list`: each pixel centre's nearest covering triangle (a centre on a shared
-/// edge is both triangles', by a small tolerance, so none falls between them).
+/// triangles `list`: each pixel centre's nearest covering triangle.
 fn rasterise(
     projected: &[Projected],
     tris: &[[u32; 3]],
@@ -683,7 +662,6 @@ fn rasterise(
     w: usize,
     rows: usize,
 ) -> Depth {
-    const EPS: f32 = -1e-6;
     let mut buf = Depth {
         iz: vec![0.0; w * rows],
         tri: vec![u32::MAX; w * rows],
@@ -691,36 +669,20 @@ fn rasterise(
     };
     for &k in list {
         let v = tris[k as usize].map(|i| projected[i as usize]);
-        let [a, b, c] = v;
-        let area = edge(a, b, c.x, c.y);
-        // (NaN fails too.)
-        if area.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
-            continue;
-        }
-        let inv = 1.0 / area;
-        let Some((x0, x1, ty0, ty1)) = pixel_box(v, w, y0 + rows) else {
-            continue;
-        };
-        for y in ty0.max(y0)..=ty1 {
-            let py = y as f32;
-            let row = (y - y0) * w;
-            for x in x0..=x1 {
-                let px = x as f32;
-                let w0 = edge(b, c, px, py) * inv;
-                let w1 = edge(c, a, px, py) * inv;
-                let w2 = 1.0 - w0 - w1;
-                if w0 < EPS || w1 < EPS || w2 < EPS {
-                    continue;
-                }
-                let iz = w0 * a.iz + w1 * b.iz + w2 * c.iz;
-                let i = row + x;
+        scan(
+            v,
+            y0,
+            w,
+            rows,
+            |_| true,
+            |i, w1, w2, iz| {
                 if iz > buf.iz[i] {
                     buf.iz[i] = iz;
                     buf.tri[i] = k;
                     buf.bary[i] = Vec2::new(w1, w2);
                 }
-            }
-        }
+            },
+        );
     }
     buf
 }
@@ -739,46 +701,63 @@ fn rasterise_shell(
     w: usize,
     rows: usize,
 ) -> Vec<Crossings> {
-    const EPS: f32 = -1e-6;
     let mut best = vec![[NONE; SHELL_CROSSINGS]; w * rows];
     for &k in list {
         let v = tris[k as usize].map(|i| sh.projected[i as usize]);
-        let [a, b, c] = v;
-        let area = edge(a, b, c.x, c.y);
-        if area.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
-            continue;
-        }
-        let inv = 1.0 / area;
-        let Some((x0, x1, ty0, ty1)) = pixel_box(v, w, y0 + rows) else {
-            continue;
-        };
         let away = sh.away.get(k as usize).copied().unwrap_or(false);
-        for y in ty0.max(y0)..=ty1 {
-            let py = y as f32;
-            let row = (y - y0) * w;
-            for x in x0..=x1 {
-                let i = row + x;
-                // Over the inner surface, only a triangle facing away, in front of it.
-                let hit = inner.tri[i] != u32::MAX;
-                if hit && !away {
-                    continue;
-                }
-                let px = x as f32;
-                let w0 = edge(b, c, px, py) * inv;
-                let w1 = edge(c, a, px, py) * inv;
-                let w2 = 1.0 - w0 - w1;
-                if w0 < EPS || w1 < EPS || w2 < EPS {
-                    continue;
-                }
-                let iz = w0 * a.iz + w1 * b.iz + w2 * c.iz;
-                if hit && iz <= inner.iz[i] {
-                    continue;
-                }
+        // Over the inner surface, only a triangle facing away, in front of it.
+        let open = |i: usize| away || inner.tri[i] == u32::MAX;
+        scan(v, y0, w, rows, open, |i, _, _, iz| {
+            if inner.tri[i] == u32::MAX || iz > inner.iz[i] {
                 crate::surface::raster::insert(&mut best[i], 1.0 / iz, k);
             }
-        }
+        });
     }
     best
+}
+
+/// Scan conversion of one triangle `v` over the band of `rows` rows from row `y0` (`w`
+/// pixels each): for each pixel centre it covers (by a small tolerance, so that none on an
+/// edge two triangles share falls between them) and that `open` lets through, `covered`
+/// with the band's pixel index, the screen-space weights of the second and third vertices
+/// and 1/z interpolated there. A triangle of no area (or NaN) covers nothing.
+#[inline]
+fn scan(
+    v: [Projected; 3],
+    y0: usize,
+    w: usize,
+    rows: usize,
+    open: impl Fn(usize) -> bool,
+    mut covered: impl FnMut(usize, f32, f32, f32),
+) {
+    const EPS: f32 = -1e-6;
+    let [a, b, c] = v;
+    let area = edge(a, b, c.x, c.y);
+    if area.abs().partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
+        return;
+    }
+    let inv = 1.0 / area;
+    let Some((x0, x1, ty0, ty1)) = pixel_box(v, w, y0 + rows) else {
+        return;
+    };
+    for y in ty0.max(y0)..=ty1 {
+        let py = y as f32;
+        let row = (y - y0) * w;
+        for x in x0..=x1 {
+            let i = row + x;
+            if !open(i) {
+                continue;
+            }
+            let px = x as f32;
+            let w0 = edge(b, c, px, py) * inv;
+            let w1 = edge(c, a, px, py) * inv;
+            let w2 = 1.0 - w0 - w1;
+            if w0 < EPS || w1 < EPS || w2 < EPS {
+                continue;
+            }
+            covered(i, w1, w2, w0 * a.iz + w1 * b.iz + w2 * c.iz);
+        }
+    }
 }
 
 /// Twice the signed area of (a, b, (x, y)): the edge function of a → b at (x, y).
