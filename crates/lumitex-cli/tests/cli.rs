@@ -169,7 +169,7 @@ fn bad_flags_and_files_exit_2_naming_the_problem_and_write_nothing() {
         &[
             "variant",
             "windy",
-            "wind, silhouettes, texture, still, untextured",
+            "wind, silhouettes, texture, wind-only, still, fast-wind, fast-still, fast-wind-only, fast-texture, fast-untextured, untextured",
         ],
     );
     fails(d.path(), &["bench", "--variant", "wind"], 2, &["--texture"]);

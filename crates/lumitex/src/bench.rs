@@ -1780,10 +1780,29 @@ mod tests {
 
     #[test]
     fn texture_variant_keys_name_the_rows_in_order_and_an_unknown_one_is_refused() {
-        // The rows are the variants with the demo's still camera before the baseline.
-        let mut rows = TEXTURE_VARIANTS.to_vec();
-        rows.insert(rows.len() - 1, STILL_VARIANT);
-        assert_eq!(TEXTURE_VARIANT_KEYS.map(|(_, l)| l).to_vec(), rows);
+        // The rows: the exact path's variants (the wind without silhouettes after texture
+        // only) and the demo's still camera, the real-time path's (its first also from
+        // the still camera), and the untextured baseline last.
+        let mut rows: Vec<String> = [0, 1, 2, 4]
+            .map(|k| TEXTURE_VARIANTS[k].to_string())
+            .to_vec();
+        rows.push(STILL_VARIANT.into());
+        for (n, k) in FAST_VARIANTS.into_iter().enumerate() {
+            rows.push(format!("real time: {}", TEXTURE_VARIANTS[k]));
+            if n == 0 {
+                rows.push(format!("real time: {STILL_VARIANT}"));
+            }
+        }
+        rows.push(TEXTURE_VARIANTS[3].into());
+        assert_eq!(
+            TEXTURE_VARIANT_KEYS.map(|(_, l)| l.to_string()).to_vec(),
+            rows
+        );
+        // Every key names one row.
+        let mut keys: Vec<&str> = TEXTURE_VARIANT_KEYS.map(|(k, _)| k).to_vec();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), TEXTURE_VARIANT_KEYS.len());
         // Refused before anything is authored, naming the flag and every key.
         let e = texture_bench(64, 48, 1, None, Some("windy")).unwrap_err();
         let msg = e.to_string();
