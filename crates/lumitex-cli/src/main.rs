@@ -713,9 +713,10 @@ enum Command {
         /// folder; the current folder for a light field].
         #[arg(short, long)]
         output: Option<PathBuf>,
-        /// Start with the real-time path on (`T` toggles it): frames from a moving camera
-        /// are `render --fast`'s, a resting camera's the exact path's (which reuse their
-        /// trace). Screenshots follow it.
+        /// Start with the real-time path on (`T` toggles it): a frame from a new camera is
+        /// `render --fast`'s, one from the same camera as the frame before (the wind
+        /// playing at rest) the exact path's, which reuse their trace. Screenshots follow
+        /// it.
         #[arg(long)]
         fast: bool,
     },

@@ -711,7 +711,7 @@ pub const HELP: &[&str] = &[
     "space: play/pause   left/right: frame -/+1 (shift: 10)   home: first frame",
     "W/S: wind amplitude x/÷1.25   D/A: wind speed x/÷1.25   0: scene wind",
     "G: silhouettes  K: ray classes  U: untextured  F: filter  M: mip-maps",
-    "T: the real-time path while the camera moves",
+    "T: the real-time path for each new camera",
     "P: screenshot   C: print [camera]   H: HUD   Q/esc: quit",
 ];
 
