@@ -23,7 +23,8 @@
 //! (of the triangles facing away from the eye where the inner surface is hit) — what the
 //! exact path's binning finds. A pixel the inner surface misses but the shell covers is
 //! classified by Table 3 from those crossings and its chord's edge light field look-up
-//! made (every silhouette ray traced: none interpolated from its neighbours); a covered
+//! made — half of those rays, on a checkerboard, from their traced neighbours within the
+//! band where those agree, as the exact path does (`interpolated_silhouette`); a covered
 //! pixel with a shell crossing in front gets its fringe (fur in front of the surface) as
 //! the exact path finds it.
 //!
