@@ -12,7 +12,7 @@ use lumitex::reference::{ReferenceLight, ReferenceOptions};
 use lumitex::relight::{light_set, LightSet, Relit};
 use lumitex::scene::render::{prepare, prepare_reference, RenderOptions};
 use lumitex::surface::Surface;
-use lumitex::texture::{LightTexture, TextureRender};
+use lumitex::texture::TextureRender;
 use lumitex::trace::Light;
 
 fn fur_request(lights: u32) -> AuthorRequest {
@@ -119,34 +119,16 @@ fn plane(lights: u32) -> Plane {
 fn render_plane(p: &Plane, slab: usize, relit: bool, lights: Vec<Light>) -> Frame {
     let s = &p.lf.slabs[slab];
     TextureRender {
-        slab: s,
-        texture: LightTexture::new(s, Vec2::splat(2.0)).unwrap(),
         relit: relit.then(|| Relit {
             set: &p.set,
             ambient: &p.lf.slabs[0],
             lit: &p.lf.slabs[1..],
         }),
-        surface: &p.surface,
-        filter: Filter::Quadrilinear,
         base: Vec3::new(0.3, 0.2, 0.1),
         lights,
         ambient: 0.35,
         shadows: true,
-        background: glam::Vec4::ZERO,
-        field: None,
-        vortex: None,
-        time: 0.0,
-        graft: None,
-        seam_width: 0.0,
-        untextured: false,
-        measure_seams: false,
-        show_classes: false,
-        placement: Default::default(),
-        bvh_only: false,
-        exact_silhouettes: false,
-        refine_px: lumitex::texture::render::REFINE_PX,
-        lod: lumitex::texture::Lod::On,
-        reuse: None,
+        ..TextureRender::new(s, &p.surface, Vec2::splat(2.0)).unwrap()
     }
     .render(&p.camera)
     .unwrap()

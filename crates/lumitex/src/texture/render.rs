@@ -708,24 +708,10 @@ impl TextureRender<'_> {
         // (the wind, sliders and splines move ST, not the view: thesis 3.2.1); 2b, the
         // displacement at this frame's time ([`Wind`]: as 2a goes, or after the last
         // frame's 2a by [`Wind::displace`]).
-        let edges = match graft {
-            Some(g) => Some((
-                EdgeTexture::new(g.front)?,
-                g.back.map(EdgeTexture::new).transpose()?,
-            )),
-            None => None,
-        };
+        let edges = edge_textures(graft)?;
         let edges = edges.as_ref().map(|(f, b)| (f, b.as_ref()));
         let tiles = self.texture.tiles;
-        // Periodic over the surface's wraps: no seam where O_u (or O_v) wraps.
-        let periodic = match (self.field, self.untextured) {
-            (Some(f), false) => Some(crate::animate::fields::over_surface(
-                f,
-                self.surface.wraps(),
-                tiles,
-            )),
-            _ => None,
-        };
+        let periodic = self.periodic_field();
         let wind = Wind {
             // Nodes evaluated as pixels need them: the part of the surface in view.
             grid: periodic
@@ -1332,7 +1318,7 @@ impl TextureRender<'_> {
             let (Some(gr), Some(e)) = (graft, edges) else {
                 return None;
             };
-            Some(self.edge_view(gr, e, footprint, Some(reach), dir, sh))
+            Some(self.edge_view(gr, e, key, footprint, Some(reach), dir, sh))
         };
         let transform = |(i, tr): (usize, &Traced)| -> (Lookup, Option<LightPx>) {
             let dir = rays.ray_of(i).dir;
@@ -1454,6 +1440,14 @@ impl TextureRender<'_> {
         }));
     }
 
+    /// The warp as this render reads it (`None`: none, or the untextured view): periodic
+    /// over the surface's wraps, so there is no seam where O_u (or O_v) wraps.
+    fn periodic_field(&self) -> Option<crate::animate::fields::Periodic<&dyn DisplacementField>> {
+        self.field.filter(|_| !self.untextured).map(|f| {
+            crate::animate::fields::over_surface(f, self.surface.wraps(), self.texture.tiles)
+        })
+    }
+
     /// Pass 2a's tiling map for a regular pixel (thesis 4.1): the view `dir` at surface
     /// point `sp` (depth scale `sigma`), turned by the vortex there, as the texel ray at
     /// its O and, near a junction of rows with different tile counts, the neighbouring
@@ -1497,18 +1491,20 @@ impl TextureRender<'_> {
     /// Pass 2a's edge light field look-up for a chord through the fur along `dir` (thesis
     /// 4.4: a silhouette ray's, or the chord a regular ray crossed in front of its surface,
     /// hit `sh`): the view before the wind's shift, from the back-lit field where the key
-    /// light is behind the chord and there is one, its UV level (seen by `reach`, which
+    /// light (towards `key`, [`TextureRender::key_light`]) is behind the chord and there is one, its UV level (seen by `reach`, which
     /// decides the levels built) and, relit, the light in the edge frame.
+    #[allow(clippy::too_many_arguments)]
     fn edge_view(
         &self,
         gr: &Graft,
         (front, back_edge): (&EdgeTexture, Option<&EdgeTexture>),
+        key: Vec3,
         footprint: &Footprint,
         reach: Option<&LodReach>,
         dir: Vec3,
         sh: &SilhouetteHit,
     ) -> MappedEdge {
-        let back = back_edge.is_some() && self.key_light().dot(dir.normalize()) > 0.0;
+        let back = back_edge.is_some() && key.dot(dir.normalize()) > 0.0;
         let e = if back {
             back_edge.unwrap_or(front)
         } else {
@@ -1795,6 +1791,19 @@ fn interpolated_silhouette(
         profile: [0, 1, 2].map(|k| 0.5 * (a.profile[k] + b.profile[k])),
         overlap: [0.0; 2],
     })
+}
+
+/// The edge textures of `graft`'s front-lit and (when it has one) back-lit edge light
+/// fields (thesis 4.4), made once a frame.
+fn edge_textures(graft: Option<&Graft>) -> Result<Option<(EdgeTexture, Option<EdgeTexture>)>> {
+    graft
+        .map(|g| {
+            Ok((
+                EdgeTexture::new(g.front)?,
+                g.back.map(EdgeTexture::new).transpose()?,
+            ))
+        })
+        .transpose()
 }
 
 /// How far apart (in O and in F, either axis) two silhouette hits may lie on the surface

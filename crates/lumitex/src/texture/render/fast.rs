@@ -107,6 +107,8 @@ struct Shelled<'a> {
     away: Vec<bool>,
     bands: Vec<Vec<u32>>,
     edges: (&'a EdgeTexture, Option<&'a EdgeTexture>),
+    /// Towards the key light (which edge field a chord reads).
+    key: Vec3,
     levels: (Option<Pyramid<'a>>, Option<Pyramid<'a>>),
     lateral: f32,
 }
@@ -180,10 +182,7 @@ impl TextureRender<'_> {
         // The warp, periodic over the surface's wraps, its nodes evaluated as pixels
         // need them (as pass 2b).
         let tiles = self.texture.tiles;
-        let periodic = self
-            .field
-            .filter(|_| !self.untextured)
-            .map(|f| crate::animate::fields::over_surface(f, self.surface.wraps(), tiles));
+        let periodic = self.periodic_field();
         let grid = periodic
             .as_ref()
             .map(|f| crate::animate::grid::LazyFieldGrid::new(f, Vec2::ZERO, tiles, self.time));
@@ -199,13 +198,7 @@ impl TextureRender<'_> {
         // The graft (not in the untextured view): its shell on the screen, its edge
         // fields.
         let graft = self.graft.as_ref().filter(|_| !self.untextured);
-        let edge_textures = match graft {
-            Some(g) => Some((
-                EdgeTexture::new(g.front)?,
-                g.back.map(EdgeTexture::new).transpose()?,
-            )),
-            None => None,
-        };
+        let edge_textures = super::edge_textures(graft)?;
         let edges = edge_textures.as_ref().map(|(f, b)| (f, b.as_ref()));
         let shelled = match (graft, edges) {
             (Some(g), Some(edges)) => {
@@ -220,6 +213,7 @@ impl TextureRender<'_> {
                     projected,
                     away: g.shell.faces_away_from(eye),
                     edges,
+                    key: self.key_light(),
                     levels: match (mip, g.back) {
                         (false, _) => (None, None),
                         (true, Some(b)) => (Some(all_levels(g.front)), Some(all_levels(b))),
@@ -534,7 +528,7 @@ impl TextureRender<'_> {
         dir: Vec3,
         h: &crate::texture::edge::SilhouetteHit,
     ) -> EdgeLook {
-        let m = self.edge_view(sh.g, sh.edges, f.footprint, None, dir, h);
+        let m = self.edge_view(sh.g, sh.edges, sh.key, f.footprint, None, dir, h);
         EdgeLook {
             r: f.wind.edge(&m.view, m.back, h),
             back: m.back,
