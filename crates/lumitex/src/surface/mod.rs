@@ -476,7 +476,9 @@ impl Surface {
     /// The surface's data at a point `p` of triangle `tri` of a tessellation with this
     /// surface's topology (the surface itself or its shell), without refinement: the
     /// patch's point at the triangle's (s, t) there, or the curved triangle's where that
-    /// is within `tolerance` of it (`surface::curved`; 0: the patch's).
+    /// is within `tolerance` of it (`surface::curved`; 0: the patch's) — or, for a
+    /// tolerance of [`FLAT`], the flat triangle's ([`Surface::flat_point`]: the real-time
+    /// path's, issue 16).
     fn point_on(
         &self,
         tri: usize,
@@ -484,7 +486,14 @@ impl Surface {
         positions: &[Vec3],
         tolerance: f32,
     ) -> SurfacePoint {
-        let b = barycentric(positions, self.tess.triangles[tri], p_tess);
+        let vs = self.tess.triangles[tri];
+        let b = barycentric(positions, vs, p_tess);
+        if tolerance == FLAT {
+            let b = b.max(Vec3::ZERO);
+            let b = b / (b.x + b.y + b.z).max(1e-12);
+            let [x, y, z] = vs.map(|i| self.tess.positions[i as usize]);
+            return self.flat_point(tri, b, x * b.x + y * b.y + z * b.z);
+        }
         match &self.geometry {
             Geometry::Param(g) => {
                 if tolerance > 0.0 {
@@ -506,7 +515,7 @@ impl Surface {
 
     /// The normal of [`Surface::point_on`]'s point, to the bit, without the rest of it.
     fn normal_on(&self, tri: usize, p_tess: Vec3, positions: &[Vec3], tolerance: f32) -> Vec3 {
-        if let (Geometry::Param(g), true) = (&self.geometry, tolerance > 0.0) {
+        if let (Geometry::Param(g), true) = (&self.geometry, tolerance > 0.0 && tolerance < FLAT) {
             let b = barycentric(positions, self.tess.triangles[tri], p_tess);
             if let Some(n) = self
                 .curved(g.as_ref())
@@ -743,6 +752,13 @@ pub struct Shell {
     pub depth: f32,
     pub scale: ScaleMap,
 }
+
+/// The tolerance for the inner surface's points under shell crossings that asks for the
+/// flat triangle's point ([`Surface::flat_point`]): the real-time path's chords through
+/// the fur (issue 16), where the exact path takes the curved triangle's or the patch's
+/// point within a pixel's tolerance. (Any tolerance admits the flat point; this one
+/// says to take it.)
+pub const FLAT: f32 = f32::INFINITY;
 
 /// The shell crossings a camera ray keeps, nearest first: the entry, and enough after it
 /// to see where a chord through a folded shell leaves the fur ([`Shell::chord_exit`]).
@@ -1537,8 +1553,9 @@ pub(crate) mod tests {
         s.prepare_curved();
         let (_, rays, _) = teapot_silhouette_rays(0.18);
         let mut checked = 0;
-        // The curved triangles' normal (a tolerance) and the patch's (none).
-        for lateral in [2e-3, 0.0] {
+        // The curved triangles' normal (a tolerance), the patch's (none) and the flat
+        // triangle's (the real-time path's).
+        for lateral in [2e-3, 0.0, FLAT] {
             for (ray, near) in rays.iter().step_by(7) {
                 let Classified::Silhouette { entry, exit, .. } =
                     sh.classify_hits(&s, ray, None, near, lateral)
@@ -1557,6 +1574,59 @@ pub(crate) mod tests {
             }
         }
         assert!(checked > 400, "{checked}");
+    }
+
+    #[test]
+    fn flat_points_under_chord_ends_are_the_flat_triangles_and_near_the_patchs() {
+        // Under each chord end of the teapot's silhouette rays: with FLAT, the inner
+        // triangle's point at the shell crossing's barycentric weights, its frame and O
+        // interpolated between the vertices; within the tessellation's error of the
+        // patch's point at the same place.
+        let (sh, rays, _) = teapot_silhouette_rays(0.18);
+        let s = Surface::named("teapot").unwrap();
+        s.prepare_curved();
+        let (mut n, mut worst, mut worst_n, mut off) = (0, 0f32, 1f32, 0);
+        for (ray, near) in &rays {
+            let Classified::Silhouette { entry, exit, .. } =
+                sh.classify_hits(&s, ray, None, near, FLAT)
+            else {
+                continue;
+            };
+            for e in std::iter::once(entry).chain(exit) {
+                let flat = sh.inner_at(&s, &e);
+                let tri = s.tess.triangles[e.tri];
+                let b = barycentric(&sh.positions, tri, e.p).max(Vec3::ZERO);
+                let b = b / (b.x + b.y + b.z);
+                let [x, y, z] = tri.map(|i| s.tess.positions[i as usize]);
+                assert!((flat.p - (x * b.x + y * b.y + z * b.z)).length() < 1e-5);
+                assert_eq!(flat, s.flat_point(e.tri, b, flat.p));
+                assert_eq!(e.n, flat.n);
+                let exact = sh.inner_at(
+                    &s,
+                    &ChordEnd {
+                        tolerance: 0.0,
+                        ..e
+                    },
+                );
+                worst = worst.max((flat.p - exact.p).length());
+                worst_n = worst_n.min(flat.n.dot(exact.n));
+                off += usize::from(flat.n.dot(exact.n) < 0.9986);
+                assert!(
+                    (flat.o - exact.o).abs().max_element() < 2e-3,
+                    "{:?}",
+                    flat.o - exact.o
+                );
+                n += 1;
+            }
+        }
+        // The teapot is 6.4 units across; its tessellation's sag is about a hundredth
+        // of a unit at most (measured 0.011), its normals' error a few degrees but at
+        // the spout's tip, the most curved triangles (measured: 52 of 4 474 beyond 3°,
+        // none beyond 11°).
+        assert!(n > 4000, "{n}");
+        assert!(worst < 0.02, "{worst}");
+        assert!(worst_n > 0.98, "{worst_n}");
+        assert!(off * 50 < n, "{off} of {n} beyond 3°");
     }
 
     #[test]

@@ -1629,12 +1629,24 @@ impl TextureRender<'_> {
     /// its hit at `t`), as a silhouette hit in the world's frame; surface points within
     /// `lateral`·t of the patch's ([`Surface::point_near`]).
     fn fringe(&self, ray: &Ray, g: &Graft, t: f32, lateral: f32) -> Option<SilhouetteHit> {
-        let pl = self.placement;
-        let r = pl.ray_to_object(ray);
+        let r = self.placement.ray_to_object(ray);
         let near = g.shell.crossings_before(&r, t);
-        let (entry, exit) = g.shell.front_chord(self.surface, &r, &near, t, lateral)?;
-        let h = self.silhouette_hit(g, &r, &entry, Some(&exit), None, lateral);
-        Some(if pl.is_identity() {
+        self.fringe_of(&r, g, &near, t, lateral)
+    }
+
+    /// [`TextureRender::fringe`] from the shell's crossings before the hit at `t` found
+    /// already (`near`, nearest first, of `r`: the ray in the object's frame).
+    pub(super) fn fringe_of(
+        &self,
+        r: &Ray,
+        g: &Graft,
+        near: &[Option<(f32, usize)>],
+        t: f32,
+        lateral: f32,
+    ) -> Option<SilhouetteHit> {
+        let (entry, exit) = g.shell.front_chord(self.surface, r, near, t, lateral)?;
+        let h = self.silhouette_hit(g, r, &entry, Some(&exit), None, lateral);
+        Some(if self.placement.is_identity() {
             h
         } else {
             self.hit_to_world(h)
@@ -1746,10 +1758,18 @@ impl TextureRender<'_> {
 /// [`SILHOUETTE_O`], normals within ~10°, depths and scales within 10 %, heights along the
 /// chord within a quarter of the depth), neither through two sheets of fur; of two such
 /// pairs, the one whose heights agree best. `None` where no pair agrees: the ray is traced.
-fn interpolated_silhouette(
+fn interpolated_silhouette<const N: usize>(
     entry: Vec3,
-    pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; 2],
+    pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; N],
 ) -> Option<SilhouetteHit> {
+    interpolated_silhouette_from(entry, pairs).map(|x| x.0)
+}
+
+/// [`interpolated_silhouette`], with which of the pairs it took the mean of.
+fn interpolated_silhouette_from<const N: usize>(
+    entry: Vec3,
+    pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; N],
+) -> Option<(SilhouetteHit, usize)> {
     if !entry.is_finite() {
         return None;
     }
@@ -1769,14 +1789,15 @@ fn interpolated_silhouette(
             && heights <= 0.25 * depth;
         ok.then_some(heights)
     };
-    let (a, b) = pairs
+    let (k, a, b) = pairs
         .into_iter()
-        .flatten()
-        .filter_map(|(a, b)| Some((disagreement(a, b)?, a, b)))
+        .enumerate()
+        .filter_map(|(k, p)| p.map(|(a, b)| (k, a, b)))
+        .filter_map(|(k, a, b)| Some((disagreement(a, b)?, k, a, b)))
         .min_by(|x, y| x.0.total_cmp(&y.0))
-        .map(|(_, a, b)| (a, b))?;
+        .map(|(_, k, a, b)| (k, a, b))?;
     let mid = |x: Vec3, y: Vec3| (x + y) * 0.5;
-    Some(SilhouetteHit {
+    let h = SilhouetteHit {
         p: entry,
         q: entry + mid(a.q - a.p, b.q - b.p),
         o: (a.o + b.o) * 0.5,
@@ -1790,7 +1811,8 @@ fn interpolated_silhouette(
         height: 0.5 * (a.height + b.height),
         profile: [0, 1, 2].map(|k| 0.5 * (a.profile[k] + b.profile[k])),
         overlap: [0.0; 2],
-    })
+    };
+    Some((h, k))
 }
 
 /// The edge textures of `graft`'s front-lit and (when it has one) back-lit edge light

@@ -19,14 +19,23 @@
 //!    3).
 //!
 //! With grafted silhouettes (4.4) the shell's tessellation is rasterised too, each pixel
-//! keeping its [`SHELL_CROSSINGS`] nearest shell crossings in front of the inner surface
-//! (of the triangles facing away from the eye where the inner surface is hit) — what the
-//! exact path's binning finds. A pixel the inner surface misses but the shell covers is
-//! classified by Table 3 from those crossings and its chord's edge light field look-up
-//! made — half of those rays, on a checkerboard, from their traced neighbours within the
-//! band where those agree, as the exact path does (`interpolated_silhouette`); a covered
-//! pixel with a shell crossing in front gets its fringe (fur in front of the surface) as
-//! the exact path finds it.
+//! keeping its [`SHELL_CROSSINGS`] nearest shell crossings in front of the inner surface.
+//! Where the inner surface is missed these are what the exact path's binning finds: the
+//! pixel is classified by Table 3 from them and its chord's edge light field look-up made.
+//! Where the surface is hit and one of them is a triangle facing away from the eye, the
+//! fur the ray entered and left in front of the surface (a fringe) is found from them, as
+//! the exact path finds it from the BVH's. The chords differ from the exact path's in two
+//! ways, both to spend less on the silhouette ribbon:
+//! - **The inner surface under a chord is the flat triangle's** ([`FLAT`]: its frame, O
+//!   and F interpolated between the vertices, as for a covered pixel), where the exact path
+//!   takes the curved triangle's or the patch's point within a pixel's tolerance.
+//! - **A lattice of the silhouette rays is traced** ([`Lattice`]: every other pixel of
+//!   every other row, and the band's last row). Each ray between two traced ones in its
+//!   row, then each ray between two rows (straight above and below, or diagonally), takes
+//!   the mean of its neighbours' hits where those agree (`interpolated_silhouette`, the
+//!   exact path's test, which traces half its rays on a checkerboard) — and the mean of
+//!   their edge look-ups too, where both read the same edge field ([`EdgeLook::mean`]);
+//!   a ray whose neighbours disagree is traced.
 //!
 //! Held to the exact path by `tests/fast.rs`: the same pixels covered and classed, the
 //! colours within a PSNR bound. What it does not do yet, and answers `None` for (the exact
@@ -34,6 +43,7 @@
 //! "full"`, and a tessellation with a vertex behind the eye (no clipping).
 //!
 //! [`SHELL_CROSSINGS`]: crate::surface::SHELL_CROSSINGS
+//! [`FLAT`]: crate::surface::FLAT
 //! [`Surface::flat_point`]: crate::surface::Surface::flat_point
 
 use std::time::{Duration, Instant};
@@ -47,7 +57,7 @@ use crate::frame::Frame;
 use crate::lightfield::pyramid::{coarsest, Level, Pyramid};
 use crate::lightfield::view::CameraRays;
 use crate::lightfield::Camera;
-use crate::surface::SHELL_CROSSINGS;
+use crate::surface::{FLAT, SHELL_CROSSINGS};
 use crate::texture::edge::{EdgeRay, EdgeTexture};
 use crate::texture::tile::TexelRay;
 
@@ -98,9 +108,34 @@ struct EdgeLook {
     lod: f32,
 }
 
+impl EdgeLook {
+    /// The mean of two neighbouring pixels' look-ups (M_u across its wrap), or `None`
+    /// where they read different fields.
+    fn mean(&self, o: &EdgeLook) -> Option<EdgeLook> {
+        if self.back != o.back {
+            return None;
+        }
+        let (a, b) = (&self.r, &o.r);
+        let du = b.u - a.u;
+        let du = du - du.round();
+        Some(EdgeLook {
+            r: EdgeRay {
+                u: (a.u + 0.5 * du).rem_euclid(1.0),
+                v: 0.5 * (a.v + b.v),
+                s: 0.5 * (a.s + b.s),
+                t: 0.5 * (a.t + b.t),
+                thickness: 0.5 * (a.thickness + b.thickness),
+                per_world: 0.5 * (a.per_world + b.per_world),
+            },
+            back: self.back,
+            lod: 0.5 * (self.lod + o.lod),
+        })
+    }
+}
+
 /// The graft's part of a frame: its shell's vertices on the screen, which of its
 /// triangles face away from the eye, its triangles by band, the edge textures and their
-/// mip levels, and the refinement's tolerance per unit t.
+/// mip levels.
 struct Shelled<'a> {
     g: &'a Graft<'a>,
     projected: Vec<Projected>,
@@ -110,7 +145,6 @@ struct Shelled<'a> {
     /// Towards the key light (which edge field a chord reads).
     key: Vec3,
     levels: (Option<Pyramid<'a>>, Option<Pyramid<'a>>),
-    lateral: f32,
 }
 
 /// What every band of a frame reads: the camera rays and eye, the frame's width, the
@@ -144,6 +178,14 @@ struct Depth {
     iz: Vec<f32>,
     tri: Vec<u32>,
     bary: Vec<Vec2>,
+}
+
+impl Shelled<'_> {
+    /// Whether shell triangle `k` faces away from the eye (`false` for none).
+    #[inline]
+    fn faces_away(&self, k: u32) -> bool {
+        self.away.get(k as usize).copied().unwrap_or(false)
+    }
 }
 
 impl TextureRender<'_> {
@@ -205,7 +247,6 @@ impl TextureRender<'_> {
                 let Some(projected) = self.project_points(&rays, g.shell.positions()) else {
                     return Ok(None);
                 };
-                let (dx, dy) = rays.differentials();
                 let eye = self.placement.ray_to_object(&rays.ray(0, 0)).origin;
                 Some(Shelled {
                     g,
@@ -219,8 +260,6 @@ impl TextureRender<'_> {
                         (true, Some(b)) => (Some(all_levels(g.front)), Some(all_levels(b))),
                         (true, None) => (Some(all_levels(g.front)), None),
                     },
-                    lateral: self.refine_px.max(0.0) * dx.length().min(dy.length())
-                        / self.placement.scale,
                 })
             }
             _ => None,
@@ -285,6 +324,7 @@ impl TextureRender<'_> {
             })
             .collect();
         drop((dist_bands, tile_bands));
+
         let (seam_ratio, wrap_seam_ratio) = if self.measure_seams {
             let seams = crate::texture::seams::seam_visibility(frame.pixels(), &tile, w);
             let wrap = crate::texture::seams::wrap_visibility(frame.pixels(), &tile, w, &|t| {
@@ -381,11 +421,12 @@ impl TextureRender<'_> {
         let mut looks = Vec::new();
         let mut edge_looks = Vec::new();
         let mut counted = Counted::default();
-        // The band's traced silhouette hits, found through their pixel; the pixels that
-        // wait for theirs.
+        // The band's silhouette hits, found through their pixel (traced, or from their
+        // neighbours'); the pixels that wait for their neighbours' ([`Lattice`]).
         let mut traced: Vec<crate::texture::edge::SilhouetteHit> = Vec::new();
         let mut sil_at = vec![u32::MAX; if f.shelled.is_some() { out.len() } else { 0 }];
-        let mut later: Vec<usize> = Vec::new();
+        let mut later: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+        let rows = out.len() / f.w;
         for (j, px) in out.iter_mut().enumerate() {
             let i = y0 * f.w + j;
             let k = buf.tri[j];
@@ -397,20 +438,20 @@ impl TextureRender<'_> {
                 let (Some(sh), Some(c)) = (f.shelled, crossed) else {
                     continue;
                 };
-                // Half the silhouette rays, on a checkerboard, wait for their neighbours
-                // (as the exact path's, `interpolated_silhouette`).
                 let (x, y) = (j % f.w, y0 + j / f.w);
-                if (x + y) % 2 == 1 && x > 0 && y > 0 && x + 1 < f.w && y + 1 < f.h {
-                    later.push(j);
-                    continue;
+                match Lattice::of(x, y, f.w, f.h, j / f.w, rows) {
+                    Lattice::Traced => {}
+                    Lattice::Row => {
+                        later[0].push(j);
+                        continue;
+                    }
+                    Lattice::Column => {
+                        later[1].push(j);
+                        continue;
+                    }
                 }
                 let ray = f.rays.ray_of(i);
-                let hits = (
-                    None,
-                    c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
-                );
-                if let Traced::Silhouette(h) = self.trace(&ray, Some(sh.g), Some(hits), sh.lateral)
-                {
+                if let Some(h) = self.chord(&ray, sh, c) {
                     sil_at[j] = traced.len() as u32;
                     traced.push(h);
                 }
@@ -443,9 +484,11 @@ impl TextureRender<'_> {
             // Fur the ray crossed in front of the surface, where the shell was crossed
             // before it (as the exact path finds it: the BVH's chord).
             let front = match (f.shelled, crossed) {
-                (Some(sh), Some(_)) => {
-                    let ray = f.rays.ray_of(i);
-                    self.fringe(&ray, sh.g, 1.0 / buf.iz[j], sh.lateral)
+                // Only a triangle facing away can be where the ray leaves the fur.
+                (Some(sh), Some(c)) if c[1..].iter().any(|x| sh.faces_away(x.1)) => {
+                    let ray = self.placement.ray_to_object(&f.rays.ray_of(i));
+                    let near = c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize)));
+                    self.fringe_of(&ray, sh.g, &near, 1.0 / buf.iz[j], FLAT)
                         .map(|h| self.edge_look(f, sh, dir, &h))
                 }
                 _ => None,
@@ -467,56 +510,97 @@ impl TextureRender<'_> {
             });
         }
         // The waiting silhouette rays: their neighbours' mean where those agree, else
-        // traced (the rows above and below only within the band).
+        // traced — first those between two traced ones in their row, then those between
+        // two rows ([`Lattice`]). Each hit's pixel, and the pair of pixels it is the mean
+        // of.
         if let Some(sh) = f.shelled {
             let n = out.len();
-            let hit_at = |a: usize| {
-                sil_at
-                    .get(a)
-                    .filter(|&&x| x != u32::MAX)
-                    .map(|&x| x as usize)
-            };
-            let mut late = Vec::with_capacity(later.len());
-            for &j in &later {
-                let ray = f.rays.ray_of(y0 * f.w + j);
-                let c = shell.map_or([NONE; SHELL_CROSSINGS], |c| c[j]);
-                let pair = |a: Option<usize>, b: Option<usize>| {
-                    Some((&traced[hit_at(a?)?], &traced[hit_at(b?)?]))
-                };
-                let pairs = [
-                    pair(Some(j - 1), Some(j + 1)),
-                    pair(j.checked_sub(f.w), Some(j + f.w).filter(|&b| b < n)),
-                ];
-                let h = match super::interpolated_silhouette(ray.at(c[0].0), pairs) {
-                    Some(h) => Some(h),
-                    None => {
-                        let hits = (
-                            None,
-                            c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
-                        );
-                        match self.trace(&ray, Some(sh.g), Some(hits), sh.lateral) {
-                            Traced::Silhouette(h) => Some(h),
-                            _ => None,
-                        }
+            let w = f.w;
+            let mut pixel: Vec<u32> = (0..out.len())
+                .filter(|&j| sil_at[j] != u32::MAX)
+                .map(|j| j as u32)
+                .collect();
+            let mut mean_of: Vec<Option<(u32, u32)>> = vec![None; pixel.len()];
+            for (pass, list) in later.iter().enumerate() {
+                for &j in list {
+                    let ray = f.rays.ray_of(y0 * w + j);
+                    let c = shell.map_or([NONE; SHELL_CROSSINGS], |c| c[j]);
+                    let hit_at = |a: usize| {
+                        sil_at
+                            .get(a)
+                            .filter(|&&x| x != u32::MAX)
+                            .map(|&x| &traced[x as usize])
+                    };
+                    let pair = |a: Option<usize>, b: Option<usize>| {
+                        Some((hit_at(a?)?, hit_at(b.filter(|&b| b < n)?)?))
+                    };
+                    let (up, down) = (j.checked_sub(w), j + w);
+                    let pairs = if pass == 0 {
+                        [(j - 1, j + 1), (0, 0), (0, 0)]
+                    } else {
+                        let up = up.unwrap_or(0);
+                        [(up, down), (up - 1, down + 1), (up + 1, down - 1)]
+                    };
+                    let found = super::interpolated_silhouette_from(
+                        ray.at(c[0].0),
+                        pairs.map(|(a, b)| (a != b).then(|| pair(Some(a), Some(b))).flatten()),
+                    );
+                    let (h, from) = match found {
+                        Some((h, k)) => (Some(h), Some((pairs[k].0 as u32, pairs[k].1 as u32))),
+                        None => (self.chord(&ray, sh, &c), None),
+                    };
+                    if let Some(h) = h {
+                        sil_at[j] = traced.len() as u32;
+                        traced.push(h);
+                        pixel.push(j as u32);
+                        mean_of.push(from);
                     }
-                };
-                late.extend(h.map(|h| (j, h)));
+                }
             }
-            let first = sil_at
-                .iter()
-                .enumerate()
-                .filter(|(_, &x)| x != u32::MAX)
-                .map(|(j, &x)| (j, traced[x as usize]));
-            for (j, h) in first.collect::<Vec<_>>().into_iter().chain(late) {
+            // The edge look-ups, a hit's after those of the pixels it is the mean of: of
+            // those two, their mean where both read the same field; else its own.
+            let mut look_at = vec![u32::MAX; out.len()];
+            for ((h, &j), from) in traced.iter().zip(&pixel).zip(&mean_of) {
+                let j = j as usize;
                 counted.silhouette += 1;
                 if let Some(d) = dist.get_mut(j) {
                     *d = (h.p - f.eye).length();
                 }
-                let dir = f.rays.ray_of(y0 * f.w + j).dir;
-                edge_looks.push((j as u32, self.edge_look(f, sh, dir, &h)));
+                let look = |a: u32| {
+                    look_at
+                        .get(a as usize)
+                        .and_then(|&k| edge_looks.get(k as usize))
+                };
+                let mean = from
+                    .and_then(|(a, b)| Some((look(a)?, look(b)?)))
+                    .and_then(|(a, b): (&(u32, EdgeLook), &(u32, EdgeLook))| a.1.mean(&b.1));
+                let e = match mean {
+                    Some(e) => e,
+                    None => self.edge_look(f, sh, f.rays.ray_of(y0 * w + j).dir, h),
+                };
+                look_at[j] = edge_looks.len() as u32;
+                edge_looks.push((j as u32, e));
             }
         }
         (looks, edge_looks, counted)
+    }
+
+    /// Table 3 for a ray that misses the inner surface and crosses the shell at
+    /// `crossings` (the raster's): its silhouette hit, or `None` (the background).
+    fn chord(
+        &self,
+        ray: &crate::lightfield::Ray,
+        sh: &Shelled,
+        crossings: &Crossings,
+    ) -> Option<crate::texture::edge::SilhouetteHit> {
+        let hits = (
+            None,
+            crossings.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
+        );
+        match self.trace(ray, Some(sh.g), Some(hits), FLAT) {
+            Traced::Silhouette(h) => Some(h),
+            _ => None,
+        }
     }
 
     /// A chord's edge light field look-up (a silhouette's or a fringe's, hit `h` of the
@@ -634,6 +718,35 @@ struct Counted {
     fringe: u64,
 }
 
+/// Which silhouette rays of a band are traced and which take their neighbours' hits
+/// (`interpolated_silhouette`, where those agree; else they are traced too): a
+/// lattice of every other pixel of every other row is traced, with the band's last row
+/// (the next band's rows are not this one's) and the frame's border; the rest of a
+/// traced row waits for its neighbours on either side, and the rows between for the
+/// rows above and below (straight or diagonal).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Lattice {
+    Traced,
+    Row,
+    Column,
+}
+
+impl Lattice {
+    /// Pixel (x, y) of a `w`×`h` frame, in row `r` of a band of `rows` rows.
+    fn of(x: usize, y: usize, w: usize, h: usize, r: usize, rows: usize) -> Lattice {
+        let border = x == 0 || y == 0 || x + 1 >= w || y + 1 >= h;
+        if border {
+            Lattice::Traced
+        } else if r % 2 == 1 && r + 1 < rows {
+            Lattice::Column
+        } else if x % 2 == 1 {
+            Lattice::Row
+        } else {
+            Lattice::Traced
+        }
+    }
+}
+
 /// The pixel centres a triangle's box covers: columns x0..=x1, rows y0..=y1 (`None`:
 /// none on the screen).
 #[inline]
@@ -664,29 +777,23 @@ fn rasterise(
     };
     for &k in list {
         let v = tris[k as usize].map(|i| projected[i as usize]);
-        scan(
-            v,
-            y0,
-            w,
-            rows,
-            |_| true,
-            |i, w1, w2, iz| {
-                if iz > buf.iz[i] {
-                    buf.iz[i] = iz;
-                    buf.tri[i] = k;
-                    buf.bary[i] = Vec2::new(w1, w2);
-                }
-            },
-        );
+        scan(v, y0, w, rows, |i, w1, w2, iz| {
+            if iz > buf.iz[i] {
+                buf.iz[i] = iz;
+                buf.tri[i] = k;
+                buf.bary[i] = Vec2::new(w1, w2);
+            }
+        });
     }
     buf
 }
 
 /// Step 1 for the shell: the band's pixels' [`SHELL_CROSSINGS`] nearest crossings of the
 /// shell's triangles `list`, nearest first (the same place met by two triangles kept
-/// once), in front of the inner surface's crossing in `inner` and, where there is one,
-/// of the triangles facing away from the eye only — the exact path's binning's
-/// (`surface::raster`), at depths from the screen instead of Möller–Trumbore.
+/// once), in front of the inner surface's crossing in `inner` — where the surface is
+/// missed, the exact path's binning's (`surface::raster`); where it is hit, the BVH's
+/// that the exact path's fringe reads (`Shell::crossings_before`): at depths from the
+/// screen instead of Möller–Trumbore.
 fn rasterise_shell(
     sh: &Shelled,
     tris: &[[u32; 3]],
@@ -699,10 +806,7 @@ fn rasterise_shell(
     let mut best = vec![[NONE; SHELL_CROSSINGS]; w * rows];
     for &k in list {
         let v = tris[k as usize].map(|i| sh.projected[i as usize]);
-        let away = sh.away.get(k as usize).copied().unwrap_or(false);
-        // Over the inner surface, only a triangle facing away, in front of it.
-        let open = |i: usize| away || inner.tri[i] == u32::MAX;
-        scan(v, y0, w, rows, open, |i, _, _, iz| {
+        scan(v, y0, w, rows, |i, _, _, iz| {
             if inner.tri[i] == u32::MAX || iz > inner.iz[i] {
                 crate::surface::raster::insert(&mut best[i], 1.0 / iz, k);
             }
@@ -713,8 +817,7 @@ fn rasterise_shell(
 
 /// Scan conversion of one triangle `v` over the band of `rows` rows from row `y0` (`w`
 /// pixels each): for each pixel centre it covers (by a small tolerance, so that none on an
-/// edge two triangles share falls between them) and that `open` lets through, `covered`
-/// with the band's pixel index, the screen-space weights of the second and third vertices
+/// edge two triangles share falls between them), `covered` with the band's pixel index, the screen-space weights of the second and third vertices
 /// and 1/z interpolated there. A triangle of no area (or NaN) covers nothing.
 #[inline]
 fn scan(
@@ -722,7 +825,6 @@ fn scan(
     y0: usize,
     w: usize,
     rows: usize,
-    open: impl Fn(usize) -> bool,
     mut covered: impl FnMut(usize, f32, f32, f32),
 ) {
     const EPS: f32 = -1e-6;
@@ -740,9 +842,6 @@ fn scan(
         let row = (y - y0) * w;
         for x in x0..=x1 {
             let i = row + x;
-            if !open(i) {
-                continue;
-            }
             let px = x as f32;
             let w0 = edge(b, c, px, py) * inv;
             let w1 = edge(c, a, px, py) * inv;
@@ -759,4 +858,94 @@ fn scan(
 #[inline]
 fn edge(a: Projected, b: Projected, x: f32, y: f32) -> f32 {
     (b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lattice_traces_every_other_pixel_of_every_other_row_and_the_bands_last_row() {
+        let (w, h) = (12, 20);
+        let at = |x: usize, y: usize| {
+            let y0 = y / BAND * BAND;
+            let rows = BAND.min(h - y0);
+            Lattice::of(x, y, w, h, y - y0, rows)
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let l = at(x, y);
+                let border = x == 0 || y == 0 || x + 1 == w || y + 1 == h;
+                let last = y % BAND == BAND - 1 || y + 1 == h;
+                let want = if border || (x % 2 == 0 && (y % 2 == 0 || last)) {
+                    Lattice::Traced
+                } else if y % 2 == 0 || last {
+                    Lattice::Row
+                } else {
+                    Lattice::Column
+                };
+                assert_eq!(l, want, "({x}, {y})");
+                // What waits has its neighbours where it will look for them: in its row
+                // traced, in the rows above and below of its band traced or in a row.
+                match l {
+                    Lattice::Row => {
+                        assert_eq!(at(x - 1, y), Lattice::Traced);
+                        assert_eq!(at(x + 1, y), Lattice::Traced);
+                    }
+                    Lattice::Column => {
+                        assert_eq!(y / BAND, (y + 1) / BAND);
+                        for yy in [y - 1, y + 1] {
+                            for xx in [x - 1, x, x + 1] {
+                                assert_ne!(at(xx, yy), Lattice::Column, "({xx}, {yy})");
+                            }
+                        }
+                    }
+                    Lattice::Traced => {}
+                }
+            }
+        }
+        // About a third of a band's pixels traced away from the border.
+        let traced = (1..h - 1)
+            .flat_map(|y| (1..w - 1).map(move |x| (x, y)))
+            .filter(|&(x, y)| at(x, y) == Lattice::Traced)
+            .count();
+        let inner = (w - 2) * (h - 2);
+        assert!(
+            traced * 4 > inner && traced * 5 / 2 < inner,
+            "{traced} of {inner}"
+        );
+    }
+
+    fn look(u: f32, back: bool) -> EdgeLook {
+        EdgeLook {
+            r: EdgeRay {
+                u,
+                v: 0.2,
+                s: 0.4,
+                t: 0.6,
+                thickness: 2.0,
+                per_world: Vec2::new(1.0, 3.0),
+            },
+            back,
+            lod: 1.0,
+        }
+    }
+
+    #[test]
+    fn two_edge_look_ups_mean_across_the_contours_wrap_and_not_across_fields() {
+        let (a, mut b) = (look(0.3, false), look(0.5, false));
+        b.r.v = 0.4;
+        b.r.thickness = 4.0;
+        b.lod = 2.0;
+        let m = a.mean(&b).unwrap();
+        assert!((m.r.u - 0.4).abs() < 1e-6 && (m.r.v - 0.3).abs() < 1e-6);
+        assert_eq!((m.r.thickness, m.lod, m.back), (3.0, 1.5, false));
+        // M_u wraps at 1: the mean of 0.96 and 0.02 is 0.99, not 0.49.
+        let m = look(0.96, true).mean(&look(0.02, true)).unwrap();
+        assert!((m.r.u - 0.99).abs() < 1e-5, "{}", m.r.u);
+        let m = look(0.02, true).mean(&look(0.92, true)).unwrap();
+        assert!((m.r.u - 0.97).abs() < 1e-5, "{}", m.r.u);
+        // The front-lit and the back-lit fields are not mixed.
+        assert!(look(0.3, false).mean(&look(0.3, true)).is_none());
+    }
 }
