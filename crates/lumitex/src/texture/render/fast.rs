@@ -817,8 +817,11 @@ fn rasterise_shell(
 
 /// Scan conversion of one triangle `v` over the band of `rows` rows from row `y0` (`w`
 /// pixels each): for each pixel centre it covers (by a small tolerance, so that none on an
-/// edge two triangles share falls between them), `covered` with the band's pixel index, the screen-space weights of the second and third vertices
-/// and 1/z interpolated there. A triangle of no area (or NaN) covers nothing.
+/// edge two triangles share falls between them), `covered` with the band's pixel index,
+/// the screen-space weights of the second and third vertices and 1/z interpolated there.
+/// A triangle of no area (or NaN) covers nothing. Each row is visited over the span its
+/// edges bound (widened by a pixel against rounding; the test at each pixel decides), not
+/// over the triangle's whole box.
 #[inline]
 fn scan(
     v: [Projected; 3],
@@ -837,10 +840,29 @@ fn scan(
     let Some((x0, x1, ty0, ty1)) = pixel_box(v, w, y0 + rows) else {
         return;
     };
+    // Along a row each weight is affine in x: w = α + β·x.
+    let slope = [-(c.y - b.y) * inv, -(a.y - c.y) * inv];
+    let slope = [slope[0], slope[1], -(slope[0] + slope[1])];
     for y in ty0.max(y0)..=ty1 {
         let py = y as f32;
         let row = (y - y0) * w;
-        for x in x0..=x1 {
+        let at0 = edge(b, c, 0.0, py) * inv;
+        let at1 = edge(c, a, 0.0, py) * inv;
+        let (mut lo, mut hi) = (x0 as f32, x1 as f32);
+        for (alpha, beta) in [at0, at1, 1.0 - at0 - at1].into_iter().zip(slope) {
+            let x = (EPS - alpha) / beta;
+            if beta > 0.0 {
+                lo = lo.max(x - 1.0);
+            } else if beta < 0.0 {
+                hi = hi.min(x + 1.0);
+            } else if alpha < EPS - 1e-6 {
+                hi = -1.0;
+            }
+        }
+        if !(lo <= hi) {
+            continue;
+        }
+        for x in (lo.ceil() as usize).max(x0)..=(hi.floor() as usize).min(x1) {
             let i = row + x;
             let px = x as f32;
             let w0 = edge(b, c, px, py) * inv;
