@@ -598,8 +598,18 @@ fn strip_density(slab: &Slab, top: f32, st_z0: f32, st_zsize: f32) -> [f32; DENS
             .min(c.nt - 1);
         let (mut sum, mut n) = (0.0f64, 0u32);
         for s in 0..c.ns {
+            // Row v of camera (s, t) over u: read in place from plain samples (a VQ
+            // slab's through its codebook, without decoding the whole slab).
+            let row = (slab.vq().is_none()).then(|| {
+                let start = c.index(0, v, s, t);
+                &slab.samples()[start..start + c.nu as usize]
+            });
             for u in 0..c.nu {
-                sum += f64::from(slab.get(u, v, s, t)[3]) / 255.0;
+                let a = match row {
+                    Some(r) => r[u as usize][3],
+                    None => slab.get(u, v, s, t)[3],
+                };
+                sum += f64::from(a) / 255.0;
                 n += 1;
             }
         }
