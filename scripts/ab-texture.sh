@@ -53,10 +53,14 @@ def best(tag, which=range(1, rounds + 1)):
     return {k: [min(x[i] for x in v) for i in range(4)] for k, v in runs.items()}
 b, n = best("base"), best("new")
 print(f"best of {rounds} alternating runs (ms): base -> new (ratio)")
-print(f"{'variant':22} {'frame':>24} {'trace':>22} {'transform':>22} {'look-up':>22}")
+print(f"{'variant':44} {'frame':>24} {'trace':>22} {'transform':>22} {'look-up':>22}")
 for k in b:
-    cells = [f"{x:7.2f} -> {y:7.2f} ({y / x:4.2f})" for x, y in zip(b[k], n[k])]
-    print(f"{k:22} " + " ".join(f"{c:>22}" for c in cells))
+    # (A pass a row does not have reads 0: no ratio.)
+    cells = [
+        f"{x:7.2f} -> {y:7.2f} ({y / x:4.2f})" if x > 0 else f"{x:7.2f} -> {y:7.2f}   (-) "
+        for x, y in zip(b[k], n.get(k, [0.0] * 4))
+    ]
+    print(f"{k:44} " + " ".join(f"{c:>22}" for c in cells))
 # The noise floor, from each binary against itself: the best of its odd rounds over the
 # best of its even rounds, per variant and column (BASE runs first in odd rounds and
 # second in even ones, NEW the reverse, so the spread includes any bias of running
