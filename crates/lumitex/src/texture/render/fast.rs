@@ -509,80 +509,100 @@ impl TextureRender<'_> {
                 front,
             });
         }
-        // The waiting silhouette rays: their neighbours' mean where those agree, else
-        // traced — first those between two traced ones in their row, then those between
-        // two rows ([`Lattice`]). Each hit's pixel, and the pair of pixels it is the mean
-        // of.
         if let Some(sh) = f.shelled {
-            let n = out.len();
-            let w = f.w;
-            let mut pixel: Vec<u32> = (0..out.len())
-                .filter(|&j| sil_at[j] != u32::MAX)
-                .map(|j| j as u32)
-                .collect();
-            let mut mean_of: Vec<Option<(u32, u32)>> = vec![None; pixel.len()];
-            for (pass, list) in later.iter().enumerate() {
-                for &j in list {
-                    let ray = f.rays.ray_of(y0 * w + j);
-                    let c = shell.map_or([NONE; SHELL_CROSSINGS], |c| c[j]);
-                    let hit_at = |a: usize| {
-                        sil_at
-                            .get(a)
-                            .filter(|&&x| x != u32::MAX)
-                            .map(|&x| &traced[x as usize])
-                    };
-                    let pair = |a: Option<usize>, b: Option<usize>| {
-                        Some((hit_at(a?)?, hit_at(b.filter(|&b| b < n)?)?))
-                    };
-                    let (up, down) = (j.checked_sub(w), j + w);
-                    let pairs = if pass == 0 {
-                        [(j - 1, j + 1), (0, 0), (0, 0)]
-                    } else {
-                        let up = up.unwrap_or(0);
-                        [(up, down), (up - 1, down + 1), (up + 1, down - 1)]
-                    };
-                    let found = super::interpolated_silhouette_from(
-                        ray.at(c[0].0),
-                        pairs.map(|(a, b)| (a != b).then(|| pair(Some(a), Some(b))).flatten()),
-                    );
-                    let (h, from) = match found {
-                        Some((h, k)) => (Some(h), Some((pairs[k].0 as u32, pairs[k].1 as u32))),
-                        None => (self.chord(&ray, sh, &c), None),
-                    };
-                    if let Some(h) = h {
-                        sil_at[j] = traced.len() as u32;
-                        traced.push(h);
-                        pixel.push(j as u32);
-                        mean_of.push(from);
-                    }
-                }
-            }
-            // The edge look-ups, a hit's after those of the pixels it is the mean of: of
-            // those two, their mean where both read the same field; else its own.
-            let mut look_at = vec![u32::MAX; out.len()];
-            for ((h, &j), from) in traced.iter().zip(&pixel).zip(&mean_of) {
-                let j = j as usize;
-                counted.silhouette += 1;
-                if let Some(d) = dist.get_mut(j) {
-                    *d = (h.p - f.eye).length();
-                }
-                let look = |a: u32| {
-                    look_at
-                        .get(a as usize)
-                        .and_then(|&k| edge_looks.get(k as usize))
-                };
-                let mean = from
-                    .and_then(|(a, b)| Some((look(a)?, look(b)?)))
-                    .and_then(|(a, b): (&(u32, EdgeLook), &(u32, EdgeLook))| a.1.mean(&b.1));
-                let e = match mean {
-                    Some(e) => e,
-                    None => self.edge_look(f, sh, f.rays.ray_of(y0 * w + j).dir, h),
-                };
-                look_at[j] = edge_looks.len() as u32;
-                edge_looks.push((j as u32, e));
-            }
+            let lattice = LatticeHits {
+                traced,
+                sil_at,
+                later,
+            };
+            edge_looks = self.band_silhouettes(f, sh, shell, y0, lattice, dist, &mut counted);
         }
         (looks, edge_looks, counted)
+    }
+
+    /// The rest of step 2 for a band's silhouette rays ([`Lattice`]): the waiting rays'
+    /// hits — their neighbours' mean where those agree, else traced — first those between
+    /// two traced ones in their row, then those between two rows; then every hit's edge
+    /// look-up, a mean's after those of the two pixels it is the mean of: their look-ups'
+    /// mean where both read the same field, else its own. Counts the silhouettes and
+    /// writes their distances where `dist` asks.
+    #[allow(clippy::too_many_arguments)]
+    fn band_silhouettes(
+        &self,
+        f: &Setup,
+        sh: &Shelled,
+        shell: Option<&[Crossings]>,
+        y0: usize,
+        band: LatticeHits,
+        dist: &mut [f32],
+        counted: &mut Counted,
+    ) -> Vec<(u32, EdgeLook)> {
+        let LatticeHits {
+            mut traced,
+            mut sil_at,
+            later,
+        } = band;
+        let (n, w) = (sil_at.len(), f.w);
+        // Each hit's pixel, and the two pixels whose mean it is.
+        let mut pixel: Vec<u32> = (0..n)
+            .filter(|&j| sil_at[j] != u32::MAX)
+            .map(|j| j as u32)
+            .collect();
+        let mut mean_of: Vec<Option<(u32, u32)>> = vec![None; pixel.len()];
+        for (pass, list) in later.iter().enumerate() {
+            for &j in list {
+                let ray = f.rays.ray_of(y0 * w + j);
+                let c = shell.map_or([NONE; SHELL_CROSSINGS], |c| c[j]);
+                // (A waiting ray is never on the frame's border, nor, between rows, on
+                // its band's first or last row: its neighbours are in the band.)
+                let pairs = match pass {
+                    0 => [Some((j - 1, j + 1)), None, None],
+                    _ => [
+                        Some((j - w, j + w)),
+                        Some((j - w - 1, j + w + 1)),
+                        Some((j - w + 1, j + w - 1)),
+                    ],
+                };
+                let hit_at = |a: usize| {
+                    sil_at
+                        .get(a)
+                        .filter(|&&x| x != u32::MAX)
+                        .map(|&x| &traced[x as usize])
+                };
+                let hits = pairs.map(|p| p.and_then(|(a, b)| Some((hit_at(a)?, hit_at(b)?))));
+                let (h, from) = match super::interpolated_silhouette_from(ray.at(c[0].0), hits) {
+                    Some((h, k)) => (Some(h), pairs[k].map(|(a, b)| (a as u32, b as u32))),
+                    None => (self.chord(&ray, sh, &c), None),
+                };
+                if let Some(h) = h {
+                    sil_at[j] = traced.len() as u32;
+                    traced.push(h);
+                    pixel.push(j as u32);
+                    mean_of.push(from);
+                }
+            }
+        }
+        let mut edge_looks: Vec<(u32, EdgeLook)> = Vec::with_capacity(traced.len());
+        let mut look_at = vec![u32::MAX; n];
+        for ((h, &j), from) in traced.iter().zip(&pixel).zip(&mean_of) {
+            let j = j as usize;
+            counted.silhouette += 1;
+            if let Some(d) = dist.get_mut(j) {
+                *d = (h.p - f.eye).length();
+            }
+            let look = |a: u32| {
+                let k = *look_at.get(a as usize)?;
+                edge_looks.get(k as usize).map(|x| &x.1)
+            };
+            let mean = from.and_then(|(a, b)| look(a)?.mean(look(b)?));
+            let e = match mean {
+                Some(e) => e,
+                None => self.edge_look(f, sh, f.rays.ray_of(y0 * w + j).dir, h),
+            };
+            look_at[j] = edge_looks.len() as u32;
+            edge_looks.push((j as u32, e));
+        }
+        edge_looks
     }
 
     /// Table 3 for a ray that misses the inner surface and crosses the shell at
@@ -716,6 +736,15 @@ struct Counted {
     regular: u64,
     silhouette: u64,
     fringe: u64,
+}
+
+/// A band's silhouette rays after its pixels' pass ([`Lattice`]): the hits traced, each
+/// pixel's place among them (`u32::MAX`: none yet), and the rays waiting for their
+/// neighbours' — in their row, between rows.
+struct LatticeHits {
+    traced: Vec<crate::texture::edge::SilhouetteHit>,
+    sil_at: Vec<u32>,
+    later: [Vec<usize>; 2],
 }
 
 /// Which silhouette rays of a band are traced and which take their neighbours' hits
@@ -859,7 +888,8 @@ fn scan(
                 hi = -1.0;
             }
         }
-        if !(lo <= hi) {
+        // (Both finite: `max` and `min` pass over a NaN bound.)
+        if lo > hi {
             continue;
         }
         for x in (lo.ceil() as usize).max(x0)..=(hi.floor() as usize).min(x1) {
