@@ -2,22 +2,16 @@
 //! same pixels covered and classed (thesis Table 3), the colours within a PSNR bound, and
 //! what it does not do left to the exact path.
 
-use lumitex::author::request::{author, AuthorRequest, PatchKind};
 use lumitex::glam::{Vec2, Vec3, Vec4};
-use lumitex::lightfield::{Camera, Counts, Slab};
+use lumitex::lightfield::{Camera, Slab};
 use lumitex::surface::{ScaleMap, Surface};
 use lumitex::texture::{FrameStats, Graft, MuMode, MvMode, TextureRender};
 
-/// A tiny front-lit fur edge field (thesis 4.4).
-fn tiny_edge() -> Slab {
-    let mut req = AuthorRequest::new(PatchKind::named("fur-edge").unwrap());
-    req.counts = Counts::new(32, 16, 4, 4);
-    req.spp = 1;
-    req.lighting.shadows = false;
-    let s = author(&req, None).unwrap().slabs.remove(0);
-    s.prepare();
-    s
-}
+mod common;
+use common::{teapot_views, tiny_edge, tiny_fur};
+
+/// The views' field of view (degrees).
+const FOV: f32 = 36.0;
 
 /// The teapot's fur grafted at its silhouettes: M_u `sum:8,6`, M_v height.
 fn graft<'a>(shell: &'a lumitex::surface::Shell, edge: &'a Slab) -> Graft<'a> {
@@ -31,17 +25,6 @@ fn graft<'a>(shell: &'a lumitex::surface::Shell, edge: &'a Slab) -> Graft<'a> {
     }
 }
 
-/// Tiny authored fur (periodic) for whole-frame tests.
-fn tiny_fur(res: u32) -> Slab {
-    let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
-    req.counts = Counts::new(res, res, 4, 4);
-    req.spp = 1;
-    req.lighting.shadows = false;
-    let s = author(&req, None).unwrap().slabs.remove(0);
-    s.prepare();
-    s
-}
-
 /// The light texture over `surface`, lit as the demo's teapot.
 fn render<'a>(slab: &'a Slab, surface: &'a Surface, tiles: Vec2) -> TextureRender<'a> {
     TextureRender {
@@ -53,22 +36,6 @@ fn render<'a>(slab: &'a Slab, surface: &'a Surface, tiles: Vec2) -> TextureRende
         ambient: 0.35,
         ..TextureRender::new(slab, surface, tiles).unwrap()
     }
-}
-
-/// The demo's view of the teapot and one from low behind.
-fn teapot_views(width: u32, height: u32) -> [Camera; 2] {
-    [
-        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
-        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
-    ]
-    .map(|(eye, look_at)| Camera {
-        eye,
-        look_at,
-        up: Vec3::Y,
-        fov_deg: 36.0,
-        width,
-        height,
-    })
 }
 
 /// The real-time frame (it must render it) and the exact one.
@@ -109,10 +76,10 @@ fn the_real_time_teapot_covers_the_exact_paths_pixels_and_keeps_its_colours() {
     // (both see the same tessellation; only points on a pixel centre's edge may go either
     // way), and the colours differ only by where on the fur the flat triangle's point
     // falls against the refined one.
-    let fur = tiny_fur(24);
+    let fur = tiny_fur(true, 24);
     let teapot = Surface::teapot();
     for lod in [lumitex::texture::Lod::On, lumitex::texture::Lod::Off] {
-        for cam in teapot_views(160, 120) {
+        for cam in teapot_views(160, 120, FOV) {
             let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
             r.lod = lod;
             let ((f, sf), (e, se)) = both(&r, &cam);
@@ -139,7 +106,7 @@ fn the_real_time_teapot_covers_the_exact_paths_pixels_and_keeps_its_colours() {
     // The seam measure (`--stats`) sees the same tiles: about the same ratio.
     let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
     r.measure_seams = true;
-    let cam = teapot_views(160, 120)[0];
+    let cam = teapot_views(160, 120, FOV)[0];
     let ((_, sf), (_, se)) = both(&r, &cam);
     let (a, b) = (sf.seam_ratio.unwrap(), se.seam_ratio.unwrap());
     assert!((a / b - 1.0).abs() < 0.1, "seam ratio {a} against {b}");
@@ -149,7 +116,7 @@ fn the_real_time_teapot_covers_the_exact_paths_pixels_and_keeps_its_colours() {
 fn on_a_plane_the_real_time_path_draws_what_the_exact_one_does() {
     // A plane's tessellation is the plane and its frame is constant: the flat triangle's
     // point is the exact one, so the two paths give the same colours but for rounding.
-    let fur = tiny_fur(24);
+    let fur = tiny_fur(true, 24);
     let plane = Surface::named("plane").unwrap();
     let cam = Camera {
         eye: Vec3::new(0.3, 1.4, 1.2),
@@ -174,13 +141,13 @@ fn on_a_plane_the_real_time_path_draws_what_the_exact_one_does() {
 
 #[test]
 fn the_real_time_teapot_in_wind_is_the_exact_ones_and_the_same_on_any_thread_count() {
-    let fur = tiny_fur(24);
+    let fur = tiny_fur(true, 24);
     let teapot = Surface::teapot();
     let wind =
         lumitex::animate::config::warp_from_flags("wind", Some(0.3), Some(0.5), &[]).unwrap();
     let calm =
         lumitex::animate::config::warp_from_flags("wind", Some(0.0), Some(0.5), &[]).unwrap();
-    let cam = teapot_views(128, 96)[0];
+    let cam = teapot_views(128, 96, FOV)[0];
     let frame = |field: Option<&dyn lumitex::animate::DisplacementField>, threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -228,14 +195,14 @@ fn the_real_time_teapots_silhouettes_are_the_exact_paths() {
     // still and in wind: the shell's crossings rasterised instead of binned, Table 3 and
     // the edge field's look-up as the exact path's — the same classes, about the same
     // count of each, and the silhouette band's colours close to the exact path's.
-    let fur = tiny_fur(24);
+    let fur = tiny_fur(true, 24);
     let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
     let wind =
         lumitex::animate::config::warp_from_flags("wind", Some(0.3), Some(0.5), &[]).unwrap();
     let mut fringe = 0;
-    for (k, cam) in teapot_views(160, 120).into_iter().enumerate() {
+    for (k, cam) in teapot_views(160, 120, FOV).into_iter().enumerate() {
         let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
         r.graft = Some(graft(&shell, &edge));
         if k == 1 {
@@ -276,11 +243,11 @@ fn the_real_time_teapots_silhouettes_are_the_exact_paths() {
 
 #[test]
 fn what_the_real_time_path_does_not_do_is_left_to_the_exact_one() {
-    let fur = tiny_fur(16);
+    let fur = tiny_fur(true, 16);
     let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
-    let cam = teapot_views(64, 48)[0];
+    let cam = teapot_views(64, 48, FOV)[0];
     let mut r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
     assert!(r.render_fast(&cam, false).unwrap().is_some());
     r.graft = Some(graft(&shell, &edge));
@@ -308,9 +275,9 @@ fn what_the_real_time_path_does_not_do_is_left_to_the_exact_one() {
 fn the_real_time_paths_depths_are_the_distances_to_its_points() {
     // Depths (for layering several objects) are each covered pixel's distance from the
     // eye: within the tessellation's error of the exact path's, ∞ elsewhere.
-    let fur = tiny_fur(16);
+    let fur = tiny_fur(true, 16);
     let teapot = Surface::teapot();
-    let cam = teapot_views(80, 60)[0];
+    let cam = teapot_views(80, 60, FOV)[0];
     let r = render(&fur, &teapot, Vec2::new(8.0, 6.0));
     let (f, d, _) = r.render_fast(&cam, true).unwrap().unwrap();
     let (_, de, _) = r.render_layer(&cam, true).unwrap();
@@ -344,7 +311,7 @@ fn a_placed_furry_sphere_is_the_exact_paths() {
     // A sphere with silhouettes scaled 2×, turned 40° about y and moved: the real-time path
     // places its tessellations, points, depth scale and chords as the exact path does.
     use lumitex::texture::Placement;
-    let fur = tiny_fur(24);
+    let fur = tiny_fur(true, 24);
     let edge = tiny_edge();
     let sphere = Surface::named("sphere").unwrap();
     let shell = sphere.shell(0.25, ScaleMap::Constant).unwrap();

@@ -7,6 +7,9 @@ use lumitex::texture::LightTexture;
 use lumitex::trace::shade::analytic_texture;
 use lumitex::trace::{Colour, Material, SceneBuilder, Shape};
 
+mod common;
+use common::{teapot_views, tiny_edge, tiny_fur};
+
 #[test]
 fn a_flat_textured_plane_tiled_once_reproduces_2d_texture_mapping() {
     // Capture the analytic texture lying in the UV plane (a flat "patch").
@@ -116,7 +119,6 @@ fn a_constant_field_gives_its_colour_everywhere() {
 // ---- Light textures on surfaces, with grafted silhouettes (thesis 4.2, 4.4) ----
 
 use lumitex::author::capture::edge_geometry;
-use lumitex::author::request::{author, AuthorRequest, PatchKind};
 use lumitex::lightfield::Slab;
 use lumitex::surface::{ScaleMap, Surface};
 use lumitex::texture::{FrameStats, Graft, MuMode, MvMode, TextureRender};
@@ -277,32 +279,6 @@ fn sphere_silhouette_band_has_the_analytic_width_and_classes_stay_in_place() {
         stats.regular + stats.silhouette + stats.background,
         (w * w) as u64
     );
-}
-
-/// Tiny authored fur and edge fields for whole-frame tests.
-fn tiny_fur(periodic: bool, res: u32) -> Slab {
-    let mut req = AuthorRequest::new(PatchKind::named("fur").unwrap());
-    req.counts = Counts::new(res, res, 4, 4);
-    req.spp = 1;
-    req.lighting.shadows = false;
-    if !periodic {
-        // A patch with real edges, cropped within them (thesis 4.2).
-        req.patch.set("periodic", "false").unwrap();
-        req.crop = 0.1;
-    }
-    let s = author(&req, None).unwrap().slabs.remove(0);
-    s.prepare();
-    s
-}
-
-fn tiny_edge() -> Slab {
-    let mut req = AuthorRequest::new(PatchKind::named("fur-edge").unwrap());
-    req.counts = Counts::new(32, 16, 4, 4);
-    req.spp = 1;
-    req.lighting.shadows = false;
-    let s = author(&req, None).unwrap().slabs.remove(0);
-    s.prepare();
-    s
 }
 
 #[test]
@@ -579,21 +555,6 @@ fn exr_frames_round_trip_linear_values_with_alpha() {
 }
 
 /// The furry teapot from the demo's side (above) and from low behind, at `width`×`height`.
-fn teapot_views(width: u32, height: u32) -> [Camera; 2] {
-    [
-        (Vec3::new(5.0, 4.5, 8.5), Vec3::new(0.2, 1.3, 0.0)),
-        (Vec3::new(3.0, 0.5, -6.5), Vec3::new(0.0, 1.2, 0.0)),
-    ]
-    .map(|(eye, look_at)| Camera {
-        eye,
-        look_at,
-        up: Vec3::Y,
-        fov_deg: 40.0,
-        width,
-        height,
-    })
-}
-
 #[test]
 fn screen_space_binning_finds_what_the_bvh_finds() {
     // The furry teapot with silhouettes, from above and from low behind: binned camera rays
@@ -604,7 +565,7 @@ fn screen_space_binning_finds_what_the_bvh_finds() {
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
     let mut fringe = 0;
-    for cam in teapot_views(120, 90) {
+    for cam in teapot_views(120, 90, 40.0) {
         let go = |bvh_only: bool| {
             let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.bvh_only = bvh_only;
@@ -695,7 +656,7 @@ fn interpolated_silhouettes_look_like_traced_ones() {
     let edge = tiny_edge();
     let teapot = Surface::teapot();
     let shell = teapot.shell(0.2, ScaleMap::Constant).unwrap();
-    for cam in teapot_views(400, 300) {
+    for cam in teapot_views(400, 300, 40.0) {
         let go = |exact: bool| {
             let mut r = furry_teapot(&fur, &teapot, &shell, &edge);
             r.exact_silhouettes = exact;

@@ -288,7 +288,7 @@ impl Curved {
         let mix3 = |x: Vec3, y: Vec3, z: Vec3| x * w.x + y * w.y + z * w.z;
         SurfacePoint {
             p,
-            n: mix3(a.n, b.n, c.n).normalize_or(a.n),
+            n: self.flat_normal(vs, w),
             dpdu: mix3(a.dpdu, b.dpdu, c.dpdu),
             dpdv: mix3(a.dpdv, b.dpdv, c.dpdv),
             o: a.o * w.x + b.o * w.y + c.o * w.z,
@@ -298,6 +298,13 @@ impl Curved {
                 a.f_axes.y_axis * w.x + b.f_axes.y_axis * w.y + c.f_axes.y_axis * w.z,
             ),
         }
+    }
+
+    /// [`Curved::flat`]'s normal alone (the same arithmetic, so the same bits).
+    #[inline]
+    pub(crate) fn flat_normal(&self, vs: [u32; 3], w: Vec3) -> Vec3 {
+        let [a, b, c] = vs.map(|i| self.vertex[i as usize].n);
+        (a * w.x + b * w.y + c * w.z).normalize_or(a)
     }
 
     /// [`Curved::at`]'s normal alone (the same arithmetic, so the same bits).
@@ -396,7 +403,7 @@ fn mix6(x: [Vec3; 6], k: [f32; 6]) -> Vec3 {
 
 /// Barycentric weights `w` moved onto their triangle (none negative, summing to 1).
 #[inline]
-fn clamped(w: Vec3) -> Vec3 {
+pub(super) fn clamped(w: Vec3) -> Vec3 {
     let w = w.max(Vec3::ZERO);
     w / (w.x + w.y + w.z).max(1e-12)
 }

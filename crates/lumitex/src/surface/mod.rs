@@ -489,8 +489,7 @@ impl Surface {
         let vs = self.tess.triangles[tri];
         let b = barycentric(positions, vs, p_tess);
         if tolerance == FLAT {
-            let b = b.max(Vec3::ZERO);
-            let b = b / (b.x + b.y + b.z).max(1e-12);
+            let b = curved::clamped(b);
             let [x, y, z] = vs.map(|i| self.tess.positions[i as usize]);
             return self.flat_point(tri, b, x * b.x + y * b.y + z * b.z);
         }
@@ -515,7 +514,12 @@ impl Surface {
 
     /// The normal of [`Surface::point_on`]'s point, to the bit, without the rest of it.
     fn normal_on(&self, tri: usize, p_tess: Vec3, positions: &[Vec3], tolerance: f32) -> Vec3 {
-        if let (Geometry::Param(g), true) = (&self.geometry, tolerance > 0.0 && tolerance < FLAT) {
+        if let (Geometry::Param(g), true) = (&self.geometry, tolerance == FLAT) {
+            let vs = self.tess.triangles[tri];
+            let b = curved::clamped(barycentric(positions, vs, p_tess));
+            return self.curved(g.as_ref()).flat_normal(vs, b);
+        }
+        if let (Geometry::Param(g), true) = (&self.geometry, tolerance > 0.0) {
             let b = barycentric(positions, self.tess.triangles[tri], p_tess);
             if let Some(n) = self
                 .curved(g.as_ref())

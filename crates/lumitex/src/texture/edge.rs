@@ -600,7 +600,7 @@ fn strip_density(slab: &Slab, top: f32, st_z0: f32, st_zsize: f32) -> [f32; DENS
         for s in 0..c.ns {
             // Row v of camera (s, t) over u: read in place from plain samples (a VQ
             // slab's through its codebook, without decoding the whole slab).
-            let row = (slab.vq().is_none()).then(|| {
+            let row = slab.vq().is_none().then(|| {
                 let start = c.index(0, v, s, t);
                 &slab.samples()[start..start + c.nu as usize]
             });

@@ -1238,7 +1238,7 @@ impl TextureRender<'_> {
                 let pairs =
                     [(i - 1, i + 1), (i - w, i + w)].map(|(a, b)| silhouette(a).zip(silhouette(b)));
                 match interpolated_silhouette(ray.at(entry), pairs) {
-                    Some(h) => Traced::Silhouette(h),
+                    Some((h, _)) => Traced::Silhouette(h),
                     None => self.trace(&ray, graft, hits, lateral),
                 }
             }));
@@ -1752,21 +1752,14 @@ impl TextureRender<'_> {
     }
 }
 
-/// A silhouette ray's hit from its neighbours' on either side (left and right, or above
-/// and below): their mean, entering the shell at `entry` (the ray's own crossing), where
+/// A silhouette ray's hit from its neighbours' on either side (left and right, above and
+/// below, or diagonally): their mean, entering the shell at `entry` (the ray's own crossing), where
 /// the two agree — the same part of the surface under them (O and F within
 /// [`SILHOUETTE_O`], normals within ~10°, depths and scales within 10 %, heights along the
-/// chord within a quarter of the depth), neither through two sheets of fur; of two such
-/// pairs, the one whose heights agree best. `None` where no pair agrees: the ray is traced.
+/// chord within a quarter of the depth), neither through two sheets of fur; of several
+/// such pairs, the one whose heights agree best (the first on a tie), and which of
+/// `pairs` it is. `None` where no pair agrees: the ray is traced.
 fn interpolated_silhouette<const N: usize>(
-    entry: Vec3,
-    pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; N],
-) -> Option<SilhouetteHit> {
-    interpolated_silhouette_from(entry, pairs).map(|x| x.0)
-}
-
-/// [`interpolated_silhouette`], with which of the pairs it took the mean of.
-fn interpolated_silhouette_from<const N: usize>(
     entry: Vec3,
     pairs: [Option<(&SilhouetteHit, &SilhouetteHit)>; N],
 ) -> Option<(SilhouetteHit, usize)> {

@@ -423,7 +423,7 @@ impl TextureRender<'_> {
         let mut counted = Counted::default();
         // The band's silhouette hits, found through their pixel (traced, or from their
         // neighbours'); the pixels that wait for their neighbours' ([`Lattice`]).
-        let mut traced: Vec<crate::texture::edge::SilhouetteHit> = Vec::new();
+        let mut traced: Vec<BandHit> = Vec::new();
         let mut sil_at = vec![u32::MAX; if f.shelled.is_some() { out.len() } else { 0 }];
         let mut later: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
         let rows = out.len() / f.w;
@@ -450,10 +450,13 @@ impl TextureRender<'_> {
                         continue;
                     }
                 }
-                let ray = f.rays.ray_of(i);
-                if let Some(h) = self.chord(&ray, sh, c) {
+                if let Some(hit) = self.chord(&f.rays.ray_of(i), sh, c) {
                     sil_at[j] = traced.len() as u32;
-                    traced.push(h);
+                    traced.push(BandHit {
+                        at: j as u32,
+                        hit,
+                        mean_of: None,
+                    });
                 }
                 continue;
             }
@@ -480,15 +483,15 @@ impl TextureRender<'_> {
                 *px = base.extend(1.0);
                 continue;
             }
-            let dir = f.rays.ray_of(i).dir;
+            let ray = f.rays.ray_of(i);
+            let dir = ray.dir;
             // Fur the ray crossed in front of the surface, where the shell was crossed
             // before it (as the exact path finds it: the BVH's chord).
             let front = match (f.shelled, crossed) {
                 // Only a triangle facing away can be where the ray leaves the fur.
                 (Some(sh), Some(c)) if c[1..].iter().any(|x| sh.faces_away(x.1)) => {
-                    let ray = self.placement.ray_to_object(&f.rays.ray_of(i));
-                    let near = c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize)));
-                    self.fringe_of(&ray, sh.g, &near, 1.0 / buf.iz[j], FLAT)
+                    let ray = self.placement.ray_to_object(&ray);
+                    self.fringe_of(&ray, sh.g, &near(c), 1.0 / buf.iz[j], FLAT)
                         .map(|h| self.edge_look(f, sh, dir, &h))
                 }
                 _ => None,
@@ -543,12 +546,6 @@ impl TextureRender<'_> {
             later,
         } = band;
         let (n, w) = (sil_at.len(), f.w);
-        // Each hit's pixel, and the two pixels whose mean it is.
-        let mut pixel: Vec<u32> = (0..n)
-            .filter(|&j| sil_at[j] != u32::MAX)
-            .map(|j| j as u32)
-            .collect();
-        let mut mean_of: Vec<Option<(u32, u32)>> = vec![None; pixel.len()];
         for (pass, list) in later.iter().enumerate() {
             for &j in list {
                 let ray = f.rays.ray_of(y0 * w + j);
@@ -567,25 +564,27 @@ impl TextureRender<'_> {
                     sil_at
                         .get(a)
                         .filter(|&&x| x != u32::MAX)
-                        .map(|&x| &traced[x as usize])
+                        .map(|&x| &traced[x as usize].hit)
                 };
                 let hits = pairs.map(|p| p.and_then(|(a, b)| Some((hit_at(a)?, hit_at(b)?))));
-                let (h, from) = match super::interpolated_silhouette_from(ray.at(c[0].0), hits) {
+                let (hit, mean_of) = match super::interpolated_silhouette(ray.at(c[0].0), hits) {
                     Some((h, k)) => (Some(h), pairs[k].map(|(a, b)| (a as u32, b as u32))),
                     None => (self.chord(&ray, sh, &c), None),
                 };
-                if let Some(h) = h {
+                if let Some(hit) = hit {
                     sil_at[j] = traced.len() as u32;
-                    traced.push(h);
-                    pixel.push(j as u32);
-                    mean_of.push(from);
+                    traced.push(BandHit {
+                        at: j as u32,
+                        hit,
+                        mean_of,
+                    });
                 }
             }
         }
         let mut edge_looks: Vec<(u32, EdgeLook)> = Vec::with_capacity(traced.len());
         let mut look_at = vec![u32::MAX; n];
-        for ((h, &j), from) in traced.iter().zip(&pixel).zip(&mean_of) {
-            let j = j as usize;
+        for t in &traced {
+            let (j, h) = (t.at as usize, &t.hit);
             counted.silhouette += 1;
             if let Some(d) = dist.get_mut(j) {
                 *d = (h.p - f.eye).length();
@@ -594,7 +593,7 @@ impl TextureRender<'_> {
                 let k = *look_at.get(a as usize)?;
                 edge_looks.get(k as usize).map(|x| &x.1)
             };
-            let mean = from.and_then(|(a, b)| look(a)?.mean(look(b)?));
+            let mean = t.mean_of.and_then(|(a, b)| look(a)?.mean(look(b)?));
             let e = match mean {
                 Some(e) => e,
                 None => self.edge_look(f, sh, f.rays.ray_of(y0 * w + j).dir, h),
@@ -613,11 +612,7 @@ impl TextureRender<'_> {
         sh: &Shelled,
         crossings: &Crossings,
     ) -> Option<crate::texture::edge::SilhouetteHit> {
-        let hits = (
-            None,
-            crossings.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize))),
-        );
-        match self.trace(ray, Some(sh.g), Some(hits), FLAT) {
+        match self.trace(ray, Some(sh.g), Some((None, near(crossings))), FLAT) {
             Traced::Silhouette(h) => Some(h),
             _ => None,
         }
@@ -738,11 +733,25 @@ struct Counted {
     fringe: u64,
 }
 
+/// A silhouette hit of a band: its pixel, and the two pixels whose mean it is (`None`:
+/// traced).
+struct BandHit {
+    at: u32,
+    hit: crate::texture::edge::SilhouetteHit,
+    mean_of: Option<(u32, u32)>,
+}
+
+/// A pixel's shell crossings as [`TextureRender::trace`] and the fringe take them.
+#[inline]
+fn near(c: &Crossings) -> [Option<(f32, usize)>; SHELL_CROSSINGS] {
+    c.map(|x| x.0.is_finite().then_some((x.0, x.1 as usize)))
+}
+
 /// A band's silhouette rays after its pixels' pass ([`Lattice`]): the hits traced, each
 /// pixel's place among them (`u32::MAX`: none yet), and the rays waiting for their
 /// neighbours' — in their row, between rows.
 struct LatticeHits {
-    traced: Vec<crate::texture::edge::SilhouetteHit>,
+    traced: Vec<BandHit>,
     sil_at: Vec<u32>,
     later: [Vec<usize>; 2],
 }
